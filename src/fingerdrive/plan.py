@@ -1,0 +1,203 @@
+"""The planning pipeline composed: stroke → mapping → significant points → Bezier path → speed profile.
+
+:func:`plan_stroke` takes what the finger drew; :func:`plan_route` takes points already in workspace
+metres. Both return a :class:`Plan` with every intermediate result, so a user interface can draw each
+stage and a file can carry it (``docs/formats.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _check
+from ._check import FloatArray
+from .arclength import cumulative_lengths
+from .bezier import COINCIDENT_M, HandleMethod, control_points
+from .errors import StrokeError
+from .mapping import Mapping
+from .profile import SpeedProfile, speed_profile
+from .robot import RobotParams
+from .stroke import Stroke, distinct_indices
+from .waypoints import SleeveMode, significant_points
+
+__all__ = ["ROBOT_START", "Plan", "PlanParams", "plan_route", "plan_stroke"]
+
+#: Sample index recorded for a waypoint that is the robot's own start position, not a stroke sample.
+ROBOT_START = -1
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanParams:
+    """Parameters of the planning stages.
+
+    Attributes:
+        tolerance_m: Linear tolerance ε, m. ``None``: ``tolerance_pad_fraction`` of the pad width,
+            mapped to the workspace (spec §3.2: 1.5 mm on the 60 mm pad, 0.375 m on a 15 m workspace).
+        tolerance_pad_fraction: Used when ``tolerance_m`` is ``None``.
+        sleeve_mode: ``all_interior`` (default) or ``last_only`` (see ``waypoints``).
+        handle_method, alpha: Control-point rule of ``bezier.control_points``.
+        join_radius_m: A route starting farther than this from the robot gets the robot's position
+            prepended as its first waypoint; a nearer start is moved onto the robot (spec §2.2), m.
+        end_heading_rad: Heading required at the end of the route, rad, or ``None``.
+        profile_spacing_m: Arc length between speed-profile samples, m.
+    """
+
+    tolerance_m: float | None = None
+    tolerance_pad_fraction: float = 0.025
+    sleeve_mode: SleeveMode = "all_interior"
+    handle_method: HandleMethod = "tangent"
+    alpha: float = 1.0 / 3.0
+    join_radius_m: float = 0.3
+    end_heading_rad: float | None = None
+    profile_spacing_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.tolerance_m is not None:
+            _check.positive("tolerance_m", self.tolerance_m, "m")
+        _check.in_range("tolerance_pad_fraction", self.tolerance_pad_fraction, 1e-6, 1.0)
+        _check.non_negative("join_radius_m", self.join_radius_m, "m")
+        _check.positive("profile_spacing_m", self.profile_spacing_m, "m")
+        if self.end_heading_rad is not None:
+            _check.finite("end_heading_rad", self.end_heading_rad, "rad")
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Plan:
+    """Everything the planner produced for one route.
+
+    Attributes:
+        mapped_stroke_m: ``(N, 2)`` the samples in workspace metres, one row per sample as given.
+        waypoints_m: ``(K + 1, 2)`` waypoints, m.
+        waypoint_sample_indices: ``(K + 1,)`` index of each waypoint in the samples, or ``ROBOT_START``
+            (-1) for the robot's own position when a start pose was given.
+        segments_m: ``(K, 4, 2)`` Bezier control points, m.
+        length_m: Path length, m.
+        tolerance_m: The linear tolerance used, m.
+        start_heading_rad: Heading the path leaves with, rad.
+        profile: Speed along the path.
+    """
+
+    mapped_stroke_m: FloatArray
+    waypoints_m: FloatArray
+    waypoint_sample_indices: NDArray[np.intp]
+    segments_m: FloatArray
+    length_m: float
+    tolerance_m: float
+    start_heading_rad: float
+    profile: SpeedProfile
+
+
+def plan_stroke(
+    stroke: Stroke,
+    mapping: Mapping,
+    robot: RobotParams,
+    params: PlanParams | None = None,
+    *,
+    start_pose: tuple[float, float, float] | None = None,
+) -> Plan:
+    """Plan the route a finger drew on ``stroke.pad``, mapped into ``mapping.workspace``."""
+    p = params or PlanParams()
+    points = mapping.to_workspace(stroke.pad_fractions())
+    tol = (
+        p.tolerance_m
+        if p.tolerance_m is not None
+        else p.tolerance_pad_fraction * mapping.metres_per_pad_width
+    )
+    return plan_route(points, robot, p, tolerance_m=tol, start_pose=start_pose)
+
+
+def plan_route(
+    points_m: object,
+    robot: RobotParams,
+    params: PlanParams | None = None,
+    *,
+    tolerance_m: float | None = None,
+    start_pose: tuple[float, float, float] | None = None,
+) -> Plan:
+    """Plan a route given as workspace points, m.
+
+    Args:
+        points_m: ``(N, 2)`` route samples in order, m.
+        robot: Limits for the speed profile.
+        params: Planning parameters; ``tolerance_m`` here overrides ``params.tolerance_m``.
+        start_pose: ``(x_m, y_m, heading_rad)`` of the robot that will drive it, or ``None``.
+
+    Defined results: repeated samples are ignored; a route whose samples all coincide is a
+    go-to-point command when a start pose is given. A start heading opposite to the route gives a
+    path that loops round behind the robot (the paper's behaviour).
+
+    Raises:
+        StrokeError: no samples, non-finite samples, a route with no extent and no start pose, or a
+            route that ends where the robot already is.
+        ParameterError: a non-positive tolerance or bad start pose.
+    """
+    p = params or PlanParams()
+    tol = tolerance_m if tolerance_m is not None else p.tolerance_m
+    if tol is None:
+        raise StrokeError("plan_route needs a tolerance: pass tolerance_m or set PlanParams.tolerance_m")
+    tol = _check.positive("tolerance_m", tol, "m")
+    pts = _check.points("route points", points_m, min_rows=1, error=StrokeError)
+    pose = None
+    if start_pose is not None:
+        if len(start_pose) != 3:
+            raise StrokeError(f"start_pose must be (x_m, y_m, heading_rad), got {start_pose!r}")
+        pose = tuple(
+            _check.finite(n, v)
+            for n, v in zip(("start x_m", "start y_m", "start heading_rad"), start_pose, strict=True)
+        )
+
+    distinct = distinct_indices(pts)
+    if distinct.size == 1 and pose is None:
+        raise StrokeError(
+            f"the route has no extent: all {pts.shape[0]} sample(s) are at {pts[0].tolist()}; "
+            "a tap is not a route (give a start pose for a go-to-point command)"
+        )
+    chosen = significant_points(pts[distinct], tol, mode=p.sleeve_mode)
+    indices = distinct[chosen]
+    waypoints = pts[indices]
+    if pose is not None:
+        robot_xy = np.array(pose[:2])
+        if math.dist(waypoints[0], robot_xy) > p.join_radius_m:
+            waypoints = np.vstack([robot_xy, waypoints])
+            indices = np.concatenate([[ROBOT_START], indices])
+        else:
+            waypoints[0] = robot_xy
+            indices[0] = ROBOT_START
+    # Drop waypoints that repeat their predecessor (a route returning exactly onto its last waypoint).
+    gap = np.hypot(*np.diff(waypoints, axis=0).T)
+    keep = np.concatenate([[True], gap > COINCIDENT_M])
+    waypoints, indices = waypoints[keep], indices[keep].astype(np.intp)
+    if waypoints.shape[0] < 2:
+        raise StrokeError(f"the route ends where it starts, at {waypoints[0].tolist()}: nothing to drive")
+
+    chord = waypoints[1] - waypoints[0]
+    heading = float(pose[2]) if pose is not None else math.atan2(chord[1], chord[0])
+    segments = control_points(
+        waypoints,
+        start_heading_rad=heading,
+        end_heading_rad=p.end_heading_rad,
+        method=p.handle_method,
+        alpha=p.alpha,
+    )
+    prof = speed_profile(
+        segments,
+        max_wheel_speed_m_s=robot.max_wheel_speed_m_s,
+        track_m=robot.track_m,
+        max_lateral_accel_m_s2=robot.max_lateral_accel_m_s2,
+        max_accel_m_s2=robot.max_accel_m_s2,
+        spacing_m=p.profile_spacing_m,
+    )
+    return Plan(
+        mapped_stroke_m=pts,
+        waypoints_m=waypoints,
+        waypoint_sample_indices=indices,
+        segments_m=segments,
+        length_m=float(cumulative_lengths(segments)[-1]),
+        tolerance_m=tol,
+        start_heading_rad=heading,
+        profile=prof,
+    )

@@ -1,0 +1,230 @@
+"""Reference velocities (paper Sec. III.D, eqs. 8–10, spec §8) and, beyond the paper, a speed profile
+over arc length with acceleration limits.
+
+On-line, each tick, the paper turns the heading error into the fastest wheel pair that realises the
+turn (eq. 8: the outer wheel at ``V_max``), then lowers both wheels together until the centrifugal
+acceleration ``V² / R`` is within ``a_max`` (eq. 9), ``R`` being the circumradius of the robot's
+previous, current and predicted positions (eq. 10), found by fixed-point iteration. Everything here is
+vectorised over robots.
+
+Off-line, :func:`speed_profile` gives the time-optimal speed along a planned path under the same
+two limits (wheel speed, centrifugal) and a tangential acceleration bound, by a forward and a backward
+pass, starting and ending at rest: the preview the interface colours the path with, and the time the
+route will take.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _check
+from ._check import FloatArray
+from .arclength import partial_length, segment_lengths
+from .bezier import curvature
+
+__all__ = [
+    "CentrifugalMode",
+    "SpeedProfile",
+    "centrifugal_limit",
+    "circumradius",
+    "eq8_wheel_speeds",
+    "speed_profile",
+]
+
+CentrifugalMode = Literal["three_point", "closed_form"]
+_CENTRIFUGAL_MODES: tuple[str, ...] = ("three_point", "closed_form")
+
+# Collinear points (twice the triangle area below this, m²) have no finite circumradius (spec §8.2).
+_COLLINEAR_M2 = 1e-12
+# Fixed-point iteration of spec §8.3: it contracts by ~0.15 per step, so 20 steps are far more than
+# enough; stop when V_f moves by less than 1e-4 m/s or satisfies the bound within 1e-6 m/s.
+_FIXED_POINT_STEPS = 20
+_FIXED_POINT_TOL_M_S = 1e-4
+_BOUND_SLACK_M_S = 1e-6
+
+
+def eq8_wheel_speeds(
+    turn_rate_rad_s: object, max_wheel_speed_m_s: object, track_m: float
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. (8): the wheel pair ``(V_r, V_l)``, m/s, that turns at the commanded rate with the outer wheel
+    at ``V_max``.
+
+    ``turn_rate_rad_s`` is ``theta / Δt``, positive to the left. The ratio of the pair fixes the
+    curvature ``turn_rate / V_max``; as the rate grows the inner wheel slows, stops and reverses,
+    tending to ``-V_max`` (a spin in place).
+    """
+    rate = np.asarray(turn_rate_rad_s, dtype=np.float64)
+    vmax = np.asarray(max_wheel_speed_m_s, dtype=np.float64)
+    half = 0.5 * track_m * rate
+    inner_left = vmax * (vmax - half) / (vmax + np.abs(half))
+    inner_right = vmax * (vmax + half) / (vmax + np.abs(half))
+    v_right = np.where(rate > 0, vmax, np.where(rate < 0, inner_right, vmax))
+    v_left = np.where(rate > 0, inner_left, vmax)
+    return np.asarray(v_right, dtype=np.float64), np.asarray(v_left, dtype=np.float64)
+
+
+def circumradius(p_prev: FloatArray, p_now: FloatArray, p_next: FloatArray) -> FloatArray:
+    """Eq. (10): ``R = |u v w / (2 E)|`` of three points ``(..., 2)``, m; ``inf`` when collinear.
+
+    ``E = |ad + cf + eb - bc - de - fa|`` is the shoelace sum, twice the triangle's area, so this is
+    the circumradius ``u v w / (4 A)``.
+    """
+    a, b = p_prev[..., 0], p_prev[..., 1]
+    c, d = p_now[..., 0], p_now[..., 1]
+    e, f = p_next[..., 0], p_next[..., 1]
+    area2 = np.abs(a * d + c * f + e * b - b * c - d * e - f * a)
+    u = np.hypot(c - a, d - b)
+    v = np.hypot(e - c, f - d)
+    w = np.hypot(e - a, f - b)
+    out: FloatArray = np.where(
+        area2 > _COLLINEAR_M2, u * v * w / (2.0 * np.maximum(area2, _COLLINEAR_M2)), np.inf
+    )
+    return out
+
+
+def centrifugal_limit(
+    v_right: FloatArray,
+    v_left: FloatArray,
+    *,
+    p_prev: FloatArray,
+    p_now: FloatArray,
+    direction: FloatArray,
+    dt_s: float,
+    max_lateral_accel_m_s2: object,
+    mode: CentrifugalMode = "three_point",
+    turn_rate_rad_s: object = None,
+    max_wheel_speed_m_s: object = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Scale each wheel pair so the centrifugal acceleration stays within ``a_max`` (eqs. 9–10).
+
+    ``three_point`` (the paper's): iterate ``p_next = p_now + V_f dt û``, ``R`` = circumradius,
+    ``V_f <- sqrt(R a_max)`` (spec §8.3). ``closed_form``: since eq. (8) fixes the curvature at
+    ``turn_rate / V_max``, bound ``V_f <= sqrt(a_max V_max / |turn_rate|)``, i.e. ``v |ω| <= a_max``
+    (needs ``turn_rate_rad_s`` and ``max_wheel_speed_m_s``). Scaling both wheels by one factor keeps
+    the curvature. Returns the scaled ``(V_r, V_l)``, m/s.
+    """
+    vr = np.array(v_right, dtype=np.float64)
+    vl = np.array(v_left, dtype=np.float64)
+    amax = np.asarray(max_lateral_accel_m_s2, dtype=np.float64)
+    vf = 0.5 * (vr + vl)
+    if mode == "closed_form":
+        rate = np.abs(np.asarray(turn_rate_rad_s, dtype=np.float64))
+        vmax = np.asarray(max_wheel_speed_m_s, dtype=np.float64)
+        bound = np.sqrt(amax * vmax / np.maximum(rate, 1e-300))
+        scale = np.where(vf > bound, bound / np.where(vf > 0, vf, 1.0), 1.0)
+        return vr * scale, vl * scale
+    _check.one_of("mode", mode, _CENTRIFUGAL_MODES)
+    active = np.ones(vf.shape, dtype=bool)
+    for _ in range(_FIXED_POINT_STEPS):
+        p_next = p_now + (vf * dt_s)[..., None] * direction
+        bound = np.sqrt(circumradius(p_prev, p_now, p_next) * amax)
+        over = active & (vf > bound + _BOUND_SLACK_M_S)
+        if not over.any():
+            break
+        new_vf = np.where(over, bound, vf)
+        scale = np.where(over, new_vf / np.where(vf > 0, vf, 1.0), 1.0)
+        vr *= scale
+        vl *= scale
+        active = over & (np.abs(vf - new_vf) >= _FIXED_POINT_TOL_M_S)
+        vf = new_vf
+    return vr, vl
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class SpeedProfile:
+    """Speed along a path, one entry per sample, all arrays of equal length.
+
+    Attributes:
+        segment, t: Where each sample lies on the path.
+        s_m: Arc length from the start, m, non-decreasing.
+        time_s: Time to reach the sample from rest at the start, s.
+        speed_m_s: Forward speed of the axle midpoint, m/s.
+        left_wheel_m_s, right_wheel_m_s: Wheel rim speeds, m/s.
+        curvature_1_m: Signed curvature, 1/m, positive turning left.
+    """
+
+    segment: NDArray[np.intp]
+    t: FloatArray
+    s_m: FloatArray
+    time_s: FloatArray
+    speed_m_s: FloatArray
+    left_wheel_m_s: FloatArray
+    right_wheel_m_s: FloatArray
+    curvature_1_m: FloatArray
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.time_s[-1])
+
+
+def speed_profile(
+    segments: FloatArray,
+    *,
+    max_wheel_speed_m_s: float,
+    track_m: float,
+    max_lateral_accel_m_s2: float,
+    max_accel_m_s2: float,
+    max_decel_m_s2: float | None = None,
+    spacing_m: float = 0.05,
+) -> SpeedProfile:
+    """Time-optimal speed along ``segments`` from rest to rest (beyond the paper).
+
+    At every sample the speed is bounded by the outer wheel, ``v (1 + |κ| D / 2) <= V_max``, and by the
+    centrifugal acceleration, ``v² |κ| <= a_max``; between samples the tangential acceleration is
+    bounded by ``max_accel_m_s2`` speeding up and ``max_decel_m_s2`` slowing down. The two passes are
+    the min-plus recurrences ``v²_{i+1} = min(lim²_{i+1}, v²_i + 2 a Δs)`` written with cumulative
+    minima, so they cost a few array operations whatever the path length.
+
+    Args:
+        segments: ``(K, 4, 2)`` path, m.
+        spacing_m: Target arc length between samples, m (at least 8 samples per segment).
+    """
+    vmax = _check.positive("max_wheel_speed_m_s", max_wheel_speed_m_s, "m/s")
+    track = _check.positive("track_m", track_m, "m")
+    alat = _check.positive("max_lateral_accel_m_s2", max_lateral_accel_m_s2, "m/s^2")
+    acc = _check.positive("max_accel_m_s2", max_accel_m_s2, "m/s^2")
+    dec = acc if max_decel_m_s2 is None else _check.positive("max_decel_m_s2", max_decel_m_s2, "m/s^2")
+    _check.positive("spacing_m", spacing_m, "m")
+    lengths = segment_lengths(segments)
+    counts = np.maximum(8, np.ceil(lengths / spacing_m).astype(np.intp))
+    seg = np.repeat(np.arange(segments.shape[0]), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    t = (np.arange(seg.size) - np.repeat(first, counts)) / np.repeat(counts, counts)
+    seg = np.append(seg, segments.shape[0] - 1)
+    t = np.append(t, 1.0)
+    # Arc length between consecutive samples; a step onto the next segment starts at its t = 0.
+    t_end = np.where(seg[1:] == seg[:-1], t[1:], 1.0)
+    ds = partial_length(segments, seg[:-1], t[:-1], t_end, subintervals=1)
+    s = np.concatenate([[0.0], np.cumsum(ds)])
+    kappa = curvature(segments, seg, t)
+    abs_k = np.abs(kappa)
+    wheel_lim = vmax / (1.0 + 0.5 * track * abs_k)
+    lat_lim = np.sqrt(alat / np.maximum(abs_k, 1e-300))
+    lim2 = np.minimum(wheel_lim, lat_lim) ** 2
+    lim2[0] = 0.0
+    lim2[-1] = 0.0
+    # Forward: v²_i = S_i + min_{j<=i}(lim²_j - S_j), S = cumulative 2 a Δs.
+    sf = np.concatenate([[0.0], np.cumsum(2.0 * acc * ds)])
+    v2 = sf + np.minimum.accumulate(lim2 - sf)
+    # Backward, on the reversed path with the deceleration bound.
+    sb = np.concatenate([[0.0], np.cumsum(2.0 * dec * ds[::-1])])
+    v2b = (sb + np.minimum.accumulate(v2[::-1] - sb))[::-1]
+    v = np.sqrt(np.maximum(v2b, 0.0))
+    mean = v[1:] + v[:-1]
+    dt = np.where(mean > 0, 2.0 * ds / np.where(mean > 0, mean, 1.0), 0.0)
+    time = np.concatenate([[0.0], np.cumsum(dt)])
+    half = 0.5 * track * kappa
+    return SpeedProfile(
+        segment=seg.astype(np.intp),
+        t=t,
+        s_m=s,
+        time_s=time,
+        speed_m_s=v,
+        left_wheel_m_s=v * (1.0 - half),
+        right_wheel_m_s=v * (1.0 + half),
+        curvature_1_m=kappa,
+    )

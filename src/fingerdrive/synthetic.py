@@ -1,0 +1,80 @@
+"""Synthetic finger strokes for figures, tests and benchmarks.
+
+A stroke is drawn along a smooth route (a Catmull–Rom curve through a few pad-fraction points), sampled
+at a fixed rate with the finger slowing into bends, plus Gaussian jitter of a given size in pad units.
+Randomness comes only from the ``numpy.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _check
+from ._check import FloatArray
+from .stroke import PAPER_PAD, Pad, Stroke
+
+__all__ = ["SHAPES", "finger_stroke"]
+
+#: Named routes in pad fractions (v up), used by Figure 4 and the benchmarks.
+SHAPES: dict[str, list[tuple[float, float]]] = {
+    "s_bend": [(0.08, 0.2), (0.3, 0.25), (0.45, 0.7), (0.65, 0.75), (0.8, 0.35), (0.92, 0.3)],
+    "loop": [(0.08, 0.3), (0.4, 0.3), (0.6, 0.45), (0.55, 0.8), (0.35, 0.7), (0.45, 0.35), (0.92, 0.25)],
+    "zigzag": [(0.08, 0.2), (0.25, 0.8), (0.42, 0.2), (0.58, 0.8), (0.75, 0.2), (0.92, 0.8)],
+    "hook": [(0.1, 0.15), (0.8, 0.2), (0.85, 0.75), (0.3, 0.8), (0.35, 0.45)],
+}
+
+
+def _catmull_rom(points: FloatArray, per_segment: int) -> FloatArray:
+    p = np.vstack([2 * points[0] - points[1], points, 2 * points[-1] - points[-2]])
+    t = np.linspace(0.0, 1.0, per_segment, endpoint=False)[:, None]
+    out = []
+    for i in range(1, p.shape[0] - 2):
+        p0, p1, p2, p3 = p[i - 1], p[i], p[i + 1], p[i + 2]
+        out.append(
+            0.5
+            * (
+                2 * p1
+                + (-p0 + p2) * t
+                + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t**2
+                + (-p0 + 3 * p1 - 3 * p2 + p3) * t**3
+            )
+        )
+    out.append(points[-1:])
+    return np.vstack(out)
+
+
+def finger_stroke(
+    rng: np.random.Generator,
+    *,
+    shape: str | list[tuple[float, float]] = "s_bend",
+    n_samples: int = 400,
+    jitter_pad: float = 0.0003,
+    rate_hz: float = 120.0,
+    pad: Pad = PAPER_PAD,
+) -> Stroke:
+    """A noisy stroke along ``shape`` with ``n_samples`` samples at ``rate_hz``.
+
+    Args:
+        rng: Source of the jitter.
+        shape: A name from :data:`SHAPES` or pad-fraction points (v up).
+        jitter_pad: Standard deviation of the jitter, pad units (0.3 mm on the paper's pad).
+    """
+    route = np.array(SHAPES[shape] if isinstance(shape, str) else shape, dtype=np.float64)
+    _check.positive_int("n_samples", n_samples)
+    _check.non_negative("jitter_pad", jitter_pad, "pad units")
+    _check.positive("rate_hz", rate_hz, "Hz")
+    dense = _catmull_rom(route, 200) * np.array([pad.width, pad.height])
+    step = np.hypot(*np.diff(dense, axis=0).T)
+    # Fingers slow down in bends: sample density grows with the local turning.
+    heading = np.unwrap(np.arctan2(*np.diff(dense, axis=0).T[::-1]))
+    turn = np.abs(np.gradient(heading)) / np.maximum(step, 1e-12)
+    weight = step * (1.0 + 0.02 * pad.width * turn)
+    s = np.concatenate([[0.0], np.cumsum(weight)])
+    target = np.linspace(0.0, s[-1], n_samples)
+    uv = np.column_stack([np.interp(target, s, dense[:, 0]), np.interp(target, s, dense[:, 1])])
+    uv = uv + rng.normal(0.0, jitter_pad, uv.shape) if jitter_pad > 0 else uv
+    uv = np.clip(uv, 0.0, [pad.width, pad.height])
+    if pad.y_down:
+        uv[:, 1] = pad.height - uv[:, 1]
+    t = np.arange(n_samples) / rate_hz
+    return Stroke.from_samples(pad, np.column_stack([uv, t]))
