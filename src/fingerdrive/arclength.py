@@ -32,13 +32,16 @@ IntArray = NDArray[np.intp]
 #: cusp. With the heading handles of ``bezier`` the speed is positive everywhere on real routes.
 S_MIN_M = 1e-6
 
-# Five-point Gauss–Legendre on [0, 1]; composite over sub-intervals (exact for polynomials of degree 9
-# per sub-interval; |p'| is the root of a quartic, and 8 sub-intervals bring a hairpin segment to
-# better than 1e-9 relative, checked against a 2,000-interval Simpson rule in the tests).
+# Five-point Gauss–Legendre on [0, 1], composite over sub-intervals: exact for polynomials of degree 9
+# on each. |p'| is the root of a quartic; segment_lengths refines until two estimates agree to 1e-10,
+# which the tests check against a 200,000-interval Simpson rule at 1e-9 on hypothesis-found worst cases.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(5)
 _GL_X = 0.5 * (_GL_X + 1.0)
 _GL_W = 0.5 * _GL_W
 _SUBINTERVALS = 8
+_MAX_SUBINTERVALS = 1024
+_LENGTH_RTOL = 1e-10
+_NEWTON_STEPS = 3
 
 
 def _speed(segments: FloatArray, k: object, t: object) -> FloatArray:
@@ -73,9 +76,24 @@ def partial_length(
 
 
 def segment_lengths(segments: FloatArray) -> FloatArray:
-    """Length of every segment, m, ``(K,)``."""
+    """Length of every segment, m, ``(K,)``.
+
+    Sub-intervals double on the segments where two successive estimates differ by more than 1e-10
+    relative: a dip of the speed towards zero puts a singularity of ``|p'|`` near the real axis
+    and slows any fixed rule, and only those segments pay for the refinement.
+    """
     k = np.arange(segments.shape[0])
-    return partial_length(segments, k, np.zeros(k.size), np.ones(k.size))
+    zeros, ones = np.zeros(k.size), np.ones(k.size)
+    n = _SUBINTERVALS
+    length = partial_length(segments, k, zeros, ones, subintervals=n)
+    todo = k
+    while todo.size and n < _MAX_SUBINTERVALS:
+        n *= 2
+        finer = partial_length(segments, todo, zeros[todo], ones[todo], subintervals=n)
+        settled = np.abs(finer - length[todo]) <= _LENGTH_RTOL * finer
+        length[todo] = finer
+        todo = todo[~settled]
+    return length
 
 
 def cumulative_lengths(segments: FloatArray) -> FloatArray:
@@ -104,6 +122,21 @@ def rk4_step(segments: FloatArray, k: object, t: object, ds: object) -> FloatArr
     return out
 
 
+def _corrected_step(segments: FloatArray, k: IntArray, t: FloatArray, ds: FloatArray) -> FloatArray:
+    """The RK4 step of eq. (5), then Newton on the quadrature length ``L(t, t') = ds``.
+
+    RK4 alone is fourth order only where ``1/|p'|`` is smooth; where the speed dips (a sharp
+    reversal) a 15 mm step can miss by several per cent. Two Newton steps on the measured length
+    remove that error. The caller has checked that the step ends inside the segment.
+    """
+    t_next = np.clip(rk4_step(segments, k, t, ds), t, 1.0)
+    for _ in range(_NEWTON_STEPS):
+        measured = partial_length(segments, k, t, t_next, subintervals=4)
+        speed = np.maximum(_speed(segments, k, t_next), S_MIN_M)
+        t_next = np.clip(t_next + (ds - measured) / speed, t, 1.0)
+    return t_next
+
+
 def advance(
     segments: FloatArray, k: object, t: object, ds: object, last: object
 ) -> tuple[IntArray, FloatArray, NDArray[np.bool_]]:
@@ -117,9 +150,9 @@ def advance(
 
     Returns:
         ``(k, t, at_end)``: the new position and whether the end of the final segment was reached
-        (then ``t == 1``). Where a step crosses ``t = 1``, the distance left over is carried into the
-        next segment exactly (the remaining length is measured by quadrature), so short segments are
-        crossed in one call.
+        (then ``t == 1``). The remaining length of the segment is measured by quadrature (spec §5.5):
+        a step longer than it carries the distance left over into the next segment exactly, so short
+        segments are crossed in one call.
     """
     kk = np.array(k, dtype=np.intp, ndmin=1)
     tt = np.array(t, dtype=np.float64, ndmin=1)
@@ -131,16 +164,13 @@ def advance(
     # passes is bounded by the number of segments crossed in this call (one or two at robot speeds).
     while active.any():
         idx = np.flatnonzero(active)
-        t_next = rk4_step(segments, kk[idx], tt[idx], left[idx])
-        inside = t_next < 1.0
+        remaining = partial_length(segments, kk[idx], tt[idx], np.ones(idx.size))
+        inside = left[idx] < remaining
         done = idx[inside]
-        tt[done] = t_next[inside]
+        tt[done] = _corrected_step(segments, kk[done], tt[done], left[done])
         active[done] = False
         cross = idx[~inside]
-        if cross.size == 0:
-            break
-        remaining = partial_length(segments, kk[cross], tt[cross], np.ones(cross.size))
-        left[cross] = np.maximum(left[cross] - remaining, 0.0)
+        left[cross] -= remaining[~inside]
         final = kk[cross] >= lst[cross]
         ends = cross[final]
         tt[ends] = 1.0

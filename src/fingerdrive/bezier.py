@@ -36,8 +36,9 @@ _METHODS: tuple[str, ...] = ("tangent", "catmull_rom", "shemanarev")
 
 # Waypoints closer than this (m) are the same place: a segment between them has no direction.
 COINCIDENT_M = 1e-9
-# |W_{i+1} - W_{i-1}| below this fraction of the two chords is a 180-degree reversal (spec §4.2).
-_REVERSAL_FRACTION = 1e-9
+# A turn whose chords' cosine is below this (about 179.9 degrees) is a reversal: the neighbour tangent
+# would lie along the chords and the curve would stop at a cusp (spec §4.2 names the exact case).
+_REVERSAL_COS = -1.0 + 1e-6
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -108,12 +109,14 @@ def control_points(
     span[-1] = 2.0 * chords[-1]
     span_len = np.hypot(span[:, 0], span[:, 1])
     tangent = _unit(span)
+    reversal = np.zeros(n_seg + 1, dtype=bool)
     if n_seg >= 2:
-        inner_len = span_len[1:-1]
-        reversal = inner_len <= _REVERSAL_FRACTION * (lengths[:-1] + lengths[1:])
+        unit_chords = chords / lengths[:, None]
+        turn_cos = (unit_chords[:-1] * unit_chords[1:]).sum(axis=1)
+        reversal[1:-1] = turn_cos <= _REVERSAL_COS
         if reversal.any():
-            out_dir = _unit(chords[1:][reversal])
-            tangent[1:-1][reversal] = np.column_stack([-out_dir[:, 1], out_dir[:, 0]])
+            out_dir = _unit(chords[1:][reversal[1:-1]])
+            tangent[1:-1][reversal[1:-1]] = np.column_stack([-out_dir[:, 1], out_dir[:, 0]])
     start = _heading("start_heading_rad", start_heading_rad)
     end = _heading("end_heading_rad", end_heading_rad)
     if start is not None:
@@ -132,6 +135,9 @@ def control_points(
     else:
         out_len = smoothness * lengths / (prev_len + lengths) * span_len[:-1] / 2.0
         in_len = smoothness * lengths / (lengths + next_len) * span_len[1:] / 2.0
+    # At a reversal the neighbour span vanishes, and with it the span-based handles: use alpha L there.
+    out_len = np.where(reversal[:-1], alpha * lengths, out_len)
+    in_len = np.where(reversal[1:], alpha * lengths, in_len)
     # Only interior handles have a neighbour to respect; the end handles use their own chord alone.
     out_cap = 0.5 * np.minimum(lengths, np.where(np.arange(n_seg) > 0, prev_len, lengths))
     in_cap = 0.5 * np.minimum(lengths, np.where(np.arange(n_seg) < n_seg - 1, next_len, lengths))

@@ -108,10 +108,10 @@ class Stroke:
             arr = np.array(samples, dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise StrokeError(f"samples must be rows of numbers [u, v, t_s]: {exc}") from None
+        if arr.size == 0:
+            raise StrokeError("a stroke needs at least one sample, got none")
         if arr.ndim != 2 or arr.shape[1] not in (2, 3):
             raise StrokeError(f"samples must have shape (N, 3) as [u, v, t_s], got {arr.shape}")
-        if arr.shape[0] == 0:
-            raise StrokeError("a stroke needs at least one sample, got none")
         if arr.shape[1] == 2:
             arr = np.column_stack([arr, np.zeros(arr.shape[0])])
         finite = np.isfinite(arr).all(axis=1)

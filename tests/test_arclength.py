@@ -1,0 +1,128 @@
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from fingerdrive.arclength import (
+    advance,
+    cumulative_lengths,
+    partial_length,
+    project,
+    rk4_step,
+    segment_lengths,
+)
+from fingerdrive.bezier import control_points, derivative, evaluate
+
+waypoint_sets = arrays(np.float64, st.tuples(st.integers(2, 10), st.just(2)), elements=st.floats(-20, 20))
+
+
+def simpson_length(seg, k, n=2000):
+    t = np.linspace(0, 1, n + 1)
+    s = np.hypot(*derivative(seg, np.full(n + 1, k), t).T)
+    return (1 / (3 * n)) * (s[0] + s[-1] + 4 * s[1:-1:2].sum() + 2 * s[2:-1:2].sum())
+
+
+@given(waypoint_sets)
+def test_lengths_match_an_independent_quadrature(w):
+    assume((np.hypot(*np.diff(w, axis=0).T) > 0.05).all())
+    seg = control_points(w)
+    ref = np.array([simpson_length(seg, k) for k in range(len(seg))])
+    assert np.allclose(segment_lengths(seg), ref, rtol=1e-6)
+    cum = cumulative_lengths(seg)
+    assert (np.diff(cum) > 0).all()
+
+
+# advance() corrects each RK4 step by Newton on the quadrature length; what remains on routes whose
+# speed dips (hairpins) is the fixed 8-interval rule for the remaining length, ~1e-4 relative
+# (hypothesis-found, [[1, 0], [8, 0], [0, 0]]). Smooth routes are checked at 1e-7 below.
+RK4_RTOL_ANY_ROUTE = 1e-3
+
+
+@given(waypoint_sets, st.floats(0.008, 0.04))
+def test_rk4_advance_tracks_arc_length(w, ds):
+    """Summing RK4 steps of Δs reproduces the quadrature length (spec §5.4), and t is monotone."""
+    assume((np.hypot(*np.diff(w, axis=0).T) > 0.5).all())
+    seg = control_points(w)
+    total = cumulative_lengths(seg)[-1]
+    k, t = np.array([0]), np.array([0.0])
+    travelled, steps, prev = 0.0, 0, (0, 0.0)
+    while True:
+        k, t, end = advance(seg, k, t, np.array([ds]), len(seg) - 1)
+        assert (int(k[0]), float(t[0])) >= prev
+        prev = (int(k[0]), float(t[0]))
+        steps += 1
+        if end[0]:
+            break
+        travelled += ds
+    # The last step is partial: the total lies within one step of steps * ds.
+    assert travelled <= total * (1 + RK4_RTOL_ANY_ROUTE)
+    assert total <= (travelled + ds) * (1 + RK4_RTOL_ANY_ROUTE)
+    # Measured exactly: the length up to the current point after n steps equals n * ds.
+    k, t = np.array([0]), np.array([0.0])
+    n = int(0.5 * total / ds)
+    for _ in range(n):
+        k, t, _ = advance(seg, k, t, np.array([ds]), len(seg) - 1)
+    done = cumulative_lengths(seg)[k[0]] + partial_length(seg, k, np.zeros(1), t)[0]
+    assert abs(done - n * ds) <= RK4_RTOL_ANY_ROUTE * max(1.0, n * ds)
+
+
+def test_rk4_on_a_smooth_route_is_accurate_to_1e_7():
+    w = np.array([[0, 0], [4, 1], [8, -1], [12, 2], [16, 0.0]])
+    seg = control_points(w, start_heading_rad=0.2)
+    k, t, ds = np.array([0]), np.array([0.0]), 0.015
+    n = int(cumulative_lengths(seg)[-1] / ds) - 1
+    for _ in range(n):
+        k, t, _ = advance(seg, k, t, np.array([ds]), len(seg) - 1)
+    done = cumulative_lengths(seg)[k[0]] + partial_length(seg, k, np.zeros(1), t)[0]
+    assert abs(done - n * ds) <= 1e-7 * n * ds
+
+
+@pytest.mark.parametrize(
+    ("w", "heading"),
+    [  # Speed dips found by hypothesis: |p'| falls to ~0.12-0.15 of a ~1.5 mean.
+        ([[1.0, 0.0], [0.0, 0.0]], 0.3),
+        ([[0.0, 4.0], [-1.0, -1.0], [-1.0, 0.0]], None),
+    ],
+)
+def test_length_of_segments_whose_speed_dips(w, heading):
+    seg = control_points(np.array(w), start_heading_rad=heading)
+    ref = np.array([simpson_length(seg, k, n=200_000) for k in range(len(seg))])
+    assert np.allclose(segment_lengths(seg), ref, rtol=1e-9, atol=0)
+
+
+def test_rk4_step_straight_line_is_exact():
+    seg = control_points(np.array([[0, 0], [10, 0.0]]))
+    t = rk4_step(seg, 0, 0.2, 1.0)
+    assert np.isclose(evaluate(seg, 0, t)[0], 3.0)
+
+
+def test_advance_crosses_several_short_segments_in_one_call():
+    w = np.c_[np.linspace(0, 1, 11), np.zeros(11)]
+    seg = control_points(w)
+    k, t, end = advance(seg, np.array([0]), np.array([0.0]), np.array([0.35]), 9)
+    assert k[0] == 3 and np.isclose(t[0], 0.5) and not end[0]
+    k, t, end = advance(seg, k, t, np.array([5.0]), 9)
+    assert end[0] and t[0] == 1.0 and k[0] == 9
+
+
+def test_advance_is_vectorised_over_robots_with_their_own_paths():
+    a = control_points(np.array([[0, 0], [1, 0], [2, 0.0]]))
+    b = control_points(np.array([[0, 5], [0, 7.0]]))
+    seg = np.concatenate([a, b])
+    k, t, end = advance(seg, np.array([0, 2]), np.array([0.0, 0.0]), np.array([1.5, 3.0]), np.array([1, 2]))
+    assert k.tolist() == [1, 2] and np.isclose(t[0], 0.5) and end.tolist() == [False, True]
+    k2, t2, _ = advance(seg, np.array([0]), np.array([0.3]), np.array([-1.0]), 1)
+    assert k2[0] == 0 and t2[0] == 0.3
+
+
+def test_project_recovers_points_on_the_curve(rng):
+    seg = control_points(np.array([[0, 0], [3, 2], [6, -1], [9, 1.0]]))
+    k = rng.integers(0, 3, 40)
+    t = rng.random(40)
+    p = evaluate(seg, k, t)
+    pk, pt, d = project(seg, p)
+    assert np.allclose(d, 0.0, atol=1e-9)
+    assert np.allclose(evaluate(seg, pk, pt), p, atol=1e-9)
+    off = p + np.array([0.0, 0.05])
+    assert (project(seg, off)[2] <= 0.05 + 1e-9).all()
