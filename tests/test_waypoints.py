@@ -41,16 +41,45 @@ grid_arrays = arrays(
 tolerances = st.sampled_from([0.05, 0.5, 1.0, 2**0.5, 2.0, 5.0])
 
 
+def _jittery_walk(seed: int, n: int, jitter: float) -> np.ndarray:
+    """Dense, noisy, slowly turning samples: long chords that back-track, as a finger's are."""
+    gen = np.random.default_rng(seed)
+    heading = np.cumsum(gen.normal(0.0, 0.05, n))
+    steps = 0.05 * np.column_stack([np.cos(heading), np.sin(heading)])
+    return np.cumsum(steps, axis=0) + gen.normal(0.0, jitter, (n, 2))
+
+
+# Long enough that chords span many of the kernel's 32-point blocks.
+walk_arrays = st.builds(
+    _jittery_walk, st.integers(0, 2**32), st.integers(40, 600), st.sampled_from([0.0, 0.1, 0.4])
+)
+
+
 def polyline_distance(points, poly):
     return segment_distances(points[:, None, :], poly[None, :-1, :], poly[None, 1:, :]).min(axis=1)
 
 
-@given(point_arrays | grid_arrays, tolerances)
+@given(point_arrays | grid_arrays | walk_arrays, tolerances)
 def test_matches_the_literal_flowchart(pts, eps):
     assert significant_points(pts, eps).tolist() == reference_sleeve(pts, eps)
     assert significant_points(pts, eps, mode="last_only").tolist() == reference_sleeve(
         pts, eps, last_only=True
     )
+
+
+@pytest.mark.parametrize("jitter", [0.1, 0.4])
+@pytest.mark.parametrize("eps", [0.5, 1.0, 2.0])
+def test_block_boxes_match_the_flowchart_on_back_tracking_walks(jitter, eps):
+    # Chords over many blocks whose ends back-track: the kernel's block-box shortcut decides them.
+    for seed in range(25):
+        pts = _jittery_walk(seed, 400, jitter)
+        assert significant_points(pts, eps).tolist() == reference_sleeve(pts, eps), seed
+    # Out and back along a line by just over eps: only points beyond the chord's end fail.
+    for back in (0.9, 1.1, 1.25):
+        out = np.linspace(0.0, 10.0, 300)
+        ret = np.linspace(10.0, 10.0 - back * eps, 60)
+        pts = np.column_stack([np.concatenate([out, ret]), np.zeros(360)])
+        assert significant_points(pts, eps).tolist() == reference_sleeve(pts, eps), back
 
 
 @given(point_arrays | grid_arrays, tolerances)
@@ -63,7 +92,7 @@ def test_subset_with_both_ends_and_dropped_points_within_tolerance(pts, eps):
         assert d.max() <= eps * (1 + 1e-12)
 
 
-@given(point_arrays | grid_arrays, tolerances, st.sampled_from(["all_interior", "last_only"]))
+@given(point_arrays | grid_arrays | walk_arrays, tolerances, st.sampled_from(["all_interior", "last_only"]))
 def test_streaming_equals_batch(pts, eps, mode):
     ex = StreamingExtractor(eps, mode=mode)
     emitted = []

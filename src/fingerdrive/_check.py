@@ -61,18 +61,30 @@ def one_of(name: str, value: Any, allowed: tuple[str, ...]) -> str:
     return str(value)
 
 
-def points(name: str, value: Any, *, min_rows: int = 1, error: type[Exception] = PathError) -> FloatArray:
-    """Return ``value`` as a fresh ``(N, 2) float64`` array of finite numbers, or raise ``error``."""
+def points(
+    name: str,
+    value: Any,
+    *,
+    min_rows: int = 1,
+    error: type[Exception] = PathError,
+    copy: bool = True,
+    finite: bool = True,
+) -> FloatArray:
+    """Return ``value`` as an ``(N, 2) float64`` C-contiguous array of finite numbers, or raise ``error``.
+
+    ``copy=False`` returns ``value`` itself when it already is such an array (for read-only callers);
+    ``finite=False`` leaves the finiteness check to a caller that does it more cheaply.
+    """
     try:
-        arr = np.array(value, dtype=np.float64)
+        arr = np.array(value, dtype=np.float64, order="C", copy=True if copy else None)
     except (TypeError, ValueError) as exc:
         raise error(f"{name} must be an (N, 2) array of numbers: {exc}") from None
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise error(f"{name} must have shape (N, 2), got {arr.shape}")
     if arr.shape[0] < min_rows:
         raise error(f"{name} needs at least {min_rows} point(s), got {arr.shape[0]}")
-    bad = ~np.isfinite(arr).all(axis=1)
-    if bad.any():
+    # One reduction decides the common case: a sum is finite only if every term is, or it overflowed.
+    if finite and not math.isfinite(float(arr.sum())) and (bad := ~np.isfinite(arr).all(axis=1)).any():
         row = int(np.flatnonzero(bad)[0])
         raise error(f"{name} has a non-finite value at row {row}: {arr[row].tolist()}")
     return arr

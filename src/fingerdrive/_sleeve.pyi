@@ -1,7 +1,16 @@
 from typing import Any
 
 def scan(
-    points: Any, farthest: Any, state: Any, anchor: int, start: int, eps: float, last_only: bool, /
+    points: Any,
+    farthest: Any,
+    boxes: Any,
+    state: Any,
+    anchor: int,
+    start: int,
+    eps: float,
+    last_only: bool,
+    /,
 ) -> int: ...
-def significant_points(points: Any, eps: float, last_only: bool, /) -> list[int]: ...
+def significant_points(points: Any, eps: float, last_only: bool, out: Any, /) -> int: ...
+def boxes_size(n: int, /) -> int: ...
 def new_state() -> bytes: ...

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from . import _check
 from ._check import FloatArray
-from .arclength import cumulative_lengths
+from .arclength import segment_lengths
 from .bezier import COINCIDENT_M, HandleMethod, control_points
 from .errors import StrokeError
 from .mapping import Mapping
@@ -183,6 +183,7 @@ def plan_route(
         method=p.handle_method,
         alpha=p.alpha,
     )
+    lengths = segment_lengths(segments)
     prof = speed_profile(
         segments,
         max_wheel_speed_m_s=robot.max_wheel_speed_m_s,
@@ -190,13 +191,14 @@ def plan_route(
         max_lateral_accel_m_s2=robot.max_lateral_accel_m_s2,
         max_accel_m_s2=robot.max_accel_m_s2,
         spacing_m=p.profile_spacing_m,
+        segment_lengths_m=lengths,
     )
     return Plan(
         mapped_stroke_m=pts,
         waypoints_m=waypoints,
         waypoint_sample_indices=indices,
         segments_m=segments,
-        length_m=float(cumulative_lengths(segments)[-1]),
+        length_m=float(lengths.sum()),
         tolerance_m=tol,
         start_heading_rad=heading,
         profile=prof,

@@ -170,6 +170,7 @@ def speed_profile(
     max_accel_m_s2: float,
     max_decel_m_s2: float | None = None,
     spacing_m: float = 0.05,
+    segment_lengths_m: FloatArray | None = None,
 ) -> SpeedProfile:
     """Time-optimal speed along ``segments`` from rest to rest (beyond the paper).
 
@@ -182,6 +183,7 @@ def speed_profile(
     Args:
         segments: ``(K, 4, 2)`` path, m.
         spacing_m: Target arc length between samples, m (at least 8 samples per segment).
+        segment_lengths_m: ``arclength.segment_lengths(segments)`` if the caller has it already.
     """
     vmax = _check.positive("max_wheel_speed_m_s", max_wheel_speed_m_s, "m/s")
     track = _check.positive("track_m", track_m, "m")
@@ -189,7 +191,7 @@ def speed_profile(
     acc = _check.positive("max_accel_m_s2", max_accel_m_s2, "m/s^2")
     dec = acc if max_decel_m_s2 is None else _check.positive("max_decel_m_s2", max_decel_m_s2, "m/s^2")
     _check.positive("spacing_m", spacing_m, "m")
-    lengths = segment_lengths(segments)
+    lengths = segment_lengths(segments) if segment_lengths_m is None else segment_lengths_m
     counts = np.maximum(8, np.ceil(lengths / spacing_m).astype(np.intp))
     seg = np.repeat(np.arange(segments.shape[0]), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])

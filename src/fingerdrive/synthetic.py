@@ -13,7 +13,7 @@ from . import _check
 from ._check import FloatArray
 from .stroke import PAPER_PAD, Pad, Stroke
 
-__all__ = ["SHAPES", "finger_stroke"]
+__all__ = ["SHAPES", "finger_stroke", "scribble", "scribble_route"]
 
 #: Named routes in pad fractions (v up), used by Figure 4 and the benchmarks.
 SHAPES: dict[str, list[tuple[float, float]]] = {
@@ -78,3 +78,42 @@ def finger_stroke(
         uv[:, 1] = pad.height - uv[:, 1]
     t = np.arange(n_samples) / rate_hz
     return Stroke.from_samples(pad, np.column_stack([uv, t]))
+
+
+def scribble_route(
+    rng: np.random.Generator, *, length_pad: float, pad: Pad = PAPER_PAD
+) -> list[tuple[float, float]]:
+    """Random pad-fraction points (at least three) whose polyline is at least ``length_pad`` long."""
+    _check.positive("length_pad", length_pad, "pad units")
+    scale = np.array([pad.width, pad.height])
+    points = [rng.uniform(0.05, 0.95, 2)]
+    length = 0.0
+    while length < length_pad or len(points) < 3:
+        nxt = rng.uniform(0.05, 0.95, 2)
+        length += float(np.hypot(*((nxt - points[-1]) * scale)))
+        points.append(nxt)
+    return [(float(u), float(v)) for u, v in points]
+
+
+def scribble(
+    rng: np.random.Generator,
+    *,
+    n_samples: int,
+    rate_hz: float = 120.0,
+    finger_speed_pad_s: float = 0.05,
+    jitter_pad: float = 0.0003,
+    pad: Pad = PAPER_PAD,
+) -> Stroke:
+    """A long random stroke with a finger's sample spacing, about ``finger_speed_pad_s / rate_hz``.
+
+    The route wanders through random points of the pad (:func:`scribble_route`) until it is as long as
+    ``n_samples`` samples at that spacing need, so more samples mean a longer drawing, not a denser
+    one, as with a real finger. Used by the benchmarks.
+    """
+    _check.positive_int("n_samples", n_samples)
+    _check.positive("rate_hz", rate_hz, "Hz")
+    _check.positive("finger_speed_pad_s", finger_speed_pad_s, "pad units/s")
+    route = scribble_route(rng, length_pad=n_samples * finger_speed_pad_s / rate_hz, pad=pad)
+    return finger_stroke(
+        rng, shape=route, n_samples=n_samples, jitter_pad=jitter_pad, rate_hz=rate_hz, pad=pad
+    )

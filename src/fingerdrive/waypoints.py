@@ -65,7 +65,7 @@ def segment_distances(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray
 
 
 def _validate(points: object, tolerance_m: float) -> FloatArray:
-    pts = _check.points("points", points, min_rows=1)
+    pts = _check.points("points", points, min_rows=1, copy=False)
     _check.positive("tolerance_m", tolerance_m, "m")
     return pts
 
@@ -89,12 +89,20 @@ def significant_points(points: object, tolerance_m: float, *, mode: SleeveMode =
         >>> significant_points(np.array([[0, 0], [1, 0.01], [2, 0], [2, 1]]), 0.1).tolist()
         [0, 2, 3]
     """
-    pts = _validate(points, tolerance_m)
+    pts = _check.points("points", points, min_rows=1, copy=False, finite=False)
+    _check.positive("tolerance_m", tolerance_m, "m")
     _check.one_of("mode", mode, _SLEEVE_MODES)
     n = pts.shape[0]
+    out = np.empty(n, dtype=np.intp)
+    count = _sleeve.significant_points(pts, tolerance_m, mode == "last_only", out)
+    if count < 0:
+        _check.points("points", pts)  # raises, naming the row
     if n <= 2:
         return np.arange(n, dtype=np.intp)
-    return np.asarray(_sleeve.significant_points(pts, tolerance_m, mode == "last_only"), dtype=np.intp)
+    return out[:count].copy()
+
+
+_EMPTY_STATE = np.frombuffer(_sleeve.new_state(), dtype=np.float64)
 
 
 class StreamingExtractor:
@@ -117,7 +125,8 @@ class StreamingExtractor:
         self.mode = _check.one_of("mode", mode, _SLEEVE_MODES)
         self._pts = np.empty((256, 2), dtype=np.float64)
         self._farthest = np.empty(256, dtype=np.float64)
-        self._state = np.frombuffer(_sleeve.new_state(), dtype=np.float64).copy()
+        self._boxes = np.empty(_sleeve.boxes_size(256), dtype=np.float64)
+        self._state = _EMPTY_STATE.copy()
         self._n = 0
         self._anchor = 0
         self._indices: list[int] = []
@@ -137,12 +146,21 @@ class StreamingExtractor:
         """Add the next point, m; return the indices that became waypoints with it."""
         if self._finished:
             raise PathError("push() after finish(): start a new StreamingExtractor for a new route")
-        p = _check.points("point", [point], min_rows=1)[0]
+        try:
+            x, y = (float(c) for c in point)  # type: ignore[attr-defined]
+        except (TypeError, ValueError):
+            raise PathError(f"point must be two numbers (x, y), got {point!r}") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise PathError(f"point has a non-finite value: {[x, y]}")
         if self._n == self._pts.shape[0]:
             self._pts = np.concatenate([self._pts, np.empty_like(self._pts)])
             self._farthest = np.concatenate([self._farthest, np.empty_like(self._farthest)])
+            grown = np.empty(_sleeve.boxes_size(self._pts.shape[0]), dtype=np.float64)
+            grown[: self._boxes.shape[0]] = self._boxes
+            self._boxes = grown
         i = self._n
-        self._pts[i] = p
+        self._pts[i, 0] = x
+        self._pts[i, 1] = y
         self._n += 1
         if i == 0:
             self._indices.append(0)
@@ -151,11 +169,18 @@ class StreamingExtractor:
         # decided by the same instructions, so streaming and batch agree index for index.
         last_only = self.mode == "last_only"
         pts = self._pts[: i + 1]
-        if _sleeve.scan(pts, self._farthest, self._state, self._anchor, i, self.tolerance_m, last_only) != i:
+        if (
+            _sleeve.scan(
+                pts, self._farthest, self._boxes, self._state, self._anchor, i, self.tolerance_m, last_only
+            )
+            != i
+        ):
             return []
         self._anchor = i - 1
-        self._state[:] = np.frombuffer(_sleeve.new_state(), dtype=np.float64)
-        _sleeve.scan(pts, self._farthest, self._state, self._anchor, i, self.tolerance_m, last_only)
+        self._state[:] = _EMPTY_STATE
+        _sleeve.scan(
+            pts, self._farthest, self._boxes, self._state, self._anchor, i, self.tolerance_m, last_only
+        )
         self._indices.append(i - 1)
         return [i - 1]
 
