@@ -107,3 +107,70 @@ def test_core_does_not_import_heavy_edges():
     code = "import fingerdrive.plan, fingerdrive.formats, fingerdrive.cli, sys; print(sorted(m for m in sys.modules if m.split('.')[0] in {'matplotlib','starlette','cyclonedds','mcap'}))"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "[]"
+
+
+SMALL_SCENARIO = {
+    "workspace": {"x_m": 0, "y_m": 0, "width_m": 15, "height_m": 10},
+    "duration_s": 2.0,
+    "obstacles": {"moving": [{"radius_m": 0.3, "start_m": [12, 1], "velocity_m_s": [0, 0.5]}]},
+    "robots": [{"id": "r", "start_pose": [2, 5, 0], "route": {"waypoints_m": [[2, 5], [6, 5.5]]}}],
+}
+
+
+@pytest.mark.parametrize("extra", [[], ["--kinematic"], ["--every", "5"]])
+def test_simulate_writes_the_run(tmp_path, capsys, extra):
+    scenario = tmp_path / "s.json"
+    scenario.write_text(json.dumps(SMALL_SCENARIO))
+    out = tmp_path / "run.json"
+    assert main(["simulate", str(scenario), "--out", str(out), *extra]) == 0
+    doc = json.loads(out.read_text())
+    rows = doc["rows"]
+    every = 5 if extra[-1:] == ["5"] else 1
+    assert len(rows["tick"]) == 400 // every + 1
+    assert {len(rows[k]) for k in rows} == {len(rows["tick"])}
+    assert doc["mode"] == ("kinematic" if extra == ["--kinematic"] else "dynamic")
+    assert len(rows["control_points_m"][-1][0]) == 4
+    assert doc["events"][0]["kind"] == "route"
+    assert doc["summary"]["collisions"] == 0
+    assert len(doc["obstacles"]["moving_positions_m"]) == len(rows["tick"])
+    assert "simulated" in capsys.readouterr().out
+
+
+def test_simulate_realtime_reports_deadline_misses(tmp_path, capsys):
+    scenario = tmp_path / "s.json"
+    scenario.write_text(json.dumps({**SMALL_SCENARIO, "duration_s": 0.2}))
+    assert main(["simulate", str(scenario), "--out", str(tmp_path / "run.json"), "--realtime"]) == 0
+    assert "missed their deadline" in capsys.readouterr().out
+
+
+def test_simulate_errors_are_one_line(tmp_path):
+    scenario = tmp_path / "s.json"
+    scenario.write_text(json.dumps({**SMALL_SCENARIO, "duration_s": -1}))
+    proc = subprocess.run(
+        [sys.executable, "-m", "fingerdrive", "simulate", str(scenario), "--out", str(tmp_path / "r.json")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 1
+    assert proc.stderr.strip().count("\n") == 0 and "duration_s" in proc.stderr
+
+
+def test_figures_9_to_11_are_drawn_from_scenario_runs(tmp_path):
+    import dataclasses
+
+    from fingerdrive import figures
+    from fingerdrive.scenario import load_scenario
+    from fingerdrive.trace import Trace
+
+    for name, draw in (
+        ("fig9_kinematic", figures.figure9),
+        ("fig10_dynamic", figures.figure10),
+        ("fig11_moving_obstacle", figures.figure11),
+    ):
+        sc = dataclasses.replace(load_scenario(name), duration_s=2.5)
+        sim = sc.build()
+        trace = Trace(sim)
+        sc.run(sim, on_step=trace)
+        path = draw(tmp_path, (sim, trace))
+        assert path.stat().st_size > 20_000

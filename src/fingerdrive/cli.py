@@ -72,6 +72,41 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario
+    from .sim import run_realtime
+    from .trace import Trace
+
+    scenario = load_scenario(args.scenario)
+    if args.kinematic:
+        scenario = scenario.with_mode("kinematic")
+    sim = scenario.build()
+    trace = Trace(sim, every=args.every)
+    if args.realtime:
+        stats = run_realtime(sim, scenario.duration_s, on_step=trace)
+        timing = (
+            f"; real time: {stats.deadline_misses} of {stats.ticks} ticks missed their deadline, "
+            f"CPU {100 * stats.cpu_share:.1f} %"
+        )
+    else:
+        scenario.run(sim, on_step=trace)
+        timing = ""
+    doc = trace.to_json(sim, scenario=scenario.name or Path(args.scenario).stem)
+    Path(args.out).write_text(json.dumps(doc, separators=(",", ":")), "utf-8")
+    summary = doc["summary"]
+    goals = [
+        f"{rid} {r['goal_reached_s']:.2f} s"
+        for rid, r in summary["robots"].items()
+        if r["goal_reached_s"] is not None
+    ]
+    print(
+        f"{args.out}: {sim.time_s:.2f} s simulated ({sim.mode}), {len(sim.ids)} robot(s); "
+        f"goals reached: {', '.join(goals) or 'none'}; collisions: {summary['collisions']}; "
+        f"blocked: {summary['blocked']}{timing}"
+    )
+    return 0
+
+
 def _cmd_figures(args: argparse.Namespace) -> int:
     try:
         from .figures import write_all
@@ -120,6 +155,16 @@ def _parser() -> argparse.ArgumentParser:
     )
     plan.add_argument("--end-heading-deg", type=float, help="heading required at the end of the route")
     plan.set_defaults(func=_cmd_plan)
+
+    simulate = sub.add_parser("simulate", help="run a scenario file and write the trace")
+    simulate.add_argument(
+        "scenario", help="scenario JSON (docs/formats.md), or the name of a shipped one (e.g. fig9_kinematic)"
+    )
+    simulate.add_argument("--out", required=True, help="run JSON to write")
+    simulate.add_argument("--kinematic", action="store_true", help="apply wheel speeds directly (Figure 9)")
+    simulate.add_argument("--realtime", action="store_true", help="pace the 200 Hz loop to the wall clock")
+    simulate.add_argument("--every", type=int, default=1, help="record every N-th tick (default: all)")
+    simulate.set_defaults(func=_cmd_simulate)
 
     fig = sub.add_parser("figures", help="reproduce the paper's figures as PNG")
     fig.add_argument("--out", default="figures", help="output folder (default: figures)")

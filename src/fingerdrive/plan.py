@@ -117,6 +117,7 @@ def plan_route(
     *,
     tolerance_m: float | None = None,
     start_pose: tuple[float, float, float] | None = None,
+    extract: bool = True,
 ) -> Plan:
     """Plan a route given as workspace points, m.
 
@@ -125,6 +126,8 @@ def plan_route(
         robot: Limits for the speed profile.
         params: Planning parameters; ``tolerance_m`` here overrides ``params.tolerance_m``.
         start_pose: ``(x_m, y_m, heading_rad)`` of the robot that will drive it, or ``None``.
+        extract: ``False``: the points are the waypoints already (no significant-point extraction;
+            repeated points are still dropped).
 
     Defined results: repeated samples are ignored; a route whose samples all coincide is a
     go-to-point command when a start pose is given. A start heading opposite to the route gives a
@@ -156,8 +159,7 @@ def plan_route(
             f"the route has no extent: all {pts.shape[0]} sample(s) are at {pts[0].tolist()}; "
             "a tap is not a route (give a start pose for a go-to-point command)"
         )
-    chosen = significant_points(pts[distinct], tol, mode=p.sleeve_mode)
-    indices = distinct[chosen]
+    indices = distinct[significant_points(pts[distinct], tol, mode=p.sleeve_mode)] if extract else distinct
     waypoints = pts[indices]
     if pose is not None:
         robot_xy = np.array(pose[:2])

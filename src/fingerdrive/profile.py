@@ -48,7 +48,7 @@ _BOUND_SLACK_M_S = 1e-6
 
 
 def eq8_wheel_speeds(
-    turn_rate_rad_s: object, max_wheel_speed_m_s: object, track_m: float
+    turn_rate_rad_s: object, max_wheel_speed_m_s: object, track_m: object
 ) -> tuple[FloatArray, FloatArray]:
     """Eq. (8): the wheel pair ``(V_r, V_l)``, m/s, that turns at the commanded rate with the outer wheel
     at ``V_max``.
@@ -59,7 +59,7 @@ def eq8_wheel_speeds(
     """
     rate = np.asarray(turn_rate_rad_s, dtype=np.float64)
     vmax = np.asarray(max_wheel_speed_m_s, dtype=np.float64)
-    half = 0.5 * track_m * rate
+    half = 0.5 * np.asarray(track_m, dtype=np.float64) * rate
     inner_left = vmax * (vmax - half) / (vmax + np.abs(half))
     inner_right = vmax * (vmax + half) / (vmax + np.abs(half))
     v_right = np.where(rate > 0, vmax, np.where(rate < 0, inner_right, vmax))

@@ -7,12 +7,28 @@ preset cites where each value comes from (spec §9.1 for the meanings chosen whe
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
 
 from . import _check
+from ._check import FloatArray
 from .errors import ParameterError, UnknownPresetError
 
-__all__ = ["PRESETS", "RobotParams", "preset", "preset_names"]
+__all__ = [
+    "PRESETS",
+    "RobotArrays",
+    "RobotParams",
+    "Robots",
+    "TrackFrom",
+    "preset",
+    "preset_names",
+    "with_track",
+]
+
+TrackFrom = Literal["D", "b"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -125,3 +141,60 @@ def preset(name: str) -> RobotParams:
         raise UnknownPresetError(
             f"unknown robot preset {name!r}; known presets: {', '.join(preset_names())}"
         ) from None
+
+
+def with_track(robot: RobotParams, track_from: TrackFrom) -> RobotParams:
+    """``robot`` with its track taken from Table I's ``D`` (the default reading, spec §9.1) or ``b``.
+
+    ``D`` = 0.4 m is read as the distance between the wheels, ``b`` = 0.44 m as the footprint. Some
+    platform models call the half-track ``b``; 0.44 m is implausible for that, so the alternative
+    offered is ``b`` as the full track: eq. (8)'s lever arm and the yaw dynamics change by about 10 %.
+    """
+    _check.one_of("track_from", track_from, ("D", "b"))
+    if track_from == "D":
+        return robot
+    return robot.replace(name=f"{robot.name}(track=b)", track_m=robot.body_length_m)
+
+
+_ARRAY_FIELDS = (
+    "track_m",
+    "body_length_m",
+    "wheel_radius_m",
+    "mass_kg",
+    "yaw_inertia_kg_m2",
+    "wheel_inertia_kg_m2",
+    "max_wheel_speed_m_s",
+    "max_torque_n_m",
+    "max_lateral_accel_m_s2",
+    "max_accel_m_s2",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class RobotArrays:
+    """The numeric fields of several :class:`RobotParams`, one array entry per robot (a fleet may mix
+    presets). The field names and units are those of :class:`RobotParams`."""
+
+    track_m: FloatArray
+    body_length_m: FloatArray
+    wheel_radius_m: FloatArray
+    mass_kg: FloatArray
+    yaw_inertia_kg_m2: FloatArray
+    wheel_inertia_kg_m2: FloatArray
+    max_wheel_speed_m_s: FloatArray
+    max_torque_n_m: FloatArray
+    max_lateral_accel_m_s2: FloatArray
+    max_accel_m_s2: FloatArray
+
+    @classmethod
+    def stack(cls, robots: Sequence[RobotParams]) -> RobotArrays:
+        return cls(*(np.array([getattr(r, f) for r in robots], dtype=np.float64) for f in _ARRAY_FIELDS))
+
+    @property
+    def radius_m(self) -> FloatArray:
+        out: FloatArray = 0.5 * self.body_length_m
+        return out
+
+
+#: What the vectorised stages accept: one robot's parameters (shared) or one entry per robot.
+Robots = RobotParams | RobotArrays

@@ -1,0 +1,233 @@
+"""Arkin's motor schemas as the paper combines them (Sec. III.C, spec §7): follow the path, avoid static
+obstacles, dodge moving ones; each a vector, summed with gains, no arbitration.
+
+Every function works on many robots at once: positions ``(N, 2)``, obstacles as ``(N, M, ...)`` or
+``(M, ...)`` arrays, results ``(N, 2)``. Only the direction of the sum steers the robot; the speed comes
+from eqs. (8)–(10).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _check
+from ._check import FloatArray
+from .errors import ParameterError
+
+__all__ = ["DodgeMode", "SchemaParams", "avoid", "dodge"]
+
+DodgeMode = Literal["sidestep", "repel_zone"]
+_DODGE_MODES: tuple[str, ...] = ("sidestep", "repel_zone")
+
+# Arkin's "infinite" repulsion inside the safety margin, as a multiple of the gain (spec §7.3).
+_INSIDE_MARGIN_FACTOR = 1e3
+# Below this lateral offset from a moving obstacle's line of travel (m) the encounter is head-on and
+# the side is chosen from the path direction (spec §7.4).
+_HEAD_ON_M = 0.05
+
+
+@dataclass(frozen=True, kw_only=True)
+class SchemaParams:
+    """Gains and ranges of the motor schemas (spec §7, §11).
+
+    Attributes:
+        path_gain: ``G_path`` of the follow-path vector (unit direction of eq. 6).
+        obstacle_gain: ``G_obs`` of avoid-static-obstacle.
+        influence_m: Sphere of influence ``S``: farther obstacle surfaces are ignored, m.
+        safety_margin_m: ``s``: inside it the repulsion is "infinite" (10³ G), m. ``None``: the robot's
+            radius plus 0.1 m (0.32 m for the Pioneer 2-DXE).
+        swirl: Add a tangential component to the repulsion of an obstacle ahead, so that a robot
+            heading straight at it goes round instead of stopping in the local minimum. Beyond the
+            paper; the side follows the robot's offset from the obstacle, left on an exact tie.
+        wall_influence_m: Sphere of influence of the workspace boundary, m (kept small so routes may
+            run near the edge).
+        map_influence_m: Sphere of influence of occupancy-grid cells, m (aisles between shelves are
+            narrower than two spheres of ``influence_m``).
+        dodge_gain: ``G_dodge``.
+        dodge_range_m: ``S_dodge``: moving obstacles farther than this are not of concern, m.
+        horizon_s: ``T_h``: predicted collisions later than this are not of concern, s.
+        min_time_s: ``T_min``: a predicted collision sooner than this gets the full dodge, s.
+        dodge_margin_m: ``m``: extra clearance added to the two radii for the collision zone, m.
+        dodge_mode: ``sidestep`` (step perpendicular to the obstacle's motion) or ``repel_zone``
+            (avoid-obstacle applied to the predicted collision zone).
+    """
+
+    path_gain: float = 1.0
+    obstacle_gain: float = 1.2
+    influence_m: float = 1.2
+    safety_margin_m: float | None = None
+    swirl: bool = True
+    wall_influence_m: float = 0.5
+    map_influence_m: float = 0.6
+    dodge_gain: float = 1.5
+    dodge_range_m: float = 3.0
+    horizon_s: float = 2.0
+    min_time_s: float = 0.3
+    dodge_margin_m: float = 0.1
+    dodge_mode: DodgeMode = "sidestep"
+
+    def __post_init__(self) -> None:
+        _check.positive("path_gain", self.path_gain)
+        _check.non_negative("obstacle_gain", self.obstacle_gain)
+        _check.positive("influence_m", self.influence_m, "m")
+        if self.safety_margin_m is not None:
+            _check.non_negative("safety_margin_m", self.safety_margin_m, "m")
+            if self.safety_margin_m >= self.influence_m:
+                raise ParameterError(
+                    f"safety_margin_m must be < influence_m ({self.influence_m} m), "
+                    f"got {self.safety_margin_m}"
+                )
+        _check.positive("wall_influence_m", self.wall_influence_m, "m")
+        _check.positive("map_influence_m", self.map_influence_m, "m")
+        _check.non_negative("dodge_gain", self.dodge_gain)
+        _check.positive("dodge_range_m", self.dodge_range_m, "m")
+        _check.positive("horizon_s", self.horizon_s, "s")
+        _check.non_negative("min_time_s", self.min_time_s, "s")
+        if self.min_time_s >= self.horizon_s:
+            raise ParameterError(
+                f"min_time_s must be < horizon_s ({self.horizon_s} s), got {self.min_time_s}"
+            )
+        _check.non_negative("dodge_margin_m", self.dodge_margin_m, "m")
+        _check.one_of("dodge_mode", self.dodge_mode, _DODGE_MODES)
+
+    def margin_for(self, robot_radius_m: object) -> FloatArray:
+        """The safety margin ``s`` for robots of these radii, m."""
+        r = np.asarray(robot_radius_m, dtype=np.float64)
+        out: FloatArray = r + 0.1 if self.safety_margin_m is None else np.full(r.shape, self.safety_margin_m)
+        return out
+
+
+def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    norm = np.hypot(v[..., 0], v[..., 1])
+    unit: FloatArray = v / np.where(norm > 0, norm, 1.0)[..., None]
+    return unit, norm
+
+
+def avoid(
+    position_m: FloatArray,
+    surface_m: FloatArray,
+    distance_m: FloatArray,
+    *,
+    influence_m: object,
+    margin_m: FloatArray,
+    gain: float,
+    heading_unit: FloatArray | None = None,
+    swirl_columns: NDArray[np.bool_] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Avoid-obstacle (spec §7.3), summed over obstacles.
+
+    Args:
+        position_m: ``(N, 2)`` robot centres.
+        surface_m: ``(N, M, 2)`` nearest surface point of each obstacle to each robot.
+        distance_m: ``(N, M)`` signed distance from the robot centre to that surface (< 0 inside), m.
+        influence_m: ``S``, scalar or ``(M,)``.
+        margin_m: ``(N,)`` safety margin ``s`` per robot.
+        heading_unit: ``(N, 2)`` follow-path directions; with it, obstacles ahead add the swirl
+            component (see :class:`SchemaParams`), only those of ``swirl_columns`` ``(M,)`` if given
+            (walls and map cells have no "round" to go).
+
+    Returns:
+        ``(N, 2)`` summed vectors and ``(N,)`` the largest single magnitude (0 when none is in range).
+    """
+    away = position_m[:, None, :] - surface_m
+    unit, _ = _unit(away)
+    # Inside an obstacle the surface point lies ahead of the centre: push out through the surface.
+    unit = np.where((distance_m < 0)[..., None], -unit, unit)
+    S = np.asarray(influence_m, dtype=np.float64)
+    s = margin_m[:, None]
+    magnitude = np.where(
+        distance_m > S,
+        0.0,
+        np.where(
+            distance_m > s, gain * (S - distance_m) / np.maximum(S - s, 1e-12), _INSIDE_MARGIN_FACTOR * gain
+        ),
+    )
+    vec = magnitude[..., None] * unit
+    if heading_unit is not None:
+        h = heading_unit[:, None, :]
+        ahead = -(unit * h).sum(axis=-1)  # cos of the angle between the heading and the obstacle
+        side = unit[..., 0] * h[..., 1] - unit[..., 1] * h[..., 0]
+        sign = np.where(side > 0, 1.0, -1.0)  # go round on the side the robot already is (left on a tie)
+        tangent = np.stack([-unit[..., 1], unit[..., 0]], axis=-1) * sign[..., None]
+        # Capped like the radial part so the swirl cannot dominate inside the margin.
+        swirl = np.minimum(magnitude, gain) * np.clip(ahead, 0.0, 1.0)
+        if swirl_columns is not None:
+            swirl = swirl * swirl_columns
+        vec = vec + swirl[..., None] * tangent
+    out: FloatArray = vec.sum(axis=1)
+    strongest: FloatArray = magnitude.max(axis=1, initial=0.0)
+    return out, strongest
+
+
+def dodge(
+    position_m: FloatArray,
+    velocity_m_s: FloatArray,
+    radius_m: FloatArray,
+    obstacle_m: FloatArray,
+    obstacle_velocity_m_s: FloatArray,
+    obstacle_radius_m: FloatArray,
+    path_unit: FloatArray,
+    params: SchemaParams,
+    margin_m: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Dodge moving obstacles (spec §7.4, reconstructed), summed over obstacles.
+
+    Args:
+        position_m, velocity_m_s, radius_m: ``(N, 2)``, ``(N, 2)``, ``(N,)`` robots.
+        obstacle_m, obstacle_velocity_m_s, obstacle_radius_m: ``(N, Q, 2)``, ``(N, Q, 2)``, ``(N, Q)``
+            moving obstacles as each robot sees them (other robots included; pad with far-away
+            entries of radius 0 to mask).
+        path_unit: ``(N, 2)`` follow-path directions, for the head-on tie-break.
+        margin_m: ``(N,)`` safety margin, used by ``repel_zone``.
+
+    Returns:
+        ``(N, 2)`` summed dodge vectors and ``(N,)`` the time to the most urgent predicted
+        collision, s (``inf`` if none).
+    """
+    p = position_m[:, None, :]
+    r = obstacle_m - p
+    w = obstacle_velocity_m_s - velocity_m_s[:, None, :]
+    w2 = (w * w).sum(axis=-1)
+    t_star = -(r * w).sum(axis=-1) / np.where(w2 > 1e-9, w2, 1.0)
+    closest = r + w * t_star[..., None]
+    d_star = np.hypot(closest[..., 0], closest[..., 1])
+    zone = radius_m[:, None] + obstacle_radius_m + params.dodge_margin_m
+    dist = np.hypot(r[..., 0], r[..., 1])
+    active = (
+        (dist <= params.dodge_range_m)
+        & (w2 > 1e-9)
+        & (t_star > 0)
+        & (t_star <= params.horizon_s)
+        & (d_star <= zone)
+    )
+    urgency = np.clip((params.horizon_s - t_star) / (params.horizon_s - params.min_time_s), 0.0, 1.0)
+    magnitude = np.where(active, params.dodge_gain * np.where(t_star < params.min_time_s, 1.0, urgency), 0.0)
+    if params.dodge_mode == "sidestep":
+        vo_unit, vo_norm = _unit(obstacle_velocity_m_s)
+        # A still obstacle approached by the robot: step sideways from the relative motion instead.
+        rel_unit, _ = _unit(w)
+        base = np.where((vo_norm > 1e-6)[..., None], vo_unit, rel_unit)
+        n = np.stack([-base[..., 1], base[..., 0]], axis=-1)
+        offset = (n * -r).sum(axis=-1)  # n · (p - o)
+        toward_path = (n * path_unit[:, None, :]).sum(axis=-1)
+        sign = np.where(np.abs(offset) < _HEAD_ON_M, np.where(toward_path >= 0, 1.0, -1.0), np.sign(offset))
+        vec = (magnitude * sign)[..., None] * n
+    else:
+        centre = p + velocity_m_s[:, None, :] * np.maximum(t_star, 0.0)[..., None]
+        away_unit, away_norm = _unit(p - centre)
+        surface_dist = away_norm - zone
+        S = params.influence_m
+        s = margin_m[:, None]
+        rep = np.where(
+            surface_dist > S,
+            0.0,
+            np.where(surface_dist > s, (S - surface_dist) / np.maximum(S - s, 1e-12), _INSIDE_MARGIN_FACTOR),
+        )
+        vec = (np.where(active, params.dodge_gain * rep, 0.0))[..., None] * away_unit
+    out: FloatArray = vec.sum(axis=1)
+    soonest: FloatArray = np.where(active, t_star, np.inf).min(axis=1, initial=np.inf)
+    return out, soonest

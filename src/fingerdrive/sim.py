@@ -1,0 +1,431 @@
+"""The simulator: a fleet of robots in a world, stepped in integer ticks of 5 ms (200 Hz).
+
+Each tick the tracker turns every robot's route and surroundings into reference wheel speeds; then
+either the wheel PD drives the Table I dynamics (``dynamic``, the paper's Figure 10) or the speeds are
+applied directly (``kinematic``, Figure 9). Robots, obstacles and the tracker all live in arrays, so a
+tick is the same few dozen vectorised operations for any fleet size. Time is ``tick * dt_s``; the only
+randomness (optional position noise) comes from the seeded generator, so a seed gives a bit-identical run.
+
+:class:`Simulator` runs as fast as it can (tests, batch work); :func:`run_realtime` paces it against the
+wall clock with a fixed-step accumulator and counts deadline misses.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _check
+from ._check import FloatArray
+from .dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, pd_torques, speed_governor
+from .errors import ParameterError, PathError
+from .motor_schemas import SchemaParams
+from .plan import Plan, PlanParams, plan_route
+from .robot import RobotArrays, RobotParams
+from .tracker import Status, Tracker, TrackerParams
+from .world import World
+
+__all__ = ["Event", "Mode", "RealtimeStats", "Simulator", "run_realtime"]
+
+Mode = Literal["dynamic", "kinematic"]
+
+# A robot is never its own obstacle: its own entry in the moving-disc table is parked this far away, m.
+_FAR_M = 1e9
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened: ``kind`` is one of ``route``, ``goal_reached``, ``blocked``,
+    ``goal_in_obstacle``, ``collision``, ``left_workspace``, ``stop``."""
+
+    tick: int
+    time_s: float
+    robot: str | None
+    kind: str
+    detail: str = ""
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "tick": self.tick,
+            "time_s": self.time_s,
+            "robot": self.robot,
+            "kind": self.kind,
+            "detail": self.detail,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class StepResult:
+    """The commands and measurements of one tick, one entry per robot."""
+
+    tick: int
+    v_right_ref_m_s: FloatArray
+    v_left_ref_m_s: FloatArray
+    torque_right_n_m: FloatArray
+    torque_left_n_m: FloatArray
+    status: NDArray[np.int8]
+    residual_m: FloatArray
+    events: list[Event]
+
+
+@dataclass(eq=False)
+class Simulator:
+    """A world, its robots and their controllers.
+
+    Args:
+        world: Workspace and obstacles.
+        mode: ``dynamic`` (PD and Table I dynamics) or ``kinematic`` (wheel speeds applied directly).
+        tracker, schemas, controller, planning: Parameters of each stage.
+        seed: Seed of the generator behind ``position_noise_m``.
+        position_noise_m: Standard deviation of Gaussian noise on the positions the tracker sees, m.
+    """
+
+    world: World
+    mode: Mode = "dynamic"
+    tracker_params: TrackerParams = field(default_factory=TrackerParams)
+    schemas: SchemaParams = field(default_factory=SchemaParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    planning: PlanParams = field(default_factory=PlanParams)
+    seed: int = 0
+    position_noise_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check.one_of("mode", self.mode, ("dynamic", "kinematic"))
+        _check.non_negative("position_noise_m", self.position_noise_m, "m")
+        self.rng = np.random.default_rng(self.seed)
+        self.tick_count = 0
+        self.ids: list[str] = []
+        self.robot_params: list[RobotParams] = []
+        self.robots = RobotArrays.stack([])
+        self.plant = PlantState.at_rest(np.zeros((0, 3)))
+        self.tracker = Tracker(0, self.tracker_params, self.schemas)
+        self.ref_angle_rad = np.zeros((0, 2))
+        self.prev_rate_error = np.zeros((0, 2))
+        self.plans: dict[str, Plan] = {}
+        self.events: list[Event] = []
+        self._contact = np.zeros((0, 0), dtype=bool)
+        self._outside = np.zeros(0, dtype=bool)
+
+    @property
+    def dt_s(self) -> float:
+        return self.tracker_params.dt_s
+
+    @property
+    def time_s(self) -> float:
+        return self.tick_count * self.dt_s
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    def index(self, robot_id: str) -> int:
+        try:
+            return self.ids.index(robot_id)
+        except ValueError:
+            raise PathError(f"no robot {robot_id!r}; robots: {', '.join(self.ids) or 'none'}") from None
+
+    def _event(self, robot: int | None, kind: str, detail: str = "") -> Event:
+        e = Event(self.tick_count, self.time_s, None if robot is None else self.ids[robot], kind, detail)
+        self.events.append(e)
+        return e
+
+    def add_robot(self, robot_id: str, params: RobotParams, pose: tuple[float, float, float]) -> int:
+        """Place a robot at rest at ``pose`` (``x_m, y_m, heading_rad``); returns its index.
+
+        Raises:
+            ParameterError: a duplicate id, a pose outside the workspace or overlapping a static
+                obstacle or another robot.
+        """
+        if robot_id in self.ids:
+            raise ParameterError(f"robot id {robot_id!r} is already in use")
+        x, y, psi = (_check.finite(n, v) for n, v in zip(("x_m", "y_m", "heading_rad"), pose, strict=True))
+        xy = np.array([[x, y]])
+        clearance = float(self.world.static_clearance(xy)[0])
+        if clearance < params.radius_m:
+            raise ParameterError(
+                f"robot {robot_id!r} at ({x:.3f}, {y:.3f}) m overlaps an obstacle or the workspace edge "
+                f"(clearance {clearance:.3f} m < radius {params.radius_m} m)"
+            )
+        if self.n:
+            gaps = np.hypot(self.plant.x_m - x, self.plant.y_m - y) - self.robots.radius_m - params.radius_m
+            if (gaps < 0).any():
+                other = self.ids[int(np.argmin(gaps))]
+                raise ParameterError(f"robot {robot_id!r} at ({x:.3f}, {y:.3f}) m overlaps robot {other!r}")
+        self.ids.append(robot_id)
+        self.robot_params.append(params)
+        self.robots = RobotArrays.stack(self.robot_params)
+        self.plant.append(PlantState.at_rest([[x, y, psi]]))
+        self.tracker.grow(1)
+        self.ref_angle_rad = np.vstack([self.ref_angle_rad, np.zeros((1, 2))])
+        self.prev_rate_error = np.vstack([self.prev_rate_error, np.zeros((1, 2))])
+        n = self.n
+        contact = np.zeros((n, n), dtype=bool)
+        contact[: n - 1, : n - 1] = self._contact[: n - 1, : n - 1] if self._contact.size else False
+        self._contact = contact
+        self._outside = np.append(self._outside, False)
+        return n - 1
+
+    def remove_robot(self, robot_id: str) -> None:
+        i = self.index(robot_id)
+        keep = np.ones(self.n, dtype=bool)
+        keep[i] = False
+        del self.ids[i]
+        del self.robot_params[i]
+        self.plans.pop(robot_id, None)
+        self.robots = RobotArrays.stack(self.robot_params)
+        self.plant.select(keep)
+        self.tracker.remove(keep)
+        self.ref_angle_rad = self.ref_angle_rad[keep]
+        self.prev_rate_error = self.prev_rate_error[keep]
+        self._contact = self._contact[np.ix_(keep, keep)]
+        self._outside = self._outside[keep]
+
+    def pose(self, robot_id: str) -> tuple[float, float, float]:
+        i = self.index(robot_id)
+        return float(self.plant.x_m[i]), float(self.plant.y_m[i]), float(self.plant.heading_rad[i])
+
+    def drive(self, robot_id: str, route_m: object, *, tolerance_m: float | None = None) -> Plan:
+        """Plan ``route_m`` (``(N, 2)`` workspace points as drawn) from the robot's pose and start it.
+
+        Raises:
+            StrokeError, ParameterError: as :func:`plan.plan_route`.
+        """
+        i = self.index(robot_id)
+        plan = plan_route(
+            route_m,
+            self.robot_params[i],
+            self.planning,
+            tolerance_m=tolerance_m if tolerance_m is not None else self.planning.tolerance_m or 0.375,
+            start_pose=self.pose(robot_id),
+        )
+        self.follow(robot_id, plan)
+        return plan
+
+    def follow(self, robot_id: str, plan: Plan) -> None:
+        """Start the robot on an already planned path."""
+        i = self.index(robot_id)
+        self.plans[robot_id] = plan
+        self.tracker.assign(
+            i, plan.segments_m, np.array([self.plant.x_m[i], self.plant.y_m[i]]), self.plant.heading_rad[i]
+        )
+        goal = plan.waypoints_m[-1:]
+        clearance = float(self.world.static_clearance(goal)[0])
+        self._event(i, "route", f"{plan.segments_m.shape[0]} segments, {plan.length_m:.2f} m")
+        if clearance < self.robot_params[i].radius_m:
+            self._event(
+                i,
+                "goal_in_obstacle",
+                f"goal ({goal[0, 0]:.2f}, {goal[0, 1]:.2f}) m has clearance {clearance:.2f} m, less than the "
+                "robot's radius; the robot will stop when blocked",
+            )
+
+    def stop_all(self) -> None:
+        """Emergency stop: every robot drops its route and is commanded to rest."""
+        self.tracker.stop()
+        self._event(None, "stop", "all robots")
+
+    def _moving_discs(self, pos: FloatArray, vel: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Moving obstacles and the other robots as each robot sees them: ``(n, Q + n, ...)``."""
+        n = self.n
+        mo_p, mo_v, mo_r = self.world.moving_state(self.time_s)
+        q = mo_p.shape[0]
+        discs_p = np.empty((n, q + n, 2))
+        discs_v = np.empty((n, q + n, 2))
+        discs_r = np.empty((n, q + n))
+        discs_p[:, :q], discs_v[:, :q], discs_r[:, :q] = mo_p[None], mo_v[None], mo_r[None]
+        discs_p[:, q:], discs_v[:, q:], discs_r[:, q:] = pos[None], vel[None], self.robots.radius_m[None]
+        eye = np.arange(n)
+        discs_p[eye, q + eye] = _FAR_M
+        discs_v[eye, q + eye] = 0.0
+        discs_r[eye, q + eye] = 0.0
+        return discs_p, discs_v, discs_r
+
+    def step(self) -> StepResult:
+        """Advance one tick."""
+        dt = self.dt_s
+        plant = self.plant
+        pos = plant.positions_m()
+        heading = plant.heading_rad
+        vel = plant.speed_m_s[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
+        seen = (
+            pos + self.rng.normal(0.0, self.position_noise_m, pos.shape) if self.position_noise_m > 0 else pos
+        )
+        surface, dist = self.world.static_surfaces(seen)
+        discs_p, discs_v, discs_r = self._moving_discs(pos, vel)
+        before = self.tracker.status.copy()
+        result = self.tracker.tick(
+            seen,
+            heading,
+            vel,
+            self.robots,
+            static_surface_m=surface,
+            static_distance_m=dist,
+            static_influence_m=self.world.static_influence(
+                self.schemas.influence_m, self.schemas.wall_influence_m, self.schemas.map_influence_m
+            ),
+            static_swirl=self.world.static_is_object(),
+            moving_m=discs_p,
+            moving_velocity_m_s=discs_v,
+            moving_radius_m=discs_r,
+        )
+        events: list[Event] = []
+        for i in np.flatnonzero(result.status != before):
+            s = Status(int(result.status[i]))
+            if s in (Status.GOAL_REACHED, Status.BLOCKED):
+                events.append(self._event(int(i), s.name.lower()))
+        vr, vl = result.v_right_m_s, result.v_left_m_s
+        if self.mode == "kinematic":
+            kinematic_step(plant, vr, vl, dt, self.robots)
+            tau_r = np.zeros(self.n)
+            tau_l = np.zeros(self.n)
+        else:
+            tau_r, tau_l = self._pd(vr, vl, dt)
+            dynamic_step(plant, tau_r, tau_l, dt, self.robots, self.controller)
+        self.tick_count += 1
+        events += self._contacts()
+        return StepResult(self.tick_count, vr, vl, tau_r, tau_l, result.status, result.residual_m, events)
+
+    def _pd(self, vr: FloatArray, vl: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
+        r = self.robots.wheel_radius_m
+        ref_rate = np.column_stack([vr, vl]) / r[:, None]
+        angle = np.column_stack([self.plant.wheel_right_rad, self.plant.wheel_left_rad])
+        half = 0.5 * self.robots.track_m * self.plant.yaw_rate_rad_s
+        rate = np.column_stack([self.plant.speed_m_s + half, self.plant.speed_m_s - half]) / r[:, None]
+        # The reference angle integrates the reference speed; anti-windup drags it within max_lag.
+        lag = self.controller.max_lag_rad
+        self.ref_angle_rad = np.clip(self.ref_angle_rad + ref_rate * dt, angle - lag, angle + lag)
+        tau = pd_torques(
+            self.ref_angle_rad,
+            ref_rate,
+            angle,
+            rate,
+            self.prev_rate_error,
+            dt,
+            self.controller,
+            self.robots.max_torque_n_m[:, None],
+        )
+        tau = speed_governor(
+            tau,
+            rate,
+            (self.robots.max_wheel_speed_m_s / r)[:, None],
+            self.robots,
+            self.robots.max_torque_n_m[:, None],
+        )
+        self.prev_rate_error = ref_rate - rate
+        return tau[:, 0].copy(), tau[:, 1].copy()
+
+    def _contacts(self) -> list[Event]:
+        """Collision and workspace events, reported when a contact begins."""
+        events: list[Event] = []
+        n = self.n
+        if n == 0:
+            return events
+        pos = self.plant.positions_m()
+        radius = self.robots.radius_m
+        _, dist = self.world.static_surfaces(pos)
+        mo_p, _, mo_r = self.world.moving_state(self.time_s)
+        q = mo_p.shape[0]
+        # Columns: static obstacles (without the wall), moving obstacles, robots.
+        static_hit = dist[:, :-1] < radius[:, None]
+        moving_hit = (
+            np.hypot(*(pos[:, None, :] - mo_p[None]).transpose(2, 0, 1)) < radius[:, None] + mo_r[None]
+            if q
+            else np.zeros((n, 0), bool)
+        )
+        gap = np.hypot(*(pos[:, None, :] - pos[None]).transpose(2, 0, 1)) - radius[:, None] - radius[None]
+        robot_hit = gap < 0
+        np.fill_diagonal(robot_hit, False)
+        hits = np.concatenate([static_hit, moving_hit, robot_hit], axis=1)
+        if self._contact.shape != hits.shape:
+            self._contact = np.zeros_like(hits)
+        new = hits & ~self._contact
+        self._contact = hits
+        n_static = static_hit.shape[1]
+        for i, j in zip(*np.nonzero(new), strict=True):
+            if j < n_static:
+                what = f"static obstacle {j}"
+            elif j < n_static + q:
+                what = f"moving obstacle {j - n_static}"
+            else:
+                other = j - n_static - q
+                if other < i:
+                    continue  # reported once per pair
+                what = f"robot {self.ids[other]}"
+            events.append(self._event(int(i), "collision", what))
+        outside = dist[:, -1] < radius
+        for i in np.flatnonzero(outside & ~self._outside):
+            events.append(self._event(int(i), "left_workspace", f"clearance to the edge {dist[i, -1]:.3f} m"))
+        self._outside = outside
+        return events
+
+    def run(self, duration_s: float, on_step: Callable[[Simulator, StepResult], None] | None = None) -> None:
+        """Step for ``duration_s`` of simulated time, as fast as possible."""
+        _check.non_negative("duration_s", duration_s, "s")
+        for _ in range(round(duration_s / self.dt_s)):
+            result = self.step()
+            if on_step is not None:
+                on_step(self, result)
+
+
+@dataclass(frozen=True)
+class RealtimeStats:
+    """How a real-time run kept up: ticks run, ticks that ended after their deadline, the worst lateness."""
+
+    ticks: int
+    deadline_misses: int
+    worst_late_s: float
+    busy_s: float
+    wall_s: float
+
+    @property
+    def cpu_share(self) -> float:
+        """Fraction of the wall-clock time spent computing ticks."""
+        return self.busy_s / self.wall_s if self.wall_s > 0 else math.nan
+
+
+def run_realtime(
+    sim: Simulator,
+    duration_s: float,
+    *,
+    on_step: Callable[[Simulator, StepResult], None] | None = None,
+    clock: Callable[[], float] = time.perf_counter,
+    sleep: Callable[[float], None] = time.sleep,
+    max_catch_up_ticks: int = 20,
+) -> RealtimeStats:
+    """Run ``sim`` paced to the wall clock: tick ``i`` is due at ``start + i dt`` and missed if it ends
+    after ``start + (i + 1) dt``. A run that falls more than ``max_catch_up_ticks`` behind drops the
+    backlog (counted as misses) instead of racing to catch up."""
+    dt = sim.dt_s
+    ticks = round(duration_s / dt)
+    origin = start = clock()
+    misses = 0
+    worst = 0.0
+    busy = 0.0
+    i = 0
+    while i < ticks:
+        due = start + i * dt
+        now = clock()
+        if now < due:
+            sleep(due - now)
+        t0 = clock()
+        result = sim.step()
+        if on_step is not None:
+            on_step(sim, result)
+        t1 = clock()
+        busy += t1 - t0
+        late = t1 - (start + (i + 1) * dt)
+        if late > 0:
+            misses += 1
+            worst = max(worst, late)
+        i += 1
+        behind = int((t1 - start) / dt) - i
+        if behind > max_catch_up_ticks:
+            misses += behind
+            start += behind * dt
+    return RealtimeStats(ticks, misses, worst, busy, clock() - origin)

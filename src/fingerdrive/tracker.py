@@ -1,0 +1,526 @@
+"""The on-line trajectory of the paper (Sec. III.B–D, spec §1, §5–§8), for a whole fleet each tick.
+
+Per robot and per 5 ms tick:
+
+1. advance ``t`` by the distance actually travelled along the previous tangent (RK4, eq. 5), crossing
+   segment ends;
+2. rewrite one control point of the current segment so the curve passes through the robot at ``t``
+   (eq. 7, all four cases), then restore the joint with the next segment (``propagate_joints``);
+3. the direction vector ``p'(t)`` (eq. 6), summed with the avoid and dodge schemas;
+4. the heading error to that direction gives the wheel pair of eq. (8), scaled by the centrifugal
+   bound of eqs. (9)–(10) (and, beyond the paper, slowed to stop at the goal).
+
+:class:`Tracker` keeps every per-robot quantity in one array (struct of arrays): a tick costs the same
+number of vectorised operations for one robot or ten thousand. Routes arrive rarely and are copied in
+by :meth:`Tracker.assign`. Outcomes are :class:`Status` values, never exceptions.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _check
+from ._check import FloatArray
+from .arclength import S_MIN_M, advance, partial_length, segment_lengths
+from .bezier import derivative, evaluate, second_derivative
+from .errors import PathError
+from .motor_schemas import SchemaParams, avoid, dodge
+from .profile import CentrifugalMode, centrifugal_limit, eq8_wheel_speeds
+from .robot import Robots
+
+__all__ = ["DsSource", "Status", "TickResult", "Tracker", "TrackerParams", "bernstein", "rewrite_through"]
+
+DsSource = Literal["displacement", "commanded"]
+
+
+class Status(enum.IntEnum):
+    """What a robot is doing; reported every tick."""
+
+    IDLE = 0
+    FOLLOWING = 1
+    AVOIDING = 2
+    BLOCKED = 3
+    GOAL_REACHED = 4
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrackerParams:
+    """Parameters of the on-line loop.
+
+    Attributes:
+        dt_s: Control period, s (the paper's 200 Hz).
+        heading_time_s: ``Δt`` of eq. (8), the time in which the heading error is to be turned, s.
+            ``None``: the control period (the paper's literal reading, spec §8.1); 0.05–0.3 s softens it.
+        centrifugal: ``three_point`` (eqs. 9–10, the paper's) or ``closed_form`` (``v |ω| <= a_max``).
+        propagate_joints: After eq. (7) moves ``P2`` or ``P3``, restore G1 (and C0) with the next
+            segment (spec §6.3). ``False`` is the paper's one-point-per-step mode.
+        ds_source: What advances ``t``: the robot's ``displacement`` along the previous tangent
+            (default, spec §5.3) or the ``commanded`` distance ``V_f Δt``.
+        goal_radius_m: The goal counts as reached within this distance of the final waypoint, m (the
+            end of the parameter, ``t = 1`` on the last segment, also counts).
+        goal_decel_m_s2: Beyond the paper: cap the speed at ``sqrt(2 a s_left)`` to stop at the goal,
+            m/s². ``None``: no slow-down (the paper's behaviour; the robot brakes only at the goal).
+        goal_tolerance_m: A robot whose path ends farther than this from its original goal (an
+            obstacle kept it away) ends ``BLOCKED``, not ``GOAL_REACHED``, m.
+        obstacle_brake_m_s2: Beyond the paper: cap the speed towards each obstacle in range so the robot
+            could still stop, at this deceleration, before the safety margin, m/s²: that speed takes
+            the place of ``V_max`` in eq. (8). ``None``: the paper's full speed.
+        creep_speed_m_s: The lowest such limit, so a robot at the margin can still turn away, m/s.
+        blocked_after_s: A robot avoiding obstacles that in this long gets less than
+            ``blocked_progress_m`` closer to the end of its current segment (and stays on it) is
+            ``BLOCKED`` and stops, s.
+        blocked_progress_m: See ``blocked_after_s``, m.
+    """
+
+    dt_s: float = 0.005
+    heading_time_s: float | None = None
+    centrifugal: CentrifugalMode = "three_point"
+    propagate_joints: bool = True
+    ds_source: DsSource = "displacement"
+    goal_radius_m: float = 0.02
+    goal_decel_m_s2: float | None = 2.0
+    goal_tolerance_m: float = 0.3
+    obstacle_brake_m_s2: float | None = 1.0
+    creep_speed_m_s: float = 0.2
+    blocked_after_s: float = 3.0
+    blocked_progress_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        _check.positive("dt_s", self.dt_s, "s")
+        if self.heading_time_s is not None:
+            _check.positive("heading_time_s", self.heading_time_s, "s")
+        _check.one_of("centrifugal", self.centrifugal, ("three_point", "closed_form"))
+        _check.one_of("ds_source", self.ds_source, ("displacement", "commanded"))
+        _check.positive("goal_radius_m", self.goal_radius_m, "m")
+        if self.goal_decel_m_s2 is not None:
+            _check.positive("goal_decel_m_s2", self.goal_decel_m_s2, "m/s^2")
+        _check.positive("goal_tolerance_m", self.goal_tolerance_m, "m")
+        if self.obstacle_brake_m_s2 is not None:
+            _check.positive("obstacle_brake_m_s2", self.obstacle_brake_m_s2, "m/s^2")
+        _check.positive("creep_speed_m_s", self.creep_speed_m_s, "m/s")
+        _check.positive("blocked_after_s", self.blocked_after_s, "s")
+        _check.non_negative("blocked_progress_m", self.blocked_progress_m, "m")
+
+
+def bernstein(t: FloatArray) -> FloatArray:
+    """The cubic Bernstein weights ``(..., 4)`` at ``t``."""
+    u = 1.0 - t
+    out: FloatArray = np.stack([u**3, 3.0 * t * u**2, 3.0 * t**2 * u, t**3], axis=-1)
+    return out
+
+
+def rewrite_through(
+    segments: FloatArray, t: FloatArray, point_m: FloatArray
+) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Eq. (7): move one control point of each segment ``(n, 4, 2)`` so that ``p(t) = point``.
+
+    The point moved is the one with the largest Bernstein weight at ``t`` — ``P0`` for ``t <= 0.25``,
+    ``P1`` up to 0.5, ``P2`` up to 0.75, ``P3`` above (spec §6.2) — which moves it least:
+    ``ΔP_j = (P - p(t)) / B_j(t)`` with ``B_j >= 0.375``. Returns the new segments and ``j``.
+    """
+    w = bernstein(t)
+    j = np.where(t <= 0.25, 0, np.where(t <= 0.5, 1, np.where(t <= 0.75, 2, 3))).astype(np.intp)
+    current = np.einsum("nj,njd->nd", w, segments)
+    rows = np.arange(segments.shape[0])
+    out = segments.copy()
+    out[rows, j] += (point_m - current) / w[rows, j][:, None]
+    return out, j
+
+
+def _stopping_speed(
+    position_m: FloatArray,
+    heading_unit: FloatArray,
+    surface_m: FloatArray,
+    distance_m: FloatArray,
+    margin_m: FloatArray,
+    decel_m_s2: float,
+    influence_m: object,
+) -> FloatArray:
+    """The largest forward speed from which each robot could stop before the safety margin of every
+    obstacle in range (``d <= influence_m``) it is heading towards: ``v cos(angle) <= sqrt(2 a (d - s))``,
+    m/s."""
+    away = position_m[:, None, :] - surface_m
+    norm = np.hypot(away[..., 0], away[..., 1])
+    unit = away / np.where(norm > 0, norm, 1.0)[..., None]
+    unit = np.where((distance_m < 0)[..., None], -unit, unit)
+    closing = -(unit * heading_unit[:, None, :]).sum(axis=-1)
+    room = np.maximum(distance_m - margin_m[:, None], 0.0)
+    in_range = (closing > 1e-3) & (distance_m <= np.asarray(influence_m, dtype=np.float64))
+    cap = np.where(in_range, np.sqrt(2.0 * decel_m_s2 * room) / np.maximum(closing, 1e-3), np.inf)
+    out: FloatArray = cap.min(axis=1, initial=np.inf)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class TickResult:
+    """What the tracker commands for every robot this tick.
+
+    Attributes:
+        v_right_m_s, v_left_m_s: Reference wheel rim speeds, m/s.
+        status: ``Status`` per robot.
+        heading_goal_rad: ``ψ_d``, the direction of the combined schema vector, rad.
+        residual_m: ``|p(t) - robot|`` after eq. (7) (0 for robots without a route), m.
+        changed: Robots whose route ended, blocked or started this tick (for events).
+    """
+
+    v_right_m_s: FloatArray
+    v_left_m_s: FloatArray
+    status: NDArray[np.int8]
+    heading_goal_rad: FloatArray
+    residual_m: FloatArray
+    changed: NDArray[np.intp]
+
+
+class Tracker:
+    """Tracker state of ``n`` robots (struct of arrays) and the tick that updates it.
+
+    ``segments[r, :n_segments[r]]`` is robot ``r``'s current (on-line modified) curve and ``original``
+    the one it was given (Figure 11 shows both).
+    """
+
+    def __init__(
+        self, n: int, params: TrackerParams | None = None, schemas: SchemaParams | None = None
+    ) -> None:
+        self.params = params or TrackerParams()
+        self.schemas = schemas or SchemaParams()
+        self.n = 0
+        self.capacity_segments = 1
+        self.segments = np.zeros((0, 1, 4, 2))
+        self.original = np.zeros((0, 1, 4, 2))
+        self.suffix_m = np.zeros((0, 2))
+        self.n_segments = np.zeros(0, dtype=np.intp)
+        self.k = np.zeros(0, dtype=np.intp)
+        self.t = np.zeros(0)
+        self.status = np.zeros(0, dtype=np.int8)
+        self.prev_position_m = np.zeros((0, 2))
+        self.prev_unit = np.zeros((0, 2))
+        self.heading_goal_rad = np.zeros(0)
+        self.progress_m = np.zeros(0)
+        self.window_start_m = np.zeros(0)
+        self.window_ticks = np.zeros(0, dtype=np.int64)
+        self.window_k = np.zeros(0, dtype=np.intp)
+        self.commanded_m = np.zeros(0)
+        self.grow(n)
+
+    def grow(self, extra: int) -> None:
+        """Add ``extra`` idle robots."""
+        n = self.n + extra
+        pad = ((0, extra),)
+
+        def more(a: np.ndarray, fill: float = 0.0) -> np.ndarray:
+            return np.pad(a, pad + ((0, 0),) * (a.ndim - 1), constant_values=fill)
+
+        self.segments, self.original, self.suffix_m = (
+            more(self.segments),
+            more(self.original),
+            more(self.suffix_m),
+        )
+        self.n_segments, self.k, self.t = more(self.n_segments), more(self.k), more(self.t)
+        self.status = more(self.status, float(Status.IDLE))
+        self.prev_position_m, self.prev_unit = more(self.prev_position_m), more(self.prev_unit)
+        self.heading_goal_rad, self.progress_m = more(self.heading_goal_rad), more(self.progress_m)
+        self.window_start_m, self.window_ticks = more(self.window_start_m), more(self.window_ticks)
+        self.window_k = more(self.window_k)
+        self.commanded_m = more(self.commanded_m)
+        self.n = n
+
+    def remove(self, keep: NDArray[np.bool_]) -> None:
+        """Keep only the robots where ``keep`` is true."""
+        for name in [
+            "segments",
+            "original",
+            "suffix_m",
+            "n_segments",
+            "k",
+            "t",
+            "status",
+            "prev_position_m",
+            "prev_unit",
+            "heading_goal_rad",
+            "progress_m",
+            "window_start_m",
+            "window_ticks",
+            "window_k",
+            "commanded_m",
+        ]:
+            setattr(self, name, getattr(self, name)[keep])
+        self.n = int(np.count_nonzero(keep))
+
+    def assign(self, robot: int, segments: FloatArray, position_m: FloatArray, heading_rad: float) -> None:
+        """Give robot ``robot`` the path ``segments`` ``(K, 4, 2)`` to drive from ``position_m``."""
+        seg = np.asarray(segments, dtype=np.float64)
+        if seg.ndim != 3 or seg.shape[1:] != (4, 2) or seg.shape[0] < 1 or not np.isfinite(seg).all():
+            raise PathError(f"segments must be a finite (K, 4, 2) array with K >= 1, got shape {seg.shape}")
+        if not 0 <= robot < self.n:
+            raise PathError(f"robot index {robot} out of range for {self.n} robots")
+        K = seg.shape[0]
+        if self.capacity_segments < K:
+            extra = K - self.capacity_segments
+            self.segments = np.pad(self.segments, ((0, 0), (0, extra), (0, 0), (0, 0)))
+            self.original = np.pad(self.original, ((0, 0), (0, extra), (0, 0), (0, 0)))
+            self.suffix_m = np.pad(self.suffix_m, ((0, 0), (0, extra)))
+            self.capacity_segments = K
+        self.segments[robot] = 0.0
+        self.segments[robot, :K] = seg
+        self.original[robot] = self.segments[robot]
+        lengths = segment_lengths(seg)
+        self.suffix_m[robot] = 0.0
+        self.suffix_m[robot, : K + 1] = np.concatenate([np.cumsum(lengths[::-1])[::-1], [0.0]])
+        self.n_segments[robot] = K
+        self.k[robot] = 0
+        self.t[robot] = 0.0
+        self.status[robot] = Status.FOLLOWING
+        self.prev_position_m[robot] = position_m
+        tangent = derivative(seg, 0, 0.0)
+        norm = math.hypot(*tangent)
+        self.prev_unit[robot] = (
+            tangent / norm if norm > S_MIN_M else (math.cos(heading_rad), math.sin(heading_rad))
+        )
+        self.heading_goal_rad[robot] = heading_rad
+        self.progress_m[robot] = 0.0
+        self.window_start_m[robot] = math.dist(seg[0, 3], position_m)
+        self.window_k[robot] = 0
+        self.window_ticks[robot] = 0
+        self.commanded_m[robot] = 0.0
+
+    def stop(self, robots: NDArray[np.intp] | None = None) -> None:
+        """Drop the routes of ``robots`` (all if ``None``): they become idle and are commanded to rest."""
+        idx = np.arange(self.n) if robots is None else np.asarray(robots, dtype=np.intp)
+        self.status[idx] = Status.IDLE
+
+    def goal_m(self) -> FloatArray:
+        """The final waypoint of each robot's original path, ``(n, 2)`` (zeros for robots without one)."""
+        last = np.maximum(self.n_segments - 1, 0)
+        out: FloatArray = self.original[np.arange(self.n), last, 3]
+        return out
+
+    def tick(
+        self,
+        position_m: FloatArray,
+        heading_rad: FloatArray,
+        velocity_m_s: FloatArray,
+        robots: Robots,
+        *,
+        static_surface_m: FloatArray,
+        static_distance_m: FloatArray,
+        static_influence_m: FloatArray,
+        static_swirl: NDArray[np.bool_] | None = None,
+        moving_m: FloatArray,
+        moving_velocity_m_s: FloatArray,
+        moving_radius_m: FloatArray,
+    ) -> TickResult:
+        """One control tick for every robot.
+
+        Args:
+            position_m, heading_rad, velocity_m_s: ``(n, 2)``, ``(n,)``, ``(n, 2)`` measured state.
+            robots: Parameters, shared or per robot.
+            static_surface_m, static_distance_m, static_influence_m: ``(n, M, 2)``, ``(n, M)``, ``(M,)``
+                static obstacles as :meth:`World.static_surfaces` gives them.
+            static_swirl: ``(M,)`` which of them the swirl goes round (``World.static_is_object``).
+            moving_m, moving_velocity_m_s, moving_radius_m: ``(n, Q, 2)``, ``(n, Q, 2)``, ``(n, Q)``
+                moving discs as each robot sees them (other robots included, itself excluded).
+        """
+        p = self.params
+        n = self.n
+        cap = self.capacity_segments
+        radius = np.broadcast_to(np.asarray(robots.body_length_m, dtype=np.float64) * 0.5, (n,))
+        vmax = np.broadcast_to(np.asarray(robots.max_wheel_speed_m_s, dtype=np.float64), (n,))
+        track = np.broadcast_to(np.asarray(robots.track_m, dtype=np.float64), (n,))
+        amax = np.broadcast_to(np.asarray(robots.max_lateral_accel_m_s2, dtype=np.float64), (n,))
+        vr = np.zeros(n)
+        vl = np.zeros(n)
+        residual = np.zeros(n)
+        changed: list[NDArray[np.intp]] = []
+        live = np.flatnonzero((self.status == Status.FOLLOWING) | (self.status == Status.AVOIDING))
+        if live.size == 0:
+            return TickResult(
+                vr, vl, self.status.copy(), self.heading_goal_rad.copy(), residual, np.zeros(0, np.intp)
+            )
+
+        pos = position_m[live]
+        # 1. Distance advanced along the previous tangent (spec §5.3), then RK4 in distance (eq. 5).
+        if p.ds_source == "displacement":
+            ds = np.maximum(((pos - self.prev_position_m[live]) * self.prev_unit[live]).sum(axis=1), 0.0)
+        else:
+            ds = self.commanded_m[live]
+        flat = self.segments.reshape(-1, 4, 2)
+        gk = live * cap + self.k[live]
+        last = live * cap + self.n_segments[live] - 1
+        gk, t, at_end = advance(flat, gk, self.t[live], ds, last)
+        self.k[live] = gk - live * cap
+        self.t[live] = t
+        self.progress_m[live] += ds
+
+        # 2. Eq. (7): the curve is made to pass through the robot at t, then the joint is restored.
+        seg, moved = rewrite_through(flat[gk], t, pos)
+        flat[gk] = seg
+        residual[live] = np.hypot(*(evaluate(seg, np.arange(live.size), t) - pos).T)
+        if p.propagate_joints:
+            has_next = gk < last
+            fix = np.flatnonzero(has_next & (moved >= 2))
+            if fix.size:
+                nxt = gk[fix] + 1
+                p2, p3 = seg[fix, 2], seg[fix, 3]
+                handle = np.hypot(*(flat[nxt, 1] - flat[nxt, 0]).T)
+                out = p3 - p2
+                out_norm = np.hypot(*out.T)
+                ok = out_norm > S_MIN_M
+                direction = out / np.where(ok, out_norm, 1.0)[:, None]
+                flat[nxt[ok], 0] = p3[ok]
+                flat[nxt[ok], 1] = p3[ok] + handle[ok, None] * direction[ok]
+
+        # 3. Direction vector (eq. 6); where |p'| vanishes, p'' gives the direction (spec §5.2).
+        d1 = derivative(flat, gk, t)
+        speed = np.hypot(*d1.T)
+        cusp = speed < S_MIN_M
+        if cusp.any():
+            d1[cusp] = second_derivative(flat, gk[cusp], t[cusp])
+            speed[cusp] = np.hypot(*d1[cusp].T)
+        u_path = d1 / np.where(speed > 0, speed, 1.0)[:, None]
+
+        sch = self.schemas
+        margin = sch.margin_for(radius[live])
+        v_avoid, strongest = avoid(
+            pos,
+            static_surface_m[live],
+            static_distance_m[live],
+            influence_m=static_influence_m,
+            margin_m=margin,
+            gain=sch.obstacle_gain,
+            heading_unit=u_path if sch.swirl else None,
+            swirl_columns=static_swirl,
+        )
+        # Moving discs and other robots are obstacles too when close; dodge looks ahead in time.
+        if moving_m.shape[1]:
+            away = pos[:, None, :] - moving_m[live]
+            dist_c = np.hypot(away[..., 0], away[..., 1])
+            surface_dist = dist_c - moving_radius_m[live]
+            surface = (
+                moving_m[live]
+                + away / np.where(dist_c > 0, dist_c, 1.0)[..., None] * moving_radius_m[live][..., None]
+            )
+            v_near, strongest_m = avoid(
+                pos,
+                surface,
+                surface_dist,
+                influence_m=sch.influence_m,
+                margin_m=margin,
+                gain=sch.obstacle_gain,
+                heading_unit=u_path if sch.swirl else None,
+            )
+            v_dodge, soonest = dodge(
+                pos,
+                velocity_m_s[live],
+                radius[live],
+                moving_m[live],
+                moving_velocity_m_s[live],
+                moving_radius_m[live],
+                u_path,
+                sch,
+                margin,
+            )
+            v_avoid = v_avoid + v_near
+            strongest = np.maximum(strongest, strongest_m)
+        else:
+            v_dodge = np.zeros_like(pos)
+            soonest = np.full(live.size, np.inf)
+            surface = np.zeros((live.size, 0, 2))
+            surface_dist = np.zeros((live.size, 0))
+        combined = sch.path_gain * u_path + v_avoid + v_dodge
+        norm = np.hypot(*combined.T)
+        psi_d = np.where(norm > 1e-6, np.arctan2(combined[:, 1], combined[:, 0]), self.heading_goal_rad[live])
+        direction = np.stack([np.cos(psi_d), np.sin(psi_d)], axis=1)
+
+        # Beyond the paper: near obstacles, eq. (8)'s V_max becomes a speed from which the robot could
+        # still stop before the safety margin (never below a creep speed, so it can turn away).
+        speed_limit = vmax[live]
+        if p.obstacle_brake_m_s2 is not None:
+            heading_unit = np.column_stack([np.cos(heading_rad[live]), np.sin(heading_rad[live])])
+            stop = _stopping_speed(
+                pos,
+                heading_unit,
+                static_surface_m[live],
+                static_distance_m[live],
+                margin,
+                p.obstacle_brake_m_s2,
+                static_influence_m,
+            )
+            if moving_m.shape[1]:
+                stop = np.minimum(
+                    stop,
+                    _stopping_speed(
+                        pos,
+                        heading_unit,
+                        surface,
+                        surface_dist,
+                        margin,
+                        p.obstacle_brake_m_s2,
+                        sch.influence_m,
+                    ),
+                )
+            speed_limit = np.clip(stop, np.minimum(p.creep_speed_m_s, speed_limit), speed_limit)
+
+        # 4. Eq. (8) on the heading error, then the centrifugal bound (eqs. 9-10).
+        theta = (psi_d - heading_rad[live] + np.pi) % (2.0 * np.pi) - np.pi
+        rate = theta / (p.heading_time_s or p.dt_s)
+        r_ref, l_ref = eq8_wheel_speeds(rate, speed_limit, track[live])
+        r_ref, l_ref = centrifugal_limit(
+            r_ref,
+            l_ref,
+            p_prev=self.prev_position_m[live],
+            p_now=pos,
+            direction=direction,
+            dt_s=p.dt_s,
+            max_lateral_accel_m_s2=amax[live],
+            mode=p.centrifugal,
+            turn_rate_rad_s=rate,
+            max_wheel_speed_m_s=speed_limit,
+        )
+        if p.goal_decel_m_s2 is not None:
+            left = partial_length(flat, gk, t, np.ones(live.size)) + self.suffix_m[live, self.k[live] + 1]
+            cap_speed = np.sqrt(2.0 * p.goal_decel_m_s2 * np.maximum(left, 0.0))
+            vf = 0.5 * (r_ref + l_ref)
+            scale = np.where(vf > cap_speed, cap_speed / np.where(vf > 0, vf, 1.0), 1.0)
+            r_ref, l_ref = r_ref * scale, l_ref * scale
+
+        # Status: goal, blocked, avoiding, following.
+        goal = self.goal_m()[live]
+        to_goal = np.hypot(*(pos - goal).T)
+        on_last = gk == last
+        ended = at_end | (on_last & (to_goal < p.goal_radius_m))
+        reached = ended & (to_goal <= p.goal_tolerance_m)
+        avoiding = (strongest > 0) | np.isfinite(soonest)
+        self.window_ticks[live] += 1
+        window_full = self.window_ticks[live] * p.dt_s >= p.blocked_after_s
+        # Progress: nearer the end of the current segment, or on a later one.
+        to_next = np.hypot(*(pos - self.original[live, self.k[live], 3]).T)
+        gained = np.where(self.k[live] != self.window_k[live], np.inf, self.window_start_m[live] - to_next)
+        blocked = (ended & ~reached) | (avoiding & window_full & (gained < p.blocked_progress_m))
+        restart = live[window_full]
+        self.window_start_m[restart] = to_next[window_full]
+        self.window_k[restart] = self.k[restart]
+        self.window_ticks[restart] = 0
+        new_status = np.where(
+            reached,
+            Status.GOAL_REACHED,
+            np.where(blocked, Status.BLOCKED, np.where(avoiding, Status.AVOIDING, Status.FOLLOWING)),
+        ).astype(np.int8)
+        stopped = new_status >= Status.BLOCKED
+        r_ref = np.where(stopped, 0.0, r_ref)
+        l_ref = np.where(stopped, 0.0, l_ref)
+        changed.append(live[stopped])
+        self.status[live] = new_status
+        vr[live], vl[live] = r_ref, l_ref
+        self.prev_position_m[live] = pos
+        self.prev_unit[live] = u_path
+        self.heading_goal_rad[live] = psi_d
+        self.commanded_m[live] = 0.5 * (r_ref + l_ref) * p.dt_s
+        return TickResult(
+            vr, vl, self.status.copy(), self.heading_goal_rad.copy(), residual, np.concatenate(changed)
+        )

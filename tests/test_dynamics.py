@@ -1,0 +1,139 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, pd_torques
+from fingerdrive.errors import ParameterError
+from fingerdrive.robot import RobotArrays, preset, with_track
+
+ROBOT = preset("pioneer-2dxe")
+CTRL = ControllerParams()
+
+
+def run(torque_r, torque_l, seconds, *, robot=ROBOT, params=CTRL, dt=0.005):
+    s = PlantState.at_rest([[0.0, 0.0, 0.0]])
+    for _ in range(round(seconds / dt)):
+        dynamic_step(s, np.array([torque_r]), np.array([torque_l]), dt, robot, params)
+    return s
+
+
+def test_equal_torques_drive_straight_at_the_table_i_acceleration():
+    s = run(3.0, 3.0, 0.2)
+    assert abs(s.y_m[0]) < 1e-12 and abs(s.heading_rad[0]) < 1e-12
+    # (M + 2 Iy / R^2) dv/dt = 2 U / R: 6 / 0.1 / 10.5 = 5.71 m/s^2 (spec §9.2).
+    assert s.speed_m_s[0] == pytest.approx(0.2 * 60.0 / 10.5, rel=1e-9)
+    assert s.x_m[0] == pytest.approx(0.5 * 60.0 / 10.5 * 0.2**2, rel=1e-9)
+
+
+def test_opposite_torques_spin_in_place():
+    s = run(3.0, -3.0, 0.3)
+    assert math.hypot(s.x_m[0], s.y_m[0]) < 1e-12
+    assert abs(s.speed_m_s[0]) < 1e-12
+    # (Iz + Iy D^2 / (2 R^2)) dw/dt = (D / 2) (2 U) / R (spec §9.2).
+    inertia = 1.0741 + 0.0075 * 0.4**2 / (2 * 0.1**2)
+    assert s.yaw_rate_rad_s[0] == pytest.approx(0.3 * 0.2 * 6.0 / 0.1 / inertia, rel=1e-9)
+    assert s.heading_rad[0] > 0
+
+
+def test_rolling_without_slip_ties_wheel_angles_to_the_motion():
+    s = PlantState.at_rest([[0.0, 0.0, 0.0]])
+    travelled = 0.0
+    for _ in range(200):
+        x, y = s.x_m[0], s.y_m[0]
+        dynamic_step(s, np.array([2.0]), np.array([1.0]), 0.005, ROBOT, CTRL)
+        travelled += math.hypot(s.x_m[0] - x, s.y_m[0] - y)
+    vr, vl = s.wheel_speeds_m_s(ROBOT)
+    assert vr[0] > vl[0] > 0
+    # The axle midpoint travels the mean of the two rims; its heading is their difference over the track.
+    mean_rim = 0.5 * (s.wheel_right_rad[0] + s.wheel_left_rad[0]) * ROBOT.wheel_radius_m
+    assert mean_rim == pytest.approx(travelled, rel=1e-4)
+    diff = (s.wheel_right_rad[0] - s.wheel_left_rad[0]) * ROBOT.wheel_radius_m / ROBOT.track_m
+    assert diff == pytest.approx(s.heading_rad[0], rel=1e-9)
+
+
+def test_halving_the_substep_converges_at_fourth_order():
+    ref = run(3.0, 1.0, 1.0, params=ControllerParams(substeps=40))
+    errs = []
+    for sub in (1, 2, 4):
+        s = run(3.0, 1.0, 1.0, params=ControllerParams(substeps=sub))
+        errs.append(math.hypot(s.x_m[0] - ref.x_m[0], s.y_m[0] - ref.y_m[0]))
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[0] / errs[1] > 8  # RK4: 16 in the limit
+
+
+def test_the_track_can_be_read_as_b():
+    assert with_track(ROBOT, "D").track_m == 0.4
+    assert with_track(ROBOT, "b").track_m == 0.44
+    a = run(3.0, -3.0, 0.3)
+    b = run(3.0, -3.0, 0.3, robot=with_track(ROBOT, "b"))
+    assert b.yaw_rate_rad_s[0] != a.yaw_rate_rad_s[0]
+
+
+def test_per_robot_parameters_give_the_same_as_one_robot_each():
+    fig9 = preset("pioneer-2dxe-fig9").replace(mass_kg=12.0)
+    arrays = RobotArrays.stack([ROBOT, fig9])
+    s = PlantState.at_rest([[0, 0, 0], [0, 0, 0]])
+    for _ in range(100):
+        dynamic_step(s, np.array([3.0, 3.0]), np.array([1.0, 1.0]), 0.005, arrays, CTRL)
+    single = [run(3.0, 1.0, 0.5, robot=r) for r in (ROBOT, fig9)]
+    for i, one in enumerate(single):
+        assert s.x_m[i] == pytest.approx(one.x_m[0], rel=1e-12)
+        assert s.heading_rad[i] == pytest.approx(one.heading_rad[0], rel=1e-12)
+
+
+@given(
+    st.floats(-1e3, 1e3),
+    st.floats(-1e3, 1e3),
+    st.floats(-100, 100),
+    st.floats(-100, 100),
+    st.sampled_from(["angle", "velocity"]),
+)
+def test_torques_never_exceed_the_bound(angle_err, rate_err, prev_err, umax_scale, mode):
+    params = ControllerParams(mode=mode)
+    tau = pd_torques(
+        np.array([angle_err]),
+        np.array([rate_err]),
+        np.zeros(1),
+        np.zeros(1),
+        np.array([prev_err]),
+        0.005,
+        params,
+        3.0,
+    )
+    assert abs(tau[0]) <= 3.0
+
+
+def test_kinematic_step_is_the_exact_arc():
+    s = PlantState.at_rest([[1.0, 2.0, 0.5]])
+    # Right 1.2, left 0.8 on a 0.4 m track: v = 1, w = 1 rad/s, radius 1 m.
+    for _ in range(200):
+        kinematic_step(s, np.array([1.2]), np.array([0.8]), 0.005, ROBOT)
+    centre = np.array([1.0 - math.sin(0.5), 2.0 + math.cos(0.5)])
+    assert math.hypot(s.x_m[0] - centre[0], s.y_m[0] - centre[1]) == pytest.approx(1.0, abs=1e-12)
+    assert s.heading_rad[0] == pytest.approx(1.5, abs=1e-12)
+    straight = PlantState.at_rest([[0.0, 0.0, 0.0]])
+    kinematic_step(straight, np.array([2.0]), np.array([2.0]), 0.5, ROBOT)
+    assert straight.x_m[0] == 1.0 and straight.y_m[0] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("kp_n_m_rad", -1.0),
+        ("max_lag_rad", 0.0),
+        ("mode", "torque"),
+        ("substeps", 0),
+        ("wheel_friction_n_m_s_rad", -1.0),
+    ],
+)
+def test_bad_controller_parameters_are_refused(field, value):
+    with pytest.raises(ParameterError, match=field):
+        ControllerParams(**{field: value})
+
+
+def test_bad_poses_are_refused():
+    with pytest.raises(ParameterError, match="poses"):
+        PlantState.at_rest([[0.0, math.nan, 0.0]])

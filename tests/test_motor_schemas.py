@@ -1,0 +1,119 @@
+import numpy as np
+import pytest
+
+from fingerdrive.errors import ParameterError
+from fingerdrive.motor_schemas import SchemaParams, avoid, dodge
+
+P = SchemaParams()
+
+
+def one(distance, *, heading=None, swirl=None):
+    """A robot at the origin, an obstacle surface ``distance`` m away along +x."""
+    pos = np.zeros((1, 2))
+    surface = np.array([[[distance, 0.0]]])
+    return avoid(
+        pos,
+        surface,
+        np.array([[distance]]),
+        influence_m=1.2,
+        margin_m=np.array([0.32]),
+        gain=1.2,
+        heading_unit=heading,
+        swirl_columns=swirl,
+    )
+
+
+def test_avoid_follows_arkins_magnitude_profile():
+    assert one(1.5)[0].tolist() == [[0.0, 0.0]]
+    vec, strongest = one(0.76)
+    assert vec[0, 0] == pytest.approx(-1.2 * (1.2 - 0.76) / (1.2 - 0.32))
+    assert vec[0, 1] == 0.0 and strongest[0] == pytest.approx(-vec[0, 0])
+    assert one(0.3)[0][0, 0] == pytest.approx(-1.2e3)
+
+
+def test_avoid_sums_over_obstacles_and_pushes_out_of_one_it_is_inside():
+    pos = np.zeros((1, 2))
+    surface = np.array([[[0.8, 0.0], [0.0, 0.8], [-0.1, 0.0]]])
+    dist = np.array([[0.8, 0.8, -0.1]])  # inside the third: its surface is behind the centre
+    vec, _ = avoid(pos, surface, dist, influence_m=1.2, margin_m=np.array([0.32]), gain=1.0)
+    m = (1.2 - 0.8) / 0.88
+    assert vec[0, 1] == pytest.approx(-m)
+    assert vec[0, 0] == pytest.approx(-m - 1e3)  # out through the near surface, i.e. towards -x
+
+
+def test_swirl_goes_round_on_the_robots_side_and_left_on_a_tie():
+    h = np.array([[1.0, 0.0]])
+    vec, _ = one(0.76, heading=h)
+    assert vec[0, 1] > 0  # dead ahead: round to the left
+    pos = np.zeros((1, 2))
+    # The obstacle ahead and slightly to the left: go round on the right.
+    surface = np.array([[[0.7, 0.1]]])
+    vec, _ = avoid(
+        pos, surface, np.array([[0.7]]), influence_m=1.2, margin_m=np.array([0.32]), gain=1.2, heading_unit=h
+    )
+    assert vec[0, 1] < 0
+    # Walls have no "round".
+    vec, _ = one(0.76, heading=h, swirl=np.array([False]))
+    assert vec[0, 1] == 0.0
+
+
+def dodge_one(obstacle, velocity, *, robot_velocity=(1.0, 0.0), path=(1.0, 0.0), params=P):
+    return dodge(
+        np.zeros((1, 2)),
+        np.array([robot_velocity], dtype=float),
+        np.array([0.22]),
+        np.array([[obstacle]], dtype=float),
+        np.array([[velocity]], dtype=float),
+        np.array([[0.3]]),
+        np.array([path], dtype=float),
+        params,
+        np.array([0.32]),
+    )
+
+
+def test_dodge_steps_out_of_a_crossing_obstacles_line_of_travel():
+    # Crossing from the right (moving +y) with a collision predicted 1 s ahead: step back along -y side.
+    vec, soonest = dodge_one((1.0, -1.0), (0.0, 1.0))
+    assert soonest[0] == pytest.approx(1.0)
+    assert vec[0, 1] == 0.0 or abs(vec[0, 0]) > abs(vec[0, 1])  # perpendicular to the obstacle's motion
+    assert vec[0, 0] < 0  # the robot is behind the obstacle's line of travel (its -x side)
+    assert np.hypot(*vec[0]) == pytest.approx(1.5 * (2.0 - 1.0) / (2.0 - 0.3))
+
+
+def test_dodge_is_inactive_without_a_predicted_collision():
+    assert np.isinf(dodge_one((1.0, -1.0), (0.0, -1.0))[1][0])  # moving away
+    assert np.isinf(dodge_one((1.0, -5.0), (0.0, 1.0))[1][0])  # passes well behind
+    assert np.isinf(dodge_one((4.0, -4.0), (0.0, 4.0))[1][0])  # beyond the dodge range
+    assert np.isinf(dodge_one((1.0, 0.0), (1.0, 0.0))[1][0])  # same velocity: no relative motion
+
+
+def test_head_on_dodge_picks_the_side_of_the_path():
+    vec, soonest = dodge_one((2.0, 0.0), (-1.0, 0.0), path=(0.6, 0.8))
+    assert np.isfinite(soonest[0]) and vec[0, 1] > 0
+    vec, _ = dodge_one((2.0, 0.0), (-1.0, 0.0), path=(0.6, -0.8))
+    assert vec[0, 1] < 0
+
+
+def test_repel_zone_mode_pushes_away_from_the_predicted_zone():
+    vec, soonest = dodge_one((1.0, -1.0), (0.0, 1.0), params=SchemaParams(dodge_mode="repel_zone"))
+    assert np.isfinite(soonest[0]) and vec[0, 0] < 0
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [
+        ({"influence_m": 0.0}, "influence_m"),
+        ({"safety_margin_m": 2.0}, "safety_margin_m"),
+        ({"min_time_s": 3.0}, "min_time_s"),
+        ({"dodge_mode": "flee"}, "dodge_mode"),
+        ({"path_gain": -1.0}, "path_gain"),
+    ],
+)
+def test_bad_schema_parameters_are_refused(changes, field):
+    with pytest.raises(ParameterError, match=field):
+        SchemaParams(**changes)
+
+
+def test_default_margin_is_the_robot_radius_plus_a_decimetre():
+    assert P.margin_for(0.22).tolist() == pytest.approx(0.32)
+    assert SchemaParams(safety_margin_m=0.5).margin_for(np.array([0.22, 0.3])).tolist() == [0.5, 0.5]

@@ -1,0 +1,99 @@
+import copy
+import json
+
+import jsonschema
+import pytest
+from referencing import Registry, Resource
+
+from fingerdrive.errors import FormatError
+from fingerdrive.formats import schema
+from fingerdrive.scenario import builtin_names, load_scenario, parse_scenario, resolve
+
+
+def validator():
+    registry = Registry().with_resources(
+        (f"https://fingerdrive.invalid/schemas/{n}.schema.json", Resource.from_contents(schema(n)))
+        for n in ("stroke", "scenario")
+    )
+    return jsonschema.Draft202012Validator(schema("scenario"), registry=registry)
+
+
+BASE = {
+    "workspace": {"x_m": 0, "y_m": 0, "width_m": 15, "height_m": 10},
+    "duration_s": 5,
+    "robots": [{"id": "r", "start_pose": [2, 5, 0], "route": {"waypoints_m": [[2, 5], [8, 5]]}}],
+}
+
+
+def test_every_shipped_scenario_loads_and_follows_the_schema():
+    names = builtin_names()
+    assert {"fig9_kinematic", "fig10_dynamic", "fig11_moving_obstacle"} <= set(names)
+    v = validator()
+    for name in names:
+        path = resolve(name)
+        v.validate(json.loads(path.read_text()))
+        sc = load_scenario(name)
+        assert sc.robots and sc.duration_s > 0
+        sc.build()  # every route plans, every robot is placed
+
+
+def test_a_map_scenario_takes_its_workspace_from_the_map():
+    sc = load_scenario("warehouse_map")
+    assert sc.world.grid is not None
+    ws = sc.world.workspace
+    assert (ws.width_m, ws.height_m) == pytest.approx((12.0, 8.0))
+
+
+def bad(change):
+    doc = copy.deepcopy(BASE)
+    change(doc)
+    return doc
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda d: d.update(colour="red"), "unknown field"),
+        (lambda d: d["robots"][0].update(speed=1), "unknown field"),
+        (lambda d: d["robots"][0]["route"].update(waypoints_m=[[2, 5], [20, 5]]), "outside the workspace"),
+        (lambda d: d["robots"][0]["route"].update(waypoints_m=[[2, 5], [2, 5]]), "route"),
+        (
+            lambda d: d["robots"][0]["route"].update(
+                stroke={"pad": {"width": 1, "height": 1}, "samples": []}
+            ),
+            "exactly one",
+        ),
+        (
+            lambda d: d.update(obstacles={"circles": [{"center_m": [2.2, 5], "radius_m": 0.5}]}),
+            "overlaps an obstacle",
+        ),
+        (lambda d: d["robots"].append(copy.deepcopy(d["robots"][0])), "unique"),
+        (lambda d: d.update(duration_s=0), "duration_s"),
+        (lambda d: d.update(tracker={"dt_s": -1}), "dt_s"),
+        (lambda d: d.update(tracker={"warp": 1}), "unknown field"),
+        (lambda d: d["robots"][0].update(preset="roomba"), "unknown robot preset"),
+        (lambda d: d["robots"][0].update(overrides={"max_torque_n_m": -3}), "max_torque_n_m"),
+        (lambda d: d.update(map="nope.yaml"), "exactly one of workspace or map"),
+        (lambda d: d.update(mode="quantum"), "mode"),
+        (lambda d: d.update(obstacles={"moving": [{"radius_m": 0.3}]}), "moving obstacle"),
+    ],
+)
+def test_bad_scenarios_get_a_clear_error(change, match):
+    doc = bad(change)
+    with pytest.raises(FormatError, match=match):
+        parse_scenario(doc).build()
+
+
+def test_an_unknown_scenario_name_lists_the_shipped_ones():
+    with pytest.raises(FormatError, match="fig9_kinematic"):
+        resolve("no_such_scenario")
+
+
+def test_late_routes_start_on_time():
+    doc = bad(lambda d: d["robots"][0]["route"].update(start_s=1.0))
+    sc = parse_scenario(doc)
+    sim = sc.build()
+    assert not sim.plans
+    sc.run(sim)
+    route = [e for e in sim.events if e.kind == "route"]
+    assert route and route[0].time_s == pytest.approx(1.0)

@@ -1,0 +1,165 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fingerdrive.errors import ParameterError
+from fingerdrive.mapping import Workspace
+from fingerdrive.profile import circumradius
+from fingerdrive.robot import preset
+from fingerdrive.scenario import builtin_names, load_scenario
+from fingerdrive.sim import Simulator, run_realtime
+from fingerdrive.trace import Trace
+from fingerdrive.tracker import Status, TrackerParams
+from fingerdrive.world import Circle, MovingObstacle, World
+
+
+def run(scenario):
+    sim = scenario.build()
+    trace = Trace(sim)
+    scenario.run(sim, on_step=trace)
+    return sim, trace, trace.summary(sim)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return {name: run(load_scenario(name)) for name in builtin_names()}
+
+
+def test_no_collision_and_no_limit_broken_in_any_shipped_scenario(shipped):
+    assert len(shipped) >= 7
+    for name, (_, _, summary) in shipped.items():
+        assert summary["collisions"] == 0, name
+        assert summary["left_workspace"] == 0, name
+        for rid, r in summary["robots"].items():
+            vmax = r["max_wheel_speed_limit_m_s"]
+            assert r["max_wheel_reference_m_s"] <= vmax + 1e-12, (name, rid)
+            # The PD overshoots its reference a little after torque-limited transients (spec §9.3).
+            assert r["max_wheel_speed_m_s"] <= 1.02 * vmax, (name, rid)
+            assert r["max_torque_n_m"] <= 3.0 + 1e-12, (name, rid)
+            assert r["max_residual_m"] <= 1e-9, (name, rid)
+            assert r["min_static_clearance_m"] > 0 and r["min_moving_clearance_m"] > 0, (name, rid)
+            assert r["min_robot_clearance_m"] > 0, (name, rid)
+
+
+def test_every_robot_of_the_shipped_scenarios_reaches_its_goal_or_reports_it_blocked(shipped):
+    for name, (_, _, summary) in shipped.items():
+        for rid, r in summary["robots"].items():
+            expected = "blocked" if name == "goal_in_obstacle" else "goal_reached"
+            assert r["status"] == expected, (name, rid)
+    sim, _, summary = shipped["goal_in_obstacle"]
+    kinds = [e.kind for e in sim.events]
+    assert "goal_in_obstacle" in kinds and "blocked" in kinds
+    assert sim.plant.speed_m_s[0] == pytest.approx(0.0, abs=1e-3)  # stopped, not just slow
+
+
+def test_several_robots_crossing_keep_apart(shipped):
+    _, _, summary = shipped["crossing_robots"]
+    assert len(summary["robots"]) == 4
+    assert min(r["min_robot_clearance_m"] for r in summary["robots"].values()) > 0.05
+
+
+def without_obstacles(name):
+    sc = load_scenario(name)
+    return dataclasses.replace(sc, world=World(sc.world.workspace))
+
+
+@pytest.mark.parametrize(("name", "tolerance_m"), [("fig9_kinematic", 0.05), ("fig10_dynamic", 0.15)])
+def test_without_obstacles_every_waypoint_is_passed(name, tolerance_m):
+    sim, _, summary = run(without_obstacles(name))
+    r = summary["robots"]["pioneer"]
+    assert r["status"] == "goal_reached"
+    assert max(r["waypoint_miss_m"]) <= tolerance_m, r["waypoint_miss_m"]
+
+
+def test_the_centrifugal_bound_holds_in_both_modes():
+    # Faithful: the three-point radius of the robot's own successive positions (eqs. 9-10).
+    sc = without_obstacles("fig9_kinematic")
+    sim, trace, _ = run(sc)
+    pose = np.array(trace.pose)[:, 0, :2]
+    r3 = circumradius(pose[:-2], pose[1:-1], pose[2:])
+    vf = np.hypot(*np.diff(pose, axis=0).T)[1:] / sim.dt_s
+    assert (vf**2 / r3 <= 3.0 * 1.01).all()
+    # Closed form: v |omega| <= a_max within 5 %.
+    sc = dataclasses.replace(sc, tracker=TrackerParams(centrifugal="closed_form"))
+    _, trace, summary = run(sc)
+    assert summary["robots"]["pioneer"]["max_lateral_accel_m_s2"] <= 3.0 * 1.05
+
+
+def test_the_same_seed_gives_a_bit_identical_trace():
+    sc = dataclasses.replace(
+        load_scenario("fig11_moving_obstacle"), position_noise_m=0.01, seed=7, duration_s=3.0
+    )
+    a = run(sc)[1].to_json(sc.build())["rows"]
+    b = run(sc)[1].to_json(sc.build())["rows"]
+    c = run(dataclasses.replace(sc, seed=8))[1].to_json(sc.build())["rows"]
+    assert a == b
+    assert a["pose"] != c["pose"]
+
+
+def test_a_robot_overlapping_an_obstacle_or_another_robot_is_refused():
+    world = World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10), circles=[Circle((5.0, 5.0), 1.0)])
+    sim = Simulator(world)
+    with pytest.raises(ParameterError, match="overlaps an obstacle"):
+        sim.add_robot("a", preset("pioneer-2dxe"), (5.9, 5.0, 0.0))
+    with pytest.raises(ParameterError, match="overlaps an obstacle or the workspace edge"):
+        sim.add_robot("a", preset("pioneer-2dxe"), (0.1, 5.0, 0.0))
+    sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 2.0, 0.0))
+    with pytest.raises(ParameterError, match="overlaps robot 'a'"):
+        sim.add_robot("b", preset("pioneer-2dxe"), (2.3, 2.0, 0.0))
+    with pytest.raises(ParameterError, match="already in use"):
+        sim.add_robot("a", preset("pioneer-2dxe"), (8.0, 8.0, 0.0))
+
+
+def test_the_loop_carries_on_with_hundreds_of_obstacles_and_a_fast_moving_one():
+    rng = np.random.default_rng(1)
+    circles = [Circle(tuple(c), 0.05) for c in rng.uniform([1, 6], [19, 9.5], (300, 2))]
+    world = World(
+        Workspace(x_m=0, y_m=0, width_m=20, height_m=10),
+        circles=circles,
+        moving=[MovingObstacle(0.3, start_m=(12.0, 0.5), velocity_m_s=(0.0, 4.0))],
+    )
+    sim = Simulator(world)
+    sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 3.0, 0.0))
+    sim.drive("r", [[1, 3], [10, 3], [19, 3]], tolerance_m=0.01)
+    for _ in range(1000):
+        r = sim.step()
+        assert np.isfinite(r.v_right_ref_m_s).all() and np.isfinite(sim.plant.x_m).all()
+    # A moving obstacle four times faster than the robot is a documented risk: it is counted, not raised.
+    assert {e.kind for e in sim.events} <= {"route", "collision", "goal_reached", "blocked"}
+
+
+def test_removing_a_robot_keeps_the_others_running():
+    sim = Simulator(World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10)))
+    for i, y in enumerate((2.0, 5.0, 8.0)):
+        sim.add_robot(f"r{i}", preset("pioneer-2dxe"), (1.0, y, 0.0))
+        sim.drive(f"r{i}", [[1, y], [9, y]], tolerance_m=0.01)
+    for _ in range(50):
+        sim.step()
+    sim.remove_robot("r1")
+    assert sim.ids == ["r0", "r2"] and sim.tracker.n == 2
+    for _ in range(50):
+        r = sim.step()
+    assert (r.status == Status.FOLLOWING).all()
+
+
+def test_realtime_runner_paces_ticks_and_counts_deadline_misses():
+    sim = Simulator(World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10)))
+    now = [0.0]
+    slept = []
+
+    def clock():
+        return now[0]
+
+    def sleep(s):
+        slept.append(s)
+        now[0] += s
+
+    def slow_every_tenth(s, _):
+        now[0] += 0.012 if s.tick_count % 10 == 0 else 0.001
+
+    stats = run_realtime(sim, 0.5, on_step=slow_every_tenth, clock=clock, sleep=sleep)
+    assert stats.ticks == 100
+    assert stats.deadline_misses >= 10
+    assert sum(slept) > 0 and 0 < stats.cpu_share < 1
+    assert now[0] == pytest.approx(0.5, abs=0.02)

@@ -1,0 +1,169 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from fingerdrive.bezier import derivative, evaluate
+from fingerdrive.errors import ParameterError, PathError
+from fingerdrive.mapping import Workspace
+from fingerdrive.motor_schemas import SchemaParams
+from fingerdrive.robot import preset
+from fingerdrive.sim import Simulator
+from fingerdrive.tracker import Status, Tracker, TrackerParams, bernstein, rewrite_through
+from fingerdrive.world import World
+
+coords = st.floats(-20, 20, allow_nan=False)
+
+
+@given(
+    arrays(np.float64, (5, 4, 2), elements=coords),
+    arrays(np.float64, 5, elements=st.floats(0.0, 1.0)),
+    arrays(np.float64, (5, 2), elements=coords),
+)
+def test_eq7_makes_the_curve_pass_through_the_robot(segments, t, point):
+    out, moved = rewrite_through(segments, t, point)
+    assert np.abs(evaluate(out, np.arange(5), t) - point).max() <= 1e-9
+    # Exactly one control point moved per segment: the one with the largest Bernstein weight.
+    changed = (out != segments).any(axis=2)
+    assert (changed.sum(axis=1) <= 1).all()
+    w = bernstein(t)
+    assert (w[np.arange(5), moved] >= w.max(axis=1) - 1e-12).all()
+    assert (w[np.arange(5), moved] >= 0.375 - 1e-12).all()
+
+
+def test_the_quarters_pick_p0_p1_p2_p3():
+    seg = np.tile(np.array([[[0, 0], [1, 0], [2, 0], [3, 0]]], dtype=float), (5, 1, 1))
+    _, moved = rewrite_through(seg, np.array([0.0, 0.25, 0.5, 0.75, 1.0]), np.ones((5, 2)))
+    assert moved.tolist() == [0, 0, 1, 2, 3]
+    assert bernstein(np.linspace(0, 1, 7)).sum(axis=1) == pytest.approx(np.ones(7))
+
+
+def straight_world():
+    return World(Workspace(x_m=0.0, y_m=0.0, width_m=20.0, height_m=10.0))
+
+
+def drive(sim, robot, route, *, seconds=30.0, every=None):
+    sim.drive(robot, route, tolerance_m=0.01)
+    out = []
+    for _ in range(round(seconds / sim.dt_s)):
+        r = sim.step()
+        out.append(r)
+        if every is not None:
+            every(sim, r)
+        if r.status[sim.index(robot)] >= Status.BLOCKED:
+            break
+    return out
+
+
+def test_joint_propagation_restores_g1_with_the_next_segment():
+    sim = Simulator(straight_world(), mode="kinematic")
+    sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.0, 0.3))
+    checked = []
+
+    def check(s, _):
+        tr = s.tracker
+        k, t = int(tr.k[0]), float(tr.t[0])
+        if k < tr.n_segments[0] - 1 and t > 0.5:
+            seg = tr.segments[0]
+            end = derivative(seg, k, 1.0)
+            start = derivative(seg, k + 1, 0.0)
+            cross = end[0] * start[1] - end[1] * start[0]
+            assert abs(cross) <= 1e-9 * np.hypot(*end) * np.hypot(*start)
+            assert np.allclose(seg[k, 3], seg[k + 1, 0])
+            checked.append(k)
+
+    results = drive(sim, "r", [[1, 5], [6, 6], [10, 4], [15, 6]], every=check)
+    assert results[-1].status[0] == Status.GOAL_REACHED and len(set(checked)) == 2
+
+
+def test_faithful_mode_moves_one_point_per_step_and_leaves_the_next_segment():
+    params = TrackerParams(propagate_joints=False)
+    sim = Simulator(straight_world(), mode="kinematic", tracker_params=params)
+    sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.0, 0.3))
+    sim.drive("r", [[1, 5], [6, 6], [10, 4], [15, 6]], tolerance_m=0.01)
+    before = sim.tracker.segments.copy()
+    for _ in range(40):
+        prev = sim.tracker.segments.copy()
+        sim.step()
+        changed = (sim.tracker.segments != prev).any(axis=3).sum()
+        assert changed <= 1
+    assert (sim.tracker.segments[0, 1:] == before[0, 1:]).all()
+
+
+def test_the_original_curve_is_kept_beside_the_modified_one():
+    sim = Simulator(straight_world(), mode="dynamic")
+    sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.0, 0.0))
+    plan = sim.drive("r", [[1, 5], [6, 6], [10, 4], [15, 6]], tolerance_m=0.01)
+    for _ in range(400):
+        sim.step()
+    tr = sim.tracker
+    assert np.array_equal(tr.original[0, : len(plan.segments_m)], plan.segments_m)
+    assert not np.array_equal(tr.segments[0, : len(plan.segments_m)], plan.segments_m)
+
+
+def test_ds_can_come_from_the_commanded_distance():
+    sim = Simulator(straight_world(), mode="kinematic", tracker_params=TrackerParams(ds_source="commanded"))
+    sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.0, 0.0))
+    results = drive(sim, "r", [[1, 5], [8, 5.5], [15, 5]])
+    assert results[-1].status[0] == Status.GOAL_REACHED
+    assert max(r.residual_m[0] for r in results) <= 1e-9
+
+
+def test_idle_robots_are_commanded_to_rest_and_stop_all_idles_everyone():
+    sim = Simulator(straight_world(), mode="dynamic")
+    sim.add_robot("a", preset("pioneer-2dxe"), (1.0, 2.0, 0.0))
+    sim.add_robot("b", preset("pioneer-2dxe"), (1.0, 7.0, 0.0))
+    sim.drive("a", [[1, 2], [10, 2]], tolerance_m=0.01)
+    r = sim.step()
+    assert r.status.tolist() == [Status.FOLLOWING, Status.IDLE]
+    assert r.v_right_ref_m_s[1] == 0.0 and r.v_left_ref_m_s[1] == 0.0
+    for _ in range(100):
+        sim.step()
+    sim.stop_all()
+    r = sim.step()
+    assert (r.status == Status.IDLE).all() and not r.v_right_ref_m_s.any()
+    assert sim.events[-1].kind == "stop"
+
+
+def test_bad_tracker_input():
+    tr = Tracker(1)
+    with pytest.raises(PathError, match="segments"):
+        tr.assign(0, np.zeros((0, 4, 2)), np.zeros(2), 0.0)
+    with pytest.raises(PathError, match="out of range"):
+        tr.assign(3, np.zeros((1, 4, 2)), np.zeros(2), 0.0)
+    with pytest.raises(ParameterError, match="goal_radius_m"):
+        TrackerParams(goal_radius_m=0.0)
+    with pytest.raises(ParameterError, match="centrifugal"):
+        TrackerParams(centrifugal="guess")  # type: ignore[arg-type]
+
+
+def test_routes_of_different_lengths_share_the_fleet_arrays():
+    sim = Simulator(straight_world(), mode="kinematic")
+    sim.add_robot("short", preset("pioneer-2dxe"), (1.0, 2.0, 0.0))
+    sim.add_robot("long", preset("pioneer-2dxe"), (1.0, 8.0, 0.0))
+    sim.drive("short", [[1, 2], [5, 2]], tolerance_m=0.01)
+    sim.drive("long", [[1, 8], [4, 7], [8, 8.5], [12, 7], [16, 8]], tolerance_m=0.01)
+    assert sim.tracker.capacity_segments == 4
+    done = set()
+    for _ in range(3000):
+        r = sim.step()
+        done |= {sim.ids[i] for i in np.flatnonzero(r.status == Status.GOAL_REACHED)}
+        if len(done) == 2:
+            break
+    assert done == {"short", "long"}
+    assert math.dist(sim.pose("long")[:2], (16, 8)) < 0.05
+
+
+def test_schema_gains_steer_the_robot_away_from_an_obstacle_on_its_path():
+    from fingerdrive.world import Circle
+
+    world = straight_world()
+    world.add_circle(Circle((8.0, 5.0), 0.5))
+    for swirl in (True, False):
+        sim = Simulator(world, mode="kinematic", schemas=SchemaParams(swirl=swirl))
+        sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.02, 0.0))
+        drive(sim, "r", [[1, 5.02], [15, 5.02]], seconds=20)
+        assert not [e for e in sim.events if e.kind == "collision"]
