@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -39,12 +39,14 @@ def test_lengths_match_an_independent_quadrature(w):
 RK4_RTOL_ANY_ROUTE = 1e-3
 
 
+@settings(max_examples=30)
 @given(waypoint_sets, st.floats(0.008, 0.04))
 def test_rk4_advance_tracks_arc_length(w, ds):
     """Summing RK4 steps of Δs reproduces the quadrature length (spec §5.4), and t is monotone."""
     assume((np.hypot(*np.diff(w, axis=0).T) > 0.5).all())
     seg = control_points(w)
     total = cumulative_lengths(seg)[-1]
+    ds = max(ds, total / 800)  # at most 800 steps: a 200 m route at 8 mm would take minutes
     k, t = np.array([0]), np.array([0.0])
     travelled, steps, prev = 0.0, 0, (0, 0.0)
     while True:

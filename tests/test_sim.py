@@ -163,3 +163,95 @@ def test_realtime_runner_paces_ticks_and_counts_deadline_misses():
     assert stats.deadline_misses >= 10
     assert sum(slept) > 0 and 0 < stats.cpu_share < 1
     assert now[0] == pytest.approx(0.5, abs=0.02)
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_the_compiled_tick_reproduces_the_numpy_reference(name):
+    runs = {}
+    for engine in ("numpy", "compiled"):
+        sc = load_scenario(name)
+        sim = sc.build()
+        sim.engine = engine
+        rows = []
+        for _ in range(250):
+            r = sim.step()
+            rows.append(
+                np.column_stack(
+                    [
+                        sim.plant.x_m,
+                        sim.plant.y_m,
+                        sim.plant.heading_rad,
+                        sim.plant.speed_m_s,
+                        r.v_right_ref_m_s,
+                        r.v_left_ref_m_s,
+                        r.torque_right_n_m,
+                        r.torque_left_n_m,
+                        r.status,
+                        np.minimum(r.contacts[:, [0, 2, 3, 5]], 1e6),
+                    ]
+                )
+            )
+        runs[engine] = (np.array(rows), sim.tracker.segments.copy(), [e.kind for e in sim.events])
+    a, b = runs["numpy"], runs["compiled"]
+    np.testing.assert_allclose(b[0], a[0], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(b[1], a[1], rtol=0, atol=1e-7)
+    assert a[2] == b[2]
+
+
+def crowded():
+    """Everything close at once: a map, a circle and a polygon on the routes, a crossing walker, robots
+    heading at each other, in both modes and both dodge modes."""
+    from fingerdrive.scenario import resolve
+
+    doc = {
+        "map": str(resolve("warehouse_map").parent.parent / "maps" / "warehouse.yaml"),
+        "duration_s": 3.0,
+        "obstacles": {
+            "circles": [{"center_m": [2.6, 1.2], "radius_m": 0.3}],
+            "polygons": [{"vertices_m": [[4.6, 6.2], [5.2, 6.2], [5.2, 6.9], [4.6, 6.9]]}],
+            "moving": [{"radius_m": 0.3, "start_m": [4.5, 0.4], "velocity_m_s": [0.0, 0.7]}],
+        },
+        "robots": [
+            {
+                "id": "a",
+                "start_pose": [1.0, 1.2, 0.0],
+                "route": {"waypoints_m": [[1.0, 1.2], [5.0, 1.3], [5.5, 6.5]]},
+            },
+            {"id": "b", "start_pose": [5.0, 1.0, 3.1], "route": {"waypoints_m": [[5.0, 1.0], [1.5, 1.0]]}},
+            {"id": "c", "start_pose": [4.0, 6.5, 0.0], "route": {"waypoints_m": [[4.0, 6.5], [7.0, 6.6]]}},
+        ],
+    }
+    return doc
+
+
+@pytest.mark.parametrize(
+    ("changes", "atol"),
+    # The engines round differently (sqrt against hypot, summation order); near obstacles the steering
+    # amplifies that over hundreds of ticks, most in the kinematic mode, where the three-point radius
+    # of nearly collinear positions turns 1e-14 into 1e-9 in one tick. A wrong formula shows as 0.1 m.
+    [
+        ({}, 1e-4),
+        ({"mode": "kinematic"}, 1e-3),
+        ({"schemas": {"dodge_mode": "repel_zone"}, "tracker": {"centrifugal": "closed_form"}}, 1e-4),
+    ],
+)
+def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, atol):
+    from fingerdrive.scenario import parse_scenario
+
+    runs = {}
+    for engine in ("numpy", "compiled"):
+        sim = parse_scenario({**crowded(), **changes}).build()
+        sim.engine = engine
+        rows = []
+        avoiding = 0
+        for _ in range(500):
+            r = sim.step()
+            avoiding += int((r.status == Status.AVOIDING).sum())
+            rows.append(
+                np.column_stack(
+                    [sim.plant.x_m, sim.plant.y_m, r.v_right_ref_m_s, r.torque_left_n_m, r.status]
+                )
+            )
+        runs[engine] = (np.array(rows), avoiding)
+    assert runs["numpy"][1] > 300  # the schemas were exercised
+    np.testing.assert_allclose(runs["compiled"][0], runs["numpy"][0], rtol=0, atol=atol)

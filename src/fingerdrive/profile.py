@@ -215,7 +215,9 @@ def speed_profile(
     # Backward, on the reversed path with the deceleration bound.
     sb = np.concatenate([[0.0], np.cumsum(2.0 * dec * ds[::-1])])
     v2b = (sb + np.minimum.accumulate(v2[::-1] - sb))[::-1]
-    v = np.sqrt(np.maximum(v2b, 0.0))
+    # The passes work on cumulative sums, whose rounding (~1e-14 m²/s² over a long path) is a large
+    # relative error where a spin-like curvature keeps v tiny: clip onto the pointwise limits.
+    v = np.minimum(np.sqrt(np.maximum(v2b, 0.0)), np.sqrt(lim2))
     mean = v[1:] + v[:-1]
     dt = np.where(mean > 0, 2.0 * ds / np.where(mean > 0, mean, 1.0), 0.0)
     time = np.concatenate([[0.0], np.cumsum(dt)])

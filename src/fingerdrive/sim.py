@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
+from . import _check, _tick
 from ._check import FloatArray
 from .dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, pd_torques, speed_governor
 from .errors import ParameterError, PathError
@@ -34,9 +34,29 @@ from .world import World
 __all__ = ["Event", "Mode", "RealtimeStats", "Simulator", "run_realtime"]
 
 Mode = Literal["dynamic", "kinematic"]
+Engine = Literal["compiled", "numpy"]
 
 # A robot is never its own obstacle: its own entry in the moving-disc table is parked this far away, m.
 _FAR_M = 1e9
+
+# Per-robot parameters as the compiled tick reads them, one row per robot.
+_ROBOT_FIELDS = (
+    "track_m",
+    "radius_m",
+    "wheel_radius_m",
+    "mass_kg",
+    "yaw_inertia_kg_m2",
+    "wheel_inertia_kg_m2",
+    "max_wheel_speed_m_s",
+    "max_torque_n_m",
+    "max_lateral_accel_m_s2",
+)
+
+
+def _robot_matrix(robots: RobotArrays) -> FloatArray:
+    return np.ascontiguousarray(
+        np.column_stack([getattr(robots, f) for f in _ROBOT_FIELDS]).reshape(-1, len(_ROBOT_FIELDS))
+    )
 
 
 @dataclass(frozen=True)
@@ -62,15 +82,17 @@ class Event:
 
 @dataclass(frozen=True, eq=False)
 class StepResult:
-    """The commands and measurements of one tick, one entry per robot."""
+    """The commands and measurements of one tick, one entry per robot (``contacts``: see
+    :meth:`Simulator.clearances`)."""
 
     tick: int
     v_right_ref_m_s: FloatArray
     v_left_ref_m_s: FloatArray
     torque_right_n_m: FloatArray
     torque_left_n_m: FloatArray
-    status: NDArray[np.int8]
+    status: NDArray[np.int64]
     residual_m: FloatArray
+    contacts: FloatArray
     events: list[Event]
 
 
@@ -84,6 +106,8 @@ class Simulator:
         tracker, schemas, controller, planning: Parameters of each stage.
         seed: Seed of the generator behind ``position_noise_m``.
         position_noise_m: Standard deviation of Gaussian noise on the positions the tracker sees, m.
+        engine: ``compiled`` (``_tick.c``, the default) or ``numpy``, the vectorised reference stages
+            the compiled tick reproduces (the tests run both).
     """
 
     world: World
@@ -94,9 +118,11 @@ class Simulator:
     planning: PlanParams = field(default_factory=PlanParams)
     seed: int = 0
     position_noise_m: float = 0.0
+    engine: Engine = "compiled"
 
     def __post_init__(self) -> None:
         _check.one_of("mode", self.mode, ("dynamic", "kinematic"))
+        _check.one_of("engine", self.engine, ("compiled", "numpy"))
         _check.non_negative("position_noise_m", self.position_noise_m, "m")
         self.rng = np.random.default_rng(self.seed)
         self.tick_count = 0
@@ -109,8 +135,9 @@ class Simulator:
         self.prev_rate_error = np.zeros((0, 2))
         self.plans: dict[str, Plan] = {}
         self.events: list[Event] = []
-        self._contact = np.zeros((0, 0), dtype=bool)
-        self._outside = np.zeros(0, dtype=bool)
+        self._touching = np.zeros((0, 4), dtype=bool)
+        self._robot_matrix = np.zeros((0, len(_ROBOT_FIELDS)))
+        self._params: FloatArray | None = None
 
     @property
     def dt_s(self) -> float:
@@ -164,12 +191,9 @@ class Simulator:
         self.tracker.grow(1)
         self.ref_angle_rad = np.vstack([self.ref_angle_rad, np.zeros((1, 2))])
         self.prev_rate_error = np.vstack([self.prev_rate_error, np.zeros((1, 2))])
-        n = self.n
-        contact = np.zeros((n, n), dtype=bool)
-        contact[: n - 1, : n - 1] = self._contact[: n - 1, : n - 1] if self._contact.size else False
-        self._contact = contact
-        self._outside = np.append(self._outside, False)
-        return n - 1
+        self._touching = np.vstack([self._touching, np.zeros((1, 4), dtype=bool)])
+        self._robot_matrix = _robot_matrix(self.robots)
+        return self.n - 1
 
     def remove_robot(self, robot_id: str) -> None:
         i = self.index(robot_id)
@@ -183,8 +207,8 @@ class Simulator:
         self.tracker.remove(keep)
         self.ref_angle_rad = self.ref_angle_rad[keep]
         self.prev_rate_error = self.prev_rate_error[keep]
-        self._contact = self._contact[np.ix_(keep, keep)]
-        self._outside = self._outside[keep]
+        self._touching = self._touching[keep]
+        self._robot_matrix = _robot_matrix(self.robots)
 
     def pose(self, robot_id: str) -> tuple[float, float, float]:
         i = self.index(robot_id)
@@ -248,17 +272,35 @@ class Simulator:
 
     def step(self) -> StepResult:
         """Advance one tick."""
-        dt = self.dt_s
         plant = self.plant
         pos = plant.positions_m()
-        heading = plant.heading_rad
-        vel = plant.speed_m_s[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
         seen = (
             pos + self.rng.normal(0.0, self.position_noise_m, pos.shape) if self.position_noise_m > 0 else pos
         )
+        before = self.tracker.status.copy()
+        if self.engine == "compiled":
+            vr, vl, tau_r, tau_l, residual, contacts = self._step_compiled(seen)
+        else:
+            vr, vl, tau_r, tau_l, residual = self._step_numpy(pos, seen)
+            contacts = self.clearances()
+        self.tick_count += 1
+        status = self.tracker.status.copy()
+        events: list[Event] = []
+        for i in np.flatnonzero(status != before):
+            s = Status(int(status[i]))
+            if s in (Status.GOAL_REACHED, Status.BLOCKED):
+                events.append(self._event(int(i), s.name.lower()))
+        events += self._contact_events(contacts)
+        return StepResult(self.tick_count, vr, vl, tau_r, tau_l, status, residual, contacts, events)
+
+    def _step_numpy(self, pos: FloatArray, seen: FloatArray) -> tuple[FloatArray, ...]:
+        """The reference engine: the vectorised stages of tracker, motor_schemas, world and dynamics."""
+        dt = self.dt_s
+        plant = self.plant
+        heading = plant.heading_rad
+        vel = plant.speed_m_s[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
         surface, dist = self.world.static_surfaces(seen)
         discs_p, discs_v, discs_r = self._moving_discs(pos, vel)
-        before = self.tracker.status.copy()
         result = self.tracker.tick(
             seen,
             heading,
@@ -274,11 +316,6 @@ class Simulator:
             moving_velocity_m_s=discs_v,
             moving_radius_m=discs_r,
         )
-        events: list[Event] = []
-        for i in np.flatnonzero(result.status != before):
-            s = Status(int(result.status[i]))
-            if s in (Status.GOAL_REACHED, Status.BLOCKED):
-                events.append(self._event(int(i), s.name.lower()))
         vr, vl = result.v_right_m_s, result.v_left_m_s
         if self.mode == "kinematic":
             kinematic_step(plant, vr, vl, dt, self.robots)
@@ -287,9 +324,7 @@ class Simulator:
         else:
             tau_r, tau_l = self._pd(vr, vl, dt)
             dynamic_step(plant, tau_r, tau_l, dt, self.robots, self.controller)
-        self.tick_count += 1
-        events += self._contacts()
-        return StepResult(self.tick_count, vr, vl, tau_r, tau_l, result.status, result.residual_m, events)
+        return vr, vl, tau_r, tau_l, result.residual_m
 
     def _pd(self, vr: FloatArray, vl: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
         r = self.robots.wheel_radius_m
@@ -299,7 +334,7 @@ class Simulator:
         rate = np.column_stack([self.plant.speed_m_s + half, self.plant.speed_m_s - half]) / r[:, None]
         # The reference angle integrates the reference speed; anti-windup drags it within max_lag.
         lag = self.controller.max_lag_rad
-        self.ref_angle_rad = np.clip(self.ref_angle_rad + ref_rate * dt, angle - lag, angle + lag)
+        self.ref_angle_rad[:] = np.clip(self.ref_angle_rad + ref_rate * dt, angle - lag, angle + lag)
         tau = pd_torques(
             self.ref_angle_rad,
             ref_rate,
@@ -317,51 +352,153 @@ class Simulator:
             self.robots,
             self.robots.max_torque_n_m[:, None],
         )
-        self.prev_rate_error = ref_rate - rate
+        self.prev_rate_error[:] = ref_rate - rate
         return tau[:, 0].copy(), tau[:, 1].copy()
 
-    def _contacts(self) -> list[Event]:
-        """Collision and workspace events, reported when a contact begins."""
-        events: list[Event] = []
+    def _step_compiled(self, seen: FloatArray) -> tuple[FloatArray, ...]:
+        """The same tick in one call of the compiled kernel (``_tick.c``)."""
         n = self.n
+        tr = self.tracker
+        w = self.world.kernel_arrays()
+        mo_p, mo_v, mo_r = self.world.moving_state(self.time_s)
+        moving = np.column_stack([mo_p, mo_v, mo_r]) if mo_r.size else np.zeros((0, 5))
+        out = np.empty((n, 5))
+        contacts = np.empty((n, 7))
+        p = self.plant
+        _tick.step(
+            p.x_m,
+            p.y_m,
+            p.heading_rad,
+            p.speed_m_s,
+            p.yaw_rate_rad_s,
+            p.wheel_right_rad,
+            p.wheel_left_rad,
+            self._robot_matrix,
+            tr.state_f,
+            tr.state_i,
+            tr.segments,
+            tr.original,
+            tr.suffix_m,
+            self.ref_angle_rad,
+            self.prev_rate_error,
+            w.circles,
+            w.edges,
+            w.grid_nearest,
+            w.grid_distance,
+            w.grid_meta,
+            moving,
+            self._params_vector(),
+            out,
+            contacts,
+            np.ascontiguousarray(seen),
+            tr.capacity_segments,
+            w.n_polygons,
+        )
+        return out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4], contacts
+
+    def _params_vector(self) -> FloatArray:
+        if self._params is None:
+            t, sc, c = self.tracker_params, self.schemas, self.controller
+            ws = self.world.workspace
+            values = {
+                "dt_s": t.dt_s,
+                "heading_time_s": t.heading_time_s or 0.0,
+                "closed_form": t.centrifugal == "closed_form",
+                "propagate_joints": t.propagate_joints,
+                "ds_commanded": t.ds_source == "commanded",
+                "goal_radius_m": t.goal_radius_m,
+                "goal_decel_m_s2": t.goal_decel_m_s2 or 0.0,
+                "goal_tolerance_m": t.goal_tolerance_m,
+                "obstacle_brake_m_s2": t.obstacle_brake_m_s2 or 0.0,
+                "creep_speed_m_s": t.creep_speed_m_s,
+                "blocked_after_s": t.blocked_after_s,
+                "blocked_progress_m": t.blocked_progress_m,
+                "path_gain": sc.path_gain,
+                "obstacle_gain": sc.obstacle_gain,
+                "influence_m": sc.influence_m,
+                "safety_margin_m": -1.0 if sc.safety_margin_m is None else sc.safety_margin_m,
+                "swirl": sc.swirl,
+                "wall_influence_m": sc.wall_influence_m,
+                "map_influence_m": sc.map_influence_m,
+                "dodge_gain": sc.dodge_gain,
+                "dodge_range_m": sc.dodge_range_m,
+                "horizon_s": sc.horizon_s,
+                "min_time_s": sc.min_time_s,
+                "dodge_margin_m": sc.dodge_margin_m,
+                "repel_zone": sc.dodge_mode == "repel_zone",
+                "kp_n_m_rad": c.kp_n_m_rad,
+                "kd_n_m_s_rad": c.kd_n_m_s_rad,
+                "max_lag_rad": c.max_lag_rad,
+                "pd_velocity": c.mode == "velocity",
+                "substeps": c.substeps,
+                "wheel_friction_n_m_s_rad": c.wheel_friction_n_m_s_rad,
+                "kinematic": self.mode == "kinematic",
+                "wall_x0_m": ws.x_m,
+                "wall_y0_m": ws.y_m,
+                "wall_x1_m": ws.x_m + ws.width_m,
+                "wall_y1_m": ws.y_m + ws.height_m,
+            }
+            self._params = np.array([float(values[k]) for k in _tick.param_names()])
+        return self._params
+
+    def clearances(self) -> FloatArray:
+        """Per robot, ``(n, 7)``: the gap to the nearest static obstacle and its index, the gap to the
+        workspace edge, to the nearest moving obstacle and its index, to the nearest robot and its index
+        (gaps between surfaces, m; < 0 is a contact; index -1 when there is none). Other robots count
+        within :meth:`neighbour_range_m` of the centre."""
+        n = self.n
+        out = np.full((n, 7), np.inf)
+        out[:, [1, 4, 6]] = -1
         if n == 0:
-            return events
+            return out
         pos = self.plant.positions_m()
         radius = self.robots.radius_m
         _, dist = self.world.static_surfaces(pos)
+        if dist.shape[1] > 1:
+            out[:, 1] = dist[:, :-1].argmin(axis=1)
+            out[:, 0] = dist[:, :-1].min(axis=1) - radius
+        out[:, 2] = dist[:, -1] - radius
         mo_p, _, mo_r = self.world.moving_state(self.time_s)
-        q = mo_p.shape[0]
-        # Columns: static obstacles (without the wall), moving obstacles, robots.
-        static_hit = dist[:, :-1] < radius[:, None]
-        moving_hit = (
-            np.hypot(*(pos[:, None, :] - mo_p[None]).transpose(2, 0, 1)) < radius[:, None] + mo_r[None]
-            if q
-            else np.zeros((n, 0), bool)
-        )
-        gap = np.hypot(*(pos[:, None, :] - pos[None]).transpose(2, 0, 1)) - radius[:, None] - radius[None]
-        robot_hit = gap < 0
-        np.fill_diagonal(robot_hit, False)
-        hits = np.concatenate([static_hit, moving_hit, robot_hit], axis=1)
-        if self._contact.shape != hits.shape:
-            self._contact = np.zeros_like(hits)
-        new = hits & ~self._contact
-        self._contact = hits
-        n_static = static_hit.shape[1]
-        for i, j in zip(*np.nonzero(new), strict=True):
-            if j < n_static:
-                what = f"static obstacle {j}"
-            elif j < n_static + q:
-                what = f"moving obstacle {j - n_static}"
+        if mo_r.size:
+            gap = np.hypot(*(pos[:, None, :] - mo_p[None]).transpose(2, 0, 1)) - mo_r[None] - radius[:, None]
+            out[:, 4] = gap.argmin(axis=1)
+            out[:, 3] = gap.min(axis=1)
+        if n > 1:
+            centres = np.hypot(*(pos[:, None, :] - pos[None]).transpose(2, 0, 1))
+            gap = np.where(
+                centres <= self.neighbour_range_m(), centres - radius[:, None] - radius[None], np.inf
+            )
+            np.fill_diagonal(gap, np.inf)
+            out[:, 6] = gap.argmin(axis=1)
+            out[:, 5] = gap.min(axis=1)
+        return out
+
+    def neighbour_range_m(self) -> float:
+        """How far, centre to centre, a robot looks for other robots: beyond it neither avoid nor dodge
+        can act (the compiled tick's neighbour grid uses it as its cell size), m."""
+        rmax = float(self.robots.radius_m.max(initial=0.0))
+        return max(self.schemas.dodge_range_m, self.schemas.influence_m + 2.0 * rmax, 1e-3)
+
+    def _contact_events(self, contacts: FloatArray) -> list[Event]:
+        """Collision and workspace events, reported when a robot's contact of that kind begins."""
+        touching = contacts[:, [0, 2, 3, 5]] < 0
+        if self._touching.shape != touching.shape:
+            self._touching = np.zeros_like(touching)
+        new = touching & ~self._touching
+        self._touching = touching
+        events: list[Event] = []
+        for i, kind in zip(*np.nonzero(new), strict=True):
+            c = contacts[i]
+            if kind == 0:
+                events.append(self._event(int(i), "collision", f"static obstacle {int(c[1])}"))
+            elif kind == 1:
+                events.append(self._event(int(i), "left_workspace", f"clearance to the edge {c[2]:.3f} m"))
+            elif kind == 2:
+                events.append(self._event(int(i), "collision", f"moving obstacle {int(c[4])}"))
             else:
-                other = j - n_static - q
-                if other < i:
-                    continue  # reported once per pair
-                what = f"robot {self.ids[other]}"
-            events.append(self._event(int(i), "collision", what))
-        outside = dist[:, -1] < radius
-        for i in np.flatnonzero(outside & ~self._outside):
-            events.append(self._event(int(i), "left_workspace", f"clearance to the edge {dist[i, -1]:.3f} m"))
-        self._outside = outside
+                other = int(c[6])
+                if not (new[other, 3] and int(contacts[other, 6]) == i and other < i):  # once per pair
+                    events.append(self._event(int(i), "collision", f"robot {self.ids[other]}"))
         return events
 
     def run(self, duration_s: float, on_step: Callable[[Simulator, StepResult], None] | None = None) -> None:

@@ -97,20 +97,11 @@ class Trace:
         self.max_lateral_accel_m_s2 = np.maximum(
             self.max_lateral_accel_m_s2, np.abs(p.speed_m_s * p.yaw_rate_rad_s)
         )
+        c = result.contacts
+        self.min_static_clearance_m = np.minimum(self.min_static_clearance_m, c[:, 0])
+        self.min_moving_clearance_m = np.minimum(self.min_moving_clearance_m, c[:, 3])
+        self.min_robot_clearance_m = np.minimum(self.min_robot_clearance_m, c[:, 5])
         pos = p.positions_m()
-        radius = sim.robots.radius_m
-        _, dist = sim.world.static_surfaces(pos)
-        self.min_static_clearance_m = np.minimum(
-            self.min_static_clearance_m, dist[:, :-1].min(axis=1, initial=np.inf) - radius
-        )
-        mo_p, _, mo_r = sim.world.moving_state(sim.time_s)
-        if mo_p.shape[0]:
-            gap = np.hypot(*(pos[:, None, :] - mo_p[None]).transpose(2, 0, 1)) - mo_r[None] - radius[:, None]
-            self.min_moving_clearance_m = np.minimum(self.min_moving_clearance_m, gap.min(axis=1))
-        if sim.n > 1:
-            gap = np.hypot(*(pos[:, None, :] - pos[None]).transpose(2, 0, 1)) - radius[:, None] - radius[None]
-            np.fill_diagonal(gap, np.inf)
-            self.min_robot_clearance_m = np.minimum(self.min_robot_clearance_m, gap.min(axis=1))
         for i, rid in enumerate(self.ids):
             plan = sim.plans.get(rid)
             if plan is None:

@@ -34,9 +34,21 @@ from .motor_schemas import SchemaParams, avoid, dodge
 from .profile import CentrifugalMode, centrifugal_limit, eq8_wheel_speeds
 from .robot import Robots
 
-__all__ = ["DsSource", "Status", "TickResult", "Tracker", "TrackerParams", "bernstein", "rewrite_through"]
+__all__ = [
+    "DYNAMIC_TRACKING",
+    "DsSource",
+    "Status",
+    "TickResult",
+    "Tracker",
+    "TrackerParams",
+    "bernstein",
+    "rewrite_through",
+]
 
 DsSource = Literal["displacement", "commanded"]
+
+# The slowest the goal slow-down commands, m/s: the last millimetres take a fraction of a second.
+_GOAL_CRAWL_M_S = 0.05
 
 
 class Status(enum.IntEnum):
@@ -108,6 +120,13 @@ class TrackerParams:
         _check.non_negative("blocked_progress_m", self.blocked_progress_m, "m")
 
 
+#: The tracker settings of the shipped dynamic scenarios: eq. (8)'s heading error turned in 50 ms and the
+#: closed-form centrifugal bound. The defaults are the paper's literal reading (the 5 ms tick and the
+#: three-point radius), under which the heading lag of the real dynamics holds the Pioneer to a mean of
+#: 0.87 m/s on a route it drives at 1.50 m/s with these (bench/README.md).
+DYNAMIC_TRACKING = TrackerParams(centrifugal="closed_form", heading_time_s=0.05)
+
+
 def bernstein(t: FloatArray) -> FloatArray:
     """The cubic Bernstein weights ``(..., 4)`` at ``t``."""
     u = 1.0 - t
@@ -171,10 +190,25 @@ class TickResult:
 
     v_right_m_s: FloatArray
     v_left_m_s: FloatArray
-    status: NDArray[np.int8]
+    status: NDArray[np.int64]
     heading_goal_rad: FloatArray
     residual_m: FloatArray
     changed: NDArray[np.intp]
+
+
+#: Columns of ``Tracker.state_f`` and ``Tracker.state_i``; the compiled tick uses the same order.
+F_COLUMNS = (
+    "t",
+    "prev_x_m",
+    "prev_y_m",
+    "prev_ux",
+    "prev_uy",
+    "heading_goal_rad",
+    "progress_m",
+    "window_start_m",
+    "commanded_m",
+)
+I_COLUMNS = ("k", "n_segments", "status", "window_ticks", "window_k")
 
 
 class Tracker:
@@ -194,62 +228,80 @@ class Tracker:
         self.segments = np.zeros((0, 1, 4, 2))
         self.original = np.zeros((0, 1, 4, 2))
         self.suffix_m = np.zeros((0, 2))
-        self.n_segments = np.zeros(0, dtype=np.intp)
-        self.k = np.zeros(0, dtype=np.intp)
-        self.t = np.zeros(0)
-        self.status = np.zeros(0, dtype=np.int8)
-        self.prev_position_m = np.zeros((0, 2))
-        self.prev_unit = np.zeros((0, 2))
-        self.heading_goal_rad = np.zeros(0)
-        self.progress_m = np.zeros(0)
-        self.window_start_m = np.zeros(0)
-        self.window_ticks = np.zeros(0, dtype=np.int64)
-        self.window_k = np.zeros(0, dtype=np.intp)
-        self.commanded_m = np.zeros(0)
+        # Every per-robot scalar lives in one of two row-per-robot matrices (the compiled tick reads
+        # them as they are); the named attributes below are column views.
+        self.state_f = np.zeros((0, len(F_COLUMNS)))
+        self.state_i = np.zeros((0, len(I_COLUMNS)), dtype=np.int64)
         self.grow(n)
+
+    @property
+    def t(self) -> FloatArray:
+        return self.state_f[:, F_COLUMNS.index("t")]
+
+    @property
+    def prev_position_m(self) -> FloatArray:
+        """Where each robot was at the previous tick, ``(n, 2)`` view, m."""
+        i = F_COLUMNS.index("prev_x_m")
+        return self.state_f[:, i : i + 2]
+
+    @property
+    def prev_unit(self) -> FloatArray:
+        """The unit tangent of the previous tick, ``(n, 2)`` view."""
+        i = F_COLUMNS.index("prev_ux")
+        return self.state_f[:, i : i + 2]
+
+    @property
+    def heading_goal_rad(self) -> FloatArray:
+        return self.state_f[:, F_COLUMNS.index("heading_goal_rad")]
+
+    @property
+    def progress_m(self) -> FloatArray:
+        """Distance advanced along the path since the route started, m."""
+        return self.state_f[:, F_COLUMNS.index("progress_m")]
+
+    @property
+    def window_start_m(self) -> FloatArray:
+        return self.state_f[:, F_COLUMNS.index("window_start_m")]
+
+    @property
+    def commanded_m(self) -> FloatArray:
+        return self.state_f[:, F_COLUMNS.index("commanded_m")]
+
+    @property
+    def k(self) -> NDArray[np.int64]:
+        return self.state_i[:, I_COLUMNS.index("k")]
+
+    @property
+    def n_segments(self) -> NDArray[np.int64]:
+        return self.state_i[:, I_COLUMNS.index("n_segments")]
+
+    @property
+    def status(self) -> NDArray[np.int64]:
+        """``Status`` of each robot."""
+        return self.state_i[:, I_COLUMNS.index("status")]
+
+    @property
+    def window_ticks(self) -> NDArray[np.int64]:
+        return self.state_i[:, I_COLUMNS.index("window_ticks")]
+
+    @property
+    def window_k(self) -> NDArray[np.int64]:
+        return self.state_i[:, I_COLUMNS.index("window_k")]
 
     def grow(self, extra: int) -> None:
         """Add ``extra`` idle robots."""
-        n = self.n + extra
-        pad = ((0, extra),)
-
-        def more(a: np.ndarray, fill: float = 0.0) -> np.ndarray:
-            return np.pad(a, pad + ((0, 0),) * (a.ndim - 1), constant_values=fill)
-
-        self.segments, self.original, self.suffix_m = (
-            more(self.segments),
-            more(self.original),
-            more(self.suffix_m),
-        )
-        self.n_segments, self.k, self.t = more(self.n_segments), more(self.k), more(self.t)
-        self.status = more(self.status, float(Status.IDLE))
-        self.prev_position_m, self.prev_unit = more(self.prev_position_m), more(self.prev_unit)
-        self.heading_goal_rad, self.progress_m = more(self.heading_goal_rad), more(self.progress_m)
-        self.window_start_m, self.window_ticks = more(self.window_start_m), more(self.window_ticks)
-        self.window_k = more(self.window_k)
-        self.commanded_m = more(self.commanded_m)
-        self.n = n
+        rows = ((0, extra),)
+        self.segments = np.pad(self.segments, rows + ((0, 0),) * 3)
+        self.original = np.pad(self.original, rows + ((0, 0),) * 3)
+        self.suffix_m = np.pad(self.suffix_m, (*rows, (0, 0)))
+        self.state_f = np.pad(self.state_f, (*rows, (0, 0)))
+        self.state_i = np.pad(self.state_i, (*rows, (0, 0)))  # zero: Status.IDLE
+        self.n += extra
 
     def remove(self, keep: NDArray[np.bool_]) -> None:
         """Keep only the robots where ``keep`` is true."""
-        for name in [
-            "segments",
-            "original",
-            "suffix_m",
-            "n_segments",
-            "k",
-            "t",
-            "status",
-            "prev_position_m",
-            "prev_unit",
-            "heading_goal_rad",
-            "progress_m",
-            "window_start_m",
-            "window_ticks",
-            "window_k",
-            "commanded_m",
-        ]:
-            setattr(self, name, getattr(self, name)[keep])
+        for name in ("segments", "original", "suffix_m", "state_f", "state_i"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
         self.n = int(np.count_nonzero(keep))
 
     def assign(self, robot: int, segments: FloatArray, position_m: FloatArray, heading_rad: float) -> None:
@@ -484,7 +536,8 @@ class Tracker:
         )
         if p.goal_decel_m_s2 is not None:
             left = partial_length(flat, gk, t, np.ones(live.size)) + self.suffix_m[live, self.k[live] + 1]
-            cap_speed = np.sqrt(2.0 * p.goal_decel_m_s2 * np.maximum(left, 0.0))
+            # Never below a crawl: with the PD lagging, sqrt(2 a s) alone nears the end but never gets there.
+            cap_speed = np.maximum(np.sqrt(2.0 * p.goal_decel_m_s2 * np.maximum(left, 0.0)), _GOAL_CRAWL_M_S)
             vf = 0.5 * (r_ref + l_ref)
             scale = np.where(vf > cap_speed, cap_speed / np.where(vf > 0, vf, 1.0), 1.0)
             r_ref, l_ref = r_ref * scale, l_ref * scale
@@ -510,7 +563,7 @@ class Tracker:
             reached,
             Status.GOAL_REACHED,
             np.where(blocked, Status.BLOCKED, np.where(avoiding, Status.AVOIDING, Status.FOLLOWING)),
-        ).astype(np.int8)
+        ).astype(np.int64)
         stopped = new_status >= Status.BLOCKED
         r_ref = np.where(stopped, 0.0, r_ref)
         l_ref = np.where(stopped, 0.0, l_ref)

@@ -345,6 +345,20 @@ def load_map(
     return OccupancyGrid(occupied, resolution, (origin[0], origin[1]), max_range_m)
 
 
+@dataclass(frozen=True, eq=False)
+class KernelArrays:
+    """Static obstacles packed for ``_tick.c``: circles ``(C, 3)`` as ``x, y, r``; polygon edges
+    ``(E, 5)`` as ``ax, ay, bx, by, polygon``; the grid's per-sector fields and ``rows, cols,
+    resolution, origin x, origin y, present``."""
+
+    circles: FloatArray
+    edges: FloatArray
+    n_polygons: int
+    grid_nearest: FloatArray
+    grid_distance: FloatArray
+    grid_meta: FloatArray
+
+
 @dataclass(eq=False)
 class World:
     """Workspace and obstacles. The workspace boundary is itself an obstacle (a wall) to the schemas.
@@ -366,6 +380,7 @@ class World:
         self._refresh()
 
     def _refresh(self) -> None:
+        self._kernel: KernelArrays | None = None
         self._c_center = np.array([c.center_m for c in self.circles], dtype=np.float64).reshape(-1, 2)
         self._c_radius = np.array([c.radius_m for c in self.circles], dtype=np.float64)
         edges = [(p.array, np.roll(p.array, -1, axis=0)) for p in self.polygons]
@@ -376,6 +391,25 @@ class World:
             if edges
             else np.zeros(0, np.intp)
         )
+
+    def kernel_arrays(self) -> KernelArrays:
+        """The static world as the compiled tick reads it (cached until an obstacle is added)."""
+        if self._kernel is None:
+            g = self.grid
+            edges = np.column_stack([self._e_start, self._e_end, self._e_owner.astype(np.float64)])
+            self._kernel = KernelArrays(
+                circles=np.ascontiguousarray(
+                    np.column_stack([self._c_center, self._c_radius]).reshape(-1, 3)
+                ),
+                edges=np.ascontiguousarray(edges.reshape(-1, 5)),
+                n_polygons=len(self.polygons),
+                grid_nearest=np.zeros(0) if g is None else g._nearest,
+                grid_distance=np.zeros(0) if g is None else g._distance,
+                grid_meta=np.zeros(6)
+                if g is None
+                else np.array([*g.occupied.shape, g.resolution_m, *g.origin_m, 1.0], dtype=np.float64),
+            )
+        return self._kernel
 
     def add_circle(self, circle: Circle) -> None:
         self.circles.append(circle)

@@ -1,0 +1,876 @@
+/*
+ * One 5 ms tick of the whole fleet, compiled: the tracker (eq. 5 advance, eq. 7 rewrite, motor
+ * schemas, eqs. 8-10), the wheel PD with its speed governor, the plant (Table I dynamics by RK4, or
+ * the kinematic arc) and the contact checks.
+ *
+ * The vectorised NumPy code in tracker.py, motor_schemas.py, world.py and dynamics.py is the
+ * reference; this file computes the same quantities in the same order, robot by robot, because a
+ * NumPy call costs about a microsecond whatever its size and a tick is a few hundred of them: one
+ * robot's tick must stay near 100 us and a thousand robots' within the 5 ms period. The tests run
+ * both engines side by side. Other robots are found through a hash grid rebuilt every tick, so the
+ * cost grows with the robots nearby, not with the fleet.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* Parameter vector, in the order of fingerdrive.sim._TICK_PARAMS. */
+enum {
+    P_DT, P_HEADING_TIME, P_CLOSED_FORM, P_PROPAGATE, P_DS_COMMANDED, P_GOAL_RADIUS, P_GOAL_DECEL,
+    P_GOAL_TOLERANCE, P_OBSTACLE_BRAKE, P_CREEP, P_BLOCKED_AFTER, P_BLOCKED_PROGRESS, P_PATH_GAIN,
+    P_OBSTACLE_GAIN, P_INFLUENCE, P_SAFETY_MARGIN, P_SWIRL, P_WALL_INFLUENCE, P_MAP_INFLUENCE,
+    P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
+    P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
+    P_WALL_Y1, P_COUNT
+};
+static const char *PARAM_NAMES[P_COUNT] = {
+    "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
+    "goal_decel_m_s2", "goal_tolerance_m", "obstacle_brake_m_s2", "creep_speed_m_s", "blocked_after_s",
+    "blocked_progress_m", "path_gain", "obstacle_gain", "influence_m", "safety_margin_m", "swirl",
+    "wall_influence_m", "map_influence_m", "dodge_gain", "dodge_range_m", "horizon_s", "min_time_s",
+    "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
+    "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
+    "wall_y1_m",
+};
+/* Per-robot parameters (fingerdrive.sim._ROBOT_FIELDS). */
+enum { R_TRACK, R_RADIUS, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_COUNT };
+/* Tracker state columns (fingerdrive.tracker: _F_COLUMNS, _I_COLUMNS). */
+enum { F_T, F_PREV_X, F_PREV_Y, F_PREV_UX, F_PREV_UY, F_HEADING_GOAL, F_PROGRESS, F_WINDOW_START, F_COMMANDED, F_COUNT };
+enum { I_K, I_NSEG, I_STATUS, I_WINDOW_TICKS, I_WINDOW_K, I_COUNT };
+enum { ST_IDLE, ST_FOLLOWING, ST_AVOIDING, ST_BLOCKED, ST_GOAL };
+/* Outputs per robot. */
+enum { O_VR, O_VL, O_TAU_R, O_TAU_L, O_RESIDUAL, O_COUNT };
+enum { C_STATIC, C_STATIC_INDEX, C_WALL, C_MOVING, C_MOVING_INDEX, C_ROBOT, C_ROBOT_INDEX, C_COUNT };
+
+#define S_MIN_M 1e-6
+#define SECTORS 8
+#define INSIDE_MARGIN_FACTOR 1e3
+#define HEAD_ON_M 0.05
+#define GOAL_CRAWL_M_S 0.05 /* tracker._GOAL_CRAWL_M_S */
+
+static const double GL_X[5] = {0.04691007703066802, 0.23076534494715845, 0.5, 0.7692346550528415,
+                               0.9530899229693319};
+static const double GL_W[5] = {0.11846344252809454, 0.2393143352496832, 0.28444444444444444,
+                               0.2393143352496832, 0.11846344252809454};
+
+/* len2d() guards against overflow at ~50 ns a call; coordinates here are metres, so the plain root. */
+static inline double len2d(double x, double y) { return sqrt(x * x + y * y); }
+static inline double min2(double a, double b) { return a < b ? a : b; }
+static inline double max2(double a, double b) { return a > b ? a : b; }
+static inline double clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+/* ---- Bezier segment s = P0..P3, 8 doubles ---- */
+
+static void bz_eval(const double *s, double t, double *out)
+{
+    double u = 1.0 - t;
+    for (int d = 0; d < 2; ++d)
+        out[d] = u * u * u * s[d] + 3.0 * u * u * t * s[2 + d] + 3.0 * u * t * t * s[4 + d] + t * t * t * s[6 + d];
+}
+
+static void bz_d1(const double *s, double t, double *out)
+{
+    double u = 1.0 - t;
+    for (int d = 0; d < 2; ++d)
+        out[d] = 3.0 * (u * u * (s[2 + d] - s[d]) + 2.0 * u * t * (s[4 + d] - s[2 + d]) + t * t * (s[6 + d] - s[4 + d]));
+}
+
+static void bz_d2(const double *s, double t, double *out)
+{
+    for (int d = 0; d < 2; ++d)
+        out[d] = 6.0 * ((1.0 - t) * (s[4 + d] - 2.0 * s[2 + d] + s[d]) + t * (s[6 + d] - 2.0 * s[4 + d] + s[2 + d]));
+}
+
+static double bz_speed(const double *s, double t)
+{
+    double d[2];
+    bz_d1(s, t, d);
+    return len2d(d[0], d[1]);
+}
+
+/* Composite 5-point Gauss-Legendre length of s from a to b (arclength.partial_length). */
+static double partial_length(const double *s, double a, double b, int sub)
+{
+    double c[2], bb[2], aa[2];
+    for (int d = 0; d < 2; ++d) {
+        c[d] = 3.0 * (s[2 + d] - s[d]);
+        bb[d] = 3.0 * (s[4 + d] - s[2 + d]) - c[d];
+        aa[d] = s[6 + d] - s[d] - bb[d] - c[d];
+    }
+    double h = (b - a) / sub, total = 0.0;
+    for (int i = 0; i < sub; ++i)
+        for (int j = 0; j < 5; ++j) {
+            double tn = a + h * (i + GL_X[j]);
+            double dx = (3.0 * aa[0] * tn + 2.0 * bb[0]) * tn + c[0];
+            double dy = (3.0 * aa[1] * tn + 2.0 * bb[1]) * tn + c[1];
+            total += len2d(dx, dy) * GL_W[j];
+        }
+    return total * h;
+}
+
+static double rk4_step(const double *s, double t, double h)
+{
+    double f1 = 1.0 / max2(bz_speed(s, t), S_MIN_M);
+    double f2 = 1.0 / max2(bz_speed(s, t + 0.5 * h * f1), S_MIN_M);
+    double f3 = 1.0 / max2(bz_speed(s, t + 0.5 * h * f2), S_MIN_M);
+    double f4 = 1.0 / max2(bz_speed(s, t + h * f3), S_MIN_M);
+    return t + h * (f1 + 2.0 * f2 + 2.0 * f3 + f4) / 6.0;
+}
+
+static double corrected_step(const double *s, double t, double ds)
+{
+    double tn = clamp(rk4_step(s, t, ds), t, 1.0);
+    for (int i = 0; i < 3; ++i) {
+        double measured = partial_length(s, t, tn, 4);
+        double speed = max2(bz_speed(s, tn), S_MIN_M);
+        tn = clamp(tn + (ds - measured) / speed, t, 1.0);
+    }
+    return tn;
+}
+
+/* arclength.advance for one robot: segs is its (cap, 4, 2) block. Returns 1 at the end of the path. */
+static int advance(const double *segs, int64_t *k, double *t, double ds, int64_t last)
+{
+    double left = max2(ds, 0.0);
+    while (left > 0) {
+        const double *s = segs + 8 * *k;
+        double remaining = partial_length(s, *t, 1.0, 8);
+        if (left < remaining) {
+            *t = corrected_step(s, *t, left);
+            return 0;
+        }
+        left -= remaining;
+        if (*k >= last) {
+            *t = 1.0;
+            return 1;
+        }
+        *k += 1;
+        *t = 0.0;
+    }
+    return 0;
+}
+
+/* ---- Static obstacles: nearest surface point and signed distance per column ---- */
+
+typedef struct {
+    const double *circles;
+    Py_ssize_t n_circles;
+    const double *edges; /* ax, ay, bx, by, owner */
+    Py_ssize_t n_edges, n_polygons;
+    const double *grid_nearest, *grid_dist;
+    Py_ssize_t grid_rows, grid_cols;
+    double grid_res, grid_ox, grid_oy;
+    int has_grid;
+    double wx0, wy0, wx1, wy1;
+    const double *moving; /* x, y, vx, vy, r */
+    Py_ssize_t n_moving;
+} World;
+
+static Py_ssize_t n_static(const World *w)
+{
+    return w->n_circles + w->n_polygons + (w->has_grid ? SECTORS : 0) + 1;
+}
+
+/* Fills surf (M x 2), dist (M), influence (M), object (M) for point p (world.World.static_surfaces). */
+static void static_surfaces(const World *w, const double *par, const double *p, double *surf, double *dist,
+                            double *influence, int *object)
+{
+    Py_ssize_t m = 0;
+    for (Py_ssize_t c = 0; c < w->n_circles; ++c, ++m) {
+        const double *ci = w->circles + 3 * c;
+        double dx = p[0] - ci[0], dy = p[1] - ci[1], norm = len2d(dx, dy);
+        double ux = norm > 0 ? dx / norm : 1.0, uy = norm > 0 ? dy / norm : 0.0;
+        surf[2 * m] = ci[0] + ux * ci[2];
+        surf[2 * m + 1] = ci[1] + uy * ci[2];
+        dist[m] = norm - ci[2];
+        influence[m] = par[P_INFLUENCE];
+        object[m] = 1;
+    }
+    for (Py_ssize_t q = 0; q < w->n_polygons; ++q, ++m) {
+        double best = INFINITY, fx = 0, fy = 0;
+        int crossings = 0;
+        for (Py_ssize_t e = 0; e < w->n_edges; ++e) {
+            const double *ed = w->edges + 5 * e;
+            if ((Py_ssize_t)ed[4] != q)
+                continue;
+            double abx = ed[2] - ed[0], aby = ed[3] - ed[1];
+            double lam = clamp(((p[0] - ed[0]) * abx + (p[1] - ed[1]) * aby) / max2(abx * abx + aby * aby, 1e-300), 0.0, 1.0);
+            double footx = ed[0] + lam * abx, footy = ed[1] + lam * aby;
+            double d = len2d(p[0] - footx, p[1] - footy);
+            if (d < best) {
+                best = d;
+                fx = footx;
+                fy = footy;
+            }
+            if ((ed[1] > p[1]) != (ed[3] > p[1])) {
+                double xc = ed[0] + (p[1] - ed[1]) * abx / (ed[3] != ed[1] ? ed[3] - ed[1] : 1.0);
+                if (p[0] < xc)
+                    crossings++;
+            }
+        }
+        surf[2 * m] = fx;
+        surf[2 * m + 1] = fy;
+        dist[m] = (crossings % 2 ? -1.0 : 1.0) * best;
+        influence[m] = par[P_INFLUENCE];
+        object[m] = 1;
+    }
+    if (w->has_grid) {
+        Py_ssize_t col = (Py_ssize_t)floor((p[0] - w->grid_ox) / w->grid_res);
+        Py_ssize_t row = w->grid_rows - 1 - (Py_ssize_t)floor((p[1] - w->grid_oy) / w->grid_res);
+        col = col < 0 ? 0 : (col >= w->grid_cols ? w->grid_cols - 1 : col);
+        row = row < 0 ? 0 : (row >= w->grid_rows ? w->grid_rows - 1 : row);
+        const double *cn = w->grid_nearest + (row * w->grid_cols + col) * SECTORS * 2;
+        const double *cd = w->grid_dist + (row * w->grid_cols + col) * SECTORS;
+        double half = 0.5 * w->grid_res;
+        for (int k = 0; k < SECTORS; ++k, ++m) {
+            influence[m] = par[P_MAP_INFLUENCE];
+            object[m] = 0;
+            if (!isfinite(cd[k])) {
+                surf[2 * m] = p[0];
+                surf[2 * m + 1] = p[1];
+                dist[m] = INFINITY;
+                continue;
+            }
+            double dx = p[0] - cn[2 * k], dy = p[1] - cn[2 * k + 1], norm = len2d(dx, dy);
+            double ux = norm > 0 ? dx / norm : 0.0, uy = norm > 0 ? dy / norm : 0.0;
+            surf[2 * m] = cn[2 * k] + ux * half;
+            surf[2 * m + 1] = cn[2 * k + 1] + uy * half;
+            dist[m] = norm - half;
+        }
+    }
+    /* The workspace edge: nearest of left, bottom, right, top (ties: the first, as argmin). */
+    double gaps[4] = {p[0] - w->wx0, p[1] - w->wy0, w->wx1 - p[0], w->wy1 - p[1]};
+    int side = 0;
+    for (int i = 1; i < 4; ++i)
+        if (gaps[i] < gaps[side])
+            side = i;
+    surf[2 * m] = p[0];
+    surf[2 * m + 1] = p[1];
+    if (side == 0)
+        surf[2 * m] = w->wx0;
+    else if (side == 1)
+        surf[2 * m + 1] = w->wy0;
+    else if (side == 2)
+        surf[2 * m] = w->wx1;
+    else
+        surf[2 * m + 1] = w->wy1;
+    dist[m] = gaps[side];
+    influence[m] = par[P_WALL_INFLUENCE];
+    object[m] = 0;
+}
+
+/* ---- Motor schemas for one robot and one obstacle surface ---- */
+
+typedef struct {
+    double vx, vy;    /* summed vector */
+    double strongest; /* largest magnitude */
+    double stop;      /* stopping-speed limit */
+} Avoid;
+
+static void avoid_one(Avoid *acc, const double *p, const double *surface, double distance, double S, double margin,
+                      double gain, const double *heading_unit, int swirl, const double *robot_heading, double brake)
+{
+    double ax = p[0] - surface[0], ay = p[1] - surface[1], norm = len2d(ax, ay);
+    double ux = norm > 0 ? ax / norm : 0.0, uy = norm > 0 ? ay / norm : 0.0;
+    if (distance < 0) {
+        ux = -ux;
+        uy = -uy;
+    }
+    double mag = distance > S ? 0.0
+                              : (distance > margin ? gain * (S - distance) / max2(S - margin, 1e-12) : INSIDE_MARGIN_FACTOR * gain);
+    acc->vx += mag * ux;
+    acc->vy += mag * uy;
+    if (heading_unit != NULL && swirl) {
+        double ahead = -(ux * heading_unit[0] + uy * heading_unit[1]);
+        double side = ux * heading_unit[1] - uy * heading_unit[0];
+        double sign = side > 0 ? 1.0 : -1.0;
+        double sw = min2(mag, gain) * clamp(ahead, 0.0, 1.0);
+        acc->vx += sw * (-uy) * sign;
+        acc->vy += sw * ux * sign;
+    }
+    acc->strongest = max2(acc->strongest, mag);
+    if (brake > 0) {
+        double closing = -(ux * robot_heading[0] + uy * robot_heading[1]);
+        if (closing > 1e-3 && distance <= S) {
+            double room = max2(distance - margin, 0.0);
+            acc->stop = min2(acc->stop, sqrt(2.0 * brake * room) / max2(closing, 1e-3));
+        }
+    }
+}
+
+/* Dodge one moving disc (motor_schemas.dodge). Adds to (vx, vy); returns t* if active, else inf. */
+static double dodge_one(double *vx, double *vy, const double *p, const double *v_r, double r_r, const double *o,
+                        const double *v_o, double r_o, const double *u_path, const double *par, double margin)
+{
+    double rx = o[0] - p[0], ry = o[1] - p[1];
+    double wx = v_o[0] - v_r[0], wy = v_o[1] - v_r[1];
+    double w2 = wx * wx + wy * wy;
+    double t_star = -(rx * wx + ry * wy) / (w2 > 1e-9 ? w2 : 1.0);
+    double cx = rx + wx * t_star, cy = ry + wy * t_star;
+    double d_star = len2d(cx, cy);
+    double zone = r_r + r_o + par[P_DODGE_MARGIN];
+    double dist = len2d(rx, ry);
+    int active = dist <= par[P_DODGE_RANGE] && w2 > 1e-9 && t_star > 0 && t_star <= par[P_HORIZON] && d_star <= zone;
+    if (!active)
+        return INFINITY;
+    double urgency = clamp((par[P_HORIZON] - t_star) / (par[P_HORIZON] - par[P_MIN_TIME]), 0.0, 1.0);
+    double mag = par[P_DODGE_GAIN] * (t_star < par[P_MIN_TIME] ? 1.0 : urgency);
+    if (par[P_REPEL_ZONE] == 0.0) {
+        double vo_norm = len2d(v_o[0], v_o[1]);
+        double bx, by;
+        if (vo_norm > 1e-6) {
+            bx = v_o[0] / vo_norm;
+            by = v_o[1] / vo_norm;
+        } else {
+            double wn = len2d(wx, wy);
+            bx = wn > 0 ? wx / wn : 0.0;
+            by = wn > 0 ? wy / wn : 0.0;
+        }
+        double nx = -by, ny = bx;
+        double offset = -(nx * rx + ny * ry);
+        double toward = nx * u_path[0] + ny * u_path[1];
+        double sign = fabs(offset) < HEAD_ON_M ? (toward >= 0 ? 1.0 : -1.0) : (offset > 0 ? 1.0 : (offset < 0 ? -1.0 : 0.0));
+        *vx += mag * sign * nx;
+        *vy += mag * sign * ny;
+    } else {
+        double ts = max2(t_star, 0.0);
+        double centre_x = p[0] + v_r[0] * ts, centre_y = p[1] + v_r[1] * ts;
+        double ax = p[0] - centre_x, ay = p[1] - centre_y, an = len2d(ax, ay);
+        double ux = an > 0 ? ax / an : 0.0, uy = an > 0 ? ay / an : 0.0;
+        double sd = an - zone, S = par[P_INFLUENCE];
+        double rep = sd > S ? 0.0 : (sd > margin ? (S - sd) / max2(S - margin, 1e-12) : INSIDE_MARGIN_FACTOR);
+        *vx += par[P_DODGE_GAIN] * rep * ux;
+        *vy += par[P_DODGE_GAIN] * rep * uy;
+    }
+    return t_star;
+}
+
+/* ---- Neighbour grid over robot positions ---- */
+
+typedef struct {
+    Py_ssize_t *head, *next;
+    Py_ssize_t size; /* power of two */
+    double cell;
+} Grid;
+
+static Py_ssize_t cell_hash(int64_t cx, int64_t cy, Py_ssize_t size)
+{
+    uint64_t h = (uint64_t)cx * 0x9E3779B97F4A7C15ULL ^ (uint64_t)cy * 0xC2B2AE3D27D4EB4FULL;
+    return (Py_ssize_t)((h ^ (h >> 29)) & (uint64_t)(size - 1));
+}
+
+static int grid_build(Grid *g, const double *x, const double *y, Py_ssize_t n, double cell)
+{
+    g->size = 1;
+    while (g->size < 2 * n)
+        g->size <<= 1;
+    g->cell = cell;
+    g->head = PyMem_Malloc((size_t)g->size * sizeof(Py_ssize_t));
+    g->next = PyMem_Malloc((size_t)(n > 0 ? n : 1) * sizeof(Py_ssize_t));
+    if (g->head == NULL || g->next == NULL)
+        return -1;
+    for (Py_ssize_t i = 0; i < g->size; ++i)
+        g->head[i] = -1;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        Py_ssize_t b = cell_hash((int64_t)floor(x[i] / cell), (int64_t)floor(y[i] / cell), g->size);
+        g->next[i] = g->head[b];
+        g->head[b] = i;
+    }
+    return 0;
+}
+
+static void grid_free(Grid *g)
+{
+    PyMem_Free(g->head);
+    PyMem_Free(g->next);
+}
+
+/* ---- Wheel-speed references for one robot: eq. (8), eqs. (9)-(10) ---- */
+
+static void eq8(double rate, double vmax, double track, double *vr, double *vl)
+{
+    double half = 0.5 * track * rate;
+    double inner_left = vmax * (vmax - half) / (vmax + fabs(half));
+    double inner_right = vmax * (vmax + half) / (vmax + fabs(half));
+    *vr = rate > 0 ? vmax : (rate < 0 ? inner_right : vmax);
+    *vl = rate > 0 ? inner_left : vmax;
+}
+
+static double circumradius(const double *a, const double *c, const double *e)
+{
+    double area2 = fabs(a[0] * c[1] + c[0] * e[1] + e[0] * a[1] - a[1] * c[0] - c[1] * e[0] - e[1] * a[0]);
+    double u = len2d(c[0] - a[0], c[1] - a[1]), v = len2d(e[0] - c[0], e[1] - c[1]), w = len2d(e[0] - a[0], e[1] - a[1]);
+    return area2 > 1e-12 ? u * v * w / (2.0 * max2(area2, 1e-12)) : INFINITY;
+}
+
+static void centrifugal(double *vr, double *vl, const double *p_prev, const double *p_now, const double *dir, double dt,
+                        double amax, int closed_form, double rate, double vmax)
+{
+    double vf = 0.5 * (*vr + *vl);
+    if (closed_form) {
+        double bound = sqrt(amax * vmax / max2(fabs(rate), 1e-300));
+        double scale = vf > bound ? bound / (vf > 0 ? vf : 1.0) : 1.0;
+        *vr *= scale;
+        *vl *= scale;
+        return;
+    }
+    for (int it = 0; it < 20; ++it) {
+        double nxt[2] = {p_now[0] + vf * dt * dir[0], p_now[1] + vf * dt * dir[1]};
+        double bound = sqrt(circumradius(p_prev, p_now, nxt) * amax);
+        if (!(vf > bound + 1e-6))
+            break;
+        double scale = bound / (vf > 0 ? vf : 1.0);
+        *vr *= scale;
+        *vl *= scale;
+        int settled = fabs(vf - bound) < 1e-4;
+        vf = bound;
+        if (settled)
+            break;
+    }
+}
+
+/* ---- Plant ---- */
+
+typedef struct {
+    double *x, *y, *psi, *v, *w, *pr, *pl;
+} Plant;
+
+static void derivatives(const double *y, double tr_in, double tl_in, const double *rp, double friction, double *out)
+{
+    double r = rp[R_WHEEL], half = 0.5 * rp[R_TRACK];
+    double rate_r = (y[3] + y[4] * half) / r, rate_l = (y[3] - y[4] * half) / r;
+    double tr = tr_in - friction * rate_r, tl = tl_in - friction * rate_l;
+    double mass = rp[R_MASS] + 2.0 * rp[R_IY] / (r * r);
+    double inertia = rp[R_IZ] + rp[R_IY] * rp[R_TRACK] * rp[R_TRACK] / (2.0 * r * r);
+    out[0] = y[3] * cos(y[2]);
+    out[1] = y[3] * sin(y[2]);
+    out[2] = y[4];
+    out[3] = (tr + tl) / (r * mass);
+    out[4] = half * (tr - tl) / (r * inertia);
+    out[5] = rate_r;
+    out[6] = rate_l;
+}
+
+static void dynamic_step(Plant *pl, Py_ssize_t i, double tau_r, double tau_l, const double *rp, const double *par)
+{
+    double y[7] = {pl->x[i], pl->y[i], pl->psi[i], pl->v[i], pl->w[i], pl->pr[i], pl->pl[i]};
+    int sub = (int)par[P_SUBSTEPS];
+    double h = par[P_DT] / sub, k1[7], k2[7], k3[7], k4[7], tmp[7];
+    for (int s = 0; s < sub; ++s) {
+        derivatives(y, tau_r, tau_l, rp, par[P_FRICTION], k1);
+        for (int j = 0; j < 7; ++j)
+            tmp[j] = y[j] + 0.5 * h * k1[j];
+        derivatives(tmp, tau_r, tau_l, rp, par[P_FRICTION], k2);
+        for (int j = 0; j < 7; ++j)
+            tmp[j] = y[j] + 0.5 * h * k2[j];
+        derivatives(tmp, tau_r, tau_l, rp, par[P_FRICTION], k3);
+        for (int j = 0; j < 7; ++j)
+            tmp[j] = y[j] + h * k3[j];
+        derivatives(tmp, tau_r, tau_l, rp, par[P_FRICTION], k4);
+        for (int j = 0; j < 7; ++j)
+            y[j] = y[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    }
+    pl->x[i] = y[0], pl->y[i] = y[1], pl->psi[i] = y[2], pl->v[i] = y[3], pl->w[i] = y[4], pl->pr[i] = y[5], pl->pl[i] = y[6];
+}
+
+static void kinematic_step(Plant *pl, Py_ssize_t i, double vr, double vl, const double *rp, double dt)
+{
+    double v = 0.5 * (vr + vl), w = (vr - vl) / rp[R_TRACK], dpsi = w * dt;
+    int small = fabs(dpsi) < 1e-9;
+    double safe = small ? 1.0 : dpsi;
+    double sinc = small ? 1.0 - dpsi * dpsi / 6.0 : sin(safe) / safe;
+    double cosc = small ? dpsi / 2.0 : (1.0 - cos(safe)) / safe;
+    double psi = pl->psi[i], dist = v * dt;
+    pl->x[i] += dist * (cos(psi) * sinc - sin(psi) * cosc);
+    pl->y[i] += dist * (sin(psi) * sinc + cos(psi) * cosc);
+    pl->psi[i] = psi + dpsi;
+    pl->v[i] = v;
+    pl->w[i] = w;
+    pl->pr[i] += vr * dt / rp[R_WHEEL];
+    pl->pl[i] += vl * dt / rp[R_WHEEL];
+}
+
+/* PD on both wheels of robot i, then the speed governor (dynamics.pd_torques, speed_governor). */
+static void pd(const Plant *pl, Py_ssize_t i, double vr, double vl, const double *rp, const double *par, double *ref_angle,
+               double *prev_err, double *tau)
+{
+    double r = rp[R_WHEEL], half = 0.5 * rp[R_TRACK] * pl->w[i];
+    double ref_rate[2] = {vr / r, vl / r};
+    double angle[2] = {pl->pr[i], pl->pl[i]};
+    double rate[2] = {(pl->v[i] + half) / r, (pl->v[i] - half) / r};
+    double lag = par[P_MAX_LAG], umax = rp[R_UMAX], dt = par[P_DT];
+    for (int j = 0; j < 2; ++j) {
+        ref_angle[j] = clamp(ref_angle[j] + ref_rate[j] * dt, angle[j] - lag, angle[j] + lag);
+        double err = ref_rate[j] - rate[j], raw;
+        if (par[P_PD_VELOCITY] == 0.0)
+            raw = par[P_KP] * (ref_angle[j] - angle[j]) + par[P_KD] * err;
+        else
+            raw = par[P_KP] * err + par[P_KD] * (err - prev_err[j]) / dt;
+        tau[j] = clamp(raw, -umax, umax);
+    }
+    double mass = rp[R_MASS] + 2.0 * rp[R_IY] / (r * r);
+    double inertia = rp[R_IZ] + rp[R_IY] * rp[R_TRACK] * rp[R_TRACK] / (2.0 * r * r);
+    double common = 1.0 / (r * r * mass), differential = rp[R_TRACK] * rp[R_TRACK] / (4.0 * r * r * inertia);
+    double ratio = (common - differential) / (common + differential);
+    double limit = rp[R_VMAX] / r, out[2];
+    for (int j = 0; j < 2; ++j) {
+        double hold = -ratio * tau[1 - j];
+        double t = tau[j];
+        if (rate[j] >= limit)
+            t = min2(t, hold);
+        else if (rate[j] <= -limit)
+            t = max2(t, hold);
+        out[j] = clamp(t, -umax, umax);
+    }
+    tau[0] = out[0];
+    tau[1] = out[1];
+    prev_err[0] = ref_rate[0] - rate[0];
+    prev_err[1] = ref_rate[1] - rate[1];
+}
+
+/* ---- Buffers ---- */
+
+static int get(PyObject *obj, Py_buffer *view, const char *what, char kind, Py_ssize_t count, int writable)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_ND | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0)
+        return -1;
+    int ok = view->format != NULL &&
+             (kind == 'd' ? strcmp(view->format, "d") == 0 : (view->itemsize == 8 && strchr("lqn", view->format[0]) != NULL));
+    if (!ok || (count >= 0 && view->len / view->itemsize != count)) {
+        PyErr_Format(PyExc_ValueError, "step: %s must be a C-contiguous %s array of %zd items", what,
+                     kind == 'd' ? "float64" : "int64", count);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+enum {
+    B_X, B_Y, B_PSI, B_V, B_W, B_PR, B_PL, B_ROBOTS, B_TF, B_TI, B_SEGS, B_ORIG, B_SUFFIX, B_REF_ANGLE, B_PREV_ERR,
+    B_CIRCLES, B_EDGES, B_GRID_NEAREST, B_GRID_DIST, B_GRID_META, B_MOVING, B_PARAMS, B_OUT, B_CONTACTS, B_SEEN,
+    B_COUNT
+};
+
+/* step(x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix, ref_angle,
+ *      prev_rate_error, circles, edges, grid_nearest, grid_dist, grid_meta, moving, params, out, contacts,
+ *      seen, capacity, n_polygons); seen (n, 2) are the positions the tracker is given (with any noise). */
+static PyObject *py_step(PyObject *self, PyObject *args)
+{
+    PyObject *objs[B_COUNT];
+    Py_ssize_t cap, n_polygons;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOOOOOOOOnn", &objs[0], &objs[1], &objs[2], &objs[3], &objs[4],
+                          &objs[5], &objs[6], &objs[7], &objs[8], &objs[9], &objs[10], &objs[11], &objs[12], &objs[13],
+                          &objs[14], &objs[15], &objs[16], &objs[17], &objs[18], &objs[19], &objs[20], &objs[21],
+                          &objs[22], &objs[23], &objs[24], &cap, &n_polygons))
+        return NULL;
+    Py_buffer b[B_COUNT];
+    int got = 0;
+    PyObject *result = NULL;
+    if (get(objs[B_X], &b[B_X], "x", 'd', -1, 1) < 0)
+        return NULL;
+    got = 1;
+    Py_ssize_t n = b[B_X].len / 8;
+    struct {
+        const char *name;
+        char kind;
+        Py_ssize_t count;
+        int writable;
+    } spec[B_COUNT] = {
+        {"x", 'd', n, 1}, {"y", 'd', n, 1}, {"heading", 'd', n, 1}, {"speed", 'd', n, 1}, {"yaw rate", 'd', n, 1},
+        {"wheel right", 'd', n, 1}, {"wheel left", 'd', n, 1}, {"robots", 'd', n * R_COUNT, 0},
+        {"tracker_f", 'd', n * F_COUNT, 1}, {"tracker_i", 'i', n * I_COUNT, 1}, {"segments", 'd', n * cap * 8, 1},
+        {"original", 'd', n * cap * 8, 0}, {"suffix", 'd', n * (cap + 1), 0}, {"ref_angle", 'd', 2 * n, 1},
+        {"prev_rate_error", 'd', 2 * n, 1}, {"circles", 'd', -1, 0}, {"edges", 'd', -1, 0},
+        {"grid_nearest", 'd', -1, 0}, {"grid_dist", 'd', -1, 0}, {"grid_meta", 'd', 6, 0}, {"moving", 'd', -1, 0},
+        {"params", 'd', P_COUNT, 0}, {"out", 'd', n * O_COUNT, 1}, {"contacts", 'd', n * C_COUNT, 1},
+        {"seen", 'd', 2 * n, 0},
+    };
+    for (int i = 1; i < B_COUNT; ++i) {
+        if (get(objs[i], &b[i], spec[i].name, spec[i].kind, spec[i].count, spec[i].writable) < 0)
+            goto release;
+        got = i + 1;
+    }
+    const double *par = b[B_PARAMS].buf;
+    const double *meta = b[B_GRID_META].buf;
+    World w = {
+        .circles = b[B_CIRCLES].buf, .n_circles = b[B_CIRCLES].len / 8 / 3,
+        .edges = b[B_EDGES].buf, .n_edges = b[B_EDGES].len / 8 / 5, .n_polygons = n_polygons,
+        .grid_nearest = b[B_GRID_NEAREST].buf, .grid_dist = b[B_GRID_DIST].buf,
+        .grid_rows = (Py_ssize_t)meta[0], .grid_cols = (Py_ssize_t)meta[1], .grid_res = meta[2],
+        .grid_ox = meta[3], .grid_oy = meta[4], .has_grid = meta[5] != 0.0,
+        .wx0 = par[P_WALL_X0], .wy0 = par[P_WALL_Y0], .wx1 = par[P_WALL_X1], .wy1 = par[P_WALL_Y1],
+        .moving = b[B_MOVING].buf, .n_moving = b[B_MOVING].len / 8 / 5,
+    };
+    if (w.has_grid && (b[B_GRID_DIST].len / 8 != w.grid_rows * w.grid_cols * SECTORS ||
+                       b[B_GRID_NEAREST].len / 8 != w.grid_rows * w.grid_cols * SECTORS * 2)) {
+        PyErr_SetString(PyExc_ValueError, "step: grid arrays do not match grid_meta");
+        goto release;
+    }
+    Plant pl = {b[B_X].buf, b[B_Y].buf, b[B_PSI].buf, b[B_V].buf, b[B_W].buf, b[B_PR].buf, b[B_PL].buf};
+    const double *robots = b[B_ROBOTS].buf;
+    double *tf = b[B_TF].buf, *segs = b[B_SEGS].buf, *out = b[B_OUT].buf, *contacts = b[B_CONTACTS].buf;
+    int64_t *ti = b[B_TI].buf;
+    const double *orig = b[B_ORIG].buf, *suffix = b[B_SUFFIX].buf;
+    double *ref_angle = b[B_REF_ANGLE].buf, *prev_err = b[B_PREV_ERR].buf;
+    const double *seen = b[B_SEEN].buf;
+    Py_ssize_t M = n_static(&w);
+    double *work = PyMem_Malloc((size_t)(M * 4 + 4) * sizeof(double) + (size_t)(n + 1) * 5 * sizeof(double));
+    int *object = PyMem_Malloc((size_t)(M + 1) * sizeof(int));
+    if (work == NULL || object == NULL) {
+        PyMem_Free(work);
+        PyMem_Free(object);
+        PyErr_NoMemory();
+        goto release;
+    }
+    double *surf = work, *dist = work + 2 * M, *influence = work + 3 * M;
+    /* Robot positions and velocities before the plant moves: the discs every robot sees this tick. */
+    double *rx = work + 4 * M + 4, *ry = rx + n + 1, *rvx = ry + n + 1, *rvy = rvx + n + 1, *rr = rvy + n + 1;
+    double rmax = 0.0;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        rx[i] = pl.x[i];
+        ry[i] = pl.y[i];
+        rvx[i] = pl.v[i] * cos(pl.psi[i]);
+        rvy[i] = pl.v[i] * sin(pl.psi[i]);
+        rr[i] = robots[i * R_COUNT + R_RADIUS];
+        rmax = max2(rmax, rr[i]);
+    }
+    Grid g;
+    double cell = max2(max2(par[P_DODGE_RANGE], par[P_INFLUENCE] + 2.0 * rmax), 1e-3);
+    if (grid_build(&g, rx, ry, n, cell) < 0) {
+        grid_free(&g);
+        PyMem_Free(work);
+        PyMem_Free(object);
+        PyErr_NoMemory();
+        goto release;
+    }
+
+    Py_BEGIN_ALLOW_THREADS
+    double dt = par[P_DT];
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        const double *rp = robots + i * R_COUNT;
+        double *f = tf + i * F_COUNT;
+        int64_t *iv = ti + i * I_COUNT;
+        double *o = out + i * O_COUNT;
+        double vr = 0.0, vl = 0.0;
+        o[O_RESIDUAL] = 0.0;
+        if (iv[I_STATUS] == ST_FOLLOWING || iv[I_STATUS] == ST_AVOIDING) {
+            double p[2] = {seen[2 * i], seen[2 * i + 1]};
+            double *rs = segs + i * cap * 8;
+            const double *ro = orig + i * cap * 8;
+            int64_t last = iv[I_NSEG] - 1;
+            /* 1. Advance t (eq. 5). */
+            double ds = par[P_DS_COMMANDED] != 0.0
+                            ? f[F_COMMANDED]
+                            : max2((p[0] - f[F_PREV_X]) * f[F_PREV_UX] + (p[1] - f[F_PREV_Y]) * f[F_PREV_UY], 0.0);
+            int64_t k = iv[I_K];
+            double t = f[F_T];
+            int at_end = advance(rs, &k, &t, ds, last);
+            iv[I_K] = k;
+            f[F_T] = t;
+            f[F_PROGRESS] += ds;
+            /* 2. Eq. (7), then the joint. */
+            double *s = rs + 8 * k;
+            double u = 1.0 - t, wts[4] = {u * u * u, 3.0 * t * u * u, 3.0 * t * t * u, t * t * t};
+            int j = t <= 0.25 ? 0 : (t <= 0.5 ? 1 : (t <= 0.75 ? 2 : 3));
+            double cur[2];
+            for (int d = 0; d < 2; ++d)
+                cur[d] = wts[0] * s[d] + wts[1] * s[2 + d] + wts[2] * s[4 + d] + wts[3] * s[6 + d];
+            for (int d = 0; d < 2; ++d)
+                s[2 * j + d] += (p[d] - cur[d]) / wts[j];
+            double check[2];
+            bz_eval(s, t, check);
+            o[O_RESIDUAL] = len2d(check[0] - p[0], check[1] - p[1]);
+            if (par[P_PROPAGATE] != 0.0 && k < last && j >= 2) {
+                double *nx = s + 8;
+                double handle = len2d(nx[2] - nx[0], nx[3] - nx[1]);
+                double ox = s[6] - s[4], oy = s[7] - s[5], on = len2d(ox, oy);
+                if (on > S_MIN_M) {
+                    nx[0] = s[6];
+                    nx[1] = s[7];
+                    nx[2] = s[6] + handle * ox / on;
+                    nx[3] = s[7] + handle * oy / on;
+                }
+            }
+            /* 3. Direction vector and schemas. */
+            double d1[2];
+            bz_d1(s, t, d1);
+            double sp = len2d(d1[0], d1[1]);
+            if (sp < S_MIN_M) {
+                bz_d2(s, t, d1);
+                sp = len2d(d1[0], d1[1]);
+            }
+            double up[2] = {sp > 0 ? d1[0] / sp : d1[0], sp > 0 ? d1[1] / sp : d1[1]};
+            double margin = par[P_SAFETY_MARGIN] < 0 ? rp[R_RADIUS] + 0.1 : par[P_SAFETY_MARGIN];
+            double heading[2] = {cos(pl.psi[i]), sin(pl.psi[i])};
+            double brake = par[P_OBSTACLE_BRAKE];
+            int swirl = par[P_SWIRL] != 0.0;
+            Avoid acc = {0.0, 0.0, 0.0, INFINITY};
+            static_surfaces(&w, par, p, surf, dist, influence, object);
+            for (Py_ssize_t m = 0; m < M; ++m)
+                avoid_one(&acc, p, surf + 2 * m, dist[m], influence[m], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
+                          object[m], heading, brake);
+            double dvx = 0.0, dvy = 0.0, soonest = INFINITY;
+            double vel[2] = {rvx[i], rvy[i]};
+            for (Py_ssize_t q = 0; q < w.n_moving; ++q) {
+                const double *mo = w.moving + 5 * q;
+                double ax = p[0] - mo[0], ay = p[1] - mo[1], dc = len2d(ax, ay);
+                double surface[2] = {mo[0] + (dc > 0 ? ax / dc : 0.0) * mo[4], mo[1] + (dc > 0 ? ay / dc : 0.0) * mo[4]};
+                avoid_one(&acc, p, surface, dc - mo[4], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
+                          1, heading, brake);
+                soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, rp[R_RADIUS], mo, mo + 2, mo[4], up, par, margin));
+            }
+            int64_t cx = (int64_t)floor(p[0] / cell), cy = (int64_t)floor(p[1] / cell);
+            for (int64_t ox = -1; ox <= 1; ++ox)
+                for (int64_t oy = -1; oy <= 1; ++oy)
+                    for (Py_ssize_t jj = g.head[cell_hash(cx + ox, cy + oy, g.size)]; jj >= 0; jj = g.next[jj]) {
+                        if (jj == i || (int64_t)floor(rx[jj] / cell) != cx + ox || (int64_t)floor(ry[jj] / cell) != cy + oy)
+                            continue;
+                        double o_p[2] = {rx[jj], ry[jj]}, o_v[2] = {rvx[jj], rvy[jj]};
+                        double ax = p[0] - o_p[0], ay = p[1] - o_p[1], dc = len2d(ax, ay);
+                        double surface[2] = {o_p[0] + (dc > 0 ? ax / dc : 0.0) * rr[jj],
+                                             o_p[1] + (dc > 0 ? ay / dc : 0.0) * rr[jj]};
+                        avoid_one(&acc, p, surface, dc - rr[jj], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN],
+                                  swirl ? up : NULL, 1, heading, brake);
+                        soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, rp[R_RADIUS], o_p, o_v, rr[jj], up, par, margin));
+                    }
+            double cvx = par[P_PATH_GAIN] * up[0] + acc.vx + dvx, cvy = par[P_PATH_GAIN] * up[1] + acc.vy + dvy;
+            double psi_d = len2d(cvx, cvy) > 1e-6 ? atan2(cvy, cvx) : f[F_HEADING_GOAL];
+            double dir[2] = {cos(psi_d), sin(psi_d)};
+            double vmax = rp[R_VMAX], limit = vmax;
+            if (brake > 0)
+                limit = clamp(acc.stop, min2(par[P_CREEP], vmax), vmax);
+            /* 4. Eq. (8), eqs. (9)-(10), goal slow-down. */
+            double theta = fmod(psi_d - pl.psi[i] + M_PI, 2.0 * M_PI);
+            if (theta < 0)
+                theta += 2.0 * M_PI;
+            theta -= M_PI;
+            double rate = theta / (par[P_HEADING_TIME] > 0 ? par[P_HEADING_TIME] : dt);
+            eq8(rate, limit, rp[R_TRACK], &vr, &vl);
+            double prev[2] = {f[F_PREV_X], f[F_PREV_Y]};
+            centrifugal(&vr, &vl, prev, p, dir, dt, rp[R_AMAX], par[P_CLOSED_FORM] != 0.0, rate, limit);
+            if (par[P_GOAL_DECEL] > 0) {
+                double left = partial_length(s, t, 1.0, 8) + suffix[i * (cap + 1) + k + 1];
+                double cap_speed = max2(sqrt(2.0 * par[P_GOAL_DECEL] * max2(left, 0.0)), GOAL_CRAWL_M_S);
+                double vf = 0.5 * (vr + vl);
+                double scale = vf > cap_speed ? cap_speed / (vf > 0 ? vf : 1.0) : 1.0;
+                vr *= scale;
+                vl *= scale;
+            }
+            /* Status. */
+            const double *goal = ro + 8 * last + 6;
+            double to_goal = len2d(p[0] - goal[0], p[1] - goal[1]);
+            int ended = at_end || (k == last && to_goal < par[P_GOAL_RADIUS]);
+            int reached = ended && to_goal <= par[P_GOAL_TOLERANCE];
+            int avoiding = acc.strongest > 0 || isfinite(soonest);
+            iv[I_WINDOW_TICKS] += 1;
+            int window_full = iv[I_WINDOW_TICKS] * dt >= par[P_BLOCKED_AFTER];
+            const double *seg_end = ro + 8 * k + 6;
+            double to_next = len2d(p[0] - seg_end[0], p[1] - seg_end[1]);
+            double gained = k != iv[I_WINDOW_K] ? INFINITY : f[F_WINDOW_START] - to_next;
+            int blocked = (ended && !reached) || (avoiding && window_full && gained < par[P_BLOCKED_PROGRESS]);
+            if (window_full) {
+                f[F_WINDOW_START] = to_next;
+                iv[I_WINDOW_K] = k;
+                iv[I_WINDOW_TICKS] = 0;
+            }
+            int status = reached ? ST_GOAL : (blocked ? ST_BLOCKED : (avoiding ? ST_AVOIDING : ST_FOLLOWING));
+            if (status >= ST_BLOCKED)
+                vr = vl = 0.0;
+            iv[I_STATUS] = status;
+            f[F_PREV_X] = p[0];
+            f[F_PREV_Y] = p[1];
+            f[F_PREV_UX] = up[0];
+            f[F_PREV_UY] = up[1];
+            f[F_HEADING_GOAL] = psi_d;
+            f[F_COMMANDED] = 0.5 * (vr + vl) * dt;
+        }
+        o[O_VR] = vr;
+        o[O_VL] = vl;
+        /* The wheels and the plant. */
+        if (par[P_KINEMATIC] != 0.0) {
+            kinematic_step(&pl, i, vr, vl, rp, dt);
+            o[O_TAU_R] = o[O_TAU_L] = 0.0;
+        } else {
+            double tau[2];
+            pd(&pl, i, vr, vl, rp, par, ref_angle + 2 * i, prev_err + 2 * i, tau);
+            dynamic_step(&pl, i, tau[0], tau[1], rp, par);
+            o[O_TAU_R] = tau[0];
+            o[O_TAU_L] = tau[1];
+        }
+    }
+    /* Contacts at the new positions: the nearest of each kind (for events and the checks); other robots
+     * count only within the neighbour range, cell. */
+    grid_free(&g);
+    int grid_ok = grid_build(&g, pl.x, pl.y, n, cell) == 0;
+    for (Py_ssize_t i = 0; i < n && grid_ok; ++i) {
+        double p[2] = {pl.x[i], pl.y[i]}, r_i = robots[i * R_COUNT + R_RADIUS];
+        double *c = contacts + i * C_COUNT;
+        static_surfaces(&w, par, p, surf, dist, influence, object);
+        c[C_STATIC] = INFINITY;
+        c[C_STATIC_INDEX] = -1;
+        for (Py_ssize_t m = 0; m < M - 1; ++m)
+            if (dist[m] - r_i < c[C_STATIC]) {
+                c[C_STATIC] = dist[m] - r_i;
+                c[C_STATIC_INDEX] = (double)m;
+            }
+        c[C_WALL] = dist[M - 1] - r_i;
+        c[C_MOVING] = INFINITY;
+        c[C_MOVING_INDEX] = -1;
+        for (Py_ssize_t q = 0; q < w.n_moving; ++q) {
+            const double *mo = w.moving + 5 * q;
+            double gap = len2d(p[0] - mo[0], p[1] - mo[1]) - mo[4] - r_i;
+            if (gap < c[C_MOVING]) {
+                c[C_MOVING] = gap;
+                c[C_MOVING_INDEX] = (double)q;
+            }
+        }
+        c[C_ROBOT] = INFINITY;
+        c[C_ROBOT_INDEX] = -1;
+        int64_t cx = (int64_t)floor(p[0] / cell), cy = (int64_t)floor(p[1] / cell);
+        for (int64_t ox = -1; ox <= 1; ++ox)
+            for (int64_t oy = -1; oy <= 1; ++oy)
+                for (Py_ssize_t jj = g.head[cell_hash(cx + ox, cy + oy, g.size)]; jj >= 0; jj = g.next[jj]) {
+                    if (jj == i || (int64_t)floor(pl.x[jj] / cell) != cx + ox || (int64_t)floor(pl.y[jj] / cell) != cy + oy)
+                        continue;
+                    double centres = len2d(p[0] - pl.x[jj], p[1] - pl.y[jj]);
+                    double gap = centres - r_i - robots[jj * R_COUNT + R_RADIUS];
+                    if (centres <= cell && gap < c[C_ROBOT]) {
+                        c[C_ROBOT] = gap;
+                        c[C_ROBOT_INDEX] = (double)jj;
+                    }
+                }
+    }
+    Py_END_ALLOW_THREADS
+    grid_free(&g);
+    PyMem_Free(work);
+    PyMem_Free(object);
+    result = Py_None;
+    Py_INCREF(result);
+release:
+    for (int i = 0; i < got; ++i)
+        PyBuffer_Release(&b[i]);
+    return result;
+}
+
+static PyObject *py_param_names(PyObject *self, PyObject *noargs)
+{
+    PyObject *t = PyTuple_New(P_COUNT);
+    if (t == NULL)
+        return NULL;
+    for (int i = 0; i < P_COUNT; ++i)
+        PyTuple_SET_ITEM(t, i, PyUnicode_FromString(PARAM_NAMES[i]));
+    return t;
+}
+
+static PyMethodDef methods[] = {
+    {"step", py_step, METH_VARARGS, "step(...): one tick of every robot, in place (see sim.Simulator)"},
+    {"param_names", py_param_names, METH_NOARGS, "param_names() -> the names of the params vector, in order"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_tick", NULL, -1, methods};
+
+PyMODINIT_FUNC PyInit__tick(void) { return PyModule_Create(&module); }
