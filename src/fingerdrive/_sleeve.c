@@ -135,6 +135,7 @@ static int points_fail(const double *pts, Py_ssize_t a, Py_ssize_t j0, Py_ssize_
  * scan() visits the points. The distance to a segment is convex, so its maximum over a box is at a
  * corner: a block whose four corners are within eps (less a rounding margin) holds no failing point. */
 #define BLOCK 32
+#define SMALL_STROKE 1024
 
 static void box_add(double *boxes, const double *pts, Py_ssize_t i)
 {
@@ -195,7 +196,8 @@ static Py_ssize_t scan(const double *pts, double *farthest, double *boxes, doubl
         box_add(boxes, pts, i);
         double rx = pts[2 * i] - pa[0], ry = pts[2 * i + 1] - pa[1];
         double dist = sqrt(rx * rx + ry * ry);
-        double ux = dist > 0.0 ? rx / dist : 0.0, uy = dist > 0.0 ? ry / dist : 0.0;
+        double inv = dist > 0.0 ? 1.0 / dist : 0.0; /* one division serves the direction and the sine */
+        double ux = rx * inv, uy = ry * inv;
         if (i >= a + 2) {
             int fails;
             if (st[TIE_SEEN] != 0.0)
@@ -225,7 +227,7 @@ static Py_ssize_t scan(const double *pts, double *farthest, double *boxes, doubl
         if (fabs(dist - eps) <= TIE_BAND * eps)
             st[TIE_SEEN] = 1.0;
         else if (dist > eps)
-            narrow_wedge(st, ux, uy, eps / dist);
+            narrow_wedge(st, ux, uy, eps * inv);
         st[FARTHEST] = max2(st[FARTHEST], dist);
         farthest[i] = st[FARTHEST];
     }
@@ -313,8 +315,12 @@ static PyObject *py_significant_points(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "significant_points: out must be an intp array as long as points");
         goto done;
     }
-    farthest = PyMem_Malloc((size_t)n * sizeof(double));
-    boxes = PyMem_Malloc((size_t)(4 * box_count(n)) * sizeof(double));
+    /* Short strokes, the common case, keep their scratch on the stack: an allocation costs as much as
+     * scanning a hundred points. */
+    double farthest_local[SMALL_STROKE], boxes_local[4 * ((SMALL_STROKE + BLOCK - 1) / BLOCK)];
+    int local = n <= SMALL_STROKE;
+    farthest = local ? farthest_local : PyMem_Malloc((size_t)n * sizeof(double));
+    boxes = local ? boxes_local : PyMem_Malloc((size_t)(4 * box_count(n)) * sizeof(double));
     if (farthest == NULL || boxes == NULL) {
         PyErr_NoMemory();
         goto done;
@@ -340,8 +346,10 @@ static PyObject *py_significant_points(PyObject *self, PyObject *args)
     Py_END_ALLOW_THREADS
     result = PyLong_FromSsize_t(count);
 done:
-    PyMem_Free(farthest);
-    PyMem_Free(boxes);
+    if (farthest != farthest_local)
+        PyMem_Free(farthest);
+    if (boxes != boxes_local)
+        PyMem_Free(boxes);
     PyBuffer_Release(&ov);
     PyBuffer_Release(&view);
     return result;

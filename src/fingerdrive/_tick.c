@@ -34,8 +34,8 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
     "wall_y1_m",
 };
-/* Per-robot parameters (fingerdrive.sim._ROBOT_FIELDS). */
-enum { R_TRACK, R_RADIUS, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_COUNT };
+/* Per-robot parameters (RobotArrays.matrix: the RobotParams fields in order; radius = body / 2). */
+enum { R_TRACK, R_BODY, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_ACCEL, R_COUNT };
 /* Tracker state columns (fingerdrive.tracker: _F_COLUMNS, _I_COLUMNS). */
 enum { F_T, F_PREV_X, F_PREV_Y, F_PREV_UX, F_PREV_UY, F_HEADING_GOAL, F_PROGRESS, F_WINDOW_START, F_COMMANDED, F_COUNT };
 enum { I_K, I_NSEG, I_STATUS, I_WINDOW_TICKS, I_WINDOW_K, I_COUNT };
@@ -634,7 +634,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         ry[i] = pl.y[i];
         rvx[i] = pl.v[i] * cos(pl.psi[i]);
         rvy[i] = pl.v[i] * sin(pl.psi[i]);
-        rr[i] = robots[i * R_COUNT + R_RADIUS];
+        rr[i] = 0.5 * robots[i * R_COUNT + R_BODY];
         rmax = max2(rmax, rr[i]);
     }
     Grid g;
@@ -703,7 +703,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                 sp = len2d(d1[0], d1[1]);
             }
             double up[2] = {sp > 0 ? d1[0] / sp : d1[0], sp > 0 ? d1[1] / sp : d1[1]};
-            double margin = par[P_SAFETY_MARGIN] < 0 ? rp[R_RADIUS] + 0.1 : par[P_SAFETY_MARGIN];
+            double margin = par[P_SAFETY_MARGIN] < 0 ? 0.5 * rp[R_BODY] + 0.1 : par[P_SAFETY_MARGIN];
             double heading[2] = {cos(pl.psi[i]), sin(pl.psi[i])};
             double brake = par[P_OBSTACLE_BRAKE];
             int swirl = par[P_SWIRL] != 0.0;
@@ -720,7 +720,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                 double surface[2] = {mo[0] + (dc > 0 ? ax / dc : 0.0) * mo[4], mo[1] + (dc > 0 ? ay / dc : 0.0) * mo[4]};
                 avoid_one(&acc, p, surface, dc - mo[4], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
                           1, heading, brake);
-                soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, rp[R_RADIUS], mo, mo + 2, mo[4], up, par, margin));
+                soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], mo, mo + 2, mo[4], up, par, margin));
             }
             int64_t cx = (int64_t)floor(p[0] / cell), cy = (int64_t)floor(p[1] / cell);
             for (int64_t ox = -1; ox <= 1; ++ox)
@@ -734,7 +734,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                                              o_p[1] + (dc > 0 ? ay / dc : 0.0) * rr[jj]};
                         avoid_one(&acc, p, surface, dc - rr[jj], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN],
                                   swirl ? up : NULL, 1, heading, brake);
-                        soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, rp[R_RADIUS], o_p, o_v, rr[jj], up, par, margin));
+                        soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], o_p, o_v, rr[jj], up, par, margin));
                     }
             double cvx = par[P_PATH_GAIN] * up[0] + acc.vx + dvx, cvy = par[P_PATH_GAIN] * up[1] + acc.vy + dvy;
             double psi_d = len2d(cvx, cvy) > 1e-6 ? atan2(cvy, cvx) : f[F_HEADING_GOAL];
@@ -806,7 +806,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     grid_free(&g);
     int grid_ok = grid_build(&g, pl.x, pl.y, n, cell) == 0;
     for (Py_ssize_t i = 0; i < n && grid_ok; ++i) {
-        double p[2] = {pl.x[i], pl.y[i]}, r_i = robots[i * R_COUNT + R_RADIUS];
+        double p[2] = {pl.x[i], pl.y[i]}, r_i = 0.5 * robots[i * R_COUNT + R_BODY];
         double *c = contacts + i * C_COUNT;
         static_surfaces(&w, par, p, surf, dist, influence, object);
         c[C_STATIC] = INFINITY;
@@ -836,7 +836,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                     if (jj == i || (int64_t)floor(pl.x[jj] / cell) != cx + ox || (int64_t)floor(pl.y[jj] / cell) != cy + oy)
                         continue;
                     double centres = len2d(p[0] - pl.x[jj], p[1] - pl.y[jj]);
-                    double gap = centres - r_i - robots[jj * R_COUNT + R_RADIUS];
+                    double gap = centres - r_i - 0.5 * robots[jj * R_COUNT + R_BODY];
                     if (centres <= cell && gap < c[C_ROBOT]) {
                         c[C_ROBOT] = gap;
                         c[C_ROBOT_INDEX] = (double)jj;

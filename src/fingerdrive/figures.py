@@ -115,6 +115,18 @@ def _path_panel(ax: object, sim: Simulator, trace: Trace, robot: int, *, stroke:
     a.grid(alpha=0.3)  # type: ignore[attr-defined]
 
 
+def _wheel_panel(ax: object, time_s: np.ndarray, speeds: np.ndarray, vmax: float, ylabel: str) -> None:
+    """Right and left wheel speeds ``(T, 2)`` against time, with the V_max line."""
+    a = ax  # matplotlib Axes
+    a.plot(time_s, speeds[:, 0], lw=0.9, label="right wheel")  # type: ignore[attr-defined]
+    a.plot(time_s, speeds[:, 1], lw=0.9, label="left wheel")  # type: ignore[attr-defined]
+    a.axhline(vmax, color="k", ls="--", lw=0.8, label=f"V_max = {vmax:.1f} m/s")  # type: ignore[attr-defined]
+    a.set_xlabel("time (s)")  # type: ignore[attr-defined]
+    a.set_ylabel(ylabel)  # type: ignore[attr-defined]
+    a.grid(alpha=0.3)  # type: ignore[attr-defined]
+    a.legend(loc="lower right", fontsize=8)  # type: ignore[attr-defined]
+
+
 def _save(fig: Figure, out_dir: Path, name: str) -> Path:
     fig.tight_layout()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -159,14 +171,9 @@ def figure9(out_dir: Path, run: tuple[Simulator, Trace] | None = None) -> Path:
     ax_b.legend(loc="upper left", fontsize=7)
     ax_b.set_title("(b) the circle zone: spacing shows the speed", fontsize=10)
     ref = np.array(trace.ref)[:, 0]
-    ax_c.plot(time_s[1:], ref[1:, 0], lw=0.9, label="right wheel")
-    ax_c.plot(time_s[1:], ref[1:, 1], lw=0.9, label="left wheel")
-    vmax = float(sim.robots.max_wheel_speed_m_s[0])
-    ax_c.axhline(vmax, color="k", ls="--", lw=0.8, label=f"V_max = {vmax:.1f} m/s")
-    ax_c.set_xlabel("time (s)")
-    ax_c.set_ylabel("reference wheel speed (m/s)")
-    ax_c.grid(alpha=0.3)
-    ax_c.legend(loc="lower right", fontsize=8)
+    _wheel_panel(
+        ax_c, time_s[1:], ref[1:], float(sim.robots.max_wheel_speed_m_s[0]), "reference wheel speed (m/s)"
+    )
     ax_c.set_title(
         "(c) reference wheel speeds, eqs. (8)-(10): outer wheel at V_max until the centrifugal bound binds",
         fontsize=10,
@@ -186,14 +193,7 @@ def figure10(out_dir: Path, run: tuple[Simulator, Trace] | None = None) -> Path:
     ax_a.legend(loc="lower right", fontsize=7)
     time_s = np.array(trace.tick) * sim.dt_s
     wheel = np.array(trace.wheel)[:, 0]
-    ax_b.plot(time_s, wheel[:, 0], lw=0.9, label="right wheel")
-    ax_b.plot(time_s, wheel[:, 1], lw=0.9, label="left wheel")
-    vmax = float(sim.robots.max_wheel_speed_m_s[0])
-    ax_b.axhline(vmax, color="k", ls="--", lw=0.8, label=f"V_max = {vmax:.1f} m/s")
-    ax_b.set_xlabel("time (s)")
-    ax_b.set_ylabel("actual wheel speed (m/s)")
-    ax_b.grid(alpha=0.3)
-    ax_b.legend(loc="lower right", fontsize=8)
+    _wheel_panel(ax_b, time_s, wheel, float(sim.robots.max_wheel_speed_m_s[0]), "actual wheel speed (m/s)")
     ax_b.set_title("(b) wheel speeds: torque-limited slopes, below V_max in sharp turns", fontsize=10)
     fig.suptitle(
         "Figure 10: dynamic simulation of the Pioneer 2-DXE (Table I), PD with |τ| ≤ 3 N m at 200 Hz"

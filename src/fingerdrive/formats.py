@@ -75,6 +75,16 @@ def _number(value: Any, where: str) -> float:
     return float(value)
 
 
+def parse_workspace(doc: Any, where: str) -> Workspace:
+    """Decode ``{"x_m", "y_m", "width_m", "height_m"}``; ``where`` names it in errors."""
+    keys = {"x_m", "y_m", "width_m", "height_m"}
+    ws = _object(doc, where, keys, set())
+    try:
+        return Workspace(**{k: _number(ws[k], f"{where}.{k}") for k in keys})
+    except ParameterError as exc:
+        raise FormatError(f"{where}: {exc}") from None
+
+
 def parse_stroke(doc: Any) -> StrokeFile:
     """Decode a stroke document (``docs/formats.md`` § Stroke)."""
     top = _object(doc, "stroke", {"pad", "samples"}, {"workspace", "start_pose", "format_version"})
@@ -104,14 +114,7 @@ def parse_stroke(doc: Any) -> StrokeFile:
         stroke = Stroke.from_samples(pad, np.array(samples, dtype=np.float64).reshape(-1, 3))
     except StrokeError as exc:
         raise FormatError(f"stroke.samples: {exc}") from None
-    workspace = None
-    if "workspace" in top:
-        keys = {"x_m", "y_m", "width_m", "height_m"}
-        ws = _object(top["workspace"], "stroke.workspace", keys, set())
-        try:
-            workspace = Workspace(**{k: _number(ws[k], f"stroke.workspace.{k}") for k in keys})
-        except ParameterError as exc:
-            raise FormatError(f"stroke: {exc}") from None
+    workspace = parse_workspace(top["workspace"], "stroke.workspace") if "workspace" in top else None
     start_pose = None
     if "start_pose" in top:
         sp = top["start_pose"]

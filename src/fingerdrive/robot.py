@@ -195,6 +195,13 @@ class RobotArrays:
         out: FloatArray = 0.5 * self.body_length_m
         return out
 
+    def matrix(self) -> FloatArray:
+        """One row per robot, the fields in declaration order (as the compiled tick reads them)."""
+        out: FloatArray = np.ascontiguousarray(
+            np.column_stack([getattr(self, f) for f in _ARRAY_FIELDS]).reshape(-1, len(_ARRAY_FIELDS))
+        )
+        return out
+
 
 #: What the vectorised stages accept: one robot's parameters (shared) or one entry per robot.
 Robots = RobotParams | RobotArrays

@@ -19,7 +19,7 @@ import numpy as np
 
 from .dynamics import ControllerParams
 from .errors import FingerdriveError, FormatError
-from .formats import _number, _object, load_json, parse_stroke
+from .formats import _number, _object, load_json, parse_stroke, parse_workspace
 from .mapping import Mapping, Workspace
 from .motor_schemas import SchemaParams
 from .plan import PlanParams
@@ -287,12 +287,7 @@ def parse_scenario(doc: Any, base_dir: Path | None = None) -> Scenario:
         grid = load_map((base_dir or Path.cwd()) / map_path)
         workspace = grid.workspace
     else:
-        keys = {"x_m", "y_m", "width_m", "height_m"}
-        ws = _object(top["workspace"], "scenario.workspace", keys, set())
-        try:
-            workspace = Workspace(**{k: _number(ws[k], f"scenario.workspace.{k}") for k in keys})
-        except FingerdriveError as exc:
-            raise FormatError(f"scenario.workspace: {exc}") from None
+        workspace = parse_workspace(top["workspace"], "scenario.workspace")
     world = World(workspace, grid=grid)
     if "obstacles" in top:
         _obstacles(top["obstacles"], world)

@@ -39,25 +39,6 @@ Engine = Literal["compiled", "numpy"]
 # A robot is never its own obstacle: its own entry in the moving-disc table is parked this far away, m.
 _FAR_M = 1e9
 
-# Per-robot parameters as the compiled tick reads them, one row per robot.
-_ROBOT_FIELDS = (
-    "track_m",
-    "radius_m",
-    "wheel_radius_m",
-    "mass_kg",
-    "yaw_inertia_kg_m2",
-    "wheel_inertia_kg_m2",
-    "max_wheel_speed_m_s",
-    "max_torque_n_m",
-    "max_lateral_accel_m_s2",
-)
-
-
-def _robot_matrix(robots: RobotArrays) -> FloatArray:
-    return np.ascontiguousarray(
-        np.column_stack([getattr(robots, f) for f in _ROBOT_FIELDS]).reshape(-1, len(_ROBOT_FIELDS))
-    )
-
 
 @dataclass(frozen=True)
 class Event:
@@ -136,7 +117,7 @@ class Simulator:
         self.plans: dict[str, Plan] = {}
         self.events: list[Event] = []
         self._touching = np.zeros((0, 4), dtype=bool)
-        self._robot_matrix = np.zeros((0, len(_ROBOT_FIELDS)))
+        self._robot_matrix = self.robots.matrix()
         self._params: FloatArray | None = None
 
     @property
@@ -192,7 +173,7 @@ class Simulator:
         self.ref_angle_rad = np.vstack([self.ref_angle_rad, np.zeros((1, 2))])
         self.prev_rate_error = np.vstack([self.prev_rate_error, np.zeros((1, 2))])
         self._touching = np.vstack([self._touching, np.zeros((1, 4), dtype=bool)])
-        self._robot_matrix = _robot_matrix(self.robots)
+        self._robot_matrix = self.robots.matrix()
         return self.n - 1
 
     def remove_robot(self, robot_id: str) -> None:
@@ -208,7 +189,7 @@ class Simulator:
         self.ref_angle_rad = self.ref_angle_rad[keep]
         self.prev_rate_error = self.prev_rate_error[keep]
         self._touching = self._touching[keep]
-        self._robot_matrix = _robot_matrix(self.robots)
+        self._robot_matrix = self.robots.matrix()
 
     def pose(self, robot_id: str) -> tuple[float, float, float]:
         i = self.index(robot_id)

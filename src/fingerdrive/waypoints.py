@@ -99,7 +99,8 @@ def significant_points(points: object, tolerance_m: float, *, mode: SleeveMode =
         _check.points("points", pts)  # raises, naming the row
     if n <= 2:
         return np.arange(n, dtype=np.intp)
-    return out[:count].copy()
+    # A view keeps the whole scratch array alive: harmless up to a few thousand samples, not beyond.
+    return out[:count] if n <= 4096 else out[:count].copy()
 
 
 _EMPTY_STATE = np.frombuffer(_sleeve.new_state(), dtype=np.float64)
