@@ -1,6 +1,6 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
-Sections: plan, waypoints, sim. Nothing here is collected by the tests.
+Sections: plan, waypoints, sim, server. Nothing here is collected by the tests.
 """
 
 from __future__ import annotations
@@ -12,12 +12,18 @@ import time
 from pathlib import Path
 
 import bench_plan
+import bench_server
 import bench_sim
 import bench_waypoints
 from common import machine, versions
 
-SECTIONS = {"plan": bench_plan.run, "waypoints": bench_waypoints.run, "sim": bench_sim.run}
-PEERS = ("fingerdrive", "numpy", "simplification", "shapely")
+SECTIONS = {
+    "plan": bench_plan.run,
+    "waypoints": bench_waypoints.run,
+    "sim": bench_sim.run,
+    "server": bench_server.run,
+}
+PEERS = ("fingerdrive", "numpy", "simplification", "shapely", "starlette", "uvicorn", "websockets")
 
 
 def main() -> None:

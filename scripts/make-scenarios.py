@@ -26,6 +26,7 @@ WS_DOC = {"x_m": 0.0, "y_m": 0.0, "width_m": 15.0, "height_m": 10.0}
 # The dynamic runs use the softened reading of eq. (8) and the closed-form centrifugal bound: with the
 # literal 5 ms and the three-point radius, heading lag under dynamics collapses the speed (bench/README.md).
 DYNAMIC_TRACKER = {"centrifugal": "closed_form", "heading_time_s": 0.05}
+DYNAMIC_TRACKING_DOC = DYNAMIC_TRACKER
 
 
 def arc(center: tuple[float, float], radius: float, a0: float, a1: float, n: int = 60) -> np.ndarray:
@@ -331,6 +332,35 @@ def warehouse_map() -> None:
     )
 
 
+def serve_default() -> None:
+    write(
+        "serve_default",
+        {
+            "format_version": 1,
+            "name": "fingerdrive serve: three robots waiting for routes",
+            "description": "The world `fingerdrive serve` starts with: three Pioneer 2-DXE at rest, two static "
+            "circles, a block and two walkers on loops. Draw a route from a robot to send it.",
+            "workspace": WS_DOC,
+            "mode": "dynamic",
+            "duration_s": 3600.0,
+            "tracker": DYNAMIC_TRACKING_DOC,
+            "obstacles": {
+                "circles": [{"center_m": [6.0, 6.5], "radius_m": 0.5}, {"center_m": [10.5, 3.0], "radius_m": 0.4}],
+                "polygons": [{"vertices_m": [[8.0, 7.5], [9.5, 7.5], [9.5, 8.2], [8.0, 8.2]]}],
+                "moving": [
+                    {"radius_m": 0.3, "waypoints_m": [[4.0, 2.0], [4.0, 8.0]], "speed_m_s": 0.5},
+                    {"radius_m": 0.3, "waypoints_m": [[11.0, 5.0], [13.5, 7.5], [13.5, 5.0]], "speed_m_s": 0.4},
+                ],
+            },
+            "robots": [
+                {"id": "r1", "preset": "pioneer-2dxe", "start_pose": [1.5, 2.0, 0.0]},
+                {"id": "r2", "preset": "pioneer-2dxe", "start_pose": [1.5, 5.0, 0.0]},
+                {"id": "r3", "preset": "pioneer-2dxe", "start_pose": [1.5, 8.0, 0.0]},
+            ],
+        },
+    )
+
+
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(2003)
@@ -341,6 +371,7 @@ def main() -> None:
     goal_in_obstacle()
     patrol()
     warehouse_map()
+    serve_default()
 
 
 if __name__ == "__main__":

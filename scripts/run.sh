@@ -1,9 +1,8 @@
 #!/usr/bin/env bash
-# The main job: set up, plan the example stroke, simulate Figure 10's scenario, draw the figures.
+# The main job: set up, then serve the touch interface on the built-in simulated world (three Pioneer
+# 2-DXE robots, static and moving obstacles). Open the printed operator link. Extra args go to serve,
+# e.g. --scenario warehouse_map, --robots 5, --port 9000.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup-venv.sh plots
-mkdir -p figures
-.venv/bin/fingerdrive plan examples/stroke_s_bend.json --out figures/plan_s_bend.json
-.venv/bin/fingerdrive simulate fig10_dynamic --out figures/run_fig10.json
-exec .venv/bin/fingerdrive figures --out figures "$@"
+scripts/setup-venv.sh server,plots
+exec .venv/bin/fingerdrive serve "$@"

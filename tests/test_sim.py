@@ -21,9 +21,18 @@ def run(scenario):
     return sim, trace, trace.summary(sim)
 
 
+def driven():
+    """The shipped scenarios in which every robot has a route (serve_default waits for an operator)."""
+    return [
+        n
+        for n in builtin_names()
+        if all(r.stroke is not None or r.waypoints_m is not None for r in load_scenario(n).robots)
+    ]
+
+
 @pytest.fixture(scope="module")
 def shipped():
-    return {name: run(load_scenario(name)) for name in builtin_names()}
+    return {name: run(load_scenario(name)) for name in driven()}
 
 
 def test_no_collision_and_no_limit_broken_in_any_shipped_scenario(shipped):
@@ -166,7 +175,7 @@ def test_realtime_runner_paces_ticks_and_counts_deadline_misses():
 
 
 @pytest.mark.parametrize("name", builtin_names())
-def test_the_compiled_tick_reproduces_the_numpy_reference(name):
+def test_the_compiled_tick_reproduces_the_numpy_reference(name):  # serve_default: idle robots, walkers
     runs = {}
     for engine in ("numpy", "compiled"):
         sc = load_scenario(name)

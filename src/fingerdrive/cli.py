@@ -11,9 +11,13 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import __version__
 from .errors import FingerdriveError, FormatError
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 __all__ = ["main"]
 
@@ -107,6 +111,57 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    try:
+        import uvicorn
+
+        from .server.app import Server, create_app, describe
+        from .server.session import Session, headline
+    except ImportError as exc:
+        raise FingerdriveError(
+            f"serve needs the server extra (pip install 'fingerdrive[server]'): {exc}"
+        ) from None
+    import logging
+
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.robots is not None:
+        scenario = _with_robots(scenario, args.robots)
+    session = Session(scenario)
+    server = Server(session)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        logging.getLogger("fingerdrive.serve").warning(
+            "binding to %s: anyone who can reach this address and has the link can drive the robots",
+            args.host,
+        )
+    urls = describe(server, args.host, args.port)
+    print(f"fingerdrive serve: {headline(session)}")
+    print(f"  operator (can drive):  {urls['operator_url']}")
+    print(f"  viewer (watch only):   {urls['viewer_url']}", flush=True)
+    uvicorn.run(create_app(server), host=args.host, port=args.port, log_level="warning", ws_max_size=300_000)
+    return 0
+
+
+def _with_robots(scenario: Scenario, n: int) -> Scenario:
+    """The scenario with ``n`` idle Pioneer robots in a column on the left of the workspace."""
+    import dataclasses
+
+    from .robot import preset
+    from .scenario import RobotSpec
+
+    if n < 1:
+        raise FingerdriveError(f"--robots must be at least 1, got {n}")
+    ws = scenario.world.workspace
+    gap = ws.height_m / n
+    robots = [
+        RobotSpec(f"r{i + 1}", preset("pioneer-2dxe"), (ws.x_m + 1.0, ws.y_m + gap * (i + 0.5), 0.0))
+        for i in range(n)
+    ]
+    return dataclasses.replace(scenario, robots=robots)
+
+
 def _cmd_figures(args: argparse.Namespace) -> int:
     try:
         from .figures import write_all
@@ -165,6 +220,17 @@ def _parser() -> argparse.ArgumentParser:
     simulate.add_argument("--realtime", action="store_true", help="pace the 200 Hz loop to the wall clock")
     simulate.add_argument("--every", type=int, default=1, help="record every N-th tick (default: all)")
     simulate.set_defaults(func=_cmd_simulate)
+
+    serve = sub.add_parser("serve", help="the touch interface in the browser, on the simulated world")
+    serve.add_argument(
+        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)"
+    )
+    serve.add_argument("--port", type=int, default=8765)
+    serve.add_argument(
+        "--scenario", default="serve_default", help="scenario file or shipped name (default: serve_default)"
+    )
+    serve.add_argument("--robots", type=int, help="replace the scenario's robots by N idle Pioneer 2-DXE")
+    serve.set_defaults(func=_cmd_serve)
 
     fig = sub.add_parser("figures", help="reproduce the paper's figures as PNG")
     fig.add_argument("--out", default="figures", help="output folder (default: figures)")

@@ -92,7 +92,7 @@ class Scenario:
             except FingerdriveError as exc:
                 raise FormatError(f"scenario robot {spec.id!r}: {exc}") from None
         for spec in self.robots:
-            if spec.start_s <= 0:
+            if spec.start_s <= 0 and (spec.stroke is not None or spec.waypoints_m is not None):
                 self.start_route(sim, spec)
         return sim
 
@@ -141,7 +141,10 @@ class Scenario:
 
     def run(self, sim: Simulator, *, on_step: Callable[[Simulator, StepResult], None] | None = None) -> None:
         """Run ``sim`` (from :meth:`build`) for the scenario's duration, starting late routes on time."""
-        pending = sorted((s for s in self.robots if s.start_s > 0), key=lambda s: s.start_s)
+        pending = sorted(
+            (s for s in self.robots if s.start_s > 0 and (s.stroke is not None or s.waypoints_m is not None)),
+            key=lambda s: s.start_s,
+        )
         ticks = round(self.duration_s / sim.dt_s)
         for _ in range(ticks):
             while pending and sim.time_s >= pending[0].start_s - 1e-12:
@@ -212,7 +215,7 @@ def _obstacles(doc: Any, world: World) -> None:
 
 def _robot(doc: Any, i: int, workspace: Workspace) -> RobotSpec:
     w = f"scenario.robots[{i}]"
-    r = _object(doc, w, {"id", "start_pose", "route"}, {"preset", "track_from", "overrides"})
+    r = _object(doc, w, {"id", "start_pose"}, {"preset", "track_from", "overrides", "route"})
     rid = r["id"]
     if not isinstance(rid, str) or not rid:
         raise FormatError(f"{w}.id must be a non-empty string, got {rid!r}")
@@ -234,6 +237,8 @@ def _robot(doc: Any, i: int, workspace: Workspace) -> RobotSpec:
         _number(sp[1], f"{w}.start_pose[1]"),
         _number(sp[2], f"{w}.start_pose[2]"),
     )
+    if "route" not in r:
+        return RobotSpec(rid, params, pose)  # idle until given a route (fingerdrive serve)
     route = _object(r["route"], f"{w}.route", set(), {"stroke", "waypoints_m", "start_s"})
     if ("stroke" in route) == ("waypoints_m" in route):
         raise FormatError(f"{w}.route needs exactly one of stroke or waypoints_m")

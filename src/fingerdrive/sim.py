@@ -109,6 +109,7 @@ class Simulator:
         self.tick_count = 0
         self.ids: list[str] = []
         self.robot_params: list[RobotParams] = []
+        self._base_params: list[RobotParams] = []
         self.robots = RobotArrays.stack([])
         self.plant = PlantState.at_rest(np.zeros((0, 3)))
         self.tracker = Tracker(0, self.tracker_params, self.schemas)
@@ -167,6 +168,7 @@ class Simulator:
                 raise ParameterError(f"robot {robot_id!r} at ({x:.3f}, {y:.3f}) m overlaps robot {other!r}")
         self.ids.append(robot_id)
         self.robot_params.append(params)
+        self._base_params.append(params)
         self.robots = RobotArrays.stack(self.robot_params)
         self.plant.append(PlantState.at_rest([[x, y, psi]]))
         self.tracker.grow(1)
@@ -182,6 +184,7 @@ class Simulator:
         keep[i] = False
         del self.ids[i]
         del self.robot_params[i]
+        del self._base_params[i]
         self.plans.pop(robot_id, None)
         self.robots = RobotArrays.stack(self.robot_params)
         self.plant.select(keep)
@@ -189,6 +192,15 @@ class Simulator:
         self.ref_angle_rad = self.ref_angle_rad[keep]
         self.prev_rate_error = self.prev_rate_error[keep]
         self._touching = self._touching[keep]
+        self._robot_matrix = self.robots.matrix()
+
+    def set_speed_limit(self, robot_id: str, limit_m_s: float) -> None:
+        """Lower (or restore, up to its preset's) the wheel-speed limit of one robot, m/s."""
+        i = self.index(robot_id)
+        base = self._base_params[i]
+        limit = min(_check.positive("limit_m_s", limit_m_s, "m/s"), base.max_wheel_speed_m_s)
+        self.robot_params[i] = base.replace(max_wheel_speed_m_s=limit)
+        self.robots = RobotArrays.stack(self.robot_params)
         self._robot_matrix = self.robots.matrix()
 
     def pose(self, robot_id: str) -> tuple[float, float, float]:

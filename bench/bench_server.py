@@ -1,0 +1,128 @@
+"""fingerdrive serve on loopback: finger lift to the plan and to the robot moving; the state stream to
+20 clients while the 200 Hz loop runs."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import multiprocessing
+import socket
+import threading
+import time
+
+import numpy as np
+import uvicorn
+import websockets
+
+from common import table
+from fingerdrive.scenario import load_scenario
+from fingerdrive.server.app import Server, Tokens, create_app
+from fingerdrive.server.session import Session
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _start() -> tuple[Server, uvicorn.Server, int]:
+    server = Server(Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"))
+    port = _port()
+    uv = uvicorn.Server(uvicorn.Config(create_app(server), host="127.0.0.1", port=port, log_level="warning"))
+    threading.Thread(target=uv.run, daemon=True).start()
+    while not uv.started:
+        time.sleep(0.02)
+    return server, uv, port
+
+
+def _stroke(y_px: float) -> str:
+    # 750 x 500 px canvas: 50 px per metre; robots stand at x = 1.5 m (75 px).
+    samples = [[75.0 + 15.0 * i, y_px, 0.01 * i] for i in range(60)]
+    return json.dumps({"type": "stroke", "samples": samples, "width": 750, "height": 500, "robots": ["r1"]})
+
+
+async def _latency(port: int, server: Server, trials: int) -> tuple[list[float], list[float]]:
+    to_plan, to_move = [], []
+    async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token=op") as ws:
+        await ws.recv()
+        for k in range(trials):
+            server.session.sim.tracker.stop()
+            await asyncio.sleep(0.3)
+            t0 = time.perf_counter()
+            await ws.send(_stroke(400.0 - (k % 2) * 5))
+            planned = moving = None
+            while planned is None or moving is None:
+                m = json.loads(await ws.recv())
+                now = time.perf_counter()
+                if m["type"] == "plan" and planned is None:
+                    planned = now - t0
+                if m["type"] == "state" and planned is not None and moving is None:
+                    r1 = m["robots"][0]
+                    if r1["status"] in (1, 2) and max(abs(v) for v in r1["wheels_m_s"]) > 0:
+                        moving = now - t0
+            to_plan.append(planned)
+            to_move.append(moving)
+    return to_plan, to_move
+
+
+async def _stream(port: int, clients: int, seconds: float) -> list[float]:
+    counts = [0] * clients
+
+    async def one(i: int) -> None:
+        async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token=view") as ws:
+            await ws.recv()
+            end = time.perf_counter() + seconds
+            while time.perf_counter() < end:
+                m = json.loads(await asyncio.wait_for(ws.recv(), timeout=2))
+                if m["type"] == "state":
+                    counts[i] += 1
+
+    await asyncio.gather(*(one(i) for i in range(clients)))
+    return [c / seconds for c in counts]
+
+
+def _stream_process(port: int, clients: int, seconds: float) -> list[float]:
+    return asyncio.run(_stream(port, clients, seconds))
+
+
+def run() -> str:
+    server, uv, port = _start()
+    try:
+        time.sleep(1.0)
+        to_plan, to_move = asyncio.run(_latency(port, server, 20))
+        misses_before = server.deadline_misses
+        ticks_before = server.ticks
+        # The clients run in another process, as browsers would: here they would share the GIL.
+        with multiprocessing.get_context("spawn").Pool(1) as pool:
+            rates = pool.apply(_stream_process, (port, 20, 10.0))
+        misses = server.deadline_misses - misses_before
+        ticks = server.ticks - ticks_before
+    finally:
+        uv.should_exit = True
+    lat = table(
+        ["", "median ms", "p90 ms", "max ms"],
+        [
+            [
+                "finger lift → plan message",
+                *(f"{v * 1e3:.1f}" for v in (np.median(to_plan), np.percentile(to_plan, 90), max(to_plan))),
+            ],
+            [
+                "finger lift → state with the robot moving",
+                *(f"{v * 1e3:.1f}" for v in (np.median(to_move), np.percentile(to_move, 90), max(to_move))),
+            ],
+        ],
+    )
+    return "\n\n".join(
+        [
+            "## The touch interface on loopback",
+            "A real `uvicorn` server with the serve_default world (3 robots, 2 walkers); a WebSocket client "
+            "sends a 60-sample stroke for r1, 20 times. Target (issue 4): lift to the plan drawn and the "
+            "robot moving ≤ 50 ms.",
+            lat,
+            f"State stream to 20 viewer connections (another process) for 10 s while the loop runs: "
+            f"{min(rates):.1f}–{max(rates):.1f} messages/s per client (target ≥ 30), {misses} of {ticks} "
+            "ticks missed their deadline "
+            f"({100 * misses / max(ticks, 1):.2f} %).",
+        ]
+    )

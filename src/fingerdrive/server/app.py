@@ -1,0 +1,379 @@
+"""``fingerdrive serve``: the page and one WebSocket over Starlette, the world stepped at 200 Hz.
+
+Safe by default: the server binds 127.0.0.1; the page and the socket need a per-launch token (an
+operator token that may command, a viewer token that may only watch), compared in constant time; the
+socket's ``Origin`` must be the page's own; each connection has a message-rate budget. A bad message
+gets an ``error`` reply and the connection, the other clients and the 200 Hz loop carry on.
+
+The loop paces ticks with a fixed-step accumulator against the monotonic clock (asyncio timers jitter
+by milliseconds) and counts deadline misses; every client gets the state at 30 Hz through its own
+one-slot mailbox, so a slow reader only misses frames.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hmac
+import logging
+import secrets
+import sys
+import threading
+import time
+from collections.abc import AsyncIterator
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import HTMLResponse, PlainTextResponse, Response
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from ..errors import FingerdriveError
+from ..protocol import (
+    PROTOCOL_VERSION,
+    AddObstacle,
+    Control,
+    Hello,
+    ProtocolError,
+    RemoveObstacle,
+    SetParams,
+    StrokeMessage,
+    decode,
+    encode,
+)
+from .session import Session
+
+__all__ = ["Server", "Tokens", "create_app"]
+
+log = logging.getLogger("fingerdrive.serve")
+
+STATE_HZ = 30.0
+# Every fifth state message carries the on-line modified paths (6 Hz): they change slowly.
+_PATHS_EVERY = 5
+# Message budget per connection: a finger at 240 Hz with previews at 20 Hz stays far below it.
+RATE_PER_S = 60.0
+RATE_BURST = 120.0
+
+
+@dataclass(frozen=True)
+class Tokens:
+    """The per-launch secrets: ``operator`` may command, ``viewer`` may watch."""
+
+    operator: str = field(default_factory=lambda: secrets.token_urlsafe(24))
+    viewer: str = field(default_factory=lambda: secrets.token_urlsafe(24))
+
+    def role(self, presented: str | None) -> str | None:
+        """``operator``, ``viewer`` or ``None``; both comparisons always run, in constant time."""
+        given = (presented or "").encode()
+        is_operator = hmac.compare_digest(given, self.operator.encode())
+        is_viewer = hmac.compare_digest(given, self.viewer.encode())
+        return "operator" if is_operator else "viewer" if is_viewer else None
+
+
+@dataclass
+class Counters:
+    """What the access and input checks refused, for logs and tests."""
+
+    refused_token: int = 0
+    refused_origin: int = 0
+    refused_command: int = 0
+    bad_messages: int = 0
+    rate_limited: int = 0
+
+
+class Client:
+    """One connection: its role and a one-slot mailbox for state (newest wins)."""
+
+    def __init__(self, ws: WebSocket, role: str) -> None:
+        self.ws = ws
+        self.role = role
+        self.mailbox: asyncio.Queue[str] = asyncio.Queue(maxsize=1)
+        self.urgent: asyncio.Queue[str] = asyncio.Queue(maxsize=256)
+        self.allowance = RATE_BURST
+        self.last = time.monotonic()
+
+    def offer_state(self, text: str) -> None:
+        if self.mailbox.full():
+            with contextlib.suppress(asyncio.QueueEmpty):
+                self.mailbox.get_nowait()
+        self.mailbox.put_nowait(text)
+
+    def send_soon(self, text: str) -> None:
+        """Replies and events: kept in order; a client that lets 256 pile up loses the oldest."""
+        if self.urgent.full():
+            with contextlib.suppress(asyncio.QueueEmpty):
+                self.urgent.get_nowait()
+        self.urgent.put_nowait(text)
+
+    def spend(self) -> bool:
+        now = time.monotonic()
+        self.allowance = min(RATE_BURST, self.allowance + (now - self.last) * RATE_PER_S)
+        self.last = now
+        if self.allowance < 1.0:
+            return False
+        self.allowance -= 1.0
+        return True
+
+
+class Server:
+    """The session, its clients and the real-time loop."""
+
+    def __init__(self, session: Session, tokens: Tokens | None = None, *, realtime: bool = True) -> None:
+        self.session = session
+        self.tokens = tokens or Tokens()
+        self.realtime = realtime
+        self.clients: set[Client] = set()
+        self.counters = Counters()
+        self.ticks = 0
+        self.deadline_misses = 0
+        self.tick_rate_hz = 0.0
+        # The loop thread and the event loop both touch the session: one lock, held for a tick
+        # (~30 us) or for planning one stroke (~1 ms).
+        self.lock = threading.Lock()
+
+    # ---- the loop ----
+
+    def run_loop(self, stop: threading.Event, loop: asyncio.AbstractEventLoop) -> None:
+        """The 200 Hz loop, in its own thread: a tick must not wait for the event loop's socket work.
+        Ticks are paced by a fixed-step accumulator on the monotonic clock; state goes to the clients
+        through ``loop``."""
+        dt = self.session.sim.dt_s
+        # At least STATE_HZ: 200 Hz / 6 = 33 Hz.
+        state_every = max(1, int(1.0 / (STATE_HZ * dt)))
+        start = time.monotonic()
+        rate_window = (start, 0)
+        n = 0
+        while not stop.is_set():
+            due = start + n * dt
+            now = time.monotonic()
+            if now < due:
+                time.sleep(due - now)
+            elif now - due > 0.25:  # far behind (the machine stalled): drop the backlog, count it
+                skipped = int((now - due) / dt)
+                self.deadline_misses += skipped
+                start += skipped * dt
+                continue
+            try:
+                with self.lock:
+                    self.session.step()
+                    state = (
+                        self.state_text(with_paths=(n // state_every) % _PATHS_EVERY == 0)
+                        if n % state_every == 0
+                        else None
+                    )
+                    events = self.session.drain_events() if state is not None else []
+                self.ticks += 1
+                n += 1
+                if time.monotonic() > start + n * dt:
+                    self.deadline_misses += 1
+                if state is not None:
+                    loop.call_soon_threadsafe(self.deliver, state, events)
+                    t0, c0 = rate_window
+                    if time.monotonic() - t0 >= 1.0:
+                        self.tick_rate_hz = (self.ticks - c0) / (time.monotonic() - t0)
+                        rate_window = (time.monotonic(), self.ticks)
+            except Exception:  # the robots must keep being commanded: log, stop them, carry on
+                log.exception("tick %d failed; every robot is stopped", self.ticks)
+                with self.lock:
+                    self.session.control(Control("estop", None))
+                n += 1
+
+    def state_text(self, *, with_paths: bool) -> str:
+        state = self.session.state_message(with_paths=with_paths)
+        state["tick_rate_hz"] = round(self.tick_rate_hz, 1)
+        state["deadline_misses"] = self.deadline_misses
+        state["clients"] = len(self.clients)
+        return encode("state", **state)
+
+    def deliver(self, state: str, events: list[dict[str, object]]) -> None:
+        """On the event loop: hand a state frame and the events to every client."""
+        for c in list(self.clients):
+            c.offer_state(state)
+            for e in events:
+                c.send_soon(encode("event", **e))
+
+    def broadcast(self, *, with_paths: bool) -> None:
+        """Send the state now (from the event loop; the loop thread does this at 33 Hz)."""
+        with self.lock:
+            text = self.state_text(with_paths=with_paths)
+            events = self.session.drain_events()
+        self.deliver(text, events)
+
+    def send_all(self, text: str) -> None:
+        for c in list(self.clients):
+            c.send_soon(text)
+
+    # ---- one connection ----
+
+    def origin_ok(self, ws: WebSocket) -> bool:
+        origin = ws.headers.get("origin")
+        if origin is None:
+            return True  # not a browser: the token alone decides
+        host = ws.headers.get("host", "")
+        return origin in (f"http://{host}", f"https://{host}")
+
+    async def connection(self, ws: WebSocket) -> None:
+        role = self.tokens.role(ws.query_params.get("token"))
+        if not self.origin_ok(ws):
+            self.counters.refused_origin += 1
+            log.warning("refused a WebSocket from origin %r", ws.headers.get("origin"))
+            await ws.close(code=4403)
+            return
+        if role is None:
+            self.counters.refused_token += 1
+            log.warning("refused a WebSocket with a missing or wrong token")
+            await ws.close(code=4401)
+            return
+        await ws.accept()
+        client = Client(ws, role)
+        self.clients.add(client)
+        with self.lock:
+            welcome = encode(
+                "welcome",
+                version=PROTOCOL_VERSION,
+                role=role,
+                world=self.session.world_message(),
+                tolerance_m=self.session.tolerance_m,
+            )
+        await ws.send_text(welcome)
+        sender = asyncio.create_task(self._sender(client))
+        try:
+            while True:
+                message = await ws.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
+                text = message.get("text")
+                reply = self.handle(client, text if text is not None else message.get("bytes", b""))
+                if reply is not None:
+                    client.send_soon(reply)
+        except WebSocketDisconnect:
+            pass
+        finally:
+            self.clients.discard(client)
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await sender
+
+    async def _sender(self, client: Client) -> None:
+        try:
+            while True:
+                if not client.urgent.empty():
+                    await client.ws.send_text(client.urgent.get_nowait())
+                    continue
+                getters = [
+                    asyncio.ensure_future(client.urgent.get()),
+                    asyncio.ensure_future(client.mailbox.get()),
+                ]
+                done, pending = await asyncio.wait(getters, return_when=asyncio.FIRST_COMPLETED)
+                for p in pending:
+                    p.cancel()
+                for d in done:
+                    await client.ws.send_text(d.result())
+        except (WebSocketDisconnect, RuntimeError, OSError):
+            return
+
+    def handle(self, client: Client, raw: str | bytes) -> str | None:
+        """One client message; returns the reply for that client (or ``None``)."""
+        if not client.spend():
+            self.counters.rate_limited += 1
+            return encode("error", message=f"too many messages: at most {RATE_PER_S:g} per second")
+        try:
+            msg = decode(raw)
+            if isinstance(msg, Hello):
+                return None
+            if client.role != "operator":
+                self.counters.refused_command += 1
+                log.warning("refused %s from a viewer", type(msg).__name__)
+                raise ProtocolError("this link is read-only: commands need the operator link")
+            with self.lock:
+                return self._apply(msg)
+        except ProtocolError as exc:
+            self.counters.bad_messages += 1
+            return encode("error", message=str(exc))
+        except FingerdriveError as exc:
+            self.counters.bad_messages += 1
+            return encode("error", message=str(exc))
+
+    def _apply(self, msg: object) -> str | None:
+        """An operator's command, under the session lock; returns the reply for that client."""
+        if isinstance(msg, StrokeMessage):
+            if msg.preview:
+                return encode("preview", **self.session.preview(msg))
+            for plan in self.session.stroke(msg):
+                self.send_all(encode("plan", **plan))
+            return None
+        if isinstance(msg, Control):
+            self.session.control(msg)
+            self.send_all(encode("control", action=msg.action, robot=msg.robot))
+            return None
+        if isinstance(msg, SetParams):
+            self.session.settings(msg)
+            return encode("settings", tolerance_m=self.session.tolerance_m)
+        if isinstance(msg, AddObstacle):
+            self.session.add_obstacle(msg)
+        elif isinstance(msg, RemoveObstacle):
+            self.session.remove_obstacle(msg)
+        self.send_all(encode("world", **self.session.world_message()))
+        return None
+
+
+def _static_dir() -> Path:
+    return Path(str(resources.files("fingerdrive").joinpath("server", "static")))
+
+
+def create_app(server: Server) -> Starlette:
+    """The Starlette application: ``/`` the page, ``/static`` its files, ``/ws`` the socket."""
+    page = (_static_dir() / "index.html").read_text("utf-8")
+
+    async def index(request: Request) -> Response:
+        if server.tokens.role(request.query_params.get("token")) is None:
+            server.counters.refused_token += 1
+            log.warning("refused the page without a valid token")
+            return PlainTextResponse(
+                "fingerdrive: open the link printed by `fingerdrive serve` (it carries the token)", 401
+            )
+        return HTMLResponse(page, headers={"Cache-Control": "no-store", "X-Frame-Options": "DENY"})
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        stop = threading.Event()
+        thread = None
+        if server.realtime:
+            # A thread that wants the GIL gets it within 0.5 ms instead of the default 5 ms: the tick
+            # thread must not wait a whole period behind socket work.
+            sys.setswitchinterval(0.0005)
+            thread = threading.Thread(
+                target=server.run_loop,
+                args=(stop, asyncio.get_running_loop()),
+                name="fingerdrive-200hz",
+                daemon=True,
+            )
+            thread.start()
+        try:
+            yield
+        finally:
+            stop.set()
+            if thread is not None:
+                thread.join(timeout=2.0)
+
+    return Starlette(
+        routes=[
+            Route("/", index),
+            WebSocketRoute("/ws", server.connection),
+            Mount("/static", StaticFiles(directory=_static_dir()), name="static"),
+        ],
+        lifespan=lifespan,
+    )
+
+
+def describe(server: Server, host: str, port: int) -> dict[str, Any]:
+    base = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{port}/"
+    return {
+        "operator_url": f"{base}?token={server.tokens.operator}",
+        "viewer_url": f"{base}?token={server.tokens.viewer}",
+    }

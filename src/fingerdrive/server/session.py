@@ -1,0 +1,321 @@
+"""The supervised world behind ``fingerdrive serve``: the simulator, what operators may do to it, and the
+state the page draws. No sockets here: :mod:`fingerdrive.server.app` carries messages in and out.
+
+Strokes arrive in canvas pixels; the page draws the workspace to scale, centred (``uniform`` mapping),
+so the same mapping turns pixels back into metres. A stroke for several robots is driven as a formation:
+each robot gets the route shifted sideways by its place in the row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..bezier import evaluate
+from ..errors import FingerdriveError
+from ..mapping import Mapping
+from ..plan import Plan, PlanParams, plan_route
+from ..protocol import AddObstacle, Control, ProtocolError, RemoveObstacle, SetParams, StrokeMessage
+from ..scenario import Scenario
+from ..sim import Event, Simulator
+from ..stroke import Pad, Stroke
+from ..world import Circle, MovingObstacle, OccupancyGrid
+
+__all__ = ["FORMATION_SPACING_M", "Session"]
+
+#: Lateral distance between robots driving one stroke as a formation, m.
+FORMATION_SPACING_M = 1.0
+# Points per Bezier segment when a path is sent to the page.
+_PATH_POINTS = 16
+
+
+def _polyline(segments: np.ndarray) -> list[list[float]]:
+    t = np.linspace(0.0, 1.0, _PATH_POINTS)
+    k = np.repeat(np.arange(segments.shape[0]), _PATH_POINTS)
+    pts = evaluate(segments, k, np.tile(t, segments.shape[0]))
+    out: list[list[float]] = np.round(pts, 4).tolist()
+    return out
+
+
+def _map_runs(grid: OccupancyGrid) -> dict[str, Any]:
+    """The occupancy grid as runs of occupied cells, ``[row, first column, length]`` (row 0 at the top),
+    which the page paints as the background: a few hundred runs instead of every cell."""
+    occ = grid.occupied
+    padded = np.pad(occ, ((0, 0), (1, 1)))
+    edges = np.diff(padded.astype(np.int8), axis=1)
+    starts = np.argwhere(edges == 1)
+    ends = np.argwhere(edges == -1)
+    runs = np.column_stack([starts[:, 0], starts[:, 1], ends[:, 1] - starts[:, 1]])
+    return {
+        "origin_m": list(grid.origin_m),
+        "resolution_m": grid.resolution_m,
+        "rows": int(occ.shape[0]),
+        "cols": int(occ.shape[1]),
+        "runs": runs.tolist(),
+    }
+
+
+def _lateral_offset(points: np.ndarray, offset_m: float) -> np.ndarray:
+    """``points`` shifted ``offset_m`` to the left of the direction of travel (right if negative)."""
+    if offset_m == 0.0 or len(points) < 2:
+        return points
+    d = np.gradient(points, axis=0)
+    norm = np.hypot(d[:, 0], d[:, 1])
+    ok = norm > 1e-9
+    d[ok] /= norm[ok, None]
+    d[~ok] = d[ok][0] if ok.any() else (1.0, 0.0)
+    left = np.column_stack([-d[:, 1], d[:, 0]])
+    out: np.ndarray = points + offset_m * left
+    return out
+
+
+@dataclass(eq=False)
+class Session:
+    """One supervised world: operators send strokes and controls, every client receives the state."""
+
+    scenario: Scenario
+    sim: Simulator = field(init=False)
+    paused: bool = False
+    estopped: bool = False
+    tolerance_m: float = 0.375
+    plans: dict[str, list[Plan]] = field(default_factory=dict)
+    events: list[Event] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.sim = self.scenario.build()
+
+    @property
+    def robot_ids(self) -> list[str]:
+        return list(self.sim.ids)
+
+    def mapping_for(self, width_px: float, height_px: float) -> Mapping:
+        return Mapping(workspace=self.sim.world.workspace, pad_aspect=width_px / height_px, mode="uniform")
+
+    def robot_at(self, point_m: tuple[float, float], slack_m: float = 0.3) -> str | None:
+        """The robot whose body (plus ``slack_m``) contains ``point_m``, the nearest if several."""
+        if self.sim.n == 0:
+            return None
+        d = (
+            np.hypot(self.sim.plant.x_m - point_m[0], self.sim.plant.y_m - point_m[1])
+            - self.sim.robots.radius_m
+        )
+        i = int(np.argmin(d))
+        return self.sim.ids[i] if d[i] <= slack_m else None
+
+    def stroke(self, msg: StrokeMessage) -> list[dict[str, Any]]:
+        """Plan and start a stroke: for ``msg.robots``, or for the robot it starts on. Returns the
+        ``plan`` messages to broadcast.
+
+        Raises:
+            ProtocolError: no robot to drive, an unknown robot, or a route that cannot be planned.
+        """
+        pad = Pad(width=msg.width, height=msg.height, y_down=True)
+        try:
+            stroke = Stroke.from_samples(pad, np.array(msg.samples, dtype=np.float64))
+        except FingerdriveError as exc:
+            raise ProtocolError(f"stroke: {exc}") from None
+        points = self.mapping_for(msg.width, msg.height).to_workspace(stroke.pad_fractions())
+        robots = list(msg.robots) or [r for r in [self.robot_at(tuple(points[0]))] if r is not None]
+        if not robots:
+            raise ProtocolError("the stroke starts on no robot and no robot is selected: tap a robot first")
+        unknown = [r for r in robots if r not in self.sim.ids]
+        if unknown:
+            raise ProtocolError(f"unknown robot(s): {', '.join(unknown)}")
+        if self.estopped:
+            raise ProtocolError("emergency stop is on: release it before sending routes")
+        out = []
+        # The robot farthest to the left of the route's first direction takes the leftmost place.
+        first = points[min(len(points) - 1, 5)] - points[0]
+        side = [
+            float(
+                first[0] * (self.sim.plant.y_m[self.sim.index(r)] - points[0][1])
+                - first[1] * (self.sim.plant.x_m[self.sim.index(r)] - points[0][0])
+            )
+            for r in robots
+        ]
+        robots = [r for _, r in sorted(zip(side, robots, strict=True))]
+        for rank, rid in enumerate(robots):
+            offset = (rank - (len(robots) - 1) / 2.0) * FORMATION_SPACING_M
+            route = _lateral_offset(points, offset)
+            route = self.sim.world.workspace.clip(route)
+            params = self.sim.robot_params[self.sim.index(rid)]
+            try:
+                plan = plan_route(
+                    route,
+                    params,
+                    self.sim.planning,
+                    tolerance_m=self.tolerance_m,
+                    start_pose=self.sim.pose(rid),
+                )
+            except FingerdriveError as exc:
+                raise ProtocolError(f"route for {rid}: {exc}") from None
+            self.sim.follow(rid, plan)
+            self.plans.setdefault(rid, []).append(plan)
+            out.append(self.plan_message(rid, plan))
+        return out
+
+    def preview(self, msg: StrokeMessage) -> dict[str, Any]:
+        """The significant points and the Bezier path of a stroke still being drawn, coloured by the
+        planned speed, for the first robot it is meant for (nothing is started)."""
+        pad = Pad(width=msg.width, height=msg.height, y_down=True)
+        try:
+            stroke = Stroke.from_samples(pad, np.array(msg.samples, dtype=np.float64))
+            points = self.mapping_for(msg.width, msg.height).to_workspace(stroke.pad_fractions())
+            rid = (list(msg.robots) or [self.robot_at(tuple(points[0])) or ""])[0]
+            pose = self.sim.pose(rid) if rid in self.sim.ids else None
+            params = (
+                self.sim.robot_params[self.sim.index(rid)]
+                if rid in self.sim.ids
+                else self.sim.robot_params[0]
+            )
+            plan = plan_route(points, params, PlanParams(), tolerance_m=self.tolerance_m, start_pose=pose)
+        except (FingerdriveError, IndexError) as exc:
+            return {"robot": None, "waypoints_m": [], "path_m": [], "speed_m_s": [], "note": str(exc)}
+        return {"robot": rid, **self._path_fields(plan)}
+
+    def _path_fields(self, plan: Plan) -> dict[str, Any]:
+        path = _polyline(plan.segments_m)
+        prof = plan.profile
+        # The planned speed at each drawn point, for colouring: nearest profile sample by segment and t.
+        k = np.repeat(np.arange(plan.segments_m.shape[0]), _PATH_POINTS)
+        key = prof.segment + prof.t
+        idx = np.clip(
+            np.searchsorted(key, k + np.tile(np.linspace(0, 1, _PATH_POINTS), plan.segments_m.shape[0])),
+            0,
+            len(key) - 1,
+        )
+        return {
+            "waypoints_m": np.round(plan.waypoints_m, 4).tolist(),
+            "path_m": path,
+            "speed_m_s": np.round(prof.speed_m_s[idx], 3).tolist(),
+        }
+
+    def plan_message(self, rid: str, plan: Plan) -> dict[str, Any]:
+        return {"robot": rid, **self._path_fields(plan)}
+
+    def control(self, msg: Control) -> None:
+        if msg.action == "estop":
+            self.sim.stop_all()
+            self.estopped = True
+        elif msg.action == "release":
+            self.estopped = False
+        elif msg.action == "pause":
+            self.paused = True
+        elif msg.action == "resume":
+            self.paused = False
+        elif msg.action == "undo":
+            if msg.robot is None or msg.robot not in self.sim.ids:
+                raise ProtocolError("undo needs the id of a robot")
+            history = self.plans.get(msg.robot, [])
+            if not history:
+                raise ProtocolError(f"{msg.robot} has no route to undo")
+            history.pop()
+            self.sim.tracker.stop(np.array([self.sim.index(msg.robot)]))
+
+    def settings(self, msg: SetParams) -> None:
+        for rid, _ in msg.speed_limits_m_s:
+            if rid not in self.sim.ids:
+                raise ProtocolError(f"unknown robot {rid!r}")
+        if msg.tolerance_m is not None:
+            self.tolerance_m = msg.tolerance_m
+        for rid, limit in msg.speed_limits_m_s:
+            self.sim.set_speed_limit(rid, limit)
+
+    def add_obstacle(self, msg: AddObstacle) -> None:
+        if not self.sim.world.workspace.contains(np.array([msg.center_m]))[0]:
+            raise ProtocolError(f"obstacle centre {list(msg.center_m)} is outside the workspace")
+        if msg.velocity_m_s is None:
+            self.sim.world.add_circle(Circle(msg.center_m, msg.radius_m))
+        else:
+            # Walkers shuttle across the workspace rather than leave it.
+            ws = self.sim.world.workspace
+            v = np.array(msg.velocity_m_s)
+            speed = float(np.hypot(*v))
+            if speed <= 0:
+                raise ProtocolError("a moving obstacle needs a non-zero velocity")
+            end = ws.clip(np.array([msg.center_m]) + v / speed * 2.0 * max(ws.width_m, ws.height_m))[0]
+            self.sim.world.moving.append(
+                MovingObstacle(
+                    msg.radius_m, waypoints_m=(msg.center_m, (float(end[0]), float(end[1]))), speed_m_s=speed
+                )
+            )
+            self.sim.world._refresh()
+
+    def remove_obstacle(self, msg: RemoveObstacle) -> None:
+        w = self.sim.world
+        items = w.circles if msg.kind == "static" else w.moving
+        if msg.index >= len(items):
+            raise ProtocolError(f"there is no {msg.kind} obstacle {msg.index}")
+        del items[msg.index]
+        w._refresh()
+
+    def step(self) -> None:
+        """One tick, unless paused."""
+        if not self.paused:
+            self.events.extend(self.sim.step().events)
+
+    def world_message(self) -> dict[str, Any]:
+        """What does not change every tick: the workspace, the static obstacles, the robots' sizes."""
+        w = self.sim.world
+        ws = w.workspace
+        return {
+            "workspace": {"x_m": ws.x_m, "y_m": ws.y_m, "width_m": ws.width_m, "height_m": ws.height_m},
+            "circles": [{"center_m": list(c.center_m), "radius_m": c.radius_m} for c in w.circles],
+            "polygons": [[list(v) for v in p.vertices_m] for p in w.polygons],
+            "moving_radii_m": [m.radius_m for m in w.moving],
+            "robots": [
+                {"id": rid, "radius_m": p.radius_m, "max_wheel_speed_m_s": p.max_wheel_speed_m_s}
+                for rid, p in zip(self.sim.ids, self.sim.robot_params, strict=True)
+            ],
+            "dt_s": self.sim.dt_s,
+            "map": None if w.grid is None else _map_runs(w.grid),
+        }
+
+    def state_message(self, *, with_paths: bool) -> dict[str, Any]:
+        """The live state; ``with_paths`` adds each robot's on-line modified path (sent less often)."""
+        sim = self.sim
+        p = sim.plant
+        vr, vl = p.wheel_speeds_m_s(sim.robots)
+        mo, _, _ = sim.world.moving_state(sim.time_s)
+        robots = []
+        for i, rid in enumerate(sim.ids):
+            item: dict[str, Any] = {
+                "id": rid,
+                "pose": [
+                    round(float(p.x_m[i]), 4),
+                    round(float(p.y_m[i]), 4),
+                    round(float(p.heading_rad[i]), 4),
+                ],
+                "wheels_m_s": [round(float(vr[i]), 3), round(float(vl[i]), 3)],
+                "status": int(sim.tracker.status[i]),
+            }
+            if with_paths and sim.tracker.status[i] in (1, 2):
+                k = int(sim.tracker.n_segments[i])
+                item["path_m"] = _polyline(sim.tracker.segments[i, :k])
+            robots.append(item)
+        return {
+            "tick": sim.tick_count,
+            "time_s": round(sim.time_s, 3),
+            "paused": self.paused,
+            "estop": self.estopped,
+            "robots": robots,
+            "moving_m": np.round(mo, 3).tolist(),
+        }
+
+    def drain_events(self) -> list[dict[str, object]]:
+        out = [e.to_json() for e in self.events]
+        self.events.clear()
+        return out
+
+
+def headline(session: Session) -> str:
+    """One line for logs: robots and obstacles."""
+    w = session.sim.world
+    ws = w.workspace
+    n_static = len(w.circles) + len(w.polygons)
+    return (
+        f"{len(session.robot_ids)} robots ({', '.join(session.robot_ids)}), {n_static} static and "
+        f"{len(w.moving)} moving obstacles, workspace {ws.width_m:g} x {ws.height_m:g} m"
+    )

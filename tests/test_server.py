@@ -1,0 +1,172 @@
+import json
+
+import pytest
+from starlette.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
+
+from fingerdrive.scenario import load_scenario
+from fingerdrive.server.app import Server, Tokens, create_app
+from fingerdrive.server.session import Session
+from fingerdrive.tracker import Status
+
+
+@pytest.fixture
+def server():
+    return Server(
+        Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"), realtime=False
+    )
+
+
+def client(server):
+    return TestClient(create_app(server))
+
+
+def stroke(width=750, height=500, **extra):
+    # r1 stands at (1.5, 2.0) m; on a 750 x 500 px canvas the 15 x 10 m workspace is 50 px per metre.
+    return {
+        "type": "stroke",
+        "samples": [[75, 400, 0.0], [200, 390, 0.2], [400, 380, 0.4]],
+        "width": width,
+        "height": height,
+        **extra,
+    }
+
+
+def test_the_page_needs_a_token(server):
+    with client(server) as c:
+        assert c.get("/").status_code == 401
+        assert c.get("/?token=wrong").status_code == 401
+        r = c.get("/?token=op")
+        assert r.status_code == 200 and "touch-action" not in r.text and "app.js" in r.text
+        assert c.get("/static/style.css").text.count("touch-action: none") == 1
+    assert server.counters.refused_token == 2
+
+
+def test_an_operator_stroke_plans_and_starts_the_robot(server):
+    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+        welcome = json.loads(ws.receive_text())
+        assert welcome["type"] == "welcome" and welcome["role"] == "operator"
+        assert [r["id"] for r in welcome["world"]["robots"]] == ["r1", "r2", "r3"]
+        ws.send_text(json.dumps(stroke(preview=True)))
+        preview = json.loads(ws.receive_text())
+        assert preview["type"] == "preview" and preview["robot"] == "r1" and preview["waypoints_m"]
+        assert server.session.sim.tracker.status[0] == Status.IDLE  # a preview starts nothing
+        ws.send_text(json.dumps(stroke()))
+        plan = json.loads(ws.receive_text())
+        assert plan["type"] == "plan" and plan["robot"] == "r1"
+        assert len(plan["path_m"]) == len(plan["speed_m_s"])
+    assert server.session.sim.tracker.status[0] == Status.FOLLOWING
+
+
+def test_several_selected_robots_get_the_route_as_a_formation(server):
+    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps(stroke(robots=["r1", "r2", "r3"])))
+        plans = [json.loads(ws.receive_text()) for _ in range(3)]
+    ends = {p["robot"]: p["waypoints_m"][-1] for p in plans}
+    assert set(ends) == {"r1", "r2", "r3"}
+    # Driving east, r3 (the northernmost) keeps the left place, r1 the right: no one crosses.
+    assert ends["r1"][1] < ends["r2"][1] < ends["r3"][1]
+    assert ends["r3"][1] - ends["r1"][1] == pytest.approx(2.0, abs=0.2)
+
+
+def test_bad_messages_get_an_error_and_the_connection_carries_on(server):
+    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+        ws.receive_text()
+        for bad in (
+            "{oops",
+            '{"type": "dance"}',
+            json.dumps({"type": "stroke", "samples": [[1, 1, 0]], "width": 9, "height": 9}),
+        ):
+            ws.send_text(bad)
+            assert json.loads(ws.receive_text())["type"] == "error"
+        ws.send_bytes(b"\x00\x01")
+        assert "binary" in json.loads(ws.receive_text())["message"]
+        ws.send_text(json.dumps({"type": "control", "action": "estop"}))
+        assert json.loads(ws.receive_text()) == {"type": "control", "action": "estop", "robot": None}
+        ws.send_text(json.dumps(stroke()))
+        assert "emergency stop" in json.loads(ws.receive_text())["message"]
+    assert server.counters.bad_messages >= 4
+
+
+def test_viewers_cannot_command(server):
+    with client(server) as c, c.websocket_connect("/ws?token=view") as ws:
+        assert json.loads(ws.receive_text())["role"] == "viewer"
+        ws.send_text(json.dumps(stroke()))
+        assert "read-only" in json.loads(ws.receive_text())["message"]
+    assert server.counters.refused_command == 1
+    assert server.session.sim.tracker.status[0] == Status.IDLE
+
+
+def test_missing_token_and_foreign_origin_are_refused(server):
+    with client(server) as c:
+        for url, headers in (
+            ("/ws", {}),
+            ("/ws?token=nope", {}),
+            ("/ws?token=op", {"origin": "http://evil.example"}),
+        ):
+            with pytest.raises(WebSocketDisconnect), c.websocket_connect(url, headers=headers) as ws:
+                ws.receive_text()
+    assert server.counters.refused_token == 2 and server.counters.refused_origin == 1
+
+
+def test_a_flood_is_rate_limited_and_the_rest_carries_on(server):
+    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+        ws.receive_text()
+        for _ in range(200):
+            ws.send_text('{"type": "hello", "version": 1}')
+        ws.send_text('{"type": "control", "action": "pause"}')
+        seen = [json.loads(ws.receive_text()) for _ in range(5)]
+        assert any("too many messages" in m.get("message", "") for m in seen)
+    assert server.counters.rate_limited > 0
+
+
+def test_controls_and_obstacles(server):
+    s = server.session
+    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps({"type": "add_obstacle", "center_m": [7.0, 2.0], "radius_m": 0.3}))
+        assert len(json.loads(ws.receive_text())["circles"]) == 3
+        ws.send_text(
+            json.dumps(
+                {"type": "add_obstacle", "center_m": [7.0, 5.0], "radius_m": 0.3, "velocity_m_s": [0, 1]}
+            )
+        )
+        assert len(json.loads(ws.receive_text())["moving_radii_m"]) == 3
+        ws.send_text(json.dumps({"type": "remove_obstacle", "kind": "static", "index": 2}))
+        assert len(json.loads(ws.receive_text())["circles"]) == 2
+        ws.send_text(json.dumps({"type": "set", "tolerance_m": 0.2, "speed_limits_m_s": {"r1": 0.8}}))
+        assert json.loads(ws.receive_text())["tolerance_m"] == 0.2
+        ws.send_text(json.dumps(stroke()))
+        ws.receive_text()
+        ws.send_text(json.dumps({"type": "control", "action": "undo", "robot": "r1"}))
+        ws.receive_text()
+    assert s.sim.robot_params[0].max_wheel_speed_m_s == 0.8
+    assert s.sim.tracker.status[0] == Status.IDLE
+
+
+def test_the_state_stream_reaches_every_client(server):
+    with (
+        client(server) as c,
+        c.websocket_connect("/ws?token=op") as a,
+        c.websocket_connect("/ws?token=view") as b,
+    ):
+        a.receive_text()
+        b.receive_text()
+        for _ in range(7):
+            server.session.step()
+        server.broadcast(with_paths=True)
+        for ws in (a, b):
+            m = json.loads(ws.receive_text())
+            assert m["type"] == "state" and m["tick"] == 7 and len(m["robots"]) == 3 and m["clients"] == 2
+
+
+def test_a_map_scenario_sends_its_occupied_cells_as_runs():
+    session = Session(load_scenario("warehouse_map"))
+    m = session.world_message()["map"]
+    grid = session.sim.world.grid
+    painted = sum(length for _, _, length in m["runs"])
+    assert painted == int(grid.occupied.sum())
+    assert (m["rows"], m["cols"]) == grid.occupied.shape
+    row, col, length = m["runs"][0]
+    assert grid.occupied[row, col : col + length].all()
