@@ -20,14 +20,39 @@ const wheelHistory = new Map(); // robot id -> [[t, vr, vl], ...]
 const strokes = new Map();     // pointerId -> {samples, start, robots, preview, lastPreview, type}
 let tool = null;               // null | "add-static" | "add-moving" | "remove"
 
-// ---- geometry: the workspace drawn to scale and centred (the server's "uniform" mapping) ----
+// ---- geometry: the workspace drawn to scale and centred; turned a quarter (x up) when the screen's
+// orientation is the opposite of the workspace's, so a wide world fills a phone held upright ----
+const SURFACE_PX_PER_M = 100;  // strokes go to the server on this virtual surface, the workspace unturned
 function frame() {
   const W = canvas.clientWidth, H = canvas.clientHeight, w = world.workspace;
-  const s = Math.min(W / w.width_m, H / w.height_m);
-  return { W, H, s, ox: (W - w.width_m * s) / 2, oy: (H - w.height_m * s) / 2, w };
+  const rot = (H > W) !== (w.height_m > w.width_m);
+  const [ew, eh] = rot ? [w.height_m, w.width_m] : [w.width_m, w.height_m];
+  const s = Math.min(W / ew, H / eh);
+  return { W, H, s, rot, ox: (W - ew * s) / 2, oy: (H - eh * s) / 2, w };
 }
-function toPx(f, x, y) { return [f.ox + (x - f.w.x_m) * f.s, f.H - f.oy - (y - f.w.y_m) * f.s]; }
-function toM(f, u, v) { return [f.w.x_m + (u - f.ox) / f.s, f.w.y_m + (f.H - f.oy - v) / f.s]; }
+function toPx(f, x, y) {
+  const w = f.w;
+  if (f.rot) return [f.ox + (w.y_m + w.height_m - y) * f.s, f.oy + (w.x_m + w.width_m - x) * f.s];
+  return [f.ox + (x - w.x_m) * f.s, f.H - f.oy - (y - w.y_m) * f.s];
+}
+function toM(f, u, v) {
+  const w = f.w;
+  if (f.rot) return [w.x_m + w.width_m - (v - f.oy) / f.s, w.y_m + w.height_m - (u - f.ox) / f.s];
+  return [w.x_m + (u - f.ox) / f.s, w.y_m + (f.H - f.oy - v) / f.s];
+}
+// Canvas samples to the virtual surface: the workspace at SURFACE_PX_PER_M, y down.
+function toSurface(f, samples) {
+  const w = f.w;
+  return samples.map(([u, v, t]) => {
+    const [x, y] = toM(f, u, v);
+    return [(x - w.x_m) * SURFACE_PX_PER_M, (w.y_m + w.height_m - y) * SURFACE_PX_PER_M, t];
+  });
+}
+function surfaceSize() { return [world.workspace.width_m * SURFACE_PX_PER_M, world.workspace.height_m * SURFACE_PX_PER_M]; }
+function box(f, xa, ya, xb, yb) {  // the screen rectangle of a workspace rectangle
+  const [u0, v0] = toPx(f, xa, ya), [u1, v1] = toPx(f, xb, yb);
+  return [Math.min(u0, u1), Math.min(v0, v1), Math.abs(u1 - u0), Math.abs(v1 - v0)];
+}
 
 function robotAt(f, u, v) {
   if (!state) return null;
@@ -125,10 +150,12 @@ function dots(f, pts, colour, r) {
 }
 
 // The world canvas fills the window below the toolbar, so nothing hides the workspace's top edge.
+// On a phone the panel sits below the world instead of over it.
 function layout() {
   const top = el("bar").offsetHeight;
+  const bottom = window.innerWidth <= 600 ? el("panel").offsetHeight + 12 : 0;
   canvas.style.top = `${top}px`;
-  canvas.style.height = `${window.innerHeight - top}px`;
+  canvas.style.height = `${window.innerHeight - top - bottom}px`;
 }
 window.addEventListener("resize", layout);
 
@@ -141,24 +168,25 @@ function draw() {
   ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
   ctx.clearRect(0, 0, canvas.clientWidth, canvas.clientHeight);
   if (world) {
-    const f = frame(), w = world.workspace;
-    const [x0, y0] = toPx(f, w.x_m, w.y_m + w.height_m);
-    ctx.fillStyle = "#fff"; ctx.fillRect(x0, y0, w.width_m * f.s, w.height_m * f.s);
+    const f = frame(), w = world.workspace, x1 = w.x_m + w.width_m, y1 = w.y_m + w.height_m;
+    const ws = box(f, w.x_m, w.y_m, x1, y1);
+    ctx.fillStyle = "#fff"; ctx.fillRect(...ws);
     if (world.map) {
       const m = world.map, r = m.resolution_m;
       ctx.fillStyle = "#3d3d3d";
       for (const [row, col, len] of m.runs) {
-        const [u, v] = toPx(f, m.origin_m[0] + col * r, m.origin_m[1] + (m.rows - row) * r);
-        ctx.fillRect(u, v, len * r * f.s + 0.5, r * f.s + 0.5);
+        const xa = m.origin_m[0] + col * r, ya = m.origin_m[1] + (m.rows - row - 1) * r;
+        const [u, v, bw, bh] = box(f, xa, ya, xa + len * r, ya + r);
+        ctx.fillRect(u, v, bw + 0.5, bh + 0.5);
       }
     }
-    ctx.strokeStyle = "#e3e3e3"; ctx.lineWidth = 1;
-    for (let x = Math.ceil(w.x_m); x <= w.x_m + w.width_m; x++) { const [u] = toPx(f, x, 0); ctx.beginPath(); ctx.moveTo(u, y0); ctx.lineTo(u, y0 + w.height_m * f.s); ctx.stroke(); }
-    for (let y = Math.ceil(w.y_m); y <= w.y_m + w.height_m; y++) { const [, v] = toPx(f, 0, y); ctx.beginPath(); ctx.moveTo(x0, v); ctx.lineTo(x0 + w.width_m * f.s, v); ctx.stroke(); }
-    ctx.strokeStyle = "#666"; ctx.strokeRect(x0, y0, w.width_m * f.s, w.height_m * f.s);
-    // Scale bar: 1 m.
-    const [sbx, sby] = toPx(f, w.x_m + 0.3, w.y_m + 0.3);
-    ctx.fillStyle = "#333"; ctx.fillRect(sbx, sby - 4, f.s, 4); ctx.font = "12px system-ui"; ctx.fillText("1 m", sbx, sby - 8);
+    for (let x = Math.ceil(w.x_m); x <= x1; x++) polyline(f, [[x, w.y_m], [x, y1]], "#e3e3e3", 1);
+    for (let y = Math.ceil(w.y_m); y <= y1; y++) polyline(f, [[w.x_m, y], [x1, y]], "#e3e3e3", 1);
+    ctx.strokeStyle = "#666"; ctx.lineWidth = 1; ctx.strokeRect(...ws);
+    // Scale bar: 1 m along x.
+    polyline(f, [[w.x_m + 0.3, w.y_m + 0.3], [w.x_m + 1.3, w.y_m + 0.3]], "#333", 4);
+    const [sbx, sby] = toPx(f, w.x_m + 0.3, w.y_m + (f.rot ? 0.9 : 0.45));
+    ctx.fillStyle = "#333"; ctx.font = "12px system-ui"; ctx.fillText("1 m", sbx, sby);
     ctx.fillStyle = "#555";
     for (const c of world.circles) { const [u, v] = toPx(f, c.center_m[0], c.center_m[1]); ctx.beginPath(); ctx.arc(u, v, c.radius_m * f.s, 0, 2 * Math.PI); ctx.fill(); }
     for (const poly of world.polygons) { ctx.beginPath(); poly.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); i ? ctx.lineTo(u, v) : ctx.moveTo(u, v); }); ctx.closePath(); ctx.fill(); }
@@ -189,7 +217,8 @@ function drawRobot(f, r) {
   ctx.beginPath(); ctx.arc(u, v, rad, 0, 2 * Math.PI);
   ctx.fillStyle = ["#7f8c8d", "#2e86de", "#e67e22", "#c0392b", "#27ae60"][r.status] || "#2e86de"; ctx.fill();
   ctx.lineWidth = selected.has(r.id) ? 4 : 1.5; ctx.strokeStyle = selected.has(r.id) ? "#f1c40f" : "#1b2631"; ctx.stroke();
-  ctx.beginPath(); ctx.moveTo(u, v); ctx.lineTo(u + Math.cos(r.pose[2]) * rad * 1.4, v - Math.sin(r.pose[2]) * rad * 1.4);
+  const [hu, hv] = toPx(f, r.pose[0] + Math.cos(r.pose[2]) * info.radius_m * 1.4, r.pose[1] + Math.sin(r.pose[2]) * info.radius_m * 1.4);
+  ctx.beginPath(); ctx.moveTo(u, v); ctx.lineTo(hu, hv);
   ctx.strokeStyle = "#111"; ctx.lineWidth = 2.5; ctx.stroke();
   ctx.fillStyle = "#111"; ctx.font = "bold 12px system-ui"; ctx.fillText(r.id, u + rad + 3, v - rad - 2);
 }
@@ -238,7 +267,8 @@ canvas.addEventListener("pointermove", (e) => {
   const now = performance.now();
   if (!tool && role === "operator" && now - s.lastPreview > PREVIEW_MS && s.samples.length > 3 && travel(s) > TAP_PX) {
     s.lastPreview = now; s.waiting = true;
-    send({ type: "stroke", preview: true, samples: s.samples.slice(-15000), width: canvas.clientWidth, height: canvas.clientHeight, robots: targets(s), pointer: s.type });
+    const [sw, sh] = surfaceSize();
+    send({ type: "stroke", preview: true, samples: toSurface(frame(), s.samples.slice(-15000)), width: sw, height: sh, robots: targets(s), pointer: s.type });
   }
 });
 function travel(s) { const a = s.start, b = s.samples[s.samples.length - 1]; return Math.hypot(b[0] - a[0], b[1] - a[1]); }
@@ -260,7 +290,8 @@ function finish(e, cancelled) {
   if (role !== "operator") { say("view-only link: routes need the operator link"); return; }
   const robots = targets(s);
   if (!robots.length) { say("tap a robot first, or start the stroke on one"); return; }
-  send({ type: "stroke", samples: s.samples.slice(-15000), width: canvas.clientWidth, height: canvas.clientHeight, robots, pointer: s.type });
+  const [sw, sh] = surfaceSize();
+  send({ type: "stroke", samples: toSurface(f, s.samples.slice(-15000)), width: sw, height: sh, robots, pointer: s.type });
   say("");
 }
 canvas.addEventListener("pointerup", (e) => finish(e, false));
