@@ -82,6 +82,35 @@ async def _stream(port: int, clients: int, seconds: float) -> list[float]:
     return [c / seconds for c in counts]
 
 
+def stroke_to_motion(n_samples: int, repeats: int = 15) -> list[float]:
+    """In-process: a finished stroke of ``n_samples`` to the first tick that commands r1's wheels."""
+    from fingerdrive import synthetic
+    from fingerdrive.protocol import StrokeMessage
+
+    rng = np.random.default_rng(n_samples)
+    out = []
+    for _ in range(repeats):
+        session = Session(load_scenario("serve_default"))
+        # A scribble on a 1500 x 1000 surface starting on r1 at (1.5, 2.0) m (100 px per metre).
+        stroke = synthetic.scribble(rng, n_samples=n_samples, rate_hz=120.0)
+        uv = stroke.pad_fractions() * [1500.0, 1000.0]
+        uv[:, 1] = 1000.0 - uv[:, 1]
+        uv += np.array([150.0, 800.0]) - uv[0]
+        uv = np.clip(uv, 0.0, [1500.0, 1000.0])
+        samples = tuple(
+            (float(u), float(v), float(t)) for (u, v), t in zip(uv, stroke.samples[:, 2], strict=True)
+        )
+        msg = StrokeMessage(samples=samples, width=1500.0, height=1000.0, robots=("r1",), pointer="touch")
+        t0 = time.perf_counter()
+        session.stroke(msg)
+        while True:
+            r = session.sim.step()
+            if r.v_right_ref_m_s[0] != 0.0 or r.v_left_ref_m_s[0] != 0.0:
+                break
+        out.append(time.perf_counter() - t0)
+    return out
+
+
 def _stream_process(port: int, clients: int, seconds: float) -> list[float]:
     return asyncio.run(_stream(port, clients, seconds))
 
@@ -100,6 +129,7 @@ def run() -> str:
         ticks = server.ticks - ticks_before
     finally:
         uv.should_exit = True
+    motion = {n: stroke_to_motion(n) for n in (1_000, 10_000)}
     lat = table(
         ["", "median ms", "p90 ms", "max ms"],
         [
@@ -113,8 +143,17 @@ def run() -> str:
             ],
         ],
     )
+    motion_rows = [
+        [f"{n:,}", f"{np.median(v) * 1e3:.2f}", f"{np.percentile(v, 90) * 1e3:.2f}", f"{max(v) * 1e3:.2f}"]
+        for n, v in motion.items()
+    ]
     return "\n\n".join(
         [
+            "## Stroke to motion",
+            "In-process (no sockets): a finished finger scribble to the first tick that commands the robot's "
+            "wheels: mapping, significant points, Bezier path, speed profile, tracker start, one tick. "
+            "Target (issue 6): ≤ 2 ms for 1,000 samples, ≤ 20 ms for 10,000.",
+            table(["samples", "median ms", "p90 ms", "max ms"], motion_rows),
             "## The touch interface on loopback",
             "A real `uvicorn` server with the serve_default world (3 robots, 2 walkers); a WebSocket client "
             "sends a 60-sample stroke for r1, 20 times. Target (issue 4): lift to the plan drawn and the "

@@ -1,6 +1,6 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
-Sections: plan, waypoints, sim, server. Nothing here is collected by the tests.
+Sections: plan, arclength, waypoints, sim, server. Nothing here is collected by the tests.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import bench_arclength
 import bench_plan
 import bench_server
 import bench_sim
@@ -19,11 +20,12 @@ from common import machine, versions
 
 SECTIONS = {
     "plan": bench_plan.run,
+    "arclength": bench_arclength.run,
     "waypoints": bench_waypoints.run,
     "sim": bench_sim.run,
     "server": bench_server.run,
 }
-PEERS = ("fingerdrive", "numpy", "simplification", "shapely", "starlette", "uvicorn", "websockets")
+PEERS = ("fingerdrive", "numpy", "simplification", "shapely", "bezier", "starlette", "uvicorn", "websockets")
 
 
 def main() -> None:
