@@ -170,3 +170,20 @@ def test_a_map_scenario_sends_its_occupied_cells_as_runs():
     assert (m["rows"], m["cols"]) == grid.occupied.shape
     row, col, length = m["runs"][0]
     assert grid.occupied[row, col : col + length].all()
+
+
+def test_strokes_are_planned_on_a_snapshot_and_started_separately():
+    from fingerdrive.protocol import Control, ProtocolError, decode
+
+    session = Session(load_scenario("serve_default"))
+    msg = decode(json.dumps(stroke()))
+    view = session.snapshot()
+    plans = session.plan_stroke(msg, view)
+    assert [rid for rid, _ in plans] == ["r1"]
+    assert session.sim.tracker.status[0] == Status.IDLE  # planning changed nothing
+    session.control(Control("estop", None))  # the operator stops everything meanwhile
+    with pytest.raises(ProtocolError, match="emergency stop"):
+        session.start(plans)
+    session.control(Control("release", None))
+    assert session.start(plans)[0]["robot"] == "r1"
+    assert session.sim.tracker.status[0] == Status.FOLLOWING

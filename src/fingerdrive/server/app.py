@@ -290,6 +290,17 @@ class Server:
                 self.counters.refused_command += 1
                 log.warning("refused %s from a viewer", type(msg).__name__)
                 raise ProtocolError("this link is read-only: commands need the operator link")
+            if isinstance(msg, StrokeMessage):
+                # Planning a long stroke takes milliseconds: not while holding up the 200 Hz thread.
+                with self.lock:
+                    view = self.session.snapshot()
+                if msg.preview:
+                    return encode("preview", **self.session.preview(msg, view))
+                plans = self.session.plan_stroke(msg, view)
+                with self.lock:
+                    for plan in self.session.start(plans):
+                        self.send_all(encode("plan", **plan))
+                return None
             with self.lock:
                 return self._apply(msg)
         except ProtocolError as exc:
@@ -301,12 +312,6 @@ class Server:
 
     def _apply(self, msg: object) -> str | None:
         """An operator's command, under the session lock; returns the reply for that client."""
-        if isinstance(msg, StrokeMessage):
-            if msg.preview:
-                return encode("preview", **self.session.preview(msg))
-            for plan in self.session.stroke(msg):
-                self.send_all(encode("plan", **plan))
-            return None
         if isinstance(msg, Control):
             self.session.control(msg)
             self.send_all(encode("control", action=msg.action, robot=msg.robot))

@@ -8,6 +8,7 @@ each robot gets the route shifted sideways by its place in the row.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,9 +16,10 @@ import numpy as np
 
 from ..bezier import evaluate
 from ..errors import FingerdriveError
-from ..mapping import Mapping
+from ..mapping import Mapping, Workspace
 from ..plan import Plan, PlanParams, plan_route
 from ..protocol import AddObstacle, Control, ProtocolError, RemoveObstacle, SetParams, StrokeMessage
+from ..robot import RobotParams
 from ..scenario import Scenario
 from ..sim import Event, Simulator
 from ..stroke import Pad, Stroke
@@ -71,6 +73,29 @@ def _lateral_offset(points: np.ndarray, offset_m: float) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class Snapshot:
+    """The part of the world that planning a stroke reads (:meth:`Session.snapshot`)."""
+
+    ids: tuple[str, ...]
+    poses: dict[str, tuple[float, float, float]]
+    params: dict[str, RobotParams]
+    workspace: Workspace
+    planning: PlanParams
+    tolerance_m: float
+    estopped: bool
+
+    def robot_at(self, point_m: tuple[float, float], slack_m: float = 0.3) -> str | None:
+        """The robot whose body (plus ``slack_m``) contains ``point_m``, the nearest if several."""
+        best, best_d = None, math.inf
+        for rid in self.ids:
+            x, y, _ = self.poses[rid]
+            d = math.hypot(x - point_m[0], y - point_m[1]) - self.params[rid].radius_m
+            if d < best_d:
+                best, best_d = rid, d
+        return best if best_d <= slack_m else None
+
+
 @dataclass(eq=False)
 class Session:
     """One supervised world: operators send strokes and controls, every client receives the state."""
@@ -90,23 +115,22 @@ class Session:
     def robot_ids(self) -> list[str]:
         return list(self.sim.ids)
 
-    def mapping_for(self, width_px: float, height_px: float) -> Mapping:
-        return Mapping(workspace=self.sim.world.workspace, pad_aspect=width_px / height_px, mode="uniform")
-
-    def robot_at(self, point_m: tuple[float, float], slack_m: float = 0.3) -> str | None:
-        """The robot whose body (plus ``slack_m``) contains ``point_m``, the nearest if several."""
-        if self.sim.n == 0:
-            return None
-        d = (
-            np.hypot(self.sim.plant.x_m - point_m[0], self.sim.plant.y_m - point_m[1])
-            - self.sim.robots.radius_m
+    def snapshot(self) -> Snapshot:
+        """What planning reads, copied, so that plans can be made while the world moves on."""
+        sim = self.sim
+        return Snapshot(
+            ids=tuple(sim.ids),
+            poses={rid: sim.pose(rid) for rid in sim.ids},
+            params={rid: p for rid, p in zip(sim.ids, sim.robot_params, strict=True)},
+            workspace=sim.world.workspace,
+            planning=sim.planning,
+            tolerance_m=self.tolerance_m,
+            estopped=self.estopped,
         )
-        i = int(np.argmin(d))
-        return self.sim.ids[i] if d[i] <= slack_m else None
 
-    def stroke(self, msg: StrokeMessage) -> list[dict[str, Any]]:
-        """Plan and start a stroke: for ``msg.robots``, or for the robot it starts on. Returns the
-        ``plan`` messages to broadcast.
+    def plan_stroke(self, msg: StrokeMessage, view: Snapshot) -> list[tuple[str, Plan]]:
+        """The plans for a stroke: for ``msg.robots``, or for the robot it starts on; several robots
+        as a formation. Reads only ``view``, so it may run outside the session lock.
 
         Raises:
             ProtocolError: no robot to drive, an unknown robot, or a route that cannot be planned.
@@ -116,62 +140,70 @@ class Session:
             stroke = Stroke.from_samples(pad, np.array(msg.samples, dtype=np.float64))
         except FingerdriveError as exc:
             raise ProtocolError(f"stroke: {exc}") from None
-        points = self.mapping_for(msg.width, msg.height).to_workspace(stroke.pad_fractions())
-        robots = list(msg.robots) or [r for r in [self.robot_at(tuple(points[0]))] if r is not None]
+        mapping = Mapping(workspace=view.workspace, pad_aspect=msg.width / msg.height, mode="uniform")
+        points = mapping.to_workspace(stroke.pad_fractions())
+        robots = list(msg.robots) or [r for r in [view.robot_at(tuple(points[0]))] if r is not None]
         if not robots:
             raise ProtocolError("the stroke starts on no robot and no robot is selected: tap a robot first")
-        unknown = [r for r in robots if r not in self.sim.ids]
+        unknown = [r for r in robots if r not in view.ids]
         if unknown:
             raise ProtocolError(f"unknown robot(s): {', '.join(unknown)}")
-        if self.estopped:
+        if view.estopped:
             raise ProtocolError("emergency stop is on: release it before sending routes")
-        out = []
         # The robot farthest to the left of the route's first direction takes the leftmost place.
         first = points[min(len(points) - 1, 5)] - points[0]
         side = [
-            float(
-                first[0] * (self.sim.plant.y_m[self.sim.index(r)] - points[0][1])
-                - first[1] * (self.sim.plant.x_m[self.sim.index(r)] - points[0][0])
-            )
+            float(first[0] * (view.poses[r][1] - points[0][1]) - first[1] * (view.poses[r][0] - points[0][0]))
             for r in robots
         ]
         robots = [r for _, r in sorted(zip(side, robots, strict=True))]
+        plans = []
         for rank, rid in enumerate(robots):
             offset = (rank - (len(robots) - 1) / 2.0) * FORMATION_SPACING_M
-            route = _lateral_offset(points, offset)
-            route = self.sim.world.workspace.clip(route)
-            params = self.sim.robot_params[self.sim.index(rid)]
+            route = view.workspace.clip(_lateral_offset(points, offset))
             try:
                 plan = plan_route(
                     route,
-                    params,
-                    self.sim.planning,
-                    tolerance_m=self.tolerance_m,
-                    start_pose=self.sim.pose(rid),
+                    view.params[rid],
+                    view.planning,
+                    tolerance_m=view.tolerance_m,
+                    start_pose=view.poses[rid],
                 )
             except FingerdriveError as exc:
                 raise ProtocolError(f"route for {rid}: {exc}") from None
+            plans.append((rid, plan))
+        return plans
+
+    def start(self, plans: list[tuple[str, Plan]]) -> list[dict[str, Any]]:
+        """Start planned routes (under the session lock); returns the ``plan`` messages to broadcast."""
+        if self.estopped:
+            raise ProtocolError("emergency stop is on: release it before sending routes")
+        out = []
+        for rid, plan in plans:
             self.sim.follow(rid, plan)
             self.plans.setdefault(rid, []).append(plan)
             out.append(self.plan_message(rid, plan))
         return out
 
-    def preview(self, msg: StrokeMessage) -> dict[str, Any]:
+    def stroke(self, msg: StrokeMessage) -> list[dict[str, Any]]:
+        """Plan and start a stroke at once (see :meth:`plan_stroke`)."""
+        return self.start(self.plan_stroke(msg, self.snapshot()))
+
+    def preview(self, msg: StrokeMessage, view: Snapshot | None = None) -> dict[str, Any]:
         """The significant points and the Bezier path of a stroke still being drawn, coloured by the
-        planned speed, for the first robot it is meant for (nothing is started)."""
+        planned speed, for the first robot it is meant for (nothing is started). With ``view`` it
+        reads nothing else, so it may run outside the session lock."""
+        v = view or self.snapshot()
         pad = Pad(width=msg.width, height=msg.height, y_down=True)
         try:
             stroke = Stroke.from_samples(pad, np.array(msg.samples, dtype=np.float64))
-            points = self.mapping_for(msg.width, msg.height).to_workspace(stroke.pad_fractions())
-            rid = (list(msg.robots) or [self.robot_at(tuple(points[0])) or ""])[0]
-            pose = self.sim.pose(rid) if rid in self.sim.ids else None
-            params = (
-                self.sim.robot_params[self.sim.index(rid)]
-                if rid in self.sim.ids
-                else self.sim.robot_params[0]
-            )
-            plan = plan_route(points, params, PlanParams(), tolerance_m=self.tolerance_m, start_pose=pose)
-        except (FingerdriveError, IndexError) as exc:
+            mapping = Mapping(workspace=v.workspace, pad_aspect=msg.width / msg.height, mode="uniform")
+            points = mapping.to_workspace(stroke.pad_fractions())
+            rid = (list(msg.robots) or [v.robot_at(tuple(points[0])) or ""])[0]
+            pose = v.poses.get(rid)
+            params = v.params.get(rid) or next(iter(v.params.values()))
+            plan = plan_route(points, params, PlanParams(), tolerance_m=v.tolerance_m, start_pose=pose)
+        except (FingerdriveError, StopIteration) as exc:
             return {"robot": None, "waypoints_m": [], "path_m": [], "speed_m_s": [], "note": str(exc)}
         return {"robot": rid, **self._path_fields(plan)}
 
