@@ -1,6 +1,6 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
-Sections: plan, arclength, waypoints, sim, server. Nothing here is collected by the tests.
+Sections: plan, arclength, profile, waypoints, sim, server. Nothing here is collected by the tests.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from pathlib import Path
 
 import bench_arclength
 import bench_plan
+import bench_profile
 import bench_server
 import bench_sim
 import bench_waypoints
@@ -21,11 +22,22 @@ from common import machine, versions
 SECTIONS = {
     "plan": bench_plan.run,
     "arclength": bench_arclength.run,
+    "profile": bench_profile.run,
     "waypoints": bench_waypoints.run,
     "sim": bench_sim.run,
     "server": bench_server.run,
 }
-PEERS = ("fingerdrive", "numpy", "simplification", "shapely", "bezier", "starlette", "uvicorn", "websockets")
+PEERS = (
+    "fingerdrive",
+    "numpy",
+    "simplification",
+    "shapely",
+    "bezier",
+    "toppra",
+    "starlette",
+    "uvicorn",
+    "websockets",
+)
 
 
 def main() -> None:

@@ -4,7 +4,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from fingerdrive.bezier import control_points
+from fingerdrive.bezier import control_points, curvature
 from fingerdrive.errors import ParameterError
 from fingerdrive.profile import centrifugal_limit, circumradius, eq8_wheel_speeds, speed_profile
 
@@ -128,3 +128,21 @@ def test_bad_limits():
     seg = control_points(np.array([[0, 0], [1, 0.0]]))
     with pytest.raises(ParameterError, match="max_wheel_speed_m_s must be > 0 m/s"):
         speed_profile(seg, max_wheel_speed_m_s=-0.3, track_m=0.4, max_lateral_accel_m_s2=3, max_accel_m_s2=2)
+
+
+@given(waypoint_sets, st.floats(0.5, 3.0))
+def test_limits_hold_between_the_samples_too(w, vmax):
+    assume((np.hypot(*np.diff(w, axis=0).T) > 0.05).all())
+    seg = control_points(w)
+    track, alat = 0.4, 3.0
+    p = speed_profile(seg, max_wheel_speed_m_s=vmax, track_m=track, max_lateral_accel_m_s2=alat, max_accel_m_s2=2.0)
+    # Between samples v² is linear in s; check it against the curvature on a grid 3x finer than the guard's.
+    t_end = np.where(p.segment[1:] == p.segment[:-1], p.t[1:], 1.0)
+    frac = np.linspace(0.0, 1.0, 25)
+    tt = p.t[:-1, None] + (t_end - p.t[:-1])[:, None] * frac
+    k = np.abs(curvature(seg, np.broadcast_to(p.segment[:-1, None], tt.shape), tt))
+    v2 = p.speed_m_s[:-1, None] ** 2 + (p.speed_m_s[1:, None] ** 2 - p.speed_m_s[:-1, None] ** 2) * frac
+    lim = np.minimum(vmax / (1 + 0.5 * track * k), np.sqrt(alat / np.maximum(k, 1e-300)))
+    # 2 mm/s of slack: at a near-cusp (radius of microns, where the robot all but turns on the spot)
+    # the peak can fall between the guard's points; the pointwise rule broke ordinary bends by 0.1 m/s.
+    assert (np.sqrt(v2) <= lim * 1.02 + 2e-3).all()

@@ -43,6 +43,8 @@ _COLLINEAR_M2 = 1e-12
 # Fixed-point iteration of spec §8.3: it contracts by ~0.15 per step, so 20 steps are far more than
 # enough; stop when V_f moves by less than 1e-4 m/s or satisfies the bound within 1e-6 m/s.
 _FIXED_POINT_STEPS = 20
+# Sub-intervals per profile step on which the curvature bound is looked up.
+_GUARD_POINTS = 8
 _FIXED_POINT_TOL_M_S = 1e-4
 _BOUND_SLACK_M_S = 1e-6
 
@@ -203,7 +205,26 @@ def speed_profile(
     ds = partial_length(segments, seg[:-1], t[:-1], t_end, subintervals=1)
     s = np.concatenate([[0.0], np.cumsum(ds)])
     kappa = curvature(segments, seg, t)
+    # Between two samples v² is linear (constant acceleration) while |κ| may peak: bound each sample by
+    # the largest |κ| on both intervals next to it, looked up on a sub-grid, so the limits hold along
+    # the path, not only at the samples (at 5 cm spacing the pointwise rule exceeded them by up to 16 %
+    # on ordinary bends; bench/README.md).
+    frac = np.linspace(0.0, 1.0, _GUARD_POINTS + 1)
+    tt = t[:-1, None] + (t_end - t[:-1])[:, None] * frac[None, :]
+    k_sub = np.abs(curvature(segments, np.broadcast_to(seg[:-1, None], tt.shape), tt))
+    k_interval = k_sub.max(axis=1)
+    # Where |κ| peaks inside an interval (a bend's apex, a near-cusp at a hairpin) the peak may fall
+    # between sub-points: look again there, 32 times finer.
+    inner = k_sub.argmax(axis=1)
+    peaky = np.flatnonzero((inner > 0) & (inner < _GUARD_POINTS))
+    if peaky.size:
+        fine = np.linspace(0.0, 1.0, _GUARD_POINTS * 32 + 1)
+        tf = t[peaky, None] + (t_end[peaky] - t[peaky])[:, None] * fine[None, :]
+        k_fine = np.abs(curvature(segments, np.broadcast_to(seg[peaky, None], tf.shape), tf)).max(axis=1)
+        k_interval[peaky] = np.maximum(k_interval[peaky], k_fine)
     abs_k = np.abs(kappa)
+    abs_k[:-1] = np.maximum(abs_k[:-1], k_interval)
+    abs_k[1:] = np.maximum(abs_k[1:], k_interval)
     wheel_lim = vmax / (1.0 + 0.5 * track * abs_k)
     lat_lim = np.sqrt(alat / np.maximum(abs_k, 1e-300))
     lim2 = np.minimum(wheel_lim, lat_lim) ** 2
