@@ -135,7 +135,9 @@ def test_limits_hold_between_the_samples_too(w, vmax):
     assume((np.hypot(*np.diff(w, axis=0).T) > 0.05).all())
     seg = control_points(w)
     track, alat = 0.4, 3.0
-    p = speed_profile(seg, max_wheel_speed_m_s=vmax, track_m=track, max_lateral_accel_m_s2=alat, max_accel_m_s2=2.0)
+    p = speed_profile(
+        seg, max_wheel_speed_m_s=vmax, track_m=track, max_lateral_accel_m_s2=alat, max_accel_m_s2=2.0
+    )
     # Between samples v² is linear in s; check it against the curvature on a grid 3x finer than the guard's.
     t_end = np.where(p.segment[1:] == p.segment[:-1], p.t[1:], 1.0)
     frac = np.linspace(0.0, 1.0, 25)
