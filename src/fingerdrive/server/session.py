@@ -8,6 +8,7 @@ each robot gets the route shifted sideways by its place in the row.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -31,6 +32,8 @@ __all__ = ["FORMATION_SPACING_M", "Session"]
 FORMATION_SPACING_M = 1.0
 # Points per Bezier segment when a path is sent to the page.
 _PATH_POINTS = 16
+# Speed-profile spacing for paths planned here, m (the profile only colours the page).
+_PAGE_PROFILE_M = 0.25
 
 
 def _polyline(segments: np.ndarray) -> list[list[float]]:
@@ -158,6 +161,11 @@ class Session:
         ]
         robots = [r for _, r in sorted(zip(side, robots, strict=True))]
         plans = []
+        # The tracker needs only the path; the profile colours the page, which draws 16 points per
+        # segment: a coarser profile starts the robot sooner on long routes.
+        planning = dataclasses.replace(
+            view.planning, profile_spacing_m=max(view.planning.profile_spacing_m, _PAGE_PROFILE_M)
+        )
         for rank, rid in enumerate(robots):
             offset = (rank - (len(robots) - 1) / 2.0) * FORMATION_SPACING_M
             route = view.workspace.clip(_lateral_offset(points, offset))
@@ -165,7 +173,7 @@ class Session:
                 plan = plan_route(
                     route,
                     view.params[rid],
-                    view.planning,
+                    planning,
                     tolerance_m=view.tolerance_m,
                     start_pose=view.poses[rid],
                 )
