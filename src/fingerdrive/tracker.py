@@ -178,22 +178,16 @@ def _stopping_speed(
 
 @dataclass(frozen=True, eq=False)
 class TickResult:
-    """What the tracker commands for every robot this tick.
+    """What the tracker commands for every robot this tick (the statuses are ``Tracker.status``).
 
     Attributes:
         v_right_m_s, v_left_m_s: Reference wheel rim speeds, m/s.
-        status: ``Status`` per robot.
-        heading_goal_rad: ``ψ_d``, the direction of the combined schema vector, rad.
         residual_m: ``|p(t) - robot|`` after eq. (7) (0 for robots without a route), m.
-        changed: Robots whose route ended, blocked or started this tick (for events).
     """
 
     v_right_m_s: FloatArray
     v_left_m_s: FloatArray
-    status: NDArray[np.int64]
-    heading_goal_rad: FloatArray
     residual_m: FloatArray
-    changed: NDArray[np.intp]
 
 
 #: Columns of ``Tracker.state_f`` and ``Tracker.state_i``; the compiled tick uses the same order.
@@ -388,12 +382,9 @@ class Tracker:
         vr = np.zeros(n)
         vl = np.zeros(n)
         residual = np.zeros(n)
-        changed: list[NDArray[np.intp]] = []
         live = np.flatnonzero((self.status == Status.FOLLOWING) | (self.status == Status.AVOIDING))
         if live.size == 0:
-            return TickResult(
-                vr, vl, self.status.copy(), self.heading_goal_rad.copy(), residual, np.zeros(0, np.intp)
-            )
+            return TickResult(vr, vl, residual)
 
         pos = position_m[live]
         # 1. Distance advanced along the previous tangent (spec §5.3), then RK4 in distance (eq. 5).
@@ -567,13 +558,10 @@ class Tracker:
         stopped = new_status >= Status.BLOCKED
         r_ref = np.where(stopped, 0.0, r_ref)
         l_ref = np.where(stopped, 0.0, l_ref)
-        changed.append(live[stopped])
         self.status[live] = new_status
         vr[live], vl[live] = r_ref, l_ref
         self.prev_position_m[live] = pos
         self.prev_unit[live] = u_path
         self.heading_goal_rad[live] = psi_d
         self.commanded_m[live] = 0.5 * (r_ref + l_ref) * p.dt_s
-        return TickResult(
-            vr, vl, self.status.copy(), self.heading_goal_rad.copy(), residual, np.concatenate(changed)
-        )
+        return TickResult(vr, vl, residual)
