@@ -142,7 +142,7 @@ def test_limits_hold_between_the_samples_too(w, vmax):
     t_end = np.where(p.segment[1:] == p.segment[:-1], p.t[1:], 1.0)
     frac = np.linspace(0.0, 1.0, 25)
     tt = p.t[:-1, None] + (t_end - p.t[:-1])[:, None] * frac
-    k = np.abs(curvature(seg, np.broadcast_to(p.segment[:-1, None], tt.shape), tt))
+    k = np.abs(curvature(seg, p.segment[:-1, None], tt))
     v2 = p.speed_m_s[:-1, None] ** 2 + (p.speed_m_s[1:, None] ** 2 - p.speed_m_s[:-1, None] ** 2) * frac
     lim = np.minimum(vmax / (1 + 0.5 * track * k), np.sqrt(alat / np.maximum(k, 1e-300)))
     # 2 mm/s of slack: at a near-cusp (radius of microns, where the robot all but turns on the spot)

@@ -163,27 +163,6 @@ class SpeedProfile:
         return float(self.time_s[-1])
 
 
-def _abs_curvature_rows(segments: FloatArray, rows: NDArray[np.intp], t: FloatArray) -> FloatArray:
-    """``|κ|`` of segment ``rows[i]`` at each ``t[i, :]``: the control points are gathered once per row,
-    not once per point as :func:`bezier.curvature` does (ten times faster on the profile's sub-grid)."""
-    s = segments[rows][:, None]  # (n, 1, 4, 2)
-    tt = t[..., None]
-    u = 1.0 - tt
-    d1 = 3.0 * (
-        u * u * (s[..., 1, :] - s[..., 0, :])
-        + 2.0 * u * tt * (s[..., 2, :] - s[..., 1, :])
-        + tt * tt * (s[..., 3, :] - s[..., 2, :])
-    )
-    d2 = 6.0 * (
-        u * (s[..., 2, :] - 2.0 * s[..., 1, :] + s[..., 0, :])
-        + tt * (s[..., 3, :] - 2.0 * s[..., 2, :] + s[..., 1, :])
-    )
-    cross = np.abs(d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0])
-    speed = np.hypot(d1[..., 0], d1[..., 1])
-    out: FloatArray = np.where(speed > 0, cross / np.where(speed > 0, speed, 1.0) ** 3, 0.0)
-    return out
-
-
 def speed_profile(
     segments: FloatArray,
     *,
@@ -232,7 +211,8 @@ def speed_profile(
     # on ordinary bends; bench/README.md).
     frac = np.linspace(0.0, 1.0, _GUARD_POINTS + 1)
     tt = t[:-1, None] + (t_end - t[:-1])[:, None] * frac[None, :]
-    k_sub = _abs_curvature_rows(segments, seg[:-1], tt)
+    # k as a column: each row's control points are gathered once, not once per sub-point.
+    k_sub = np.abs(curvature(segments, seg[:-1, None], tt))
     k_interval = k_sub.max(axis=1)
     # Where |κ| peaks inside an interval (a bend's apex, a near-cusp at a hairpin) the peak may fall
     # between sub-points: look again there, 32 times finer.
@@ -241,7 +221,7 @@ def speed_profile(
     if peaky.size:
         fine = np.linspace(0.0, 1.0, _GUARD_POINTS * 32 + 1)
         tf = t[peaky, None] + (t_end[peaky] - t[peaky])[:, None] * fine[None, :]
-        k_fine = _abs_curvature_rows(segments, seg[peaky], tf).max(axis=1)
+        k_fine = np.abs(curvature(segments, seg[peaky, None], tf)).max(axis=1)
         k_interval[peaky] = np.maximum(k_interval[peaky], k_fine)
     abs_k = np.abs(kappa)
     abs_k[:-1] = np.maximum(abs_k[:-1], k_interval)
