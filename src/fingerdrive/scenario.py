@@ -177,23 +177,26 @@ def _points(value: Any, where: str, min_rows: int) -> list[tuple[float, float]]:
     return [_point(p, f"{where}[{i}]") for i, p in enumerate(value)]
 
 
-def _obstacles(doc: Any, world: World) -> None:
+def _obstacles(doc: Any) -> tuple[list[Circle], list[Polygon], list[MovingObstacle]]:
     top = _object(doc, "scenario.obstacles", set(), {"circles", "polygons", "moving"})
+    circles: list[Circle] = []
+    polygons: list[Polygon] = []
+    moving: list[MovingObstacle] = []
     try:
         for i, c in enumerate(top.get("circles", [])):
             w = f"scenario.obstacles.circles[{i}]"
             c = _object(c, w, {"center_m", "radius_m"}, set())
-            world.circles.append(
+            circles.append(
                 Circle(_point(c["center_m"], f"{w}.center_m"), _number(c["radius_m"], f"{w}.radius_m"))
             )
         for i, p in enumerate(top.get("polygons", [])):
             w = f"scenario.obstacles.polygons[{i}]"
             p = _object(p, w, {"vertices_m"}, set())
-            world.polygons.append(Polygon(tuple(_points(p["vertices_m"], f"{w}.vertices_m", 3))))
+            polygons.append(Polygon(tuple(_points(p["vertices_m"], f"{w}.vertices_m", 3))))
         for i, m in enumerate(top.get("moving", [])):
             w = f"scenario.obstacles.moving[{i}]"
             m = _object(m, w, {"radius_m"}, {"start_m", "velocity_m_s", "waypoints_m", "speed_m_s"})
-            world.moving.append(
+            moving.append(
                 MovingObstacle(
                     _number(m["radius_m"], f"{w}.radius_m"),
                     start_m=_point(m["start_m"], f"{w}.start_m") if "start_m" in m else None,
@@ -210,7 +213,7 @@ def _obstacles(doc: Any, world: World) -> None:
         if isinstance(exc, FormatError):
             raise
         raise FormatError(f"scenario.obstacles: {exc}") from None
-    world._refresh()
+    return circles, polygons, moving
 
 
 def _robot(doc: Any, i: int, workspace: Workspace) -> RobotSpec:
@@ -293,9 +296,8 @@ def parse_scenario(doc: Any, base_dir: Path | None = None) -> Scenario:
         workspace = grid.workspace
     else:
         workspace = parse_workspace(top["workspace"], "scenario.workspace")
-    world = World(workspace, grid=grid)
-    if "obstacles" in top:
-        _obstacles(top["obstacles"], world)
+    circles, polygons, moving = _obstacles(top["obstacles"]) if "obstacles" in top else ([], [], [])
+    world = World(workspace, circles=circles, polygons=polygons, moving=moving, grid=grid)
     robots_doc = top["robots"]
     if not isinstance(robots_doc, list) or not robots_doc:
         raise FormatError("scenario.robots must be a non-empty list")

@@ -419,6 +419,16 @@ class World:
         self.polygons.append(polygon)
         self._refresh()
 
+    def add_moving(self, obstacle: MovingObstacle) -> None:
+        self.moving.append(obstacle)  # moving obstacles are queried live: nothing cached to redo
+
+    def remove_circle(self, index: int) -> None:
+        del self.circles[index]
+        self._refresh()
+
+    def remove_moving(self, index: int) -> None:
+        del self.moving[index]
+
     @property
     def n_static(self) -> int:
         """Columns of :meth:`static_surfaces`: circles, polygons, the grid, the wall."""

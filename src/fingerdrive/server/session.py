@@ -276,20 +276,18 @@ class Session:
             if speed <= 0:
                 raise ProtocolError("a moving obstacle needs a non-zero velocity")
             end = ws.clip(np.array([msg.center_m]) + v / speed * 2.0 * max(ws.width_m, ws.height_m))[0]
-            self.sim.world.moving.append(
+            self.sim.world.add_moving(
                 MovingObstacle(
                     msg.radius_m, waypoints_m=(msg.center_m, (float(end[0]), float(end[1]))), speed_m_s=speed
                 )
             )
-            self.sim.world._refresh()
 
     def remove_obstacle(self, msg: RemoveObstacle) -> None:
         w = self.sim.world
         items = w.circles if msg.kind == "static" else w.moving
         if msg.index >= len(items):
             raise ProtocolError(f"there is no {msg.kind} obstacle {msg.index}")
-        del items[msg.index]
-        w._refresh()
+        (w.remove_circle if msg.kind == "static" else w.remove_moving)(msg.index)
 
     def step(self) -> None:
         """One tick, unless paused."""
