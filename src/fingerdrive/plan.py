@@ -75,7 +75,7 @@ class Plan:
         waypoint_sample_indices: ``(K + 1,)`` index of each waypoint in the samples, or ``ROBOT_START``
             (-1) for the robot's own position when a start pose was given.
         segments_m: ``(K, 4, 2)`` Bezier control points, m.
-        length_m: Path length, m.
+        segment_lengths_m: ``(K,)`` arc length of each segment, m.
         tolerance_m: The linear tolerance used, m.
         start_heading_rad: Heading the path leaves with, rad.
         profile: Speed along the path.
@@ -85,10 +85,15 @@ class Plan:
     waypoints_m: FloatArray
     waypoint_sample_indices: NDArray[np.intp]
     segments_m: FloatArray
-    length_m: float
+    segment_lengths_m: FloatArray
     tolerance_m: float
     start_heading_rad: float
     profile: SpeedProfile
+
+    @property
+    def length_m(self) -> float:
+        """Path length, m."""
+        return float(self.segment_lengths_m.sum())
 
 
 def plan_stroke(
@@ -200,7 +205,7 @@ def plan_route(
         waypoints_m=waypoints,
         waypoint_sample_indices=indices,
         segments_m=segments,
-        length_m=float(lengths.sum()),
+        segment_lengths_m=lengths,
         tolerance_m=tol,
         start_heading_rad=heading,
         profile=prof,

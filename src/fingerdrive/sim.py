@@ -229,7 +229,11 @@ class Simulator:
         i = self.index(robot_id)
         self.plans[robot_id] = plan
         self.tracker.assign(
-            i, plan.segments_m, np.array([self.plant.x_m[i], self.plant.y_m[i]]), self.plant.heading_rad[i]
+            i,
+            plan.segments_m,
+            np.array([self.plant.x_m[i], self.plant.y_m[i]]),
+            self.plant.heading_rad[i],
+            plan.segment_lengths_m,
         )
         goal = plan.waypoints_m[-1:]
         clearance = float(self.world.static_clearance(goal)[0])

@@ -298,8 +298,16 @@ class Tracker:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
         self.n = int(np.count_nonzero(keep))
 
-    def assign(self, robot: int, segments: FloatArray, position_m: FloatArray, heading_rad: float) -> None:
-        """Give robot ``robot`` the path ``segments`` ``(K, 4, 2)`` to drive from ``position_m``."""
+    def assign(
+        self,
+        robot: int,
+        segments: FloatArray,
+        position_m: FloatArray,
+        heading_rad: float,
+        segment_lengths_m: FloatArray | None = None,
+    ) -> None:
+        """Give robot ``robot`` the path ``segments`` ``(K, 4, 2)`` to drive from ``position_m``
+        (``segment_lengths_m``: ``arclength.segment_lengths(segments)`` if the caller has them)."""
         seg = np.asarray(segments, dtype=np.float64)
         if seg.ndim != 3 or seg.shape[1:] != (4, 2) or seg.shape[0] < 1 or not np.isfinite(seg).all():
             raise PathError(f"segments must be a finite (K, 4, 2) array with K >= 1, got shape {seg.shape}")
@@ -315,7 +323,7 @@ class Tracker:
         self.segments[robot] = 0.0
         self.segments[robot, :K] = seg
         self.original[robot] = self.segments[robot]
-        lengths = segment_lengths(seg)
+        lengths = segment_lengths(seg) if segment_lengths_m is None else np.asarray(segment_lengths_m)
         self.suffix_m[robot] = 0.0
         self.suffix_m[robot, : K + 1] = np.concatenate([np.cumsum(lengths[::-1])[::-1], [0.0]])
         self.n_segments[robot] = K
