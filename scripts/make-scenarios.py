@@ -361,6 +361,29 @@ def serve_default() -> None:
     )
 
 
+def ros2_default() -> None:
+    write(
+        "ros2_default",
+        {
+            "format_version": 1,
+            "name": "fingerdrive serve --ros2: the world of real robots",
+            "description": "The map `fingerdrive serve --ros2` supervises real (or DDS-simulated) robots in: the "
+            "15 x 10 m workspace and static obstacles of serve_default, no simulated walkers. The robot listed "
+            "here is only the file format's placeholder: --ros2 replaces it by the robots named there, at the "
+            "poses their odometry reports.",
+            "workspace": WS_DOC,
+            "mode": "dynamic",
+            "duration_s": 3600.0,
+            "tracker": DYNAMIC_TRACKING_DOC,
+            "obstacles": {
+                "circles": [{"center_m": [6.0, 6.5], "radius_m": 0.5}, {"center_m": [10.5, 3.0], "radius_m": 0.4}],
+                "polygons": [{"vertices_m": [[8.0, 7.5], [9.5, 7.5], [9.5, 8.2], [8.0, 8.2]]}],
+            },
+            "robots": [{"id": "placeholder", "preset": "pioneer-2dxe", "start_pose": [1.5, 2.0, 0.0]}],
+        },
+    )
+
+
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(2003)
@@ -372,6 +395,7 @@ def main() -> None:
     patrol()
     warehouse_map()
     serve_default()
+    ros2_default()
 
 
 if __name__ == "__main__":

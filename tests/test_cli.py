@@ -104,7 +104,11 @@ def test_parse_stroke_reads_workspace_and_pose():
 
 
 def test_core_does_not_import_heavy_edges():
-    code = "import fingerdrive.plan, fingerdrive.formats, fingerdrive.cli, sys; print(sorted(m for m in sys.modules if m.split('.')[0] in {'matplotlib','starlette','cyclonedds','mcap'}))"
+    code = (
+        "import fingerdrive.plan, fingerdrive.formats, fingerdrive.cli, fingerdrive.sim, fingerdrive.record, sys; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+        "{'matplotlib','starlette','cyclonedds','mcap','foxglove','google'}))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "[]"
 

@@ -55,7 +55,9 @@ def test_an_operator_stroke_plans_and_starts_the_robot(server):
         plan = json.loads(ws.receive_text())
         assert plan["type"] == "plan" and plan["robot"] == "r1"
         assert len(plan["path_m"]) == len(plan["speed_m_s"])
-    assert server.session.sim.tracker.status[0] == Status.FOLLOWING
+        assert server.session.sim.tracker.status[0] == Status.FOLLOWING
+    # Shutting the server down stops every robot.
+    assert server.session.sim.tracker.status[0] == Status.IDLE
 
 
 def test_several_selected_robots_get_the_route_as_a_formation(server):

@@ -6,18 +6,22 @@ Errors print one line on stderr and exit with status 1; ``--debug`` shows the tr
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from . import __version__
 from .errors import FingerdriveError, FormatError
 
 if TYPE_CHECKING:
+    from .record import Recorder
+    from .ros2.bridge import Ros2Fleet
     from .scenario import Scenario
+    from .sim import Simulator, StepResult
 
 __all__ = ["main"]
 
@@ -77,26 +81,43 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario
+    from .scenario import load_scenario, resolve
     from .sim import run_realtime
     from .trace import Trace
 
+    if args.out is None and args.record is None:
+        raise FingerdriveError("say where the run goes: --out RUN.json, --record RUN.mcap, or both")
     scenario = load_scenario(args.scenario)
     if args.kinematic:
         scenario = scenario.with_mode("kinematic")
-    sim = scenario.build()
+    sim = scenario.build(start_routes=False)
+    recorder = _recorder(
+        args.record, scenario, resolve(args.scenario), sim, "simulate", realtime=args.realtime
+    )
+    scenario.start_initial_routes(sim)
     trace = Trace(sim, every=args.every)
-    if args.realtime:
-        stats = run_realtime(sim, scenario.duration_s, on_step=trace)
-        timing = (
-            f"; real time: {stats.deadline_misses} of {stats.ticks} ticks missed their deadline, "
-            f"CPU {100 * stats.cpu_share:.1f} %"
-        )
-    else:
-        scenario.run(sim, on_step=trace)
-        timing = ""
+
+    def on_step(s: Simulator, result: StepResult) -> None:
+        trace(s, result)
+        if recorder is not None:
+            recorder(s, result)
+
+    try:
+        if args.realtime:
+            stats = run_realtime(sim, scenario.duration_s, on_step=on_step)
+            timing = (
+                f"; real time: {stats.deadline_misses} of {stats.ticks} ticks missed their deadline, "
+                f"CPU {100 * stats.cpu_share:.1f} %"
+            )
+        else:
+            scenario.run(sim, on_step=on_step)
+            timing = ""
+    finally:
+        if recorder is not None:
+            recorder.close()
     doc = trace.to_json(sim, scenario=scenario.name or Path(args.scenario).stem)
-    Path(args.out).write_text(json.dumps(doc, separators=(",", ":")), "utf-8")
+    if args.out is not None:
+        Path(args.out).write_text(json.dumps(doc, separators=(",", ":")), "utf-8")
     summary = doc["summary"]
     goals = [
         f"{rid} {r['goal_reached_s']:.2f} s"
@@ -104,11 +125,60 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if r["goal_reached_s"] is not None
     ]
     print(
-        f"{args.out}: {sim.time_s:.2f} s simulated ({sim.mode}), {len(sim.ids)} robot(s); "
+        f"{args.out or args.record}: {sim.time_s:.2f} s simulated ({sim.mode}), {len(sim.ids)} robot(s); "
         f"goals reached: {', '.join(goals) or 'none'}; collisions: {summary['collisions']}; "
         f"blocked: {summary['blocked']}{timing}"
     )
     return 0
+
+
+def _recorder(
+    path: str | None,
+    scenario: Scenario | None,
+    source: Path | None,
+    sim: Simulator,
+    command: str,
+    *,
+    realtime: bool = False,
+) -> Recorder | None:
+    if path is None:
+        return None
+    try:
+        from .record import Recorder, scenario_metadata
+    except ImportError as exc:
+        raise FingerdriveError(
+            f"--record needs the record extra (pip install 'fingerdrive[record]'): {exc}"
+        ) from None
+    meta: dict[str, object] = {"command": command, "argv": sys.argv[1:]}
+    if scenario is not None:
+        meta = scenario_metadata(scenario, source, sim, **meta)
+    else:
+        meta |= {"mode": sim.mode, "engine": sim.engine}
+    return Recorder(path, metadata=meta, wall_clock=command != "simulate" or realtime).attach(sim)
+
+
+def _recorder_for_session(path: str, scenario: Scenario, source: Path | None, sim: Simulator) -> Recorder:
+    recorder = _recorder(path, scenario, source, sim, "serve")
+    assert recorder is not None
+    return recorder
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .record import replay
+
+    report = replay(args.recording)
+    verdict = "reproduces" if report.reproduces else "does NOT reproduce"
+    where = (
+        ""
+        if report.first_divergent_tick is None
+        else f"; first difference at tick {report.first_divergent_tick}"
+    )
+    print(
+        f"{args.recording}: {verdict}: {report.ticks} of {report.recorded_ticks} recorded ticks re-run with "
+        f"{report.inputs} inputs; largest difference {report.max_pose_error_m:.3g} m, "
+        f"{report.max_heading_error_rad:.3g} rad{where}"
+    )
+    return 0 if report.reproduces else 3
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
@@ -123,12 +193,18 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         ) from None
     import logging
 
-    from .scenario import load_scenario
+    from .scenario import load_scenario, resolve
 
-    scenario = load_scenario(args.scenario)
+    ros2 = args.ros2 is not None or args.ros2_config is not None
+    scenario = load_scenario(args.scenario or ("ros2_default" if ros2 else "serve_default"))
     if args.robots is not None:
         scenario = _with_robots(scenario, args.robots)
-    session = Session(scenario)
+    link = _ros2_fleet(args) if ros2 else None
+    source = None if ros2 else resolve(args.scenario or "serve_default")
+    factory = None
+    if args.record is not None:
+        factory = functools.partial(_recorder_for_session, args.record, scenario, source)
+    session = Session(scenario, link, factory)
     server = Server(session)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if args.host not in ("127.0.0.1", "localhost", "::1"):
@@ -141,6 +217,123 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     print(f"  operator (can drive):  {urls['operator_url']}")
     print(f"  viewer (watch only):   {urls['viewer_url']}", flush=True)
     uvicorn.run(create_app(server), host=args.host, port=args.port, log_level="warning", ws_max_size=300_000)
+    return 0
+
+
+def _ros2_fleet(args: argparse.Namespace) -> Ros2Fleet:
+    try:
+        from .ros2.bridge import Ros2Fleet, load_config, parse_robot_list
+    except ImportError as exc:
+        raise FingerdriveError(
+            f"--ros2 needs the ros2 extra (pip install 'fingerdrive[ros2]'): {exc}"
+        ) from None
+    robots = load_config(args.ros2_config) if args.ros2_config else parse_robot_list(args.ros2)
+    fleet = Ros2Fleet(robots)
+    print(
+        f"fingerdrive serve: waiting for odometry from {', '.join('/' + r.namespace for r in robots)}",
+        flush=True,
+    )
+    fleet.wait_for_odometry(args.odom_wait_s)
+    return fleet
+
+
+def _pose_arg(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, heading_deg = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X_M,Y_M,HEADING_DEG, got {text!r}") from None
+    return x, y, math.radians(heading_deg)
+
+
+def _run_node(step: Callable[[], None], dt_s: float, shutdown: Callable[[], None], name: str) -> None:
+    """``step`` every ``dt_s`` until SIGINT or SIGTERM, then ``shutdown`` (which stops the robot)."""
+    import signal
+
+    from .sim import pace
+
+    stopping = []
+
+    def on_signal(signum: int, frame: object) -> None:
+        stopping.append(signum)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        stats = pace(step, dt_s, should_stop=lambda: bool(stopping))
+    finally:
+        shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    print(
+        f"fingerdrive {name}: stopped after {stats.ticks} ticks ({stats.wall_s:.1f} s), "
+        f"{stats.deadline_misses} missed their deadline",
+        flush=True,
+    )
+
+
+def _cmd_simbot(args: argparse.Namespace) -> int:
+    from .robot import preset
+    from .ros2.dds import Node
+    from .ros2.simbot import SimBot
+
+    world = None
+    if args.scenario is not None:
+        from .scenario import load_scenario
+
+        world = load_scenario(args.scenario).world
+    bot = SimBot(
+        Node.create(), args.ns, preset(args.preset), args.pose, world=world, odom_rate_hz=args.odom_rate_hz
+    )
+    x, y, h = args.pose
+    print(
+        f"fingerdrive simbot: /{args.ns} at ({x:.2f}, {y:.2f}) m, {math.degrees(h):.0f}°: "
+        f"obeys /{args.ns}/cmd_vel, publishes /{args.ns}/odom"
+        + (f" and /{args.ns}/scan" if world is not None else ""),
+        flush=True,
+    )
+    _run_node(bot.step, bot.dt_s, lambda: None, "simbot")
+    return 0
+
+
+def _cmd_follow(args: argparse.Namespace) -> int:
+    from .robot import preset
+    from .ros2.dds import Node
+    from .ros2.follower import Follower
+
+    kwargs: dict[str, Any] = {}
+    if args.scenario is not None:
+        from .scenario import load_scenario
+
+        kwargs["world"] = load_scenario(args.scenario).world
+    follower = Follower(
+        Node.create(),
+        args.ns,
+        preset(args.preset),
+        odom_in_map=args.odom_in_map,
+        extract_tolerance_m=args.extract_tolerance_m,
+        end_heading_from_path=not args.free_end_heading,
+        use_scan=not args.no_scan,
+        **kwargs,
+    )
+    follower.on_step = _recorder(args.record, None, None, follower.sim, "follow")
+    printed = 0
+
+    def step() -> None:
+        nonlocal printed
+        follower.step()
+        for line in follower.log[printed:]:
+            print(f"fingerdrive follow: /{args.ns}: {line}", flush=True)
+        printed = len(follower.log)
+
+    def shutdown() -> None:
+        follower.shutdown()
+        if follower.on_step is not None:
+            follower.on_step.close()
+
+    print(
+        f"fingerdrive follow: /{args.ns}: waiting for /{args.ns}/odom and routes on /{args.ns}/route",
+        flush=True,
+    )
+    _run_node(step, follower.dt_s, shutdown, "follow")
     return 0
 
 
@@ -167,6 +360,11 @@ def _cmd_figures(args: argparse.Namespace) -> int:
         from .figures import write_all
     except ImportError as exc:
         raise FingerdriveError(f"figures need matplotlib (pip install 'fingerdrive[plots]'): {exc}") from None
+    if args.from_recording is not None:
+        from .figures import figure_from_recording
+
+        print(figure_from_recording(Path(args.from_recording), Path(args.out), args.robot))
+        return 0
     for path in write_all(Path(args.out)):
         print(path)
     return 0
@@ -215,7 +413,8 @@ def _parser() -> argparse.ArgumentParser:
     simulate.add_argument(
         "scenario", help="scenario JSON (docs/formats.md), or the name of a shipped one (e.g. fig9_kinematic)"
     )
-    simulate.add_argument("--out", required=True, help="run JSON to write")
+    simulate.add_argument("--out", help="run JSON to write")
+    simulate.add_argument("--record", metavar="RUN.mcap", help="record the run as MCAP (opens in Foxglove)")
     simulate.add_argument("--kinematic", action="store_true", help="apply wheel speeds directly (Figure 9)")
     simulate.add_argument("--realtime", action="store_true", help="pace the 200 Hz loop to the wall clock")
     simulate.add_argument("--every", type=int, default=1, help="record every N-th tick (default: all)")
@@ -227,13 +426,71 @@ def _parser() -> argparse.ArgumentParser:
     )
     serve.add_argument("--port", type=int, default=8765)
     serve.add_argument(
-        "--scenario", default="serve_default", help="scenario file or shipped name (default: serve_default)"
+        "--scenario",
+        help="scenario file or shipped name (default: serve_default; with --ros2: ros2_default, its world)",
     )
     serve.add_argument("--robots", type=int, help="replace the scenario's robots by N idle Pioneer 2-DXE")
+    serve.add_argument(
+        "--ros2",
+        metavar="NS[,NS...]",
+        help="drive these ROS 2 robots (namespaces) over DDS instead of simulated ones",
+    )
+    serve.add_argument(
+        "--ros2-config", metavar="TOML", help="ROS 2 robots with presets, odometry frames, trackers"
+    )
+    serve.add_argument("--record", metavar="RUN.mcap", help="record the session as MCAP (opens in Foxglove)")
+    serve.add_argument(
+        "--odom-wait-s",
+        type=float,
+        default=30.0,
+        help="how long to wait for the robots' odometry (default 30)",
+    )
     serve.set_defaults(func=_cmd_serve)
+
+    simbot = sub.add_parser(
+        "simbot", help="a simulated Pioneer 2-DXE behind ROS 2 topics (cmd_vel in, odom out)"
+    )
+    simbot.add_argument("--ns", required=True, help="ROS namespace of the robot, e.g. robot1")
+    simbot.add_argument("--pose", type=_pose_arg, default=(2.0, 2.0, 0.0), metavar="X,Y,HEADING_DEG")
+    simbot.add_argument("--preset", default="pioneer-2dxe")
+    simbot.add_argument("--scenario", help="world whose obstacles the simulated laser (/NS/scan) sees")
+    simbot.add_argument("--odom-rate-hz", type=float, default=50.0)
+    simbot.set_defaults(func=_cmd_simbot)
+
+    follow = sub.add_parser("follow", help="the 200 Hz route follower on the robot: route in, cmd_vel out")
+    follow.add_argument("--ns", required=True, help="ROS namespace of the robot, e.g. robot1")
+    follow.add_argument("--preset", default="pioneer-2dxe")
+    follow.add_argument(
+        "--odom-in-map",
+        type=_pose_arg,
+        default=(0.0, 0.0, 0.0),
+        metavar="X,Y,YAW_DEG",
+        help="pose of the robot's odometry frame in the routes' map frame (default: the same frame)",
+    )
+    follow.add_argument(
+        "--extract-tolerance-m",
+        type=float,
+        help="routes are dense paths: extract waypoints with this linear tolerance (default: use as given)",
+    )
+    follow.add_argument("--free-end-heading", action="store_true", help="ignore the last pose's orientation")
+    follow.add_argument("--no-scan", action="store_true", help="do not use /NS/scan as obstacles")
+    follow.add_argument("--scenario", help="known obstacles (a scenario's world), in map")
+    follow.add_argument("--record", metavar="RUN.mcap", help="record what the follower did as MCAP")
+    follow.set_defaults(func=_cmd_follow)
+
+    rep = sub.add_parser("replay", help="re-run a simulation recording and say whether it reproduces")
+    rep.add_argument("recording", help="RUN.mcap written by --record")
+    rep.set_defaults(func=_cmd_replay)
 
     fig = sub.add_parser("figures", help="reproduce the paper's figures as PNG")
     fig.add_argument("--out", default="figures", help="output folder (default: figures)")
+    fig.add_argument(
+        "--from",
+        dest="from_recording",
+        metavar="RUN.mcap",
+        help="plot a recording's wheel speeds (Figure 10b)",
+    )
+    fig.add_argument("--robot", help="with --from: the robot to plot (default: the first)")
     fig.set_defaults(func=_cmd_figures)
     return p
 

@@ -185,6 +185,36 @@ def speed_governor(
     return result
 
 
+def wheel_pd(
+    plant: PlantState,
+    robot: Robots,
+    controller: ControllerParams,
+    ref_angle_rad: FloatArray,
+    prev_rate_error_rad_s: FloatArray,
+    v_right_m_s: FloatArray,
+    v_left_m_s: FloatArray,
+    dt_s: float,
+) -> tuple[FloatArray, FloatArray]:
+    """One tick of the wheel controllers: torques ``(τ_r, τ_l)``, N m, that drive the rim speeds to the
+    references. ``ref_angle_rad`` and ``prev_rate_error_rad_s`` (``(n, 2)``, right and left) are the
+    controllers' state and are updated in place."""
+    r = np.asarray(robot.wheel_radius_m)
+    ref_rate = np.column_stack([v_right_m_s, v_left_m_s]) / np.reshape(r, (-1, 1))
+    angle = np.column_stack([plant.wheel_right_rad, plant.wheel_left_rad])
+    v_r, v_l = plant.wheel_speeds_m_s(robot)
+    rate = np.column_stack([v_r, v_l]) / np.reshape(r, (-1, 1))
+    # The reference angle integrates the reference speed; anti-windup drags it within max_lag.
+    lag = controller.max_lag_rad
+    ref_angle_rad[:] = np.clip(ref_angle_rad + ref_rate * dt_s, angle - lag, angle + lag)
+    umax = np.reshape(np.asarray(robot.max_torque_n_m, dtype=np.float64), (-1, 1))
+    tau = pd_torques(ref_angle_rad, ref_rate, angle, rate, prev_rate_error_rad_s, dt_s, controller, umax)
+    tau = speed_governor(
+        tau, rate, np.reshape(np.asarray(robot.max_wheel_speed_m_s) / r, (-1, 1)), robot, umax
+    )
+    prev_rate_error_rad_s[:] = ref_rate - rate
+    return tau[:, 0].copy(), tau[:, 1].copy()
+
+
 def _derivatives(
     state: FloatArray, tau_r: FloatArray, tau_l: FloatArray, robot: Robots, friction: float
 ) -> FloatArray:

@@ -23,7 +23,7 @@ from .synthetic import finger_stroke
 from .trace import Trace
 from .waypoints import kcosine_corners, significant_points
 
-__all__ = ["figure4", "figure9", "figure10", "figure11", "run_scenario", "write_all"]
+__all__ = ["figure4", "figure9", "figure10", "figure11", "figure_from_recording", "run_scenario", "write_all"]
 
 
 def figure4(out_dir: Path, *, seed: int = 4) -> Path:
@@ -244,6 +244,53 @@ def figure11(out_dir: Path, run: tuple[Simulator, Trace] | None = None) -> Path:
         "curve"
     )
     return _save(fig, out_dir, "figure11.png")
+
+
+def figure_from_recording(recording: Path, out_dir: Path, robot: str | None = None) -> Path:
+    """Figure 10b from a recording (``--record RUN.mcap``): a robot's actual wheel speeds against time,
+    its references dotted, and its path."""
+    from .errors import FormatError
+    from .record import json_messages
+
+    time_s: list[float] = []
+    wheel: list[tuple[float, float]] = []
+    ref: list[tuple[float, float]] = []
+    xy: list[tuple[float, float]] = []
+    chosen = robot
+    for rec in json_messages(recording, "/fingerdrive/tick"):
+        if chosen is None and rec["robots"]:
+            chosen = rec["robots"][0]
+        if chosen not in rec["robots"]:
+            continue
+        i = rec["robots"].index(chosen)
+        time_s.append(rec["time_s"])
+        wheel.append((rec["v_right_m_s"][i], rec["v_left_m_s"][i]))
+        ref.append((rec["v_right_ref_m_s"][i], rec["v_left_ref_m_s"][i]))
+        xy.append((rec["pose"][i][0], rec["pose"][i][1]))
+    if not time_s:
+        raise FormatError(f"{recording}: no ticks of robot {chosen!r} recorded")
+    t, w, r, p = np.array(time_s), np.array(wheel), np.array(ref), np.array(xy)
+    fig = Figure(figsize=(13, 5.2))
+    ax_a, ax_b = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.2]})
+    ax_a.plot(p[:, 0], p[:, 1], color="tab:blue", lw=1.2)
+    ax_a.plot(p[:1, 0], p[:1, 1], "o", color="tab:blue", label="start")
+    ax_a.set_aspect("equal")
+    ax_a.grid(alpha=0.3)
+    ax_a.set_xlabel("x (m)")
+    ax_a.set_ylabel("y (m)")
+    ax_a.legend(loc="best", fontsize=7)
+    ax_a.set_title(f"(a) path of {chosen}", fontsize=10)
+    ax_b.plot(t, r[:, 0], ":", lw=0.8, color="tab:blue", label="right reference")
+    ax_b.plot(t, r[:, 1], ":", lw=0.8, color="tab:orange", label="left reference")
+    ax_b.plot(t, w[:, 0], lw=0.9, color="tab:blue", label="right wheel")
+    ax_b.plot(t, w[:, 1], lw=0.9, color="tab:orange", label="left wheel")
+    ax_b.set_xlabel("time (s)")
+    ax_b.set_ylabel("wheel speed (m/s)")
+    ax_b.grid(alpha=0.3)
+    ax_b.legend(loc="lower right", fontsize=8)
+    ax_b.set_title("(b) wheel speeds, as Figure 10b", fontsize=10)
+    fig.suptitle(f"{recording.name}: {chosen}, {t[-1] - t[0]:.1f} s recorded")
+    return _save(fig, out_dir, f"{recording.stem}-{chosen}-wheels.png")
 
 
 def write_all(out_dir: Path) -> list[Path]:

@@ -69,8 +69,9 @@ class Scenario:
     def with_mode(self, mode: str) -> Scenario:
         return dataclasses.replace(self, mode=mode)
 
-    def build(self) -> Simulator:
-        """The simulator with every robot placed; routes starting at 0 are already planned and started.
+    def build(self, *, start_routes: bool = True) -> Simulator:
+        """The simulator with every robot placed; routes starting at 0 are already planned and started
+        (with ``start_routes``; else call :meth:`start_initial_routes`, e.g. once a recorder listens).
 
         Raises:
             FormatError: a robot overlapping an obstacle or another robot, or a route that cannot be
@@ -91,10 +92,14 @@ class Scenario:
                 sim.add_robot(spec.id, spec.params, spec.start_pose)
             except FingerdriveError as exc:
                 raise FormatError(f"scenario robot {spec.id!r}: {exc}") from None
+        if start_routes:
+            self.start_initial_routes(sim)
+        return sim
+
+    def start_initial_routes(self, sim: Simulator) -> None:
         for spec in self.robots:
             if spec.start_s <= 0 and (spec.stroke is not None or spec.waypoints_m is not None):
                 self.start_route(sim, spec)
-        return sim
 
     def route_points(self, spec: RobotSpec) -> tuple[np.ndarray, bool]:
         """The route of ``spec`` in workspace metres, and whether it still needs waypoint extraction."""

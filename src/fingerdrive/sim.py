@@ -12,32 +12,35 @@ wall clock with a fixed-step accumulator and counts deadline misses.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import _check, _tick
 from ._check import FloatArray
-from .dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, pd_torques, speed_governor
+from .dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, wheel_pd
 from .errors import ParameterError, PathError
 from .motor_schemas import SchemaParams
 from .plan import Plan, PlanParams, plan_route
 from .robot import RobotArrays, RobotParams
 from .tracker import Status, Tracker, TrackerParams
-from .world import World
+from .world import Circle, MovingObstacle, World
 
-__all__ = ["Event", "Mode", "RealtimeStats", "Simulator", "run_realtime"]
+__all__ = ["Event", "Input", "Mode", "RealtimeStats", "Simulator", "pace", "run_realtime"]
 
-Mode = Literal["dynamic", "kinematic"]
+Mode = Literal["dynamic", "kinematic", "external"]
 Engine = Literal["compiled", "numpy"]
 
 # A robot is never its own obstacle: its own entry in the moving-disc table is parked this far away, m.
 _FAR_M = 1e9
+# A laser return is a point; as a disc it needs some size for the schemas' surface normal, m.
+_SENSED_RADIUS_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,19 @@ class Event:
 
 
 @dataclass(frozen=True, eq=False)
+class Input:
+    """Something done to the simulation from outside, applied before tick ``tick + 1``: a recording
+    that keeps these can run the simulation again (``record.replay``). ``kind`` is one of
+    ``follow`` (``data``: the path), ``stop``, ``stop_all``, ``speed_limit``, ``add_circle``,
+    ``add_moving``, ``remove_circle``, ``remove_moving``."""
+
+    tick: int
+    kind: str
+    robot: str | None
+    data: dict[str, Any]
+
+
+@dataclass(frozen=True, eq=False)
 class StepResult:
     """The commands and measurements of one tick, one entry per robot (``contacts``: see
     :meth:`Simulator.clearances`)."""
@@ -83,7 +99,9 @@ class Simulator:
 
     Args:
         world: Workspace and obstacles.
-        mode: ``dynamic`` (PD and Table I dynamics) or ``kinematic`` (wheel speeds applied directly).
+        mode: ``dynamic`` (PD and Table I dynamics), ``kinematic`` (wheel speeds applied directly) or
+            ``external``: the robots are real (or simulated elsewhere); the caller sets their measured
+            state with :meth:`measured` before each tick and sends the tick's reference wheel speeds.
         tracker, schemas, controller, planning: Parameters of each stage.
         seed: Seed of the generator behind ``position_noise_m``.
         position_noise_m: Standard deviation of Gaussian noise on the positions the tracker sees, m.
@@ -102,8 +120,10 @@ class Simulator:
     engine: Engine = "compiled"
 
     def __post_init__(self) -> None:
-        _check.one_of("mode", self.mode, ("dynamic", "kinematic"))
+        _check.one_of("mode", self.mode, ("dynamic", "kinematic", "external"))
         _check.one_of("engine", self.engine, ("compiled", "numpy"))
+        if self.mode == "external" and self.engine != "numpy":
+            raise ParameterError("mode 'external' (robots outside the simulator) runs on engine 'numpy'")
         _check.non_negative("position_noise_m", self.position_noise_m, "m")
         self.rng = np.random.default_rng(self.seed)
         self.tick_count = 0
@@ -120,6 +140,8 @@ class Simulator:
         self._touching = np.zeros((0, 4), dtype=bool)
         self._robot_matrix = self.robots.matrix()
         self._params: FloatArray | None = None
+        self._sensed: dict[str, FloatArray] = {}
+        self.input_listeners: list[Callable[[Input], None]] = []
 
     @property
     def dt_s(self) -> float:
@@ -138,6 +160,12 @@ class Simulator:
             return self.ids.index(robot_id)
         except ValueError:
             raise PathError(f"no robot {robot_id!r}; robots: {', '.join(self.ids) or 'none'}") from None
+
+    def _input(self, kind: str, robot: str | None, **data: Any) -> None:
+        if self.input_listeners:
+            note = Input(self.tick_count, kind, robot, data)
+            for listener in self.input_listeners:
+                listener(note)
 
     def _event(self, robot: int | None, kind: str, detail: str = "") -> Event:
         e = Event(self.tick_count, self.time_s, None if robot is None else self.ids[robot], kind, detail)
@@ -186,6 +214,7 @@ class Simulator:
         del self.robot_params[i]
         del self._base_params[i]
         self.plans.pop(robot_id, None)
+        self._sensed.pop(robot_id, None)
         self.robots = RobotArrays.stack(self.robot_params)
         self.plant.select(keep)
         self.tracker.remove(keep)
@@ -202,10 +231,46 @@ class Simulator:
         self.robot_params[i] = base.replace(max_wheel_speed_m_s=limit)
         self.robots = RobotArrays.stack(self.robot_params)
         self._robot_matrix = self.robots.matrix()
+        self._input("speed_limit", robot_id, limit_m_s=limit)
+
+    def add_circle(self, circle: Circle) -> None:
+        self.world.add_circle(circle)
+        self._input("add_circle", None, center_m=list(circle.center_m), radius_m=circle.radius_m)
+
+    def add_moving(self, obstacle: MovingObstacle) -> None:
+        self.world.add_moving(obstacle)
+        self._input("add_moving", None, **dataclasses.asdict(obstacle))
+
+    def remove_circle(self, index: int) -> None:
+        self.world.remove_circle(index)
+        self._input("remove_circle", None, index=index)
+
+    def remove_moving(self, index: int) -> None:
+        self.world.remove_moving(index)
+        self._input("remove_moving", None, index=index)
 
     def pose(self, robot_id: str) -> tuple[float, float, float]:
         i = self.index(robot_id)
         return float(self.plant.x_m[i]), float(self.plant.y_m[i]), float(self.plant.heading_rad[i])
+
+    def measured(
+        self, robot_id: str, pose: tuple[float, float, float], speed_m_s: float, yaw_rate_rad_s: float
+    ) -> None:
+        """The state of an ``external`` robot as last measured (e.g. its odometry)."""
+        if self.mode != "external":
+            raise ParameterError("measured states are for mode 'external'; this simulator integrates its own")
+        i = self.index(robot_id)
+        p = self.plant
+        p.x_m[i], p.y_m[i], p.heading_rad[i] = pose
+        p.speed_m_s[i], p.yaw_rate_rad_s[i] = speed_m_s, yaw_rate_rad_s
+
+    def sensed(self, robot_id: str, points_m: FloatArray) -> None:
+        """Obstacle points ``(M, 2)`` that only this robot sees (its laser scan), replacing the previous
+        ones; each is a small still disc for the schemas until the next call (engine ``numpy``)."""
+        self.index(robot_id)
+        if self.engine != "numpy":
+            raise ParameterError("sensed obstacle points need engine 'numpy'")
+        self._sensed[robot_id] = _check.points("points_m", points_m, min_rows=0)
 
     def drive(self, robot_id: str, route_m: object, *, tolerance_m: float | None = None) -> Plan:
         """Plan ``route_m`` (``(N, 2)`` workspace points as drawn) from the robot's pose and start it.
@@ -227,6 +292,7 @@ class Simulator:
     def follow(self, robot_id: str, plan: Plan) -> None:
         """Start the robot on an already planned path."""
         i = self.index(robot_id)
+        self._input("follow", robot_id, plan=plan)
         self.plans[robot_id] = plan
         self.tracker.assign(
             i,
@@ -246,8 +312,15 @@ class Simulator:
                 "robot's radius; the robot will stop when blocked",
             )
 
+    def stop(self, robot_id: str) -> None:
+        """One robot drops its route and is commanded to rest."""
+        self._input("stop", robot_id)
+        self.tracker.stop(np.array([self.index(robot_id)]))
+        self._event(self.index(robot_id), "stop")
+
     def stop_all(self) -> None:
         """Emergency stop: every robot drops its route and is commanded to rest."""
+        self._input("stop_all", None)
         self.tracker.stop()
         self._event(None, "stop", "all robots")
 
@@ -265,6 +338,16 @@ class Simulator:
         discs_p[eye, q + eye] = _FAR_M
         discs_v[eye, q + eye] = 0.0
         discs_r[eye, q + eye] = 0.0
+        sensed = [self._sensed.get(rid) for rid in self.ids]
+        m = max((len(p) for p in sensed if p is not None), default=0)
+        if m:
+            extra_p = np.full((n, m, 2), _FAR_M)
+            for i, pts in enumerate(sensed):
+                if pts is not None:
+                    extra_p[i, : len(pts)] = pts
+            discs_p = np.concatenate([discs_p, extra_p], axis=1)
+            discs_v = np.concatenate([discs_v, np.zeros((n, m, 2))], axis=1)
+            discs_r = np.concatenate([discs_r, np.full((n, m), _SENSED_RADIUS_M)], axis=1)
         return discs_p, discs_v, discs_r
 
     def step(self) -> StepResult:
@@ -314,43 +397,18 @@ class Simulator:
             moving_radius_m=discs_r,
         )
         vr, vl = result.v_right_m_s, result.v_left_m_s
-        if self.mode == "kinematic":
+        if self.mode == "external":
+            tau_r = tau_l = np.zeros(self.n)
+        elif self.mode == "kinematic":
             kinematic_step(plant, vr, vl, dt, self.robots)
             tau_r = np.zeros(self.n)
             tau_l = np.zeros(self.n)
         else:
-            tau_r, tau_l = self._pd(vr, vl, dt)
+            tau_r, tau_l = wheel_pd(
+                plant, self.robots, self.controller, self.ref_angle_rad, self.prev_rate_error, vr, vl, dt
+            )
             dynamic_step(plant, tau_r, tau_l, dt, self.robots, self.controller)
         return vr, vl, tau_r, tau_l, result.residual_m
-
-    def _pd(self, vr: FloatArray, vl: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
-        r = self.robots.wheel_radius_m
-        ref_rate = np.column_stack([vr, vl]) / r[:, None]
-        angle = np.column_stack([self.plant.wheel_right_rad, self.plant.wheel_left_rad])
-        half = 0.5 * self.robots.track_m * self.plant.yaw_rate_rad_s
-        rate = np.column_stack([self.plant.speed_m_s + half, self.plant.speed_m_s - half]) / r[:, None]
-        # The reference angle integrates the reference speed; anti-windup drags it within max_lag.
-        lag = self.controller.max_lag_rad
-        self.ref_angle_rad[:] = np.clip(self.ref_angle_rad + ref_rate * dt, angle - lag, angle + lag)
-        tau = pd_torques(
-            self.ref_angle_rad,
-            ref_rate,
-            angle,
-            rate,
-            self.prev_rate_error,
-            dt,
-            self.controller,
-            self.robots.max_torque_n_m[:, None],
-        )
-        tau = speed_governor(
-            tau,
-            rate,
-            (self.robots.max_wheel_speed_m_s / r)[:, None],
-            self.robots,
-            self.robots.max_torque_n_m[:, None],
-        )
-        self.prev_rate_error[:] = ref_rate - rate
-        return tau[:, 0].copy(), tau[:, 1].copy()
 
     def _step_compiled(self, seen: FloatArray) -> tuple[FloatArray, ...]:
         """The same tick in one call of the compiled kernel (``_tick.c``)."""
@@ -523,6 +581,46 @@ class RealtimeStats:
         return self.busy_s / self.wall_s if self.wall_s > 0 else math.nan
 
 
+def pace(
+    step: Callable[[], object],
+    dt_s: float,
+    ticks: int | None = None,
+    *,
+    should_stop: Callable[[], bool] = lambda: False,
+    clock: Callable[[], float] = time.perf_counter,
+    sleep: Callable[[float], None] = time.sleep,
+    max_catch_up_ticks: int = 20,
+) -> RealtimeStats:
+    """Call ``step`` every ``dt_s`` of wall-clock time (``ticks`` times, or until ``should_stop()``):
+    call ``i`` is due at ``start + i dt`` and missed if it ends after ``start + (i + 1) dt``. A loop that
+    falls more than ``max_catch_up_ticks`` behind drops the backlog (counted as misses) instead of
+    racing to catch up."""
+    origin = start = clock()
+    misses = 0
+    worst = 0.0
+    busy = 0.0
+    i = 0
+    while (ticks is None or i < ticks) and not should_stop():
+        due = start + i * dt_s
+        now = clock()
+        if now < due:
+            sleep(due - now)
+        t0 = clock()
+        step()
+        t1 = clock()
+        busy += t1 - t0
+        late = t1 - (start + (i + 1) * dt_s)
+        if late > 0:
+            misses += 1
+            worst = max(worst, late)
+        i += 1
+        behind = int((t1 - start) / dt_s) - i
+        if behind > max_catch_up_ticks:
+            misses += behind
+            start += behind * dt_s
+    return RealtimeStats(i, misses, worst, busy, clock() - origin)
+
+
 def run_realtime(
     sim: Simulator,
     duration_s: float,
@@ -532,34 +630,18 @@ def run_realtime(
     sleep: Callable[[float], None] = time.sleep,
     max_catch_up_ticks: int = 20,
 ) -> RealtimeStats:
-    """Run ``sim`` paced to the wall clock: tick ``i`` is due at ``start + i dt`` and missed if it ends
-    after ``start + (i + 1) dt``. A run that falls more than ``max_catch_up_ticks`` behind drops the
-    backlog (counted as misses) instead of racing to catch up."""
-    dt = sim.dt_s
-    ticks = round(duration_s / dt)
-    origin = start = clock()
-    misses = 0
-    worst = 0.0
-    busy = 0.0
-    i = 0
-    while i < ticks:
-        due = start + i * dt
-        now = clock()
-        if now < due:
-            sleep(due - now)
-        t0 = clock()
+    """Run ``sim`` for ``duration_s`` paced to the wall clock (see :func:`pace`)."""
+
+    def tick() -> None:
         result = sim.step()
         if on_step is not None:
             on_step(sim, result)
-        t1 = clock()
-        busy += t1 - t0
-        late = t1 - (start + (i + 1) * dt)
-        if late > 0:
-            misses += 1
-            worst = max(worst, late)
-        i += 1
-        behind = int((t1 - start) / dt) - i
-        if behind > max_catch_up_ticks:
-            misses += behind
-            start += behind * dt
-    return RealtimeStats(ticks, misses, worst, busy, clock() - origin)
+
+    return pace(
+        tick,
+        sim.dt_s,
+        round(duration_s / sim.dt_s),
+        clock=clock,
+        sleep=sleep,
+        max_catch_up_ticks=max_catch_up_ticks,
+    )

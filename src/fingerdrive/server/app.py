@@ -298,7 +298,7 @@ class Server:
                     return encode("preview", **self.session.preview(msg, view))
                 plans = self.session.plan_stroke(msg, view)
                 with self.lock:
-                    for plan in self.session.start(plans):
+                    for plan in self.session.start(plans, msg):
                         self.send_all(encode("plan", **plan))
                 return None
             with self.lock:
@@ -365,6 +365,9 @@ def create_app(server: Server) -> Starlette:
             stop.set()
             if thread is not None:
                 thread.join(timeout=2.0)
+            with server.lock:
+                server.session.close()
+            log.info("stopped: every robot commanded to rest, recording (if any) closed")
 
     return Starlette(
         routes=[

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -22,9 +23,12 @@ from ..plan import Plan, PlanParams, plan_route
 from ..protocol import AddObstacle, Control, ProtocolError, RemoveObstacle, SetParams, StrokeMessage
 from ..robot import RobotParams
 from ..scenario import Scenario
-from ..sim import Event, Simulator
+from ..sim import Event, Simulator, StepResult
 from ..stroke import Pad, Stroke
 from ..world import Circle, MovingObstacle, OccupancyGrid
+
+if TYPE_CHECKING:
+    from ..record import Recorder
 
 __all__ = ["FORMATION_SPACING_M", "Session"]
 
@@ -99,11 +103,26 @@ class Snapshot:
         return best if best_d <= slack_m else None
 
 
+class FleetLink(Protocol):
+    """Robots outside the simulator (``ros2.bridge.Ros2Fleet``): the session's simulator then runs in
+    mode ``external`` and the link carries measurements in and commands out around each tick."""
+
+    def build(self, scenario: Scenario) -> Simulator: ...
+    def before_step(self, sim: Simulator) -> None: ...
+    def after_step(self, sim: Simulator, result: StepResult) -> None: ...
+    def hold(self, sim: Simulator) -> None: ...
+    def routes_started(self, plans: list[tuple[str, Plan]]) -> None: ...
+    def stopped(self, robot: str | None) -> None: ...
+    def close(self, sim: Simulator) -> None: ...
+
+
 @dataclass(eq=False)
 class Session:
     """One supervised world: operators send strokes and controls, every client receives the state."""
 
     scenario: Scenario
+    link: FleetLink | None = None
+    recorder_factory: Callable[[Simulator], Recorder] | None = None
     sim: Simulator = field(init=False)
     paused: bool = False
     estopped: bool = False
@@ -112,7 +131,12 @@ class Session:
     events: list[Event] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.sim = self.scenario.build()
+        self.sim = (
+            self.scenario.build(start_routes=False) if self.link is None else self.link.build(self.scenario)
+        )
+        self.recorder = None if self.recorder_factory is None else self.recorder_factory(self.sim)
+        if self.link is None:
+            self.scenario.start_initial_routes(self.sim)
 
     @property
     def robot_ids(self) -> list[str]:
@@ -182,20 +206,28 @@ class Session:
             plans.append((rid, plan))
         return plans
 
-    def start(self, plans: list[tuple[str, Plan]]) -> list[dict[str, Any]]:
+    def start(
+        self, plans: list[tuple[str, Plan]], stroke: StrokeMessage | None = None
+    ) -> list[dict[str, Any]]:
         """Start planned routes (under the session lock); returns the ``plan`` messages to broadcast."""
         if self.estopped:
             raise ProtocolError("emergency stop is on: release it before sending routes")
+        if self.recorder is not None and stroke is not None:
+            self.recorder.stroke(
+                [rid for rid, _ in plans], [list(s) for s in stroke.samples], stroke.width, stroke.height
+            )
         out = []
         for rid, plan in plans:
             self.sim.follow(rid, plan)
             self.plans.setdefault(rid, []).append(plan)
             out.append(self.plan_message(rid, plan))
+        if self.link is not None:
+            self.link.routes_started(plans)
         return out
 
     def stroke(self, msg: StrokeMessage) -> list[dict[str, Any]]:
         """Plan and start a stroke at once (see :meth:`plan_stroke`)."""
-        return self.start(self.plan_stroke(msg, self.snapshot()))
+        return self.start(self.plan_stroke(msg, self.snapshot()), msg)
 
     def preview(self, msg: StrokeMessage, view: Snapshot | None = None) -> dict[str, Any]:
         """The significant points and the Bezier path of a stroke still being drawn, coloured by the
@@ -239,6 +271,8 @@ class Session:
         if msg.action == "estop":
             self.sim.stop_all()
             self.estopped = True
+            if self.link is not None:
+                self.link.stopped(None)
         elif msg.action == "release":
             self.estopped = False
         elif msg.action == "pause":
@@ -252,7 +286,9 @@ class Session:
             if not history:
                 raise ProtocolError(f"{msg.robot} has no route to undo")
             history.pop()
-            self.sim.tracker.stop(np.array([self.sim.index(msg.robot)]))
+            self.sim.stop(msg.robot)
+            if self.link is not None:
+                self.link.stopped(msg.robot)
 
     def settings(self, msg: SetParams) -> None:
         for rid, _ in msg.speed_limits_m_s:
@@ -267,7 +303,7 @@ class Session:
         if not self.sim.world.workspace.contains(np.array([msg.center_m]))[0]:
             raise ProtocolError(f"obstacle centre {list(msg.center_m)} is outside the workspace")
         if msg.velocity_m_s is None:
-            self.sim.world.add_circle(Circle(msg.center_m, msg.radius_m))
+            self.sim.add_circle(Circle(msg.center_m, msg.radius_m))
         else:
             # Walkers shuttle across the workspace rather than leave it.
             ws = self.sim.world.workspace
@@ -276,7 +312,7 @@ class Session:
             if speed <= 0:
                 raise ProtocolError("a moving obstacle needs a non-zero velocity")
             end = ws.clip(np.array([msg.center_m]) + v / speed * 2.0 * max(ws.width_m, ws.height_m))[0]
-            self.sim.world.add_moving(
+            self.sim.add_moving(
                 MovingObstacle(
                     msg.radius_m, waypoints_m=(msg.center_m, (float(end[0]), float(end[1]))), speed_m_s=speed
                 )
@@ -287,12 +323,30 @@ class Session:
         items = w.circles if msg.kind == "static" else w.moving
         if msg.index >= len(items):
             raise ProtocolError(f"there is no {msg.kind} obstacle {msg.index}")
-        (w.remove_circle if msg.kind == "static" else w.remove_moving)(msg.index)
+        (self.sim.remove_circle if msg.kind == "static" else self.sim.remove_moving)(msg.index)
 
     def step(self) -> None:
         """One tick, unless paused."""
-        if not self.paused:
-            self.events.extend(self.sim.step().events)
+        if self.paused:
+            if self.link is not None:
+                self.link.hold(self.sim)
+            return
+        if self.link is not None:
+            self.link.before_step(self.sim)
+        result = self.sim.step()
+        self.events.extend(result.events)
+        if self.link is not None:
+            self.link.after_step(self.sim, result)
+        if self.recorder is not None:
+            self.recorder(self.sim, result)
+
+    def close(self) -> None:
+        """At shutdown: every robot is stopped, the recording closed."""
+        self.sim.stop_all()
+        if self.link is not None:
+            self.link.close(self.sim)
+        if self.recorder is not None:
+            self.recorder.close()
 
     def world_message(self) -> dict[str, Any]:
         """What does not change every tick: the workspace, the static obstacles, the robots' sizes."""

@@ -1,0 +1,125 @@
+"""The topics of one ROS 2 robot, and the watchdog that guards them.
+
+A robot is a namespace: it publishes ``/<ns>/odom`` (and maybe ``/<ns>/scan``) and obeys
+``/<ns>/cmd_vel``. fingerdrive adds ``/<ns>/route`` (a ``nav_msgs/Path`` for a follower running on the
+robot), ``/<ns>/plan`` (the path as modified on-line) and ``/<ns>/plan_original`` (as planned), both
+for RViz.
+"""
+
+import math
+import time
+from dataclasses import dataclass, field
+
+from .._check import FloatArray
+from ..errors import FormatError
+from .convert import OdomSample, compose, odom_sample, path_from_segments, scan_points, twist
+from .dds import COMMAND_QOS, ROUTE_QOS, SENSOR_QOS, Node
+from .msgs import LaserScan, Odometry, Path, Twist
+
+__all__ = ["ODOM_TIMEOUT_S", "RobotLink", "Watchdog"]
+
+ODOM_TIMEOUT_S = 0.5
+
+
+@dataclass
+class Watchdog:
+    """Expired when nothing was fed for ``timeout_s`` (on the monotonic clock), or never fed."""
+
+    timeout_s: float
+    fed_at_s: float = -math.inf
+
+    def feed(self, now_s: float) -> None:
+        self.fed_at_s = now_s
+
+    def expired(self, now_s: float) -> bool:
+        return now_s - self.fed_at_s > self.timeout_s
+
+
+@dataclass(eq=False)
+class RobotLink:
+    """Readers and writers for one namespace.
+
+    Args:
+        odom_in_map: Pose of the robot's odometry frame in the ``map`` frame (``x_m, y_m, yaw_rad``):
+            where the robot was when its odometry started. fingerdrive works in ``map``.
+        route_writer: Create the ``route`` writer (a supervisor sending routes to an on-robot follower).
+        route_reader: Create the ``route`` reader (the follower).
+    """
+
+    node: Node
+    namespace: str
+    odom_in_map: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    route_writer: bool = False
+    route_reader: bool = False
+    odom: OdomSample | None = None
+    scan: LaserScan | None = None
+    odom_watchdog: Watchdog = field(default_factory=lambda: Watchdog(ODOM_TIMEOUT_S))
+    bad_messages: int = 0
+
+    def __post_init__(self) -> None:
+        ns = self.namespace
+        self.cmd_vel = self.node.writer(ns, "cmd_vel", Twist, COMMAND_QOS)
+        self.plan = self.node.writer(ns, "plan", Path, COMMAND_QOS)
+        self.plan_original = self.node.writer(ns, "plan_original", Path, COMMAND_QOS)
+        self._odom = self.node.reader(ns, "odom", Odometry, SENSOR_QOS)
+        self._scan = self.node.reader(ns, "scan", LaserScan, SENSOR_QOS)
+        self.route = self.node.writer(ns, "route", Path, ROUTE_QOS) if self.route_writer else None
+        self._route = self.node.reader(ns, "route", Path, ROUTE_QOS) if self.route_reader else None
+
+    def poll(self, now_s: float) -> bool:
+        """Take what arrived; True if a new odometry reading came. A malformed reading is counted and
+        dropped (the watchdog then sees no fresh odometry)."""
+        fresh = False
+        for sample in self._odom.take(16):
+            if not sample.sample_info.valid_data:
+                continue
+            try:
+                self.odom = odom_sample(sample)
+            except FormatError:
+                self.bad_messages += 1
+                continue
+            fresh = True
+        if fresh:
+            self.odom_watchdog.feed(now_s)
+        for sample in self._scan.take(4):
+            if sample.sample_info.valid_data:
+                self.scan = sample
+        return fresh
+
+    def pose_in_map(self) -> tuple[float, float, float] | None:
+        if self.odom is None:
+            return None
+        o = self.odom
+        return compose(self.odom_in_map, (o.x_m, o.y_m, o.heading_rad))
+
+    def scan_in_map(self, scanner_offset_m: float = 0.0) -> FloatArray | None:
+        """The scan's returns in ``map`` (scanner at ``base_link``, or ``scanner_offset_m`` ahead)."""
+        pose = self.pose_in_map()
+        if self.scan is None or pose is None:
+            return None
+        x, y, h = pose
+        return scan_points(
+            self.scan, (x + scanner_offset_m * math.cos(h), y + scanner_offset_m * math.sin(h), h)
+        )
+
+    def command(self, speed_m_s: float, yaw_rate_rad_s: float) -> None:
+        self.cmd_vel.write(twist(speed_m_s, yaw_rate_rad_s))
+
+    def stop(self) -> None:
+        self.command(0.0, 0.0)
+
+    def take_routes(self) -> list[Path]:
+        assert self._route is not None
+        return [s for s in self._route.take(4) if s.sample_info.valid_data]
+
+    def route_source_alive(self) -> bool:
+        """Whether a writer of ``route`` is alive (its DDS liveliness lease has not lapsed)."""
+        assert self._route is not None
+        status = self._route.get_liveliness_changed_status()  # type: ignore[no-untyped-call]
+        return int(status.alive_count) > 0
+
+    def publish_paths(self, segments_m: FloatArray, original_m: FloatArray | None) -> None:
+        now = time.time()
+        self.plan.write(path_from_segments(segments_m, now))
+        if original_m is not None:
+            self.plan_original.write(path_from_segments(original_m, now))

@@ -1,0 +1,336 @@
+"""fingerdrive's ROS 2 parts as separate processes over real Cyclone DDS, on loopback only.
+
+Each test gets its own ROS_DOMAIN_ID; every participant (the test's own included) is configured for
+interface lo, no multicast, peer 127.0.0.1 (``ros2.dds.loopback_config``).
+"""
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from websockets.sync.client import connect
+
+from fingerdrive.record import read_messages, read_metadata
+from fingerdrive.ros2 import msgs
+from fingerdrive.ros2.convert import odom_sample, poses_from_path
+from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node
+
+pytestmark = pytest.mark.slow
+
+_domains = iter(range(140 + os.getpid() % 40, 232))
+
+ROUTE_SOURCE = """
+import sys, time, numpy as np
+from fingerdrive.ros2 import msgs
+from fingerdrive.ros2.convert import path_from_poses
+from fingerdrive.ros2.dds import ROUTE_QOS, Node
+node = Node.create()
+writer = node.writer("robot1", "route", msgs.Path, ROUTE_QOS)
+pts = np.array(eval(sys.argv[1]), dtype=float)
+d = np.diff(pts, axis=0)
+heads = np.arctan2(d[:, 1], d[:, 0])
+heads = np.append(heads, heads[-1])
+time.sleep(1.0)  # discovery
+writer.write(path_from_poses(pts, heads, time.time()))
+print("sent", flush=True)
+time.sleep(600)
+"""
+
+
+class Fleet:
+    """The processes of one test and the test's own DDS participant."""
+
+    def __init__(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        self.domain = next(_domains)
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(self.domain))
+        monkeypatch.delenv("CYCLONEDDS_URI", raising=False)
+        self.env = {**os.environ, "ROS_DOMAIN_ID": str(self.domain), "PYTHONUNBUFFERED": "1"}
+        self.tmp = tmp_path
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.node = Node.create()
+        self.readers: dict[tuple[str, str], object] = {}
+
+    def spawn(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+        out = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115 (closed with the process)
+        cmd = [sys.executable, "-m", "fingerdrive", *args] if args[0] != "-c" else [sys.executable, *args]
+        p = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT)
+        self.procs[name] = p
+        return p
+
+    def log(self, name: str) -> str:
+        return (self.tmp / f"{name}.log").read_text()
+
+    def wait_log(self, name: str, pattern: str, timeout_s: float = 30.0) -> re.Match[str]:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            m = re.search(pattern, self.log(name))
+            if m:
+                return m
+            assert self.procs[name].poll() is None, f"{name} exited:\n{self.log(name)}"
+            time.sleep(0.05)
+        raise AssertionError(f"{name} never printed {pattern!r}:\n{self.log(name)}")
+
+    def reader(self, ns: str, topic: str):
+        key = (ns, topic)
+        if key not in self.readers:
+            kind = {"odom": msgs.Odometry, "cmd_vel": msgs.Twist}.get(topic, msgs.Path)
+            self.readers[key] = self.node.reader(ns, topic, kind, SENSOR_QOS)
+        return self.readers[key]
+
+    def take(self, ns: str, topic: str) -> list:
+        return [s for s in self.reader(ns, topic).take(256) if s.sample_info.valid_data]
+
+    def odom(self, ns: str, timeout_s: float = 20.0):
+        deadline = time.monotonic() + timeout_s
+        last = None
+        while time.monotonic() < deadline:
+            got = self.take(ns, "odom")
+            if got:
+                return odom_sample(got[-1])
+            time.sleep(0.02)
+        raise AssertionError(f"no odometry from {ns}; last {last}")
+
+    def wait_until(self, ns: str, test, timeout_s: float, what: str):
+        deadline = time.monotonic() + timeout_s
+        last = None
+        while time.monotonic() < deadline:
+            for s in self.take(ns, "odom"):
+                last = odom_sample(s)
+                if test(last):
+                    return last
+            time.sleep(0.02)
+        raise AssertionError(f"{ns} never {what}; last odometry {last}")
+
+    def first_zero_command(self, ns: str, timeout_s: float) -> float:
+        """Monotonic time of the first zero cmd_vel to arrive."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for s in self.take(ns, "cmd_vel"):
+                if s.linear.x == 0.0 and s.angular.z == 0.0:
+                    return time.monotonic()
+            time.sleep(0.002)
+        raise AssertionError(f"no zero command on /{ns}/cmd_vel within {timeout_s} s")
+
+    def close(self) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.kill()
+            p.wait(10)
+
+
+@pytest.fixture
+def fleet(tmp_path, monkeypatch):
+    f = Fleet(tmp_path, monkeypatch)
+    yield f
+    f.close()
+
+
+def moving(o) -> bool:
+    return abs(o.speed_m_s) > 0.3
+
+
+def test_follow_drives_a_simbot_and_stops_it_when_the_route_source_dies_or_on_sigterm(fleet, tmp_path):
+    fleet.spawn("simbot", "simbot", "--ns", "robot1", "--pose", "2,2,0")
+    rec = tmp_path / "follow.mcap"
+    fleet.spawn("follow", "follow", "--ns", "robot1", "--record", str(rec))
+    fleet.wait_log("follow", "odometry: robot at")
+
+    # 1. A route from a source that stays: the robot reaches its end, facing the final heading.
+    source = [[2.0, 2.0], [4.0, 2.5], [5.0, 4.0]]
+    fleet.spawn("source1", "-c", ROUTE_SOURCE, json.dumps(source))
+    fleet.wait_log("follow", "route: 3 poses")
+    end = fleet.wait_until(
+        "robot1",
+        lambda o: math.hypot(o.x_m - 5.0, o.y_m - 4.0) < 0.1 and abs(o.speed_m_s) < 1e-3,
+        40.0,
+        "reached (5, 4) and stopped",
+    )
+    assert abs(math.remainder(end.heading_rad - math.atan2(1.5, 1.0), math.tau)) < 0.1
+    fleet.wait_log("follow", "goal_reached")
+
+    # 2. The route's source is killed mid-route: the follower's zero command comes within the lease.
+    fleet.procs["source1"].kill()
+    fleet.spawn("source2", "-c", ROUTE_SOURCE, json.dumps([[5.0, 4.0], [5.0, 9.0], [12.0, 9.0]]))
+    fleet.wait_log("source2", "sent")
+    fleet.wait_until("robot1", moving, 20.0, "started the second route")
+    fleet.take("robot1", "cmd_vel")
+    killed = time.monotonic()
+    fleet.procs["source2"].kill()
+    zero_after_s = fleet.first_zero_command("robot1", 5.0) - killed
+    assert zero_after_s < 0.5 + 0.5, f"zero command {zero_after_s:.3f} s after the source died"
+    fleet.wait_log("follow", "route source lost")
+    fleet.wait_until("robot1", lambda o: abs(o.speed_m_s) < 0.01, 10.0, "stopped")
+
+    # 3. SIGTERM while driving: the follower sends zero and exits cleanly, the recording is whole.
+    fleet.spawn("source3", "-c", ROUTE_SOURCE, json.dumps([[5.0, 6.0], [9.0, 6.0]]))
+    fleet.wait_log("source3", "sent")
+    fleet.wait_until("robot1", moving, 20.0, "started the third route")
+    fleet.take("robot1", "cmd_vel")
+    fleet.procs["follow"].send_signal(signal.SIGTERM)
+    fleet.first_zero_command("robot1", 2.0)
+    assert fleet.procs["follow"].wait(10) == 0
+    assert "stopped after" in fleet.log("follow")
+    topics = {t for t, *_ in read_messages(rec)}
+    assert {"/fingerdrive/tick", "/fingerdrive/input", "/fingerdrive/event", "/tf", "/scene"} <= topics
+    assert "/robots/robot1/pose" in topics
+    assert read_metadata(rec)["mode"] == "external"
+    with open(rec, "rb") as f:
+        assert make_reader(f).get_summary() is not None  # finished: footer and summary written
+
+
+def _operator_ws(fleet: Fleet, name: str):
+    url = fleet.wait_log(name, r"operator \(can drive\):\s+(\S+)").group(1)
+    deadline = time.monotonic() + 20
+    while True:  # the link is printed just before uvicorn listens
+        try:
+            ws = connect(url.replace("http://", "ws://").replace("/?", "/ws?"), open_timeout=10)
+            break
+        except ConnectionRefusedError:
+            assert time.monotonic() < deadline, fleet.log(name)
+            time.sleep(0.1)
+    welcome = json.loads(ws.recv())
+    assert welcome["type"] == "welcome"
+    return ws, welcome
+
+
+def _stroke(ws, samples_px) -> dict:
+    ws.send(json.dumps({"type": "stroke", "samples": samples_px, "width": 750, "height": 500}))
+    while True:
+        msg = json.loads(ws.recv())
+        if msg["type"] in ("plan", "error"):
+            assert msg["type"] == "plan", msg
+            return msg
+
+
+def test_serve_drives_two_simbots_by_touch_with_watchdogs_and_estop(fleet, tmp_path):
+    fleet.spawn("bot1", "simbot", "--ns", "robot1", "--pose", "2,2,0")
+    fleet.spawn("bot2", "simbot", "--ns", "robot2", "--pose", "2,5,0")
+    rec = tmp_path / "serve.mcap"
+    fleet.spawn("serve", "serve", "--ros2", "robot1,robot2", "--port", "8911", "--record", str(rec))
+    ws, welcome = _operator_ws(fleet, "serve")
+    assert [r["id"] for r in welcome["world"]["robots"]] == ["robot1", "robot2"]
+    fleet.reader("robot1", "plan_original")  # the paths for RViz: readers before the route
+    fleet.reader("robot1", "plan")
+
+    # A stroke on the canvas (50 px/m, y down) from robot1 at (2, 2) m eastwards.
+    plan = _stroke(ws, [[100, 400, 0.0], [200, 395, 0.2], [300, 390, 0.4]])
+    assert plan["robot"] == "robot1"
+    gx, gy = plan["waypoints_m"][-1]
+    fleet.wait_until(
+        "robot1",
+        lambda o: math.hypot(o.x_m - gx, o.y_m - gy) < 0.15 and abs(o.speed_m_s) < 0.01,
+        40.0,
+        f"reached ({gx:.2f}, {gy:.2f})",
+    )
+    original = fleet.take("robot1", "plan_original")
+    assert original, "no /robot1/plan_original"
+    pts, _, frame = poses_from_path(original[-1])
+    assert frame == "map" and math.hypot(pts[-1, 0] - gx, pts[-1, 1] - gy) < 1e-6
+    assert fleet.take("robot1", "plan"), "no /robot1/plan (the path as modified on-line)"
+
+    # The emergency stop reaches a moving robot at once.
+    _stroke(ws, [[100, 250, 0.0], [300, 250, 0.3], [600, 250, 0.6]])
+    fleet.wait_until("robot2", moving, 20.0, "started")
+    fleet.take("robot2", "cmd_vel")
+    sent = time.monotonic()
+    ws.send(json.dumps({"type": "control", "action": "estop"}))
+    assert fleet.first_zero_command("robot2", 2.0) - sent < 0.5
+    fleet.wait_until("robot2", lambda o: abs(o.speed_m_s) < 0.01, 10.0, "stopped after the estop")
+    ws.send(json.dumps({"type": "control", "action": "release"}))
+
+    # Odometry stops (the robot's process dies) while driving: zero velocity from the watchdog.
+    _stroke(ws, [[plan["waypoints_m"][-1][0] * 50, 500 - gy * 50, 0.0], [600, 420, 0.3], [700, 450, 0.6]])
+    fleet.wait_until("robot1", moving, 20.0, "started again")
+    fleet.take("robot1", "cmd_vel")
+    killed = time.monotonic()
+    fleet.procs["bot1"].kill()
+    zero_after_s = fleet.first_zero_command("robot1", 5.0) - killed
+    assert 0.3 < zero_after_s < 0.5 + 0.5, f"zero command {zero_after_s:.3f} s after the odometry stopped"
+
+    # SIGTERM stops the server: robots stopped, recording closed and complete.
+    fleet.procs["serve"].send_signal(signal.SIGTERM)
+    # uvicorn shuts down gracefully, then re-raises the signal: the exit status is -SIGTERM.
+    assert fleet.procs["serve"].wait(15) in (0, -signal.SIGTERM)
+    assert "stopped: every robot commanded to rest" in fleet.log("serve")
+    ws.close()
+    with open(rec, "rb") as f:
+        assert make_reader(f).get_summary() is not None
+    counts: dict[str, int] = {}
+    for topic, *_ in read_messages(rec):
+        counts[topic] = counts.get(topic, 0) + 1
+    for topic in (
+        "/fingerdrive/tick",
+        "/fingerdrive/input",
+        "/fingerdrive/stroke",
+        "/fingerdrive/event",
+        "/tf",
+    ):
+        assert counts.get(topic), f"{topic} missing: {counts}"
+    assert counts["/robots/robot1/pose"] and counts["/robots/robot2/pose"] and counts["/scene"]
+
+
+def test_killing_the_supervisor_stops_the_robot_and_leaves_a_readable_recording(fleet, tmp_path):
+    fleet.spawn("bot1", "simbot", "--ns", "robot1", "--pose", "2,2,0")
+    rec = tmp_path / "killed.mcap"
+    fleet.spawn("serve", "serve", "--ros2", "robot1", "--port", "8912", "--record", str(rec))
+    ws, _ = _operator_ws(fleet, "serve")
+    _stroke(ws, [[100, 400, 0.0], [300, 380, 0.3], [650, 300, 0.6]])
+    fleet.wait_until("robot1", moving, 20.0, "started")
+    time.sleep(1.5)  # at least one flush of the recording
+    fleet.procs["serve"].kill()
+    killed = time.monotonic()
+    killed_wall_ns = time.time_ns()
+    # The robot base (simbot) sees cmd_vel fall silent and stops itself.
+    stopped = fleet.wait_until("robot1", lambda o: abs(o.speed_m_s) < 0.01, 10.0, "stopped by itself")
+    assert time.monotonic() - killed < 0.5 + 2.0, stopped
+    ticks = [(log_ns, json.loads(d)) for t, _, log_ns, d in read_messages(rec) if t == "/fingerdrive/tick"]
+    lost_s = (killed_wall_ns - ticks[-1][0]) / 1e9
+    assert lost_s < 1.0 + 0.25, f"the recording ends {lost_s:.2f} s before the kill"
+    assert ticks[-1][1]["robots"] == ["robot1"] and ticks[-1][1]["v_right_m_s"][0] > 0.3
+    assert np.isfinite(np.array(ticks[-1][1]["pose"])).all()
+
+
+def test_serve_sends_routes_to_an_on_robot_follower(fleet, tmp_path):
+    cfg = tmp_path / "fleet.toml"
+    cfg.write_text('[[robot]]\nnamespace = "robot1"\ntracker = "robot"\n')
+    fleet.spawn("bot1", "simbot", "--ns", "robot1", "--pose", "2,2,0")
+    fleet.spawn("follow", "follow", "--ns", "robot1")
+    fleet.spawn("serve", "serve", "--ros2-config", str(cfg), "--port", "8913")
+    ws, _ = _operator_ws(fleet, "serve")
+    plan = _stroke(ws, [[100, 400, 0.0], [250, 380, 0.3], [400, 300, 0.6]])
+    fleet.wait_log("follow", "route: ")
+    gx, gy = plan["waypoints_m"][-1]
+    fleet.wait_until(
+        "robot1",
+        lambda o: math.hypot(o.x_m - gx, o.y_m - gy) < 0.15 and abs(o.speed_m_s) < 0.01,
+        40.0,
+        f"reached ({gx:.2f}, {gy:.2f}) under the on-robot follower",
+    )
+    # The estop cancels the on-robot route (an empty path) as well.
+    _stroke(ws, [[gx * 50, 500 - gy * 50, 0.0], [500, 200, 0.3], [700, 100, 0.6]])
+    fleet.wait_until("robot1", moving, 20.0, "started the second route")
+    ws.send(json.dumps({"type": "control", "action": "estop"}))
+    fleet.wait_log("follow", "route cancelled")
+    fleet.wait_until("robot1", lambda o: abs(o.speed_m_s) < 0.01, 10.0, "stopped after the estop")
+    ws.close()
+
+
+def test_the_test_participant_is_on_loopback(fleet):
+    # The test's own participant must not be an unconfigured one (which would multicast on eth0).
+    assert fleet.node._domain is not None
+    w = fleet.node.writer("probe", "cmd_vel", msgs.Twist, COMMAND_QOS)
+    r = fleet.node.reader("probe", "cmd_vel", msgs.Twist, SENSOR_QOS)
+    w.write(msgs.Twist())
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and not [s for s in r.take(4) if s.sample_info.valid_data]:
+        time.sleep(0.01)
+    assert time.monotonic() < deadline
