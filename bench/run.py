@@ -1,6 +1,6 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
-Sections: plan, arclength, profile, waypoints, sim, server. Nothing here is collected by the tests.
+Sections: plan, arclength, profile, waypoints, sim, server, ros2. Nothing here is collected by the tests.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from pathlib import Path
 import bench_arclength
 import bench_plan
 import bench_profile
+import bench_ros2
 import bench_server
 import bench_sim
 import bench_waypoints
@@ -26,6 +27,7 @@ SECTIONS = {
     "waypoints": bench_waypoints.run,
     "sim": bench_sim.run,
     "server": bench_server.run,
+    "ros2": bench_ros2.run,
 }
 PEERS = (
     "fingerdrive",
@@ -37,6 +39,9 @@ PEERS = (
     "starlette",
     "uvicorn",
     "websockets",
+    "cyclonedds",
+    "mcap",
+    "foxglove-sdk",
 )
 
 

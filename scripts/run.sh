@@ -4,5 +4,5 @@
 # e.g. --scenario warehouse_map, --robots 5, --port 9000.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup-venv.sh server,plots
+scripts/setup-venv.sh server,plots,ros2,record
 exec .venv/bin/fingerdrive serve "$@"

@@ -92,7 +92,7 @@ def test_a_route_message_faces_each_next_waypoint_and_ends_on_the_final_tangent(
     np.testing.assert_allclose(heads[:-1], np.arctan2(d[:, 1], d[:, 0]), atol=1e-12)
 
 
-def test_scan_points_drop_invalid_returns_and_keep_the_nearest_per_sector():
+def test_scan_points_drop_invalid_returns():
     scan = msgs.LaserScan(
         angle_min=-math.pi / 2,
         angle_max=math.pi / 2,
@@ -103,16 +103,38 @@ def test_scan_points_drop_invalid_returns_and_keep_the_nearest_per_sector():
     )
     pts = convert.scan_points(scan, (1.0, 2.0, math.pi / 2))
     np.testing.assert_allclose(pts, [[2.0, 2.0]], atol=1e-12)  # right of a robot facing +y
-    dense = msgs.LaserScan(
-        angle_min=0.0,
-        angle_increment=0.001,
-        range_min=0.0,
-        range_max=10.0,
-        ranges=list(np.linspace(3, 1, 1000)),
+
+
+def test_a_scan_becomes_one_disc_per_obstacle_and_walls_are_cut_in_pieces():
+    world = World(
+        Workspace(width_m=10.0, height_m=10.0), circles=[Circle((5.0, 5.0), 0.4), Circle((3.0, 7.5), 0.3)]
     )
-    thinned = convert.scan_points(dense, (0.0, 0.0, 0.0), max_points=10)
-    assert len(thinned) == 10
-    assert np.hypot(*thinned.T).min() == pytest.approx(1.0, abs=1e-6)
+    pose = (2.0, 5.0, 0.0)
+    ranges = simulated_scan(world, pose, 0.0, rays=721, max_range_m=4.0)
+    scan = msgs.LaserScan(
+        angle_min=-math.pi / 2,
+        angle_increment=math.pi / 720,
+        range_min=0.05,
+        range_max=4.0,
+        ranges=list(ranges),
+    )
+    centres, radii = convert.scan_obstacles(scan, pose)
+    assert len(centres) == 2  # two circles; the walls are farther than 4 m
+    near = centres[np.argmin(np.hypot(*(centres - [5.0, 5.0]).T))]
+    assert np.hypot(*(near - [5.0, 5.0])) < 0.25
+    assert all(0.1 < r < 0.45 for r in radii)
+    # A wall close by: one cluster, cut into pieces of at most 1 m.
+    wall = simulated_scan(World(Workspace(width_m=10.0, height_m=10.0)), (1.0, 5.0, math.pi), 0.0, rays=361)
+    wall_scan = msgs.LaserScan(
+        angle_min=-math.pi / 2,
+        angle_increment=math.pi / 360,
+        range_min=0.05,
+        range_max=8.0,
+        ranges=list(wall),
+    )
+    c, r = convert.scan_obstacles(wall_scan, (1.0, 5.0, math.pi))
+    assert len(c) > 5 and (r <= 0.5 + 1e-9).all()
+    assert convert.scan_obstacles(msgs.LaserScan(range_max=1.0, ranges=[math.inf]), pose)[0].shape == (0, 2)
 
 
 def test_the_simulated_laser_sees_circles_and_walls_at_their_distance():

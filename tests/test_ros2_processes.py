@@ -23,6 +23,7 @@ from fingerdrive.record import read_messages, read_metadata
 from fingerdrive.ros2 import msgs
 from fingerdrive.ros2.convert import odom_sample, poses_from_path
 from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node
+from fingerdrive.tracker import TrackerParams
 
 pytestmark = pytest.mark.slow
 
@@ -334,3 +335,36 @@ def test_the_test_participant_is_on_loopback(fleet):
     while time.monotonic() < deadline and not [s for s in r.take(4) if s.sample_info.valid_data]:
         time.sleep(0.01)
     assert time.monotonic() < deadline
+
+
+def test_an_obstacle_only_the_laser_sees_is_avoided(fleet, tmp_path):
+    # The follower knows no map: the circle on the route reaches it only through /robot1/scan.
+    world = tmp_path / "world.json"
+    world.write_text(
+        json.dumps(
+            {
+                "workspace": {"x_m": 0, "y_m": 0, "width_m": 15, "height_m": 10},
+                "duration_s": 10,
+                "obstacles": {"circles": [{"center_m": [5.0, 2.1], "radius_m": 0.4}]},
+                "robots": [{"id": "placeholder", "start_pose": [1, 8, 0]}],
+            }
+        )
+    )
+    fleet.spawn("bot1", "simbot", "--ns", "robot1", "--pose", "2,2,0", "--scenario", str(world))
+    fleet.spawn("follow", "follow", "--ns", "robot1")
+    fleet.wait_log("follow", "odometry: robot at")
+    fleet.spawn("source", "-c", ROUTE_SOURCE, json.dumps([[2.0, 2.0], [8.0, 2.0]]))
+    closest = math.inf
+
+    def arrived(o) -> bool:
+        nonlocal closest
+        closest = min(closest, math.hypot(o.x_m - 5.0, o.y_m - 2.1) - 0.4 - 0.22)
+        # Within the tracker's goal tolerance: avoiding bends the path, its end included.
+        return (
+            math.hypot(o.x_m - 8.0, o.y_m - 2.0) < TrackerParams().goal_tolerance_m
+            and abs(o.speed_m_s) < 0.01
+        )
+
+    fleet.wait_until("robot1", arrived, 40.0, "went round the obstacle to (8, 2)")
+    assert closest > 0.05, f"robot came within {closest:.3f} m of the obstacle"
+    fleet.wait_log("follow", "goal_reached")

@@ -264,3 +264,82 @@ def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, ato
         runs[engine] = (np.array(rows), avoiding)
     assert runs["numpy"][1] > 300  # the schemas were exercised
     np.testing.assert_allclose(runs["compiled"][0], runs["numpy"][0], rtol=0, atol=atol)
+
+
+def _external_pair(engine: str = "compiled") -> Simulator:
+    sim = Simulator(World(Workspace()), mode="external", engine=engine)
+    sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.add_robot("b", preset("pioneer-2dxe"), (2.0, 2.0, 0.0))
+    for rid, y in (("a", 5.0), ("b", 2.0)):
+        sim.drive(rid, np.array([[2.0, y], [9.0, y]]), tolerance_m=0.01)
+    return sim
+
+
+def test_external_robots_are_commanded_from_their_measured_state_not_integrated():
+    sim = _external_pair()
+    for _ in range(20):
+        result = sim.step()
+    assert sim.pose("a") == (2.0, 5.0, 0.0)  # nothing integrates an external robot
+    assert (result.v_right_ref_m_s > 0).all() and (result.torque_right_n_m == 0).all()
+    sim.measured("a", (3.0, 5.2, 0.1), 0.5, 0.0)
+    assert sim.pose("a") == (3.0, 5.2, 0.1)
+    with pytest.raises(ParameterError, match="external"):
+        Simulator(World(Workspace())).measured("a", (0.0, 0.0, 0.0), 0.0, 0.0)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_sensed_obstacles_bend_only_the_robot_that_sensed_them(engine):
+    plain, sensing = _external_pair(engine), _external_pair(engine)
+    sensing.sensed("a", np.array([[2.9, 5.05]]), np.array([0.3]))
+    for _ in range(5):
+        p, s = plain.step(), sensing.step()
+    assert not np.isclose(
+        p.v_right_ref_m_s[0] - p.v_left_ref_m_s[0], s.v_right_ref_m_s[0] - s.v_left_ref_m_s[0]
+    )
+    assert p.v_right_ref_m_s[1] == s.v_right_ref_m_s[1] and p.v_left_ref_m_s[1] == s.v_left_ref_m_s[1]
+    with pytest.raises(ParameterError, match="radii"):
+        sensing.sensed("a", np.array([[1.0, 1.0]]), np.array([-1.0]))
+
+
+def test_inputs_are_reported_with_the_tick_they_apply_before():
+    sim = Simulator(World(Workspace()))
+    sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    seen = []
+    sim.input_listeners.append(seen.append)
+    sim.drive("a", np.array([[2.0, 5.0], [6.0, 5.0]]))
+    for _ in range(3):
+        sim.step()
+    sim.add_circle(Circle((9.0, 9.0), 0.3))
+    sim.set_speed_limit("a", 0.5)
+    sim.stop("a")
+    sim.remove_circle(0)
+    sim.stop_all()
+    assert [(n.tick, n.kind, n.robot) for n in seen] == [
+        (0, "follow", "a"),
+        (3, "add_circle", None),
+        (3, "speed_limit", "a"),
+        (3, "stop", "a"),
+        (3, "remove_circle", None),
+        (3, "stop_all", None),
+    ]
+    assert seen[0].data["plan"] is sim.plans["a"] and seen[2].data == {"limit_m_s": 0.5}
+
+
+def test_the_compiled_tick_reproduces_the_reference_for_external_robots_with_scans():
+    runs = {}
+    for engine in ("compiled", "numpy"):
+        sim = _external_pair(engine)
+        rng = np.random.default_rng(7)
+        refs = []
+        for i in range(300):
+            if i % 20 == 0:
+                sim.sensed("a", rng.uniform([3, 4], [9, 6], (6, 2)), rng.uniform(0.05, 0.3, 6))
+                sim.sensed("b", rng.uniform([3, 1], [9, 3], (3, 2)), rng.uniform(0.05, 0.3, 3))
+            # The robots "move" as their odometry says: here, a little along their heading each tick.
+            for rid in ("a", "b"):
+                x, y, h = sim.pose(rid)
+                sim.measured(rid, (x + 0.004, y + 0.0005 * np.sin(i / 9), h), 0.8, 0.0)
+            r = sim.step()
+            refs.append(np.column_stack([r.v_right_ref_m_s, r.v_left_ref_m_s]))
+        runs[engine] = np.array(refs)
+    np.testing.assert_allclose(runs["compiled"], runs["numpy"], atol=1e-9)

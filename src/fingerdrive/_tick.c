@@ -23,7 +23,7 @@ enum {
     P_OBSTACLE_GAIN, P_INFLUENCE, P_SAFETY_MARGIN, P_SWIRL, P_WALL_INFLUENCE, P_MAP_INFLUENCE,
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
-    P_WALL_Y1, P_COUNT
+    P_WALL_Y1, P_EXTERNAL, P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -32,7 +32,7 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "wall_influence_m", "map_influence_m", "dodge_gain", "dodge_range_m", "horizon_s", "min_time_s",
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
-    "wall_y1_m",
+    "wall_y1_m", "external",
 };
 /* Per-robot parameters (RobotArrays.matrix: the RobotParams fields in order; radius = body / 2). */
 enum { R_TRACK, R_BODY, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_ACCEL, R_COUNT };
@@ -551,20 +551,21 @@ static int get(PyObject *obj, Py_buffer *view, const char *what, char kind, Py_s
 enum {
     B_X, B_Y, B_PSI, B_V, B_W, B_PR, B_PL, B_ROBOTS, B_TF, B_TI, B_SEGS, B_ORIG, B_SUFFIX, B_REF_ANGLE, B_PREV_ERR,
     B_CIRCLES, B_EDGES, B_GRID_NEAREST, B_GRID_DIST, B_GRID_META, B_MOVING, B_PARAMS, B_OUT, B_CONTACTS, B_SEEN,
-    B_COUNT
+    B_SENSED, B_SENSED_START, B_COUNT
 };
 
 /* step(x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix, ref_angle,
  *      prev_rate_error, circles, edges, grid_nearest, grid_dist, grid_meta, moving, params, out, contacts,
- *      seen, capacity, n_polygons); seen (n, 2) are the positions the tracker is given (with any noise). */
+ *      seen, sensed, sensed_start, capacity, n_polygons); seen (n, 2) are the positions the tracker is given
+ *      (with any noise); robot i alone sees the discs sensed[sensed_start[i]:sensed_start[i + 1]] (x, y, r). */
 static PyObject *py_step(PyObject *self, PyObject *args)
 {
     PyObject *objs[B_COUNT];
     Py_ssize_t cap, n_polygons;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOOOOOOOOnn", &objs[0], &objs[1], &objs[2], &objs[3], &objs[4],
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOOOOOOOOOOOnn", &objs[0], &objs[1], &objs[2], &objs[3], &objs[4],
                           &objs[5], &objs[6], &objs[7], &objs[8], &objs[9], &objs[10], &objs[11], &objs[12], &objs[13],
                           &objs[14], &objs[15], &objs[16], &objs[17], &objs[18], &objs[19], &objs[20], &objs[21],
-                          &objs[22], &objs[23], &objs[24], &cap, &n_polygons))
+                          &objs[22], &objs[23], &objs[24], &objs[25], &objs[26], &cap, &n_polygons))
         return NULL;
     Py_buffer b[B_COUNT];
     int got = 0;
@@ -586,7 +587,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         {"prev_rate_error", 'd', 2 * n, 1}, {"circles", 'd', -1, 0}, {"edges", 'd', -1, 0},
         {"grid_nearest", 'd', -1, 0}, {"grid_dist", 'd', -1, 0}, {"grid_meta", 'd', 6, 0}, {"moving", 'd', -1, 0},
         {"params", 'd', P_COUNT, 0}, {"out", 'd', n * O_COUNT, 1}, {"contacts", 'd', n * C_COUNT, 1},
-        {"seen", 'd', 2 * n, 0},
+        {"seen", 'd', 2 * n, 0}, {"sensed", 'd', -1, 0}, {"sensed_start", 'i', n + 1, 0},
     };
     for (int i = 1; i < B_COUNT; ++i) {
         if (get(objs[i], &b[i], spec[i].name, spec[i].kind, spec[i].count, spec[i].writable) < 0)
@@ -616,6 +617,17 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     const double *orig = b[B_ORIG].buf, *suffix = b[B_SUFFIX].buf;
     double *ref_angle = b[B_REF_ANGLE].buf, *prev_err = b[B_PREV_ERR].buf;
     const double *seen = b[B_SEEN].buf;
+    const double *sensed = b[B_SENSED].buf;
+    const int64_t *sensed_start = b[B_SENSED_START].buf;
+    if (sensed_start[n] * 3 > b[B_SENSED].len / 8 || sensed_start[0] != 0) {
+        PyErr_SetString(PyExc_ValueError, "step: sensed_start does not index sensed");
+        goto release;
+    }
+    for (Py_ssize_t i = 0; i < n; ++i)
+        if (sensed_start[i + 1] < sensed_start[i]) {
+            PyErr_SetString(PyExc_ValueError, "step: sensed_start must not decrease");
+            goto release;
+        }
     Py_ssize_t M = n_static(&w);
     double *work = PyMem_Malloc((size_t)(M * 4 + 4) * sizeof(double) + (size_t)(n + 1) * 5 * sizeof(double));
     int *object = PyMem_Malloc((size_t)(M + 1) * sizeof(int));
@@ -722,6 +734,15 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                           1, heading, brake);
                 soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], mo, mo + 2, mo[4], up, par, margin));
             }
+            /* What only this robot senses (its laser scan, as still discs). */
+            for (int64_t q = sensed_start[i]; q < sensed_start[i + 1]; ++q) {
+                const double *so = sensed + 3 * q, still[2] = {0.0, 0.0};
+                double ax = p[0] - so[0], ay = p[1] - so[1], dc = len2d(ax, ay);
+                double surface[2] = {so[0] + (dc > 0 ? ax / dc : 0.0) * so[2], so[1] + (dc > 0 ? ay / dc : 0.0) * so[2]};
+                avoid_one(&acc, p, surface, dc - so[2], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
+                          1, heading, brake);
+                soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], so, still, so[2], up, par, margin));
+            }
             int64_t cx = (int64_t)floor(p[0] / cell), cy = (int64_t)floor(p[1] / cell);
             for (int64_t ox = -1; ox <= 1; ++ox)
                 for (int64_t oy = -1; oy <= 1; ++oy)
@@ -789,8 +810,10 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         }
         o[O_VR] = vr;
         o[O_VL] = vl;
-        /* The wheels and the plant. */
-        if (par[P_KINEMATIC] != 0.0) {
+        /* The wheels and the plant (an external robot moves by itself: it is measured, not integrated). */
+        if (par[P_EXTERNAL] != 0.0) {
+            o[O_TAU_R] = o[O_TAU_L] = 0.0;
+        } else if (par[P_KINEMATIC] != 0.0) {
             kinematic_step(&pl, i, vr, vl, rp, dt);
             o[O_TAU_R] = o[O_TAU_L] = 0.0;
         } else {

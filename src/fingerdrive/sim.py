@@ -39,8 +39,6 @@ Engine = Literal["compiled", "numpy"]
 
 # A robot is never its own obstacle: its own entry in the moving-disc table is parked this far away, m.
 _FAR_M = 1e9
-# A laser return is a point; as a disc it needs some size for the schemas' surface normal, m.
-_SENSED_RADIUS_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -122,8 +120,6 @@ class Simulator:
     def __post_init__(self) -> None:
         _check.one_of("mode", self.mode, ("dynamic", "kinematic", "external"))
         _check.one_of("engine", self.engine, ("compiled", "numpy"))
-        if self.mode == "external" and self.engine != "numpy":
-            raise ParameterError("mode 'external' (robots outside the simulator) runs on engine 'numpy'")
         _check.non_negative("position_noise_m", self.position_noise_m, "m")
         self.rng = np.random.default_rng(self.seed)
         self.tick_count = 0
@@ -140,7 +136,7 @@ class Simulator:
         self._touching = np.zeros((0, 4), dtype=bool)
         self._robot_matrix = self.robots.matrix()
         self._params: FloatArray | None = None
-        self._sensed: dict[str, FloatArray] = {}
+        self._sensed: dict[str, tuple[FloatArray, FloatArray]] = {}
         self.input_listeners: list[Callable[[Input], None]] = []
 
     @property
@@ -264,13 +260,15 @@ class Simulator:
         p.x_m[i], p.y_m[i], p.heading_rad[i] = pose
         p.speed_m_s[i], p.yaw_rate_rad_s[i] = speed_m_s, yaw_rate_rad_s
 
-    def sensed(self, robot_id: str, points_m: FloatArray) -> None:
-        """Obstacle points ``(M, 2)`` that only this robot sees (its laser scan), replacing the previous
-        ones; each is a small still disc for the schemas until the next call (engine ``numpy``)."""
+    def sensed(self, robot_id: str, centres_m: FloatArray, radii_m: FloatArray) -> None:
+        """Obstacles only this robot sees (its laser scan, as discs: ``(M, 2)`` centres and ``(M,)``
+        radii, m), replacing the previous ones; still discs for the schemas until the next call."""
         self.index(robot_id)
-        if self.engine != "numpy":
-            raise ParameterError("sensed obstacle points need engine 'numpy'")
-        self._sensed[robot_id] = _check.points("points_m", points_m, min_rows=0)
+        c = _check.points("centres_m", centres_m, min_rows=0)
+        r = np.asarray(radii_m, dtype=np.float64).reshape(-1)
+        if r.shape[0] != c.shape[0] or not (np.isfinite(r).all() and (r > 0).all()):
+            raise ParameterError(f"radii_m must be {c.shape[0]} positive numbers, one per centre")
+        self._sensed[robot_id] = (c, r)
 
     def drive(self, robot_id: str, route_m: object, *, tolerance_m: float | None = None) -> Plan:
         """Plan ``route_m`` (``(N, 2)`` workspace points as drawn) from the robot's pose and start it.
@@ -339,15 +337,16 @@ class Simulator:
         discs_v[eye, q + eye] = 0.0
         discs_r[eye, q + eye] = 0.0
         sensed = [self._sensed.get(rid) for rid in self.ids]
-        m = max((len(p) for p in sensed if p is not None), default=0)
+        m = max((len(s[1]) for s in sensed if s is not None), default=0)
         if m:
             extra_p = np.full((n, m, 2), _FAR_M)
-            for i, pts in enumerate(sensed):
-                if pts is not None:
-                    extra_p[i, : len(pts)] = pts
+            extra_r = np.zeros((n, m))
+            for i, seen in enumerate(sensed):
+                if seen is not None:
+                    extra_p[i, : len(seen[1])], extra_r[i, : len(seen[1])] = seen
             discs_p = np.concatenate([discs_p, extra_p], axis=1)
             discs_v = np.concatenate([discs_v, np.zeros((n, m, 2))], axis=1)
-            discs_r = np.concatenate([discs_r, np.full((n, m), _SENSED_RADIUS_M)], axis=1)
+            discs_r = np.concatenate([discs_r, extra_r], axis=1)
         return discs_p, discs_v, discs_r
 
     def step(self) -> StepResult:
@@ -446,10 +445,21 @@ class Simulator:
             out,
             contacts,
             np.ascontiguousarray(seen),
+            *self._sensed_table(),
             tr.capacity_segments,
             w.n_polygons,
         )
         return out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4], contacts
+
+    def _sensed_table(self) -> tuple[FloatArray, NDArray[np.int64]]:
+        """The sensed discs of all robots as one ``(S, 3)`` table, robot ``i``'s at rows
+        ``start[i]:start[i + 1]``."""
+        parts = [self._sensed.get(rid) for rid in self.ids]
+        counts = np.array([0 if p is None else len(p[1]) for p in parts], dtype=np.int64)
+        start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        rows = [np.column_stack([c, r]) for c, r in (p for p in parts if p is not None)]
+        table = np.ascontiguousarray(np.vstack(rows)) if rows else np.zeros((0, 3))
+        return table, start
 
     def _params_vector(self) -> FloatArray:
         if self._params is None:
@@ -488,6 +498,7 @@ class Simulator:
                 "substeps": c.substeps,
                 "wheel_friction_n_m_s_rad": c.wheel_friction_n_m_s_rad,
                 "kinematic": self.mode == "kinematic",
+                "external": self.mode == "external",
                 "wall_x0_m": ws.x_m,
                 "wall_y0_m": ws.y_m,
                 "wall_x1_m": ws.x_m + ws.width_m,

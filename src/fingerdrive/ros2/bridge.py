@@ -151,7 +151,6 @@ class Ros2Fleet:
         sim = Simulator(
             scenario.world,
             mode="external",
-            engine="numpy",
             tracker_params=DYNAMIC_TRACKING,
             schemas=scenario.schemas,
             controller=scenario.controller,
@@ -171,9 +170,9 @@ class Ros2Fleet:
             pose = link.pose_in_map()
             if pose is not None and link.odom is not None:
                 sim.measured(rid, pose, link.odom.speed_m_s, link.odom.yaw_rate_rad_s)
-            scan = link.scan_in_map()
+            scan = link.take_scan()
             if scan is not None:
-                sim.sensed(rid, scan)
+                sim.sensed(rid, *scan)
 
     def after_step(self, sim: Simulator, result: StepResult) -> None:
         now = time.monotonic()

@@ -37,6 +37,7 @@ __all__ = [
     "path_from_segments",
     "poses_from_path",
     "quaternion",
+    "scan_obstacles",
     "scan_points",
     "seconds",
     "stamp",
@@ -182,23 +183,47 @@ def poses_from_path(msg: Path) -> tuple[FloatArray, FloatArray, str]:
     return pts, headings, msg.header.frame_id
 
 
-def scan_points(msg: LaserScan, pose: tuple[float, float, float], *, max_points: int = 90) -> FloatArray:
-    """The returns of a laser scan as ``(M, 2)`` points in the frame of ``pose`` (the scanner's pose).
-
-    Returns outside ``[range_min, range_max]`` or not finite mean "nothing there" and are dropped. The
-    rest are thinned to at most ``max_points`` by keeping the nearest return in each of as many equal
-    angular sectors: the schemas care about the nearest surface in each direction.
-    """
+def scan_points(msg: LaserScan, pose: tuple[float, float, float]) -> FloatArray:
+    """The returns of a laser scan as ``(M, 2)`` points in the frame of ``pose`` (the scanner's pose),
+    in scan order. Returns outside ``[range_min, range_max]`` or not finite mean "nothing there" and
+    are dropped."""
     r = np.asarray(msg.ranges, dtype=np.float64)
     angles = msg.angle_min + msg.angle_increment * np.arange(r.size)
     ok = np.isfinite(r) & (r >= msg.range_min) & (r <= msg.range_max)
     r, angles = r[ok], angles[ok]
-    if r.size > max_points:
-        sector = np.floor((angles - angles.min()) / (np.ptp(angles) + 1e-12) * max_points).astype(np.intp)
-        order = np.lexsort((r, sector))
-        first = np.ones(order.size, dtype=bool)
-        first[1:] = sector[order][1:] != sector[order][:-1]
-        keep = order[first]
-        r, angles = r[keep], angles[keep]
     x, y, h = pose
     return np.column_stack([x + r * np.cos(h + angles), y + r * np.sin(h + angles)])
+
+
+def scan_obstacles(
+    msg: LaserScan, pose: tuple[float, float, float], *, gap_m: float = 0.25, max_extent_m: float = 1.0
+) -> tuple[FloatArray, FloatArray]:
+    """A laser scan as discs for the motor schemas: centres ``(M, 2)`` and radii ``(M,)``.
+
+    The schemas sum one repulsion per obstacle; fed every return of a scan, an obstacle would push
+    as many times as it has returns. Consecutive returns closer than ``gap_m`` form one cluster; a
+    cluster (a wall) longer than ``max_extent_m`` is cut into pieces no longer than that. Each piece
+    becomes the disc through its end points, set back from the scanner by half its radius (the
+    returns lie on its near side).
+    """
+    pts = scan_points(msg, pose)
+    if not len(pts):
+        return np.zeros((0, 2)), np.zeros(0)
+    breaks = np.flatnonzero(np.hypot(*np.diff(pts, axis=0).T) > gap_m) + 1
+    centres, radii = [], []
+    scanner = np.array(pose[:2])
+    for cluster in np.split(pts, breaks):
+        start = 0
+        while start < len(cluster):
+            end = start + 1
+            while end < len(cluster) and np.hypot(*(cluster[end] - cluster[start])) <= max_extent_m:
+                end += 1
+            piece = cluster[start:end]
+            r = max(0.5 * float(np.hypot(*(piece[-1] - piece[0]))), 0.05)
+            mid = piece.mean(axis=0)
+            away = mid - scanner
+            norm = float(np.hypot(*away))
+            centres.append(mid + (0.5 * r / norm) * away if norm > 0 else mid)
+            radii.append(r)
+            start = end
+    return np.array(centres), np.array(radii)

@@ -54,7 +54,7 @@ class Follower:
     def __post_init__(self) -> None:
         self.link = RobotLink(self.node, self.namespace, self.odom_in_map, route_reader=True)
         self.sim = Simulator(
-            self.world, mode="external", engine="numpy", tracker_params=self.tracker, planning=self.planning
+            self.world, mode="external", tracker_params=self.tracker, planning=self.planning
         )
         self.commands = 0
         self._last_paths = -math.inf
@@ -118,9 +118,9 @@ class Follower:
             return
         self.sim.measured(self.namespace, pose, odom.speed_m_s, odom.yaw_rate_rad_s)
         if self.use_scan:
-            scan = link.scan_in_map()
+            scan = link.take_scan()
             if scan is not None:
-                self.sim.sensed(self.namespace, scan)
+                self.sim.sensed(self.namespace, *scan)
         result = self.sim.step()
         if self.on_step is not None:
             self.on_step(self.sim, result)

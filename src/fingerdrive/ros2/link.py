@@ -10,9 +10,11 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .._check import FloatArray
 from ..errors import FormatError
-from .convert import OdomSample, compose, odom_sample, path_from_segments, scan_points, twist
+from .convert import OdomSample, compose, odom_sample, path_from_segments, scan_obstacles, twist
 from .dds import COMMAND_QOS, ROUTE_QOS, SENSOR_QOS, Node
 from .msgs import LaserScan, Odometry, Path, Twist
 
@@ -40,6 +42,7 @@ class RobotLink:
     """Readers and writers for one namespace.
 
     Args:
+        scanner_offset_m: Where the laser is, ahead of ``base_link``, m.
         odom_in_map: Pose of the robot's odometry frame in the ``map`` frame (``x_m, y_m, yaw_rad``):
             where the robot was when its odometry started. fingerdrive works in ``map``.
         route_writer: Create the ``route`` writer (a supervisor sending routes to an on-robot follower).
@@ -54,7 +57,11 @@ class RobotLink:
     odom: OdomSample | None = None
     scan: LaserScan | None = None
     odom_watchdog: Watchdog = field(default_factory=lambda: Watchdog(ODOM_TIMEOUT_S))
+    scan_watchdog: Watchdog = field(default_factory=lambda: Watchdog(ODOM_TIMEOUT_S))
+    scanner_offset_m: float = 0.0
     bad_messages: int = 0
+    new_scan: bool = False
+    scan_discs: tuple[FloatArray, FloatArray] = field(default_factory=lambda: (np.zeros((0, 2)), np.zeros(0)))
 
     def __post_init__(self) -> None:
         ns = self.namespace
@@ -81,9 +88,14 @@ class RobotLink:
             fresh = True
         if fresh:
             self.odom_watchdog.feed(now_s)
-        for sample in self._scan.take(4):
-            if sample.sample_info.valid_data:
-                self.scan = sample
+        scans = [s for s in self._scan.take(4) if s.sample_info.valid_data]
+        pose = self.pose_in_map()
+        if scans and pose is not None:
+            # Placed once, with the pose it was taken from, not again every tick.
+            self.scan = scans[-1]
+            self.scan_discs = scan_obstacles(self.scan, self._scanner_pose(pose))
+            self.scan_watchdog.feed(now_s)
+            self.new_scan = True
         return fresh
 
     def pose_in_map(self) -> tuple[float, float, float] | None:
@@ -92,15 +104,21 @@ class RobotLink:
         o = self.odom
         return compose(self.odom_in_map, (o.x_m, o.y_m, o.heading_rad))
 
-    def scan_in_map(self, scanner_offset_m: float = 0.0) -> FloatArray | None:
-        """The scan's returns in ``map`` (scanner at ``base_link``, or ``scanner_offset_m`` ahead)."""
-        pose = self.pose_in_map()
-        if self.scan is None or pose is None:
-            return None
+    def _scanner_pose(self, pose: tuple[float, float, float]) -> tuple[float, float, float]:
         x, y, h = pose
-        return scan_points(
-            self.scan, (x + scanner_offset_m * math.cos(h), y + scanner_offset_m * math.sin(h), h)
-        )
+        d = self.scanner_offset_m
+        return x + d * math.cos(h), y + d * math.sin(h), h
+
+    def take_scan(self) -> tuple[FloatArray, FloatArray] | None:
+        """The obstacles of a scan that arrived since the last call (centres, radii in ``map``);
+        none at all once scans have stopped for 0.5 s; None if nothing changed."""
+        if self.new_scan:
+            self.new_scan = False
+            return self.scan_discs
+        if self.scan is not None and self.scan_watchdog.expired(time.monotonic()):
+            self.scan = None
+            return np.zeros((0, 2)), np.zeros(0)
+        return None
 
     def command(self, speed_m_s: float, yaw_rate_rad_s: float) -> None:
         self.cmd_vel.write(twist(speed_m_s, yaw_rate_rad_s))
