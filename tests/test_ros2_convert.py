@@ -105,7 +105,7 @@ def test_scan_points_drop_invalid_returns():
     np.testing.assert_allclose(pts, [[2.0, 2.0]], atol=1e-12)  # right of a robot facing +y
 
 
-def test_a_scan_becomes_one_disc_per_obstacle_and_walls_are_cut_in_pieces():
+def test_a_scan_becomes_one_disc_per_obstacle_touching_its_nearest_return():
     world = World(
         Workspace(width_m=10.0, height_m=10.0), circles=[Circle((5.0, 5.0), 0.4), Circle((3.0, 7.5), 0.3)]
     )
@@ -120,10 +120,11 @@ def test_a_scan_becomes_one_disc_per_obstacle_and_walls_are_cut_in_pieces():
     )
     centres, radii = convert.scan_obstacles(scan, pose)
     assert len(centres) == 2  # two circles; the walls are farther than 4 m
-    near = centres[np.argmin(np.hypot(*(centres - [5.0, 5.0]).T))]
-    assert np.hypot(*(near - [5.0, 5.0])) < 0.25
-    assert all(0.1 < r < 0.45 for r in radii)
-    # A wall close by: one cluster, cut into pieces of at most 1 m.
+    i = int(np.argmin(np.hypot(*(centres - [5.0, 5.0]).T)))
+    # The disc touches the circle's nearest point, (4.6, 5), and has about its radius.
+    assert np.hypot(*(centres[i] - [4.6, 5.0])) == pytest.approx(radii[i])
+    assert centres[i][1] == pytest.approx(5.0) and 0.3 < radii[i] < 0.45
+    # A wall close by: one obstacle, its surface at the wall's nearest point.
     wall = simulated_scan(World(Workspace(width_m=10.0, height_m=10.0)), (1.0, 5.0, math.pi), 0.0, rays=361)
     wall_scan = msgs.LaserScan(
         angle_min=-math.pi / 2,
@@ -133,7 +134,8 @@ def test_a_scan_becomes_one_disc_per_obstacle_and_walls_are_cut_in_pieces():
         ranges=list(wall),
     )
     c, r = convert.scan_obstacles(wall_scan, (1.0, 5.0, math.pi))
-    assert len(c) > 5 and (r <= 0.5 + 1e-9).all()
+    assert len(c) == 1 and r[0] == 1.0
+    np.testing.assert_allclose(c[0], [-1.0, 5.0], atol=1e-9)
     assert convert.scan_obstacles(msgs.LaserScan(range_max=1.0, ranges=[math.inf]), pose)[0].shape == (0, 2)
 
 

@@ -353,7 +353,9 @@ def test_an_obstacle_only_the_laser_sees_is_avoided(fleet, tmp_path):
     fleet.spawn("bot1", "simbot", "--ns", "robot1", "--pose", "2,2,0", "--scenario", str(world))
     fleet.spawn("follow", "follow", "--ns", "robot1")
     fleet.wait_log("follow", "odometry: robot at")
-    fleet.spawn("source", "-c", ROUTE_SOURCE, json.dumps([[2.0, 2.0], [8.0, 2.0]]))
+    # Waypoints past the obstacle: eq. (7) rewrites the segment being driven, its end point included in
+    # its last quarter, so an obstacle on the last segment would move the goal.
+    fleet.spawn("source", "-c", ROUTE_SOURCE, json.dumps([[2.0, 2.0], [4.0, 2.0], [6.0, 2.0], [8.0, 2.0]]))
     closest = math.inf
 
     def arrived(o) -> bool:

@@ -734,14 +734,13 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                           1, heading, brake);
                 soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], mo, mo + 2, mo[4], up, par, margin));
             }
-            /* What only this robot senses (its laser scan, as still discs). */
+            /* What only this robot senses (its laser scan): static discs, avoided like the map's circles. */
             for (int64_t q = sensed_start[i]; q < sensed_start[i + 1]; ++q) {
-                const double *so = sensed + 3 * q, still[2] = {0.0, 0.0};
+                const double *so = sensed + 3 * q;
                 double ax = p[0] - so[0], ay = p[1] - so[1], dc = len2d(ax, ay);
-                double surface[2] = {so[0] + (dc > 0 ? ax / dc : 0.0) * so[2], so[1] + (dc > 0 ? ay / dc : 0.0) * so[2]};
+                double surface[2] = {so[0] + (dc > 0 ? ax / dc : 1.0) * so[2], so[1] + (dc > 0 ? ay / dc : 0.0) * so[2]};
                 avoid_one(&acc, p, surface, dc - so[2], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
                           1, heading, brake);
-                soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], so, still, so[2], up, par, margin));
             }
             int64_t cx = (int64_t)floor(p[0] / cell), cy = (int64_t)floor(p[1] / cell);
             for (int64_t ox = -1; ox <= 1; ++ox)

@@ -336,17 +336,6 @@ class Simulator:
         discs_p[eye, q + eye] = _FAR_M
         discs_v[eye, q + eye] = 0.0
         discs_r[eye, q + eye] = 0.0
-        sensed = [self._sensed.get(rid) for rid in self.ids]
-        m = max((len(s[1]) for s in sensed if s is not None), default=0)
-        if m:
-            extra_p = np.full((n, m, 2), _FAR_M)
-            extra_r = np.zeros((n, m))
-            for i, seen in enumerate(sensed):
-                if seen is not None:
-                    extra_p[i, : len(seen[1])], extra_r[i, : len(seen[1])] = seen
-            discs_p = np.concatenate([discs_p, extra_p], axis=1)
-            discs_v = np.concatenate([discs_v, np.zeros((n, m, 2))], axis=1)
-            discs_r = np.concatenate([discs_r, extra_r], axis=1)
         return discs_p, discs_v, discs_r
 
     def step(self) -> StepResult:
@@ -379,6 +368,12 @@ class Simulator:
         heading = plant.heading_rad
         vel = plant.speed_m_s[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
         surface, dist = self.world.static_surfaces(seen)
+        influence = self.world.static_influence(
+            self.schemas.influence_m, self.schemas.wall_influence_m, self.schemas.map_influence_m
+        )
+        swirl = self.world.static_is_object()
+        if self._sensed:
+            surface, dist, influence, swirl = self._with_sensed(seen, surface, dist, influence, swirl)
         discs_p, discs_v, discs_r = self._moving_discs(pos, vel)
         result = self.tracker.tick(
             seen,
@@ -387,10 +382,8 @@ class Simulator:
             self.robots,
             static_surface_m=surface,
             static_distance_m=dist,
-            static_influence_m=self.world.static_influence(
-                self.schemas.influence_m, self.schemas.wall_influence_m, self.schemas.map_influence_m
-            ),
-            static_swirl=self.world.static_is_object(),
+            static_influence_m=influence,
+            static_swirl=swirl,
             moving_m=discs_p,
             moving_velocity_m_s=discs_v,
             moving_radius_m=discs_r,
@@ -450,6 +443,33 @@ class Simulator:
             w.n_polygons,
         )
         return out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4], contacts
+
+    def _with_sensed(
+        self,
+        seen: FloatArray,
+        surface: FloatArray,
+        dist: FloatArray,
+        influence: FloatArray,
+        swirl: NDArray[np.bool_],
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+        """The static surfaces with each robot's sensed discs as further columns (static objects: the
+        schemas' avoidance and swirl, no dodging); a robot with fewer discs gets far-away padding."""
+        table, start = self._sensed_table()
+        n, m = self.n, int(np.diff(start).max(initial=0))
+        c = np.full((n, m, 2), _FAR_M)
+        r = np.zeros((n, m))
+        for i in range(n):
+            k = start[i + 1] - start[i]
+            c[i, :k], r[i, :k] = table[start[i] : start[i + 1], :2], table[start[i] : start[i + 1], 2]
+        d = seen[:, None, :] - c
+        norm = np.hypot(d[..., 0], d[..., 1])
+        unit = np.where((norm > 0)[..., None], d / np.where(norm > 0, norm, 1.0)[..., None], [1.0, 0.0])
+        return (
+            np.concatenate([surface, c + unit * r[..., None]], axis=1),
+            np.concatenate([dist, norm - r], axis=1),
+            np.concatenate([influence, np.full(m, self.schemas.influence_m)]),
+            np.concatenate([swirl, np.ones(m, dtype=bool)]),
+        )
 
     def _sensed_table(self) -> tuple[FloatArray, NDArray[np.int64]]:
         """The sensed discs of all robots as one ``(S, 3)`` table, robot ``i``'s at rows

@@ -196,34 +196,29 @@ def scan_points(msg: LaserScan, pose: tuple[float, float, float]) -> FloatArray:
 
 
 def scan_obstacles(
-    msg: LaserScan, pose: tuple[float, float, float], *, gap_m: float = 0.25, max_extent_m: float = 1.0
+    msg: LaserScan, pose: tuple[float, float, float], *, gap_m: float = 0.25, max_radius_m: float = 1.0
 ) -> tuple[FloatArray, FloatArray]:
     """A laser scan as discs for the motor schemas: centres ``(M, 2)`` and radii ``(M,)``.
 
-    The schemas sum one repulsion per obstacle; fed every return of a scan, an obstacle would push
-    as many times as it has returns. Consecutive returns closer than ``gap_m`` form one cluster; a
-    cluster (a wall) longer than ``max_extent_m`` is cut into pieces no longer than that. Each piece
-    becomes the disc through its end points, set back from the scanner by half its radius (the
-    returns lie on its near side).
+    The schemas take one repulsion per obstacle, from its nearest surface point (as for the map's
+    walls and polygons); fed every return of a scan, an obstacle would push as many times as it has
+    returns. So consecutive returns closer than ``gap_m`` form one obstacle, and its disc touches the
+    obstacle's nearest return, with half the cluster's extent as radius (at most ``max_radius_m``: a
+    wall), set behind that return as seen from the scanner.
     """
     pts = scan_points(msg, pose)
     if not len(pts):
         return np.zeros((0, 2)), np.zeros(0)
     breaks = np.flatnonzero(np.hypot(*np.diff(pts, axis=0).T) > gap_m) + 1
-    centres, radii = [], []
     scanner = np.array(pose[:2])
-    for cluster in np.split(pts, breaks):
-        start = 0
-        while start < len(cluster):
-            end = start + 1
-            while end < len(cluster) and np.hypot(*(cluster[end] - cluster[start])) <= max_extent_m:
-                end += 1
-            piece = cluster[start:end]
-            r = max(0.5 * float(np.hypot(*(piece[-1] - piece[0]))), 0.05)
-            mid = piece.mean(axis=0)
-            away = mid - scanner
-            norm = float(np.hypot(*away))
-            centres.append(mid + (0.5 * r / norm) * away if norm > 0 else mid)
-            radii.append(r)
-            start = end
-    return np.array(centres), np.array(radii)
+    clusters = np.split(pts, breaks)
+    centres = np.empty((len(clusters), 2))
+    radii = np.empty(len(clusters))
+    for i, cluster in enumerate(clusters):
+        rel = cluster - scanner
+        d = np.hypot(*rel.T)
+        j = int(np.argmin(d))
+        r = float(np.clip(0.5 * np.hypot(*(cluster[-1] - cluster[0])), 0.05, max_radius_m))
+        centres[i] = cluster[j] + (r / d[j]) * rel[j] if d[j] > 0 else cluster[j]
+        radii[i] = r
+    return centres, radii

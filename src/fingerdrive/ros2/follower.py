@@ -53,9 +53,7 @@ class Follower:
 
     def __post_init__(self) -> None:
         self.link = RobotLink(self.node, self.namespace, self.odom_in_map, route_reader=True)
-        self.sim = Simulator(
-            self.world, mode="external", tracker_params=self.tracker, planning=self.planning
-        )
+        self.sim = Simulator(self.world, mode="external", tracker_params=self.tracker, planning=self.planning)
         self.commands = 0
         self._last_paths = -math.inf
 
