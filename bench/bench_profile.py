@@ -1,5 +1,6 @@
 """Speed profile along a path: ours (forward/backward min-plus passes) against toppra's time-optimal
-parameterisation, under the same limits, on the same paths."""
+parameterisation and WPILib's trajectory parameterizer (robotpy-wpimath), under the same limits, on
+the same paths."""
 
 from __future__ import annotations
 
@@ -57,6 +58,37 @@ def toppra_profile(s_ref: np.ndarray, vlim_ref: np.ndarray, length: float):
     return inst.compute_trajectory(0, 0)
 
 
+def wpimath_profile(segs: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, float]:
+    """WPILib on our exact path: each Bezier segment as the cubic Hermite spline it is (end points and
+    end tangents 3 (P1 - P0), 3 (P3 - P2)), its spline sampler, then its time parameterizer with the
+    differential-drive wheel-speed and centripetal constraints. Returns duration, s, v², seconds."""
+    from wpimath.kinematics import DifferentialDriveKinematics
+    from wpimath.spline import CubicHermiteSpline
+    from wpimath.trajectory import TrajectoryGenerator, TrajectoryParameterizer
+    from wpimath.trajectory.constraint import (
+        CentripetalAccelerationConstraint,
+        DifferentialDriveKinematicsConstraint,
+    )
+
+    t0 = time.perf_counter()
+    splines = []
+    for p0, p1, p2, p3 in segs:
+        d0, d1 = 3.0 * (p1 - p0), 3.0 * (p3 - p2)
+        splines.append(CubicHermiteSpline((p0[0], d0[0]), (p3[0], d1[0]), (p0[1], d0[1]), (p3[1], d1[1])))
+    points = TrajectoryGenerator.splinePointsFromSplines(splines)
+    constraints = [
+        DifferentialDriveKinematicsConstraint(DifferentialDriveKinematics(TRACK), VMAX),
+        CentripetalAccelerationConstraint(ALAT),
+    ]
+    traj = TrajectoryParameterizer.timeParameterizeTrajectory(points, constraints, 0.0, 0.0, VMAX, ACC, False)
+    elapsed = time.perf_counter() - t0
+    states = traj.states()
+    xy = np.array([[st.pose.X(), st.pose.Y()] for st in states])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    v2 = np.array([st.velocity for st in states]) ** 2
+    return traj.totalTime(), s, v2, elapsed
+
+
 def worst_violation(
     s: np.ndarray, v2: np.ndarray, s_ref: np.ndarray, vlim_ref: np.ndarray
 ) -> tuple[float, float]:
@@ -76,7 +108,9 @@ def run() -> str:
     ta.setup_logging("WARNING")
     rows = []
     ratios, ours_t, top_t = [], [], []
+    wpi_ratios, wpi_t = [], []
     worst = [0.0, 0.0, 0.0, 0.0]
+    worst_wpi = [0.0, 0.0]
     for i, segs in enumerate(routes(20)):
         # The ground truth: curvature on a 5 mm grid, the same limits for both.
         dense = speed_profile(
@@ -100,6 +134,13 @@ def run() -> str:
         v2_top = traj(ts, 1)[:, 0] ** 2
         vo = worst_violation(p.s_m, p.speed_m_s**2, s_ref, vlim_ref)
         vt = worst_violation(s_top, v2_top, s_ref, vlim_ref)
+        t_wpi, s_wpi, v2_wpi, c_wpi = wpimath_profile(segs)
+        c_wpi = min(c_wpi, *(wpimath_profile(segs)[3] for _ in range(4)))
+        # Its chord lengths fall short of the arc by ~1e-5 relative: align the two arc-length axes.
+        vw = worst_violation(s_wpi * (length / s_wpi[-1]), v2_wpi, s_ref, vlim_ref)
+        worst_wpi = [max(worst_wpi[0], vw[0]), max(worst_wpi[1], vw[1])]
+        wpi_ratios.append(p.duration_s / t_wpi)
+        wpi_t.append(c_wpi)
         worst = [max(worst[0], vo[0]), max(worst[1], vo[1]), max(worst[2], vt[0]), max(worst[3], vt[1])]
         ratio = p.duration_s / traj.duration
         ratios.append(ratio)
@@ -115,24 +156,44 @@ def run() -> str:
                     f"{ratio:.4f}",
                     f"{t_ours * 1e3:.2f}",
                     f"{t_top * 1e3:.1f}",
+                    f"{t_wpi:.3f}",
+                    f"{c_wpi * 1e3:.2f}",
                 ]
             )
     speedup = float(np.median(np.array(top_t) / np.array(ours_t)))
+    wpi_speed = float(np.median(np.array(wpi_t) / np.array(ours_t)))
     summary = (
         f"Over 20 routes: traversal time ours / toppra {min(ratios):.4f}–{max(ratios):.4f} (median "
         f"{np.median(ratios):.4f}; target ≤ 1.02). Compute time median {np.median(ours_t) * 1e3:.2f} ms "
         f"against {np.median(top_t) * 1e3:.1f} ms: toppra takes {speedup:.1f}× as long (target ≥ 10×). "
         "Worst violation on a 5 mm grid, speed limit / acceleration bound: ours "
-        f"{worst[0]:.1e} / {worst[1]:.1e}, toppra {worst[2]:.1e} / {worst[3]:.1e} (relative)."
+        f"{worst[0]:.1e} / {worst[1]:.1e}, toppra {worst[2]:.1e} / {worst[3]:.1e} (relative).\n\n"
+        f"WPILib (robotpy-wpimath, its TrajectoryParameterizer on the same splines): ours / WPILib traversal "
+        f"time {min(wpi_ratios):.4f}–{max(wpi_ratios):.4f} (median {np.median(wpi_ratios):.4f}); compute "
+        f"{np.median(wpi_t) * 1e3:.2f} ms median (WPILib takes {wpi_speed:.2f}× as long as ours); "
+        f"worst violation speed / acceleration {worst_wpi[0]:.1e} / {worst_wpi[1]:.1e}."
     )
     return "\n\n".join(
         [
-            "## Speed profile against toppra",
+            "## Speed profile against toppra and WPILib",
             f"The same paths (random waypoints, our Bezier path), the same limits: each wheel ≤ {VMAX} m/s "
             f"on a {TRACK} m track, centripetal ≤ {ALAT} m/s², tangential ≤ {ACC} m/s², from rest to rest; "
             f"both on a {SPACING_M * 100:.0f} cm grid. toppra 0.6.10 gets the pointwise limit as a "
             "varying velocity constraint on s.",
-            table(["route", "length m", "ours s", "toppra s", "ratio", "ours ms", "toppra ms"], rows),
+            table(
+                [
+                    "route",
+                    "length m",
+                    "ours s",
+                    "toppra s",
+                    "ratio",
+                    "ours ms",
+                    "toppra ms",
+                    "WPILib s",
+                    "WPILib ms",
+                ],
+                rows,
+            ),
             summary,
         ]
     )

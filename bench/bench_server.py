@@ -102,7 +102,9 @@ def stroke_to_motion(n_samples: int, repeats: int = 15) -> list[float]:
         )
         msg = StrokeMessage(samples=samples, width=1500.0, height=1000.0, robots=("r1",), pointer="touch")
         t0 = time.perf_counter()
-        session.stroke(msg)
+        # As the server does it: plan on a snapshot, start, and the next tick commands the wheels
+        # (the page's plan message is built after, outside the lock).
+        session.start(session.plan_stroke(msg, session.snapshot()), msg)
         while True:
             r = session.sim.step()
             if r.v_right_ref_m_s[0] != 0.0 or r.v_left_ref_m_s[0] != 0.0:

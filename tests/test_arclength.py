@@ -128,3 +128,19 @@ def test_project_recovers_points_on_the_curve(rng):
     assert np.allclose(evaluate(seg, pk, pt), p, atol=1e-9)
     off = p + np.array([0.0, 0.05])
     assert (project(seg, off)[2] <= 0.05 + 1e-9).all()
+
+
+@given(arrays(np.float64, st.tuples(st.integers(1, 12), st.just(4), st.just(2)), elements=st.floats(-20, 20)))
+def test_the_compiled_segment_lengths_reproduce_the_numpy_rule(segments):
+    from fingerdrive.arclength import segment_lengths_reference
+
+    np.testing.assert_allclose(
+        segment_lengths(segments), segment_lengths_reference(segments), rtol=1e-12, atol=1e-12
+    )
+
+
+def test_segment_lengths_refuses_a_wrong_shape():
+    from fingerdrive.errors import PathError
+
+    with pytest.raises(PathError, match="shape"):
+        segment_lengths(np.zeros((3, 3, 2)))

@@ -167,7 +167,7 @@ def test_follow_drives_a_simbot_and_stops_it_when_the_route_source_dies_or_on_si
     killed = time.monotonic()
     fleet.procs["source2"].kill()
     zero_after_s = fleet.first_zero_command("robot1", 5.0) - killed
-    assert zero_after_s < 0.5 + 0.5, f"zero command {zero_after_s:.3f} s after the source died"
+    assert zero_after_s < 0.5, f"zero command {zero_after_s:.3f} s after the source died"
     fleet.wait_log("follow", "route source lost")
     fleet.wait_until("robot1", lambda o: abs(o.speed_m_s) < 0.01, 10.0, "stopped")
 

@@ -187,5 +187,9 @@ def test_strokes_are_planned_on_a_snapshot_and_started_separately():
     with pytest.raises(ProtocolError, match="emergency stop"):
         session.start(plans)
     session.control(Control("release", None))
-    assert session.start(plans)[0]["robot"] == "r1"
+    session.start(plans)
     assert session.sim.tracker.status[0] == Status.FOLLOWING
+    # The robot is on its way before the plan's profile (the page's colours) is computed.
+    assert "profile" not in vars(plans[0][1])
+    message = session.plan_message(*plans[0])
+    assert message["robot"] == "r1" and len(message["speed_m_s"]) == len(message["path_m"])

@@ -887,8 +887,53 @@ static PyObject *py_param_names(PyObject *self, PyObject *noargs)
     return t;
 }
 
+/* segment_lengths(segments (K, 4, 2), out (K,)): arclength.segment_lengths in one call: sub-intervals
+ * double per segment until two estimates agree to rtol (or max_sub is reached). */
+static PyObject *py_segment_lengths(PyObject *self, PyObject *args)
+{
+    PyObject *so, *oo;
+    double rtol;
+    int sub0, max_sub;
+    if (!PyArg_ParseTuple(args, "OOdii", &so, &oo, &rtol, &sub0, &max_sub))
+        return NULL;
+    Py_buffer sb, ob;
+    if (get(so, &sb, "segments", 'd', -1, 0) < 0)
+        return NULL;
+    Py_ssize_t k = sb.len / 8 / 8;
+    if (sb.len != k * 64 || get(oo, &ob, "out", 'd', k, 1) < 0) {
+        if (sb.len == k * 64)
+            PyBuffer_Release(&sb);
+        else {
+            PyBuffer_Release(&sb);
+            PyErr_SetString(PyExc_ValueError, "segment_lengths: segments must be (K, 4, 2)");
+        }
+        return NULL;
+    }
+    const double *segs = sb.buf;
+    double *out = ob.buf;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < k; ++i) {
+        int n = sub0;
+        double length = partial_length(segs + 8 * i, 0.0, 1.0, n);
+        while (n < max_sub) {
+            n *= 2;
+            double finer = partial_length(segs + 8 * i, 0.0, 1.0, n);
+            int settled = fabs(finer - length) <= rtol * finer;
+            length = finer;
+            if (settled)
+                break;
+        }
+        out[i] = length;
+    }
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&sb);
+    PyBuffer_Release(&ob);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"step", py_step, METH_VARARGS, "step(...): one tick of every robot, in place (see sim.Simulator)"},
+    {"segment_lengths", py_segment_lengths, METH_VARARGS, "segment_lengths(segments, out, rtol, sub, max_sub)"},
     {"param_names", py_param_names, METH_NOARGS, "param_names() -> the names of the params vector, in order"},
     {NULL, NULL, 0, NULL},
 };

@@ -7,6 +7,7 @@ stage and a file can carry it (``docs/formats.md``).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -78,7 +79,8 @@ class Plan:
         segment_lengths_m: ``(K,)`` arc length of each segment, m.
         tolerance_m: The linear tolerance used, m.
         start_heading_rad: Heading the path leaves with, rad.
-        profile: Speed along the path.
+        robot: The robot it was planned for (its limits shape :attr:`profile`).
+        profile_spacing_m: Arc length between the profile's samples, m.
     """
 
     mapped_stroke_m: FloatArray
@@ -88,12 +90,28 @@ class Plan:
     segment_lengths_m: FloatArray
     tolerance_m: float
     start_heading_rad: float
-    profile: SpeedProfile
+    robot: RobotParams
+    profile_spacing_m: float
 
     @property
     def length_m(self) -> float:
         """Path length, m."""
         return float(self.segment_lengths_m.sum())
+
+    @functools.cached_property
+    def profile(self) -> SpeedProfile:
+        """Speed along the path (``profile.speed_profile``), computed when first asked for: the tracker
+        does not need it, so a robot can start before its plan's profile exists."""
+        r = self.robot
+        return speed_profile(
+            self.segments_m,
+            max_wheel_speed_m_s=r.max_wheel_speed_m_s,
+            track_m=r.track_m,
+            max_lateral_accel_m_s2=r.max_lateral_accel_m_s2,
+            max_accel_m_s2=r.max_accel_m_s2,
+            spacing_m=self.profile_spacing_m,
+            segment_lengths_m=self.segment_lengths_m,
+        )
 
 
 def plan_stroke(
@@ -191,15 +209,6 @@ def plan_route(
         alpha=p.alpha,
     )
     lengths = segment_lengths(segments)
-    prof = speed_profile(
-        segments,
-        max_wheel_speed_m_s=robot.max_wheel_speed_m_s,
-        track_m=robot.track_m,
-        max_lateral_accel_m_s2=robot.max_lateral_accel_m_s2,
-        max_accel_m_s2=robot.max_accel_m_s2,
-        spacing_m=p.profile_spacing_m,
-        segment_lengths_m=lengths,
-    )
     return Plan(
         mapped_stroke_m=pts,
         waypoints_m=waypoints,
@@ -208,5 +217,6 @@ def plan_route(
         segment_lengths_m=lengths,
         tolerance_m=tol,
         start_heading_rad=heading,
-        profile=prof,
+        robot=robot,
+        profile_spacing_m=p.profile_spacing_m,
     )

@@ -508,30 +508,18 @@ class ReplayReport:
 
 def _plan_from_data(data: dict[str, Any], sim: Simulator, robot: str) -> Plan:
     from .plan import Plan
-    from .profile import speed_profile
 
-    segments = np.array(data["segments_m"], dtype=np.float64).reshape(-1, 4, 2)
-    lengths = np.array(data["segment_lengths_m"], dtype=np.float64)
-    rp = sim.robot_params[sim.index(robot)]
-    profile = speed_profile(
-        segments,
-        max_wheel_speed_m_s=rp.max_wheel_speed_m_s,
-        track_m=rp.track_m,
-        max_lateral_accel_m_s2=rp.max_lateral_accel_m_s2,
-        max_accel_m_s2=rp.max_accel_m_s2,
-        spacing_m=sim.planning.profile_spacing_m,
-        segment_lengths_m=lengths,
-    )
     waypoints = np.array(data["waypoints_m"], dtype=np.float64).reshape(-1, 2)
     return Plan(
         mapped_stroke_m=np.array(data["mapped_stroke_m"], dtype=np.float64).reshape(-1, 2),
         waypoints_m=waypoints,
         waypoint_sample_indices=np.full(len(waypoints), -1, dtype=np.intp),
-        segments_m=segments,
-        segment_lengths_m=lengths,
+        segments_m=np.array(data["segments_m"], dtype=np.float64).reshape(-1, 4, 2),
+        segment_lengths_m=np.array(data["segment_lengths_m"], dtype=np.float64),
         tolerance_m=float(data["tolerance_m"]),
         start_heading_rad=float(data["start_heading_rad"]),
-        profile=profile,
+        robot=sim.robot_params[sim.index(robot)],
+        profile_spacing_m=sim.planning.profile_spacing_m,
     )
 
 

@@ -1,4 +1,4 @@
-"""Synthetic finger strokes for figures, tests and benchmarks.
+"""Synthetic finger strokes and routes for figures, tests and benchmarks.
 
 A stroke is drawn along a smooth route (a Catmull–Rom curve through a few pad-fraction points), sampled
 at a fixed rate with the finger slowing into bends, plus Gaussian jitter of a given size in pad units.
@@ -7,13 +7,20 @@ Randomness comes only from the ``numpy.random.Generator`` passed in.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from . import _check
 from ._check import FloatArray
+from .mapping import Workspace
 from .stroke import PAPER_PAD, Pad, Stroke
 
-__all__ = ["SHAPES", "finger_stroke", "scribble", "scribble_route"]
+if TYPE_CHECKING:
+    from .plan import Plan
+    from .robot import RobotParams
+
+__all__ = ["SHAPES", "finger_stroke", "route_suite", "scribble", "scribble_route"]
 
 #: Named routes in pad fractions (v up), used by Figure 4 and the benchmarks.
 SHAPES: dict[str, list[tuple[float, float]]] = {
@@ -117,3 +124,35 @@ def scribble(
     return finger_stroke(
         rng, shape=route, n_samples=n_samples, jitter_pad=jitter_pad, rate_hz=rate_hz, pad=pad
     )
+
+
+def route_suite(
+    n: int, *, seed: int, robot: RobotParams, workspace: Workspace | None = None
+) -> list[tuple[Plan, tuple[float, float, float]]]:
+    """``n`` planned routes with their start poses, for closed-loop comparisons (tests, benchmarks).
+
+    Each route has 3 to 6 waypoints at least 1.5 m apart inside the workspace (1.5 m from its edges),
+    so that no leg is shorter than a robot's turning needs; the robot starts on the first waypoint
+    facing up to 60° away from the first leg, and the path leaves along that heading.
+    """
+    from .plan import plan_route
+
+    _check.positive_int("n", n)
+    ws = workspace or Workspace()
+    rng = np.random.default_rng(seed)
+    lo = np.array([ws.x_m + 1.5, ws.y_m + 1.5])
+    hi = np.array([ws.x_m + ws.width_m - 1.5, ws.y_m + ws.height_m - 1.5])
+    out: list[tuple[Plan, tuple[float, float, float]]] = []
+    while len(out) < n:
+        count = int(rng.integers(3, 7))
+        pts = [rng.uniform(lo, hi)]
+        while len(pts) < count:
+            nxt = rng.uniform(lo, hi)
+            if np.hypot(*(nxt - pts[-1])) >= 1.5:
+                pts.append(nxt)
+        route = np.array(pts)
+        lead = route[1] - route[0]
+        heading = float(np.arctan2(lead[1], lead[0]) + rng.uniform(-np.pi / 3, np.pi / 3))
+        pose = (float(route[0, 0]), float(route[0, 1]), heading)
+        out.append((plan_route(route, robot, tolerance_m=0.01, start_pose=pose, extract=False), pose))
+    return out

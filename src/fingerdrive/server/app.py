@@ -298,8 +298,9 @@ class Server:
                     return encode("preview", **self.session.preview(msg, view))
                 plans = self.session.plan_stroke(msg, view)
                 with self.lock:
-                    for plan in self.session.start(plans, msg):
-                        self.send_all(encode("plan", **plan))
+                    self.session.start(plans, msg)
+                for rid, plan in plans:
+                    self.send_all(encode("plan", **self.session.plan_message(rid, plan)))
                 return None
             with self.lock:
                 return self._apply(msg)

@@ -206,28 +206,27 @@ class Session:
             plans.append((rid, plan))
         return plans
 
-    def start(
-        self, plans: list[tuple[str, Plan]], stroke: StrokeMessage | None = None
-    ) -> list[dict[str, Any]]:
-        """Start planned routes (under the session lock); returns the ``plan`` messages to broadcast."""
+    def start(self, plans: list[tuple[str, Plan]], stroke: StrokeMessage | None = None) -> None:
+        """Start planned routes (under the session lock). Their ``plan`` messages come from
+        :meth:`plan_message`, which needs no lock: the robots start before their speed profiles (for the
+        page's colours) are computed."""
         if self.estopped:
             raise ProtocolError("emergency stop is on: release it before sending routes")
         if self.recorder is not None and stroke is not None:
             self.recorder.stroke(
                 [rid for rid, _ in plans], [list(s) for s in stroke.samples], stroke.width, stroke.height
             )
-        out = []
         for rid, plan in plans:
             self.sim.follow(rid, plan)
             self.plans.setdefault(rid, []).append(plan)
-            out.append(self.plan_message(rid, plan))
         if self.link is not None:
             self.link.routes_started(plans)
-        return out
 
     def stroke(self, msg: StrokeMessage) -> list[dict[str, Any]]:
-        """Plan and start a stroke at once (see :meth:`plan_stroke`)."""
-        return self.start(self.plan_stroke(msg, self.snapshot()), msg)
+        """Plan and start a stroke at once (see :meth:`plan_stroke`); returns the ``plan`` messages."""
+        plans = self.plan_stroke(msg, self.snapshot())
+        self.start(plans, msg)
+        return [self.plan_message(rid, plan) for rid, plan in plans]
 
     def preview(self, msg: StrokeMessage, view: Snapshot | None = None) -> dict[str, Any]:
         """The significant points and the Bezier path of a stroke still being drawn, coloured by the

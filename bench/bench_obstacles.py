@@ -1,0 +1,166 @@
+"""Obstacles over many seeds: the paper's on-line modification with motor schemas against a
+stop-and-wait baseline (the same path follower, blind to obstacles, halted while one is close ahead),
+in the 200 Hz dynamic simulation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from common import table
+from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, wheel_pd
+from fingerdrive.mapping import Workspace
+from fingerdrive.plan import Plan, plan_route
+from fingerdrive.robot import RobotArrays, preset
+from fingerdrive.sim import Simulator
+from fingerdrive.tracker import DYNAMIC_TRACKING, Status
+from fingerdrive.world import Circle, MovingObstacle, World
+
+ROBOT = preset("pioneer-2dxe")
+START = (2.0, 5.0, 0.0)
+ROUTE = np.array([[2.0, 5.0], [7.5, 5.0], [13.0, 5.0]])
+KINDS = ("crossing", "head-on", "overtaking", "static block")
+STOP_GAP_M = 0.6  # stop-and-wait: halt while an obstacle ahead is closer than this (surface to surface)
+DT = 0.005
+TIMEOUT_S = 60.0
+
+
+def obstacle(kind: str, rng: np.random.Generator) -> tuple[list[Circle], list[MovingObstacle]]:
+    if kind == "crossing":
+        u = rng.uniform(0.3, 0.8)
+        x0 = float(np.clip(2.0 + 1.5 * 4.0 / u + rng.uniform(-1.0, 1.0), 4.0, 12.0))
+        side = rng.choice([-1.0, 1.0])
+        return [], [MovingObstacle(0.3, start_m=(x0, 5.0 - 4.0 * side), velocity_m_s=(0.0, u * side))]
+    if kind == "head-on":
+        u = rng.uniform(0.3, 0.8)
+        return [], [MovingObstacle(0.3, start_m=(13.5, 5.0 + rng.uniform(-0.2, 0.2)), velocity_m_s=(-u, 0.0))]
+    if kind == "overtaking":
+        u = rng.uniform(0.2, 0.5)
+        return [], [MovingObstacle(0.3, start_m=(4.0, 5.0 + rng.uniform(-0.2, 0.2)), velocity_m_s=(u, 0.0))]
+    r = rng.uniform(0.3, 0.6)
+    return [Circle((rng.uniform(5.0, 10.0), 5.0 + rng.uniform(-0.2, 0.2)), r)], []
+
+
+def plan() -> Plan:
+    return plan_route(ROUTE, ROBOT, tolerance_m=0.01, start_pose=START, extract=False)
+
+
+def gaps(world: World, xy: np.ndarray, time_s: float) -> np.ndarray:
+    """Surface-to-surface gaps from the robot to each obstacle (static circles, then moving)."""
+    out = [np.hypot(*(xy - c.center_m)) - c.radius_m - ROBOT.radius_m for c in world.circles]
+    mo_p, _, mo_r = world.moving_state(time_s)
+    out += list(np.hypot(*(mo_p - xy).T) - mo_r - ROBOT.radius_m)
+    return np.array(out)
+
+
+def run_ours(world: World, route: Plan) -> tuple[float, float]:
+    sim = Simulator(world, tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("r", ROBOT, START)
+    sim.follow("r", route)
+    closest = math.inf
+    for _ in range(int(TIMEOUT_S / DT)):
+        sim.step()
+        xy = np.array([sim.plant.x_m[0], sim.plant.y_m[0]])
+        closest = min(closest, float(gaps(world, xy, sim.time_s).min(initial=math.inf)))
+        if sim.tracker.status[0] == Status.GOAL_REACHED:
+            return sim.time_s, closest
+        if sim.tracker.status[0] == Status.BLOCKED:
+            break
+    return math.nan, closest
+
+
+def run_stop_and_wait(world: World, route: Plan) -> tuple[float, float]:
+    # The follower sees an empty world; the gate sees the real one.
+    tracker = Simulator(World(world.workspace), mode="external", tracker_params=DYNAMIC_TRACKING)
+    tracker.add_robot("r", ROBOT, START)
+    tracker.follow("r", route)
+    plant = PlantState.at_rest([START])
+    robots = RobotArrays.stack([ROBOT])
+    ref_angle, prev_err = np.zeros((1, 2)), np.zeros((1, 2))
+    ctl = ControllerParams()
+    closest = math.inf
+    for i in range(int(TIMEOUT_S / DT)):
+        t = i * DT
+        pose = (float(plant.x_m[0]), float(plant.y_m[0]), float(plant.heading_rad[0]))
+        xy = np.array(pose[:2])
+        tracker.measured("r", pose, float(plant.speed_m_s[0]), float(plant.yaw_rate_rad_s[0]))
+        result = tracker.step()
+        vr, vl = result.v_right_ref_m_s, result.v_left_ref_m_s
+        g = gaps(world, xy, t)
+        centres = [np.array(c.center_m) for c in world.circles] + list(world.moving_state(t)[0])
+        ahead = [float(np.dot(c - xy, [math.cos(pose[2]), math.sin(pose[2])])) > 0 for c in centres]
+        if any(gap < STOP_GAP_M and front for gap, front in zip(g, ahead, strict=True)):
+            vr, vl = np.zeros(1), np.zeros(1)
+        tau_r, tau_l = wheel_pd(plant, robots, ctl, ref_angle, prev_err, vr, vl, DT)
+        dynamic_step(plant, tau_r, tau_l, DT, robots, ctl)
+        closest = min(
+            closest, float(gaps(world, np.array([plant.x_m[0], plant.y_m[0]]), t + DT).min(initial=math.inf))
+        )
+        if tracker.tracker.status[0] == Status.GOAL_REACHED:
+            return t + DT, closest
+    return math.nan, closest
+
+
+def run(seeds: int = 25) -> str:
+    route = plan()
+    free, _ = run_ours(World(Workspace()), route)
+    free_wait, _ = run_stop_and_wait(World(Workspace()), route)
+    rows = []
+    collisions = {"ours": 0, "stop-and-wait": 0}
+    for kind in KINDS:
+        stats: dict[str, list[tuple[float, float]]] = {"ours": [], "stop-and-wait": []}
+        for seed in range(seeds):
+            circles, moving = obstacle(kind, np.random.default_rng([KINDS.index(kind), seed]))
+            for name, runner in (("ours", run_ours), ("stop-and-wait", run_stop_and_wait)):
+                world = World(Workspace(), circles=list(circles), moving=list(moving))
+                stats[name].append(runner(world, route))
+        for name, rs in stats.items():
+            times = np.array([t for t, _ in rs])
+            clear = np.array([c for _, c in rs])
+            hits = int((clear < 0).sum())
+            collisions[name] += hits
+            done = np.isfinite(times)
+            base = free if name == "ours" else free_wait
+            rows.append(
+                [
+                    kind,
+                    name,
+                    f"{hits}/{len(rs)}",
+                    f"{clear.min() * 100:.0f}",
+                    f"{np.median(clear) * 100:.0f}",
+                    f"{int(done.sum())}/{len(rs)}",
+                    f"{np.median(times[done]) - base:.2f}" if done.any() else "-",
+                ]
+            )
+    return "\n\n".join(
+        [
+            "## Obstacles: on-line modification against stop-and-wait",
+            f"{seeds} seeds per kind. The route: {ROUTE.tolist()} m from a robot facing along it, "
+            f"{free:.2f} s without obstacles (stop-and-wait's follower: {free_wait:.2f} s). Crossing: a "
+            "0.3 m disc at 0.3-0.8 m/s across the route, timed to meet the robot ±1 m; head-on: the same along the route "
+            "towards the robot; overtaking: one ahead at 0.2-0.5 m/s the same way; static block: a "
+            "0.3-0.6 m circle on the route. Obstacles do not avoid the robot. Stop-and-wait: the same path "
+            f"follower, blind to obstacles, halted while an obstacle ahead is closer than {STOP_GAP_M} m "
+            "surface to surface; a run is not done if the robot has not reached the goal in "
+            f"{TIMEOUT_S:.0f} s.",
+            table(
+                [
+                    "kind",
+                    "follower",
+                    "collisions",
+                    "min clearance cm",
+                    "median clearance cm",
+                    "done",
+                    "extra time s (median)",
+                ],
+                rows,
+            ),
+            f"Collisions over all {len(KINDS) * seeds} runs: ours {collisions['ours']}, stop-and-wait "
+            f"{collisions['stop-and-wait']} (target for ours: zero).",
+        ]
+    )
+
+
+if __name__ == "__main__":
+    print(run())
