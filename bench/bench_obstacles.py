@@ -138,12 +138,12 @@ def run(seeds: int = 25) -> str:
             "## Obstacles: on-line modification against stop-and-wait",
             f"{seeds} seeds per kind. The route: {ROUTE.tolist()} m from a robot facing along it, "
             f"{free:.2f} s without obstacles (stop-and-wait's follower: {free_wait:.2f} s). Crossing: a "
-            "0.3 m disc at 0.3-0.8 m/s across the route, timed to meet the robot ±1 m; head-on: the same "
-            "along the route towards the robot; overtaking: one ahead at 0.2-0.5 m/s the same way; static block: a "
-            "0.3-0.6 m circle on the route. Obstacles do not avoid the robot. Stop-and-wait: the same path "
-            f"follower, blind to obstacles, halted while an obstacle ahead is closer than {STOP_GAP_M} m "
-            "surface to surface; a run is not done if the robot has not reached the goal in "
-            f"{TIMEOUT_S:.0f} s.",
+            "0.3 m disc at 0.3-0.8 m/s across the route, timed to meet the robot ±1 m; head-on: the "
+            "same along the route towards the robot; overtaking: one ahead at 0.2-0.5 m/s the same "
+            "way; static block: a 0.3-0.6 m circle on the route. Obstacles do not avoid the robot. "
+            "Stop-and-wait: the same path follower, blind to obstacles, halted while an obstacle ahead "
+            f"is closer than {STOP_GAP_M} m surface to surface; a run is not done if the robot has not "
+            f"reached the goal in {TIMEOUT_S:.0f} s.",
             table(
                 [
                     "kind",
