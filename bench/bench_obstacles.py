@@ -23,7 +23,7 @@ ROUTE = np.array([[2.0, 5.0], [7.5, 5.0], [13.0, 5.0]])
 KINDS = ("crossing", "head-on", "overtaking", "static block")
 STOP_GAP_M = 0.6  # stop-and-wait: halt while an obstacle ahead is closer than this (surface to surface)
 DT = 0.005
-TIMEOUT_S = 60.0
+TIMEOUT_S = 30.0
 
 
 def obstacle(kind: str, rng: np.random.Generator) -> tuple[list[Circle], list[MovingObstacle]]:
@@ -102,7 +102,7 @@ def run_stop_and_wait(world: World, route: Plan) -> tuple[float, float]:
     return math.nan, closest
 
 
-def run(seeds: int = 25) -> str:
+def run(seeds: int = 12) -> str:
     route = plan()
     free, _ = run_ours(World(Workspace()), route)
     free_wait, _ = run_stop_and_wait(World(Workspace()), route)

@@ -1,6 +1,6 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
-Sections: plan, arclength, profile, waypoints, sim, server, ros2. Nothing here is collected by the tests.
+Sections: plan, arclength, profile, waypoints, sim, tracking, obstacles, server, ros2. Nothing here is collected by the tests.
 """
 
 from __future__ import annotations
@@ -12,11 +12,13 @@ import time
 from pathlib import Path
 
 import bench_arclength
+import bench_obstacles
 import bench_plan
 import bench_profile
 import bench_ros2
 import bench_server
 import bench_sim
+import bench_tracking
 import bench_waypoints
 from common import machine, versions
 
@@ -26,6 +28,8 @@ SECTIONS = {
     "profile": bench_profile.run,
     "waypoints": bench_waypoints.run,
     "sim": bench_sim.run,
+    "tracking": bench_tracking.run,
+    "obstacles": bench_obstacles.run,
     "server": bench_server.run,
     "ros2": bench_ros2.run,
 }
@@ -36,6 +40,7 @@ PEERS = (
     "shapely",
     "bezier",
     "toppra",
+    "robotpy-wpimath",
     "starlette",
     "uvicorn",
     "websockets",

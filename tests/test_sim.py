@@ -46,7 +46,9 @@ def test_no_collision_and_no_limit_broken_in_any_shipped_scenario(shipped):
             # The PD overshoots its reference a little after torque-limited transients (spec §9.3).
             assert r["max_wheel_speed_m_s"] <= 1.02 * vmax, (name, rid)
             assert r["max_torque_n_m"] <= 3.0 + 1e-12, (name, rid)
-            assert r["max_residual_m"] <= 1e-9, (name, rid)
+            # Eq. (7) passes through the robot exactly but for the last ~2 % of a route, where the pinned
+            # goal (TrackerParams.pin_goal) floors B_2: within 1 mm there (tests/test_tracker.py).
+            assert r["max_residual_m"] <= 1e-3, (name, rid)
             assert r["min_static_clearance_m"] > 0 and r["min_moving_clearance_m"] > 0, (name, rid)
             assert r["min_robot_clearance_m"] > 0, (name, rid)
 

@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -12,8 +13,8 @@ from fingerdrive.mapping import Workspace
 from fingerdrive.motor_schemas import SchemaParams
 from fingerdrive.robot import preset
 from fingerdrive.sim import Simulator
-from fingerdrive.tracker import Status, Tracker, TrackerParams, bernstein, rewrite_through
-from fingerdrive.world import World
+from fingerdrive.tracker import DYNAMIC_TRACKING, Status, Tracker, TrackerParams, bernstein, rewrite_through
+from fingerdrive.world import Circle, World
 
 coords = st.floats(-20, 20, allow_nan=False)
 
@@ -104,12 +105,34 @@ def test_the_original_curve_is_kept_beside_the_modified_one():
     assert not np.array_equal(tr.segments[0, : len(plan.segments_m)], plan.segments_m)
 
 
-def test_ds_can_come_from_the_commanded_distance():
-    sim = Simulator(straight_world(), mode="kinematic", tracker_params=TrackerParams(ds_source="commanded"))
+@pytest.mark.parametrize(("pin_goal", "worst_residual_m"), [(False, 1e-9), (True, 1e-5)])
+def test_ds_can_come_from_the_commanded_distance(pin_goal, worst_residual_m):
+    params = TrackerParams(ds_source="commanded", pin_goal=pin_goal)
+    sim = Simulator(straight_world(), mode="kinematic", tracker_params=params)
     sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.0, 0.0))
     results = drive(sim, "r", [[1, 5], [8, 5.5], [15, 5]])
     assert results[-1].status[0] == Status.GOAL_REACHED
-    assert max(r.residual_m[0] for r in results) <= 1e-9
+    # The paper's rule passes through the robot exactly; pinning the goal floors B_2 near t = 1.
+    assert max(r.residual_m[0] for r in results) <= worst_residual_m
+
+
+def test_a_pinned_goal_stays_where_it_was_drawn_while_the_robot_avoids_near_it():
+    world = World(Workspace(width_m=15.0, height_m=10.0), circles=[Circle((12.5, 5.15), 0.4)])
+    ends = {}
+    for pin in (False, True):
+        params = dataclasses.replace(DYNAMIC_TRACKING, pin_goal=pin)
+        sim = Simulator(world, tracker_params=params)
+        sim.add_robot("r", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+        sim.drive("r", [[2, 5], [7.5, 5], [14, 5]], tolerance_m=0.01)
+        for _ in range(4000):
+            sim.step()
+            if sim.tracker.status[0] in (Status.GOAL_REACHED, Status.BLOCKED):
+                break
+        k = int(sim.tracker.n_segments[0]) - 1
+        ends[pin] = (Status(int(sim.tracker.status[0])), sim.tracker.segments[0, k, 3].copy())
+    assert ends[True][0] == Status.GOAL_REACHED
+    np.testing.assert_array_equal(ends[True][1], [14.0, 5.0])
+    assert np.hypot(*(ends[False][1] - [14.0, 5.0])) > 1e-3  # the paper's rule moved the goal
 
 
 def test_idle_robots_are_commanded_to_rest_and_stop_all_idles_everyone():

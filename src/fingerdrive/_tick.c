@@ -23,7 +23,7 @@ enum {
     P_OBSTACLE_GAIN, P_INFLUENCE, P_SAFETY_MARGIN, P_SWIRL, P_WALL_INFLUENCE, P_MAP_INFLUENCE,
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
-    P_WALL_Y1, P_EXTERNAL, P_COUNT
+    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -32,8 +32,10 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "wall_influence_m", "map_influence_m", "dodge_gain", "dodge_range_m", "horizon_s", "min_time_s",
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
-    "wall_y1_m", "external",
+    "wall_y1_m", "external", "pin_goal",
 };
+/* The least Bernstein weight eq. (7) divides by when the goal is pinned (tracker._PIN_MIN_WEIGHT). */
+#define PIN_MIN_WEIGHT 0.05
 /* Per-robot parameters (RobotArrays.matrix: the RobotParams fields in order; radius = body / 2). */
 enum { R_TRACK, R_BODY, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_ACCEL, R_COUNT };
 /* Tracker state columns (fingerdrive.tracker: _F_COLUMNS, _I_COLUMNS). */
@@ -687,11 +689,13 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             double *s = rs + 8 * k;
             double u = 1.0 - t, wts[4] = {u * u * u, 3.0 * t * u * u, 3.0 * t * t * u, t * t * t};
             int j = t <= 0.25 ? 0 : (t <= 0.5 ? 1 : (t <= 0.75 ? 2 : 3));
+            if (j == 3 && k == last && par[P_PIN_GOAL] != 0.0)
+                j = 2; /* the goal stays where it was drawn (tracker.TrackerParams.pin_goal) */
             double cur[2];
             for (int d = 0; d < 2; ++d)
                 cur[d] = wts[0] * s[d] + wts[1] * s[2 + d] + wts[2] * s[4 + d] + wts[3] * s[6 + d];
             for (int d = 0; d < 2; ++d)
-                s[2 * j + d] += (p[d] - cur[d]) / wts[j];
+                s[2 * j + d] += (p[d] - cur[d]) / max2(wts[j], PIN_MIN_WEIGHT);
             double check[2];
             bz_eval(s, t, check);
             o[O_RESIDUAL] = len2d(check[0] - p[0], check[1] - p[1]);

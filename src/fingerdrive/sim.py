@@ -519,6 +519,7 @@ class Simulator:
                 "wheel_friction_n_m_s_rad": c.wheel_friction_n_m_s_rad,
                 "kinematic": self.mode == "kinematic",
                 "external": self.mode == "external",
+                "pin_goal": t.pin_goal,
                 "wall_x0_m": ws.x_m,
                 "wall_y0_m": ws.y_m,
                 "wall_x1_m": ws.x_m + ws.width_m,

@@ -49,6 +49,8 @@ DsSource = Literal["displacement", "commanded"]
 
 # The slowest the goal slow-down commands, m/s: the last millimetres take a fraction of a second.
 _GOAL_CRAWL_M_S = 0.05
+# The least Bernstein weight eq. (7) divides by when the goal is pinned (B_2 -> 0 as t -> 1).
+_PIN_MIN_WEIGHT = 0.05
 
 
 class Status(enum.IntEnum):
@@ -72,6 +74,11 @@ class TrackerParams:
         centrifugal: ``three_point`` (eqs. 9–10, the paper's) or ``closed_form`` (``v |ω| <= a_max``).
         propagate_joints: After eq. (7) moves ``P2`` or ``P3``, restore G1 (and C0) with the next
             segment (spec §6.3). ``False`` is the paper's one-point-per-step mode.
+        pin_goal: Beyond the paper: on the last segment eq. (7) moves ``P2`` where it would move ``P3``,
+            so the goal stays where it was drawn (the curve still passes through the robot: the
+            tangent there points at the goal). ``False``: the paper's rule, under which a robot that
+            avoids something in the last quarter of its route drags the goal along and may end
+            ``BLOCKED`` beside it (bench/README.md, obstacles).
         ds_source: What advances ``t``: the robot's ``displacement`` along the previous tangent
             (default, spec §5.3) or the ``commanded`` distance ``V_f Δt``.
         goal_radius_m: The goal counts as reached within this distance of the final waypoint, m (the
@@ -94,6 +101,7 @@ class TrackerParams:
     heading_time_s: float | None = None
     centrifugal: CentrifugalMode = "three_point"
     propagate_joints: bool = True
+    pin_goal: bool = True
     ds_source: DsSource = "displacement"
     goal_radius_m: float = 0.02
     goal_decel_m_s2: float | None = 2.0
@@ -135,20 +143,24 @@ def bernstein(t: FloatArray) -> FloatArray:
 
 
 def rewrite_through(
-    segments: FloatArray, t: FloatArray, point_m: FloatArray
+    segments: FloatArray, t: FloatArray, point_m: FloatArray, pin_end: NDArray[np.bool_] | None = None
 ) -> tuple[FloatArray, NDArray[np.intp]]:
     """Eq. (7): move one control point of each segment ``(n, 4, 2)`` so that ``p(t) = point``.
 
     The point moved is the one with the largest Bernstein weight at ``t`` — ``P0`` for ``t <= 0.25``,
     ``P1`` up to 0.5, ``P2`` up to 0.75, ``P3`` above (spec §6.2) — which moves it least:
-    ``ΔP_j = (P - p(t)) / B_j(t)`` with ``B_j >= 0.375``. Returns the new segments and ``j``.
+    ``ΔP_j = (P - p(t)) / B_j(t)`` with ``B_j >= 0.375``. Where ``pin_end``, ``P2`` moves instead of
+    ``P3`` (its weight floored at 0.05: the curve then misses the robot by a little as ``t → 1``).
+    Returns the new segments and ``j``.
     """
     w = bernstein(t)
     j = np.where(t <= 0.25, 0, np.where(t <= 0.5, 1, np.where(t <= 0.75, 2, 3))).astype(np.intp)
+    if pin_end is not None:
+        j = np.where(pin_end & (j == 3), 2, j)
     current = np.einsum("nj,njd->nd", w, segments)
     rows = np.arange(segments.shape[0])
     out = segments.copy()
-    out[rows, j] += (point_m - current) / w[rows, j][:, None]
+    out[rows, j] += (point_m - current) / np.maximum(w[rows, j], _PIN_MIN_WEIGHT)[:, None]
     return out, j
 
 
@@ -409,7 +421,7 @@ class Tracker:
         self.progress_m[live] += ds
 
         # 2. Eq. (7): the curve is made to pass through the robot at t, then the joint is restored.
-        seg, moved = rewrite_through(flat[gk], t, pos)
+        seg, moved = rewrite_through(flat[gk], t, pos, (gk == last) if p.pin_goal else None)
         flat[gk] = seg
         residual[live] = np.hypot(*(evaluate(seg, np.arange(live.size), t) - pos).T)
         if p.propagate_joints:
