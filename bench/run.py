@@ -1,6 +1,7 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
-Sections: plan, arclength, profile, waypoints, sim, tracking, obstacles, server, ros2. Nothing here is collected by the tests.
+Sections: plan, arclength, profile, waypoints, sim, tracking, obstacles, server,
+ros2. Nothing here is collected by the tests.
 """
 
 from __future__ import annotations
