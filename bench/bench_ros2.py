@@ -183,7 +183,7 @@ def run() -> str:
         f"({len(odom_loss)} kills; the watchdog threshold is 0.5 s after the last odometry, which comes "
         "at 50 Hz).",
         "",
-        "Supervisor tick (`serve --ros2`, numpy engine in mode `external`: odometry in, tracker with a "
+        "Supervisor tick (`serve --ros2`, compiled engine in mode `external`: odometry in, tracker with a "
         "20-disc scan per robot, `cmd_vel` written), median:",
         "",
         "| robots | µs per tick | share of the 5 ms period |",

@@ -153,7 +153,8 @@ def run() -> str:
         [
             "## Stroke to motion",
             "In-process (no sockets): a finished finger scribble to the first tick that commands the robot's "
-            "wheels: mapping, significant points, Bezier path, speed profile, tracker start, one tick. "
+            "wheels: mapping, significant points, Bezier path, tracker start, one tick (the plan's speed "
+            "profile, which only colours the page, comes after). "
             "Target (issue 6): ≤ 2 ms for 1,000 samples, ≤ 20 ms for 10,000.",
             table(["samples", "median ms", "p90 ms", "max ms"], motion_rows),
             "## The touch interface on loopback",
