@@ -1,7 +1,7 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
 Sections: plan, arclength, profile, waypoints, sim, tracking, obstacles, server,
-ros2. Nothing here is collected by the tests.
+ros2, load. Nothing here is collected by the tests.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import bench_arclength
+import bench_load
 import bench_obstacles
 import bench_plan
 import bench_profile
@@ -33,6 +34,7 @@ SECTIONS = {
     "obstacles": bench_obstacles.run,
     "server": bench_server.run,
     "ros2": bench_ros2.run,
+    "load": bench_load.run,
 }
 PEERS = (
     "fingerdrive",

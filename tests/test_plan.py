@@ -90,3 +90,45 @@ def test_samples_outside_the_pad_are_clipped():
     plan = plan_stroke(s, MAPPING, ROBOT)
     assert s.clipped == 2
     assert plan.waypoints_m[0, 0] == 0.0 and plan.waypoints_m[-1, 0] == 15.0
+
+
+hostile_values = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-1e300, 1e300),
+    st.floats(-1e-300, 1e-300),
+    st.sampled_from([0.0, 1.0, 1.0 + 1e-15]),
+)
+
+
+@given(st.lists(st.tuples(hostile_values, hostile_values), min_size=0, max_size=40), st.floats(1e-9, 1e9))
+def test_any_route_gives_a_finite_plan_or_a_clear_error(points, tolerance_m):
+    # NaN and inf, huge and tiny coordinates, repeats and reversals: a plan whose every number is
+    # finite, or a StrokeError / PathError / ParameterError; never a crash, a hang or a NaN plan.
+    from fingerdrive.errors import FingerdriveError
+
+    plan, message = None, ""
+    try:
+        plan = plan_route(np.array(points, dtype=np.float64).reshape(-1, 2), ROBOT, tolerance_m=tolerance_m)
+    except FingerdriveError as exc:
+        message = str(exc)
+    if plan is None:
+        assert message
+        return
+    assert np.isfinite(plan.segments_m).all() and np.isfinite(plan.segment_lengths_m).all()
+    assert plan.waypoints_m.shape[0] >= 2
+
+
+@pytest.mark.slow
+def test_a_million_samples_plan_with_bounded_memory():
+    import tracemalloc
+
+    rng = np.random.default_rng(6)
+    # A finger wandering for an hour and a half at 200 Hz, self-intersecting at will.
+    centre, corner = np.array([7.5, 5.0]), np.array([15.0, 10.0])
+    walk = np.clip(np.cumsum(rng.normal(0.0, 0.01, (1_000_000, 2)), axis=0) + centre, 0.0, corner)
+    tracemalloc.start()
+    plan = plan_route(walk, ROBOT, tolerance_m=0.05)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert np.isfinite(plan.segments_m).all() and len(plan.waypoints_m) > 100
+    assert peak < 400 * 2**20, f"peak {peak / 2**20:.0f} MiB"  # the input alone is 16 MiB

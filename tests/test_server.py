@@ -193,3 +193,96 @@ def test_strokes_are_planned_on_a_snapshot_and_started_separately():
     assert "profile" not in vars(plans[0][1])
     message = session.plan_message(*plans[0])
     assert message["robot"] == "r1" and len(message["speed_m_s"]) == len(message["path_m"])
+
+
+HOSTILE = [
+    '{"type": "stroke", "samples": "x", "width": 750, "height": 500}',
+    '{"type": "stroke", "samples": [[1, NaN, 0], [2, 2, 0.1]], "width": 750, "height": 500}',
+    '{"type": "stroke", "samples": [[1e308, 1e308, 0], [-1e308, 2, 0.1]], "width": 750, "height": 500}',
+    '{"type": "stroke", "samples": [[1, 1, 0], [2, 2, 0.1]], "width": 0, "height": 500}',
+    '{"type": "control", "action": 5}',
+    '{"type": "control", "action": "selfdestruct"}',
+    '{"type": "set", "tolerance_m": "big"}',
+    '{"type": "set", "tolerance_m": -1}',
+    '{"type": "add_obstacle", "center_m": [1], "radius_m": 1}',
+    '{"type": "add_obstacle", "center_m": [1e308, 1e308], "radius_m": 1e308}',
+    '{"type": "add_obstacle", "center_m": [5, 5], "radius_m": Infinity}',
+    '{"type": "remove_obstacle", "kind": "static", "index": 99}',
+    '{"type": "remove_obstacle", "kind": "static", "index": -1}',
+    "[1, 2, 3]",
+    '"stroke"',
+    "null",
+    '{"type": null}',
+    '{"type": "stroke"',
+    "",
+]
+
+
+def test_hostile_messages_each_get_an_error_and_change_nothing(server):
+    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+        ws.receive_text()
+        obstacles = len(server.session.sim.world.circles)
+        for bad in HOSTILE:
+            ws.send_text(bad)
+            reply = json.loads(ws.receive_text())
+            assert reply["type"] == "error", (bad, reply)
+        assert len(server.session.sim.world.circles) == obstacles
+        assert (server.session.sim.tracker.status == Status.IDLE).all()
+        ws.send_text(json.dumps(stroke()))  # and the connection still works
+        assert json.loads(ws.receive_text())["type"] == "plan"
+    assert server.counters.bad_messages == len(HOSTILE)
+
+
+def test_a_viewer_can_use_no_command_at_all(server):
+    commands = [
+        stroke(),
+        {"type": "control", "action": "estop"},
+        {"type": "set", "tolerance_m": 0.2},
+        {"type": "add_obstacle", "center_m": [7, 7], "radius_m": 0.3},
+        {"type": "remove_obstacle", "kind": "static", "index": 0},
+    ]
+    with client(server) as c, c.websocket_connect("/ws?token=view") as ws:
+        ws.receive_text()
+        for cmd in commands:
+            ws.send_text(json.dumps(cmd))
+            assert "read-only" in json.loads(ws.receive_text())["message"]
+    assert server.counters.refused_command == len(commands)
+    assert not server.session.estopped and len(server.session.sim.world.circles) == 2
+
+
+def test_tokens_in_the_wrong_place_or_guessed_are_refused(server):
+    import secrets
+
+    with client(server) as c:
+        for url, headers in (
+            ("/ws", {"authorization": "Bearer op"}),
+            ("/ws", {"cookie": "token=op"}),
+            ("/ws?tok=op", {}),
+            ("/ws?token=OP", {}),
+            ("/ws?token=op%20", {}),
+        ):
+            with pytest.raises(WebSocketDisconnect), c.websocket_connect(url, headers=headers) as ws:
+                ws.receive_text()
+        guesses = [secrets.token_urlsafe(24) for _ in range(200)]
+        assert all(server.tokens.role(g) is None for g in guesses)
+    assert server.counters.refused_token == 5
+
+
+def test_token_checks_compare_both_tokens_in_constant_time(monkeypatch):
+    import hmac
+
+    from fingerdrive.server import app
+
+    calls = []
+    original = hmac.compare_digest
+
+    def counting(a, b):
+        calls.append((len(a), len(b)))
+        return original(a, b)
+
+    monkeypatch.setattr(app.hmac, "compare_digest", counting)
+    tokens = Tokens(operator="op-secret", viewer="view-secret")
+    for presented in ("op-secret", "view-secret", "nope", None, "op-secre"):
+        calls.clear()
+        tokens.role(presented)
+        assert len(calls) == 2, presented  # both comparisons, whatever matched

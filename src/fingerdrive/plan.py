@@ -66,6 +66,10 @@ class PlanParams:
             _check.finite("end_heading_rad", self.end_heading_rad, "rad")
 
 
+#: The largest route coordinate accepted, m: ten thousand kilometres, far beyond any workspace.
+MAX_COORDINATE_M = 1e7
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class Plan:
     """Everything the planner produced for one route.
@@ -176,6 +180,11 @@ def plan_route(
             for n, v in zip(("start x_m", "start y_m", "start heading_rad"), start_pose, strict=True)
         )
 
+    # Beyond this the squared speeds of the path overflow (found by tests/test_plan.py's hostile input).
+    if pts.size and float(np.abs(pts).max()) > MAX_COORDINATE_M:
+        raise StrokeError(
+            f"route coordinates must lie within ±{MAX_COORDINATE_M:g} m; got {float(np.abs(pts).max()):g}"
+        )
     distinct = distinct_indices(pts)
     if distinct.size == 1 and pose is None:
         raise StrokeError(
