@@ -83,8 +83,9 @@ def run(seconds: float = SECONDS) -> str:
     gc.collect()
     rss_before = _rss_mib()
     ticks0, misses0 = server.ticks, server.deadline_misses
-    out: mp.Queue = mp.Queue()
-    p = mp.get_context("spawn").Process(target=_clients, args=(port, seconds, out))
+    ctx = mp.get_context("spawn")
+    out: mp.Queue = ctx.Queue()
+    p = ctx.Process(target=_clients, args=(port, seconds, out))
     p.start()
     result = out.get(timeout=seconds + 60)
     p.join(10)

@@ -345,3 +345,45 @@ def test_the_compiled_tick_reproduces_the_reference_for_external_robots_with_sca
             refs.append(np.column_stack([r.v_right_ref_m_s, r.v_left_ref_m_s]))
         runs[engine] = np.array(refs)
     np.testing.assert_allclose(runs["compiled"], runs["numpy"], atol=1e-9)
+
+
+STRESS = """
+import threading
+import numpy as np
+from fingerdrive.mapping import Workspace
+from fingerdrive.robot import preset
+from fingerdrive.sim import Simulator
+from fingerdrive.world import World
+
+# Few robots: the neighbour grid is then small enough for the object allocator's pools.
+sim = Simulator(World(Workspace(width_m=60.0, height_m=60.0)))
+for i in range(3):
+    x, y = 2.0 + 5.5 * i, 2.0
+    sim.add_robot(f"r{i}", preset("pioneer-2dxe"), (x, y, 0.0))
+    sim.drive(f"r{i}", np.array([[x, y], [x + 3.0, y + 1.0]]), tolerance_m=0.01)
+done = threading.Event()
+
+def churn():
+    while not done.is_set():
+        junk = [{"k": str(i), "v": [i] * 8} for i in range(2000)]
+        del junk
+
+t = threading.Thread(target=churn)
+t.start()
+for _ in range(30000):
+    sim.step()
+done.set()
+t.join()
+print("ok")
+"""
+
+
+@pytest.mark.slow
+def test_the_compiled_tick_runs_beside_busy_threads_without_corrupting_the_heap():
+    # The tick releases the GIL; it once allocated its neighbour grid with PyMem_Malloc there, and
+    # `fingerdrive serve` under load (bench/bench_load.py) crashed with a segmentation fault.
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", STRESS], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stderr[-2000:])

@@ -369,8 +369,10 @@ static int grid_build(Grid *g, const double *x, const double *y, Py_ssize_t n, d
     while (g->size < 2 * n)
         g->size <<= 1;
     g->cell = cell;
-    g->head = PyMem_Malloc((size_t)g->size * sizeof(Py_ssize_t));
-    g->next = PyMem_Malloc((size_t)(n > 0 ? n : 1) * sizeof(Py_ssize_t));
+    /* Raw allocator: the contacts rebuild the grid with the GIL released, and the object allocator
+     * (PyMem_Malloc) must not be called without it; doing so corrupted the heap under load. */
+    g->head = PyMem_RawMalloc((size_t)g->size * sizeof(Py_ssize_t));
+    g->next = PyMem_RawMalloc((size_t)(n > 0 ? n : 1) * sizeof(Py_ssize_t));
     if (g->head == NULL || g->next == NULL)
         return -1;
     for (Py_ssize_t i = 0; i < g->size; ++i)
@@ -385,8 +387,9 @@ static int grid_build(Grid *g, const double *x, const double *y, Py_ssize_t n, d
 
 static void grid_free(Grid *g)
 {
-    PyMem_Free(g->head);
-    PyMem_Free(g->next);
+    PyMem_RawFree(g->head);
+    PyMem_RawFree(g->next);
+    g->head = g->next = NULL;
 }
 
 /* ---- Wheel-speed references for one robot: eq. (8), eqs. (9)-(10) ---- */
