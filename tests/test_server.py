@@ -286,3 +286,14 @@ def test_token_checks_compare_both_tokens_in_constant_time(monkeypatch):
         calls.clear()
         tokens.role(presented)
         assert len(calls) == 2, presented  # both comparisons, whatever matched
+
+
+def test_the_undo_history_is_bounded():
+    from fingerdrive.protocol import decode
+    from fingerdrive.server.session import UNDO_DEPTH
+
+    session = Session(load_scenario("serve_default"))
+    msg = decode(json.dumps(stroke()))
+    for _ in range(UNDO_DEPTH + 15):
+        session.start(session.plan_stroke(msg, session.snapshot()), msg)
+    assert len(session.plans["r1"]) == UNDO_DEPTH

@@ -38,6 +38,8 @@ FORMATION_SPACING_M = 1.0
 _PATH_POINTS = 16
 # Speed-profile spacing for paths planned here, m (the profile only colours the page).
 _PAGE_PROFILE_M = 0.25
+#: Routes kept per robot for undo: an operator drawing all day must not grow the server's memory.
+UNDO_DEPTH = 20
 
 
 def _polyline(segments: np.ndarray) -> list[list[float]]:
@@ -218,7 +220,9 @@ class Session:
             )
         for rid, plan in plans:
             self.sim.follow(rid, plan)
-            self.plans.setdefault(rid, []).append(plan)
+            history = self.plans.setdefault(rid, [])
+            history.append(plan)
+            del history[:-UNDO_DEPTH]
         if self.link is not None:
             self.link.routes_started(plans)
 
