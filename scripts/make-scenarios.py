@@ -332,6 +332,13 @@ def warehouse_map() -> None:
     )
 
 
+# The static obstacles of the world `fingerdrive serve` shows, with simulated robots or real ones.
+SERVE_STATIC_OBSTACLES = {
+    "circles": [{"center_m": [6.0, 6.5], "radius_m": 0.5}, {"center_m": [10.5, 3.0], "radius_m": 0.4}],
+    "polygons": [{"vertices_m": [[8.0, 7.5], [9.5, 7.5], [9.5, 8.2], [8.0, 8.2]]}],
+}
+
+
 def serve_default() -> None:
     write(
         "serve_default",
@@ -345,11 +352,14 @@ def serve_default() -> None:
             "duration_s": 3600.0,
             "tracker": DYNAMIC_TRACKING_DOC,
             "obstacles": {
-                "circles": [{"center_m": [6.0, 6.5], "radius_m": 0.5}, {"center_m": [10.5, 3.0], "radius_m": 0.4}],
-                "polygons": [{"vertices_m": [[8.0, 7.5], [9.5, 7.5], [9.5, 8.2], [8.0, 8.2]]}],
+                **SERVE_STATIC_OBSTACLES,
                 "moving": [
                     {"radius_m": 0.3, "waypoints_m": [[4.0, 2.0], [4.0, 8.0]], "speed_m_s": 0.5},
-                    {"radius_m": 0.3, "waypoints_m": [[11.0, 5.0], [13.5, 7.5], [13.5, 5.0]], "speed_m_s": 0.4},
+                    {
+                        "radius_m": 0.3,
+                        "waypoints_m": [[11.0, 5.0], [13.5, 7.5], [13.5, 5.0]],
+                        "speed_m_s": 0.4,
+                    },
                 ],
             },
             "robots": [
@@ -376,8 +386,7 @@ def ros2_default() -> None:
             "duration_s": 3600.0,
             "tracker": DYNAMIC_TRACKING_DOC,
             "obstacles": {
-                "circles": [{"center_m": [6.0, 6.5], "radius_m": 0.5}, {"center_m": [10.5, 3.0], "radius_m": 0.4}],
-                "polygons": [{"vertices_m": [[8.0, 7.5], [9.5, 7.5], [9.5, 8.2], [8.0, 8.2]]}],
+                **SERVE_STATIC_OBSTACLES,
             },
             "robots": [{"id": "placeholder", "preset": "pioneer-2dxe", "start_pose": [1.5, 2.0, 0.0]}],
         },
