@@ -139,7 +139,7 @@ def supervisor_tick(node: Node, n_robots: int) -> float:
     """Median seconds of one supervisor tick (odometry in, tracker, cmd_vel out) for ``n_robots``
     following routes, with a 20-disc scan each; DDS writes included, nobody listening."""
     configs = [RobotConfig(f"b{n_robots}r{i}", preset("pioneer-2dxe")) for i in range(n_robots)]
-    fleet = Ros2Fleet(configs, node=node, log=lambda s: None)
+    fleet = Ros2Fleet(configs, node=node)
     scenario = load_scenario("ros2_default")
     for i, c in enumerate(configs):
         link = fleet.links[c.namespace]

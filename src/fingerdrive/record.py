@@ -279,7 +279,7 @@ class Recorder:
         self.write_foxglove("/tf", fm.FrameTransforms(transforms=transforms))
 
     def _scene(self, sim: Simulator) -> None:
-        self.write_foxglove("/scene", scene_update(sim, self._now_ns(), with_paths=True))
+        self.write_foxglove("/scene", scene_update(sim, self._now_ns()))
 
     def close(self) -> None:
         if not self.closed:
@@ -300,7 +300,7 @@ _RED = (0.85, 0.2, 0.2, 0.8)
 _DARK = (0.25, 0.25, 0.25, 0.9)
 
 
-def scene_update(sim: Simulator, time_ns: int, *, with_paths: bool) -> Any:
+def scene_update(sim: Simulator, time_ns: int) -> Any:
     """The world as Foxglove scene entities in ``map``: workspace edge, obstacles, robots, and for each
     robot with a route its mapped stroke, waypoints, original (grey) and modified (orange) paths."""
     import foxglove.messages as fm
@@ -384,7 +384,7 @@ def scene_update(sim: Simulator, time_ns: int, *, with_paths: bool) -> Any:
         lines = []
         spheres = []
         plan = sim.plans.get(rid)
-        if with_paths and plan is not None:
+        if plan is not None:
             lines.append(line(plan.mapped_stroke_m, (0.3, 0.3, 0.9, 0.5), 0.02))
             lines.append(line(curve(plan.segments_m), _GREY, 0.03))
             spheres = [

@@ -18,7 +18,6 @@ Configuration for more than names (TOML, ``--ros2-config FILE``)::
 import math
 import time
 import tomllib
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path as FilePath
 from typing import Any
@@ -115,7 +114,6 @@ class Ros2Fleet:
 
     robots: list[RobotConfig]
     node: Node = field(default_factory=Node.create)
-    log: Callable[[str], None] = print
 
     def __post_init__(self) -> None:
         self.links = {
