@@ -10,7 +10,7 @@ import numpy as np
 
 from baselines import PurePursuit, RegulatedPurePursuit
 from common import table
-from fingerdrive.bezier import evaluate
+from fingerdrive.bezier import sample
 from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, wheel_pd
 from fingerdrive.mapping import Workspace
 from fingerdrive.robot import RobotArrays, preset
@@ -25,9 +25,8 @@ DONE_RADIUS_M = 0.1
 DONE_SPEED_M_S = 0.05
 
 
-def dense_path(segments: np.ndarray, per_segment: int = 400) -> np.ndarray:
-    k = np.repeat(np.arange(segments.shape[0]), per_segment)
-    return evaluate(segments, k, np.tile(np.linspace(0.0, 1.0, per_segment), segments.shape[0]))
+def dense_path(segments: np.ndarray) -> np.ndarray:
+    return sample(segments, 400)
 
 
 def cross_track(xy: np.ndarray, path: np.ndarray) -> np.ndarray:

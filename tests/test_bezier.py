@@ -6,7 +6,15 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from fingerdrive.bezier import control_points, curvature, derivative, evaluate, power_coefficients
+from fingerdrive.bezier import (
+    control_points,
+    curvature,
+    derivative,
+    evaluate,
+    power_coefficients,
+    sample,
+    sample_parameters,
+)
 from fingerdrive.errors import ParameterError, PathError
 
 waypoint_sets = arrays(np.float64, st.tuples(st.integers(2, 12), st.just(2)), elements=st.floats(-20, 20))
@@ -103,3 +111,14 @@ def test_start_heading_opposite_the_route_loops_behind():
 def test_bad_input(w, kwargs, error):
     with pytest.raises(error):
         control_points(np.array(w, dtype=float), **kwargs)
+
+
+def test_sampling_runs_segment_after_segment_through_both_ends():
+    segs = control_points(np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 3.0], [5.0, 4.0]]), start_heading_rad=0.0)
+    k, t = sample_parameters(segs.shape[0], 5)
+    assert k.tolist() == [0] * 5 + [1] * 5 + [2] * 5
+    assert t[:5].tolist() == [0.0, 0.25, 0.5, 0.75, 1.0] and t.shape == (15,)
+    pts = sample(segs, 5)
+    np.testing.assert_array_equal(pts[::5], segs[:, 0])
+    np.testing.assert_array_equal(pts[4::5], segs[:, 3])
+    np.testing.assert_array_equal(pts, evaluate(segs, k, t))

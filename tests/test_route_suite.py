@@ -4,7 +4,7 @@ to its goal in the dynamic simulation, close to the planned path, within the whe
 import numpy as np
 import pytest
 
-from fingerdrive.bezier import evaluate
+from fingerdrive.bezier import sample
 from fingerdrive.mapping import Workspace
 from fingerdrive.robot import preset
 from fingerdrive.sim import Simulator
@@ -29,8 +29,7 @@ def test_every_route_of_the_suite_is_followed_to_its_goal():
         sim = Simulator(World(Workspace()), tracker_params=DYNAMIC_TRACKING)
         sim.add_robot("r", ROBOT, pose)
         sim.follow("r", plan)
-        k = np.repeat(np.arange(plan.segments_m.shape[0]), 200)
-        path = evaluate(plan.segments_m, k, np.tile(np.linspace(0, 1, 200), plan.segments_m.shape[0]))
+        path = sample(plan.segments_m, 200)
         worst_error = worst_wheel = 0.0
         for _ in range(int((plan.profile.duration_s * 2 + 10) / sim.dt_s)):
             sim.step()

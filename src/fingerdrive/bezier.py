@@ -28,6 +28,8 @@ __all__ = [
     "derivative",
     "evaluate",
     "power_coefficients",
+    "sample",
+    "sample_parameters",
     "second_derivative",
 ]
 
@@ -165,6 +167,19 @@ def _gather(segments: FloatArray, k: object, t: object) -> tuple[FloatArray, Flo
     kk = np.asarray(k, dtype=np.intp)
     tt = np.asarray(t, dtype=np.float64)[..., None]
     return segments[kk], tt
+
+
+def sample_parameters(n_segments: int, per_segment: int) -> tuple[NDArray[np.intp], FloatArray]:
+    """``(k, t)`` of ``per_segment`` evenly spaced parameters on each of ``n_segments`` segments, both
+    ends included, segment after segment: the grid paths are drawn and sent on."""
+    k = np.repeat(np.arange(n_segments), per_segment)
+    t: FloatArray = np.tile(np.linspace(0.0, 1.0, per_segment), n_segments)
+    return k, t
+
+
+def sample(segments: FloatArray, per_segment: int) -> FloatArray:
+    """The path ``(K, 4, 2)`` as ``(K * per_segment, 2)`` points on :func:`sample_parameters`' grid."""
+    return evaluate(segments, *sample_parameters(segments.shape[0], per_segment))
 
 
 def evaluate(segments: FloatArray, k: object, t: object) -> FloatArray:

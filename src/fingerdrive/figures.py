@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .bezier import evaluate
+from .bezier import sample
 from .mapping import Mapping, Workspace
 from .scenario import load_scenario
 from .sim import Simulator
@@ -78,11 +78,8 @@ def run_scenario(name: str) -> tuple[Simulator, Trace]:
     return sim, trace
 
 
-def _curve(segments: np.ndarray, per_segment: int = 40) -> np.ndarray:
-    t = np.linspace(0.0, 1.0, per_segment)
-    k = np.repeat(np.arange(segments.shape[0]), per_segment)
-    out: np.ndarray = evaluate(segments, k, np.tile(t, segments.shape[0]))
-    return out
+def _curve(segments: np.ndarray) -> np.ndarray:
+    return sample(segments, 40)
 
 
 def _world(ax: object, sim: Simulator) -> None:

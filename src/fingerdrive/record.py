@@ -130,8 +130,7 @@ class Recorder:
     ) -> None:
         from mcap.writer import Writer
 
-        self.path = Path(path)
-        self._file: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed by close())
+        self._file: BinaryIO = open(path, "wb")  # noqa: SIM115 (closed by close())
         self._writer = Writer(self._file)
         self._writer.start(profile="", library=f"fingerdrive {__version__}")
         meta = {"record_version": RECORD_VERSION, "fingerdrive_version": __version__, **(metadata or {})}
@@ -147,7 +146,6 @@ class Recorder:
         self._last_flush = time.monotonic()
         self._paths_dirty = True
         self.closed = False
-        self.messages = 0
         self._events_seen = 0
 
     # ---- writing ----
@@ -176,14 +174,12 @@ class Recorder:
         self._writer.add_message(
             self._channel(topic, schema), t, json.dumps(doc, allow_nan=False).encode(), t
         )
-        self.messages += 1
 
     def write_foxglove(self, topic: str, message: Any) -> None:
         t = self._now_ns()
         self._writer.add_message(
             self._channel(topic, "foxglove." + type(message).__name__), t, message.encode(), t
         )
-        self.messages += 1
 
     def maybe_flush(self) -> None:
         now = time.monotonic()
@@ -305,7 +301,7 @@ def scene_update(sim: Simulator, time_ns: int) -> Any:
     robot with a route its mapped stroke, waypoints, original (grey) and modified (orange) paths."""
     import foxglove.messages as fm
 
-    from .bezier import evaluate
+    from .bezier import sample
 
     stamp = fm.Timestamp(sec=time_ns // 1_000_000_000, nsec=time_ns % 1_000_000_000)
 
@@ -332,9 +328,7 @@ def scene_update(sim: Simulator, time_ns: int) -> Any:
         )
 
     def curve(segments: np.ndarray) -> np.ndarray:
-        n = 16
-        k = np.repeat(np.arange(segments.shape[0]), n)
-        return evaluate(segments, k, np.tile(np.linspace(0.0, 1.0, n), segments.shape[0]))
+        return sample(segments, 16)
 
     def cylinder(
         x: float, y: float, r: float, c: tuple[float, float, float, float], height: float = 0.5

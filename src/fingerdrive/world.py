@@ -23,7 +23,17 @@ from .mapping import Workspace
 #: Directions in which an occupancy grid reports its nearest obstacle (see :meth:`OccupancyGrid.nearest`).
 SECTORS = 8
 
-__all__ = ["SECTORS", "Circle", "MovingObstacle", "OccupancyGrid", "Polygon", "World", "load_map", "read_pgm"]
+__all__ = [
+    "SECTORS",
+    "Circle",
+    "MovingObstacle",
+    "OccupancyGrid",
+    "Polygon",
+    "World",
+    "disc_surfaces",
+    "load_map",
+    "read_pgm",
+]
 
 
 @dataclass(frozen=True)
@@ -110,6 +120,18 @@ class MovingObstacle:
             i = (i + 1) % legs.size
         direction = (loop[i + 1] - loop[i]) / legs[i]
         return loop[i] + direction * (s - ends[i]), direction * speed
+
+
+def disc_surfaces(
+    points_m: FloatArray, centres_m: FloatArray, radii_m: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """For each point ``(N, 2)``, the nearest surface point ``(N, M, 2)`` of each disc and the signed
+    distance to it ``(N, M)``, m; ``centres_m`` ``(N or 1, M, 2)`` and ``radii_m`` ``(N or 1, M)``."""
+    d = points_m[:, None, :] - centres_m
+    norm = np.hypot(d[..., 0], d[..., 1])
+    unit = np.where((norm > 0)[..., None], d / np.where(norm > 0, norm, 1.0)[..., None], [1.0, 0.0])
+    surface: FloatArray = centres_m + unit * radii_m[..., None]
+    return surface, norm - radii_m
 
 
 def read_pgm(path: Path) -> NDArray[np.uint16]:
@@ -459,11 +481,9 @@ class World:
         cols_s: list[FloatArray] = []
         cols_d: list[FloatArray] = []
         if self.circles:
-            d = points_m[:, None, :] - self._c_center[None]
-            norm = np.hypot(d[..., 0], d[..., 1])
-            unit = np.where((norm > 0)[..., None], d / np.where(norm > 0, norm, 1.0)[..., None], [1.0, 0.0])
-            cols_s.append(self._c_center[None] + unit * self._c_radius[None, :, None])
-            cols_d.append(norm - self._c_radius[None])
+            s, d = disc_surfaces(points_m, self._c_center[None], self._c_radius[None])
+            cols_s.append(s)
+            cols_d.append(d)
         if self.polygons:
             s, d = self._polygon_surfaces(points_m)
             cols_s.append(s)

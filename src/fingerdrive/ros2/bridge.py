@@ -30,7 +30,7 @@ from ..plan import Plan
 from ..robot import RobotParams, preset
 from ..scenario import Scenario
 from ..sim import Simulator, StepResult
-from ..tracker import DYNAMIC_TRACKING
+from ..tracker import DYNAMIC_TRACKING, Status
 from .convert import path_from_poses
 from .dds import Node
 from .link import RobotLink
@@ -168,7 +168,7 @@ class Ros2Fleet:
             pose = link.pose_in_map()
             if pose is not None and link.odom is not None:
                 sim.measured(rid, pose, link.odom.speed_m_s, link.odom.yaw_rate_rad_s)
-            scan = link.take_scan()
+            scan = link.take_scan(now)
             if scan is not None:
                 sim.sensed(rid, *scan)
 
@@ -182,11 +182,12 @@ class Ros2Fleet:
             if link.odom_watchdog.expired(now):
                 link.stop()
                 continue
-            vr, vl = float(result.v_right_ref_m_s[i]), float(result.v_left_ref_m_s[i])
-            link.command(0.5 * (vr + vl), (vr - vl) / sim.robot_params[i].track_m)
+            link.command_wheels(
+                float(result.v_right_ref_m_s[i]), float(result.v_left_ref_m_s[i]), sim.robot_params[i].track_m
+            )
         if self.ticks % _PATHS_EVERY_TICKS == 0:
             for i, rid in enumerate(sim.ids):
-                if int(sim.tracker.status[i]) in (1, 2):
+                if int(sim.tracker.status[i]) in (Status.FOLLOWING, Status.AVOIDING):
                     k = int(sim.tracker.n_segments[i])
                     self.links[rid].publish_paths(sim.tracker.segments[i, :k], None)
 

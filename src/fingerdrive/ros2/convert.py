@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._check import FloatArray
-from ..bezier import derivative, evaluate
+from ..bezier import derivative, evaluate, sample_parameters
 from ..errors import FormatError
 from .msgs import (
     Header,
@@ -161,9 +161,7 @@ def path_from_poses(
 
 def path_from_segments(segments_m: FloatArray, time_s: float, *, points_per_segment: int = 16) -> Path:
     """A piecewise cubic Bezier path ``(K, 4, 2)`` sampled for RViz, each pose along the tangent."""
-    k = segments_m.shape[0]
-    t = np.tile(np.linspace(0.0, 1.0, points_per_segment), k)
-    idx = np.repeat(np.arange(k), points_per_segment)
+    idx, t = sample_parameters(segments_m.shape[0], points_per_segment)
     d = derivative(segments_m, idx, t)
     return path_from_poses(evaluate(segments_m, idx, t), np.arctan2(d[:, 1], d[:, 0]), time_s)
 

@@ -54,7 +54,6 @@ class Follower:
     def __post_init__(self) -> None:
         self.link = RobotLink(self.node, self.namespace, self.odom_in_map, route_reader=True)
         self.sim = Simulator(self.world, mode="external", tracker_params=self.tracker, planning=self.planning)
-        self.commands = 0
         self._last_paths = -math.inf
 
     @property
@@ -116,15 +115,15 @@ class Follower:
             return
         self.sim.measured(self.namespace, pose, odom.speed_m_s, odom.yaw_rate_rad_s)
         if self.use_scan:
-            scan = link.take_scan()
+            scan = link.take_scan(now)
             if scan is not None:
                 self.sim.sensed(self.namespace, *scan)
         result = self.sim.step()
         if self.on_step is not None:
             self.on_step(self.sim, result)
-        vr, vl = float(result.v_right_ref_m_s[0]), float(result.v_left_ref_m_s[0])
-        link.command(0.5 * (vr + vl), (vr - vl) / self.robot.track_m)
-        self.commands += 1
+        link.command_wheels(
+            float(result.v_right_ref_m_s[0]), float(result.v_left_ref_m_s[0]), self.robot.track_m
+        )
         for e in result.events:
             self._note(f"{e.kind} at {e.time_s:.2f} s")
         if self.following and now - self._last_paths >= _PATHS_EVERY_S:

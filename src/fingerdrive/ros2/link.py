@@ -59,7 +59,6 @@ class RobotLink:
     odom_watchdog: Watchdog = field(default_factory=lambda: Watchdog(ODOM_TIMEOUT_S))
     scan_watchdog: Watchdog = field(default_factory=lambda: Watchdog(ODOM_TIMEOUT_S))
     scanner_offset_m: float = 0.0
-    bad_messages: int = 0
     new_scan: bool = False
     scan_discs: tuple[FloatArray, FloatArray] = field(default_factory=lambda: (np.zeros((0, 2)), np.zeros(0)))
 
@@ -74,8 +73,8 @@ class RobotLink:
         self._route = self.node.reader(ns, "route", Path, ROUTE_QOS) if self.route_reader else None
 
     def poll(self, now_s: float) -> bool:
-        """Take what arrived; True if a new odometry reading came. A malformed reading is counted and
-        dropped (the watchdog then sees no fresh odometry)."""
+        """Take what arrived; True if a new odometry reading came. A malformed reading is dropped (the
+        watchdog then sees no fresh odometry)."""
         fresh = False
         for sample in self._odom.take(16):
             if not sample.sample_info.valid_data:
@@ -83,7 +82,6 @@ class RobotLink:
             try:
                 self.odom = odom_sample(sample)
             except FormatError:
-                self.bad_messages += 1
                 continue
             fresh = True
         if fresh:
@@ -109,19 +107,24 @@ class RobotLink:
         d = self.scanner_offset_m
         return x + d * math.cos(h), y + d * math.sin(h), h
 
-    def take_scan(self) -> tuple[FloatArray, FloatArray] | None:
+    def take_scan(self, now_s: float) -> tuple[FloatArray, FloatArray] | None:
         """The obstacles of a scan that arrived since the last call (centres, radii in ``map``);
         none at all once scans have stopped for 0.5 s; None if nothing changed."""
         if self.new_scan:
             self.new_scan = False
             return self.scan_discs
-        if self.scan is not None and self.scan_watchdog.expired(time.monotonic()):
+        if self.scan is not None and self.scan_watchdog.expired(now_s):
             self.scan = None
             return np.zeros((0, 2)), np.zeros(0)
         return None
 
     def command(self, speed_m_s: float, yaw_rate_rad_s: float) -> None:
         self.cmd_vel.write(twist(speed_m_s, yaw_rate_rad_s))
+
+    def command_wheels(self, v_right_m_s: float, v_left_m_s: float, track_m: float) -> None:
+        """``cmd_vel`` for the tracker's reference wheel speeds (the inverse of
+        ``convert.wheel_speeds``)."""
+        self.command(0.5 * (v_right_m_s + v_left_m_s), (v_right_m_s - v_left_m_s) / track_m)
 
     def stop(self) -> None:
         self.command(0.0, 0.0)

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from ..bezier import evaluate
+from ..bezier import sample, sample_parameters
 from ..errors import FingerdriveError
 from ..mapping import Mapping, Workspace
 from ..plan import Plan, PlanParams, plan_route
@@ -43,10 +43,7 @@ UNDO_DEPTH = 20
 
 
 def _polyline(segments: np.ndarray) -> list[list[float]]:
-    t = np.linspace(0.0, 1.0, _PATH_POINTS)
-    k = np.repeat(np.arange(segments.shape[0]), _PATH_POINTS)
-    pts = evaluate(segments, k, np.tile(t, segments.shape[0]))
-    out: list[list[float]] = np.round(pts, 4).tolist()
+    out: list[list[float]] = np.round(sample(segments, _PATH_POINTS), 4).tolist()
     return out
 
 
@@ -254,13 +251,9 @@ class Session:
         path = _polyline(plan.segments_m)
         prof = plan.profile
         # The planned speed at each drawn point, for colouring: nearest profile sample by segment and t.
-        k = np.repeat(np.arange(plan.segments_m.shape[0]), _PATH_POINTS)
+        k, t = sample_parameters(plan.segments_m.shape[0], _PATH_POINTS)
         key = prof.segment + prof.t
-        idx = np.clip(
-            np.searchsorted(key, k + np.tile(np.linspace(0, 1, _PATH_POINTS), plan.segments_m.shape[0])),
-            0,
-            len(key) - 1,
-        )
+        idx = np.clip(np.searchsorted(key, k + t), 0, len(key) - 1)
         return {
             "waypoints_m": np.round(plan.waypoints_m, 4).tolist(),
             "path_m": path,
