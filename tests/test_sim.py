@@ -387,3 +387,18 @@ def test_the_compiled_tick_runs_beside_busy_threads_without_corrupting_the_heap(
 
     r = subprocess.run([sys.executable, "-c", STRESS], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stderr[-2000:])
+
+
+def test_sensed_discs_follow_robots_being_added_and_removed():
+    sim = _external_pair()
+    sim.sensed("a", np.array([[4.0, 5.0]]), np.array([0.3]))
+    sim.step()
+    sim.add_robot("c", preset("pioneer-2dxe"), (2.0, 8.0, 0.0))  # the compiled tick checks the table's size
+    sim.step()
+    sim.sensed("c", np.array([[3.0, 8.0], [3.5, 8.5]]), np.array([0.2, 0.2]))
+    table, start = sim._sensed_table()
+    assert start.tolist() == [0, 1, 1, 3] and table.shape == (3, 3)
+    sim.remove_robot("a")
+    sim.step()
+    table, start = sim._sensed_table()
+    assert start.tolist() == [0, 0, 2] and table.shape == (2, 3)

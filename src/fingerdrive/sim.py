@@ -30,7 +30,7 @@ from .motor_schemas import SchemaParams
 from .plan import Plan, PlanParams, plan_route
 from .robot import RobotArrays, RobotParams
 from .tracker import Status, Tracker, TrackerParams
-from .world import Circle, MovingObstacle, World
+from .world import Circle, MovingObstacle, World, disc_surfaces
 
 __all__ = ["Event", "Input", "Mode", "RealtimeStats", "Simulator", "pace", "run_realtime"]
 
@@ -137,6 +137,8 @@ class Simulator:
         self._robot_matrix = self.robots.matrix()
         self._params: FloatArray | None = None
         self._sensed: dict[str, tuple[FloatArray, FloatArray]] = {}
+        # Built once per change of the sensed discs or of the robots, not every tick.
+        self._sensed_rows: tuple[FloatArray, NDArray[np.int64]] | None = None
         self.input_listeners: list[Callable[[Input], None]] = []
 
     @property
@@ -200,6 +202,7 @@ class Simulator:
         self.prev_rate_error = np.vstack([self.prev_rate_error, np.zeros((1, 2))])
         self._touching = np.vstack([self._touching, np.zeros((1, 4), dtype=bool)])
         self._robot_matrix = self.robots.matrix()
+        self._sensed_rows = None
         return self.n - 1
 
     def remove_robot(self, robot_id: str) -> None:
@@ -211,6 +214,7 @@ class Simulator:
         del self._base_params[i]
         self.plans.pop(robot_id, None)
         self._sensed.pop(robot_id, None)
+        self._sensed_rows = None
         self.robots = RobotArrays.stack(self.robot_params)
         self.plant.select(keep)
         self.tracker.remove(keep)
@@ -269,6 +273,7 @@ class Simulator:
         if r.shape[0] != c.shape[0] or not (np.isfinite(r).all() and (r > 0).all()):
             raise ParameterError(f"radii_m must be {c.shape[0]} positive numbers, one per centre")
         self._sensed[robot_id] = (c, r)
+        self._sensed_rows = None
 
     def drive(self, robot_id: str, route_m: object, *, tolerance_m: float | None = None) -> Plan:
         """Plan ``route_m`` (``(N, 2)`` workspace points as drawn) from the robot's pose and start it.
@@ -461,12 +466,10 @@ class Simulator:
         for i in range(n):
             k = start[i + 1] - start[i]
             c[i, :k], r[i, :k] = table[start[i] : start[i + 1], :2], table[start[i] : start[i + 1], 2]
-        d = seen[:, None, :] - c
-        norm = np.hypot(d[..., 0], d[..., 1])
-        unit = np.where((norm > 0)[..., None], d / np.where(norm > 0, norm, 1.0)[..., None], [1.0, 0.0])
+        disc_s, disc_d = disc_surfaces(seen, c, r)
         return (
-            np.concatenate([surface, c + unit * r[..., None]], axis=1),
-            np.concatenate([dist, norm - r], axis=1),
+            np.concatenate([surface, disc_s], axis=1),
+            np.concatenate([dist, disc_d], axis=1),
             np.concatenate([influence, np.full(m, self.schemas.influence_m)]),
             np.concatenate([swirl, np.ones(m, dtype=bool)]),
         )
@@ -474,12 +477,15 @@ class Simulator:
     def _sensed_table(self) -> tuple[FloatArray, NDArray[np.int64]]:
         """The sensed discs of all robots as one ``(S, 3)`` table, robot ``i``'s at rows
         ``start[i]:start[i + 1]``."""
+        if self._sensed_rows is not None:
+            return self._sensed_rows
         parts = [self._sensed.get(rid) for rid in self.ids]
         counts = np.array([0 if p is None else len(p[1]) for p in parts], dtype=np.int64)
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         rows = [np.column_stack([c, r]) for c, r in (p for p in parts if p is not None)]
         table = np.ascontiguousarray(np.vstack(rows)) if rows else np.zeros((0, 3))
-        return table, start
+        self._sensed_rows = (table, start)
+        return self._sensed_rows
 
     def _params_vector(self) -> FloatArray:
         if self._params is None:
