@@ -9,10 +9,9 @@ import math
 import numpy as np
 
 from common import table
-from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, wheel_pd
 from fingerdrive.mapping import Workspace
 from fingerdrive.plan import Plan, plan_route
-from fingerdrive.robot import RobotArrays, preset
+from fingerdrive.robot import preset
 from fingerdrive.sim import Simulator
 from fingerdrive.tracker import DYNAMIC_TRACKING, Status
 from fingerdrive.world import Circle, MovingObstacle, World
@@ -24,6 +23,7 @@ KINDS = ("crossing", "head-on", "overtaking", "static block")
 STOP_GAP_M = 0.6  # stop-and-wait: halt while an obstacle ahead is closer than this (surface to surface)
 DT = 0.005
 TIMEOUT_S = 30.0
+_HALT_M_S = 1e-6  # stop-and-wait's halt: the wheel-speed limit while an obstacle is close ahead
 
 
 def obstacle(kind: str, rng: np.random.Generator) -> tuple[list[Circle], list[MovingObstacle]]:
@@ -71,38 +71,34 @@ def run_ours(world: World, route: Plan) -> tuple[float, float]:
 
 
 def run_stop_and_wait(world: World, route: Plan) -> tuple[float, float]:
-    # The follower sees an empty world; the gate sees the real one.
-    tracker = Simulator(World(world.workspace), mode="external", tracker_params=DYNAMIC_TRACKING)
-    tracker.add_robot("r", ROBOT, START)
-    tracker.follow("r", route)
-    plant = PlantState.at_rest([START])
-    robots = RobotArrays.stack([ROBOT])
-    ref_angle, prev_err = np.zeros((1, 2)), np.zeros((1, 2))
-    ctl = ControllerParams()
+    # The follower drives in an empty world (blind to obstacles, and nothing to touch); the gate sees the
+    # real one and halts the robot by capping its wheel speeds near zero (the PD then brakes at its
+    # torque bound).
+    sim = Simulator(World(world.workspace), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("r", ROBOT, START)
+    sim.follow("r", route)
     closest = math.inf
-    for i in range(int(TIMEOUT_S / DT)):
-        t = i * DT
-        pose = (float(plant.x_m[0]), float(plant.y_m[0]), float(plant.heading_rad[0]))
-        xy = np.array(pose[:2])
-        tracker.measured("r", pose, float(plant.speed_m_s[0]), float(plant.yaw_rate_rad_s[0]))
-        result = tracker.step()
-        vr, vl = result.v_right_ref_m_s, result.v_left_ref_m_s
+    halted = False
+    for _ in range(int(TIMEOUT_S / DT)):
+        t = sim.time_s
+        xy = np.array([sim.plant.x_m[0], sim.plant.y_m[0]])
+        heading = float(sim.plant.heading_rad[0])
         g = gaps(world, xy, t)
         centres = [np.array(c.center_m) for c in world.circles] + list(world.moving_state(t)[0])
-        ahead = [float(np.dot(c - xy, [math.cos(pose[2]), math.sin(pose[2])])) > 0 for c in centres]
-        if any(gap < STOP_GAP_M and front for gap, front in zip(g, ahead, strict=True)):
-            vr, vl = np.zeros(1), np.zeros(1)
-        tau_r, tau_l = wheel_pd(plant, robots, ctl, ref_angle, prev_err, vr, vl, DT)
-        dynamic_step(plant, tau_r, tau_l, DT, robots, ctl)
-        closest = min(
-            closest, float(gaps(world, np.array([plant.x_m[0], plant.y_m[0]]), t + DT).min(initial=math.inf))
-        )
-        if tracker.tracker.status[0] == Status.GOAL_REACHED:
-            return t + DT, closest
+        ahead = [float(np.dot(c - xy, [math.cos(heading), math.sin(heading)])) > 0 for c in centres]
+        halt = any(gap < STOP_GAP_M and front for gap, front in zip(g, ahead, strict=True))
+        if halt != halted:
+            sim.set_speed_limit("r", _HALT_M_S if halt else ROBOT.max_wheel_speed_m_s)
+            halted = halt
+        sim.step()
+        xy = np.array([sim.plant.x_m[0], sim.plant.y_m[0]])
+        closest = min(closest, float(gaps(world, xy, sim.time_s).min(initial=math.inf)))
+        if sim.tracker.status[0] == Status.GOAL_REACHED:
+            return sim.time_s, closest
     return math.nan, closest
 
 
-def run(seeds: int = 12) -> str:
+def run(seeds: int = 60) -> str:
     route = plan()
     free, _ = run_ours(World(Workspace()), route)
     free_wait, _ = run_stop_and_wait(World(Workspace()), route)

@@ -16,7 +16,7 @@ import websockets
 
 from common import table
 from fingerdrive.scenario import load_scenario
-from fingerdrive.server.app import Server, Tokens, create_app
+from fingerdrive.server.app import Server, Tokens, uvicorn_config
 from fingerdrive.server.session import Session
 
 
@@ -29,7 +29,7 @@ def _port() -> int:
 def _start() -> tuple[Server, uvicorn.Server, int]:
     server = Server(Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"))
     port = _port()
-    uv = uvicorn.Server(uvicorn.Config(create_app(server), host="127.0.0.1", port=port, log_level="warning"))
+    uv = uvicorn.Server(uvicorn_config(server, "127.0.0.1", port))
     threading.Thread(target=uv.run, daemon=True).start()
     while not uv.started:
         time.sleep(0.02)

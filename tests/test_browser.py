@@ -22,7 +22,7 @@ import uvicorn  # noqa: E402
 from playwright.sync_api import sync_playwright  # noqa: E402
 
 from fingerdrive.scenario import load_scenario  # noqa: E402
-from fingerdrive.server.app import Server, Tokens, create_app  # noqa: E402
+from fingerdrive.server.app import Server, Tokens, uvicorn_config  # noqa: E402
 from fingerdrive.server.session import Session  # noqa: E402
 from fingerdrive.tracker import Status  # noqa: E402
 
@@ -44,7 +44,7 @@ def live(request):
     session = Session(load_scenario(getattr(request, "param", "serve_default")))
     server = Server(session, Tokens(operator="op-token", viewer="view-token"))
     port = free_port()
-    uv = uvicorn.Server(uvicorn.Config(create_app(server), host="127.0.0.1", port=port, log_level="warning"))
+    uv = uvicorn.Server(uvicorn_config(server, "127.0.0.1", port))
     thread = threading.Thread(target=uv.run, daemon=True)
     thread.start()
     deadline = time.monotonic() + 10

@@ -1,8 +1,10 @@
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from fingerdrive.errors import ParameterError
-from fingerdrive.motor_schemas import SchemaParams, avoid, dodge
+from fingerdrive.motor_schemas import SchemaParams, avoid, dodge, yield_speed
 
 P = SchemaParams()
 
@@ -94,6 +96,19 @@ def test_head_on_dodge_picks_the_side_of_the_path():
     assert vec[0, 1] < 0
 
 
+def test_the_dodge_fades_out_beyond_the_zone_instead_of_ending_at_its_edge():
+    # Closest approach 1 s ahead at lateral offsets around the zone (0.22 + 0.3 + 0.1 = 0.62 m).
+    def magnitude(offset, params=P):
+        vec, _ = dodge_one((1.0, offset), (-0.0, 0.0), robot_velocity=(1.0, 0.0), params=params)
+        return float(np.hypot(*vec[0]))
+
+    full = 1.5 * (2.0 - 1.0) / (2.0 - 0.3)
+    assert magnitude(0.6) == pytest.approx(full)
+    assert magnitude(0.62 + 0.15) == pytest.approx(full / 2)
+    assert magnitude(0.62 + 0.31) == 0.0
+    assert magnitude(0.63, SchemaParams(dodge_taper_m=0.0)) == 0.0  # spec §7.4: the zone's edge
+
+
 def test_repel_zone_mode_pushes_away_from_the_predicted_zone():
     vec, soonest = dodge_one((1.0, -1.0), (0.0, 1.0), params=SchemaParams(dodge_mode="repel_zone"))
     assert np.isfinite(soonest[0]) and vec[0, 0] < 0
@@ -117,3 +132,62 @@ def test_bad_schema_parameters_are_refused(changes, field):
 def test_default_margin_is_the_robot_radius_plus_a_decimetre():
     assert P.margin_for(0.22).tolist() == pytest.approx(0.32)
     assert SchemaParams(safety_margin_m=0.5).margin_for(np.array([0.22, 0.3])).tolist() == [0.5, 0.5]
+
+
+def yield_one(obstacle, velocity, *, heading=(1.0, 0.0), vmax=1.6, params=P):
+    limit, yielded = yield_speed(
+        np.zeros((1, 2)),
+        np.array([heading], dtype=float),
+        np.array([0.22]),
+        np.array([[obstacle]], dtype=float),
+        np.array([[velocity]], dtype=float),
+        np.array([[0.3]]),
+        np.array([vmax]),
+        params,
+    )
+    return float(limit[0]), bool(yielded[0, 0])
+
+
+def closest_within_horizon(speed, obstacle, velocity, horizon_s=2.0):
+    t = np.linspace(0.0, horizon_s, 20001)[:, None]
+    gap = np.asarray(obstacle) + np.asarray(velocity) * t - np.array([speed, 0.0]) * t
+    return float(np.hypot(*gap.T).min())
+
+
+@given(
+    x=st.floats(0.8, 2.8),
+    side=st.sampled_from([-1.0, 1.0]),
+    lateral_m=st.floats(0.7, 2.5),
+    speed_m_s=st.floats(0.2, 1.5),
+    slant=st.floats(-0.5, 0.5),
+)
+def test_a_yielding_robot_lets_the_crossing_obstacle_pass_clear_of_the_zone(
+    x, side, lateral_m, speed_m_s, slant
+):
+    """Yielding means: at V_max the zone would be entered within the horizon, at the yield speed not,
+    and no faster speed below V_max stays clear (the largest safe speed, to bisection accuracy)."""
+    obstacle = (x, side * lateral_m)
+    velocity = (slant * speed_m_s, -side * speed_m_s)
+    limit, yielded = yield_one(obstacle, velocity)
+    zone = 0.22 + 0.3 + 0.1
+    if not yielded:
+        assert limit == np.inf
+        return
+    assert closest_within_horizon(1.6, obstacle, velocity) < zone
+    assert closest_within_horizon(limit, obstacle, velocity) >= zone - 1e-3
+    assert 0.01 <= limit < 1.6
+    faster = min(limit + 1e-3, 1.6)
+    assert limit == 0.01 or closest_within_horizon(faster, obstacle, velocity) < zone + 1e-3
+
+
+def test_only_obstacles_crossing_the_line_of_travel_are_yielded_to():
+    assert yield_one((2.0, 1.5), (0.0, -0.8))[1]  # from the left, timed to meet the robot
+    assert not yield_one((2.0, 1.5), (0.0, -0.8), params=SchemaParams(yield_to_crossing=True, horizon_s=0.5))[
+        1
+    ]
+    assert not yield_one((3.0, 0.1), (-0.6, 0.0))[1]  # head-on: no speed avoids it
+    assert not yield_one((1.0, 0.1), (0.3, 0.0))[1]  # overtaking: left to the dodge
+    assert not yield_one((1.5, 0.0), (0.0, 0.0))[1]  # standing still: avoided, not waited for
+    assert not yield_one((4.0, 3.2), (0.0, -1.6))[1]  # beyond the dodge range
+    assert not yield_one((0.5, 0.3), (0.0, -0.5))[1]  # already inside the zone: the schemas push out
+    assert not yield_one((1.0, 2.5), (0.0, -0.5))[1]  # passes ahead of a robot at full speed

@@ -297,3 +297,27 @@ def test_the_undo_history_is_bounded():
     for _ in range(UNDO_DEPTH + 15):
         session.start(session.plan_stroke(msg, session.snapshot()), msg)
     assert len(session.plans["r1"]) == UNDO_DEPTH
+
+
+def test_the_event_history_is_bounded_and_a_recording_still_gets_every_event(tmp_path):
+    from fingerdrive.protocol import decode
+    from fingerdrive.record import json_messages
+    from fingerdrive.server.session import EVENT_HISTORY
+
+    recorders = []
+
+    def factory(sim):
+        from fingerdrive.record import Recorder
+
+        recorders.append(Recorder(tmp_path / "run.mcap", metadata={}).attach(sim))
+        return recorders[-1]
+
+    session = Session(load_scenario("serve_default"), recorder_factory=factory)
+    msg = decode(json.dumps(stroke(robots=["r1"])))
+    for _ in range(EVENT_HISTORY + 50):  # each start is a "route" event
+        session.start(session.plan_stroke(msg, session.snapshot()), msg)
+        session.step()
+    session.close()
+    assert len(session.sim.events) == EVENT_HISTORY
+    recorded = [m for m in json_messages(tmp_path / "run.mcap", "/fingerdrive/event") if m["kind"] == "route"]
+    assert len(recorded) == EVENT_HISTORY + 50

@@ -5,12 +5,14 @@ import pytest
 
 from fingerdrive.errors import ParameterError
 from fingerdrive.mapping import Workspace
+from fingerdrive.motor_schemas import SchemaParams
+from fingerdrive.plan import plan_route
 from fingerdrive.profile import circumradius
 from fingerdrive.robot import preset
 from fingerdrive.scenario import builtin_names, load_scenario
 from fingerdrive.sim import Simulator, run_realtime
 from fingerdrive.trace import Trace
-from fingerdrive.tracker import Status, TrackerParams
+from fingerdrive.tracker import DYNAMIC_TRACKING, Status, TrackerParams
 from fingerdrive.world import Circle, MovingObstacle, World
 
 
@@ -402,3 +404,58 @@ def test_sensed_discs_follow_robots_being_added_and_removed():
     sim.step()
     table, start = sim._sensed_table()
     assert start.tolist() == [0, 0, 2] and table.shape == (2, 3)
+
+
+# bench/bench_obstacles.py encounters that ended in a collision before robots yielded to crossing
+# obstacles and stopped braking for discs coming at them (crossing seed 1; head-on seeds 15 of 60).
+ENCOUNTERS = {
+    "crossing": MovingObstacle(
+        0.3, start_m=(10.169379498575628, 9.0), velocity_m_s=(0.0, -0.7448693956390671)
+    ),
+    "head-on": MovingObstacle(
+        0.3, start_m=(13.5, 5.052929183192863), velocity_m_s=(-0.7774581207035638, 0.0)
+    ),
+}
+
+
+def _encounter(kind: str, engine: str = "compiled", schemas: SchemaParams | None = None, ticks: int = 6000):
+    sim = Simulator(
+        World(Workspace(), moving=[ENCOUNTERS[kind]]),
+        tracker_params=DYNAMIC_TRACKING,
+        schemas=schemas or SchemaParams(),
+        engine=engine,
+    )
+    robot = preset("pioneer-2dxe")
+    sim.add_robot("r", robot, (2.0, 5.0, 0.0))
+    route = np.array([[2.0, 5.0], [7.5, 5.0], [13.0, 5.0]])
+    sim.follow("r", plan_route(route, robot, tolerance_m=0.01, start_pose=(2.0, 5.0, 0.0), extract=False))
+    closest = np.inf
+    poses = []
+    for _ in range(ticks):
+        sim.step()
+        closest = min(closest, float(sim.clearances()[0, 3]))
+        poses.append((sim.plant.x_m[0], sim.plant.y_m[0]))
+        if sim.tracker.status[0] >= Status.BLOCKED:
+            break
+    return Status(int(sim.tracker.status[0])), closest, np.array(poses)
+
+
+@pytest.mark.parametrize("kind", ENCOUNTERS)
+def test_moving_obstacles_that_once_hit_the_robot_are_let_past_or_dodged(kind):
+    status, closest, _ = _encounter(kind)
+    assert status == Status.GOAL_REACHED
+    assert closest >= 0.09  # the dodge margin (0.1 m), to within the PD's lag
+
+
+def test_without_the_yield_the_crossing_encounter_is_a_collision():
+    """The encounter is a real test: with the paper's schemas alone, the disc's repulsion turns the robot
+    into the disc's own lane and it is run into."""
+    _, closest, _ = _encounter("crossing", schemas=SchemaParams(yield_to_crossing=False, dodge_taper_m=0.0))
+    assert closest < 0.0
+
+
+def test_the_compiled_tick_reproduces_the_reference_while_yielding_and_dodging():
+    # 1,300 ticks: through the yield to the crossing disc and the repulsion as it passes.
+    _, _, compiled = _encounter("crossing", ticks=1300)
+    _, _, reference = _encounter("crossing", engine="numpy", ticks=1300)
+    np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)

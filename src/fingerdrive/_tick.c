@@ -23,7 +23,7 @@ enum {
     P_OBSTACLE_GAIN, P_INFLUENCE, P_SAFETY_MARGIN, P_SWIRL, P_WALL_INFLUENCE, P_MAP_INFLUENCE,
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
-    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_COUNT
+    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -32,7 +32,7 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "wall_influence_m", "map_influence_m", "dodge_gain", "dodge_range_m", "horizon_s", "min_time_s",
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
-    "wall_y1_m", "external", "pin_goal",
+    "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m",
 };
 /* The least Bernstein weight eq. (7) divides by when the goal is pinned (tracker._PIN_MIN_WEIGHT). */
 #define PIN_MIN_WEIGHT 0.05
@@ -51,6 +51,11 @@ enum { C_STATIC, C_STATIC_INDEX, C_WALL, C_MOVING, C_MOVING_INDEX, C_ROBOT, C_RO
 #define INSIDE_MARGIN_FACTOR 1e3
 #define HEAD_ON_M 0.05
 #define GOAL_CRAWL_M_S 0.05 /* tracker._GOAL_CRAWL_M_S */
+/* motor_schemas._CROSSING_SIN, _YIELD_FLOOR_M_S, _YIELD_BISECTIONS */
+#define CROSSING_SIN 0.5
+#define YIELD_FLOOR_M_S 0.01
+#define YIELD_BISECTIONS 24
+#define RELEASE_GIL_ROBOTS 64
 
 static const double GL_X[5] = {0.04691007703066802, 0.23076534494715845, 0.5, 0.7692346550528415,
                                0.9530899229693319};
@@ -302,6 +307,9 @@ static void avoid_one(Avoid *acc, const double *p, const double *surface, double
     }
 }
 
+/* Whether a disc at offset -(ax, ay) from the robot moves towards it: braking cannot keep clear of that. */
+static int approaching(double ax, double ay, const double *v_o) { return v_o[0] * ax + v_o[1] * ay > 0.0; }
+
 /* Dodge one moving disc (motor_schemas.dodge). Adds to (vx, vy); returns t* if active, else inf. */
 static double dodge_one(double *vx, double *vy, const double *p, const double *v_r, double r_r, const double *o,
                         const double *v_o, double r_o, const double *u_path, const double *par, double margin)
@@ -314,11 +322,13 @@ static double dodge_one(double *vx, double *vy, const double *p, const double *v
     double d_star = len2d(cx, cy);
     double zone = r_r + r_o + par[P_DODGE_MARGIN];
     double dist = len2d(rx, ry);
-    int active = dist <= par[P_DODGE_RANGE] && w2 > 1e-9 && t_star > 0 && t_star <= par[P_HORIZON] && d_star <= zone;
+    double taper = par[P_DODGE_TAPER];
+    int active = dist <= par[P_DODGE_RANGE] && w2 > 1e-9 && t_star > 0 && t_star <= par[P_HORIZON] && d_star <= zone + taper;
     if (!active)
         return INFINITY;
     double urgency = clamp((par[P_HORIZON] - t_star) / (par[P_HORIZON] - par[P_MIN_TIME]), 0.0, 1.0);
-    double mag = par[P_DODGE_GAIN] * (t_star < par[P_MIN_TIME] ? 1.0 : urgency);
+    double fade = d_star <= zone ? 1.0 : (zone + taper - d_star) / taper;
+    double mag = par[P_DODGE_GAIN] * (t_star < par[P_MIN_TIME] ? 1.0 : urgency) * fade;
     if (par[P_REPEL_ZONE] == 0.0) {
         double vo_norm = len2d(v_o[0], v_o[1]);
         double bx, by;
@@ -343,10 +353,44 @@ static double dodge_one(double *vx, double *vy, const double *p, const double *v
         double ux = an > 0 ? ax / an : 0.0, uy = an > 0 ? ay / an : 0.0;
         double sd = an - zone, S = par[P_INFLUENCE];
         double rep = sd > S ? 0.0 : (sd > margin ? (S - sd) / max2(S - margin, 1e-12) : INSIDE_MARGIN_FACTOR);
-        *vx += par[P_DODGE_GAIN] * rep * ux;
-        *vy += par[P_DODGE_GAIN] * rep * uy;
+        *vx += par[P_DODGE_GAIN] * rep * fade * ux;
+        *vy += par[P_DODGE_GAIN] * rep * fade * uy;
     }
     return t_star;
+}
+
+/* motor_schemas._in_velocity_obstacle: driving at v along h meets the zone within 1 / s0 seconds. */
+static int in_velocity_obstacle(double v, const double *h, double rx, double ry, const double *v_o, double a, double s0)
+{
+    double wx = v * h[0] - v_o[0], wy = v * h[1] - v_o[1];
+    double wr = wx * rx + wy * ry;
+    double s = max2(wr / a, s0);
+    return a * s * s - 2.0 * wr * s + (wx * wx + wy * wy) <= 0.0;
+}
+
+/* motor_schemas.yield_speed for one obstacle: the speed to yield at, or inf if it is not yielded to. */
+static double yield_one(const double *p, const double *h, double r_r, const double *o, const double *v_o, double r_o,
+                        double vmax, const double *par)
+{
+    double rx = o[0] - p[0], ry = o[1] - p[1];
+    double zone = r_r + r_o + par[P_DODGE_MARGIN];
+    double dist2 = rx * rx + ry * ry, a = dist2 - zone * zone;
+    double speed_o = len2d(v_o[0], v_o[1]);
+    if (!(a > 0) || dist2 > par[P_DODGE_RANGE] * par[P_DODGE_RANGE] || !(speed_o > 1e-6) ||
+        !(fabs(h[0] * v_o[1] - h[1] * v_o[0]) > CROSSING_SIN * speed_o))
+        return INFINITY;
+    double s0 = 1.0 / par[P_HORIZON];
+    if (!in_velocity_obstacle(vmax, h, rx, ry, v_o, a, s0) || in_velocity_obstacle(0.0, h, rx, ry, v_o, a, s0))
+        return INFINITY;
+    double lo = 0.0, hi = vmax;
+    for (int b = 0; b < YIELD_BISECTIONS; ++b) {
+        double mid = 0.5 * (lo + hi);
+        if (in_velocity_obstacle(mid, h, rx, ry, v_o, a, s0))
+            hi = mid;
+        else
+            lo = mid;
+    }
+    return max2(lo, YIELD_FLOOR_M_S);
 }
 
 /* ---- Neighbour grid over robot positions ---- */
@@ -664,7 +708,10 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         goto release;
     }
 
-    Py_BEGIN_ALLOW_THREADS
+    /* A thread that gives up the GIL waits up to the switch interval to get it back while another
+     * thread runs Python: for a small fleet that wait would be most of the tick, for a large one the
+     * other threads gain a core. */
+    PyThreadState *released = n >= RELEASE_GIL_ROBOTS ? PyEval_SaveThread() : NULL;
     double dt = par[P_DT];
     for (Py_ssize_t i = 0; i < n; ++i) {
         const double *rp = robots + i * R_COUNT;
@@ -733,12 +780,22 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                           object[m], heading, brake);
             double dvx = 0.0, dvy = 0.0, soonest = INFINITY;
             double vel[2] = {rvx[i], rvy[i]};
+            int yield = par[P_YIELD] != 0.0;
+            double yield_limit = INFINITY;
             for (Py_ssize_t q = 0; q < w.n_moving; ++q) {
                 const double *mo = w.moving + 5 * q;
+                if (yield) {
+                    /* What the robot yields to passes in front of it: neither dodged nor pushed away from. */
+                    double y = yield_one(p, heading, 0.5 * rp[R_BODY], mo, mo + 2, mo[4], rp[R_VMAX], par);
+                    if (isfinite(y)) {
+                        yield_limit = min2(yield_limit, y);
+                        continue;
+                    }
+                }
                 double ax = p[0] - mo[0], ay = p[1] - mo[1], dc = len2d(ax, ay);
                 double surface[2] = {mo[0] + (dc > 0 ? ax / dc : 0.0) * mo[4], mo[1] + (dc > 0 ? ay / dc : 0.0) * mo[4]};
                 avoid_one(&acc, p, surface, dc - mo[4], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
-                          1, heading, brake);
+                          1, heading, approaching(ax, ay, mo + 2) ? 0.0 : brake);
                 soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], mo, mo + 2, mo[4], up, par, margin));
             }
             /* What only this robot senses (its laser scan): static discs, avoided like the map's circles. */
@@ -756,11 +813,18 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                         if (jj == i || (int64_t)floor(rx[jj] / cell) != cx + ox || (int64_t)floor(ry[jj] / cell) != cy + oy)
                             continue;
                         double o_p[2] = {rx[jj], ry[jj]}, o_v[2] = {rvx[jj], rvy[jj]};
+                        if (yield) {
+                            double y = yield_one(p, heading, 0.5 * rp[R_BODY], o_p, o_v, rr[jj], rp[R_VMAX], par);
+                            if (isfinite(y)) {
+                                yield_limit = min2(yield_limit, y);
+                                continue;
+                            }
+                        }
                         double ax = p[0] - o_p[0], ay = p[1] - o_p[1], dc = len2d(ax, ay);
                         double surface[2] = {o_p[0] + (dc > 0 ? ax / dc : 0.0) * rr[jj],
                                              o_p[1] + (dc > 0 ? ay / dc : 0.0) * rr[jj]};
                         avoid_one(&acc, p, surface, dc - rr[jj], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN],
-                                  swirl ? up : NULL, 1, heading, brake);
+                                  swirl ? up : NULL, 1, heading, approaching(ax, ay, o_v) ? 0.0 : brake);
                         soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], o_p, o_v, rr[jj], up, par, margin));
                     }
             double cvx = par[P_PATH_GAIN] * up[0] + acc.vx + dvx, cvy = par[P_PATH_GAIN] * up[1] + acc.vy + dvy;
@@ -769,6 +833,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             double vmax = rp[R_VMAX], limit = vmax;
             if (brake > 0)
                 limit = clamp(acc.stop, min2(par[P_CREEP], vmax), vmax);
+            limit = min2(limit, yield_limit);
             /* 4. Eq. (8), eqs. (9)-(10), goal slow-down. */
             double theta = fmod(psi_d - pl.psi[i] + M_PI, 2.0 * M_PI);
             if (theta < 0)
@@ -791,14 +856,16 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             double to_goal = len2d(p[0] - goal[0], p[1] - goal[1]);
             int ended = at_end || (k == last && to_goal < par[P_GOAL_RADIUS]);
             int reached = ended && to_goal <= par[P_GOAL_TOLERANCE];
-            int avoiding = acc.strongest > 0 || isfinite(soonest);
+            int yielding = isfinite(yield_limit);
+            int avoiding = acc.strongest > 0 || isfinite(soonest) || yielding;
             iv[I_WINDOW_TICKS] += 1;
             int window_full = iv[I_WINDOW_TICKS] * dt >= par[P_BLOCKED_AFTER];
             const double *seg_end = ro + 8 * k + 6;
             double to_next = len2d(p[0] - seg_end[0], p[1] - seg_end[1]);
             double gained = k != iv[I_WINDOW_K] ? INFINITY : f[F_WINDOW_START] - to_next;
             int blocked = (ended && !reached) || (avoiding && window_full && gained < par[P_BLOCKED_PROGRESS]);
-            if (window_full) {
+            /* Waiting for a crossing obstacle to pass is not being blocked. */
+            if (window_full || yielding) {
                 f[F_WINDOW_START] = to_next;
                 iv[I_WINDOW_K] = k;
                 iv[I_WINDOW_TICKS] = 0;
@@ -872,7 +939,8 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                     }
                 }
     }
-    Py_END_ALLOW_THREADS
+    if (released != NULL)
+        PyEval_RestoreThread(released);
     grid_free(&g);
     PyMem_Free(work);
     PyMem_Free(object);

@@ -185,7 +185,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     try:
         import uvicorn
 
-        from .server.app import Server, create_app, describe
+        from .server.app import Server, describe, uvicorn_config
         from .server.session import Session, headline
     except ImportError as exc:
         raise FingerdriveError(
@@ -205,7 +205,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     if args.record is not None:
         factory = functools.partial(_recorder_for_session, args.record, scenario, source)
     session = Session(scenario, link, factory)
-    server = Server(session)
+    server = Server(session) if args.rt_priority is None else Server(session, rt_priority=args.rt_priority)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         logging.getLogger("fingerdrive.serve").warning(
@@ -216,7 +216,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     print(f"fingerdrive serve: {headline(session)}")
     print(f"  operator (can drive):  {urls['operator_url']}")
     print(f"  viewer (watch only):   {urls['viewer_url']}", flush=True)
-    uvicorn.run(create_app(server), host=args.host, port=args.port, log_level="warning", ws_max_size=300_000)
+    uvicorn.Server(uvicorn_config(server, args.host, args.port)).run()
     return 0
 
 
@@ -439,6 +439,12 @@ def _parser() -> argparse.ArgumentParser:
         "--ros2-config", metavar="TOML", help="ROS 2 robots with presets, odometry frames, trackers"
     )
     serve.add_argument("--record", metavar="RUN.mcap", help="record the session as MCAP (opens in Foxglove)")
+    serve.add_argument(
+        "--rt-priority",
+        type=int,
+        metavar="N",
+        help="SCHED_FIFO priority of the 200 Hz thread where the system allows it (default 10; 0: normal)",
+    )
     serve.add_argument(
         "--odom-wait-s",
         type=float,

@@ -18,16 +18,24 @@ from . import _check
 from ._check import FloatArray
 from .errors import ParameterError
 
-__all__ = ["DodgeMode", "SchemaParams", "avoid", "dodge"]
+__all__ = ["FAR_M", "DodgeMode", "SchemaParams", "avoid", "dodge", "yield_speed"]
 
 DodgeMode = Literal["sidestep", "repel_zone"]
 _DODGE_MODES: tuple[str, ...] = ("sidestep", "repel_zone")
 
+#: A position no schema reacts to, m: where a disc that is to be ignored is moved.
+FAR_M = 1e9
 # Arkin's "infinite" repulsion inside the safety margin, as a multiple of the gain (spec §7.3).
 _INSIDE_MARGIN_FACTOR = 1e3
 # Below this lateral offset from a moving obstacle's line of travel (m) the encounter is head-on and
 # the side is chosen from the path direction (spec §7.4).
 _HEAD_ON_M = 0.05
+# A moving obstacle is crossing the robot's line of travel when its velocity makes more than this
+# sine with the robot's heading (30 degrees); along the line (overtaking, head-on) yielding cannot help.
+_CROSSING_SIN = 0.5
+# The slowest a yielding robot is commanded, m/s (eq. 8 needs a positive V_max).
+_YIELD_FLOOR_M_S = 0.01
+_YIELD_BISECTIONS = 24
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,6 +62,15 @@ class SchemaParams:
         dodge_margin_m: ``m``: extra clearance added to the two radii for the collision zone, m.
         dodge_mode: ``sidestep`` (step perpendicular to the obstacle's motion) or ``repel_zone``
             (avoid-obstacle applied to the predicted collision zone).
+        dodge_taper_m: Beyond the reconstruction: the dodge fades out linearly over this distance
+            beyond the collision zone instead of ending at its edge, m. With 0 (spec §7.4) a robot
+            that has just stepped out of the zone is pulled back by the path and steps out again,
+            and may be turning the wrong way when an obstacle coming head-on arrives.
+        yield_to_crossing: Beyond the paper: a robot that would meet an obstacle crossing its line of
+            travel slows down and lets it pass in front (:func:`yield_speed`) instead of dodging it;
+            those obstacles are then neither dodged nor avoided while the yield holds. ``False``: the
+            paper's schemas alone, under which the repulsion of a disc approaching from the side can
+            turn the robot along the disc's own lane (bench/README.md, obstacles).
     """
 
     path_gain: float = 1.0
@@ -69,6 +86,8 @@ class SchemaParams:
     min_time_s: float = 0.3
     dodge_margin_m: float = 0.1
     dodge_mode: DodgeMode = "sidestep"
+    dodge_taper_m: float = 0.3
+    yield_to_crossing: bool = True
 
     def __post_init__(self) -> None:
         _check.positive("path_gain", self.path_gain)
@@ -93,6 +112,7 @@ class SchemaParams:
             )
         _check.non_negative("dodge_margin_m", self.dodge_margin_m, "m")
         _check.one_of("dodge_mode", self.dodge_mode, _DODGE_MODES)
+        _check.non_negative("dodge_taper_m", self.dodge_taper_m, "m")
 
     def margin_for(self, robot_radius_m: object) -> FloatArray:
         """The safety margin ``s`` for robots of these radii, m."""
@@ -197,15 +217,19 @@ def dodge(
     d_star = np.hypot(closest[..., 0], closest[..., 1])
     zone = radius_m[:, None] + obstacle_radius_m + params.dodge_margin_m
     dist = np.hypot(r[..., 0], r[..., 1])
+    taper = params.dodge_taper_m
     active = (
         (dist <= params.dodge_range_m)
         & (w2 > 1e-9)
         & (t_star > 0)
         & (t_star <= params.horizon_s)
-        & (d_star <= zone)
+        & (d_star <= zone + taper)
     )
     urgency = np.clip((params.horizon_s - t_star) / (params.horizon_s - params.min_time_s), 0.0, 1.0)
-    magnitude = np.where(active, params.dodge_gain * np.where(t_star < params.min_time_s, 1.0, urgency), 0.0)
+    fade = np.where(d_star <= zone, 1.0, (zone + taper - d_star) / (taper if taper > 0 else 1.0))
+    magnitude = np.where(
+        active, params.dodge_gain * np.where(t_star < params.min_time_s, 1.0, urgency) * fade, 0.0
+    )
     if params.dodge_mode == "sidestep":
         vo_unit, vo_norm = _unit(obstacle_velocity_m_s)
         # A still obstacle approached by the robot: step sideways from the relative motion instead.
@@ -227,7 +251,84 @@ def dodge(
             0.0,
             np.where(surface_dist > s, (S - surface_dist) / np.maximum(S - s, 1e-12), _INSIDE_MARGIN_FACTOR),
         )
-        vec = (np.where(active, params.dodge_gain * rep, 0.0))[..., None] * away_unit
+        vec = (np.where(active, params.dodge_gain * rep * fade, 0.0))[..., None] * away_unit
     out: FloatArray = vec.sum(axis=1)
     soonest: FloatArray = np.where(active, t_star, np.inf).min(axis=1, initial=np.inf)
     return out, soonest
+
+
+def _in_velocity_obstacle(
+    speed_m_s: FloatArray, heading_unit: FloatArray, r: FloatArray, v_o: FloatArray, a: FloatArray, s0: float
+) -> NDArray[np.bool_]:
+    """Whether driving at ``speed_m_s`` along ``heading_unit`` meets the zone within ``1 / s0`` seconds.
+
+    The robot at ``v h`` meets a zone of radius ``R`` around an obstacle at relative position ``r`` with
+    velocity ``v_o`` at time ``t`` when ``|r - (v h - v_o) t| <= R``; with ``s = 1/t`` that is
+    ``f(s) = a s^2 - 2 (w.r) s + |w|^2 <= 0`` for ``w = v h - v_o``, ``a = |r|^2 - R^2 > 0``: f is convex,
+    so its least value on ``s >= s0`` is at ``max(s*, s0)``.
+    """
+    w = speed_m_s[..., None] * heading_unit - v_o
+    wr = (w * r).sum(axis=-1)
+    s = np.maximum(wr / a, s0)
+    out: NDArray[np.bool_] = a * s * s - 2.0 * wr * s + (w * w).sum(axis=-1) <= 0.0
+    return out
+
+
+def yield_speed(
+    position_m: FloatArray,
+    heading_unit: FloatArray,
+    radius_m: FloatArray,
+    obstacle_m: FloatArray,
+    obstacle_velocity_m_s: FloatArray,
+    obstacle_radius_m: FloatArray,
+    max_speed_m_s: FloatArray,
+    params: SchemaParams,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Yield to obstacles crossing the robot's line of travel (beyond the paper).
+
+    Path-velocity decomposition (Kant & Zucker 1986): the robot keeps its heading and chooses its
+    speed. Holding heading ``h`` and speed ``v``, it would come within the collision zone (the two radii
+    plus ``dodge_margin_m``) of an obstacle holding its velocity within ``horizon_s`` when ``v h`` lies
+    in the truncated velocity obstacle, a convex set: the speeds that collide form one interval. When
+    ``V_max`` is in it and standing still is not, the robot yields at the interval's lower end, found by
+    bisection. Only obstacles in ``dodge_range_m``, moving, and crossing the heading (more than 30°
+    from it) are yielded to; overtaking and head-on encounters are left to :func:`dodge`.
+
+    Args:
+        position_m, heading_unit, radius_m: ``(N, 2)``, ``(N, 2)``, ``(N,)`` robots.
+        obstacle_m, obstacle_velocity_m_s, obstacle_radius_m: ``(N, Q, 2)``, ``(N, Q, 2)``, ``(N, Q)``.
+        max_speed_m_s: ``(N,)`` the speed the robot would otherwise drive at.
+
+    Returns:
+        ``(N,)`` the speed limit, m/s (``inf`` where nothing is yielded to), and ``(N, Q)`` which
+        obstacles it yields to.
+    """
+    r = obstacle_m - position_m[:, None, :]
+    zone = radius_m[:, None] + obstacle_radius_m + params.dodge_margin_m
+    dist2 = (r * r).sum(axis=-1)
+    a = dist2 - zone * zone
+    h = heading_unit[:, None, :]
+    v_o = obstacle_velocity_m_s
+    speed_o = np.hypot(v_o[..., 0], v_o[..., 1])
+    crossing = np.abs(h[..., 0] * v_o[..., 1] - h[..., 1] * v_o[..., 0]) > _CROSSING_SIN * speed_o
+    vmax = np.broadcast_to(max_speed_m_s[:, None], a.shape)
+    s0 = 1.0 / params.horizon_s
+    safe_a = np.where(a > 0, a, 1.0)
+    candidate = (
+        (a > 0)
+        & (dist2 <= params.dodge_range_m**2)
+        & (speed_o > 1e-6)
+        & crossing
+        & _in_velocity_obstacle(vmax, h, r, v_o, safe_a, s0)
+        & ~_in_velocity_obstacle(np.zeros_like(vmax), h, r, v_o, safe_a, s0)
+    )
+    lo, hi = np.zeros_like(vmax), vmax.copy()
+    if candidate.any():
+        for _ in range(_YIELD_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            hits = _in_velocity_obstacle(mid, h, r, v_o, safe_a, s0)
+            hi = np.where(hits, mid, hi)
+            lo = np.where(hits, lo, mid)
+    limit = np.where(candidate, np.maximum(lo, _YIELD_FLOOR_M_S), np.inf)
+    out: FloatArray = limit.min(axis=1, initial=np.inf)
+    return out, candidate

@@ -45,7 +45,7 @@ from .errors import FormatError
 if TYPE_CHECKING:
     from .plan import Plan
     from .scenario import Scenario
-    from .sim import Input, Simulator, StepResult
+    from .sim import Event, Input, Simulator, StepResult
 
 __all__ = ["RECORD_VERSION", "Recorder", "ReplayReport", "read_messages", "read_metadata", "replay"]
 
@@ -146,7 +146,7 @@ class Recorder:
         self._last_flush = time.monotonic()
         self._paths_dirty = True
         self.closed = False
-        self._events_seen = 0
+        self._fresh_events: list[Event] = []
 
     # ---- writing ----
 
@@ -193,10 +193,13 @@ class Recorder:
         """Record ``sim``'s inputs from now on, and its first state."""
         self.dt_ns = round(sim.dt_s * 1e9)
         self.tick = sim.tick_count
-        self._events_seen = len(sim.events)
         sim.input_listeners.append(self.on_input)
+        sim.event_listeners.append(self._on_event)
         self._scene(sim)
         return self
+
+    def _on_event(self, event: Event) -> None:
+        self._fresh_events.append(event)
 
     def on_input(self, note: Input) -> None:
         data = dict(note.data)
@@ -238,8 +241,7 @@ class Recorder:
             },
         )
         # All of the simulator's events, not only the tick's: routes and stops happen between ticks.
-        fresh = sim.events[self._events_seen :]
-        self._events_seen = len(sim.events)
+        fresh, self._fresh_events = self._fresh_events, []
         for e in fresh:
             self.write_json("/fingerdrive/event", "fingerdrive.Event", e.to_json())
         if sim.tick_count % _POSE_EVERY_TICKS == 0:

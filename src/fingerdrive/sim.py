@@ -12,6 +12,7 @@ wall clock with a fixed-step accumulator and counts deadline misses.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import time
@@ -26,7 +27,7 @@ from . import _check, _tick
 from ._check import FloatArray
 from .dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, wheel_pd
 from .errors import ParameterError, PathError
-from .motor_schemas import SchemaParams
+from .motor_schemas import FAR_M, SchemaParams
 from .plan import Plan, PlanParams, plan_route
 from .robot import RobotArrays, RobotParams
 from .tracker import Status, Tracker, TrackerParams
@@ -36,9 +37,6 @@ __all__ = ["Event", "Input", "Mode", "RealtimeStats", "Simulator", "pace", "run_
 
 Mode = Literal["dynamic", "kinematic", "external"]
 Engine = Literal["compiled", "numpy"]
-
-# A robot is never its own obstacle: its own entry in the moving-disc table is parked this far away, m.
-_FAR_M = 1e9
 
 
 @dataclass(frozen=True)
@@ -132,7 +130,8 @@ class Simulator:
         self.ref_angle_rad = np.zeros((0, 2))
         self.prev_rate_error = np.zeros((0, 2))
         self.plans: dict[str, Plan] = {}
-        self.events: list[Event] = []
+        self.events: collections.deque[Event] = collections.deque()
+        self.event_listeners: list[Callable[[Event], None]] = []
         self._touching = np.zeros((0, 4), dtype=bool)
         self._robot_matrix = self.robots.matrix()
         self._params: FloatArray | None = None
@@ -165,9 +164,16 @@ class Simulator:
             for listener in self.input_listeners:
                 listener(note)
 
+    def keep_events(self, count: int) -> None:
+        """From now on keep only the latest ``count`` events in :attr:`events` (a server that runs for
+        days); :attr:`event_listeners` still get every one."""
+        self.events = collections.deque(self.events, maxlen=_check.positive_int("count", count))
+
     def _event(self, robot: int | None, kind: str, detail: str = "") -> Event:
         e = Event(self.tick_count, self.time_s, None if robot is None else self.ids[robot], kind, detail)
         self.events.append(e)
+        for listener in self.event_listeners:
+            listener(e)
         return e
 
     def add_robot(self, robot_id: str, params: RobotParams, pose: tuple[float, float, float]) -> int:
@@ -338,7 +344,7 @@ class Simulator:
         discs_p[:, :q], discs_v[:, :q], discs_r[:, :q] = mo_p[None], mo_v[None], mo_r[None]
         discs_p[:, q:], discs_v[:, q:], discs_r[:, q:] = pos[None], vel[None], self.robots.radius_m[None]
         eye = np.arange(n)
-        discs_p[eye, q + eye] = _FAR_M
+        discs_p[eye, q + eye] = FAR_M
         discs_v[eye, q + eye] = 0.0
         discs_r[eye, q + eye] = 0.0
         return discs_p, discs_v, discs_r
@@ -461,7 +467,7 @@ class Simulator:
         schemas' avoidance and swirl, no dodging); a robot with fewer discs gets far-away padding."""
         table, start = self._sensed_table()
         n, m = self.n, int(np.diff(start).max(initial=0))
-        c = np.full((n, m, 2), _FAR_M)
+        c = np.full((n, m, 2), FAR_M)
         r = np.zeros((n, m))
         for i in range(n):
             k = start[i + 1] - start[i]
@@ -526,6 +532,8 @@ class Simulator:
                 "kinematic": self.mode == "kinematic",
                 "external": self.mode == "external",
                 "pin_goal": t.pin_goal,
+                "yield_to_crossing": sc.yield_to_crossing,
+                "dodge_taper_m": sc.dodge_taper_m,
                 "wall_x0_m": ws.x_m,
                 "wall_y0_m": ws.y_m,
                 "wall_x1_m": ws.x_m + ws.width_m,

@@ -30,7 +30,7 @@ from ._check import FloatArray
 from .arclength import S_MIN_M, advance, partial_length, segment_lengths
 from .bezier import derivative, evaluate, second_derivative
 from .errors import PathError
-from .motor_schemas import SchemaParams, avoid, dodge
+from .motor_schemas import FAR_M, SchemaParams, avoid, dodge, yield_speed
 from .profile import CentrifugalMode, centrifugal_limit, eq8_wheel_speeds
 from .robot import Robots
 
@@ -459,13 +459,29 @@ class Tracker:
             heading_unit=u_path if sch.swirl else None,
             swirl_columns=static_swirl,
         )
+        heading_unit = np.column_stack([np.cos(heading_rad[live]), np.sin(heading_rad[live])])
+        yield_limit = np.full(live.size, np.inf)
         # Moving discs and other robots are obstacles too when close; dodge looks ahead in time.
         if moving_m.shape[1]:
-            away = pos[:, None, :] - moving_m[live]
+            seen_m = moving_m[live]
+            if sch.yield_to_crossing:
+                yield_limit, yielded = yield_speed(
+                    pos,
+                    heading_unit,
+                    radius[live],
+                    seen_m,
+                    moving_velocity_m_s[live],
+                    moving_radius_m[live],
+                    vmax[live],
+                    sch,
+                )
+                # What the robot yields to passes in front of it: neither dodged nor pushed away from.
+                seen_m = np.where(yielded[..., None], FAR_M, seen_m)
+            away = pos[:, None, :] - seen_m
             dist_c = np.hypot(away[..., 0], away[..., 1])
             surface_dist = dist_c - moving_radius_m[live]
             surface = (
-                moving_m[live]
+                seen_m
                 + away / np.where(dist_c > 0, dist_c, 1.0)[..., None] * moving_radius_m[live][..., None]
             )
             v_near, strongest_m = avoid(
@@ -481,7 +497,7 @@ class Tracker:
                 pos,
                 velocity_m_s[live],
                 radius[live],
-                moving_m[live],
+                seen_m,
                 moving_velocity_m_s[live],
                 moving_radius_m[live],
                 u_path,
@@ -504,7 +520,6 @@ class Tracker:
         # still stop before the safety margin (never below a creep speed, so it can turn away).
         speed_limit = vmax[live]
         if p.obstacle_brake_m_s2 is not None:
-            heading_unit = np.column_stack([np.cos(heading_rad[live]), np.sin(heading_rad[live])])
             stop = _stopping_speed(
                 pos,
                 heading_unit,
@@ -515,19 +530,22 @@ class Tracker:
                 static_influence_m,
             )
             if moving_m.shape[1]:
+                # Braking cannot keep clear of a disc that comes towards the robot: only dodging can.
+                approaching = (moving_velocity_m_s[live] * away).sum(axis=-1) > 0.0
                 stop = np.minimum(
                     stop,
                     _stopping_speed(
                         pos,
                         heading_unit,
                         surface,
-                        surface_dist,
+                        np.where(approaching, np.inf, surface_dist),
                         margin,
                         p.obstacle_brake_m_s2,
                         sch.influence_m,
                     ),
                 )
             speed_limit = np.clip(stop, np.minimum(p.creep_speed_m_s, speed_limit), speed_limit)
+        speed_limit = np.minimum(speed_limit, yield_limit)
 
         # 4. Eq. (8) on the heading error, then the centrifugal bound (eqs. 9-10).
         theta = (psi_d - heading_rad[live] + np.pi) % (2.0 * np.pi) - np.pi
@@ -559,13 +577,16 @@ class Tracker:
         on_last = gk == last
         ended = at_end | (on_last & (to_goal < p.goal_radius_m))
         reached = ended & (to_goal <= p.goal_tolerance_m)
-        avoiding = (strongest > 0) | np.isfinite(soonest)
+        yielding = np.isfinite(yield_limit)
+        avoiding = (strongest > 0) | np.isfinite(soonest) | yielding
         self.window_ticks[live] += 1
         window_full = self.window_ticks[live] * p.dt_s >= p.blocked_after_s
         # Progress: nearer the end of the current segment, or on a later one.
         to_next = np.hypot(*(pos - self.original[live, self.k[live], 3]).T)
         gained = np.where(self.k[live] != self.window_k[live], np.inf, self.window_start_m[live] - to_next)
         blocked = (ended & ~reached) | (avoiding & window_full & (gained < p.blocked_progress_m))
+        # Waiting for a crossing obstacle to pass is not being blocked.
+        window_full = window_full | yielding
         restart = live[window_full]
         self.window_start_m[restart] = to_next[window_full]
         self.window_k[restart] = self.k[restart]

@@ -40,6 +40,8 @@ _PATH_POINTS = 16
 _PAGE_PROFILE_M = 0.25
 #: Routes kept per robot for undo: an operator drawing all day must not grow the server's memory.
 UNDO_DEPTH = 20
+#: Events the simulator keeps (the recorder listens to every one): likewise.
+EVENT_HISTORY = 1_000
 
 
 def _polyline(segments: np.ndarray) -> list[list[float]]:
@@ -133,6 +135,7 @@ class Session:
         self.sim = (
             self.scenario.build(start_routes=False) if self.link is None else self.link.build(self.scenario)
         )
+        self.sim.keep_events(EVENT_HISTORY)
         self.recorder = None if self.recorder_factory is None else self.recorder_factory(self.sim)
         if self.link is None:
             self.scenario.start_initial_routes(self.sim)

@@ -1,0 +1,247 @@
+"""``fingerdrive serve`` over real sockets on 127.0.0.1: oversized messages, clients that never read or
+vanish mid-stroke, and a restart with the same scenario (the server as a process)."""
+
+import base64
+import itertools
+import json
+import os
+import re
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from websockets.exceptions import ConnectionClosed, InvalidStatus
+from websockets.sync.client import connect
+
+from fingerdrive.protocol import MAX_MESSAGE_BYTES
+from fingerdrive.scenario import load_scenario
+from fingerdrive.server.app import TRANSPORT_MAX_BYTES, Server, Tokens, uvicorn_config
+from fingerdrive.server.session import Session
+from fingerdrive.tracker import Status
+
+pytestmark = pytest.mark.slow
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def live():
+    """The app as `fingerdrive serve` runs it, with a 0.5 s keepalive so that dead clients go quickly."""
+    import uvicorn
+
+    server = Server(Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"))
+    port = free_port()
+    uv = uvicorn.Server(uvicorn_config(server, "127.0.0.1", port, ping_interval_s=0.5, ping_timeout_s=0.5))
+    thread = threading.Thread(target=uv.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 10
+    while not uv.started and time.monotonic() < deadline:
+        time.sleep(0.02)
+    yield server, port
+    uv.should_exit = True
+    thread.join(timeout=10)
+
+
+def ws_url(port: int, token: str) -> str:
+    return f"ws://127.0.0.1:{port}/ws?token={token}"
+
+
+def stroke_text(y_px: float = 400.0, *, n: int = 60, preview: bool = False, robots=("r1",)) -> str:
+    # 750 x 500 px canvas, 50 px per metre; the robots stand at x = 1.5 m (75 px).
+    samples = [[75.0 + 15.0 * i / (n / 60), y_px, 0.01 * i] for i in range(n)]
+    doc = {"type": "stroke", "samples": samples, "width": 750, "height": 500, "robots": list(robots)}
+    return json.dumps({**doc, "preview": True} if preview else doc)
+
+
+def states(ws, seconds: float) -> list[dict]:
+    """Every state message on ``ws`` for ``seconds``."""
+    out = []
+    end = time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0:
+        try:
+            m = json.loads(ws.recv(timeout=left))
+        except TimeoutError:
+            break
+        if m["type"] == "state":
+            out.append(m)
+    return out
+
+
+def first(ws, kind: str, timeout_s: float = 5.0) -> dict:
+    """The next message of type ``kind`` on ``ws``."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        m = json.loads(ws.recv(timeout=max(deadline - time.monotonic(), 0.01)))
+        if m["type"] == kind:
+            return m
+
+
+def wait_for(predicate, timeout_s: float = 10.0, what: str = "condition") -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def raw_websocket(port: int, token: str) -> socket.socket:
+    """A WebSocket opened by hand with a 4 KiB receive buffer, which its owner never reads again."""
+    s = socket.socket()
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    s.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    s.sendall(
+        f"GET /ws?token={token} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+        f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n".encode()
+    )
+    head = b""
+    while b"\r\n\r\n" not in head:
+        head += s.recv(1)
+    assert head.startswith(b"HTTP/1.1 101"), head
+    return s
+
+
+def test_an_oversized_message_closes_only_that_connection(live):
+    server, port = live
+    with connect(ws_url(port, "view")) as viewer, connect(ws_url(port, "op"), max_size=None) as op:
+        viewer.recv()
+        op.recv()
+        # Over the protocol's limit but within the transport's: an error, and the connection stays.
+        op.send(json.dumps({"type": "stroke", "samples": [[1.0, 1.0, 0.0]], "pad": "x" * MAX_MESSAGE_BYTES}))
+        assert "larger than" in first(op, "error")["message"]
+        # Over the transport's limit: uvicorn closes the connection with 1009 before parsing it.
+        ticks_before = server.ticks
+        op.send("x" * (TRANSPORT_MAX_BYTES + 1))
+        with pytest.raises(ConnectionClosed) as closed:
+            while True:
+                op.recv(timeout=5)
+        assert closed.value.rcvd is not None and closed.value.rcvd.code == 1009
+        # The viewer and the 200 Hz loop carry on.
+        seen = states(viewer, 1.0)
+        assert len(seen) >= 10 and seen[-1]["tick"] > seen[0]["tick"]
+        assert server.ticks > ticks_before
+    with connect(ws_url(port, "op")) as op:
+        op.recv()
+        op.send(stroke_text())
+        assert first(op, "plan")["robot"] == "r1"
+
+
+def test_a_client_that_never_reads_is_dropped_and_costs_the_others_nothing(live):
+    server, port = live
+    stuck = raw_websocket(port, "view")
+    try:
+        with connect(ws_url(port, "view")) as viewer:
+            viewer.recv()
+            wait_for(lambda: len(server.clients) == 2, what="both clients")
+            # It answers no ping: the keepalive (0.5 s + 0.5 s here, 5 s + 10 s in serve) drops it.
+            ticks = []
+            end = time.monotonic() + 10
+            while len(server.clients) == 2 and time.monotonic() < end:
+                ticks += [m["tick"] for m in states(viewer, 0.25)]
+            assert len(server.clients) == 1
+            ticks += [m["tick"] for m in states(viewer, 0.5)]
+            # Meanwhile the other viewer got its states in order, typically every one (each 6th tick).
+            gaps = sorted(b - a for a, b in itertools.pairwise(ticks))
+            assert len(ticks) >= 10 and gaps[0] > 0 and gaps[len(gaps) // 2] == 6
+    finally:
+        stuck.close()
+
+
+def vanish(ws) -> None:
+    """The phone's network goes away: the socket is reset, with no close frame and no finger lift."""
+    ws.socket.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    ws.socket.close()
+
+
+def test_an_operator_vanishing_mid_stroke_starts_nothing_and_the_rest_carries_on(live):
+    server, port = live
+    r1 = server.session.sim.index("r1")
+    with connect(ws_url(port, "view")) as viewer:
+        viewer.recv()
+        with connect(ws_url(port, "op")) as op:
+            op.recv()
+            for n in (20, 40, 60):
+                op.send(stroke_text(n=n, preview=True))
+                time.sleep(0.05)
+            vanish(op)
+            wait_for(lambda: len(server.clients) == 1, what="the server to notice")
+        assert server.session.sim.tracker.status[r1] == Status.IDLE
+        seen = states(viewer, 0.5)
+        assert len(seen) >= 5 and seen[0]["robots"][0]["status"] == Status.IDLE
+        # A stroke that was finished before the operator vanished is driven.
+        with connect(ws_url(port, "op")) as op:
+            op.recv()
+            op.send(stroke_text())
+            wait_for(lambda: server.session.sim.tracker.status[r1] != Status.IDLE, what="the route to start")
+            vanish(op)
+            wait_for(lambda: len(server.clients) == 1, what="the server to notice")
+        moving = states(viewer, 0.5)[-1]["robots"][0]
+        assert moving["status"] in (Status.FOLLOWING, Status.AVOIDING)
+        assert max(abs(v) for v in moving["wheels_m_s"]) > 0
+
+
+def _serve(port: int, log_path) -> tuple[subprocess.Popen, str]:
+    out = open(log_path, "wb")  # noqa: SIM115 (closed with the process)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "fingerdrive", "serve", "--port", str(port), "--scenario", "serve_default"],
+        stdout=out,
+        stderr=subprocess.STDOUT,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        m = re.search(r"operator \(can drive\):\s+\S+\?token=(\S+)", log_path.read_text())
+        if m:
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                    return p, m.group(1)
+            except OSError:
+                pass
+        assert p.poll() is None, log_path.read_text()
+        time.sleep(0.05)
+    raise AssertionError(log_path.read_text())
+
+
+def test_a_restart_with_the_same_scenario_starts_the_same_world_and_refuses_the_old_links(tmp_path):
+    port = free_port()
+    first_run, token = _serve(port, tmp_path / "first.log")
+    try:
+        with connect(ws_url(port, token)) as op:
+            welcome = first(op, "welcome")
+            start = first(op, "state")
+            op.send(stroke_text())
+            first(op, "plan")
+        first_run.send_signal(signal.SIGTERM)
+        first_run.wait(15)
+        assert "every robot commanded to rest" in (tmp_path / "first.log").read_text()
+        second_run, new_token = _serve(port, tmp_path / "second.log")  # the same port, at once
+    finally:
+        if first_run.poll() is None:
+            first_run.kill()
+    try:
+        assert new_token != token
+        # The old operator link, replayed: refused in the handshake (a close before accept is HTTP 403).
+        with pytest.raises(InvalidStatus) as refused, connect(ws_url(port, token)):
+            pass
+        assert refused.value.response.status_code == 403
+        wait_for(lambda: "wrong token" in (tmp_path / "second.log").read_text(), 5, "the refusal logged")
+        with connect(ws_url(port, new_token)) as op:
+            again = first(op, "welcome")
+            state = first(op, "state")
+        assert again["world"] == welcome["world"]
+        for before, after in zip(start["robots"], state["robots"], strict=True):
+            assert after["id"] == before["id"] and after["status"] == Status.IDLE
+            assert after["pose"] == pytest.approx(before["pose"], abs=1e-6)
+    finally:
+        second_run.kill()
+        second_run.wait(10)
