@@ -1,6 +1,7 @@
-"""Load on loopback (issue 7 §4): 50 viewers and 5 operators drawing continuously against one
-`fingerdrive serve`, for two minutes: the 200 Hz loop's deadline misses, the state rate each client
-gets, and the server's memory before and after."""
+"""Load on loopback (issue 7 §2, §4): 50 viewers and 5 operators drawing continuously against one
+`fingerdrive serve`, for two minutes, beside two viewers that never read: the 200 Hz loop's deadline
+misses under each loop-priority policy, the state rate each client gets, when the server drops the
+clients that never read, and the server's memory in the steady state."""
 
 from __future__ import annotations
 
@@ -9,13 +10,17 @@ import gc
 import json
 import multiprocessing as mp
 import time
+from typing import Any
 
 import websockets
 
 import bench_server
+from common import table
 
 VIEWERS, OPERATORS = 50, 5
 SECONDS = 120.0
+WARM_UP_S = 20.0  # memory is compared from here (connection buffers and first-use allocations are made)
+POLICIES = ("realtime", "nice", "none")
 
 
 def _rss_mib() -> float:
@@ -65,53 +70,123 @@ def _clients(port: int, seconds: float, out: mp.Queue) -> None:
                 await asyncio.sleep(0.1)
             reader.cancel()
 
+    async def never_reads() -> None:
+        """Opens the socket, then never reads: the server's pings go unanswered."""
+        reader, writer = await asyncio.open_connection("127.0.0.1", port, limit=4096)
+        writer.write(
+            f"GET /ws?token=view HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+            "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+            "Sec-WebSocket-Version: 13\r\n\r\n".encode()
+        )
+        await reader.readuntil(b"\r\n\r\n")
+        writer.transport.pause_reading()  # type: ignore[attr-defined]
+        await asyncio.sleep(seconds)
+        writer.close()
+
     async def main() -> None:
         counts = [0] * VIEWERS
         sent, errors = [0] * OPERATORS, [0] * OPERATORS
         await asyncio.gather(
             *(viewer(i, counts) for i in range(VIEWERS)),
             *(operator(i, sent, errors) for i in range(OPERATORS)),
+            never_reads(),
+            never_reads(),
         )
         out.put({"rates": [c / seconds for c in counts], "sent": sent, "errors": errors})
 
     asyncio.run(main())
 
 
-def run(seconds: float = SECONDS) -> str:
-    server, uv, port = bench_server._start()
+def _once(seconds: float, policy: str) -> dict[str, Any]:
+    server, uv, port = bench_server._start(loop_priority=policy)
     time.sleep(1.0)
-    gc.collect()
-    rss_before = _rss_mib()
     ticks0, misses0 = server.ticks, server.deadline_misses
     ctx = mp.get_context("spawn")
     out: mp.Queue = ctx.Queue()
     p = ctx.Process(target=_clients, args=(port, seconds, out))
     p.start()
-    result = out.get(timeout=seconds + 60)
+    t0 = time.perf_counter()
+    full = VIEWERS + OPERATORS + 2
+    rss: dict[str, float] = {}
+    reached = dropped = None
+    while out.empty() and time.perf_counter() - t0 < seconds + 30:
+        time.sleep(0.25)
+        now = time.perf_counter() - t0
+        n = len(server.clients)
+        if reached is None and n == full:
+            reached = now
+        if reached is not None and dropped is None and n <= full - 2:
+            dropped = now - reached
+        if "warm" not in rss and now >= WARM_UP_S:
+            gc.collect()
+            rss["warm"] = _rss_mib()
+        if "end" not in rss and now >= seconds - 2.0:
+            gc.collect()
+            rss["end"] = _rss_mib()
+    result = out.get(timeout=60)
     p.join(10)
     ticks, misses = server.ticks - ticks0, server.deadline_misses - misses0
-    time.sleep(1.0)
-    gc.collect()
-    rss_after = _rss_mib()
     uv.should_exit = True
-    rates = sorted(result["rates"])
+    time.sleep(1.0)
+    return {
+        **result,
+        "ticks": ticks,
+        "misses": misses,
+        "policy": server.loop_policy,
+        "rss": rss,
+        "dropped_s": dropped,
+    }
+
+
+def run(seconds: float = SECONDS) -> str:
+    runs = [_once(seconds, policy) for policy in POLICIES]
     intro = (
         f"One `fingerdrive serve` (serve_default, 3 robots, 2 walkers) on 127.0.0.1; {VIEWERS} viewer and "
-        f"{OPERATORS} operator WebSockets in another process for {seconds:.0f} s. Each operator draws "
-        "continuously: a growing stroke as a preview every 0.1 s and, every 2 s, the stroke itself "
-        "(replanning and restarting its robot). Targets (issue 7): < 0.1 % missed ticks, >= 30 Hz to "
-        "every client, no growth in memory."
+        f"{OPERATORS} operator WebSockets in another process for {seconds:.0f} s, with two more viewers "
+        "that never read. Each operator draws continuously: a growing stroke as a preview every 0.1 s "
+        "and, every 2 s, the stroke itself (replanning and restarting its robot). Run once per "
+        "`--loop-priority`: `realtime` (SCHED_FIFO for the 200 Hz thread, the default; granted here), "
+        "`nice` (what `realtime` falls back to without CAP_SYS_NICE: the socket thread niced by 10) and "
+        f"`none`. Memory is the server's RSS from {WARM_UP_S:.0f} s into the run (every connection "
+        "open) to its end. Targets (issue 7): < 0.1 % missed ticks, >= 30 Hz to every client, no growth "
+        "in memory."
     )
-    figures = [
-        f"- Ticks: {ticks:,}, missed their deadline: {misses} ({100.0 * misses / max(ticks, 1):.3f} %).",
-        f"- State messages per viewer: min {rates[0]:.1f}/s, median {rates[len(rates) // 2]:.1f}/s, "
-        f"max {rates[-1]:.1f}/s.",
-        f"- Operator messages sent: {sum(result['sent']):,} ({sum(result['errors'])} answered with an "
-        "error).",
-        f"- Server memory (RSS): {rss_before:.1f} MiB before, {rss_after:.1f} MiB after "
-        f"({rss_after - rss_before:+.1f} MiB).",
-    ]
-    return "\n\n".join(["## Load: 50 viewers and 5 operators drawing", intro, "\n".join(figures)])
+    rows = []
+    for r in runs:
+        rates = sorted(r["rates"])
+        rss = r["rss"]
+        rows.append(
+            [
+                str(r["policy"]),
+                f"{r['ticks']:,}",
+                f"{r['misses']} ({100.0 * r['misses'] / max(r['ticks'], 1):.3f} %)",
+                f"{rates[0]:.1f} / {rates[len(rates) // 2]:.1f}",
+                "-" if r["dropped_s"] is None else f"{r['dropped_s']:.1f}",
+                f"{sum(r['sent']):,} ({sum(r['errors'])})",
+                f"{rss.get('warm', float('nan')):.1f} → {rss.get('end', float('nan')):.1f}",
+            ]
+        )
+    return "\n\n".join(
+        [
+            "## Load: 50 viewers and 5 operators drawing",
+            intro,
+            table(
+                [
+                    "200 Hz thread",
+                    "ticks",
+                    "missed deadline",
+                    "state msg/s per viewer, min / median",
+                    "never-reading clients dropped after s",
+                    "operator messages (errors)",
+                    "RSS MiB, warm → end",
+                ],
+                rows,
+            ),
+            "The clients that never read are dropped by the keepalive (a ping every 5 s, 10 s to answer); "
+            "until then the kernel's socket buffers hold what they were sent, and each client has a "
+            "one-slot state mailbox, so nothing piles up in the server.",
+        ]
+    )
 
 
 if __name__ == "__main__":

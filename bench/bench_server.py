@@ -26,8 +26,12 @@ def _port() -> int:
         return int(s.getsockname()[1])
 
 
-def _start() -> tuple[Server, uvicorn.Server, int]:
-    server = Server(Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"))
+def _start(loop_priority: str = "realtime") -> tuple[Server, uvicorn.Server, int]:
+    server = Server(
+        Session(load_scenario("serve_default")),
+        Tokens(operator="op", viewer="view"),
+        loop_priority=loop_priority,  # type: ignore[arg-type]
+    )
     port = _port()
     uv = uvicorn.Server(uvicorn_config(server, "127.0.0.1", port))
     threading.Thread(target=uv.run, daemon=True).start()

@@ -4,6 +4,7 @@ import pytest
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
+from fingerdrive.errors import ParameterError
 from fingerdrive.scenario import load_scenario
 from fingerdrive.server.app import Server, Tokens, create_app
 from fingerdrive.server.session import Session
@@ -321,3 +322,43 @@ def test_the_event_history_is_bounded_and_a_recording_still_gets_every_event(tmp
     assert len(session.sim.events) == EVENT_HISTORY
     recorded = [m for m in json_messages(tmp_path / "run.mcap", "/fingerdrive/event") if m["kind"] == "route"]
     assert len(recorded) == EVENT_HISTORY + 50
+
+
+def test_the_loop_thread_is_put_before_the_socket_work():
+    import os
+    import threading
+
+    from fingerdrive.server.app import _prioritise
+
+    def in_fresh_threads(policy):
+        """A stand-in loop thread, prioritised from another thread (niceness cannot be undone)."""
+        release = threading.Event()
+        loop = threading.Thread(target=release.wait)
+        loop.start()
+        got = {}
+
+        def socket_side():
+            got["policy"] = _prioritise(loop, policy)
+            got["nice"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+            got["loop"] = os.sched_getscheduler(loop.native_id)
+
+        side = threading.Thread(target=socket_side)
+        side.start()
+        side.join()
+        release.set()
+        loop.join()
+        return got
+
+    base = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    nice = in_fresh_threads("nice")
+    assert nice["policy"] == "nice: socket thread niced by 10" and nice["nice"] == min(base + 10, 19)
+    assert nice["loop"] == os.SCHED_OTHER
+    none = in_fresh_threads("none")
+    assert none["policy"] == "normal priority" and none["nice"] == base
+    realtime = in_fresh_threads("realtime")
+    if realtime["policy"] == "SCHED_FIFO 10":  # allowed here (CAP_SYS_NICE)
+        assert realtime["loop"] == os.SCHED_FIFO and realtime["nice"] == base
+    else:  # refused: the fall-back
+        assert "refused" in realtime["policy"] and realtime["nice"] == min(base + 10, 19)
+    with pytest.raises(ParameterError, match="loop_priority"):
+        Server(Session(load_scenario("serve_default")), loop_priority="urgent")

@@ -205,7 +205,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     if args.record is not None:
         factory = functools.partial(_recorder_for_session, args.record, scenario, source)
     session = Session(scenario, link, factory)
-    server = Server(session) if args.rt_priority is None else Server(session, rt_priority=args.rt_priority)
+    server = Server(session, loop_priority=args.loop_priority)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         logging.getLogger("fingerdrive.serve").warning(
@@ -440,10 +440,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     serve.add_argument("--record", metavar="RUN.mcap", help="record the session as MCAP (opens in Foxglove)")
     serve.add_argument(
-        "--rt-priority",
-        type=int,
-        metavar="N",
-        help="SCHED_FIFO priority of the 200 Hz thread where the system allows it (default 10; 0: normal)",
+        "--loop-priority",
+        choices=("realtime", "nice", "none"),
+        default="realtime",
+        help="the 200 Hz thread before the socket work: realtime (SCHED_FIFO where allowed, else nice; "
+        "default), nice (the socket thread niced by 10), none",
     )
     serve.add_argument(
         "--odom-wait-s",

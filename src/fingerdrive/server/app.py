@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import gc
 import hmac
 import logging
 import os
@@ -26,7 +27,7 @@ from collections.abc import AsyncIterator
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from starlette.applications import Starlette
 from starlette.requests import Request
@@ -35,6 +36,7 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from .. import _check
 from ..errors import FingerdriveError
 from ..protocol import (
     PROTOCOL_VERSION,
@@ -64,8 +66,12 @@ RATE_BURST = 120.0
 # this uvicorn closes the connection (code 1009) without buffering the rest.
 TRANSPORT_MAX_BYTES = 300_000
 URGENT_DEPTH = 256
-# The 200 Hz thread's real-time priority where the system allows it (1-99; 0 leaves it normal).
-DEFAULT_RT_PRIORITY = 10
+LoopPriority = Literal["realtime", "nice", "none"]
+LOOP_PRIORITIES: tuple[str, ...] = ("realtime", "nice", "none")
+# SCHED_FIFO priority of the 200 Hz thread (1-99: low, below the kernel's own real-time threads).
+_RT_PRIORITY = 10
+# The socket thread's niceness when the loop thread may not be real-time.
+_SOCKET_NICE = 10
 PING_INTERVAL_S = 5.0
 PING_TIMEOUT_S = 10.0
 
@@ -147,12 +153,13 @@ class Server:
         tokens: Tokens | None = None,
         *,
         realtime: bool = True,
-        rt_priority: int = DEFAULT_RT_PRIORITY,
+        loop_priority: LoopPriority = "realtime",
     ) -> None:
+        _check.one_of("loop_priority", loop_priority, LOOP_PRIORITIES)
         self.session = session
         self.tokens = tokens or Tokens()
         self.realtime = realtime
-        self.rt_priority = rt_priority
+        self.loop_priority = loop_priority
         self.loop_policy = "not started"
         self.clients: set[Client] = set()
         self.counters = Counters()
@@ -169,8 +176,6 @@ class Server:
         """The 200 Hz loop, in its own thread: a tick must not wait for the event loop's socket work.
         Ticks are paced by a fixed-step accumulator on the monotonic clock; state goes to the clients
         through ``loop``."""
-        self.loop_policy = _raise_priority(self.rt_priority)
-        log.info("200 Hz loop: %s", self.loop_policy)
         dt = self.session.sim.dt_s
         # At least STATE_HZ: 200 Hz / 6 = 33 Hz.
         state_every = max(1, int(1.0 / (STATE_HZ * dt)))
@@ -349,21 +354,31 @@ class Server:
         return None
 
 
-def _raise_priority(priority: int) -> str:
-    """Ask for SCHED_FIFO at ``priority`` for the calling thread (0: do not ask); says what it got.
+def _prioritise(loop_thread: threading.Thread, policy: LoopPriority) -> str:
+    """Give the 200 Hz thread the CPU before the socket work (called on the event loop's thread, after
+    the loop thread started); says what it got.
 
     Under the default scheduler a thread waking from its sleep waits behind the socket work for up to a
-    few milliseconds (measured: p99 4.2 ms under the 55-client load, 0.8 % missed ticks); a real-time
-    thread preempts it (p99 1.2 ms, < 0.1 %). The loop sleeps every tick, so it cannot starve the
-    machine, and Linux caps real-time threads at 95 % of a core regardless.
+    few milliseconds (measured under the 55-client load: 0.47 % missed ticks). ``realtime`` asks for
+    SCHED_FIFO at priority 10 for the loop thread (0.03 %); the loop sleeps every tick, so it cannot
+    starve the machine, and Linux caps real-time threads at 95 % of a core regardless. Without the
+    right to (CAP_SYS_NICE) it falls back to ``nice``: this thread, the socket work, is niced by 10,
+    which anyone may do (0.10 %). ``none`` leaves both alone.
     """
-    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+    if policy == "none" or loop_thread.native_id is None or not hasattr(os, "sched_setscheduler"):
         return "normal priority"
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except OSError as exc:
-        return f"normal priority (SCHED_FIFO {priority} refused: {exc.strerror}; grant CAP_SYS_NICE)"
-    return f"SCHED_FIFO {priority}"
+    if policy == "realtime":
+        try:
+            os.sched_setscheduler(loop_thread.native_id, os.SCHED_FIFO, os.sched_param(_RT_PRIORITY))
+        except OSError as exc:
+            refused = f"SCHED_FIFO refused ({exc.strerror}; grant CAP_SYS_NICE)"
+        else:
+            return f"SCHED_FIFO {_RT_PRIORITY}"
+    else:
+        refused = "nice"
+    me = threading.get_native_id()
+    os.setpriority(os.PRIO_PROCESS, me, min(os.getpriority(os.PRIO_PROCESS, me) + _SOCKET_NICE, 19))
+    return f"{refused}: socket thread niced by {_SOCKET_NICE}"
 
 
 def _static_dir() -> Path:
@@ -391,6 +406,11 @@ def create_app(server: Server) -> Starlette:
             # A thread that wants the GIL gets it within 0.5 ms instead of the default 5 ms: the tick
             # thread must not wait a whole period behind socket work.
             sys.setswitchinterval(0.0005)
+            # A full collection holds the GIL for as long as it takes to walk every object: 27-30 ms
+            # with the server's modules loaded, six missed ticks each time. What exists at start-up
+            # lives as long as the server, so it is taken out of the collector's walk.
+            gc.collect()
+            gc.freeze()
             thread = threading.Thread(
                 target=server.run_loop,
                 args=(stop, asyncio.get_running_loop()),
@@ -398,6 +418,8 @@ def create_app(server: Server) -> Starlette:
                 daemon=True,
             )
             thread.start()
+            server.loop_policy = _prioritise(thread, server.loop_priority)
+            log.info("200 Hz loop: %s", server.loop_policy)
         try:
             yield
         finally:
