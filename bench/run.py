@@ -1,7 +1,7 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
-Sections: plan, arclength, profile, waypoints, sim, tracking, obstacles, server,
-ros2, load. Nothing here is collected by the tests.
+Sections: plan, arclength, profile, waypoints, sim, tracking, obstacles, safety,
+server, ros2, load. Nothing here is collected by the tests.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import bench_obstacles
 import bench_plan
 import bench_profile
 import bench_ros2
+import bench_safety
 import bench_server
 import bench_sim
 import bench_tracking
@@ -32,6 +33,7 @@ SECTIONS = {
     "sim": bench_sim.run,
     "tracking": bench_tracking.run,
     "obstacles": bench_obstacles.run,
+    "safety": bench_safety.run,
     "server": bench_server.run,
     "ros2": bench_ros2.run,
     "load": bench_load.run,

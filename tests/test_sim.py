@@ -459,3 +459,19 @@ def test_the_compiled_tick_reproduces_the_reference_while_yielding_and_dodging()
     _, _, compiled = _encounter("crossing", ticks=1300)
     _, _, reference = _encounter("crossing", engine="numpy", ticks=1300)
     np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_scenarios_never_leave_the_workspace_or_enter_a_static_obstacle(seed):
+    """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds and counts the moving-disc contacts)."""
+    from fingerdrive.scenario import parse_scenario
+    from fingerdrive.synthetic import random_scenario
+
+    scenario = parse_scenario(random_scenario(seed))
+    sim = scenario.build()
+    closest = np.full(2, np.inf)
+    for _ in range(int(scenario.duration_s / sim.dt_s)):
+        contacts = sim.step().contacts
+        closest = np.minimum(closest, contacts[:, [0, 2]].min(axis=0))
+    assert closest[0] > 0.0, "a robot entered a static obstacle"
+    assert closest[1] > 0.0, "a robot left the workspace"

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
     from .plan import Plan
     from .robot import RobotParams
 
-__all__ = ["SHAPES", "finger_stroke", "route_suite", "scribble", "scribble_route"]
+__all__ = ["SHAPES", "finger_stroke", "random_scenario", "route_suite", "scribble", "scribble_route"]
 
 #: Named routes in pad fractions (v up), used by Figure 4 and the benchmarks.
 SHAPES: dict[str, list[tuple[float, float]]] = {
@@ -156,3 +156,61 @@ def route_suite(
         pose = (float(route[0, 0]), float(route[0, 1]), heading)
         out.append((plan_route(route, robot, tolerance_m=0.01, start_pose=pose, extract=False), pose))
     return out
+
+
+def random_scenario(seed: int, *, robots: int = 3, duration_s: float = 40.0) -> dict[str, object]:
+    """A random scenario document (``docs/formats.md`` § Scenario) for safety runs over many seeds.
+
+    On the default 15 × 10 m workspace: 4 to 8 static circles (0.3–0.8 m), 1 to 3 discs (0.2–0.4 m)
+    looping at 0.2–0.8 m/s through 3 or 4 random points (blind: they cross circles and do not avoid
+    robots), and ``robots`` Pioneer 2-DXE at least 1.5 m apart and 0.5 m clear of every circle, each
+    with a route of 3 to 5 waypoints anywhere 1 m inside the edges (a route may cross a circle: going
+    round it is the robot's task). Drawn from ``numpy.random.default_rng(seed)``.
+    """
+    _check.positive_int("robots", robots)
+    rng = np.random.default_rng(seed)
+    ws = Workspace()
+    lo, hi = (
+        np.array([ws.x_m + 1.0, ws.y_m + 1.0]),
+        np.array([ws.x_m + ws.width_m - 1.0, ws.y_m + ws.height_m - 1.0]),
+    )
+    circles = [(rng.uniform(lo, hi), float(rng.uniform(0.3, 0.8))) for _ in range(int(rng.integers(4, 9)))]
+    moving = [
+        {
+            "radius_m": round(float(rng.uniform(0.2, 0.4)), 3),
+            "waypoints_m": rng.uniform(lo, hi, (int(rng.integers(3, 5)), 2)).round(3).tolist(),
+            "speed_m_s": round(float(rng.uniform(0.2, 0.8)), 3),
+        }
+        for _ in range(int(rng.integers(1, 4)))
+    ]
+    starts: list[FloatArray] = []
+    while len(starts) < robots:
+        p = rng.uniform(lo, hi)
+        clear = all(np.hypot(*(p - c)) - r >= 0.5 + 0.22 for c, r in circles)
+        if clear and all(np.hypot(*(p - q)) >= 1.5 for q in starts):
+            starts.append(p)
+    specs = []
+    for i, start in enumerate(starts):
+        route = np.vstack([start, rng.uniform(lo, hi, (int(rng.integers(2, 5)), 2))])
+        lead = route[1] - route[0]
+        specs.append(
+            {
+                "id": f"r{i + 1}",
+                "start_pose": [
+                    round(float(start[0]), 3),
+                    round(float(start[1]), 3),
+                    float(np.arctan2(lead[1], lead[0])),
+                ],
+                "route": {"waypoints_m": route.round(3).tolist()},
+            }
+        )
+    return {
+        "workspace": {"x_m": ws.x_m, "y_m": ws.y_m, "width_m": ws.width_m, "height_m": ws.height_m},
+        "duration_s": duration_s,
+        "seed": seed,
+        "obstacles": {
+            "circles": [{"center_m": c.round(3).tolist(), "radius_m": round(r, 3)} for c, r in circles],
+            "moving": moving,
+        },
+        "robots": specs,
+    }
