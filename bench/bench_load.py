@@ -20,7 +20,7 @@ from common import table
 VIEWERS, OPERATORS = 50, 5
 SECONDS = 120.0
 WARM_UP_S = 20.0  # memory is compared from here (connection buffers and first-use allocations are made)
-POLICIES = ("realtime", "nice", "none")
+POLICIES = ("realtime", "none")
 
 
 def _rss_mib() -> float:
@@ -145,11 +145,10 @@ def run(seconds: float = SECONDS) -> str:
         f"{OPERATORS} operator WebSockets in another process for {seconds:.0f} s, with two more viewers "
         "that never read. Each operator draws continuously: a growing stroke as a preview every 0.1 s "
         "and, every 2 s, the stroke itself (replanning and restarting its robot). Run once per "
-        "`--loop-priority`: `realtime` (SCHED_FIFO for the 200 Hz thread, the default; granted here), "
-        "`nice` (what `realtime` falls back to without CAP_SYS_NICE: the socket thread niced by 10) and "
-        f"`none`. Memory is the server's RSS from {WARM_UP_S:.0f} s into the run (every connection "
-        "open) to its end. Targets (issue 7): < 0.1 % missed ticks, >= 30 Hz to every client, no growth "
-        "in memory."
+        "`--loop-priority`: `realtime` (SCHED_FIFO for the 200 Hz thread, the default; granted here, "
+        "as root) and `none` (what `realtime` comes to without CAP_SYS_NICE). Memory is the server's "
+        f"RSS from {WARM_UP_S:.0f} s into the run (every connection open) to its end. Targets (issue 7): "
+        "< 0.1 % missed ticks, >= 30 Hz to every client, no growth in memory."
     )
     rows = []
     for r in runs:

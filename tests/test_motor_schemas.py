@@ -174,10 +174,14 @@ def test_a_yielding_robot_lets_the_crossing_obstacle_pass_clear_of_the_zone(
         assert limit == np.inf
         return
     assert closest_within_horizon(1.6, obstacle, velocity) < zone
-    assert closest_within_horizon(limit, obstacle, velocity) >= zone - 1e-3
     assert 0.01 <= limit < 1.6
+    if limit == 0.01:  # the crawl eq. (8) needs: standing still is safe, the crawl costs < 2 cm of margin
+        assert closest_within_horizon(0.0, obstacle, velocity) >= zone - 1e-6
+        assert closest_within_horizon(limit, obstacle, velocity) >= zone - 0.01 * 2.0
+        return
+    assert closest_within_horizon(limit, obstacle, velocity) >= zone - 1e-3
     faster = min(limit + 1e-3, 1.6)
-    assert limit == 0.01 or closest_within_horizon(faster, obstacle, velocity) < zone + 1e-3
+    assert closest_within_horizon(faster, obstacle, velocity) < zone + 1e-3
 
 
 def test_only_obstacles_crossing_the_line_of_travel_are_yielded_to():

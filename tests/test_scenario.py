@@ -2,7 +2,10 @@ import copy
 import json
 
 import jsonschema
+import numpy as np
 import pytest
+from hypothesis import event, given
+from hypothesis import strategies as st
 from referencing import Registry, Resource
 
 from fingerdrive.errors import FormatError
@@ -97,3 +100,69 @@ def test_late_routes_start_on_time():
     sc.run(sim)
     route = [e for e in sim.events if e.kind == "route"]
     assert route and route[0].time_s == pytest.approx(1.0)
+
+
+def _leaves(doc, path=()):
+    """Every (path, value) of the numbers, strings and booleans in a JSON document."""
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _leaves(v, (*path, k))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield from _leaves(v, (*path, i))
+    else:
+        yield path, doc
+
+
+def _set(doc, path, value):
+    for key in path[:-1]:
+        if not isinstance(doc, dict | list) or (isinstance(doc, dict) and key not in doc):
+            return  # an earlier mutation removed or replaced it
+        if isinstance(doc, list) and not (isinstance(key, int) and key < len(doc)):
+            return
+        doc = doc[key]
+    if isinstance(doc, dict) and value is _DELETE:
+        doc.pop(path[-1], None)
+    elif value is not _DELETE and (isinstance(doc, dict) or (isinstance(doc, list) and path[-1] < len(doc))):
+        doc[path[-1]] = value
+
+
+_DELETE = object()
+_FIG11 = json.loads(resolve("fig11_moving_obstacle").read_text())
+_FIG11_LEAVES = list(_leaves(_FIG11))
+
+
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from(range(len(_FIG11_LEAVES))),
+            st.one_of(
+                st.floats(allow_nan=True, allow_infinity=True),
+                st.sampled_from([0, -1, 1e308, -1e308, 1e-320, True, None, "", "x", [], {}, [1.0], _DELETE]),
+            ),
+        ),
+        min_size=1,
+        max_size=4,
+    )
+)
+def test_a_mutated_scenario_runs_or_is_refused_clearly(mutations):
+    """Hostile scenario files (issue 7 §1): any of the shipped fig11 scenario's values replaced by NaN,
+    infinities, huge, tiny, negative, wrong types, or deleted. Either a FormatError naming the problem,
+    or a simulation whose first 40 ticks stay finite."""
+    from fingerdrive.errors import FingerdriveError
+
+    doc = copy.deepcopy(_FIG11)
+    for index, value in mutations:
+        _set(doc, _FIG11_LEAVES[index][0], value)
+    try:
+        scenario = parse_scenario(doc)
+        sim = scenario.build()
+    except FingerdriveError as exc:
+        event(f"refused: {type(exc).__name__}")
+        assert str(exc)  # noqa: PT017 (hypothesis: either outcome is allowed, the message must exist)
+        return
+    event("ran")
+    for _ in range(40):
+        sim.step()
+    assert np.isfinite(sim.plant.positions_m()).all()
+    assert np.isfinite(sim.plant.heading_rad).all()

@@ -331,7 +331,7 @@ def test_the_loop_thread_is_put_before_the_socket_work():
     from fingerdrive.server.app import _prioritise
 
     def in_fresh_threads(policy):
-        """A stand-in loop thread, prioritised from another thread (niceness cannot be undone)."""
+        """A stand-in loop thread, prioritised from another thread."""
         release = threading.Event()
         loop = threading.Thread(target=release.wait)
         loop.start()
@@ -350,15 +350,13 @@ def test_the_loop_thread_is_put_before_the_socket_work():
         return got
 
     base = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-    nice = in_fresh_threads("nice")
-    assert nice["policy"] == "nice: socket thread niced by 10" and nice["nice"] == min(base + 10, 19)
-    assert nice["loop"] == os.SCHED_OTHER
     none = in_fresh_threads("none")
-    assert none["policy"] == "normal priority" and none["nice"] == base
+    assert none["policy"] == "normal priority" and none["loop"] == os.SCHED_OTHER
     realtime = in_fresh_threads("realtime")
     if realtime["policy"] == "SCHED_FIFO 10":  # allowed here (CAP_SYS_NICE)
-        assert realtime["loop"] == os.SCHED_FIFO and realtime["nice"] == base
-    else:  # refused: the fall-back
-        assert "refused" in realtime["policy"] and realtime["nice"] == min(base + 10, 19)
+        assert realtime["loop"] == os.SCHED_FIFO
+    else:
+        assert "refused" in realtime["policy"] and realtime["loop"] == os.SCHED_OTHER
+    assert realtime["nice"] == none["nice"] == base  # the socket side is left as it was
     with pytest.raises(ParameterError, match="loop_priority"):
         Server(Session(load_scenario("serve_default")), loop_priority="urgent")

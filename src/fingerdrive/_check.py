@@ -22,7 +22,13 @@ def _unit_suffix(unit: str) -> str:
 
 
 def finite(name: str, value: float, unit: str = "") -> float:
-    v = float(value)
+    # A string such as "1.5" would convert, and True would be 1: neither is a number of metres.
+    if isinstance(value, str | bytes | bool):
+        raise ParameterError(f"{name} must be a number{_unit_suffix(unit)}, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number{_unit_suffix(unit)}, got {value!r}") from None
     if not math.isfinite(v):
         raise ParameterError(f"{name} must be a finite number{_unit_suffix(unit)}, got {value!r}")
     return v

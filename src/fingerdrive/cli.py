@@ -441,10 +441,9 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_argument("--record", metavar="RUN.mcap", help="record the session as MCAP (opens in Foxglove)")
     serve.add_argument(
         "--loop-priority",
-        choices=("realtime", "nice", "none"),
+        choices=("realtime", "none"),
         default="realtime",
-        help="the 200 Hz thread before the socket work: realtime (SCHED_FIFO where allowed, else nice; "
-        "default), nice (the socket thread niced by 10), none",
+        help="realtime: the 200 Hz thread at SCHED_FIFO 10 where the system allows it (default); none",
     )
     serve.add_argument(
         "--odom-wait-s",

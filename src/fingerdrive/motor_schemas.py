@@ -33,7 +33,8 @@ _HEAD_ON_M = 0.05
 # A moving obstacle is crossing the robot's line of travel when its velocity makes more than this
 # sine with the robot's heading (30 degrees); along the line (overtaking, head-on) yielding cannot help.
 _CROSSING_SIN = 0.5
-# The slowest a yielding robot is commanded, m/s (eq. 8 needs a positive V_max).
+# The slowest a yielding robot is commanded, m/s (eq. 8 needs a positive V_max): where only standing
+# still is safe it crawls, at most 2 cm into the dodge margin over the 2 s horizon.
 _YIELD_FLOOR_M_S = 0.01
 _YIELD_BISECTIONS = 24
 

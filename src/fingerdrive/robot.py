@@ -137,7 +137,7 @@ def preset(name: str) -> RobotParams:
     """
     try:
         return PRESETS[name]
-    except KeyError:
+    except (KeyError, TypeError):  # TypeError: not even a string (e.g. a list from a JSON file)
         raise UnknownPresetError(
             f"unknown robot preset {name!r}; known presets: {', '.join(preset_names())}"
         ) from None

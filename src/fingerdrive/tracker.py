@@ -112,9 +112,11 @@ class TrackerParams:
     blocked_progress_m: float = 0.05
 
     def __post_init__(self) -> None:
-        _check.positive("dt_s", self.dt_s, "s")
+        _check.in_range("dt_s", self.dt_s, 1e-5, 1.0, "s")
         if self.heading_time_s is not None:
-            _check.positive("heading_time_s", self.heading_time_s, "s")
+            # Turning the heading error in less than one control period means nothing, and a
+            # vanishing one makes eq. (8)'s rate infinite.
+            _check.in_range("heading_time_s", self.heading_time_s, self.dt_s, 1e3, "s")
         _check.one_of("centrifugal", self.centrifugal, ("three_point", "closed_form"))
         _check.one_of("ds_source", self.ds_source, ("displacement", "commanded"))
         _check.positive("goal_radius_m", self.goal_radius_m, "m")

@@ -66,12 +66,10 @@ RATE_BURST = 120.0
 # this uvicorn closes the connection (code 1009) without buffering the rest.
 TRANSPORT_MAX_BYTES = 300_000
 URGENT_DEPTH = 256
-LoopPriority = Literal["realtime", "nice", "none"]
-LOOP_PRIORITIES: tuple[str, ...] = ("realtime", "nice", "none")
+LoopPriority = Literal["realtime", "none"]
+LOOP_PRIORITIES: tuple[str, ...] = ("realtime", "none")
 # SCHED_FIFO priority of the 200 Hz thread (1-99: low, below the kernel's own real-time threads).
 _RT_PRIORITY = 10
-# The socket thread's niceness when the loop thread may not be real-time.
-_SOCKET_NICE = 10
 PING_INTERVAL_S = 5.0
 PING_TIMEOUT_S = 10.0
 
@@ -355,30 +353,21 @@ class Server:
 
 
 def _prioritise(loop_thread: threading.Thread, policy: LoopPriority) -> str:
-    """Give the 200 Hz thread the CPU before the socket work (called on the event loop's thread, after
-    the loop thread started); says what it got.
+    """Give the 200 Hz thread the CPU before the socket work; says what it got.
 
-    Under the default scheduler a thread waking from its sleep waits behind the socket work for up to a
-    few milliseconds (measured under the 55-client load: 0.47 % missed ticks). ``realtime`` asks for
-    SCHED_FIFO at priority 10 for the loop thread (0.03 %); the loop sleeps every tick, so it cannot
-    starve the machine, and Linux caps real-time threads at 95 % of a core regardless. Without the
-    right to (CAP_SYS_NICE) it falls back to ``nice``: this thread, the socket work, is niced by 10,
-    which anyone may do (0.10 %). ``none`` leaves both alone.
+    Under the default scheduler a thread waking from its sleep may wait behind the socket work for a few
+    milliseconds (p99 4.2 ms under the 55-client load: 0.2-0.6 % missed ticks). ``realtime`` asks for
+    SCHED_FIFO at priority 10 for the loop thread (0 of 24,196 missed under the same load); the loop
+    sleeps every tick, so it cannot starve the machine, and Linux caps real-time threads at 95 % of a
+    core regardless. Without the right to (CAP_SYS_NICE) it runs at normal priority and says so.
     """
     if policy == "none" or loop_thread.native_id is None or not hasattr(os, "sched_setscheduler"):
         return "normal priority"
-    if policy == "realtime":
-        try:
-            os.sched_setscheduler(loop_thread.native_id, os.SCHED_FIFO, os.sched_param(_RT_PRIORITY))
-        except OSError as exc:
-            refused = f"SCHED_FIFO refused ({exc.strerror}; grant CAP_SYS_NICE)"
-        else:
-            return f"SCHED_FIFO {_RT_PRIORITY}"
-    else:
-        refused = "nice"
-    me = threading.get_native_id()
-    os.setpriority(os.PRIO_PROCESS, me, min(os.getpriority(os.PRIO_PROCESS, me) + _SOCKET_NICE, 19))
-    return f"{refused}: socket thread niced by {_SOCKET_NICE}"
+    try:
+        os.sched_setscheduler(loop_thread.native_id, os.SCHED_FIFO, os.sched_param(_RT_PRIORITY))
+    except OSError as exc:
+        return f"normal priority (SCHED_FIFO refused: {exc.strerror}; grant CAP_SYS_NICE)"
+    return f"SCHED_FIFO {_RT_PRIORITY}"
 
 
 def _static_dir() -> Path:
