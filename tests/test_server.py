@@ -360,3 +360,16 @@ def test_the_loop_thread_is_put_before_the_socket_work():
     assert realtime["nice"] == none["nice"] == base  # the socket side is left as it was
     with pytest.raises(ParameterError, match="loop_priority"):
         Server(Session(load_scenario("serve_default")), loop_priority="urgent")
+
+
+def test_a_client_mailbox_keeps_replies_in_order_and_only_the_newest_state():
+    from fingerdrive.server.app import URGENT_DEPTH, Client
+
+    c = Client(None, "viewer")  # type: ignore[arg-type]
+    for tick in range(3):
+        c.offer_state(f"state {tick}")
+    for i in range(URGENT_DEPTH + 2):
+        c.send_soon(f"reply {i}")
+    sent = list(iter(c.next_message, None))
+    assert sent == [f"reply {i}" for i in range(2, URGENT_DEPTH + 2)] + ["state 2"]
+    assert c.states_dropped == 2 and c.next_message() is None

@@ -287,6 +287,7 @@ class Server:
             pass
         finally:
             self.clients.discard(client)
+            log.info("a %s left; %d state frames were skipped for it", role, client.states_dropped)
             sender.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await sender
