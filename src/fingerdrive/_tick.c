@@ -393,6 +393,35 @@ static double yield_one(const double *p, const double *h, double r_r, const doub
     return max2(lo, YIELD_FLOOR_M_S);
 }
 
+/* One robot meeting moving discs (the world's and the other robots): its context and what it sums. */
+typedef struct {
+    const double *p, *heading, *up, *vel, *par;
+    const double *swirl_up; /* up, or NULL without the swirl */
+    double radius, vmax, margin, brake;
+    int yield;
+    Avoid *acc;
+    double dvx, dvy, soonest, yield_limit;
+} Meeting;
+
+/* One moving disc: yielded to (then neither dodged nor pushed away from, as it passes in front), or
+ * avoided and dodged; braking only if it does not come towards the robot. */
+static void meet_disc(Meeting *m, const double *o, const double *v_o, double r_o)
+{
+    const double *p = m->p, *par = m->par;
+    if (m->yield) {
+        double y = yield_one(p, m->heading, m->radius, o, v_o, r_o, m->vmax, par);
+        if (isfinite(y)) {
+            m->yield_limit = min2(m->yield_limit, y);
+            return;
+        }
+    }
+    double ax = p[0] - o[0], ay = p[1] - o[1], dc = len2d(ax, ay);
+    double surface[2] = {o[0] + (dc > 0 ? ax / dc : 0.0) * r_o, o[1] + (dc > 0 ? ay / dc : 0.0) * r_o};
+    avoid_one(m->acc, p, surface, dc - r_o, par[P_INFLUENCE], m->margin, par[P_OBSTACLE_GAIN], m->swirl_up, 1, m->heading,
+              approaching(ax, ay, v_o) ? 0.0 : m->brake);
+    m->soonest = min2(m->soonest, dodge_one(&m->dvx, &m->dvy, p, m->vel, m->radius, o, v_o, r_o, m->up, par, m->margin));
+}
+
 /* ---- Neighbour grid over robot positions ---- */
 
 typedef struct {
@@ -778,25 +807,12 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             for (Py_ssize_t m = 0; m < M; ++m)
                 avoid_one(&acc, p, surf + 2 * m, dist[m], influence[m], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
                           object[m], heading, brake);
-            double dvx = 0.0, dvy = 0.0, soonest = INFINITY;
             double vel[2] = {rvx[i], rvy[i]};
-            int yield = par[P_YIELD] != 0.0;
-            double yield_limit = INFINITY;
+            Meeting meet = {p, heading, up, vel, par, swirl ? up : NULL, 0.5 * rp[R_BODY], rp[R_VMAX], margin, brake,
+                            par[P_YIELD] != 0.0, &acc, 0.0, 0.0, INFINITY, INFINITY};
             for (Py_ssize_t q = 0; q < w.n_moving; ++q) {
                 const double *mo = w.moving + 5 * q;
-                if (yield) {
-                    /* What the robot yields to passes in front of it: neither dodged nor pushed away from. */
-                    double y = yield_one(p, heading, 0.5 * rp[R_BODY], mo, mo + 2, mo[4], rp[R_VMAX], par);
-                    if (isfinite(y)) {
-                        yield_limit = min2(yield_limit, y);
-                        continue;
-                    }
-                }
-                double ax = p[0] - mo[0], ay = p[1] - mo[1], dc = len2d(ax, ay);
-                double surface[2] = {mo[0] + (dc > 0 ? ax / dc : 0.0) * mo[4], mo[1] + (dc > 0 ? ay / dc : 0.0) * mo[4]};
-                avoid_one(&acc, p, surface, dc - mo[4], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
-                          1, heading, approaching(ax, ay, mo + 2) ? 0.0 : brake);
-                soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], mo, mo + 2, mo[4], up, par, margin));
+                meet_disc(&meet, mo, mo + 2, mo[4]);
             }
             /* What only this robot senses (its laser scan): static discs, avoided like the map's circles. */
             for (int64_t q = sensed_start[i]; q < sensed_start[i + 1]; ++q) {
@@ -813,20 +829,9 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                         if (jj == i || (int64_t)floor(rx[jj] / cell) != cx + ox || (int64_t)floor(ry[jj] / cell) != cy + oy)
                             continue;
                         double o_p[2] = {rx[jj], ry[jj]}, o_v[2] = {rvx[jj], rvy[jj]};
-                        if (yield) {
-                            double y = yield_one(p, heading, 0.5 * rp[R_BODY], o_p, o_v, rr[jj], rp[R_VMAX], par);
-                            if (isfinite(y)) {
-                                yield_limit = min2(yield_limit, y);
-                                continue;
-                            }
-                        }
-                        double ax = p[0] - o_p[0], ay = p[1] - o_p[1], dc = len2d(ax, ay);
-                        double surface[2] = {o_p[0] + (dc > 0 ? ax / dc : 0.0) * rr[jj],
-                                             o_p[1] + (dc > 0 ? ay / dc : 0.0) * rr[jj]};
-                        avoid_one(&acc, p, surface, dc - rr[jj], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN],
-                                  swirl ? up : NULL, 1, heading, approaching(ax, ay, o_v) ? 0.0 : brake);
-                        soonest = min2(soonest, dodge_one(&dvx, &dvy, p, vel, 0.5 * rp[R_BODY], o_p, o_v, rr[jj], up, par, margin));
+                        meet_disc(&meet, o_p, o_v, rr[jj]);
                     }
+            double dvx = meet.dvx, dvy = meet.dvy, soonest = meet.soonest, yield_limit = meet.yield_limit;
             double cvx = par[P_PATH_GAIN] * up[0] + acc.vx + dvx, cvy = par[P_PATH_GAIN] * up[1] + acc.vy + dvy;
             double psi_d = len2d(cvx, cvy) > 1e-6 ? atan2(cvy, cvx) : f[F_HEADING_GOAL];
             double dir[2] = {cos(psi_d), sin(psi_d)};
