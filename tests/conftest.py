@@ -1,4 +1,7 @@
 import json
+import socket
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -23,3 +26,42 @@ def golden():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    return _free_port()
+
+
+@pytest.fixture
+def serve_in_thread():
+    """``start(server, **uvicorn_config options) -> port``: the app on 127.0.0.1 in a thread, configured
+    as ``fingerdrive serve`` runs it; every server started is stopped after the test."""
+    import uvicorn
+
+    from fingerdrive.server.app import uvicorn_config
+
+    running = []
+
+    def start(server, **options) -> int:
+        port = _free_port()
+        uv = uvicorn.Server(uvicorn_config(server, "127.0.0.1", port, **options))
+        thread = threading.Thread(target=uv.run, daemon=True)
+        thread.start()
+        running.append((uv, thread))
+        deadline = time.monotonic() + 10
+        while not uv.started and time.monotonic() < deadline:
+            time.sleep(0.02)
+        return port
+
+    yield start
+    for uv, thread in running:
+        uv.should_exit = True
+        thread.join(timeout=10)

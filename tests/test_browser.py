@@ -3,8 +3,6 @@ Input.dispatchTouchEvent), a mouse and a pen; the server runs in-process on 127.
 
 import os
 import shutil
-import socket
-import threading
 import time
 from pathlib import Path
 
@@ -18,11 +16,10 @@ if not os.path.exists(CHROMIUM):
         raise RuntimeError(f"Chromium is required for the browser tests and is not at {CHROMIUM}")
     pytest.skip("Debian's chromium is not installed (apt-get install chromium)", allow_module_level=True)
 
-import uvicorn  # noqa: E402
 from playwright.sync_api import sync_playwright  # noqa: E402
 
 from fingerdrive.scenario import load_scenario  # noqa: E402
-from fingerdrive.server.app import Server, Tokens, uvicorn_config  # noqa: E402
+from fingerdrive.server.app import Server, Tokens  # noqa: E402
 from fingerdrive.server.session import Session  # noqa: E402
 from fingerdrive.tracker import Status  # noqa: E402
 
@@ -33,26 +30,11 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-net
         "--disable-component-update", "--disable-sync", "--no-first-run"]  # fmt: skip
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
-def live(request):
+def live(request, serve_in_thread):
     session = Session(load_scenario(getattr(request, "param", "serve_default")))
     server = Server(session, Tokens(operator="op-token", viewer="view-token"))
-    port = free_port()
-    uv = uvicorn.Server(uvicorn_config(server, "127.0.0.1", port))
-    thread = threading.Thread(target=uv.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 10
-    while not uv.started and time.monotonic() < deadline:
-        time.sleep(0.05)
-    yield server, f"http://127.0.0.1:{port}"
-    uv.should_exit = True
-    thread.join(timeout=10)
+    return server, f"http://127.0.0.1:{serve_in_thread(server)}"
 
 
 @pytest.fixture

@@ -11,7 +11,6 @@ import socket
 import struct
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -20,35 +19,18 @@ from websockets.sync.client import connect
 
 from fingerdrive.protocol import MAX_MESSAGE_BYTES
 from fingerdrive.scenario import load_scenario
-from fingerdrive.server.app import TRANSPORT_MAX_BYTES, Server, Tokens, uvicorn_config
+from fingerdrive.server.app import TRANSPORT_MAX_BYTES, Server, Tokens
 from fingerdrive.server.session import Session
 from fingerdrive.tracker import Status
 
 pytestmark = pytest.mark.slow
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
-def live():
+def live(serve_in_thread):
     """The app as `fingerdrive serve` runs it, with a 0.5 s keepalive so that dead clients go quickly."""
-    import uvicorn
-
     server = Server(Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"))
-    port = free_port()
-    uv = uvicorn.Server(uvicorn_config(server, "127.0.0.1", port, ping_interval_s=0.5, ping_timeout_s=0.5))
-    thread = threading.Thread(target=uv.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 10
-    while not uv.started and time.monotonic() < deadline:
-        time.sleep(0.02)
-    yield server, port
-    uv.should_exit = True
-    thread.join(timeout=10)
+    return server, serve_in_thread(server, ping_interval_s=0.5, ping_timeout_s=0.5)
 
 
 def ws_url(port: int, token: str) -> str:
@@ -212,8 +194,10 @@ def _serve(port: int, log_path) -> tuple[subprocess.Popen, str]:
     raise AssertionError(log_path.read_text())
 
 
-def test_a_restart_with_the_same_scenario_starts_the_same_world_and_refuses_the_old_links(tmp_path):
-    port = free_port()
+def test_a_restart_with_the_same_scenario_starts_the_same_world_and_refuses_the_old_links(
+    tmp_path, free_port
+):
+    port = free_port
     first_run, token = _serve(port, tmp_path / "first.log")
     try:
         with connect(ws_url(port, token)) as op:
