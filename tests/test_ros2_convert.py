@@ -50,6 +50,24 @@ def test_compose_places_a_pose_in_the_outer_frame(fx, fy, fh, x, y, h):
     assert math.remainder(ph - fh - h, math.tau) == pytest.approx(0.0, abs=1e-9)
 
 
+@given(angles, st.floats(-2, 2), st.floats(-6, 6), st.floats(0, 0.5))
+def test_extrapolate_follows_the_arc_a_constant_twist_drives(h, v, w, dt):
+    x, y, heading = convert.extrapolate((1.0, -2.0, h), v, w, dt)
+    # Against small Euler steps of the unicycle, whose error is O(step).
+    steps = 2000
+    ex, ey, eh = 1.0, -2.0, h
+    for _ in range(steps):
+        ex += v * math.cos(eh) * dt / steps
+        ey += v * math.sin(eh) * dt / steps
+        eh += w * dt / steps
+    assert (x, y) == pytest.approx((ex, ey), abs=2e-3)
+    assert math.remainder(heading - eh, math.tau) == pytest.approx(0.0, abs=1e-9)
+    # Continuous through the straight-line limit, and nowhere for no time.
+    straight = convert.extrapolate((1.0, -2.0, h), v, 0.0, dt)
+    assert convert.extrapolate((1.0, -2.0, h), v, 1e-7, dt)[:2] == pytest.approx(straight[:2], abs=1e-6)
+    assert convert.extrapolate((1.0, -2.0, h), v, w, 0.0)[:2] == (1.0, -2.0)
+
+
 def test_odometry_round_trips_and_rejects_non_finite_readings():
     msg = convert.odometry((1.0, 2.0, 0.5), 0.3, -0.2, 12.5)
     back = convert.odom_sample(msgs.Odometry.deserialize(msg.serialize()))

@@ -21,8 +21,9 @@ from websockets.sync.client import connect
 
 from fingerdrive.record import read_messages, read_metadata
 from fingerdrive.ros2 import msgs
-from fingerdrive.ros2.convert import odom_sample, poses_from_path
+from fingerdrive.ros2.convert import odom_sample, odometry, poses_from_path
 from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node
+from fingerdrive.ros2.link import ODOM_TIMEOUT_S, RobotLink
 from fingerdrive.tracker import TrackerParams
 
 pytestmark = pytest.mark.slow
@@ -337,6 +338,22 @@ def test_the_test_participant_is_on_loopback(fleet):
     assert time.monotonic() < deadline
 
 
+def test_the_link_carries_the_last_odometry_forward_from_its_arrival(fleet):
+    bot = fleet.node.writer("robot1", "odom", msgs.Odometry, SENSOR_QOS)
+    link = RobotLink(fleet.node, "robot1", odom_in_map=(1.0, 0.0, math.pi / 2))
+    deadline = time.monotonic() + 10
+    while not link.poll(100.0):  # the caller's clock: the reading arrives at 100 s
+        assert time.monotonic() < deadline, "no odometry"
+        bot.write(odometry((0.0, 0.0, 0.0), 1.0, 0.0, time.time()))
+        time.sleep(0.02)
+    assert link.pose_in_map() == pytest.approx((1.0, 0.0, math.pi / 2))
+    # 20 ms later at 1 m/s along odom's x, which is map's y.
+    assert link.pose_in_map(100.02) == pytest.approx((1.0, 0.02, math.pi / 2))
+    # Never further than the watchdog's timeout, after which the robot is stopped anyway.
+    assert link.pose_in_map(200.0) == pytest.approx((1.0, ODOM_TIMEOUT_S, math.pi / 2))
+    assert link.pose_in_map(99.0) == pytest.approx((1.0, 0.0, math.pi / 2))
+
+
 def test_an_obstacle_only_the_laser_sees_is_avoided(fleet, tmp_path):
     # The follower knows no map: the circle on the route reaches it only through /robot1/scan.
     world = tmp_path / "world.json"
@@ -367,6 +384,9 @@ def test_an_obstacle_only_the_laser_sees_is_avoided(fleet, tmp_path):
             and abs(o.speed_m_s) < 0.01
         )
 
-    fleet.wait_until("robot1", arrived, 40.0, "went round the obstacle to (8, 2)")
+    try:
+        fleet.wait_until("robot1", arrived, 40.0, "went round the obstacle to (8, 2)")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}\nfollower:\n{fleet.log('follow')}") from None
     assert closest > 0.05, f"robot came within {closest:.3f} m of the obstacle"
     fleet.wait_log("follow", "goal_reached")

@@ -165,7 +165,7 @@ class Ros2Fleet:
         for rid in sim.ids:
             link = self.links[rid]
             link.poll(now)
-            pose = link.pose_in_map()
+            pose = link.pose_in_map(now)
             if pose is not None and link.odom is not None:
                 sim.measured(rid, pose, link.odom.speed_m_s, link.odom.yaw_rate_rad_s)
             scan = link.take_scan(now)

@@ -31,6 +31,7 @@ from .msgs import (
 __all__ = [
     "OdomSample",
     "compose",
+    "extrapolate",
     "odom_sample",
     "odometry",
     "path_from_poses",
@@ -140,6 +141,23 @@ def compose(
     x, y, h = pose
     c, s = math.cos(fh), math.sin(fh)
     return fx + c * x - s * y, fy + s * x + c * y, math.remainder(fh + h, math.tau)
+
+
+def extrapolate(
+    pose: tuple[float, float, float], speed_m_s: float, yaw_rate_rad_s: float, dt_s: float
+) -> tuple[float, float, float]:
+    """Where a robot at ``pose`` is ``dt_s`` later holding its twist (the exact arc of a unicycle)."""
+    x, y, h = pose
+    turn = yaw_rate_rad_s * dt_s
+    if abs(turn) < 1e-9:
+        # The arc's chord formula divides by the turn; a straight line is its limit.
+        return x + speed_m_s * dt_s * math.cos(h), y + speed_m_s * dt_s * math.sin(h), h
+    r = speed_m_s / yaw_rate_rad_s
+    return (
+        x + r * (math.sin(h + turn) - math.sin(h)),
+        y - r * (math.cos(h + turn) - math.cos(h)),
+        math.remainder(h + turn, math.tau),
+    )
 
 
 def path_from_poses(

@@ -87,7 +87,7 @@ class Follower:
         now = time.monotonic() if now_s is None else now_s
         link = self.link
         link.poll(now)
-        pose = link.pose_in_map()
+        pose = link.pose_in_map(now)
         if pose is None:
             return  # nothing to command before the first odometry
         odom = link.odom

@@ -14,7 +14,7 @@ import numpy as np
 
 from .._check import FloatArray
 from ..errors import FormatError
-from .convert import OdomSample, compose, odom_sample, path_from_segments, scan_obstacles, twist
+from .convert import OdomSample, compose, extrapolate, odom_sample, path_from_segments, scan_obstacles, twist
 from .dds import COMMAND_QOS, ROUTE_QOS, SENSOR_QOS, Node
 from .msgs import LaserScan, Odometry, Path, Twist
 
@@ -55,6 +55,7 @@ class RobotLink:
     route_writer: bool = False
     route_reader: bool = False
     odom: OdomSample | None = None
+    odom_received_s: float = -math.inf
     scan: LaserScan | None = None
     odom_watchdog: Watchdog = field(default_factory=lambda: Watchdog(ODOM_TIMEOUT_S))
     scan_watchdog: Watchdog = field(default_factory=lambda: Watchdog(ODOM_TIMEOUT_S))
@@ -86,8 +87,9 @@ class RobotLink:
             fresh = True
         if fresh:
             self.odom_watchdog.feed(now_s)
+            self.odom_received_s = now_s
         scans = [s for s in self._scan.take(4) if s.sample_info.valid_data]
-        pose = self.pose_in_map()
+        pose = self.pose_in_map(now_s)
         if scans and pose is not None:
             # Placed once, with the pose it was taken from, not again every tick.
             self.scan = scans[-1]
@@ -96,11 +98,24 @@ class RobotLink:
             self.new_scan = True
         return fresh
 
-    def pose_in_map(self) -> tuple[float, float, float] | None:
+    def pose_in_map(self, now_s: float | None = None) -> tuple[float, float, float] | None:
+        """The last odometry pose in ``map``; given ``now_s`` (the monotonic clock of :meth:`poll`),
+        carried forward on the reading's twist to that instant.
+
+        Robots report odometry at 10-50 Hz; a 200 Hz tracker that holds each pose between readings
+        sees the robot stand still, then jump, and eq. (8)'s heading loop, which turns the error in 50
+        ms, rings against the lag (a route round an obstacle ended circling its goal at 50 Hz).
+        The age is counted from arrival, so unsynchronised clocks do not matter; beyond the watchdog's
+        timeout the robot is stopped anyway, so no further.
+        """
         if self.odom is None:
             return None
         o = self.odom
-        return compose(self.odom_in_map, (o.x_m, o.y_m, o.heading_rad))
+        pose = (o.x_m, o.y_m, o.heading_rad)
+        if now_s is not None:
+            age = min(max(now_s - self.odom_received_s, 0.0), self.odom_watchdog.timeout_s)
+            pose = extrapolate(pose, o.speed_m_s, o.yaw_rate_rad_s, age)
+        return compose(self.odom_in_map, pose)
 
     def _scanner_pose(self, pose: tuple[float, float, float]) -> tuple[float, float, float]:
         x, y, h = pose
