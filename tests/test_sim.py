@@ -475,3 +475,82 @@ def test_random_scenarios_never_leave_the_workspace_or_enter_a_static_obstacle(s
         closest = np.minimum(closest, contacts[:, [0, 2]].min(axis=0))
     assert closest[0] > 0.0, "a robot entered a static obstacle"
     assert closest[1] > 0.0, "a robot left the workspace"
+
+
+# Discs aimed at a robot standing at its goal (5, 5), facing +x: across its heading (it drives straight
+# out of the way), head-on and from behind (it turns first; 6 degrees off its axis, where an exact
+# one leaves the side and the choice of forwards or backwards to rounding), at 45 degrees.
+AT_REST = {
+    "from the side": MovingObstacle(0.3, start_m=(5.0, 9.0), velocity_m_s=(0.0, -0.6)),
+    "head-on": MovingObstacle(0.3, start_m=(9.0, 5.4), velocity_m_s=(-0.6, -0.06)),
+    "from behind": MovingObstacle(0.3, start_m=(1.0, 4.6), velocity_m_s=(0.6, 0.06)),
+    "oblique": MovingObstacle(0.3, start_m=(8.0, 8.0), velocity_m_s=(-0.45, -0.45)),
+}
+
+
+def _at_rest(disc: MovingObstacle, *, engine: str = "compiled", stop: bool = False, **schemas):
+    """The robot drives 2 m to (5, 5) (about 1.7 s), then the disc arrives (after 6 s)."""
+    sim = Simulator(
+        World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10), moving=[disc]),
+        tracker_params=DYNAMIC_TRACKING,
+        schemas=SchemaParams(**schemas),
+        engine=engine,
+    )
+    sim.add_robot("r", preset("pioneer-2dxe"), (3.0, 5.0, 0.0))
+    sim.drive("r", np.array([[3.0, 5.0], [5.0, 5.0]]))
+    closest, poses, statuses = np.inf, [], []
+    for _ in range(int(12.0 / sim.dt_s)):
+        if stop and sim.tracker.status[0] == Status.GOAL_REACHED:
+            sim.stop("r")
+        result = sim.step()
+        closest = min(closest, float(result.contacts[0, 3]))
+        poses.append(sim.pose("r"))
+        statuses.append(int(result.status[0]))
+    return closest, np.array(poses), statuses
+
+
+@pytest.mark.parametrize("kind", AT_REST)
+def test_a_robot_at_its_goal_steps_out_of_the_way_of_a_disc_that_would_hit_it(kind):
+    closest, poses, statuses = _at_rest(AT_REST[kind])
+    assert closest > 0.1
+    assert statuses[-1] == Status.GOAL_REACHED  # a reflex: the route stays done
+    assert np.abs(poses[-200:] - poses[-1]).max() < 1e-3, "it stops again once the disc has passed"
+    # The disc is aimed: standing still, the robot is hit.
+    assert _at_rest(AT_REST[kind], dodge_at_rest=False)[0] < 0.0
+
+
+def test_the_compiled_tick_reproduces_the_reference_while_stepping_aside():
+    for kind in ("from the side", "head-on", "from behind"):  # straight out of the way; turning first
+        compiled = _at_rest(AT_REST[kind])[1]
+        reference = _at_rest(AT_REST[kind], engine="numpy")[1]
+        np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_an_idle_robot_is_never_moved_by_itself(engine):
+    """Idle is what the operator's stop (and the e-stop) leaves: the robot is held where it is."""
+    closest, poses, statuses = _at_rest(AT_REST["from the side"], engine=engine, stop=True)
+    assert statuses[-1] == Status.IDLE
+    assert closest < 0.0
+    stopped = statuses.index(Status.IDLE)
+    assert np.abs(poses[stopped + 400 :] - poses[stopped + 400]).max() < 1e-9  # the PD settling
+
+
+def test_a_robot_at_rest_leaves_keeping_clear_to_the_robots_that_pass_it():
+    sim = Simulator(World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10)), tracker_params=DYNAMIC_TRACKING)
+    robot = preset("pioneer-2dxe")
+    sim.add_robot("resting", robot, (5.0, 5.0, 0.0))
+    sim.add_robot("passing", robot, (1.0, 5.3, 0.0))
+    sim.drive("resting", np.array([[5.0, 5.0], [5.5, 5.0]]))
+    for _ in range(400):
+        sim.step()
+    assert sim.tracker.status[0] == Status.GOAL_REACHED
+    sim.drive("passing", np.array([[1.0, 5.3], [5.0, 5.3], [9.0, 5.3]]))
+    at_rest = sim.pose("resting")
+    closest = np.inf
+    for _ in range(int(8.0 / sim.dt_s)):
+        result = sim.step()
+        assert result.v_right_ref_m_s[0] == 0.0 and result.v_left_ref_m_s[0] == 0.0
+        closest = min(closest, float(result.contacts[0, 5]))
+    assert sim.pose("resting") == pytest.approx(at_rest)
+    assert closest > 0.0 and sim.tracker.status[1] == Status.GOAL_REACHED

@@ -23,7 +23,7 @@ enum {
     P_OBSTACLE_GAIN, P_INFLUENCE, P_SAFETY_MARGIN, P_SWIRL, P_WALL_INFLUENCE, P_MAP_INFLUENCE,
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
-    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_COUNT
+    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_DODGE_AT_REST, P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -32,7 +32,7 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "wall_influence_m", "map_influence_m", "dodge_gain", "dodge_range_m", "horizon_s", "min_time_s",
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
-    "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m",
+    "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m", "dodge_at_rest",
 };
 /* The least Bernstein weight eq. (7) divides by when the goal is pinned (tracker._PIN_MIN_WEIGHT). */
 #define PIN_MIN_WEIGHT 0.05
@@ -56,6 +56,7 @@ enum { C_STATIC, C_STATIC_INDEX, C_WALL, C_MOVING, C_MOVING_INDEX, C_ROBOT, C_RO
 #define YIELD_FLOOR_M_S 0.01
 #define YIELD_BISECTIONS 24
 #define RELEASE_GIL_ROBOTS 64
+#define REST_STRAIGHT_RAD (M_PI / 3.0) /* tracker._REST_STRAIGHT_RAD */
 
 static const double GL_X[5] = {0.04691007703066802, 0.23076534494715845, 0.5, 0.7692346550528415,
                                0.9530899229693319};
@@ -307,6 +308,32 @@ static void avoid_one(Avoid *acc, const double *p, const double *surface, double
     }
 }
 
+/* Scratch rows for static_surfaces, and what only this robot senses (its laser scan: static discs,
+ * avoided like the map's circles), rows of 3 (x, y, r) from sensed_from to sensed_to. */
+typedef struct {
+    double *surf, *dist, *influence;
+    int *object;
+    const double *sensed;
+    int64_t sensed_from, sensed_to;
+} Statics;
+
+/* avoid_one over every static obstacle and sensed disc at p. */
+static void avoid_statics(Avoid *acc, const World *w, const Statics *st, const double *par, const double *p, double margin,
+                          const double *swirl_up, const double *heading, double brake)
+{
+    static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
+    Py_ssize_t M = n_static(w);
+    for (Py_ssize_t m = 0; m < M; ++m)
+        avoid_one(acc, p, st->surf + 2 * m, st->dist[m], st->influence[m], margin, par[P_OBSTACLE_GAIN], swirl_up,
+                  st->object[m], heading, brake);
+    for (int64_t q = st->sensed_from; q < st->sensed_to; ++q) {
+        const double *so = st->sensed + 3 * q;
+        double ax = p[0] - so[0], ay = p[1] - so[1], dc = len2d(ax, ay);
+        double surface[2] = {so[0] + (dc > 0 ? ax / dc : 1.0) * so[2], so[1] + (dc > 0 ? ay / dc : 0.0) * so[2]};
+        avoid_one(acc, p, surface, dc - so[2], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl_up, 1, heading, brake);
+    }
+}
+
 /* Whether a disc at offset -(ax, ay) from the robot moves towards it: braking cannot keep clear of that. */
 static int approaching(double ax, double ay, const double *v_o) { return v_o[0] * ax + v_o[1] * ay > 0.0; }
 
@@ -398,14 +425,15 @@ typedef struct {
     const double *p, *heading, *up, *vel, *par;
     const double *swirl_up; /* up, or NULL without the swirl */
     double radius, vmax, margin, brake;
-    int yield;
+    int yield, at_rest;
     Avoid *acc;
     double dvx, dvy, soonest, yield_limit;
 } Meeting;
 
 /* One moving disc: yielded to (then neither dodged nor pushed away from, as it passes in front), or
- * avoided and dodged; braking only if it does not come towards the robot. */
-static void meet_disc(Meeting *m, const double *o, const double *v_o, double r_o)
+ * avoided and dodged; braking only if it does not come towards the robot. A robot at rest is not
+ * pushed away from a disc that comes at it either: that push is along the disc's own path. */
+static void meet_disc(Meeting *m, const double *o, const double *v_o, double r_o, int is_robot)
 {
     const double *p = m->p, *par = m->par;
     if (m->yield) {
@@ -417,9 +445,13 @@ static void meet_disc(Meeting *m, const double *o, const double *v_o, double r_o
     }
     double ax = p[0] - o[0], ay = p[1] - o[1], dc = len2d(ax, ay);
     double surface[2] = {o[0] + (dc > 0 ? ax / dc : 0.0) * r_o, o[1] + (dc > 0 ? ay / dc : 0.0) * r_o};
-    avoid_one(m->acc, p, surface, dc - r_o, par[P_INFLUENCE], m->margin, par[P_OBSTACLE_GAIN], m->swirl_up, 1, m->heading,
-              approaching(ax, ay, v_o) ? 0.0 : m->brake);
-    m->soonest = min2(m->soonest, dodge_one(&m->dvx, &m->dvy, p, m->vel, m->radius, o, v_o, r_o, m->up, par, m->margin));
+    int coming = approaching(ax, ay, v_o);
+    if (!(m->at_rest && coming))
+        avoid_one(m->acc, p, surface, dc - r_o, par[P_INFLUENCE], m->margin, par[P_OBSTACLE_GAIN], m->swirl_up, 1,
+                  m->heading, coming ? 0.0 : m->brake);
+    /* Robots see a robot at rest and keep clear: it steps out of the way of the others only. */
+    if (!(m->at_rest && is_robot))
+        m->soonest = min2(m->soonest, dodge_one(&m->dvx, &m->dvy, p, m->vel, m->radius, o, v_o, r_o, m->up, par, m->margin));
 }
 
 /* ---- Neighbour grid over robot positions ---- */
@@ -463,6 +495,26 @@ static void grid_free(Grid *g)
     PyMem_RawFree(g->head);
     PyMem_RawFree(g->next);
     g->head = g->next = NULL;
+}
+
+/* Robot i meets the world's moving discs (rows of 5: x, y, vx, vy, r) and the other robots of the 3x3
+ * cells round it (positions rx, ry, velocities rvx, rvy, radii rr, as they were before the plant moved). */
+static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, const Grid *g, double cell, Py_ssize_t i,
+                     const double *rx, const double *ry, const double *rvx, const double *rvy, const double *rr)
+{
+    for (Py_ssize_t q = 0; q < n_moving; ++q) {
+        const double *mo = moving + 5 * q;
+        meet_disc(m, mo, mo + 2, mo[4], 0);
+    }
+    int64_t cx = (int64_t)floor(m->p[0] / cell), cy = (int64_t)floor(m->p[1] / cell);
+    for (int64_t ox = -1; ox <= 1; ++ox)
+        for (int64_t oy = -1; oy <= 1; ++oy)
+            for (Py_ssize_t jj = g->head[cell_hash(cx + ox, cy + oy, g->size)]; jj >= 0; jj = g->next[jj]) {
+                if (jj == i || (int64_t)floor(rx[jj] / cell) != cx + ox || (int64_t)floor(ry[jj] / cell) != cy + oy)
+                    continue;
+                double o_p[2] = {rx[jj], ry[jj]}, o_v[2] = {rvx[jj], rvy[jj]};
+                meet_disc(m, o_p, o_v, rr[jj], 1);
+            }
 }
 
 /* ---- Wheel-speed references for one robot: eq. (8), eqs. (9)-(10) ---- */
@@ -803,34 +855,12 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             double brake = par[P_OBSTACLE_BRAKE];
             int swirl = par[P_SWIRL] != 0.0;
             Avoid acc = {0.0, 0.0, 0.0, INFINITY};
-            static_surfaces(&w, par, p, surf, dist, influence, object);
-            for (Py_ssize_t m = 0; m < M; ++m)
-                avoid_one(&acc, p, surf + 2 * m, dist[m], influence[m], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
-                          object[m], heading, brake);
+            Statics st = {surf, dist, influence, object, sensed, sensed_start[i], sensed_start[i + 1]};
+            avoid_statics(&acc, &w, &st, par, p, margin, swirl ? up : NULL, heading, brake);
             double vel[2] = {rvx[i], rvy[i]};
             Meeting meet = {p, heading, up, vel, par, swirl ? up : NULL, 0.5 * rp[R_BODY], rp[R_VMAX], margin, brake,
-                            par[P_YIELD] != 0.0, &acc, 0.0, 0.0, INFINITY, INFINITY};
-            for (Py_ssize_t q = 0; q < w.n_moving; ++q) {
-                const double *mo = w.moving + 5 * q;
-                meet_disc(&meet, mo, mo + 2, mo[4]);
-            }
-            /* What only this robot senses (its laser scan): static discs, avoided like the map's circles. */
-            for (int64_t q = sensed_start[i]; q < sensed_start[i + 1]; ++q) {
-                const double *so = sensed + 3 * q;
-                double ax = p[0] - so[0], ay = p[1] - so[1], dc = len2d(ax, ay);
-                double surface[2] = {so[0] + (dc > 0 ? ax / dc : 1.0) * so[2], so[1] + (dc > 0 ? ay / dc : 0.0) * so[2]};
-                avoid_one(&acc, p, surface, dc - so[2], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl ? up : NULL,
-                          1, heading, brake);
-            }
-            int64_t cx = (int64_t)floor(p[0] / cell), cy = (int64_t)floor(p[1] / cell);
-            for (int64_t ox = -1; ox <= 1; ++ox)
-                for (int64_t oy = -1; oy <= 1; ++oy)
-                    for (Py_ssize_t jj = g.head[cell_hash(cx + ox, cy + oy, g.size)]; jj >= 0; jj = g.next[jj]) {
-                        if (jj == i || (int64_t)floor(rx[jj] / cell) != cx + ox || (int64_t)floor(ry[jj] / cell) != cy + oy)
-                            continue;
-                        double o_p[2] = {rx[jj], ry[jj]}, o_v[2] = {rvx[jj], rvy[jj]};
-                        meet_disc(&meet, o_p, o_v, rr[jj]);
-                    }
+                            par[P_YIELD] != 0.0, 0, &acc, 0.0, 0.0, INFINITY, INFINITY};
+            meet_all(&meet, w.moving, w.n_moving, &g, cell, i, rx, ry, rvx, rvy, rr);
             double dvx = meet.dvx, dvy = meet.dvy, soonest = meet.soonest, yield_limit = meet.yield_limit;
             double cvx = par[P_PATH_GAIN] * up[0] + acc.vx + dvx, cvy = par[P_PATH_GAIN] * up[1] + acc.vy + dvy;
             double psi_d = len2d(cvx, cvy) > 1e-6 ? atan2(cvy, cvx) : f[F_HEADING_GOAL];
@@ -885,6 +915,56 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             f[F_PREV_UY] = up[1];
             f[F_HEADING_GOAL] = psi_d;
             f[F_COMMANDED] = 0.5 * (vr + vl) * dt;
+        } else if (par[P_DODGE_AT_REST] != 0.0 && (iv[I_STATUS] == ST_GOAL || iv[I_STATUS] == ST_BLOCKED)) {
+            /* tracker.Tracker._dodge_at_rest: out of a moving disc's way, pushed off whatever is near. */
+            double p[2] = {seen[2 * i], seen[2 * i + 1]};
+            double heading[2] = {cos(pl.psi[i]), sin(pl.psi[i])}, vel[2] = {rvx[i], rvy[i]};
+            double margin = par[P_SAFETY_MARGIN] < 0 ? 0.5 * rp[R_BODY] + 0.1 : par[P_SAFETY_MARGIN];
+            double vmax = rp[R_VMAX], brake = par[P_OBSTACLE_BRAKE];
+            Statics st = {surf, dist, influence, object, sensed, sensed_start[i], sensed_start[i + 1]};
+            Avoid acc = {0.0, 0.0, 0.0, INFINITY};
+            Meeting meet = {p, heading, heading, vel, par, NULL, 0.5 * rp[R_BODY], vmax, margin, 0.0, 0, 1, &acc,
+                            0.0, 0.0, INFINITY, INFINITY};
+            meet_all(&meet, w.moving, w.n_moving, &g, cell, i, rx, ry, rvx, rvy, rr);
+            if (isfinite(meet.soonest) && len2d(meet.dvx, meet.dvy) > 1e-6) {
+                avoid_statics(&acc, &w, &st, par, p, margin, NULL, heading, 0.0);
+                double ex = meet.dvx + acc.vx, ey = meet.dvy + acc.vy;
+                if (len2d(ex, ey) > 1e-6) {
+                    double theta = fmod(atan2(ey, ex) - pl.psi[i] + M_PI, 2.0 * M_PI);
+                    if (theta < 0)
+                        theta += 2.0 * M_PI;
+                    theta -= M_PI;
+                    /* Backwards as well as forwards: no turn beyond 90 degrees. */
+                    int backwards = fabs(theta) > 0.5 * M_PI;
+                    if (backwards) {
+                        theta = fmod(theta + 2.0 * M_PI, 2.0 * M_PI);
+                        if (theta < 0)
+                            theta += 2.0 * M_PI;
+                        theta -= M_PI;
+                    }
+                    double travel[2] = {backwards ? -heading[0] : heading[0], backwards ? -heading[1] : heading[1]};
+                    double speed = vmax;
+                    if (brake > 0) {
+                        /* Again, braking for what lies in the direction of travel. */
+                        Avoid ahead = {0.0, 0.0, 0.0, INFINITY};
+                        Meeting braking = {p, travel, heading, vel, par, NULL, 0.5 * rp[R_BODY], vmax, margin, brake, 0, 1,
+                                           &ahead, 0.0, 0.0, INFINITY, INFINITY};
+                        avoid_statics(&ahead, &w, &st, par, p, margin, NULL, travel, brake);
+                        meet_all(&braking, w.moving, w.n_moving, &g, cell, i, rx, ry, rvx, rvy, rr);
+                        speed = clamp(ahead.stop, min2(par[P_CREEP], vmax), vmax);
+                    }
+                    double rate = fabs(theta) <= REST_STRAIGHT_RAD
+                                      ? 0.0
+                                      : theta / (par[P_HEADING_TIME] > 0 ? par[P_HEADING_TIME] : dt);
+                    eq8(rate, speed, rp[R_TRACK], &vr, &vl);
+                    centrifugal(&vr, &vl, p, p, travel, dt, rp[R_AMAX], 1, rate, speed);
+                    if (backwards) {
+                        double right = vr;
+                        vr = -vl;
+                        vl = -right;
+                    }
+                }
+            }
         }
         o[O_VR] = vr;
         o[O_VL] = vl;

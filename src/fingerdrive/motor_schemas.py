@@ -72,6 +72,10 @@ class SchemaParams:
             those obstacles are then neither dodged nor avoided while the yield holds. ``False``: the
             paper's schemas alone, under which the repulsion of a disc approaching from the side can
             turn the robot along the disc's own lane (bench/README.md, obstacles).
+        dodge_at_rest: Beyond the paper: a robot at its goal or ``BLOCKED`` steps out of the way of a
+            moving disc that would hit it, then stops again (``Tracker._dodge_at_rest``). Idle robots,
+            which the operator stopped, never move by themselves. ``False``: robots at rest stand
+            still whatever comes (bench/README.md, safety).
     """
 
     path_gain: float = 1.0
@@ -89,6 +93,7 @@ class SchemaParams:
     dodge_mode: DodgeMode = "sidestep"
     dodge_taper_m: float = 0.3
     yield_to_crossing: bool = True
+    dodge_at_rest: bool = True
 
     def __post_init__(self) -> None:
         _check.positive("path_gain", self.path_gain)

@@ -386,6 +386,7 @@ class Simulator:
         if self._sensed:
             surface, dist, influence, swirl = self._with_sensed(seen, surface, dist, influence, swirl)
         discs_p, discs_v, discs_r = self._moving_discs(pos, vel)
+        is_robot = np.arange(discs_r.shape[1]) >= discs_r.shape[1] - self.n
         result = self.tracker.tick(
             seen,
             heading,
@@ -398,6 +399,7 @@ class Simulator:
             moving_m=discs_p,
             moving_velocity_m_s=discs_v,
             moving_radius_m=discs_r,
+            moving_is_robot=is_robot,
         )
         vr, vl = result.v_right_m_s, result.v_left_m_s
         if self.mode == "external":
@@ -534,6 +536,7 @@ class Simulator:
                 "pin_goal": t.pin_goal,
                 "yield_to_crossing": sc.yield_to_crossing,
                 "dodge_taper_m": sc.dodge_taper_m,
+                "dodge_at_rest": sc.dodge_at_rest,
                 "wall_x0_m": ws.x_m,
                 "wall_y0_m": ws.y_m,
                 "wall_x1_m": ws.x_m + ws.width_m,

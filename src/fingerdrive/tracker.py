@@ -49,6 +49,8 @@ DsSource = Literal["displacement", "commanded"]
 
 # The slowest the goal slow-down commands, m/s: the last millimetres take a fraction of a second.
 _GOAL_CRAWL_M_S = 0.05
+# A robot at rest stepping out of a disc's way drives straight when that is within this of the way out.
+_REST_STRAIGHT_RAD = math.radians(60.0)
 # The least Bernstein weight eq. (7) divides by when the goal is pinned (B_2 -> 0 as t -> 1).
 _PIN_MIN_WEIGHT = 0.05
 
@@ -368,6 +370,117 @@ class Tracker:
         out: FloatArray = self.original[np.arange(self.n), last, 3]
         return out
 
+    def _dodge_at_rest(
+        self,
+        pos: FloatArray,
+        heading_rad: FloatArray,
+        velocity_m_s: FloatArray,
+        radius_m: FloatArray,
+        vmax: FloatArray,
+        track_m: FloatArray,
+        amax: FloatArray,
+        static_surface_m: FloatArray,
+        static_distance_m: FloatArray,
+        static_influence_m: FloatArray,
+        moving_m: FloatArray,
+        moving_velocity_m_s: FloatArray,
+        moving_radius_m: FloatArray,
+        moving_is_robot: NDArray[np.bool_],
+    ) -> tuple[FloatArray, FloatArray]:
+        """Wheel speeds of robots at rest (at their goal or ``BLOCKED``) that a moving disc would hit.
+
+        They step aside from the discs that are not robots as :func:`dodge` says (robots see them and
+        keep clear; dodging those too, a robot at rest backed into one), pushed off whatever is near
+        (:func:`avoid`, no swirl),
+        forwards or backwards, whichever is the smaller turn. Within ``_REST_STRAIGHT_RAD`` of that
+        direction they drive straight: a robot at rest that turns first is still turning when the disc
+        arrives (in the safety bench, turning and with the speed scaled by urgency, 21 robots at rest
+        were hit in 100 runs; driving straight at ``V_max``, 7). The speed is braked for what lies in
+        the direction of travel (``obstacle_brake_m_s2``). Zero when nothing comes; idle robots, which
+        the operator stopped, never move by themselves.
+        """
+        sch = self.schemas
+        p = self.params
+        margin = sch.margin_for(radius_m)
+        heading_unit = np.column_stack([np.cos(heading_rad), np.sin(heading_rad)])
+        v_dodge, soonest = dodge(
+            pos,
+            velocity_m_s,
+            radius_m,
+            np.where(moving_is_robot[:, None], FAR_M, moving_m),
+            moving_velocity_m_s,
+            moving_radius_m,
+            heading_unit,
+            sch,
+            margin,
+        )
+        away = pos[:, None, :] - moving_m
+        dist_c = np.hypot(away[..., 0], away[..., 1])
+        # Neither pushed away from nor braked for a disc that comes at the robot: that push is along the
+        # disc's own path.
+        coming = (moving_velocity_m_s * away).sum(axis=-1) > 0.0
+        surface_dist = np.where(coming, np.inf, dist_c - moving_radius_m)
+        surface = moving_m + away / np.where(dist_c > 0, dist_c, 1.0)[..., None] * moving_radius_m[..., None]
+        v_static, _ = avoid(
+            pos,
+            static_surface_m,
+            static_distance_m,
+            influence_m=static_influence_m,
+            margin_m=margin,
+            gain=sch.obstacle_gain,
+        )
+        v_near, _ = avoid(
+            pos, surface, surface_dist, influence_m=sch.influence_m, margin_m=margin, gain=sch.obstacle_gain
+        )
+        escape = v_dodge + v_static + v_near
+        threat = np.isfinite(soonest) & (np.hypot(*v_dodge.T) > 1e-6) & (np.hypot(*escape.T) > 1e-6)
+        theta = (np.arctan2(escape[:, 1], escape[:, 0]) - heading_rad + np.pi) % (2.0 * np.pi) - np.pi
+        # A differential drive steps aside backwards as well as forwards: no turn beyond 90 degrees.
+        backwards = np.abs(theta) > 0.5 * np.pi
+        theta = np.where(backwards, (theta + 2.0 * np.pi) % (2.0 * np.pi) - np.pi, theta)
+        travel = np.where(backwards[:, None], -heading_unit, heading_unit)
+        speed = vmax
+        if p.obstacle_brake_m_s2 is not None:
+            stop = np.minimum(
+                _stopping_speed(
+                    pos,
+                    travel,
+                    static_surface_m,
+                    static_distance_m,
+                    margin,
+                    p.obstacle_brake_m_s2,
+                    static_influence_m,
+                ),
+                _stopping_speed(
+                    pos,
+                    travel,
+                    surface,
+                    surface_dist,
+                    margin,
+                    p.obstacle_brake_m_s2,
+                    sch.influence_m,
+                ),
+            )
+            speed = np.clip(stop, np.minimum(p.creep_speed_m_s, vmax), vmax)
+        rate = np.where(np.abs(theta) <= _REST_STRAIGHT_RAD, 0.0, theta / (p.heading_time_s or p.dt_s))
+        r_ref, l_ref = eq8_wheel_speeds(rate, speed, track_m)
+        # The closed form whatever the mode: the three-point radius needs a path driven before.
+        r_ref, l_ref = centrifugal_limit(
+            r_ref,
+            l_ref,
+            p_prev=pos,
+            p_now=pos,
+            direction=travel,
+            dt_s=p.dt_s,
+            max_lateral_accel_m_s2=amax,
+            mode="closed_form",
+            turn_rate_rad_s=rate,
+            max_wheel_speed_m_s=speed,
+        )
+        # Backwards at the same yaw rate: each wheel takes the other's speed, reversed.
+        r_ref, l_ref = np.where(backwards, -l_ref, r_ref), np.where(backwards, -r_ref, l_ref)
+        return np.where(threat, r_ref, 0.0), np.where(threat, l_ref, 0.0)
+
     def tick(
         self,
         position_m: FloatArray,
@@ -382,6 +495,7 @@ class Tracker:
         moving_m: FloatArray,
         moving_velocity_m_s: FloatArray,
         moving_radius_m: FloatArray,
+        moving_is_robot: NDArray[np.bool_] | None = None,
     ) -> TickResult:
         """One control tick for every robot.
 
@@ -393,6 +507,8 @@ class Tracker:
             static_swirl: ``(M,)`` which of them the swirl goes round (``World.static_is_object``).
             moving_m, moving_velocity_m_s, moving_radius_m: ``(n, Q, 2)``, ``(n, Q, 2)``, ``(n, Q)``
                 moving discs as each robot sees them (other robots included, itself excluded).
+            moving_is_robot: ``(Q,)`` which of those discs are robots (``None``: none): a robot at rest
+                steps out of the way of the others only, since robots see it and keep clear.
         """
         p = self.params
         n = self.n
@@ -404,6 +520,25 @@ class Tracker:
         vr = np.zeros(n)
         vl = np.zeros(n)
         residual = np.zeros(n)
+        if self.schemas.dodge_at_rest and moving_m.shape[1]:
+            rest = np.flatnonzero((self.status == Status.GOAL_REACHED) | (self.status == Status.BLOCKED))
+            if rest.size:
+                vr[rest], vl[rest] = self._dodge_at_rest(
+                    position_m[rest],
+                    heading_rad[rest],
+                    velocity_m_s[rest],
+                    radius[rest],
+                    vmax[rest],
+                    track[rest],
+                    amax[rest],
+                    static_surface_m[rest],
+                    static_distance_m[rest],
+                    static_influence_m,
+                    moving_m[rest],
+                    moving_velocity_m_s[rest],
+                    moving_radius_m[rest],
+                    np.zeros(moving_m.shape[1], dtype=bool) if moving_is_robot is None else moving_is_robot,
+                )
         live = np.flatnonzero((self.status == Status.FOLLOWING) | (self.status == Status.AVOIDING))
         if live.size == 0:
             return TickResult(vr, vl, residual)
