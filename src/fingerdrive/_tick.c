@@ -915,8 +915,9 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             f[F_PREV_UY] = up[1];
             f[F_HEADING_GOAL] = psi_d;
             f[F_COMMANDED] = 0.5 * (vr + vl) * dt;
-        } else if (par[P_DODGE_AT_REST] != 0.0 && (iv[I_STATUS] == ST_GOAL || iv[I_STATUS] == ST_BLOCKED)) {
-            /* tracker.Tracker._dodge_at_rest: out of a moving disc's way, pushed off whatever is near. */
+        } else if (par[P_DODGE_AT_REST] != 0.0 && w.n_moving > 0 && (iv[I_STATUS] == ST_GOAL || iv[I_STATUS] == ST_BLOCKED)) {
+            /* tracker.Tracker._dodge_at_rest: out of a moving disc's way (robots are not dodged at rest, so
+             * without the world's moving discs there is nothing to do), pushed off whatever is near. */
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             double heading[2] = {cos(pl.psi[i]), sin(pl.psi[i])}, vel[2] = {rvx[i], rvy[i]};
             double margin = par[P_SAFETY_MARGIN] < 0 ? 0.5 * rp[R_BODY] + 0.1 : par[P_SAFETY_MARGIN];
