@@ -146,8 +146,10 @@ def run(seconds: float = SECONDS) -> str:
         "that never read. Each operator draws continuously: a growing stroke as a preview every 0.1 s "
         "and, every 2 s, the stroke itself (replanning and restarting its robot). Run once per "
         "`--loop-priority`: `realtime` (SCHED_FIFO for the 200 Hz thread, the default; granted here, "
-        "as root) and `none` (what `realtime` comes to without CAP_SYS_NICE). Memory is the server's "
-        f"RSS from {WARM_UP_S:.0f} s into the run (every connection open) to its end. Targets (issue 7): "
+        "as root) and `none` (what `realtime` comes to without CAP_SYS_NICE). Memory is the RSS "
+        "of the process the server runs in (in a full `bench.sh` run it holds every section's imports, "
+        f"about 130 MiB more: the growth is what counts) from {WARM_UP_S:.0f} s into the run (every "
+        "connection open) to its end. Targets (issue 7): "
         "< 0.1 % missed ticks, >= 30 Hz to every client, no growth in memory."
     )
     rows = []

@@ -520,7 +520,9 @@ class Tracker:
         vr = np.zeros(n)
         vl = np.zeros(n)
         residual = np.zeros(n)
-        if self.schemas.dodge_at_rest and moving_m.shape[1]:
+        # Robots at rest dodge only what is not a robot: without such discs there is nothing to do.
+        discs = moving_m.shape[1] if moving_is_robot is None else int((~moving_is_robot).sum())
+        if self.schemas.dodge_at_rest and discs:
             rest = np.flatnonzero((self.status == Status.GOAL_REACHED) | (self.status == Status.BLOCKED))
             if rest.size:
                 vr[rest], vl[rest] = self._dodge_at_rest(
