@@ -121,10 +121,10 @@ def _stream_process(port: int, clients: int, seconds: float) -> list[float]:
     return asyncio.run(_stream(port, clients, seconds))
 
 
-def _slow_viewer_process(port: int, read_every_s: float, seconds: float) -> list[float]:
-    """A viewer that takes ``read_every_s`` over each message: how old is each state when it is read, s?
-    The loop runs in real time, so a state's age is the wall time since the first (fresh) state minus
-    the ticks between them over 200 Hz."""
+def _slow_viewer_process(port: int, read_every_s: float, seconds: float, acknowledge: bool) -> list[float]:
+    """A viewer that takes ``read_every_s`` over each message (acknowledging each state, as the page
+    does, or not): how old is each state when it is read, s? The loop runs in real time, so a state's
+    age is the wall time since the first (fresh) state minus the ticks between them over 200 Hz."""
     from websockets.sync.client import connect
 
     ages = []
@@ -139,6 +139,8 @@ def _slow_viewer_process(port: int, read_every_s: float, seconds: float) -> list
             if first is None:
                 first = (now, msg["tick"])
             ages.append((now - first[0]) - (msg["tick"] - first[1]) / 200.0)
+            if acknowledge:
+                ws.send(json.dumps({"type": "ack", "tick": msg["tick"]}))
             time.sleep(read_every_s)
     return ages
 
@@ -156,9 +158,10 @@ def run() -> str:
         misses = server.deadline_misses - misses_before
         ticks = server.ticks - ticks_before
         with multiprocessing.get_context("spawn").Pool(1) as pool:
-            slow = pool.apply(_slow_viewer_process, (port, 0.1, 20.0))
+            slow = {ack: pool.apply(_slow_viewer_process, (port, 0.1, 20.0, ack)) for ack in (False, True)}
     finally:
         uv.should_exit = True
+    behind = slow[False]
     motion = {n: stroke_to_motion(n) for n in (1_000, 10_000)}
     lat = table(
         ["", "median ms", "p90 ms", "max ms"],
@@ -194,9 +197,10 @@ def run() -> str:
             f"{min(rates):.1f}–{max(rates):.1f} messages/s per client (target ≥ 30), {misses} of {ticks} "
             "ticks missed their deadline "
             f"({100 * misses / max(ticks, 1):.2f} %).",
-            "A viewer that reads slowly (one state per 0.1 s, a third of the stream's rate) for 20 s: the "
-            f"state it reads after 10 s is {slow[len(slow) // 2]:.1f} s old, the last {slow[-1]:.1f} s "
-            "(the client mailbox keeps only the newest state, but the kernel's socket buffers and the "
-            "client library's queue hold what was written before; issue 7's open item).",
+            "A viewer that reads slowly (one state per 0.1 s, a third of the stream's rate) for 20 s: "
+            f"without acknowledgements the state it reads after 10 s is {behind[len(behind) // 2]:.1f}"
+            f" s old, the last {behind[-1]:.1f} s (the client mailbox keeps only the newest state, but "
+            "the socket buffers and the client's queue hold what was written before); acknowledging each "
+            f"state, as the page does, the oldest it reads is {max(slow[True]):.2f} s old.",
         ]
     )

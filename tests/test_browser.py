@@ -117,6 +117,10 @@ def test_a_finger_drawn_route_from_a_robot_drives_it(live, browser):
     assert wait_moving(server, "r1")
     page.wait_for_timeout(600)
     shot(page, "phone_route")
+    # The page acknowledges every state it takes in, so the server never queues old ones for it.
+    (client,) = server.clients
+    assert client.acknowledges and len(client.unacked) <= 2
+    assert server.counters.rate_limited == 0
 
 
 def test_two_fingers_draw_routes_for_two_robots_at_once(live, browser):

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from fingerdrive.protocol import (
     MAX_MESSAGE_BYTES,
     MAX_SAMPLES,
+    Ack,
     AddObstacle,
     Control,
     Hello,
@@ -22,6 +23,7 @@ from fingerdrive.protocol import (
 
 def test_every_client_message_decodes_to_its_type():
     assert decode('{"type": "hello", "version": 1}') == Hello(1)
+    assert decode('{"type": "ack", "tick": 1234}') == Ack(1234)
     s = decode(
         json.dumps({"type": "stroke", "samples": [[1, 2, 0.0], [3, 4, 0.1]], "width": 400, "height": 300})
     )
@@ -62,6 +64,11 @@ def test_every_client_message_decodes_to_its_type():
         ('{"type": "hello", "version": 2}', "not supported"),
         ('{"type": "hello"}', "missing field"),
         ('{"type": "hello", "version": 1, "x": 1}', "unknown field"),
+        ('{"type": "ack"}', "missing field"),
+        ('{"type": "ack", "tick": -1}', "ack.tick"),
+        ('{"type": "ack", "tick": 1.5}', "ack.tick"),
+        ('{"type": "ack", "tick": true}', "ack.tick"),
+        ('{"type": "ack", "tick": 1e400}', "ack.tick"),
         ('{"type": "stroke", "samples": [], "width": 4, "height": 3}', "non-empty"),
         ('{"type": "stroke", "samples": [[1, 2]], "width": 4, "height": 3}', r"samples\[0\]"),
         ('{"type": "stroke", "samples": [[1, "a", 0]], "width": 4, "height": 3}', "finite number"),

@@ -367,9 +367,27 @@ def test_a_client_mailbox_keeps_replies_in_order_and_only_the_newest_state():
 
     c = Client(None, "viewer")  # type: ignore[arg-type]
     for tick in range(3):
-        c.offer_state(f"state {tick}")
+        c.offer_state(f"state {tick}", tick)
     for i in range(URGENT_DEPTH + 2):
         c.send_soon(f"reply {i}")
     sent = list(iter(c.next_message, None))
     assert sent == [f"reply {i}" for i in range(2, URGENT_DEPTH + 2)] + ["state 2"]
     assert c.states_dropped == 2 and c.next_message() is None
+
+
+def test_a_client_that_acknowledges_has_at_most_two_states_unacknowledged():
+    from fingerdrive.server.app import MAX_UNACKED, Client
+
+    c = Client(None, "viewer")  # type: ignore[arg-type]
+    c.offer_state("state 6", 6)
+    assert c.next_message() == "state 6" and not c.unacked  # not acknowledging (yet): no limit
+    assert not c.acknowledge(6)  # nothing was waiting for it; from now on states are counted
+    sent = []
+    for tick in range(12, 60, 6):
+        c.offer_state(f"state {tick}", tick)
+        sent += list(iter(c.next_message, None))
+    assert sent == ["state 12", "state 18"] and len(c.unacked) == MAX_UNACKED
+    c.send_soon("event")  # replies and events are never held back
+    assert c.next_message() == "event" and c.next_message() is None
+    assert c.acknowledge(12) and c.next_message() == "state 54"  # the newest, not the next in line
+    assert list(c.unacked) == [18, 54] and c.acknowledge(60) and not c.unacked

@@ -4,6 +4,7 @@ vanish mid-stroke, and a restart with the same scenario (the server as a process
 import base64
 import itertools
 import json
+import math
 import os
 import re
 import signal
@@ -137,6 +138,38 @@ def test_a_client_that_never_reads_is_dropped_and_costs_the_others_nothing(live)
             assert len(ticks) >= 10 and gaps[0] > 0 and gaps[len(gaps) // 2] == 6
     finally:
         stuck.close()
+
+
+def test_a_slow_page_that_acknowledges_sees_fresh_states_and_one_that_does_not_falls_behind(live):
+    server, port = live
+
+    def age_after(seconds: float, *, acknowledge: bool) -> float:
+        """Read one state every 0.1 s (a third of the stream's rate): how old is the last one, s?
+        ``inf`` if the keepalive dropped the connection: its pong waited behind the backlog too."""
+        age = math.inf
+        with connect(ws_url(port, "view")) as viewer:
+            viewer.recv()
+            end = time.monotonic() + seconds
+            try:
+                while time.monotonic() < end:
+                    m = json.loads(viewer.recv())
+                    if m["type"] != "state":
+                        continue
+                    age = (server.session.sim.tick_count - m["tick"]) * server.session.sim.dt_s
+                    if acknowledge:
+                        viewer.send(json.dumps({"type": "ack", "tick": m["tick"]}))
+                    time.sleep(0.1)
+            except ConnectionClosed:
+                return math.inf
+        return age
+
+    # At most two unacknowledged, 0.1 s apart, and the stream's 1/30 s: about 0.25 s; the 0.5 s keepalive
+    # is answered in time.
+    assert age_after(3.0, acknowledge=True) < 0.5
+    # Without: the socket buffers and the client's queue hold what was written (0.7 s more each second),
+    # past this test's keepalive.
+    assert age_after(3.0, acknowledge=False) > 1.0
+    assert server.counters.rate_limited == 0  # the acknowledgements are not charged to the budget
 
 
 def vanish(ws) -> None:

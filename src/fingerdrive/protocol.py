@@ -21,6 +21,7 @@ __all__ = [
     "MAX_ROBOTS_PER_STROKE",
     "MAX_SAMPLES",
     "PROTOCOL_VERSION",
+    "Ack",
     "AddObstacle",
     "ClientMessage",
     "Control",
@@ -51,6 +52,15 @@ class Hello:
     """First message of a connection: ``{"type": "hello", "version": 1}``."""
 
     version: int
+
+
+@dataclass(frozen=True)
+class Ack:
+    """The client has taken in the state of ``tick``: ``{"type": "ack", "tick": 1234}``. A client that
+    acknowledges is sent a new state only while fewer than two are unacknowledged, so one that cannot
+    keep up gets fewer, fresh states instead of a queue of old ones."""
+
+    tick: int
 
 
 @dataclass(frozen=True)
@@ -102,7 +112,7 @@ class RemoveObstacle:
     index: int
 
 
-ClientMessage = Hello | StrokeMessage | Control | SetParams | AddObstacle | RemoveObstacle
+ClientMessage = Hello | Ack | StrokeMessage | Control | SetParams | AddObstacle | RemoveObstacle
 
 
 def _fields(doc: dict[str, Any], kind: str, required: set[str], optional: set[str]) -> None:
@@ -156,6 +166,12 @@ def decode(text: str | bytes) -> ClientMessage:
                 f"protocol version {doc['version']!r} is not supported; this server speaks {PROTOCOL_VERSION}"
             )
         return Hello(PROTOCOL_VERSION)
+    if kind == "ack":
+        _fields(doc, kind, {"tick"}, set())
+        tick = doc["tick"]
+        if isinstance(tick, bool) or not isinstance(tick, int) or not 0 <= tick < 2**63:
+            raise ProtocolError(f"ack.tick must be a tick number (an integer >= 0), got {tick!r}")
+        return Ack(tick)
     if kind == "stroke":
         _fields(doc, kind, {"samples", "width", "height"}, {"robots", "pointer", "preview"})
         preview = doc.get("preview", False)

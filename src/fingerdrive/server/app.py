@@ -40,6 +40,7 @@ from .. import _check
 from ..errors import FingerdriveError
 from ..protocol import (
     PROTOCOL_VERSION,
+    Ack,
     AddObstacle,
     Control,
     Hello,
@@ -66,6 +67,11 @@ RATE_BURST = 120.0
 # this uvicorn closes the connection (code 1009) without buffering the rest.
 TRANSPORT_MAX_BYTES = 300_000
 URGENT_DEPTH = 256
+# States sent and not yet acknowledged, at most, to a client that acknowledges: two, so a page one
+# network round trip of up to 66 ms away still gets the full 30 Hz.
+MAX_UNACKED = 2
+# An acknowledgement is a few dozen bytes ({"type": "ack", "tick": 9223372036854775807} is 45).
+_ACK_BYTES = 64
 LoopPriority = Literal["realtime", "none"]
 LOOP_PRIORITIES: tuple[str, ...] = ("realtime", "none")
 # SCHED_FIFO priority of the 200 Hz thread (1-99: low, below the kernel's own real-time threads).
@@ -102,23 +108,41 @@ class Counters:
 
 class Client:
     """One connection: its role, its replies and events in order, and a one-slot mailbox for state
-    (newest wins), so a client that reads slowly misses state frames and nothing piles up."""
+    (newest wins), so a client that reads slowly misses state frames and nothing piles up here.
+
+    What was already written can still pile up in the socket buffers and the client's own queue (a
+    browser's WebSocket has no backpressure): a client that acknowledges states (:class:`Ack`, as the
+    page does) is sent a new one only while fewer than ``MAX_UNACKED`` are unacknowledged."""
 
     def __init__(self, ws: WebSocket, role: str) -> None:
         self.ws = ws
         self.role = role
         self.latest_state: str | None = None
+        self.latest_tick = 0
+        self.acknowledges = False
+        self.unacked: collections.deque[int] = collections.deque()
         self.urgent: collections.deque[str] = collections.deque(maxlen=URGENT_DEPTH)
         self.states_dropped = 0
         self.wake = asyncio.Event()
         self.allowance = RATE_BURST
         self.last = time.monotonic()
 
-    def offer_state(self, text: str) -> None:
+    def offer_state(self, text: str, tick: int) -> None:
         if self.latest_state is not None:
             self.states_dropped += 1
         self.latest_state = text
+        self.latest_tick = tick
         self.wake.set()
+
+    def acknowledge(self, tick: int) -> bool:
+        """The client has the state of ``tick``; False if no state sent to it was waiting for that."""
+        self.acknowledges = True
+        if not self.unacked or self.unacked[0] > tick:
+            return False
+        while self.unacked and self.unacked[0] <= tick:
+            self.unacked.popleft()
+        self.wake.set()
+        return True
 
     def send_soon(self, text: str) -> None:
         """Replies and events: kept in order; a client that lets URGENT_DEPTH pile up loses the oldest."""
@@ -129,7 +153,11 @@ class Client:
         """What to send next: replies and events first, then the newest state."""
         if self.urgent:
             return self.urgent.popleft()
+        if self.latest_state is None or (self.acknowledges and len(self.unacked) >= MAX_UNACKED):
+            return None
         text, self.latest_state = self.latest_state, None
+        if self.acknowledges:
+            self.unacked.append(self.latest_tick)
         return text
 
     def spend(self) -> bool:
@@ -199,12 +227,13 @@ class Server:
                         else None
                     )
                     events = self.session.drain_events() if state is not None else []
+                    tick = self.session.sim.tick_count
                 self.ticks += 1
                 n += 1
                 if time.monotonic() > start + n * dt:
                     self.deadline_misses += 1
                 if state is not None:
-                    loop.call_soon_threadsafe(self.deliver, state, events)
+                    loop.call_soon_threadsafe(self.deliver, state, tick, events)
                     t0, c0 = rate_window
                     if time.monotonic() - t0 >= 1.0:
                         self.tick_rate_hz = (self.ticks - c0) / (time.monotonic() - t0)
@@ -222,10 +251,10 @@ class Server:
         state["clients"] = len(self.clients)
         return encode("state", **state)
 
-    def deliver(self, state: str, events: list[dict[str, object]]) -> None:
-        """On the event loop: hand a state frame and the events to every client."""
+    def deliver(self, state: str, tick: int, events: list[dict[str, object]]) -> None:
+        """On the event loop: hand the state frame of ``tick`` and the events to every client."""
         for c in list(self.clients):
-            c.offer_state(state)
+            c.offer_state(state, tick)
             for e in events:
                 c.send_soon(encode("event", **e))
 
@@ -233,8 +262,9 @@ class Server:
         """Send the state now (from the event loop; the loop thread does this at 33 Hz)."""
         with self.lock:
             text = self.state_text(with_paths=with_paths)
+            tick = self.session.sim.tick_count
             events = self.session.drain_events()
-        self.deliver(text, events)
+        self.deliver(text, tick, events)
 
     def send_all(self, text: str) -> None:
         for c in list(self.clients):
@@ -304,12 +334,22 @@ class Server:
 
     def handle(self, client: Client, raw: str | bytes) -> str | None:
         """One client message; returns the reply for that client (or ``None``)."""
+        # An acknowledgement of a state sent is not charged to the message budget (it comes with every
+        # state); anything else short that claims to be one is, below.
+        if isinstance(raw, str) and len(raw) <= _ACK_BYTES and client.unacked:
+            with contextlib.suppress(ProtocolError):
+                msg = decode(raw)
+                if isinstance(msg, Ack) and client.acknowledge(msg.tick):
+                    return None
         if not client.spend():
             self.counters.rate_limited += 1
             return encode("error", message=f"too many messages: at most {RATE_PER_S:g} per second")
         try:
             msg = decode(raw)
             if isinstance(msg, Hello):
+                return None
+            if isinstance(msg, Ack):
+                client.acknowledge(msg.tick)
                 return None
             if client.role != "operator":
                 self.counters.refused_command += 1

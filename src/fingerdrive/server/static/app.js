@@ -109,6 +109,9 @@ function receive(m) {
 
 function onState(m) {
   state = m;
+  // The server sends the next state once this one is taken in: a page that falls behind gets fewer,
+  // fresh states rather than a queue of old ones (docs/protocol.md, ack).
+  send({ type: "ack", tick: m.tick });
   for (const r of m.robots) {
     if (!traces.has(r.id)) traces.set(r.id, []);
     const t = traces.get(r.id), last = t[t.length - 1];
