@@ -2,6 +2,8 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
 
 from fingerdrive.errors import ParameterError
 from fingerdrive.mapping import Workspace
@@ -554,3 +556,33 @@ def test_a_robot_at_rest_leaves_keeping_clear_to_the_robots_that_pass_it():
         closest = min(closest, float(result.contacts[0, 5]))
     assert sim.pose("resting") == pytest.approx(at_rest)
     assert closest > 0.0 and sim.tracker.status[1] == Status.GOAL_REACHED
+
+
+@given(
+    st.floats(0.0, 2.0 * np.pi),
+    st.floats(0.0, 2.0 * np.pi),
+    st.floats(0.2, 0.8),
+)
+def test_a_robot_at_rest_never_moves_for_a_disc_that_would_pass_it_by(start_angle, heading, speed):
+    # A disc from 4 m away; its closest approach to the robot standing at (5, 5) is beyond the dodge
+    # zone (0.22 + 0.3 + 0.1 m) and its taper (0.3 m), or it moves away.
+    start = (5.0 + 4.0 * np.cos(start_angle), 5.0 + 4.0 * np.sin(start_angle))
+    velocity = speed * np.array([np.cos(heading), np.sin(heading)])
+    towards = np.array([5.0, 5.0]) - start
+    miss = abs(towards[0] * velocity[1] - towards[1] * velocity[0]) / speed
+    assume(towards @ velocity <= 0.0 or miss > 0.62 + 0.3 + 0.05)
+    sim = Simulator(
+        World(
+            Workspace(x_m=-10, y_m=-10, width_m=30, height_m=30),
+            moving=[MovingObstacle(0.3, start_m=start, velocity_m_s=tuple(velocity))],
+        ),
+        tracker_params=DYNAMIC_TRACKING,
+    )
+    sim.add_robot("r", preset("pioneer-2dxe"), (3.0, 5.0, 0.0))
+    sim.drive("r", np.array([[3.0, 5.0], [5.0, 5.0]]))
+    at_rest = False
+    for _ in range(int(8.0 / sim.dt_s)):
+        result = sim.step()
+        if at_rest:
+            assert result.v_right_ref_m_s[0] == 0.0 and result.v_left_ref_m_s[0] == 0.0
+        at_rest = sim.tracker.status[0] == Status.GOAL_REACHED
