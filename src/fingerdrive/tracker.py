@@ -389,15 +389,14 @@ class Tracker:
     ) -> tuple[FloatArray, FloatArray]:
         """Wheel speeds of robots at rest (at their goal or ``BLOCKED``) that a moving disc would hit.
 
-        They step aside from the discs that are not robots as :func:`dodge` says (robots see them and
-        keep clear; dodging those too, a robot at rest backed into one), pushed off whatever is near
-        (:func:`avoid`, no swirl),
-        forwards or backwards, whichever is the smaller turn. Within ``_REST_STRAIGHT_RAD`` of that
-        direction they drive straight: a robot at rest that turns first is still turning when the disc
-        arrives (in the safety bench, turning and with the speed scaled by urgency, 21 robots at rest
-        were hit in 100 runs; driving straight at ``V_max``, 7). The speed is braked for what lies in
-        the direction of travel (``obstacle_brake_m_s2``). Zero when nothing comes; idle robots, which
-        the operator stopped, never move by themselves.
+        They step aside as :func:`dodge` says, from the discs that are not robots (robots see them and
+        keep clear: dodging those too, robots at rest backed into them), pushed off whatever is near
+        (:func:`avoid`, no swirl), forwards or backwards, whichever is the smaller turn. Within
+        ``_REST_STRAIGHT_RAD`` of the way out they drive straight: a robot at rest that turns first is
+        still turning when the disc arrives (bench_safety: turning, with the speed scaled by urgency,
+        21 robots at rest were hit in 100 runs; driving straight at ``V_max``, braked for what lies in
+        the direction of travel, 10). Zero when nothing comes; idle robots, which the operator stopped,
+        never move by themselves.
         """
         sch = self.schemas
         p = self.params
