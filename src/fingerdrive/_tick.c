@@ -68,6 +68,12 @@ static inline double len2d(double x, double y) { return sqrt(x * x + y * y); }
 static inline double min2(double a, double b) { return a < b ? a : b; }
 static inline double max2(double a, double b) { return a > b ? a : b; }
 static inline double clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+/* An angle in [-pi, pi) (tracker._wrap_pi). */
+static inline double wrap_pi(double a)
+{
+    double t = fmod(a + M_PI, 2.0 * M_PI);
+    return (t < 0 ? t + 2.0 * M_PI : t) - M_PI;
+}
 
 /* ---- Bezier segment s = P0..P3, 8 doubles ---- */
 
@@ -870,10 +876,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                 limit = clamp(acc.stop, min2(par[P_CREEP], vmax), vmax);
             limit = min2(limit, yield_limit);
             /* 4. Eq. (8), eqs. (9)-(10), goal slow-down. */
-            double theta = fmod(psi_d - pl.psi[i] + M_PI, 2.0 * M_PI);
-            if (theta < 0)
-                theta += 2.0 * M_PI;
-            theta -= M_PI;
+            double theta = wrap_pi(psi_d - pl.psi[i]);
             double rate = theta / (par[P_HEADING_TIME] > 0 ? par[P_HEADING_TIME] : dt);
             eq8(rate, limit, rp[R_TRACK], &vr, &vl);
             double prev[2] = {f[F_PREV_X], f[F_PREV_Y]};
@@ -931,18 +934,11 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                 avoid_statics(&acc, &w, &st, par, p, margin, NULL, heading, 0.0);
                 double ex = meet.dvx + acc.vx, ey = meet.dvy + acc.vy;
                 if (len2d(ex, ey) > 1e-6) {
-                    double theta = fmod(atan2(ey, ex) - pl.psi[i] + M_PI, 2.0 * M_PI);
-                    if (theta < 0)
-                        theta += 2.0 * M_PI;
-                    theta -= M_PI;
+                    double theta = wrap_pi(atan2(ey, ex) - pl.psi[i]);
                     /* Backwards as well as forwards: no turn beyond 90 degrees. */
                     int backwards = fabs(theta) > 0.5 * M_PI;
-                    if (backwards) {
-                        theta = fmod(theta + 2.0 * M_PI, 2.0 * M_PI);
-                        if (theta < 0)
-                            theta += 2.0 * M_PI;
-                        theta -= M_PI;
-                    }
+                    if (backwards)
+                        theta = wrap_pi(theta + M_PI);
                     double travel[2] = {backwards ? -heading[0] : heading[0], backwards ? -heading[1] : heading[1]};
                     double speed = vmax;
                     if (brake > 0) {

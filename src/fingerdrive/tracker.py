@@ -192,6 +192,24 @@ def _stopping_speed(
     return out
 
 
+def _wrap_pi(angle_rad: FloatArray) -> FloatArray:
+    """Angles in ``[-pi, pi)``."""
+    out: FloatArray = (angle_rad + np.pi) % (2.0 * np.pi) - np.pi
+    return out
+
+
+def _moving_surfaces(
+    position_m: FloatArray, centres_m: FloatArray, radii_m: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """For robots ``(N, 2)`` and the moving discs each sees ``(N, Q, 2)``, ``(N, Q)``: the offset from
+    each disc's centre to the robot, the disc's nearest surface point (its centre if the two coincide,
+    as in ``_tick.c``) and the distance to it, ``(N, Q, 2)``, ``(N, Q, 2)``, ``(N, Q)``."""
+    away = position_m[:, None, :] - centres_m
+    dist_c = np.hypot(away[..., 0], away[..., 1])
+    surface = centres_m + away / np.where(dist_c > 0, dist_c, 1.0)[..., None] * radii_m[..., None]
+    return away, surface, dist_c - radii_m
+
+
 @dataclass(frozen=True, eq=False)
 class TickResult:
     """What the tracker commands for every robot this tick (the statuses are ``Tracker.status``).
@@ -413,13 +431,11 @@ class Tracker:
             sch,
             margin,
         )
-        away = pos[:, None, :] - moving_m
-        dist_c = np.hypot(away[..., 0], away[..., 1])
+        away, surface, surface_dist = _moving_surfaces(pos, moving_m, moving_radius_m)
         # Neither pushed away from nor braked for a disc that comes at the robot: that push is along the
         # disc's own path.
         coming = (moving_velocity_m_s * away).sum(axis=-1) > 0.0
-        surface_dist = np.where(coming, np.inf, dist_c - moving_radius_m)
-        surface = moving_m + away / np.where(dist_c > 0, dist_c, 1.0)[..., None] * moving_radius_m[..., None]
+        surface_dist = np.where(coming, np.inf, surface_dist)
         v_static, _ = avoid(
             pos,
             static_surface_m,
@@ -433,10 +449,10 @@ class Tracker:
         )
         escape = v_dodge + v_static + v_near
         threat = np.isfinite(soonest) & (np.hypot(*v_dodge.T) > 1e-6) & (np.hypot(*escape.T) > 1e-6)
-        theta = (np.arctan2(escape[:, 1], escape[:, 0]) - heading_rad + np.pi) % (2.0 * np.pi) - np.pi
+        theta = _wrap_pi(np.arctan2(escape[:, 1], escape[:, 0]) - heading_rad)
         # A differential drive steps aside backwards as well as forwards: no turn beyond 90 degrees.
         backwards = np.abs(theta) > 0.5 * np.pi
-        theta = np.where(backwards, (theta + 2.0 * np.pi) % (2.0 * np.pi) - np.pi, theta)
+        theta = np.where(backwards, _wrap_pi(theta + np.pi), theta)
         travel = np.where(backwards[:, None], -heading_unit, heading_unit)
         speed = vmax
         if p.obstacle_brake_m_s2 is not None:
@@ -615,13 +631,7 @@ class Tracker:
                 )
                 # What the robot yields to passes in front of it: neither dodged nor pushed away from.
                 seen_m = np.where(yielded[..., None], FAR_M, seen_m)
-            away = pos[:, None, :] - seen_m
-            dist_c = np.hypot(away[..., 0], away[..., 1])
-            surface_dist = dist_c - moving_radius_m[live]
-            surface = (
-                seen_m
-                + away / np.where(dist_c > 0, dist_c, 1.0)[..., None] * moving_radius_m[live][..., None]
-            )
+            away, surface, surface_dist = _moving_surfaces(pos, seen_m, moving_radius_m[live])
             v_near, strongest_m = avoid(
                 pos,
                 surface,
@@ -686,7 +696,7 @@ class Tracker:
         speed_limit = np.minimum(speed_limit, yield_limit)
 
         # 4. Eq. (8) on the heading error, then the centrifugal bound (eqs. 9-10).
-        theta = (psi_d - heading_rad[live] + np.pi) % (2.0 * np.pi) - np.pi
+        theta = _wrap_pi(psi_d - heading_rad[live])
         rate = theta / (p.heading_time_s or p.dt_s)
         r_ref, l_ref = eq8_wheel_speeds(rate, speed_limit, track[live])
         r_ref, l_ref = centrifugal_limit(
