@@ -42,6 +42,7 @@ from ..protocol import (
     PROTOCOL_VERSION,
     Ack,
     AddObstacle,
+    ClientMessage,
     Control,
     Hello,
     ProtocolError,
@@ -335,17 +336,20 @@ class Server:
     def handle(self, client: Client, raw: str | bytes) -> str | None:
         """One client message; returns the reply for that client (or ``None``)."""
         # An acknowledgement of a state sent is not charged to the message budget (it comes with every
-        # state); anything else short that claims to be one is, below.
+        # state); anything else short that claims to be one is, below. A short message decoded here is
+        # not decoded again.
+        msg: ClientMessage | None = None
         if isinstance(raw, str) and len(raw) <= _ACK_BYTES and client.unacked:
             with contextlib.suppress(ProtocolError):
                 msg = decode(raw)
-                if isinstance(msg, Ack) and client.acknowledge(msg.tick):
-                    return None
+            if isinstance(msg, Ack) and client.acknowledge(msg.tick):
+                return None
         if not client.spend():
             self.counters.rate_limited += 1
             return encode("error", message=f"too many messages: at most {RATE_PER_S:g} per second")
         try:
-            msg = decode(raw)
+            if msg is None:
+                msg = decode(raw)
             if isinstance(msg, Hello):
                 return None
             if isinstance(msg, Ack):
