@@ -163,9 +163,10 @@ def random_scenario(seed: int, *, robots: int = 3, duration_s: float = 40.0) -> 
 
     On the default 15 × 10 m workspace: 4 to 8 static circles (0.3–0.8 m), 1 to 3 discs (0.2–0.4 m)
     looping at 0.2–0.8 m/s through 3 or 4 random points (blind: they cross circles and do not avoid
-    robots), and ``robots`` Pioneer 2-DXE at least 1.5 m apart and 0.5 m clear of every circle, each
-    with a route of 3 to 5 waypoints anywhere 1 m inside the edges (a route may cross a circle: going
-    round it is the robot's task). Drawn from ``numpy.random.default_rng(seed)``.
+    robots), and ``robots`` Pioneer 2-DXE at least 1.5 m apart and 0.5 m clear of every circle and of
+    every disc's starting point, each with a route of 3 to 5 waypoints anywhere 1 m inside the edges (a
+    route may cross a circle: going round it is the robot's task). Drawn from
+    ``numpy.random.default_rng(seed)``.
     """
     _check.positive_int("robots", robots)
     rng = np.random.default_rng(seed)
@@ -175,18 +176,24 @@ def random_scenario(seed: int, *, robots: int = 3, duration_s: float = 40.0) -> 
         np.array([ws.x_m + ws.width_m - 1.0, ws.y_m + ws.height_m - 1.0]),
     )
     circles = [(rng.uniform(lo, hi), float(rng.uniform(0.3, 0.8))) for _ in range(int(rng.integers(4, 9)))]
-    moving = [
-        {
-            "radius_m": round(float(rng.uniform(0.2, 0.4)), 3),
-            "waypoints_m": rng.uniform(lo, hi, (int(rng.integers(3, 5)), 2)).round(3).tolist(),
-            "speed_m_s": round(float(rng.uniform(0.2, 0.8)), 3),
-        }
+    discs = [
+        (
+            float(rng.uniform(0.2, 0.4)),
+            rng.uniform(lo, hi, (int(rng.integers(3, 5)), 2)),
+            float(rng.uniform(0.2, 0.8)),
+        )
         for _ in range(int(rng.integers(1, 4)))
+    ]
+    moving = [
+        {"radius_m": round(r, 3), "waypoints_m": w.round(3).tolist(), "speed_m_s": round(v, 3)}
+        for r, w, v in discs
     ]
     starts: list[FloatArray] = []
     while len(starts) < robots:
         p = rng.uniform(lo, hi)
         clear = all(np.hypot(*(p - c)) - r >= 0.5 + 0.22 for c, r in circles)
+        # Nor does a disc start on a robot: no one could keep clear of that.
+        clear = clear and all(np.hypot(*(p - w[0])) - r >= 0.5 + 0.22 for r, w, _ in discs)
         if clear and all(np.hypot(*(p - q)) >= 1.5 for q in starts):
             starts.append(p)
     specs = []
