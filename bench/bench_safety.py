@@ -1,9 +1,13 @@
 """Safety over many random scenarios (issue 7 §6): several robots among static circles and blind moving
 discs (``synthetic.random_scenario``), in the 200 Hz dynamic simulation: does a robot ever leave the
 workspace or enter a static obstacle, and how often does a moving disc touch a robot (by what the robot
-was doing)?"""
+was doing)? Run as shipped and without the shield (``SchemaParams.shield``), the same seeds."""
 
 from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -15,8 +19,9 @@ from fingerdrive.tracker import Status
 SEEDS = 100
 
 
-def _run(seed: int) -> dict[str, object]:
+def _run(seed: int, shield: bool = True) -> dict[str, Any]:
     scenario = parse_scenario(random_scenario(seed))
+    scenario = dataclasses.replace(scenario, schemas=dataclasses.replace(scenario.schemas, shield=shield))
     sim = scenario.build()
     closest = np.full(4, np.inf)
     touching = np.zeros((sim.n, 2), dtype=bool)
@@ -42,38 +47,55 @@ def _run(seed: int) -> dict[str, object]:
     }
 
 
-def run(seeds: int = SEEDS) -> str:
-    runs = [_run(seed) for seed in range(seeds)]
+def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
     closest = np.array([r["closest"] for r in runs])
-    hits = {k: sum(r["hits"][k] for r in runs) for k in ("driving", "at rest", "robot-robot")}  # type: ignore[index]
-    with_hits = sum(1 for r in runs if r["hits"]["driving"] or r["hits"]["at rest"])  # type: ignore[index]
-    robots = sum(int(r["robots"]) for r in runs)  # type: ignore[call-overload]
+    hits = {k: sum(r["hits"][k] for r in runs) for k in ("driving", "at rest", "robot-robot")}
+    return {
+        "closest": closest,
+        "hits": hits,
+        "with_hits": sum(1 for r in runs if r["hits"]["driving"] or r["hits"]["at rest"]),
+        "robots": sum(int(r["robots"]) for r in runs),
+        "goal": sum(int(r["goal"]) for r in runs),
+        "blocked": sum(int(r["blocked"]) for r in runs),
+    }
+
+
+def run(seeds: int = SEEDS) -> str:
+    ours, bare = (_summary([_run(seed, shield) for seed in range(seeds)]) for shield in (True, False))
+
+    def row(event: str, count: Callable[[dict[str, Any]], object], gap_column: int | None) -> list[str]:
+        cells = [event]
+        for summary in (ours, bare):
+            gap = (
+                ""
+                if gap_column is None
+                else f" (least gap {summary['closest'][:, gap_column].min() * 100:.1f} cm)"
+            )
+            cells.append(f"{count(summary)}{gap}")
+        return cells
+
     rows = [
-        [
-            "a robot inside a static obstacle",
-            f"{int((closest[:, 0] < 0).sum())} of {seeds} runs",
-            f"{closest[:, 0].min() * 100:.1f}",
-        ],
-        [
-            "a robot outside the workspace",
-            f"{int((closest[:, 1] < 0).sum())} of {seeds} runs",
-            f"{closest[:, 1].min() * 100:.1f}",
-        ],
-        ["robot-robot contacts", str(hits["robot-robot"]), f"{closest[:, 3].min() * 100:.1f}"],
-        ["moving disc touching a driving robot", str(hits["driving"]), f"{closest[:, 2].min() * 100:.1f}"],
-        ["moving disc touching a robot at rest (goal reached, blocked)", str(hits["at rest"]), ""],
+        row("a robot inside a static obstacle", lambda s: f"{int((s['closest'][:, 0] < 0).sum())} runs", 0),
+        row("a robot outside the workspace", lambda s: f"{int((s['closest'][:, 1] < 0).sum())} runs", 1),
+        row("robot-robot contacts", lambda s: s["hits"]["robot-robot"], 3),
+        row("moving disc touching a driving robot", lambda s: s["hits"]["driving"], 2),
+        row(
+            "moving disc touching a robot at rest (goal reached, blocked)",
+            lambda s: s["hits"]["at rest"],
+            None,
+        ),
+        row("runs with a moving-disc contact", lambda s: s["with_hits"], None),
+        row("robots at their goal at 40 s", lambda s: f"{s['goal']} of {s['robots']}", None),
+        row("robots BLOCKED at 40 s", lambda s: s["blocked"], None),
     ]
-    goal = sum(int(r["goal"]) for r in runs)  # type: ignore[call-overload]
-    blocked = sum(int(r["blocked"]) for r in runs)  # type: ignore[call-overload]
     return "\n\n".join(
         [
             "## Safety over random scenarios",
             f"{seeds} seeds of `synthetic.random_scenario` (3 robots, 4-8 static circles, 1-3 blind discs "
-            "looping at 0.2-0.8 m/s, routes that may cross circles), 40 s each at 200 Hz, compiled engine.",
-            table(["event", "count", "least gap cm"], rows),
-            f"Runs with a moving-disc contact: {with_hits} of {seeds}. Of {robots} robots, {goal} reached "
-            f"their goal, {blocked} ended BLOCKED (a waypoint inside or behind a circle), the rest were "
-            "still driving at 40 s.",
+            "looping at 0.2-0.8 m/s, routes that may cross circles), 40 s each at 200 Hz, compiled engine; "
+            "as shipped and, on the same seeds, without the shield (`SchemaParams(shield=False)`). Robots "
+            "end BLOCKED where a waypoint lies inside or behind a circle; the others were still driving.",
+            table(["event", "as shipped", "without the shield"], rows),
         ]
     )
 

@@ -269,7 +269,11 @@ def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, ato
             )
         runs[engine] = (np.array(rows), avoiding)
     assert runs["numpy"][1] > 300  # the schemas were exercised
-    np.testing.assert_allclose(runs["compiled"][0], runs["numpy"][0], rtol=0, atol=atol)
+    compiled, reference = runs["compiled"][0], runs["numpy"][0]
+    kept = [0, 1, 2, 4]
+    np.testing.assert_allclose(compiled[..., kept], reference[..., kept], rtol=0, atol=atol)
+    # The PD's derivative term turns 1e-6 m/s of difference in the reference into 1e-4 N m.
+    np.testing.assert_allclose(compiled[..., 3], reference[..., 3], rtol=0, atol=10 * atol)
 
 
 def _external_pair(engine: str = "compiled") -> Simulator:
@@ -449,11 +453,28 @@ def test_moving_obstacles_that_once_hit_the_robot_are_let_past_or_dodged(kind):
     assert closest >= 0.09  # the dodge margin (0.1 m), to within the PD's lag
 
 
+PAPER_SCHEMAS = SchemaParams(yield_to_crossing=False, dodge_taper_m=0.0, shield=False)
+
+
 def test_without_the_yield_the_crossing_encounter_is_a_collision():
     """The encounter is a real test: with the paper's schemas alone, the disc's repulsion turns the robot
     into the disc's own lane and it is run into."""
-    _, closest, _ = _encounter("crossing", schemas=SchemaParams(yield_to_crossing=False, dodge_taper_m=0.0))
+    _, closest, _ = _encounter("crossing", schemas=PAPER_SCHEMAS)
     assert closest < 0.0
+
+
+def test_the_shield_alone_keeps_the_crossing_disc_off_the_papers_schemas():
+    status, closest, _ = _encounter("crossing", schemas=dataclasses.replace(PAPER_SCHEMAS, shield=True))
+    assert status == Status.GOAL_REACHED
+    assert closest >= 0.09
+
+
+def test_the_compiled_tick_reproduces_the_reference_while_shielding():
+    schemas = dataclasses.replace(PAPER_SCHEMAS, shield=True)
+    # 1,300 ticks: the shield takes over as the disc's repulsion turns the robot into its lane.
+    _, _, compiled = _encounter("crossing", schemas=schemas, ticks=1300)
+    _, _, reference = _encounter("crossing", engine="numpy", schemas=schemas, ticks=1300)
+    np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
 
 
 def test_the_compiled_tick_reproduces_the_reference_while_yielding_and_dodging():
@@ -463,20 +484,35 @@ def test_the_compiled_tick_reproduces_the_reference_while_yielding_and_dodging()
     np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_random_scenarios_never_leave_the_workspace_or_enter_a_static_obstacle(seed):
-    """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds and counts the moving-disc contacts)."""
+def _random_run(seed: int, **schemas) -> np.ndarray:
+    """The least gaps of a ``synthetic.random_scenario`` run: static, workspace, moving disc, robot."""
     from fingerdrive.scenario import parse_scenario
     from fingerdrive.synthetic import random_scenario
 
     scenario = parse_scenario(random_scenario(seed))
+    scenario = dataclasses.replace(scenario, schemas=dataclasses.replace(scenario.schemas, **schemas))
     sim = scenario.build()
-    closest = np.full(2, np.inf)
+    closest = np.full(4, np.inf)
     for _ in range(int(scenario.duration_s / sim.dt_s)):
         contacts = sim.step().contacts
-        closest = np.minimum(closest, contacts[:, [0, 2]].min(axis=0))
+        closest = np.minimum(closest, contacts[:, [0, 2, 3, 5]].min(axis=0))
+    return closest
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
+    """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds)."""
+    closest = _random_run(seed)
     assert closest[0] > 0.0, "a robot entered a static obstacle"
     assert closest[1] > 0.0, "a robot left the workspace"
+    assert closest[2] > 0.0, "a moving disc touched a robot"
+    assert closest[3] > 0.0, "two robots touched"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
+    """The short safety runs can fail: in seed 0 a disc catches a driving robot, in seed 1 one at its goal."""
+    assert _random_run(seed, shield=False)[2] < 0.0
 
 
 # Discs aimed at a robot standing at its goal (5, 5), facing +x: across its heading (it drives straight
@@ -517,8 +553,9 @@ def test_a_robot_at_its_goal_steps_out_of_the_way_of_a_disc_that_would_hit_it(ki
     assert closest > 0.1
     assert statuses[-1] == Status.GOAL_REACHED  # a reflex: the route stays done
     assert np.abs(poses[-200:] - poses[-1]).max() < 1e-3, "it stops again once the disc has passed"
-    # The disc is aimed: standing still, the robot is hit.
-    assert _at_rest(AT_REST[kind], dodge_at_rest=False)[0] < 0.0
+    # The disc is aimed: standing still, the robot is hit; the shield alone keeps it off.
+    assert _at_rest(AT_REST[kind], dodge_at_rest=False, shield=False)[0] < 0.0
+    assert _at_rest(AT_REST[kind], dodge_at_rest=False)[0] > 0.0
 
 
 def test_the_compiled_tick_reproduces_the_reference_while_stepping_aside():

@@ -23,7 +23,7 @@ enum {
     P_OBSTACLE_GAIN, P_INFLUENCE, P_SAFETY_MARGIN, P_SWIRL, P_WALL_INFLUENCE, P_MAP_INFLUENCE,
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
-    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_DODGE_AT_REST, P_COUNT
+    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_DODGE_AT_REST, P_SHIELD, P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -32,15 +32,18 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "wall_influence_m", "map_influence_m", "dodge_gain", "dodge_range_m", "horizon_s", "min_time_s",
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
-    "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m", "dodge_at_rest",
+    "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m", "dodge_at_rest", "shield",
 };
 /* The least Bernstein weight eq. (7) divides by when the goal is pinned (tracker._PIN_MIN_WEIGHT). */
 #define PIN_MIN_WEIGHT 0.05
 /* Per-robot parameters (RobotArrays.matrix: the RobotParams fields in order; radius = body / 2). */
 enum { R_TRACK, R_BODY, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_ACCEL, R_COUNT };
 /* Tracker state columns (fingerdrive.tracker: _F_COLUMNS, _I_COLUMNS). */
-enum { F_T, F_PREV_X, F_PREV_Y, F_PREV_UX, F_PREV_UY, F_HEADING_GOAL, F_PROGRESS, F_WINDOW_START, F_COMMANDED, F_COUNT };
-enum { I_K, I_NSEG, I_STATUS, I_WINDOW_TICKS, I_WINDOW_K, I_COUNT };
+enum {
+    F_T, F_PREV_X, F_PREV_Y, F_PREV_UX, F_PREV_UY, F_HEADING_GOAL, F_PROGRESS, F_WINDOW_START, F_COMMANDED, F_SHIELD_R,
+    F_SHIELD_L, F_COUNT
+};
+enum { I_K, I_NSEG, I_STATUS, I_WINDOW_TICKS, I_WINDOW_K, I_SHIELDING, I_COUNT };
 enum { ST_IDLE, ST_FOLLOWING, ST_AVOIDING, ST_BLOCKED, ST_GOAL };
 /* Outputs per robot. */
 enum { O_VR, O_VL, O_TAU_R, O_TAU_L, O_RESIDUAL, O_COUNT };
@@ -523,6 +526,237 @@ static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, cons
             }
 }
 
+/* ---- The shield: the last check of the wheel command (fingerdrive.shield) ---- */
+
+#define SHIELD_GRID 9                  /* shield.GRID */
+#define SHIELD_STEP_S 0.05             /* shield.STEP_S */
+#define SHIELD_LATER_M_S 0.1           /* shield._LATER_M_S */
+#define SHIELD_STATIC_CLEARANCE_M 0.05 /* shield._STATIC_CLEARANCE_M */
+#define SHIELD_HOLD 1.0                /* shield._HOLD */
+#define SHIELD_HOLD_GAP_M 0.02         /* shield._HOLD_GAP_M */
+#define SHIELD_TIE 1e-9                /* shield._TIE */
+
+typedef struct {
+    const double *p;
+    double psi, wheel_r, wheel_l; /* present pose and rim speeds */
+    double radius, track, accel;
+    int steps;
+    const double *discs; /* rows of 5 (x, y, vx, vy, r): the world's discs first, then nearby robots */
+    Py_ssize_t n_world, n_discs;
+    const double *unit, *dist, *allowed; /* per static column: outward normal, distance, least allowed */
+    Py_ssize_t n_statics;
+    const World *w;
+    double edge_allowed[4]; /* left, bottom, right, top */
+} Shield;
+
+/* shield._centrifugal for one pair. */
+static void shield_centrifugal(double *r, double *l, double track, double amax)
+{
+    double v = 0.5 * (*r + *l), om = (*r - *l) / track, lateral = fabs(v * om);
+    if (lateral > amax) {
+        double scale = sqrt(amax / lateral);
+        *r *= scale;
+        *l *= scale;
+    }
+}
+
+/* shield.predict and shield._disc_gaps for one command: the least gap + later t over the first upto
+ * discs; with closes_in, whether the path comes nearer than allowed to a static column or the edge. */
+static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upto, int *closes_in)
+{
+    double x = sh->p[0], y = sh->p[1], psi = sh->psi;
+    double gr = cr - sh->wheel_r, gl = cl - sh->wheel_l;
+    double ramp_r = fabs(gr) / sh->accel, ramp_l = fabs(gl) / sh->accel;
+    double sr = gr > 0 ? 1.0 : (gr < 0 ? -1.0 : 0.0), sl = gl > 0 ? 1.0 : (gl < 0 ? -1.0 : 0.0);
+    double least = INFINITY;
+    int bad = 0;
+    for (int k = 0; k < sh->steps; ++k) {
+        double t_mid = (k + 0.5) * SHIELD_STEP_S;
+        double wr = ramp_r > t_mid ? sh->wheel_r + sr * sh->accel * t_mid : cr;
+        double wl = ramp_l > t_mid ? sh->wheel_l + sl * sh->accel * t_mid : cl;
+        double v = 0.5 * (wr + wl), om = (wr - wl) / sh->track;
+        double mid = psi + 0.5 * SHIELD_STEP_S * om;
+        x = x + SHIELD_STEP_S * v * cos(mid);
+        y = y + SHIELD_STEP_S * v * sin(mid);
+        psi = psi + SHIELD_STEP_S * om;
+        double t = (k + 1.0) * SHIELD_STEP_S;
+        for (Py_ssize_t q = 0; q < upto; ++q) {
+            const double *d = sh->discs + 5 * q;
+            double dx = x - (d[0] + d[2] * t), dy = y - (d[1] + d[3] * t);
+            double later = sqrt(dx * dx + dy * dy) - sh->radius - d[4] + SHIELD_LATER_M_S * t;
+            least = min2(least, later);
+        }
+        if (closes_in != NULL && !bad) {
+            double mx = x - sh->p[0], my = y - sh->p[1];
+            for (Py_ssize_t m = 0; m < sh->n_statics && !bad; ++m)
+                bad = sh->dist[m] + (mx * sh->unit[2 * m] + my * sh->unit[2 * m + 1]) < sh->allowed[m];
+            const World *w = sh->w;
+            double edge[4] = {x - w->wx0, y - w->wy0, w->wx1 - x, w->wy1 - y};
+            for (int e = 0; e < 4 && !bad; ++e)
+                bad = edge[e] < sh->edge_allowed[e];
+        }
+    }
+    if (closes_in != NULL)
+        *closes_in = bad;
+    return least;
+}
+
+/* Replaces (vr, vl), which would let a disc into the collision zone, by the nearest wheel pair of the
+ * grid that keeps the discs out (shield.shield); returns 1. The pairs are tried nearest
+ * first, so the usual case, a clear pair next to the command, costs a few predictions, not 82. */
+static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double amax, double margin, const double *previous)
+{
+    enum { N_CAND = 1 + SHIELD_GRID * SHIELD_GRID };
+    double cand[2 * N_CAND], gaps[N_CAND], key[N_CAND];
+    int closes[N_CAND], order[N_CAND];
+    cand[0] = *vr;
+    cand[1] = *vl;
+    for (int a = 0; a < SHIELD_GRID; ++a)
+        for (int b = 0; b < SHIELD_GRID; ++b) {
+            double *c = cand + 2 * (1 + a * SHIELD_GRID + b);
+            c[0] = (-1.0 + a * (2.0 / (SHIELD_GRID - 1))) * vmax;
+            c[1] = (-1.0 + b * (2.0 / (SHIELD_GRID - 1))) * vmax;
+            shield_centrifugal(c, c + 1, sh->track, amax);
+        }
+    double vmax2 = vmax * vmax, change[N_CAND];
+    for (int c = 0; c < N_CAND; ++c) {
+        double dr = cand[2 * c] - *vr, dl = cand[2 * c + 1] - *vl;
+        change[c] = 0.0;
+        if (previous != NULL) {
+            double er = cand[2 * c] - previous[0], el = cand[2 * c + 1] - previous[1];
+            change[c] = (er * er + el * el) / vmax2;
+        }
+        /* On a grid of SHIELD_TIE: mirror-image pairs that differ only by rounding tie (shield._tie). */
+        key[c] = floor(((dr * dr + dl * dl) / vmax2 + SHIELD_HOLD * change[c]) / SHIELD_TIE + 0.5);
+        /* Insertion by (key, index): ties go to the first in the grid's order, as numpy's argmin. */
+        int at = c;
+        while (at > 0 && key[order[at - 1]] > key[c]) {
+            order[at] = order[at - 1];
+            --at;
+        }
+        order[at] = c;
+    }
+    int best = -1, any_allowed = 0;
+    for (int k = 0; k < N_CAND && best < 0; ++k) {
+        int c = order[k];
+        gaps[c] = shield_path(sh, cand[2 * c], cand[2 * c + 1], sh->n_discs, &closes[c]);
+        any_allowed |= !closes[c];
+        if (!closes[c] && gaps[c] >= margin)
+            best = c;
+    }
+    if (best < 0) {
+        /* Every pair was predicted: either each closes in on a static obstacle (then that is allowed), or
+         * none keeps the discs out (then the one that keeps them farthest off). */
+        double best_key = INFINITY, best_gap = -INFINITY;
+        int best_clear = -1, best_any = -1;
+        for (int c = 0; c < N_CAND; ++c) {
+            if (closes[c] && any_allowed)
+                continue;
+            if (gaps[c] >= margin && key[c] < best_key) {
+                best_key = key[c];
+                best_clear = c;
+            }
+            double kept_off = floor((gaps[c] - SHIELD_HOLD_GAP_M * change[c]) / SHIELD_TIE + 0.5);
+            if (kept_off > best_gap) {
+                best_gap = kept_off;
+                best_any = c;
+            }
+        }
+        best = best_clear >= 0 ? best_clear : best_any;
+    }
+    if (best >= 0) {
+        *vr = cand[2 * best];
+        *vl = cand[2 * best + 1];
+    }
+    return 1;
+}
+
+/* The other robots of the 3x3 cells round robot i, as they were before the plant moved (meet_all). */
+typedef struct {
+    const Grid *g;
+    double cell;
+    Py_ssize_t i;
+    const double *rx, *ry, *rvx, *rvy, *rr;
+} Neighbours;
+
+/* Scratch for shield_robot: disc rows (the world's and every robot's), static columns. */
+typedef struct {
+    double *discs, *unit, *dist, *allowed;
+} ShieldScratch;
+
+/* Robot i's command (vr, vl) through the shield. Discs that cannot come within the margin over the
+ * horizon, whatever the robot does, are left out (they change no choice; shield.shield considers them
+ * all), and the static columns are gathered only once the command is found wanting. */
+static int shield_robot(double *vr, double *vl, const double *previous, const World *w, const Statics *st,
+                        const Neighbours *nb, const double *par, const double *rp, const double *p, double psi,
+                        double yaw_rate, const ShieldScratch *sc)
+{
+    Py_ssize_t i = nb->i;
+    double margin = par[P_DODGE_MARGIN], radius = 0.5 * rp[R_BODY], range = par[P_DODGE_RANGE];
+    double speed = nb->rvx[i] * cos(psi) + nb->rvy[i] * sin(psi), spin = 0.5 * rp[R_TRACK] * yaw_rate;
+    int steps = (int)lround(par[P_HORIZON] / SHIELD_STEP_S);
+    steps = steps < 1 ? 1 : steps;
+    double horizon = steps * SHIELD_STEP_S;
+    double reach = max2(max2(rp[R_VMAX], max2(fabs(*vr), fabs(*vl))), max2(fabs(speed + spin), fabs(speed - spin))) * horizon;
+    Py_ssize_t nd = 0;
+    for (Py_ssize_t q = 0; q < w->n_moving; ++q) {
+        const double *mo = w->moving + 5 * q;
+        double apart = len2d(mo[0] - p[0], mo[1] - p[1]) - radius - mo[4];
+        if (apart - len2d(mo[2], mo[3]) * horizon - reach < margin + 1e-6)
+            memcpy(sc->discs + 5 * nd++, mo, 5 * sizeof(double));
+    }
+    Py_ssize_t n_world = nd;
+    Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], rp[R_ACCEL], steps, sc->discs, n_world, nd,
+                 sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
+    if (n_world == 0 || shield_path(&sh, *vr, *vl, n_world, NULL) >= margin)
+        return 0;
+    const Grid *g = nb->g;
+    int64_t cx = (int64_t)floor(p[0] / nb->cell), cy = (int64_t)floor(p[1] / nb->cell);
+    for (int64_t ox = -1; ox <= 1; ++ox)
+        for (int64_t oy = -1; oy <= 1; ++oy)
+            for (Py_ssize_t jj = g->head[cell_hash(cx + ox, cy + oy, g->size)]; jj >= 0; jj = g->next[jj]) {
+                double dx = nb->rx[jj] - p[0], dy = nb->ry[jj] - p[1];
+                if (jj == i || (int64_t)floor(nb->rx[jj] / nb->cell) != cx + ox ||
+                    (int64_t)floor(nb->ry[jj] / nb->cell) != cy + oy || dx * dx + dy * dy > range * range ||
+                    len2d(dx, dy) - radius - nb->rr[jj] - len2d(nb->rvx[jj], nb->rvy[jj]) * horizon - reach >= margin + 1e-6)
+                    continue;
+                double *d = sc->discs + 5 * nd++;
+                d[0] = nb->rx[jj];
+                d[1] = nb->ry[jj];
+                d[2] = nb->rvx[jj];
+                d[3] = nb->rvy[jj];
+                d[4] = nb->rr[jj];
+            }
+    sh.n_discs = nd;
+    /* The static columns as shield._closes_in takes them: the obstacles, the edge, the sensed discs. */
+    static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
+    Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
+    for (Py_ssize_t m = 0; m < columns; ++m) {
+        double sx, sy, d;
+        if (m < M) {
+            sx = st->surf[2 * m];
+            sy = st->surf[2 * m + 1];
+            d = st->dist[m];
+        } else {
+            const double *so = st->sensed + 3 * (st->sensed_from + m - M);
+            double ax = p[0] - so[0], ay = p[1] - so[1], dc = len2d(ax, ay);
+            sx = so[0] + (dc > 0 ? ax / dc : 1.0) * so[2];
+            sy = so[1] + (dc > 0 ? ay / dc : 0.0) * so[2];
+            d = dc - so[2];
+        }
+        double ax = p[0] - sx, ay = p[1] - sy, norm = sqrt(ax * ax + ay * ay), flip = d < 0 ? -1.0 : 1.0;
+        sc->unit[2 * m] = flip * (norm > 0 ? ax / norm : ax);
+        sc->unit[2 * m + 1] = flip * (norm > 0 ? ay / norm : ay);
+        sc->dist[m] = d;
+        sc->allowed[m] = min2(d, radius + SHIELD_STATIC_CLEARANCE_M);
+    }
+    sh.n_statics = columns;
+    double gaps_now[4] = {p[0] - w->wx0, p[1] - w->wy0, w->wx1 - p[0], w->wy1 - p[1]};
+    for (int e = 0; e < 4; ++e)
+        sh.edge_allowed[e] = min2(gaps_now[e], radius + SHIELD_STATIC_CLEARANCE_M);
+    return shield_one(&sh, vr, vl, rp[R_VMAX], rp[R_AMAX], margin, previous);
+}
+
 /* ---- Wheel-speed references for one robot: eq. (8), eqs. (9)-(10) ---- */
 
 static void eq8(double rate, double vmax, double track, double *vr, double *vl)
@@ -765,7 +999,12 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             goto release;
         }
     Py_ssize_t M = n_static(&w);
-    double *work = PyMem_Malloc((size_t)(M * 4 + 4) * sizeof(double) + (size_t)(n + 1) * 5 * sizeof(double));
+    int64_t most_sensed = 0;
+    for (Py_ssize_t i = 0; i < n; ++i)
+        most_sensed = sensed_start[i + 1] - sensed_start[i] > most_sensed ? sensed_start[i + 1] - sensed_start[i] : most_sensed;
+    Py_ssize_t shield_columns = M + (Py_ssize_t)most_sensed;
+    double *work = PyMem_Malloc((size_t)(M * 4 + 4) * sizeof(double) + (size_t)(n + 1) * 5 * sizeof(double) +
+                                (size_t)(5 * (w.n_moving + n) + 4 * shield_columns + 4) * sizeof(double));
     int *object = PyMem_Malloc((size_t)(M + 1) * sizeof(int));
     if (work == NULL || object == NULL) {
         PyMem_Free(work);
@@ -776,6 +1015,9 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     double *surf = work, *dist = work + 2 * M, *influence = work + 3 * M;
     /* Robot positions and velocities before the plant moves: the discs every robot sees this tick. */
     double *rx = work + 4 * M + 4, *ry = rx + n + 1, *rvx = ry + n + 1, *rvy = rvx + n + 1, *rr = rvy + n + 1;
+    double *shield_discs = rr + n + 1, *shield_unit = shield_discs + 5 * (w.n_moving + n) + 4;
+    double *shield_dist = shield_unit + 2 * shield_columns;
+    ShieldScratch scratch = {shield_discs, shield_unit, shield_dist, shield_dist + shield_columns};
     double rmax = 0.0;
     for (Py_ssize_t i = 0; i < n; ++i) {
         rx[i] = pl.x[i];
@@ -962,6 +1204,23 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                     }
                 }
             }
+        }
+        if (iv[I_STATUS] == ST_IDLE)
+            iv[I_SHIELDING] = 0;
+        if (par[P_SHIELD] != 0.0 && w.n_moving > 0 && iv[I_STATUS] != ST_IDLE) {
+            double p[2] = {seen[2 * i], seen[2 * i + 1]};
+            Statics st = {surf, dist, influence, object, sensed, sensed_start[i], sensed_start[i + 1]};
+            Neighbours nb = {&g, cell, i, rx, ry, rvx, rvy, rr};
+            int acted = shield_robot(&vr, &vl, iv[I_SHIELDING] ? f + F_SHIELD_R : NULL, &w, &st, &nb, par, rp, p,
+                                     pl.psi[i], pl.w[i], &scratch);
+            iv[I_SHIELDING] = acted;
+            f[F_SHIELD_R] = vr;
+            f[F_SHIELD_L] = vl;
+            /* A driving robot the shield steers is avoiding; one at rest keeps its status. */
+            if (acted && iv[I_STATUS] == ST_FOLLOWING)
+                iv[I_STATUS] = ST_AVOIDING;
+            if (iv[I_STATUS] == ST_FOLLOWING || iv[I_STATUS] == ST_AVOIDING)
+                f[F_COMMANDED] = 0.5 * (vr + vl) * dt;
         }
         o[O_VR] = vr;
         o[O_VL] = vl;

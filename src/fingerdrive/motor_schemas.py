@@ -76,6 +76,10 @@ class SchemaParams:
             moving disc that would hit it, then stops again (``Tracker._dodge_at_rest``). Idle robots,
             which the operator stopped, never move by themselves. ``False``: robots at rest stand
             still whatever comes (bench/README.md, safety).
+        shield: Beyond the paper: the last check of every robot's wheel command that is not idle
+            (:mod:`fingerdrive.shield`): a command that would let a moving disc (not a robot) into the
+            collision zone within ``horizon_s`` is replaced by the nearest one that keeps every disc and
+            robot out of it. ``False``: the schemas' command goes to the wheels as it is.
     """
 
     path_gain: float = 1.0
@@ -94,6 +98,7 @@ class SchemaParams:
     dodge_taper_m: float = 0.3
     yield_to_crossing: bool = True
     dodge_at_rest: bool = True
+    shield: bool = True
 
     def __post_init__(self) -> None:
         _check.positive("path_gain", self.path_gain)

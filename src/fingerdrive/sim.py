@@ -387,6 +387,7 @@ class Simulator:
             surface, dist, influence, swirl = self._with_sensed(seen, surface, dist, influence, swirl)
         discs_p, discs_v, discs_r = self._moving_discs(pos, vel)
         is_robot = np.arange(discs_r.shape[1]) >= discs_r.shape[1] - self.n
+        ws = self.world.workspace
         result = self.tracker.tick(
             seen,
             heading,
@@ -400,6 +401,8 @@ class Simulator:
             moving_velocity_m_s=discs_v,
             moving_radius_m=discs_r,
             moving_is_robot=is_robot,
+            yaw_rate_rad_s=plant.yaw_rate_rad_s,
+            workspace_bounds_m=np.concatenate([ws.lower, ws.lower + ws.size]),
         )
         vr, vl = result.v_right_m_s, result.v_left_m_s
         if self.mode == "external":
@@ -537,6 +540,7 @@ class Simulator:
                 "yield_to_crossing": sc.yield_to_crossing,
                 "dodge_taper_m": sc.dodge_taper_m,
                 "dodge_at_rest": sc.dodge_at_rest,
+                "shield": sc.shield,
                 "wall_x0_m": ws.x_m,
                 "wall_y0_m": ws.y_m,
                 "wall_x1_m": ws.x_m + ws.width_m,

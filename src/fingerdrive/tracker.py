@@ -8,7 +8,9 @@ Per robot and per 5 ms tick:
    (eq. 7, all four cases), then restore the joint with the next segment (``propagate_joints``);
 3. the direction vector ``p'(t)`` (eq. 6), summed with the avoid and dodge schemas;
 4. the heading error to that direction gives the wheel pair of eq. (8), scaled by the centrifugal
-   bound of eqs. (9)–(10) (and, beyond the paper, slowed to stop at the goal).
+   bound of eqs. (9)–(10) (and, beyond the paper, slowed to stop at the goal);
+5. beyond the paper, the shield (:mod:`fingerdrive.shield`) checks that wheel pair against where the
+   moving discs will be, and replaces it if it would let one in.
 
 :class:`Tracker` keeps every per-robot quantity in one array (struct of arrays): a tick costs the same
 number of vectorised operations for one robot or ten thousand. Routes arrive rarely and are copied in
@@ -20,7 +22,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +35,7 @@ from .errors import PathError
 from .motor_schemas import FAR_M, SchemaParams, avoid, dodge, yield_speed
 from .profile import CentrifugalMode, centrifugal_limit, eq8_wheel_speeds
 from .robot import Robots
+from .shield import shield
 
 __all__ = [
     "DYNAMIC_TRACKING",
@@ -210,6 +213,23 @@ def _moving_surfaces(
     return away, surface, dist_c - radii_m
 
 
+class _Seen(NamedTuple):
+    """What :meth:`Tracker.tick` was given, for the shield (step 5)."""
+
+    position_m: FloatArray
+    heading_rad: FloatArray
+    velocity_m_s: FloatArray
+    robots: Robots
+    static_surface_m: FloatArray
+    static_distance_m: FloatArray
+    moving_m: FloatArray
+    moving_velocity_m_s: FloatArray
+    moving_radius_m: FloatArray
+    moving_is_robot: NDArray[np.bool_]
+    yaw_rate_rad_s: FloatArray | None
+    workspace_bounds_m: FloatArray | None
+
+
 @dataclass(frozen=True, eq=False)
 class TickResult:
     """What the tracker commands for every robot this tick (the statuses are ``Tracker.status``).
@@ -235,8 +255,10 @@ F_COLUMNS = (
     "progress_m",
     "window_start_m",
     "commanded_m",
+    "shield_right_m_s",
+    "shield_left_m_s",
 )
-I_COLUMNS = ("k", "n_segments", "status", "window_ticks", "window_k")
+I_COLUMNS = ("k", "n_segments", "status", "window_ticks", "window_k", "shielding")
 
 
 class Tracker:
@@ -294,6 +316,17 @@ class Tracker:
     @property
     def commanded_m(self) -> FloatArray:
         return self.state_f[:, F_COLUMNS.index("commanded_m")]
+
+    @property
+    def shield_m_s(self) -> FloatArray:
+        """The wheel pair the shield chose last tick, where ``shielding``, ``(n, 2)`` view, m/s."""
+        i = F_COLUMNS.index("shield_right_m_s")
+        return self.state_f[:, i : i + 2]
+
+    @property
+    def shielding(self) -> NDArray[np.int64]:
+        """1 where the shield replaced the command last tick."""
+        return self.state_i[:, I_COLUMNS.index("shielding")]
 
     @property
     def k(self) -> NDArray[np.int64]:
@@ -496,6 +529,63 @@ class Tracker:
         r_ref, l_ref = np.where(backwards, -l_ref, r_ref), np.where(backwards, -r_ref, l_ref)
         return np.where(threat, r_ref, 0.0), np.where(threat, l_ref, 0.0)
 
+    def _shield(self, result: TickResult, seen: _Seen) -> TickResult:
+        """Step 5: the schemas' commands through :func:`fingerdrive.shield.shield`."""
+        self.shielding[self.status == Status.IDLE] = 0
+        if not self.schemas.shield or bool(seen.moving_is_robot.all()):
+            return result
+        watched = np.flatnonzero(self.status != Status.IDLE)
+        if watched.size == 0:
+            return result
+        n = self.n
+
+        def watched_of(value: object) -> FloatArray:
+            out: FloatArray = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,))[watched]
+            return out
+
+        heading = seen.heading_rad[watched]
+        heading_unit = np.column_stack([np.cos(heading), np.sin(heading)])
+        speed = (seen.velocity_m_s[watched] * heading_unit).sum(axis=1)
+        track = watched_of(seen.robots.track_m)
+        spin = 0.5 * track * watched_of(0.0 if seen.yaw_rate_rad_s is None else seen.yaw_rate_rad_s)
+        command = np.column_stack([result.v_right_m_s[watched], result.v_left_m_s[watched]])
+        shielded, changed = shield(
+            seen.position_m[watched],
+            heading,
+            np.column_stack([speed + spin, speed - spin]),
+            command,
+            watched_of(seen.robots.body_length_m) * 0.5,
+            watched_of(seen.robots.max_wheel_speed_m_s),
+            track,
+            watched_of(seen.robots.max_lateral_accel_m_s2),
+            watched_of(seen.robots.max_accel_m_s2),
+            seen.moving_m[watched],
+            seen.moving_velocity_m_s[watched],
+            seen.moving_radius_m[watched],
+            seen.moving_is_robot,
+            seen.static_surface_m[watched],
+            seen.static_distance_m[watched],
+            seen.workspace_bounds_m,
+            self.shield_m_s[watched],
+            self.shielding[watched] != 0,
+            horizon_s=self.schemas.horizon_s,
+            margin_m=self.schemas.dodge_margin_m,
+            range_m=self.schemas.dodge_range_m,
+        )
+        vr, vl = result.v_right_m_s.copy(), result.v_left_m_s.copy()
+        vr[watched], vl[watched] = shielded[:, 0], shielded[:, 1]
+        self.shielding[:] = 0
+        self.shielding[watched] = changed
+        self.shield_m_s[watched] = shielded
+        # A driving robot the shield steers is avoiding; one at rest keeps its status.
+        steered = watched[changed & (self.status[watched] == Status.FOLLOWING)]
+        self.status[steered] = Status.AVOIDING
+        driving = watched[
+            (self.status[watched] == Status.FOLLOWING) | (self.status[watched] == Status.AVOIDING)
+        ]
+        self.commanded_m[driving] = 0.5 * (vr[driving] + vl[driving]) * self.params.dt_s
+        return TickResult(vr, vl, result.residual_m)
+
     def tick(
         self,
         position_m: FloatArray,
@@ -511,6 +601,8 @@ class Tracker:
         moving_velocity_m_s: FloatArray,
         moving_radius_m: FloatArray,
         moving_is_robot: NDArray[np.bool_] | None = None,
+        yaw_rate_rad_s: FloatArray | None = None,
+        workspace_bounds_m: FloatArray | None = None,
     ) -> TickResult:
         """One control tick for every robot.
 
@@ -524,7 +616,24 @@ class Tracker:
                 moving discs as each robot sees them (other robots included, itself excluded).
             moving_is_robot: ``(Q,)`` which of those discs are robots (``None``: none): a robot at rest
                 steps out of the way of the others only, since robots see it and keep clear.
+            yaw_rate_rad_s: ``(n,)`` measured yaw rate, for the shield's prediction (``None``: 0).
+            workspace_bounds_m: ``(4,)`` ``x0, y0, x1, y1`` the shield keeps the robots inside.
         """
+        is_robot = np.zeros(moving_m.shape[1], dtype=bool) if moving_is_robot is None else moving_is_robot
+        seen = _Seen(
+            position_m,
+            heading_rad,
+            velocity_m_s,
+            robots,
+            static_surface_m,
+            static_distance_m,
+            moving_m,
+            moving_velocity_m_s,
+            moving_radius_m,
+            is_robot,
+            yaw_rate_rad_s,
+            workspace_bounds_m,
+        )
         p = self.params
         n = self.n
         cap = self.capacity_segments
@@ -536,7 +645,7 @@ class Tracker:
         vl = np.zeros(n)
         residual = np.zeros(n)
         # Robots at rest dodge only what is not a robot: without such discs there is nothing to do.
-        discs = moving_m.shape[1] if moving_is_robot is None else int((~moving_is_robot).sum())
+        discs = int((~is_robot).sum())
         if self.schemas.dodge_at_rest and discs:
             rest = np.flatnonzero((self.status == Status.GOAL_REACHED) | (self.status == Status.BLOCKED))
             if rest.size:
@@ -554,11 +663,11 @@ class Tracker:
                     moving_m[rest],
                     moving_velocity_m_s[rest],
                     moving_radius_m[rest],
-                    np.zeros(moving_m.shape[1], dtype=bool) if moving_is_robot is None else moving_is_robot,
+                    is_robot,
                 )
         live = np.flatnonzero((self.status == Status.FOLLOWING) | (self.status == Status.AVOIDING))
         if live.size == 0:
-            return TickResult(vr, vl, residual)
+            return self._shield(TickResult(vr, vl, residual), seen)
 
         pos = position_m[live]
         # 1. Distance advanced along the previous tangent (spec §5.3), then RK4 in distance (eq. 5).
@@ -753,4 +862,4 @@ class Tracker:
         self.prev_unit[live] = u_path
         self.heading_goal_rad[live] = psi_d
         self.commanded_m[live] = 0.5 * (r_ref + l_ref) * p.dt_s
-        return TickResult(vr, vl, residual)
+        return self._shield(TickResult(vr, vl, residual), seen)

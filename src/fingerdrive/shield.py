@@ -1,0 +1,265 @@
+"""A last check of each tick's wheel command against the moving discs (beyond the paper).
+
+The motor schemas sum vectors; they do not look at where the robot will be. Among fast discs and
+clutter that is not enough: a robot whose path crosses a disc's lane is pushed along the lane by the
+disc's repulsion and pulled across it by the path, slows while its heading swings between the two, and
+is caught (``bench/README.md``, safety). The shield predicts, over the dodge horizon, where the robot
+goes under its command and where each disc goes on its present velocity. When the command would bring
+a disc within the collision zone, it is replaced by the nearest wheel pair, on a grid over the whole
+wheel-speed range, that keeps every disc and robot out of it without closing in on a static obstacle
+or the workspace edge; when none does, by the one that keeps the discs farthest off.
+
+The robot is predicted as a differential drive whose wheels ramp to the commanded rim speeds at the
+robot's ``max_accel_m_s2``, sampled every ``STEP_S``; the discs keep their velocity. Static obstacles
+are judged by their distance at the robot's present position, extended along the surface normal:
+for a convex obstacle that is a lower bound of the true distance. The workspace edge is exact.
+
+Every function works on many robots at once, like :mod:`fingerdrive.motor_schemas`; ``_tick.c``
+reproduces them (``shield_robot``), leaving out the discs that cannot come within the margin and
+trying the pairs nearest first, which changes no choice.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._check import FloatArray
+from .motor_schemas import FAR_M
+
+__all__ = ["GRID", "STEP_S", "candidate_wheels", "predict", "shield"]
+
+#: Wheel speeds per wheel in the candidate grid, over ``[-V_max, V_max]`` (0 among them).
+GRID = 9
+#: Prediction step, s: at the closing speeds here (up to 2.4 m/s) a disc moves 12 cm between samples,
+#: less than the collision zone's margin and the robot's radius together.
+STEP_S = 0.05
+# Later predicted gaps count for this much more per second, m/s: a meeting 2 s away can still be
+# mended next tick, one 0.1 s away cannot.
+_LATER_M_S = 0.1
+# Moving away from last tick's choice costs this much of the distance from the command (both squared,
+# in units of V_max): without it a robot between a disc and a wall picked a different escape every few
+# ticks, spun in place and was caught. Without a clear pair, the gap given up for a change, m per unit.
+_HOLD = 1.0
+_HOLD_GAP_M = 0.02
+# Scores closer than this are a tie (see _tie).
+_TIE = 1e-9
+# A wheel pair may not bring the robot's rim nearer than this to a static obstacle or the workspace
+# edge, nor nearer than it already is, m.
+_STATIC_CLEARANCE_M = 0.05
+
+
+def _tie(value: FloatArray) -> FloatArray:
+    """``value`` on a grid of ``_TIE``: mirror-image pairs that differ only by rounding tie, and go to the
+    first in the grid's order in both engines."""
+    out: FloatArray = np.floor(value / _TIE + 0.5)
+    return out
+
+
+def candidate_wheels(
+    max_wheel_speed_m_s: FloatArray, track_m: FloatArray, max_lateral_m_s2: FloatArray
+) -> FloatArray:
+    """``(N, GRID * GRID, 2)`` right and left rim speeds on a grid over ``[-V_max, V_max]`` per wheel,
+    each pair scaled down (keeping its curvature) to the centrifugal bound ``|v ω| <= a_max``."""
+    levels = np.linspace(-1.0, 1.0, GRID)
+    right, left = np.meshgrid(levels, levels, indexing="ij")
+    pairs = np.stack([right.ravel(), left.ravel()], axis=-1)[None] * max_wheel_speed_m_s[:, None, None]
+    return _centrifugal(pairs, track_m, max_lateral_m_s2)
+
+
+def _centrifugal(pairs: FloatArray, track_m: FloatArray, max_lateral_m_s2: FloatArray) -> FloatArray:
+    v = 0.5 * (pairs[..., 0] + pairs[..., 1])
+    w = (pairs[..., 0] - pairs[..., 1]) / track_m[:, None]
+    lateral = np.abs(v * w)
+    scale = np.where(
+        lateral > max_lateral_m_s2[:, None],
+        np.sqrt(max_lateral_m_s2[:, None] / np.where(lateral > 0, lateral, 1.0)),
+        1.0,
+    )
+    out: FloatArray = pairs * scale[..., None]
+    return out
+
+
+def predict(
+    position_m: FloatArray,
+    heading_rad: FloatArray,
+    wheels_m_s: FloatArray,
+    commands_m_s: FloatArray,
+    track_m: FloatArray,
+    accel_m_s2: FloatArray,
+    steps: int,
+) -> FloatArray:
+    """Where each robot is at ``STEP_S, 2 STEP_S, ...`` under each command, ``(N, C, steps, 2)``.
+
+    Args:
+        position_m, heading_rad: ``(N, 2)``, ``(N,)`` present pose.
+        wheels_m_s: ``(N, 2)`` present right and left rim speeds.
+        commands_m_s: ``(N, C, 2)`` commanded rim speeds; each wheel ramps to its command at
+            ``accel_m_s2`` ``(N,)`` and holds it.
+        track_m: ``(N,)`` wheel separation.
+    """
+    n, c = commands_m_s.shape[:2]
+    x = np.broadcast_to(position_m[:, None, 0], (n, c)).copy()
+    y = np.broadcast_to(position_m[:, None, 1], (n, c)).copy()
+    psi = np.broadcast_to(heading_rad[:, None], (n, c)).copy()
+    now = wheels_m_s[:, None, :]
+    gap = commands_m_s - now
+    ramp_s = np.abs(gap) / accel_m_s2[:, None, None]
+    out = np.empty((n, c, steps, 2))
+    for k in range(steps):
+        # The wheels at the middle of the step, on their ramp.
+        t_mid = (k + 0.5) * STEP_S
+        wheel = np.where(ramp_s > t_mid, now + np.sign(gap) * accel_m_s2[:, None, None] * t_mid, commands_m_s)
+        v = 0.5 * (wheel[..., 0] + wheel[..., 1])
+        w = (wheel[..., 0] - wheel[..., 1]) / track_m[:, None]
+        mid = psi + 0.5 * STEP_S * w
+        x = x + STEP_S * v * np.cos(mid)
+        y = y + STEP_S * v * np.sin(mid)
+        psi = psi + STEP_S * w
+        out[:, :, k, 0] = x
+        out[:, :, k, 1] = y
+    return out
+
+
+def _disc_gaps(
+    path_m: FloatArray,
+    radius_m: FloatArray,
+    disc_m: FloatArray,
+    disc_velocity_m_s: FloatArray,
+    disc_radius_m: FloatArray,
+) -> FloatArray:
+    """The least over discs and steps of ``gap + _LATER_M_S t``, ``(N, C)`` (``inf`` without discs), m."""
+    steps = path_m.shape[2]
+    t = (np.arange(steps) + 1.0) * STEP_S
+    centres = (
+        disc_m[:, None, None, :, :] + disc_velocity_m_s[:, None, None, :, :] * t[None, None, :, None, None]
+    )
+    d = path_m[:, :, :, None, :] - centres
+    gap = (
+        np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+        - radius_m[:, None, None, None]
+        - disc_radius_m[:, None, None, :]
+    )
+    later = gap + _LATER_M_S * t[None, None, :, None]
+    out: FloatArray = later.min(axis=(2, 3), initial=np.inf)
+    return out
+
+
+def _closes_in(
+    position_m: FloatArray,
+    path_m: FloatArray,
+    radius_m: FloatArray,
+    static_surface_m: FloatArray,
+    static_distance_m: FloatArray,
+    bounds_m: FloatArray | None,
+) -> NDArray[np.bool_]:
+    """``(N, C)``: whether the predicted path comes nearer than allowed to a static obstacle or the edge."""
+    away = position_m[:, None, :] - static_surface_m
+    norm = np.sqrt(away[..., 0] * away[..., 0] + away[..., 1] * away[..., 1])
+    unit = away / np.where(norm > 0, norm, 1.0)[..., None]
+    unit = np.where((static_distance_m < 0)[..., None], -unit, unit)
+    allowed = np.minimum(static_distance_m, radius_m[:, None] + _STATIC_CLEARANCE_M)
+    moved = path_m - position_m[:, None, None, :]
+    along = (
+        moved[:, :, :, None, 0] * unit[:, None, None, :, 0]
+        + moved[:, :, :, None, 1] * unit[:, None, None, :, 1]
+    )
+    inside = static_distance_m[:, None, None, :] + along < allowed[:, None, None, :]
+    bad: NDArray[np.bool_] = np.asarray(inside.any(axis=(2, 3)))
+    if bounds_m is not None:
+        lo, hi = bounds_m[:2], bounds_m[2:]
+        gaps_now = np.concatenate([position_m - lo, hi - position_m], axis=1)
+        allowed_edge = np.minimum(gaps_now, radius_m[:, None] + _STATIC_CLEARANCE_M)
+        gaps = np.concatenate([path_m - lo, hi - path_m], axis=-1)
+        bad = bad | (gaps < allowed_edge[:, None, None, :]).any(axis=(2, 3))
+    return bad
+
+
+def shield(
+    position_m: FloatArray,
+    heading_rad: FloatArray,
+    wheels_m_s: FloatArray,
+    command_m_s: FloatArray,
+    radius_m: FloatArray,
+    max_wheel_speed_m_s: FloatArray,
+    track_m: FloatArray,
+    max_lateral_m_s2: FloatArray,
+    accel_m_s2: FloatArray,
+    disc_m: FloatArray,
+    disc_velocity_m_s: FloatArray,
+    disc_radius_m: FloatArray,
+    disc_is_robot: NDArray[np.bool_],
+    static_surface_m: FloatArray,
+    static_distance_m: FloatArray,
+    bounds_m: FloatArray | None,
+    previous_m_s: FloatArray,
+    previous_on: NDArray[np.bool_],
+    *,
+    horizon_s: float,
+    margin_m: float,
+    range_m: float,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The wheel commands after the check, ``(N, 2)``, and which robots it changed ``(N,)``.
+
+    Args:
+        position_m, heading_rad, wheels_m_s: ``(N, 2)``, ``(N,)``, ``(N, 2)`` present state (rim speeds
+            right, left).
+        command_m_s: ``(N, 2)`` the tracker's wheel command.
+        radius_m, max_wheel_speed_m_s, track_m, max_lateral_m_s2, accel_m_s2: ``(N,)`` robots.
+        disc_m, disc_velocity_m_s, disc_radius_m: ``(N, Q, 2)``, ``(N, Q, 2)``, ``(N, Q)`` moving discs as
+            each robot sees them; ``disc_is_robot`` ``(Q,)``: other robots are kept clear of, but only
+            a disc that is not a robot makes the shield act (robots see one another and keep clear).
+        static_surface_m, static_distance_m: ``(N, M, 2)``, ``(N, M)`` as :meth:`World.static_surfaces`.
+        bounds_m: ``(4,)`` the workspace ``x0, y0, x1, y1`` (``None``: unbounded).
+        previous_m_s, previous_on: ``(N, 2)``, ``(N,)`` the pair chosen last tick, where the shield acted:
+            a choice is kept while it stays good (see ``_HOLD``).
+        horizon_s: How far ahead to look, s.
+        margin_m: Clearance beyond the two radii that counts as keeping out, m.
+        range_m: Robots farther than this are not considered (discs always are), m.
+    """
+    steps = max(round(horizon_s / STEP_S), 1)
+    world = ~disc_is_robot
+    nominal_path = predict(
+        position_m, heading_rad, wheels_m_s, command_m_s[:, None, :], track_m, accel_m_s2, steps
+    )
+    threat = (
+        _disc_gaps(
+            nominal_path, radius_m, disc_m[:, world], disc_velocity_m_s[:, world], disc_radius_m[:, world]
+        )[:, 0]
+        < margin_m
+    )
+    out = command_m_s.copy()
+    acting = np.flatnonzero(threat)
+    if acting.size == 0:
+        return out, threat
+    i = acting
+    offset = disc_m[i] - position_m[i, None, :]
+    far = disc_is_robot[None, :] & (
+        offset[..., 0] * offset[..., 0] + offset[..., 1] * offset[..., 1] > range_m * range_m
+    )
+    near_m = np.where(far[..., None], FAR_M, disc_m[i])
+    candidates = np.concatenate(
+        [command_m_s[i, None, :], candidate_wheels(max_wheel_speed_m_s[i], track_m[i], max_lateral_m_s2[i])],
+        axis=1,
+    )
+    path = predict(position_m[i], heading_rad[i], wheels_m_s[i], candidates, track_m[i], accel_m_s2[i], steps)
+    gaps = _disc_gaps(path, radius_m[i], near_m, disc_velocity_m_s[i], disc_radius_m[i])
+    closes_in = _closes_in(
+        position_m[i], path, radius_m[i], static_surface_m[i], static_distance_m[i], bounds_m
+    )
+    # Keeping off static obstacles comes first, unless every pair closes in on one.
+    allowed = ~closes_in | closes_in.all(axis=1, keepdims=True)
+    vmax2 = (max_wheel_speed_m_s[i] * max_wheel_speed_m_s[i])[:, None]
+    d = candidates - command_m_s[i, None, :]
+    cost = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) / vmax2
+    e = candidates - previous_m_s[i, None, :]
+    change = np.where(previous_on[i, None], (e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]) / vmax2, 0.0)
+    clear = allowed & (gaps >= margin_m)
+    # The clear pair nearest the command; without one, the pair that keeps the discs farthest off.
+    best = np.where(
+        clear.any(axis=1),
+        np.argmin(np.where(clear, _tie(cost + _HOLD * change), np.inf), axis=1),
+        np.argmax(np.where(allowed, _tie(gaps - _HOLD_GAP_M * change), -np.inf), axis=1),
+    )
+    out[i] = candidates[np.arange(i.size), best]
+    return out, threat

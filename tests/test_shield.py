@@ -1,0 +1,181 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from fingerdrive.shield import GRID, STEP_S, _disc_gaps, candidate_wheels, predict, shield
+
+# The Pioneer 2-DXE (Table I): radius, V_max, track, a_max lateral, tangential.
+RADIUS, VMAX, TRACK, LATERAL, ACCEL = 0.22, 1.6, 0.4, 3.0, 2.0
+MARGIN = 0.1
+
+
+def one(
+    command,
+    *,
+    wheels=(0.0, 0.0),
+    heading=0.0,
+    discs=(),
+    robots=(),
+    statics=(),
+    bounds=(-100.0, -100.0, 100.0, 100.0),
+    previous=None,
+):
+    """A robot at the origin; ``discs`` and ``robots`` as ``(x, y, vx, vy, r)``, ``statics`` as
+    ``(surface_x, surface_y, distance)``."""
+    rows = list(discs) + list(robots)
+    d = np.array(rows, dtype=float).reshape(1, -1, 5)
+    s = np.array(statics, dtype=float).reshape(1, -1, 3)
+    out, acted = shield(
+        np.zeros((1, 2)),
+        np.array([heading]),
+        np.array([wheels], dtype=float),
+        np.array([command], dtype=float),
+        np.array([RADIUS]),
+        np.array([VMAX]),
+        np.array([TRACK]),
+        np.array([LATERAL]),
+        np.array([ACCEL]),
+        d[..., :2],
+        d[..., 2:4],
+        d[..., 4],
+        np.array([False] * len(discs) + [True] * len(robots), dtype=bool),
+        s[..., :2],
+        s[..., 2],
+        np.array(bounds),
+        np.zeros((1, 2)) if previous is None else np.array([previous], dtype=float),
+        np.array([previous is not None]),
+        horizon_s=2.0,
+        margin_m=MARGIN,
+        range_m=3.0,
+    )
+    return out[0], bool(acted[0])
+
+
+def path_of(command, wheels=(0.0, 0.0), heading=0.0, steps=40):
+    return predict(
+        np.zeros((1, 2)),
+        np.array([heading]),
+        np.array([wheels], dtype=float),
+        np.array([[command]], dtype=float),
+        np.array([TRACK]),
+        np.array([ACCEL]),
+        steps,
+    )[0, 0]
+
+
+def least_gap(command, disc, wheels=(0.0, 0.0)):
+    """The least gap + later term the shield sees along the path of ``command``."""
+    path = path_of(command, wheels)[None, None]
+    d = np.array([disc], dtype=float).reshape(1, 1, 5)
+    return float(_disc_gaps(path, np.array([RADIUS]), d[..., :2], d[..., 2:4], d[..., 4])[0, 0])
+
+
+def test_the_wheels_ramp_to_the_command_at_the_robots_acceleration():
+    path = path_of((1.0, 1.0))
+    # 0.5 s of ramp at 2 m/s^2 (0.25 m), then 1.5 s at 1 m/s.
+    assert path[9, 0] == pytest.approx(0.5 * ACCEL * (10 * STEP_S) ** 2)
+    assert path[-1, 0] == pytest.approx(0.25 + 1.5)
+    assert np.abs(path[:, 1]).max() == 0.0
+    spin = path_of((1.0, -1.0))
+    assert np.abs(spin).max() < 1e-12, "turning on the spot stays on the spot"
+
+
+@given(
+    st.floats(0.1, 3.0),
+    st.floats(0.2, 1.0),
+    st.floats(0.5, 5.0),
+)
+def test_candidates_keep_to_the_wheel_and_centrifugal_limits(vmax, track, lateral):
+    pairs = candidate_wheels(np.array([vmax]), np.array([track]), np.array([lateral]))[0]
+    assert pairs.shape == (GRID * GRID, 2)
+    assert np.abs(pairs).max() <= vmax * (1 + 1e-12)
+    v = 0.5 * (pairs[:, 0] + pairs[:, 1])
+    w = (pairs[:, 0] - pairs[:, 1]) / track
+    assert np.abs(v * w).max() <= lateral * (1 + 1e-9)
+    assert [0.0, 0.0] in pairs.tolist(), "standing still is always a candidate"
+
+
+def test_a_command_with_nothing_in_its_way_is_left_alone():
+    assert one((1.2, 1.0)) == (pytest.approx([1.2, 1.0]), False)
+    far_disc = (0.0, 5.0, 1.0, 0.0, 0.3)  # passes 5 m to the side
+    assert one((1.2, 1.2), discs=[far_disc]) == (pytest.approx([1.2, 1.2]), False)
+    # Robots alone never make it act: they see the robot and keep clear themselves.
+    robot = (1.0, 0.0, -1.0, 0.0, 0.22)
+    assert one((1.2, 1.2), robots=[robot]) == (pytest.approx([1.2, 1.2]), False)
+
+
+def test_a_disc_crossing_ahead_gets_a_command_that_keeps_it_out_of_the_zone():
+    disc = (1.28, -0.96, 0.0, 0.8, 0.3)  # where the robot at full speed is in 1.2 s, at 0.8 m/s
+    command = (1.6, 1.6)
+    assert least_gap(command, disc) < MARGIN
+    out, acted = one(command, discs=[disc])
+    assert acted and not np.allclose(out, command)
+    assert least_gap(out, disc) >= MARGIN
+
+
+def test_nothing_clear_gives_the_pair_that_keeps_the_disc_farthest_off():
+    # A disc on top of the robot's path, almost touching it: no pair keeps it out of the zone.
+    disc = (0.56, 0.0, -0.8, 0.0, 0.3)
+    out, acted = one((0.5, 0.5), discs=[disc])
+    assert acted
+    candidates = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
+    best = max(least_gap(c, disc) for c in candidates)
+    assert best < MARGIN
+    assert least_gap(out, disc) == pytest.approx(best)
+    assert out[0] + out[1] < 0.0, "it backs away"
+
+
+def test_the_shield_does_not_escape_into_a_wall_or_a_static_obstacle():
+    disc = (1.2, 0.0, -0.8, 0.0, 0.3)  # head-on
+    free, _ = one((1.0, 1.0), discs=[disc])
+    # The same with the workspace edge 0.35 m behind the robot and a circle's surface 0.4 m to each side.
+    walled, acted = one(
+        (1.0, 1.0),
+        discs=[disc],
+        bounds=(-0.35, -100.0, 100.0, 100.0),
+        statics=[(0.0, 0.4, 0.4), (0.0, -0.4, 0.4)],
+    )
+    assert acted and not np.allclose(walled, free)
+    path = path_of(walled)
+    assert path[:, 0].min() >= -0.35 + RADIUS + 0.05 - 1e-9
+    assert np.abs(path[:, 1]).max() <= 0.4 - RADIUS - 0.05 + 1e-9
+
+
+def test_a_choice_is_kept_while_it_stays_clear():
+    disc = (1.28, -0.96, 0.0, 0.8, 0.3)
+    first, _ = one((1.6, 1.6), discs=[disc])
+    # The clear pair next nearest the command, chosen last tick, is kept.
+    clear = [
+        c
+        for c in candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
+        if least_gap(c, disc) >= MARGIN and not np.allclose(c, first)
+    ]
+    runner_up = min(clear, key=lambda c: float(np.sum((c - 1.6) ** 2)))
+    kept, _ = one((1.6, 1.6), discs=[disc], previous=runner_up)
+    assert kept == pytest.approx(runner_up)
+    assert one((1.6, 1.6), discs=[disc], previous=first)[0] == pytest.approx(first)
+
+
+@given(
+    st.floats(-np.pi, np.pi),
+    st.floats(0.5, 3.0),
+    st.floats(-np.pi, np.pi),
+    st.floats(0.2, 0.8),
+    st.floats(-1.6, 1.6),
+    st.floats(-1.6, 1.6),
+)
+def test_the_shield_keeps_a_disc_out_whenever_some_pair_can(bearing, distance, heading, speed, right, left):
+    """Whatever the command: if it keeps the disc out it is kept, else the pair chosen keeps the disc out
+    whenever any candidate does, and always lies within the wheel limits."""
+    start = (distance * np.cos(bearing), distance * np.sin(bearing))
+    disc = (*start, speed * np.cos(heading), speed * np.sin(heading), 0.3)
+    out, acted = one((right, left), discs=[disc])
+    assert np.abs(out).max() <= VMAX + 1e-12
+    if least_gap((right, left), disc) >= MARGIN:
+        assert not acted and out == pytest.approx([right, left])
+        return
+    assert acted
+    candidates = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
+    if any(least_gap(c, disc) >= MARGIN for c in candidates):
+        assert least_gap(out, disc) >= MARGIN
