@@ -60,8 +60,8 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def run(seeds: int = SEEDS) -> str:
-    ours, bare = (_summary([_run(seed, shield) for seed in range(seeds)]) for shield in (True, False))
+def _table(seeds: range) -> str:
+    ours, bare = (_summary([_run(seed, shield) for seed in seeds]) for shield in (True, False))
 
     def row(event: str, count: Callable[[dict[str, Any]], object], gap_column: int | None) -> list[str]:
         cells = [event]
@@ -88,14 +88,21 @@ def run(seeds: int = SEEDS) -> str:
         row("robots at their goal at 40 s", lambda s: f"{s['goal']} of {s['robots']}", None),
         row("robots BLOCKED at 40 s", lambda s: s["blocked"], None),
     ]
+    return table(["event", "as shipped", "without the shield"], rows)
+
+
+def run(seeds: int = SEEDS) -> str:
     return "\n\n".join(
         [
             "## Safety over random scenarios",
-            f"{seeds} seeds of `synthetic.random_scenario` (3 robots, 4-8 static circles, 1-3 blind discs "
-            "looping at 0.2-0.8 m/s, routes that may cross circles), 40 s each at 200 Hz, compiled engine; "
-            "as shipped and, on the same seeds, without the shield (`SchemaParams(shield=False)`). Robots "
-            "end BLOCKED where a waypoint lies inside or behind a circle; the others were still driving.",
-            table(["event", "as shipped", "without the shield"], rows),
+            "Seeds of `synthetic.random_scenario` (3 robots, 4-8 static circles, 1-3 blind discs looping at "
+            "0.2-0.8 m/s, routes that may cross circles), 40 s each at 200 Hz, compiled engine; as shipped "
+            "and, on the same seeds, without the shield (`SchemaParams(shield=False)`). Robots end BLOCKED "
+            "where a waypoint lies inside or behind a circle; the others were still driving.",
+            f"Seeds 0-{seeds - 1}, the ones the shield was developed on:",
+            _table(range(seeds)),
+            f"Seeds {seeds}-{2 * seeds - 1}, held out (first run once the shield was done):",
+            _table(range(seeds, 2 * seeds)),
         ]
     )
 

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fingerdrive.shield import GRID, STEP_S, _disc_gaps, candidate_wheels, predict, shield
+from fingerdrive.shield import GRID, STEP_S, _disc_gaps, _intrusion, candidate_wheels, predict, shield
 
 # The Pioneer 2-DXE (Table I): radius, V_max, track, a_max lateral, tangential.
 RADIUS, VMAX, TRACK, LATERAL, ACCEL = 0.22, 1.6, 0.4, 3.0, 2.0
@@ -140,6 +140,32 @@ def test_the_shield_does_not_escape_into_a_wall_or_a_static_obstacle():
     path = path_of(walled)
     assert path[:, 0].min() >= -0.35 + RADIUS + 0.05 - 1e-9
     assert np.abs(path[:, 1]).max() <= 0.4 - RADIUS - 0.05 + 1e-9
+
+
+def test_where_every_pair_closes_in_on_a_circle_the_one_that_closes_in_least_is_taken():
+    """Backing at 0.8 m/s with a circle's surface 0.28 m behind it, the robot cannot stop before its
+    allowed 0.27 m; its command drives it at a disc coming head-on, and backing on would escape the disc
+    (seed 264 of the safety bench, where a robot backed into the circle)."""
+    wheels = (-0.8, -0.8)
+    circle = (-0.28, 0.0, 0.28)
+    disc = (1.0, 0.0, -0.8, 0.0, 0.3)
+    out, acted = one((0.5, 0.5), wheels=wheels, discs=[disc], statics=[circle])
+    assert acted
+    candidates = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
+    paths = predict(
+        np.zeros((1, 2)),
+        np.zeros(1),
+        np.array([wheels]),
+        np.vstack([candidates, out])[None],
+        np.array([TRACK]),
+        np.array([ACCEL]),
+        40,
+    )
+    intrusion = _intrusion(
+        np.zeros((1, 2)), paths, np.array([RADIUS]), np.array([[circle[:2]]]), np.array([[circle[2]]]), None
+    )[0]
+    assert intrusion[:-1].min() > 0.0, "every pair closes in"
+    assert intrusion[-1] == pytest.approx(intrusion[:-1].min(), abs=1e-9)
 
 
 def test_a_choice_is_kept_while_it_stays_clear():

@@ -469,6 +469,35 @@ def test_the_shield_alone_keeps_the_crossing_disc_off_the_papers_schemas():
     assert closest >= 0.09
 
 
+@pytest.mark.parametrize(
+    ("speed_m_s", "disc_x_m"),
+    # Backing (no pair keeps off the circle), standing, driving on; a disc so near that no pair keeps
+    # it out of the zone (the one that keeps it farthest off is taken), standing and driving on.
+    [(-0.8, 6.2), (0.0, 6.2), (0.6, 6.2), (0.0, 5.65), (0.3, 5.7)],
+)
+def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circle(speed_m_s, disc_x_m):
+    """A robot at (5, 5) driving at a disc head-on with a circle 0.28 m behind it: the engines pick the
+    same pair, for an external robot whose state is set."""
+    picked = {}
+    for engine in ("compiled", "numpy"):
+        world = World(
+            Workspace(),
+            circles=[Circle((4.32, 5.0), 0.4)],
+            moving=[MovingObstacle(0.3, start_m=(disc_x_m, 5.0), velocity_m_s=(-0.8, 0.0))],
+        )
+        sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+        sim.add_robot("r", preset("pioneer-2dxe"), (5.0, 5.0, 0.0))
+        sim.drive("r", np.array([[5.0, 5.0], [9.0, 5.0]]), tolerance_m=0.01)
+        sim.measured("r", (5.0, 5.0, 0.0), speed_m_s, 0.0)
+        rows = []
+        for _ in range(5):
+            result = sim.step()
+            rows.append([result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0]])
+        picked[engine] = np.array(rows)
+    assert (picked["numpy"][:, 2] == 1).all(), "the shield acts"
+    np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
+
+
 def test_the_compiled_tick_reproduces_the_reference_while_shielding():
     schemas = dataclasses.replace(PAPER_SCHEMAS, shield=True)
     # 1,300 ticks: the shield takes over as the disc's repulsion turns the robot into its lane.
@@ -499,7 +528,8 @@ def _random_run(seed: int, **schemas) -> np.ndarray:
     return closest
 
 
-@pytest.mark.parametrize("seed", range(6))
+# Seed 264: a robot at rest backed into a circle when every wheel pair the shield had closed in on it.
+@pytest.mark.parametrize("seed", [*range(6), 264])
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds)."""
     closest = _random_run(seed)

@@ -561,15 +561,15 @@ static void shield_centrifugal(double *r, double *l, double track, double amax)
 }
 
 /* shield.predict and shield._disc_gaps for one command: the least gap + later t over the first upto
- * discs; with closes_in, whether the path comes nearer than allowed to a static column or the edge. */
-static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upto, int *closes_in)
+ * discs; with intrusion, how far the path comes nearer than allowed to a static column or the edge, at
+ * worst (shield._intrusion). */
+static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upto, double *intrusion)
 {
     double x = sh->p[0], y = sh->p[1], psi = sh->psi;
     double gr = cr - sh->wheel_r, gl = cl - sh->wheel_l;
     double ramp_r = fabs(gr) / sh->accel, ramp_l = fabs(gl) / sh->accel;
     double sr = gr > 0 ? 1.0 : (gr < 0 ? -1.0 : 0.0), sl = gl > 0 ? 1.0 : (gl < 0 ? -1.0 : 0.0);
-    double least = INFINITY;
-    int bad = 0;
+    double least = INFINITY, worst = 0.0;
     for (int k = 0; k < sh->steps; ++k) {
         double t_mid = (k + 0.5) * SHIELD_STEP_S;
         double wr = ramp_r > t_mid ? sh->wheel_r + sr * sh->accel * t_mid : cr;
@@ -586,18 +586,18 @@ static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upt
             double later = sqrt(dx * dx + dy * dy) - sh->radius - d[4] + SHIELD_LATER_M_S * t;
             least = min2(least, later);
         }
-        if (closes_in != NULL && !bad) {
+        if (intrusion != NULL) {
             double mx = x - sh->p[0], my = y - sh->p[1];
-            for (Py_ssize_t m = 0; m < sh->n_statics && !bad; ++m)
-                bad = sh->dist[m] + (mx * sh->unit[2 * m] + my * sh->unit[2 * m + 1]) < sh->allowed[m];
+            for (Py_ssize_t m = 0; m < sh->n_statics; ++m)
+                worst = max2(worst, sh->allowed[m] - (sh->dist[m] + (mx * sh->unit[2 * m] + my * sh->unit[2 * m + 1])));
             const World *w = sh->w;
             double edge[4] = {x - w->wx0, y - w->wy0, w->wx1 - x, w->wy1 - y};
-            for (int e = 0; e < 4 && !bad; ++e)
-                bad = edge[e] < sh->edge_allowed[e];
+            for (int e = 0; e < 4; ++e)
+                worst = max2(worst, sh->edge_allowed[e] - edge[e]);
         }
     }
-    if (closes_in != NULL)
-        *closes_in = bad;
+    if (intrusion != NULL)
+        *intrusion = floor(worst / SHIELD_TIE + 0.5);
     return least;
 }
 
@@ -608,7 +608,8 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
 {
     enum { N_CAND = 1 + SHIELD_GRID * SHIELD_GRID };
     double cand[2 * N_CAND], gaps[N_CAND], key[N_CAND];
-    int closes[N_CAND], order[N_CAND];
+    double intrusion[N_CAND];
+    int order[N_CAND];
     cand[0] = *vr;
     cand[1] = *vl;
     for (int a = 0; a < SHIELD_GRID; ++a)
@@ -636,21 +637,22 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
         }
         order[at] = c;
     }
-    int best = -1, any_allowed = 0;
+    int best = -1;
     for (int k = 0; k < N_CAND && best < 0; ++k) {
         int c = order[k];
-        gaps[c] = shield_path(sh, cand[2 * c], cand[2 * c + 1], sh->n_discs, &closes[c]);
-        any_allowed |= !closes[c];
-        if (!closes[c] && gaps[c] >= margin)
+        gaps[c] = shield_path(sh, cand[2 * c], cand[2 * c + 1], sh->n_discs, &intrusion[c]);
+        if (intrusion[c] == 0.0 && gaps[c] >= margin)
             best = c;
     }
     if (best < 0) {
-        /* Every pair was predicted: either each closes in on a static obstacle (then that is allowed), or
-         * none keeps the discs out (then the one that keeps them farthest off). */
-        double best_key = INFINITY, best_gap = -INFINITY;
+        /* Every pair was predicted: only those that close in least on a static obstacle are considered
+         * (shield.shield); of them the nearest clear one, or the one that keeps the discs farthest off. */
+        double least_intrusion = INFINITY, best_key = INFINITY, best_gap = -INFINITY;
         int best_clear = -1, best_any = -1;
+        for (int c = 0; c < N_CAND; ++c)
+            least_intrusion = min2(least_intrusion, intrusion[c]);
         for (int c = 0; c < N_CAND; ++c) {
-            if (closes[c] && any_allowed)
+            if (intrusion[c] > least_intrusion)
                 continue;
             if (gaps[c] >= margin && key[c] < best_key) {
                 best_key = key[c];
@@ -728,7 +730,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
                 d[4] = nb->rr[jj];
             }
     sh.n_discs = nd;
-    /* The static columns as shield._closes_in takes them: the obstacles, the edge, the sensed discs. */
+    /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs. */
     static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
     for (Py_ssize_t m = 0; m < columns; ++m) {

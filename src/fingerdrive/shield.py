@@ -7,7 +7,8 @@ is caught (``bench/README.md``, safety). The shield predicts, over the dodge hor
 goes under its command and where each disc goes on its present velocity. When the command would bring
 a disc within the collision zone, it is replaced by the nearest wheel pair, on a grid over the whole
 wheel-speed range, that keeps every disc and robot out of it without closing in on a static obstacle
-or the workspace edge; when none does, by the one that keeps the discs farthest off.
+or the workspace edge; when none does, by the one that keeps the discs farthest off. Static obstacles
+come first: where every pair closes in on one, only those that close in least are considered.
 
 The robot is predicted as a differential drive whose wheels ramp to the commanded rim speeds at the
 robot's ``max_accel_m_s2``, sampled every ``STEP_S``; the discs keep their velocity. Static obstacles
@@ -145,15 +146,16 @@ def _disc_gaps(
     return out
 
 
-def _closes_in(
+def _intrusion(
     position_m: FloatArray,
     path_m: FloatArray,
     radius_m: FloatArray,
     static_surface_m: FloatArray,
     static_distance_m: FloatArray,
     bounds_m: FloatArray | None,
-) -> NDArray[np.bool_]:
-    """``(N, C)``: whether the predicted path comes nearer than allowed to a static obstacle or the edge."""
+) -> FloatArray:
+    """``(N, C)``: how far the predicted path comes nearer than allowed to a static obstacle or the
+    edge, at worst, m (0 where it keeps its distance)."""
     away = position_m[:, None, :] - static_surface_m
     norm = np.sqrt(away[..., 0] * away[..., 0] + away[..., 1] * away[..., 1])
     unit = away / np.where(norm > 0, norm, 1.0)[..., None]
@@ -164,15 +166,15 @@ def _closes_in(
         moved[:, :, :, None, 0] * unit[:, None, None, :, 0]
         + moved[:, :, :, None, 1] * unit[:, None, None, :, 1]
     )
-    inside = static_distance_m[:, None, None, :] + along < allowed[:, None, None, :]
-    bad: NDArray[np.bool_] = np.asarray(inside.any(axis=(2, 3)))
+    deficit = allowed[:, None, None, :] - (static_distance_m[:, None, None, :] + along)
+    worst: FloatArray = np.maximum(deficit.max(axis=(2, 3), initial=0.0), 0.0)
     if bounds_m is not None:
         lo, hi = bounds_m[:2], bounds_m[2:]
         gaps_now = np.concatenate([position_m - lo, hi - position_m], axis=1)
         allowed_edge = np.minimum(gaps_now, radius_m[:, None] + _STATIC_CLEARANCE_M)
         gaps = np.concatenate([path_m - lo, hi - path_m], axis=-1)
-        bad = bad | (gaps < allowed_edge[:, None, None, :]).any(axis=(2, 3))
-    return bad
+        worst = np.maximum(worst, (allowed_edge[:, None, None, :] - gaps).max(axis=(2, 3), initial=0.0))
+    return worst
 
 
 def shield(
@@ -244,11 +246,13 @@ def shield(
     )
     path = predict(position_m[i], heading_rad[i], wheels_m_s[i], candidates, track_m[i], accel_m_s2[i], steps)
     gaps = _disc_gaps(path, radius_m[i], near_m, disc_velocity_m_s[i], disc_radius_m[i])
-    closes_in = _closes_in(
-        position_m[i], path, radius_m[i], static_surface_m[i], static_distance_m[i], bounds_m
+    intrusion = _tie(
+        _intrusion(position_m[i], path, radius_m[i], static_surface_m[i], static_distance_m[i], bounds_m)
     )
-    # Keeping off static obstacles comes first, unless every pair closes in on one.
-    allowed = ~closes_in | closes_in.all(axis=1, keepdims=True)
+    # Keeping off static obstacles comes first: only the pairs that close in on one least (not at all,
+    # where some pair does not) are considered. Were every pair that closes in allowed, a robot backing
+    # towards a circle, which no pair could stop in time, would back into it.
+    allowed = intrusion <= intrusion.min(axis=1, keepdims=True)
     vmax2 = (max_wheel_speed_m_s[i] * max_wheel_speed_m_s[i])[:, None]
     d = candidates - command_m_s[i, None, :]
     cost = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) / vmax2
