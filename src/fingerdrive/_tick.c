@@ -326,6 +326,15 @@ typedef struct {
     int64_t sensed_from, sensed_to;
 } Statics;
 
+/* The nearest surface point of a sensed disc so (x, y, r) to p, and the distance to it (< 0 inside). */
+static double sensed_surface(const double *so, const double *p, double *surface)
+{
+    double ax = p[0] - so[0], ay = p[1] - so[1], dc = len2d(ax, ay);
+    surface[0] = so[0] + (dc > 0 ? ax / dc : 1.0) * so[2];
+    surface[1] = so[1] + (dc > 0 ? ay / dc : 0.0) * so[2];
+    return dc - so[2];
+}
+
 /* avoid_one over every static obstacle and sensed disc at p. */
 static void avoid_statics(Avoid *acc, const World *w, const Statics *st, const double *par, const double *p, double margin,
                           const double *swirl_up, const double *heading, double brake)
@@ -336,10 +345,8 @@ static void avoid_statics(Avoid *acc, const World *w, const Statics *st, const d
         avoid_one(acc, p, st->surf + 2 * m, st->dist[m], st->influence[m], margin, par[P_OBSTACLE_GAIN], swirl_up,
                   st->object[m], heading, brake);
     for (int64_t q = st->sensed_from; q < st->sensed_to; ++q) {
-        const double *so = st->sensed + 3 * q;
-        double ax = p[0] - so[0], ay = p[1] - so[1], dc = len2d(ax, ay);
-        double surface[2] = {so[0] + (dc > 0 ? ax / dc : 1.0) * so[2], so[1] + (dc > 0 ? ay / dc : 0.0) * so[2]};
-        avoid_one(acc, p, surface, dc - so[2], par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl_up, 1, heading, brake);
+        double surface[2], d = sensed_surface(st->sensed + 3 * q, p, surface);
+        avoid_one(acc, p, surface, d, par[P_INFLUENCE], margin, par[P_OBSTACLE_GAIN], swirl_up, 1, heading, brake);
     }
 }
 
@@ -506,24 +513,45 @@ static void grid_free(Grid *g)
     g->head = g->next = NULL;
 }
 
+/* The robots other than i in the 3x3 cells round p (x, y: the positions the grid was built from), in the
+ * grid's order, written to out (room for every robot); returns how many. */
+static Py_ssize_t grid_near(const Grid *g, const double *x, const double *y, const double *p, Py_ssize_t i,
+                            Py_ssize_t *out)
+{
+    double cell = g->cell;
+    Py_ssize_t k = 0;
+    int64_t cx = (int64_t)floor(p[0] / cell), cy = (int64_t)floor(p[1] / cell);
+    for (int64_t ox = -1; ox <= 1; ++ox)
+        for (int64_t oy = -1; oy <= 1; ++oy)
+            for (Py_ssize_t jj = g->head[cell_hash(cx + ox, cy + oy, g->size)]; jj >= 0; jj = g->next[jj])
+                if (jj != i && (int64_t)floor(x[jj] / cell) == cx + ox && (int64_t)floor(y[jj] / cell) == cy + oy)
+                    out[k++] = jj;
+    return k;
+}
+
+/* Robot i and the others, as they were before the plant moved: positions rx, ry, velocities rvx, rvy,
+ * radii rr, in a grid; near is scratch for grid_near. */
+typedef struct {
+    const Grid *g;
+    Py_ssize_t i;
+    const double *rx, *ry, *rvx, *rvy, *rr;
+    Py_ssize_t *near;
+} Neighbours;
+
 /* Robot i meets the world's moving discs (rows of 5: x, y, vx, vy, r) and the other robots of the 3x3
- * cells round it (positions rx, ry, velocities rvx, rvy, radii rr, as they were before the plant moved). */
-static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, const Grid *g, double cell, Py_ssize_t i,
-                     const double *rx, const double *ry, const double *rvx, const double *rvy, const double *rr)
+ * cells round it. */
+static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, const Neighbours *nb)
 {
     for (Py_ssize_t q = 0; q < n_moving; ++q) {
         const double *mo = moving + 5 * q;
         meet_disc(m, mo, mo + 2, mo[4], 0);
     }
-    int64_t cx = (int64_t)floor(m->p[0] / cell), cy = (int64_t)floor(m->p[1] / cell);
-    for (int64_t ox = -1; ox <= 1; ++ox)
-        for (int64_t oy = -1; oy <= 1; ++oy)
-            for (Py_ssize_t jj = g->head[cell_hash(cx + ox, cy + oy, g->size)]; jj >= 0; jj = g->next[jj]) {
-                if (jj == i || (int64_t)floor(rx[jj] / cell) != cx + ox || (int64_t)floor(ry[jj] / cell) != cy + oy)
-                    continue;
-                double o_p[2] = {rx[jj], ry[jj]}, o_v[2] = {rvx[jj], rvy[jj]};
-                meet_disc(m, o_p, o_v, rr[jj], 1);
-            }
+    Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, m->p, nb->i, nb->near);
+    for (Py_ssize_t a = 0; a < k; ++a) {
+        Py_ssize_t jj = nb->near[a];
+        double o_p[2] = {nb->rx[jj], nb->ry[jj]}, o_v[2] = {nb->rvx[jj], nb->rvy[jj]};
+        meet_disc(m, o_p, o_v, nb->rr[jj], 1);
+    }
 }
 
 /* ---- The shield: the last check of the wheel command (fingerdrive.shield) ---- */
@@ -673,14 +701,6 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
     return 1;
 }
 
-/* The other robots of the 3x3 cells round robot i, as they were before the plant moved (meet_all). */
-typedef struct {
-    const Grid *g;
-    double cell;
-    Py_ssize_t i;
-    const double *rx, *ry, *rvx, *rvy, *rr;
-} Neighbours;
-
 /* Scratch for shield_robot: disc rows (the world's and every robot's), static columns. */
 typedef struct {
     double *discs, *unit, *dist, *allowed;
@@ -712,41 +732,34 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
                  sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
     if (n_world == 0 || shield_path(&sh, *vr, *vl, n_world, NULL) >= margin)
         return 0;
-    const Grid *g = nb->g;
-    int64_t cx = (int64_t)floor(p[0] / nb->cell), cy = (int64_t)floor(p[1] / nb->cell);
-    for (int64_t ox = -1; ox <= 1; ++ox)
-        for (int64_t oy = -1; oy <= 1; ++oy)
-            for (Py_ssize_t jj = g->head[cell_hash(cx + ox, cy + oy, g->size)]; jj >= 0; jj = g->next[jj]) {
-                double dx = nb->rx[jj] - p[0], dy = nb->ry[jj] - p[1];
-                if (jj == i || (int64_t)floor(nb->rx[jj] / nb->cell) != cx + ox ||
-                    (int64_t)floor(nb->ry[jj] / nb->cell) != cy + oy || dx * dx + dy * dy > range * range ||
-                    len2d(dx, dy) - radius - nb->rr[jj] - len2d(nb->rvx[jj], nb->rvy[jj]) * horizon - reach >= margin + 1e-6)
-                    continue;
-                double *d = sc->discs + 5 * nd++;
-                d[0] = nb->rx[jj];
-                d[1] = nb->ry[jj];
-                d[2] = nb->rvx[jj];
-                d[3] = nb->rvy[jj];
-                d[4] = nb->rr[jj];
-            }
+    Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, i, nb->near);
+    for (Py_ssize_t a = 0; a < k; ++a) {
+        Py_ssize_t jj = nb->near[a];
+        double dx = nb->rx[jj] - p[0], dy = nb->ry[jj] - p[1];
+        if (dx * dx + dy * dy > range * range ||
+            len2d(dx, dy) - radius - nb->rr[jj] - len2d(nb->rvx[jj], nb->rvy[jj]) * horizon - reach >= margin + 1e-6)
+            continue;
+        double *d = sc->discs + 5 * nd++;
+        d[0] = nb->rx[jj];
+        d[1] = nb->ry[jj];
+        d[2] = nb->rvx[jj];
+        d[3] = nb->rvy[jj];
+        d[4] = nb->rr[jj];
+    }
     sh.n_discs = nd;
     /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs. */
     static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
     for (Py_ssize_t m = 0; m < columns; ++m) {
-        double sx, sy, d;
+        double surface[2], d;
         if (m < M) {
-            sx = st->surf[2 * m];
-            sy = st->surf[2 * m + 1];
+            surface[0] = st->surf[2 * m];
+            surface[1] = st->surf[2 * m + 1];
             d = st->dist[m];
         } else {
-            const double *so = st->sensed + 3 * (st->sensed_from + m - M);
-            double ax = p[0] - so[0], ay = p[1] - so[1], dc = len2d(ax, ay);
-            sx = so[0] + (dc > 0 ? ax / dc : 1.0) * so[2];
-            sy = so[1] + (dc > 0 ? ay / dc : 0.0) * so[2];
-            d = dc - so[2];
+            d = sensed_surface(st->sensed + 3 * (st->sensed_from + m - M), p, surface);
         }
-        double ax = p[0] - sx, ay = p[1] - sy, norm = sqrt(ax * ax + ay * ay), flip = d < 0 ? -1.0 : 1.0;
+        double ax = p[0] - surface[0], ay = p[1] - surface[1], norm = sqrt(ax * ax + ay * ay), flip = d < 0 ? -1.0 : 1.0;
         sc->unit[2 * m] = flip * (norm > 0 ? ax / norm : ax);
         sc->unit[2 * m + 1] = flip * (norm > 0 ? ay / norm : ay);
         sc->dist[m] = d;
@@ -1008,9 +1021,11 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     double *work = PyMem_Malloc((size_t)(M * 4 + 4) * sizeof(double) + (size_t)(n + 1) * 5 * sizeof(double) +
                                 (size_t)(5 * (w.n_moving + n) + 4 * shield_columns + 4) * sizeof(double));
     int *object = PyMem_Malloc((size_t)(M + 1) * sizeof(int));
-    if (work == NULL || object == NULL) {
+    Py_ssize_t *near = PyMem_Malloc((size_t)(n + 1) * sizeof(Py_ssize_t));
+    if (work == NULL || object == NULL || near == NULL) {
         PyMem_Free(work);
         PyMem_Free(object);
+        PyMem_Free(near);
         PyErr_NoMemory();
         goto release;
     }
@@ -1035,6 +1050,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         grid_free(&g);
         PyMem_Free(work);
         PyMem_Free(object);
+        PyMem_Free(near);
         PyErr_NoMemory();
         goto release;
     }
@@ -1051,6 +1067,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         double *o = out + i * O_COUNT;
         double vr = 0.0, vl = 0.0;
         o[O_RESIDUAL] = 0.0;
+        Neighbours nb = {&g, i, rx, ry, rvx, rvy, rr, near};
         if (iv[I_STATUS] == ST_FOLLOWING || iv[I_STATUS] == ST_AVOIDING) {
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             double *rs = segs + i * cap * 8;
@@ -1110,7 +1127,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             double vel[2] = {rvx[i], rvy[i]};
             Meeting meet = {p, heading, up, vel, par, swirl ? up : NULL, 0.5 * rp[R_BODY], rp[R_VMAX], margin, brake,
                             par[P_YIELD] != 0.0, 0, &acc, 0.0, 0.0, INFINITY, INFINITY};
-            meet_all(&meet, w.moving, w.n_moving, &g, cell, i, rx, ry, rvx, rvy, rr);
+            meet_all(&meet, w.moving, w.n_moving, &nb);
             double dvx = meet.dvx, dvy = meet.dvy, soonest = meet.soonest, yield_limit = meet.yield_limit;
             double cvx = par[P_PATH_GAIN] * up[0] + acc.vx + dvx, cvy = par[P_PATH_GAIN] * up[1] + acc.vy + dvy;
             double psi_d = len2d(cvx, cvy) > 1e-6 ? atan2(cvy, cvx) : f[F_HEADING_GOAL];
@@ -1173,7 +1190,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             Avoid acc = {0.0, 0.0, 0.0, INFINITY};
             Meeting meet = {p, heading, heading, vel, par, NULL, 0.5 * rp[R_BODY], vmax, margin, 0.0, 0, 1, &acc,
                             0.0, 0.0, INFINITY, INFINITY};
-            meet_all(&meet, w.moving, w.n_moving, &g, cell, i, rx, ry, rvx, rvy, rr);
+            meet_all(&meet, w.moving, w.n_moving, &nb);
             if (isfinite(meet.soonest) && len2d(meet.dvx, meet.dvy) > 1e-6) {
                 avoid_statics(&acc, &w, &st, par, p, margin, NULL, heading, 0.0);
                 double ex = meet.dvx + acc.vx, ey = meet.dvy + acc.vy;
@@ -1191,7 +1208,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                         Meeting braking = {p, travel, heading, vel, par, NULL, 0.5 * rp[R_BODY], vmax, margin, brake, 0, 1,
                                            &ahead, 0.0, 0.0, INFINITY, INFINITY};
                         avoid_statics(&ahead, &w, &st, par, p, margin, NULL, travel, brake);
-                        meet_all(&braking, w.moving, w.n_moving, &g, cell, i, rx, ry, rvx, rvy, rr);
+                        meet_all(&braking, w.moving, w.n_moving, &nb);
                         speed = clamp(ahead.stop, min2(par[P_CREEP], vmax), vmax);
                     }
                     double rate = fabs(theta) <= REST_STRAIGHT_RAD
@@ -1212,7 +1229,6 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         if (par[P_SHIELD] != 0.0 && w.n_moving > 0 && iv[I_STATUS] != ST_IDLE) {
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             Statics st = {surf, dist, influence, object, sensed, sensed_start[i], sensed_start[i + 1]};
-            Neighbours nb = {&g, cell, i, rx, ry, rvx, rvy, rr};
             int acted = shield_robot(&vr, &vl, iv[I_SHIELDING] ? f + F_SHIELD_R : NULL, &w, &st, &nb, par, rp, p,
                                      pl.psi[i], pl.w[i], &scratch);
             iv[I_SHIELDING] = acted;
@@ -1268,25 +1284,23 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         }
         c[C_ROBOT] = INFINITY;
         c[C_ROBOT_INDEX] = -1;
-        int64_t cx = (int64_t)floor(p[0] / cell), cy = (int64_t)floor(p[1] / cell);
-        for (int64_t ox = -1; ox <= 1; ++ox)
-            for (int64_t oy = -1; oy <= 1; ++oy)
-                for (Py_ssize_t jj = g.head[cell_hash(cx + ox, cy + oy, g.size)]; jj >= 0; jj = g.next[jj]) {
-                    if (jj == i || (int64_t)floor(pl.x[jj] / cell) != cx + ox || (int64_t)floor(pl.y[jj] / cell) != cy + oy)
-                        continue;
-                    double centres = len2d(p[0] - pl.x[jj], p[1] - pl.y[jj]);
-                    double gap = centres - r_i - 0.5 * robots[jj * R_COUNT + R_BODY];
-                    if (centres <= cell && gap < c[C_ROBOT]) {
-                        c[C_ROBOT] = gap;
-                        c[C_ROBOT_INDEX] = (double)jj;
-                    }
-                }
+        Py_ssize_t k = grid_near(&g, pl.x, pl.y, p, i, near);
+        for (Py_ssize_t a = 0; a < k; ++a) {
+            Py_ssize_t jj = near[a];
+            double centres = len2d(p[0] - pl.x[jj], p[1] - pl.y[jj]);
+            double gap = centres - r_i - 0.5 * robots[jj * R_COUNT + R_BODY];
+            if (centres <= cell && gap < c[C_ROBOT]) {
+                c[C_ROBOT] = gap;
+                c[C_ROBOT_INDEX] = (double)jj;
+            }
+        }
     }
     if (released != NULL)
         PyEval_RestoreThread(released);
     grid_free(&g);
     PyMem_Free(work);
     PyMem_Free(object);
+    PyMem_Free(near);
     result = Py_None;
     Py_INCREF(result);
 release:
