@@ -61,6 +61,13 @@ def positive_int(name: str, value: int) -> int:
     return int(value)
 
 
+def boolean(name: str, value: Any) -> bool:
+    # A scenario's "false" is a non-empty string, and would switch the option on.
+    if not isinstance(value, bool | np.bool_):
+        raise ParameterError(f"{name} must be true or false, got {value!r}")
+    return bool(value)
+
+
 def one_of(name: str, value: Any, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise ParameterError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")

@@ -101,6 +101,8 @@ class SchemaParams:
     shield: bool = True
 
     def __post_init__(self) -> None:
+        for flag in ("swirl", "yield_to_crossing", "dodge_at_rest", "shield"):
+            _check.boolean(flag, getattr(self, flag))
         _check.positive("path_gain", self.path_gain)
         _check.non_negative("obstacle_gain", self.obstacle_gain)
         _check.positive("influence_m", self.influence_m, "m")

@@ -123,6 +123,8 @@ class TrackerParams:
             # vanishing one makes eq. (8)'s rate infinite.
             _check.in_range("heading_time_s", self.heading_time_s, self.dt_s, 1e3, "s")
         _check.one_of("centrifugal", self.centrifugal, ("three_point", "closed_form"))
+        _check.boolean("propagate_joints", self.propagate_joints)
+        _check.boolean("pin_goal", self.pin_goal)
         _check.one_of("ds_source", self.ds_source, ("displacement", "commanded"))
         _check.positive("goal_radius_m", self.goal_radius_m, "m")
         if self.goal_decel_m_s2 is not None:
