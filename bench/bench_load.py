@@ -20,7 +20,7 @@ from common import table
 VIEWERS, OPERATORS = 50, 5
 SECONDS = 120.0
 WARM_UP_S = 20.0  # memory is compared from here (connection buffers and first-use allocations are made)
-POLICIES = ("realtime", "none")
+POLICIES = ("realtime", "slice", "none")
 
 
 def _rss_mib() -> float:
@@ -146,7 +146,9 @@ def run(seconds: float = SECONDS) -> str:
         "that never read. Each operator draws continuously: a growing stroke as a preview every 0.1 s "
         "and, every 2 s, the stroke itself (replanning and restarting its robot). Run once per "
         "`--loop-priority`: `realtime` (SCHED_FIFO for the 200 Hz thread, the default; granted here, "
-        "as root) and `none` (what `realtime` comes to without CAP_SYS_NICE). Memory is the RSS "
+        "as root), `slice` (a 0.5 ms EEVDF slice at normal priority: what `realtime` comes to without "
+        "CAP_SYS_NICE on Linux 6.12 and later) and `none` (the default scheduler, as on older "
+        "kernels). Memory is the RSS "
         "of the process the server runs in (in a full `bench.sh` run it holds every section's imports, "
         f"about 130 MiB more: the growth is what counts) from {WARM_UP_S:.0f} s into the run (every "
         "connection open) to its end. Targets (issue 7): "

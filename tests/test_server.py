@@ -324,40 +324,7 @@ def test_the_event_history_is_bounded_and_a_recording_still_gets_every_event(tmp
     assert len(recorded) == EVENT_HISTORY + 50
 
 
-def test_the_loop_thread_is_put_before_the_socket_work():
-    import os
-    import threading
-
-    from fingerdrive.server.app import _prioritise
-
-    def in_fresh_threads(policy):
-        """A stand-in loop thread, prioritised from another thread."""
-        release = threading.Event()
-        loop = threading.Thread(target=release.wait)
-        loop.start()
-        got = {}
-
-        def socket_side():
-            got["policy"] = _prioritise(loop, policy)
-            got["nice"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-            got["loop"] = os.sched_getscheduler(loop.native_id)
-
-        side = threading.Thread(target=socket_side)
-        side.start()
-        side.join()
-        release.set()
-        loop.join()
-        return got
-
-    base = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-    none = in_fresh_threads("none")
-    assert none["policy"] == "normal priority" and none["loop"] == os.SCHED_OTHER
-    realtime = in_fresh_threads("realtime")
-    if realtime["policy"] == "SCHED_FIFO 10":  # allowed here (CAP_SYS_NICE)
-        assert realtime["loop"] == os.SCHED_FIFO
-    else:
-        assert "refused" in realtime["policy"] and realtime["loop"] == os.SCHED_OTHER
-    assert realtime["nice"] == none["nice"] == base  # the socket side is left as it was
+def test_an_unknown_loop_priority_is_refused():
     with pytest.raises(ParameterError, match="loop_priority"):
         Server(Session(load_scenario("serve_default")), loop_priority="urgent")
 

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import __version__
 from .errors import FingerdriveError, FormatError
+from .server.scheduling import LOOP_PRIORITIES
 
 if TYPE_CHECKING:
     from .record import Recorder
@@ -441,9 +442,10 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_argument("--record", metavar="RUN.mcap", help="record the session as MCAP (opens in Foxglove)")
     serve.add_argument(
         "--loop-priority",
-        choices=("realtime", "none"),
+        choices=LOOP_PRIORITIES,
         default="realtime",
-        help="realtime: the 200 Hz thread at SCHED_FIFO 10 where the system allows it (default); none",
+        help="realtime: the 200 Hz thread at SCHED_FIFO 10 where the system allows it, else a short "
+        "scheduler slice (default); slice: only the short slice (Linux 6.12+, no privilege); none",
     )
     serve.add_argument(
         "--odom-wait-s",

@@ -18,7 +18,6 @@ import contextlib
 import gc
 import hmac
 import logging
-import os
 import secrets
 import sys
 import threading
@@ -27,7 +26,7 @@ from collections.abc import AsyncIterator
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from starlette.applications import Starlette
 from starlette.requests import Request
@@ -52,6 +51,7 @@ from ..protocol import (
     decode,
     encode,
 )
+from .scheduling import LOOP_PRIORITIES, LoopPriority, prioritise
 from .session import Session
 
 __all__ = ["TRANSPORT_MAX_BYTES", "Server", "Tokens", "create_app", "uvicorn_config"]
@@ -73,10 +73,6 @@ URGENT_DEPTH = 256
 MAX_UNACKED = 2
 # An acknowledgement is a few dozen bytes ({"type": "ack", "tick": 9223372036854775807} is 45).
 _ACK_BYTES = 64
-LoopPriority = Literal["realtime", "none"]
-LOOP_PRIORITIES: tuple[str, ...] = ("realtime", "none")
-# SCHED_FIFO priority of the 200 Hz thread (1-99: low, below the kernel's own real-time threads).
-_RT_PRIORITY = 10
 PING_INTERVAL_S = 5.0
 PING_TIMEOUT_S = 10.0
 
@@ -397,24 +393,6 @@ class Server:
         return None
 
 
-def _prioritise(loop_thread: threading.Thread, policy: LoopPriority) -> str:
-    """Give the 200 Hz thread the CPU before the socket work; says what it got.
-
-    Under the default scheduler a thread waking from its sleep may wait behind the socket work for a few
-    milliseconds (p99 4.2 ms under the 55-client load: 0.2-0.6 % missed ticks). ``realtime`` asks for
-    SCHED_FIFO at priority 10 for the loop thread (0 of 24,196 missed under the same load); the loop
-    sleeps every tick, so it cannot starve the machine, and Linux caps real-time threads at 95 % of a
-    core regardless. Without the right to (CAP_SYS_NICE) it runs at normal priority and says so.
-    """
-    if policy == "none" or loop_thread.native_id is None or not hasattr(os, "sched_setscheduler"):
-        return "normal priority"
-    try:
-        os.sched_setscheduler(loop_thread.native_id, os.SCHED_FIFO, os.sched_param(_RT_PRIORITY))
-    except OSError as exc:
-        return f"normal priority (SCHED_FIFO refused: {exc.strerror}; grant CAP_SYS_NICE)"
-    return f"SCHED_FIFO {_RT_PRIORITY}"
-
-
 def _static_dir() -> Path:
     return Path(str(resources.files("fingerdrive").joinpath("server", "static")))
 
@@ -452,7 +430,11 @@ def create_app(server: Server) -> Starlette:
                 daemon=True,
             )
             thread.start()
-            server.loop_policy = _prioritise(thread, server.loop_priority)
+            server.loop_policy = (
+                "normal priority"
+                if thread.native_id is None
+                else prioritise(thread.native_id, server.loop_priority)
+            )
             log.info("200 Hz loop: %s", server.loop_policy)
         try:
             yield
