@@ -17,13 +17,14 @@ def one(
     heading=0.0,
     discs=(),
     robots=(),
+    fleeing=(),
     statics=(),
     bounds=(-100.0, -100.0, 100.0, 100.0),
     previous=None,
 ):
-    """A robot at the origin; ``discs`` and ``robots`` as ``(x, y, vx, vy, r)``, ``statics`` as
-    ``(surface_x, surface_y, distance)``."""
-    rows = list(discs) + list(robots)
+    """A robot at the origin; ``discs``, ``robots`` and ``fleeing`` robots (the shield steered them last
+    tick) as ``(x, y, vx, vy, r)``, ``statics`` as ``(surface_x, surface_y, distance)``."""
+    rows = list(discs) + list(robots) + list(fleeing)
     d = np.array(rows, dtype=float).reshape(1, -1, 5)
     s = np.array(statics, dtype=float).reshape(1, -1, 3)
     out, acted = shield(
@@ -39,7 +40,8 @@ def one(
         d[..., :2],
         d[..., 2:4],
         d[..., 4],
-        np.array([False] * len(discs) + [True] * len(robots), dtype=bool),
+        np.array([False] * len(discs) + [True] * (len(robots) + len(fleeing)), dtype=bool),
+        np.array([False] * (len(discs) + len(robots)) + [True] * len(fleeing), dtype=bool),
         s[..., :2],
         s[..., 2],
         np.array(bounds),
@@ -103,6 +105,19 @@ def test_a_command_with_nothing_in_its_way_is_left_alone():
     # Robots alone never make it act: they see the robot and keep clear themselves.
     robot = (1.0, 0.0, -1.0, 0.0, 0.22)
     assert one((1.2, 1.2), robots=[robot]) == (pytest.approx([1.2, 1.2]), False)
+
+
+def test_a_robot_fleeing_a_disc_is_made_way_for_like_a_disc():
+    # Another robot backing at the one at rest (a gap of 0.26 m closing at 0.4 m/s): one the shield
+    # steered last tick is fleeing a disc and will not keep clear, so it is made way for; one driving
+    # its own route keeps clear by itself, and one beyond range_m is not looked at.
+    coming = (0.7, 0.0, -0.4, 0.0, 0.22)
+    assert one((0.0, 0.0), robots=[coming]) == (pytest.approx([0.0, 0.0]), False)
+    out, acted = one((0.0, 0.0), fleeing=[coming])
+    assert acted and not np.allclose(out, 0.0)
+    assert least_gap(out, coming) >= MARGIN
+    far = (3.5, 0.0, -1.6, 0.0, 0.22)
+    assert one((0.0, 0.0), fleeing=[far]) == (pytest.approx([0.0, 0.0]), False)
 
 
 def test_a_disc_crossing_ahead_gets_a_command_that_keeps_it_out_of_the_zone():

@@ -498,6 +498,31 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
     np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
 
 
+def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
+    """Robot b, driving at a (as far as its route goes), is caught by a disc coming down on it and
+    fled from it; a's shield takes b as it would a disc from the next tick on, though no disc threatens a.
+    External robots, their state set every tick."""
+    picked = {}
+    for engine in ("compiled", "numpy"):
+        world = World(Workspace(), moving=[MovingObstacle(0.3, start_m=(5.8, 6.0), velocity_m_s=(0.0, -0.8))])
+        sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+        sim.add_robot("a", preset("pioneer-2dxe"), (5.0, 5.0, np.pi / 2))
+        sim.add_robot("b", preset("pioneer-2dxe"), (5.8, 5.0, np.pi))
+        sim.drive("a", np.array([[5.0, 5.0], [5.0, 9.0]]), tolerance_m=0.01)
+        sim.drive("b", np.array([[5.8, 5.0], [2.0, 5.0]]), tolerance_m=0.01)
+        rows = []
+        for _ in range(4):
+            sim.measured("a", (5.0, 5.0, np.pi / 2), 0.3, 0.0)
+            sim.measured("b", (5.8, 5.0, np.pi), 0.6, 0.0)
+            result = sim.step()
+            rows.append([*result.v_right_ref_m_s, *result.v_left_ref_m_s, *sim.tracker.shielding])
+        picked[engine] = np.array(rows)
+    shielding = picked["numpy"][:, 4:]
+    assert shielding[:, 1].all(), "b flees the disc"
+    assert not shielding[0, 0] and shielding[1:, 0].all(), "a makes way once b is fleeing"
+    np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
+
+
 def test_the_compiled_tick_reproduces_the_reference_while_shielding():
     schemas = dataclasses.replace(PAPER_SCHEMAS, shield=True)
     # 1,300 ticks: the shield takes over as the disc's repulsion turns the robot into its lane.

@@ -535,6 +535,7 @@ typedef struct {
     const Grid *g;
     Py_ssize_t i;
     const double *rx, *ry, *rvx, *rvy, *rr;
+    const unsigned char *fleeing; /* the robots the shield steered last tick */
     Py_ssize_t *near;
 } Neighbours;
 
@@ -570,7 +571,7 @@ typedef struct {
     double radius, track, accel;
     int steps;
     const double *discs; /* rows of 5 (x, y, vx, vy, r): the world's discs first, then nearby robots */
-    Py_ssize_t n_world, n_discs;
+    Py_ssize_t n_discs;
     const double *unit, *dist, *allowed; /* per static column: outward normal, distance, least allowed */
     Py_ssize_t n_statics;
     const World *w;
@@ -727,26 +728,31 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
         if (apart - len2d(mo[2], mo[3]) * horizon - reach < margin + 1e-6)
             memcpy(sc->discs + 5 * nd++, mo, 5 * sizeof(double));
     }
-    Py_ssize_t n_world = nd;
-    Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], rp[R_ACCEL], steps, sc->discs, n_world, nd,
-                 sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
-    if (n_world == 0 || shield_path(&sh, *vr, *vl, n_world, NULL) >= margin)
-        return 0;
+    Py_ssize_t n_trigger = nd;
+    /* The robots within range that could come within the margin: those fleeing a disc first, since
+     * like the world's discs they make the shield act (shield.shield). */
     Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, i, nb->near);
-    for (Py_ssize_t a = 0; a < k; ++a) {
-        Py_ssize_t jj = nb->near[a];
-        double dx = nb->rx[jj] - p[0], dy = nb->ry[jj] - p[1];
-        if (dx * dx + dy * dy > range * range ||
-            len2d(dx, dy) - radius - nb->rr[jj] - len2d(nb->rvx[jj], nb->rvy[jj]) * horizon - reach >= margin + 1e-6)
-            continue;
-        double *d = sc->discs + 5 * nd++;
-        d[0] = nb->rx[jj];
-        d[1] = nb->ry[jj];
-        d[2] = nb->rvx[jj];
-        d[3] = nb->rvy[jj];
-        d[4] = nb->rr[jj];
+    for (int fleeing = 1; fleeing >= 0; --fleeing) {
+        for (Py_ssize_t a = 0; a < k; ++a) {
+            Py_ssize_t jj = nb->near[a];
+            double dx = nb->rx[jj] - p[0], dy = nb->ry[jj] - p[1];
+            if (nb->fleeing[jj] != fleeing || dx * dx + dy * dy > range * range ||
+                len2d(dx, dy) - radius - nb->rr[jj] - len2d(nb->rvx[jj], nb->rvy[jj]) * horizon - reach >= margin + 1e-6)
+                continue;
+            double *d = sc->discs + 5 * nd++;
+            d[0] = nb->rx[jj];
+            d[1] = nb->ry[jj];
+            d[2] = nb->rvx[jj];
+            d[3] = nb->rvy[jj];
+            d[4] = nb->rr[jj];
+        }
+        if (fleeing)
+            n_trigger = nd;
     }
-    sh.n_discs = nd;
+    Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], rp[R_ACCEL], steps, sc->discs, nd,
+                 sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
+    if (n_trigger == 0 || shield_path(&sh, *vr, *vl, n_trigger, NULL) >= margin)
+        return 0;
     /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs. */
     static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
@@ -1022,10 +1028,12 @@ static PyObject *py_step(PyObject *self, PyObject *args)
                                 (size_t)(5 * (w.n_moving + n) + 4 * shield_columns + 4) * sizeof(double));
     int *object = PyMem_Malloc((size_t)(M + 1) * sizeof(int));
     Py_ssize_t *near = PyMem_Malloc((size_t)(n + 1) * sizeof(Py_ssize_t));
-    if (work == NULL || object == NULL || near == NULL) {
+    unsigned char *fleeing = PyMem_Malloc((size_t)(n + 1));
+    if (work == NULL || object == NULL || near == NULL || fleeing == NULL) {
         PyMem_Free(work);
         PyMem_Free(object);
         PyMem_Free(near);
+        PyMem_Free(fleeing);
         PyErr_NoMemory();
         goto release;
     }
@@ -1043,6 +1051,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         rvy[i] = pl.v[i] * sin(pl.psi[i]);
         rr[i] = 0.5 * robots[i * R_COUNT + R_BODY];
         rmax = max2(rmax, rr[i]);
+        fleeing[i] = ti[i * I_COUNT + I_SHIELDING] != 0 && ti[i * I_COUNT + I_STATUS] != ST_IDLE;
     }
     Grid g;
     double cell = max2(max2(par[P_DODGE_RANGE], par[P_INFLUENCE] + 2.0 * rmax), 1e-3);
@@ -1051,6 +1060,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         PyMem_Free(work);
         PyMem_Free(object);
         PyMem_Free(near);
+        PyMem_Free(fleeing);
         PyErr_NoMemory();
         goto release;
     }
@@ -1067,7 +1077,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         double *o = out + i * O_COUNT;
         double vr = 0.0, vl = 0.0;
         o[O_RESIDUAL] = 0.0;
-        Neighbours nb = {&g, i, rx, ry, rvx, rvy, rr, near};
+        Neighbours nb = {&g, i, rx, ry, rvx, rvy, rr, fleeing, near};
         if (iv[I_STATUS] == ST_FOLLOWING || iv[I_STATUS] == ST_AVOIDING) {
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             double *rs = segs + i * cap * 8;
@@ -1301,6 +1311,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     PyMem_Free(work);
     PyMem_Free(object);
     PyMem_Free(near);
+    PyMem_Free(fleeing);
     result = Py_None;
     Py_INCREF(result);
 release:

@@ -10,6 +10,10 @@ wheel-speed range, that keeps every disc and robot out of it without closing in 
 or the workspace edge; when none does, by the one that keeps the discs farthest off. Static obstacles
 come first: where every pair closes in on one, only those that close in least are considered.
 
+Robots keep clear of one another by their schemas, so another robot makes the shield act only while
+the shield steers it: fleeing a disc, it does not keep clear, and the robot it backs into makes way for
+it as for a disc (two robots at rest were squeezed together in 2 of 400 random runs without this).
+
 The robot is predicted as a differential drive whose wheels ramp to the commanded rim speeds at the
 robot's ``max_accel_m_s2``, sampled every ``STEP_S``; the discs keep their velocity. Static obstacles
 are judged by their distance at the robot's present position, extended along the surface normal:
@@ -191,6 +195,7 @@ def shield(
     disc_velocity_m_s: FloatArray,
     disc_radius_m: FloatArray,
     disc_is_robot: NDArray[np.bool_],
+    disc_fleeing: NDArray[np.bool_],
     static_surface_m: FloatArray,
     static_distance_m: FloatArray,
     bounds_m: FloatArray | None,
@@ -210,7 +215,9 @@ def shield(
         radius_m, max_wheel_speed_m_s, track_m, max_lateral_m_s2, accel_m_s2: ``(N,)`` robots.
         disc_m, disc_velocity_m_s, disc_radius_m: ``(N, Q, 2)``, ``(N, Q, 2)``, ``(N, Q)`` moving discs as
             each robot sees them; ``disc_is_robot`` ``(Q,)``: other robots are kept clear of, but only
-            a disc that is not a robot makes the shield act (robots see one another and keep clear).
+            a disc that is not a robot makes the shield act (robots see one another and keep clear),
+            or a robot within ``range_m`` that ``disc_fleeing`` ``(Q,)`` marks: one the shield steered
+            last tick, which is fleeing a disc and does not keep clear either.
         static_surface_m, static_distance_m: ``(N, M, 2)``, ``(N, M)`` as :meth:`World.static_surfaces`.
         bounds_m: ``(4,)`` the workspace ``x0, y0, x1, y1`` (``None``: unbounded).
         previous_m_s, previous_on: ``(N, 2)``, ``(N,)`` the pair chosen last tick, where the shield acted:
@@ -220,26 +227,22 @@ def shield(
         range_m: Robots farther than this are not considered (discs always are), m.
     """
     steps = max(round(horizon_s / STEP_S), 1)
-    world = ~disc_is_robot
+    offset = disc_m - position_m[:, None, :]
+    far = disc_is_robot[None, :] & (
+        offset[..., 0] * offset[..., 0] + offset[..., 1] * offset[..., 1] > range_m * range_m
+    )
+    near_m = np.where(far[..., None], FAR_M, disc_m)
+    trigger_m = np.where((disc_is_robot & ~disc_fleeing)[None, :, None], FAR_M, near_m)
     nominal_path = predict(
         position_m, heading_rad, wheels_m_s, command_m_s[:, None, :], track_m, accel_m_s2, steps
     )
-    threat = (
-        _disc_gaps(
-            nominal_path, radius_m, disc_m[:, world], disc_velocity_m_s[:, world], disc_radius_m[:, world]
-        )[:, 0]
-        < margin_m
-    )
+    threat = _disc_gaps(nominal_path, radius_m, trigger_m, disc_velocity_m_s, disc_radius_m)[:, 0] < margin_m
     out = command_m_s.copy()
     acting = np.flatnonzero(threat)
     if acting.size == 0:
         return out, threat
     i = acting
-    offset = disc_m[i] - position_m[i, None, :]
-    far = disc_is_robot[None, :] & (
-        offset[..., 0] * offset[..., 0] + offset[..., 1] * offset[..., 1] > range_m * range_m
-    )
-    near_m = np.where(far[..., None], FAR_M, disc_m[i])
+    near_m = near_m[i]
     candidates = np.concatenate(
         [command_m_s[i, None, :], candidate_wheels(max_wheel_speed_m_s[i], track_m[i], max_lateral_m_s2[i])],
         axis=1,

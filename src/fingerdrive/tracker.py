@@ -531,6 +531,14 @@ class Tracker:
         r_ref, l_ref = np.where(backwards, -l_ref, r_ref), np.where(backwards, -r_ref, l_ref)
         return np.where(threat, r_ref, 0.0), np.where(threat, l_ref, 0.0)
 
+    def _fleeing(self, is_robot: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Which discs are robots the shield steered last tick (the discs marked as robots are the
+        fleet's, in order, when there are as many as robots)."""
+        out = np.zeros(is_robot.shape, dtype=bool)
+        if int(is_robot.sum()) == self.n:
+            out[is_robot] = self.shielding != 0
+        return out
+
     def _shield(self, result: TickResult, seen: _Seen) -> TickResult:
         """Step 5: the schemas' commands through :func:`fingerdrive.shield.shield`."""
         self.shielding[self.status == Status.IDLE] = 0
@@ -565,6 +573,7 @@ class Tracker:
             seen.moving_velocity_m_s[watched],
             seen.moving_radius_m[watched],
             seen.moving_is_robot,
+            self._fleeing(seen.moving_is_robot),
             seen.static_surface_m[watched],
             seen.static_distance_m[watched],
             seen.workspace_bounds_m,
@@ -617,7 +626,9 @@ class Tracker:
             moving_m, moving_velocity_m_s, moving_radius_m: ``(n, Q, 2)``, ``(n, Q, 2)``, ``(n, Q)``
                 moving discs as each robot sees them (other robots included, itself excluded).
             moving_is_robot: ``(Q,)`` which of those discs are robots (``None``: none): a robot at rest
-                steps out of the way of the others only, since robots see it and keep clear.
+                steps out of the way of the others only, since robots see it and keep clear. Where there
+                are as many as robots, they are taken as the fleet's, in order, so that a robot the
+                shield steered last tick (fleeing a disc) is made way for like a disc.
             yaw_rate_rad_s: ``(n,)`` measured yaw rate, for the shield's prediction (``None``: 0).
             workspace_bounds_m: ``(4,)`` ``x0, y0, x1, y1`` the shield keeps the robots inside.
         """
