@@ -6,7 +6,10 @@ was doing)? Run as shipped and without the shield (``SchemaParams.shield``), the
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+import os
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -61,7 +64,12 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _table(seeds: range) -> str:
-    ours, bare = (_summary([_run(seed, shield) for seed in seeds]) for shield in (True, False))
+    # The runs are independent and deterministic: one process per core (spawned: the bench process may
+    # have threads from earlier sections).
+    with ProcessPoolExecutor(os.cpu_count(), mp_context=multiprocessing.get_context("spawn")) as pool:
+        ours, bare = (
+            _summary(list(pool.map(_run, seeds, [shield] * len(seeds)))) for shield in (True, False)
+        )
 
     def row(event: str, count: Callable[[dict[str, Any]], object], gap_column: int | None) -> list[str]:
         cells = [event]
@@ -103,6 +111,10 @@ def run(seeds: int = SEEDS) -> str:
             _table(range(seeds)),
             f"Seeds {seeds}-{2 * seeds - 1}, held out (first run once the shield was done):",
             _table(range(seeds, 2 * seeds)),
+            f"Seeds {2 * seeds}-{4 * seeds - 1}: {2 * seeds}-{3 * seeds - 1} were looked at while a robot "
+            f"the shield steers was made to count as a disc for the others (seed 228), "
+            f"{3 * seeds}-{4 * seeds - 1} first run with it:",
+            _table(range(2 * seeds, 4 * seeds)),
         ]
     )
 

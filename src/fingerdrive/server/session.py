@@ -67,6 +67,13 @@ def _map_runs(grid: OccupancyGrid) -> dict[str, Any]:
     }
 
 
+def _page_planning(planning: PlanParams) -> PlanParams:
+    """``planning`` for the routes planned here. The tracker needs only the path; the profile colours
+    the page, which draws 16 points per segment: a coarser profile starts the robot sooner on long
+    routes and makes a preview (10-20 a second while a finger draws) cheaper."""
+    return dataclasses.replace(planning, profile_spacing_m=max(planning.profile_spacing_m, _PAGE_PROFILE_M))
+
+
 def _lateral_offset(points: np.ndarray, offset_m: float) -> np.ndarray:
     """``points`` shifted ``offset_m`` to the left of the direction of travel (right if negative)."""
     if offset_m == 0.0 or len(points) < 2:
@@ -187,11 +194,7 @@ class Session:
         ]
         robots = [r for _, r in sorted(zip(side, robots, strict=True))]
         plans = []
-        # The tracker needs only the path; the profile colours the page, which draws 16 points per
-        # segment: a coarser profile starts the robot sooner on long routes.
-        planning = dataclasses.replace(
-            view.planning, profile_spacing_m=max(view.planning.profile_spacing_m, _PAGE_PROFILE_M)
-        )
+        planning = _page_planning(view.planning)
         for rank, rid in enumerate(robots):
             offset = (rank - (len(robots) - 1) / 2.0) * FORMATION_SPACING_M
             route = view.workspace.clip(_lateral_offset(points, offset))
@@ -245,7 +248,9 @@ class Session:
             rid = (list(msg.robots) or [v.robot_at(tuple(points[0])) or ""])[0]
             pose = v.poses.get(rid)
             params = v.params.get(rid) or next(iter(v.params.values()))
-            plan = plan_route(points, params, PlanParams(), tolerance_m=v.tolerance_m, start_pose=pose)
+            plan = plan_route(
+                points, params, _page_planning(v.planning), tolerance_m=v.tolerance_m, start_pose=pose
+            )
         except (FingerdriveError, StopIteration) as exc:
             return {"robot": None, "waypoints_m": [], "path_m": [], "speed_m_s": [], "note": str(exc)}
         return {"robot": rid, **self._path_fields(plan)}
