@@ -94,16 +94,6 @@ def raw_websocket(port: int, token: str) -> socket.socket:
     return s
 
 
-def test_frames_are_not_compressed_though_the_client_offers_it(live):
-    """Deflating every ~400-byte state frame for every client cost the socket thread a quarter of its
-    time under load (bench_load); the client here offers permessage-deflate, as browsers do."""
-    _, port = live
-    with connect(ws_url(port, "view")) as viewer:
-        assert "permessage-deflate" in viewer.request.headers["Sec-WebSocket-Extensions"]
-        assert "Sec-WebSocket-Extensions" not in viewer.response.headers
-        assert json.loads(viewer.recv())["type"] == "welcome"
-
-
 def test_an_oversized_message_closes_only_that_connection(live):
     server, port = live
     with connect(ws_url(port, "view")) as viewer, connect(ws_url(port, "op"), max_size=None) as op:

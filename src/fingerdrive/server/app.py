@@ -475,10 +475,6 @@ def uvicorn_config(
         port=port,
         log_level="warning",
         ws_max_size=TRANSPORT_MAX_BYTES,
-        # A state frame is ~400 bytes, which deflate halves; compressing it for every client took a
-        # quarter of the socket thread's time under the 55-client load. Without it the 200 Hz thread at
-        # normal priority missed 0.09 and 0.15 % of its ticks, against 0.25 and 0.30 % (60 s each).
-        ws_per_message_deflate=False,
         ws_ping_interval=ping_interval_s,
         ws_ping_timeout=ping_timeout_s,
     )
