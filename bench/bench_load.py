@@ -31,6 +31,19 @@ def _rss_mib() -> float:
     return float("nan")
 
 
+def _cpu_times() -> list[int]:
+    """The machine's CPU time so far by kind (user, nice, system, idle, iowait, irq, softirq, steal...)."""
+    with open("/proc/stat") as f:
+        return [int(x) for x in f.readline().split()[1:]]
+
+
+def _steal_percent(before: list[int], after: list[int]) -> float:
+    """The share of CPU time the hypervisor gave to others between two readings (a virtual machine's
+    "steal"): a tick due while its vCPU is not running is late whatever the scheduler does."""
+    spent = [b - a for a, b in zip(before, after, strict=True)]
+    return 100.0 * spent[7] / max(sum(spent[:8]), 1)
+
+
 def _clients(port: int, seconds: float, out: mp.Queue) -> None:
     async def viewer(i: int, counts: list[int]) -> None:
         async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token=view", max_size=2**22) as ws:
@@ -101,6 +114,7 @@ def _once(seconds: float, policy: str) -> dict[str, Any]:
     server, uv, port = bench_server._start(loop_priority=policy)
     time.sleep(1.0)
     ticks0, misses0 = server.ticks, server.deadline_misses
+    cpu0 = _cpu_times()
     ctx = mp.get_context("spawn")
     out: mp.Queue = ctx.Queue()
     p = ctx.Process(target=_clients, args=(port, seconds, out))
@@ -126,6 +140,7 @@ def _once(seconds: float, policy: str) -> dict[str, Any]:
     result = out.get(timeout=60)
     p.join(10)
     ticks, misses = server.ticks - ticks0, server.deadline_misses - misses0
+    steal = _steal_percent(cpu0, _cpu_times())
     uv.should_exit = True
     time.sleep(1.0)
     return {
@@ -135,6 +150,7 @@ def _once(seconds: float, policy: str) -> dict[str, Any]:
         "policy": server.loop_policy,
         "rss": rss,
         "dropped_s": dropped,
+        "steal_percent": steal,
     }
 
 
@@ -167,6 +183,7 @@ def run(seconds: float = SECONDS) -> str:
                 "-" if r["dropped_s"] is None else f"{r['dropped_s']:.1f}",
                 f"{sum(r['sent']):,} ({sum(r['errors'])})",
                 f"{rss.get('warm', float('nan')):.1f} → {rss.get('end', float('nan')):.1f}",
+                f"{r['steal_percent']:.1f}",
             ]
         )
     return "\n\n".join(
@@ -182,12 +199,15 @@ def run(seconds: float = SECONDS) -> str:
                     "never-reading clients dropped after s",
                     "operator messages (errors)",
                     "RSS MiB, warm → end",
+                    "CPU steal %",
                 ],
                 rows,
             ),
             "The clients that never read are dropped by the keepalive (a ping every 5 s, 10 s to answer); "
             "until then the kernel's socket buffers hold what they were sent, and each client has a "
-            "one-slot state mailbox, so nothing piles up in the server.",
+            "one-slot state mailbox, so nothing piles up in the server. CPU steal is the share of the "
+            "machine's CPU time the hypervisor gave to other guests during the run (`/proc/stat`): a tick "
+            "due while its vCPU is not running is late under any policy.",
         ]
     )
 
