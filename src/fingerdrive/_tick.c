@@ -535,7 +535,7 @@ typedef struct {
     const Grid *g;
     Py_ssize_t i;
     const double *rx, *ry, *rvx, *rvy, *rr;
-    const unsigned char *fleeing; /* the robots the shield steered last tick */
+    const unsigned char *fleeing; /* the robots the shield steered last tick; NULL: none did */
     Py_ssize_t *near;
 } Neighbours;
 
@@ -707,6 +707,30 @@ typedef struct {
     double *discs, *unit, *dist, *allowed;
 } ShieldScratch;
 
+/* Appends to the disc rows at nd the robots among the k nearby ones that are (fleeing = 1) or are
+ * not (0) fleeing a disc, within range and able to come within the margin over the horizon; returns
+ * the new count. */
+static Py_ssize_t shield_add_robots(double *discs, Py_ssize_t nd, const Neighbours *nb, Py_ssize_t k, int fleeing,
+                                    const double *p, double radius, double range, double horizon, double reach,
+                                    double margin)
+{
+    for (Py_ssize_t a = 0; a < k; ++a) {
+        Py_ssize_t jj = nb->near[a];
+        double dx = nb->rx[jj] - p[0], dy = nb->ry[jj] - p[1];
+        int flees = nb->fleeing != NULL && nb->fleeing[jj];
+        if (flees != fleeing || dx * dx + dy * dy > range * range ||
+            len2d(dx, dy) - radius - nb->rr[jj] - len2d(nb->rvx[jj], nb->rvy[jj]) * horizon - reach >= margin + 1e-6)
+            continue;
+        double *d = discs + 5 * nd++;
+        d[0] = nb->rx[jj];
+        d[1] = nb->ry[jj];
+        d[2] = nb->rvx[jj];
+        d[3] = nb->rvy[jj];
+        d[4] = nb->rr[jj];
+    }
+    return nd;
+}
+
 /* Robot i's command (vr, vl) through the shield. Discs that cannot come within the margin over the
  * horizon, whatever the robot does, are left out (they change no choice; shield.shield considers them
  * all), and the static columns are gathered only once the command is found wanting. */
@@ -728,31 +752,17 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
         if (apart - len2d(mo[2], mo[3]) * horizon - reach < margin + 1e-6)
             memcpy(sc->discs + 5 * nd++, mo, 5 * sizeof(double));
     }
-    Py_ssize_t n_trigger = nd;
-    /* The robots within range that could come within the margin: those fleeing a disc first, since
-     * like the world's discs they make the shield act (shield.shield). */
+    /* Robots keep clear of one another, except those the shield steers (fleeing a disc): like the
+     * world's discs they make it act (shield.shield). Without any, the grid need not be walked. */
+    if (nd == 0 && nb->fleeing == NULL)
+        return 0;
     Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, i, nb->near);
-    for (int fleeing = 1; fleeing >= 0; --fleeing) {
-        for (Py_ssize_t a = 0; a < k; ++a) {
-            Py_ssize_t jj = nb->near[a];
-            double dx = nb->rx[jj] - p[0], dy = nb->ry[jj] - p[1];
-            if (nb->fleeing[jj] != fleeing || dx * dx + dy * dy > range * range ||
-                len2d(dx, dy) - radius - nb->rr[jj] - len2d(nb->rvx[jj], nb->rvy[jj]) * horizon - reach >= margin + 1e-6)
-                continue;
-            double *d = sc->discs + 5 * nd++;
-            d[0] = nb->rx[jj];
-            d[1] = nb->ry[jj];
-            d[2] = nb->rvx[jj];
-            d[3] = nb->rvy[jj];
-            d[4] = nb->rr[jj];
-        }
-        if (fleeing)
-            n_trigger = nd;
-    }
+    nd = shield_add_robots(sc->discs, nd, nb, k, 1, p, radius, range, horizon, reach, margin);
     Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], rp[R_ACCEL], steps, sc->discs, nd,
                  sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
-    if (n_trigger == 0 || shield_path(&sh, *vr, *vl, n_trigger, NULL) >= margin)
+    if (nd == 0 || shield_path(&sh, *vr, *vl, nd, NULL) >= margin)
         return 0;
+    sh.n_discs = shield_add_robots(sc->discs, nd, nb, k, 0, p, radius, range, horizon, reach, margin);
     /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs. */
     static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
@@ -1044,6 +1054,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     double *shield_dist = shield_unit + 2 * shield_columns;
     ShieldScratch scratch = {shield_discs, shield_unit, shield_dist, shield_dist + shield_columns};
     double rmax = 0.0;
+    int any_fleeing = 0;
     for (Py_ssize_t i = 0; i < n; ++i) {
         rx[i] = pl.x[i];
         ry[i] = pl.y[i];
@@ -1052,6 +1063,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         rr[i] = 0.5 * robots[i * R_COUNT + R_BODY];
         rmax = max2(rmax, rr[i]);
         fleeing[i] = ti[i * I_COUNT + I_SHIELDING] != 0 && ti[i * I_COUNT + I_STATUS] != ST_IDLE;
+        any_fleeing |= fleeing[i];
     }
     Grid g;
     double cell = max2(max2(par[P_DODGE_RANGE], par[P_INFLUENCE] + 2.0 * rmax), 1e-3);
@@ -1077,7 +1089,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         double *o = out + i * O_COUNT;
         double vr = 0.0, vl = 0.0;
         o[O_RESIDUAL] = 0.0;
-        Neighbours nb = {&g, i, rx, ry, rvx, rvy, rr, fleeing, near};
+        Neighbours nb = {&g, i, rx, ry, rvx, rvy, rr, any_fleeing ? fleeing : NULL, near};
         if (iv[I_STATUS] == ST_FOLLOWING || iv[I_STATUS] == ST_AVOIDING) {
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             double *rs = segs + i * cap * 8;
