@@ -1,7 +1,12 @@
 """Safety over many random scenarios (issue 7 §6): several robots among static circles and blind moving
 discs (``synthetic.random_scenario``), in the 200 Hz dynamic simulation: does a robot ever leave the
 workspace or enter a static obstacle, and how often does a moving disc touch a robot (by what the robot
-was doing)? Run as shipped and without the shield (``SchemaParams.shield``), the same seeds."""
+was doing)? Run as shipped and without the shield (``SchemaParams.shield``), the same seeds.
+
+Each contact is then put to an oracle (``_escape``): knowing the disc's true motion, could the robot
+have kept clear from the moment the disc last turned (at most ``ORACLE_LEAD_S`` before the contact)?
+The contacts it escapes are the ones a better controller could avoid; the others, where a blind disc
+turned onto the robot at close range, no manoeuvre of the oracle's family avoids."""
 
 from __future__ import annotations
 
@@ -15,22 +20,101 @@ from typing import Any
 import numpy as np
 
 from common import table
+from fingerdrive._check import FloatArray
 from fingerdrive.scenario import parse_scenario
+from fingerdrive.shield import GRID, candidate_wheels
+from fingerdrive.sim import Simulator
 from fingerdrive.synthetic import random_scenario
 from fingerdrive.tracker import Status
 
 SEEDS = 100
+#: The oracle starts at the disc's last change of velocity, but no earlier than this before the contact,
+#: and must keep clear until ``ORACLE_AFTER_S`` after it, s.
+ORACLE_LEAD_S = 2.0
+ORACLE_AFTER_S = 0.5
+#: The oracle's integration step, s, and when its manoeuvres switch from the first wheel pair to the
+#: second, s after the start.
+ORACLE_STEP_S = 0.02
+ORACLE_SWITCH_S = (0.1, 0.2, 0.3, 0.5, 0.8)
+
+
+def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: int) -> bool:
+    """Whether some manoeuvre keeps ``robot`` clear of every disc, robot, static obstacle and the edge
+    from tick ``start`` to tick ``until``, with the discs' true motion and the other robots where they
+    went (``state`` ``(ticks + 1, n, 5)``: every robot's x, y, heading, speed and yaw rate per tick).
+
+    The manoeuvres: every pair of wheel commands of the shield's grid (``shield.candidate_wheels``),
+    the first held until one of ``ORACLE_SWITCH_S``, the second after, the wheels ramping at the
+    robot's ``max_accel_m_s2``: the shield's model of the robot, not the dynamics."""
+    params = sim.robot_params[robot]
+    grid = candidate_wheels(
+        np.array([params.max_wheel_speed_m_s]),
+        np.array([params.track_m]),
+        np.array([params.max_lateral_accel_m_s2]),
+    )[0]
+    c = grid.shape[0]
+    first = np.repeat(grid, c, axis=0)
+    second = np.tile(grid, (c, 1))
+    switch = np.repeat(np.array(ORACLE_SWITCH_S), first.shape[0])
+    first, second = np.tile(first, (len(ORACLE_SWITCH_S), 1)), np.tile(second, (len(ORACLE_SWITCH_S), 1))
+    x, y, psi, v, w = (np.full(first.shape[0], state[start, robot, k]) for k in range(5))
+    half = 0.5 * params.track_m
+    wheels = np.column_stack([v + w * half, v - w * half])
+    ticks = max(round(ORACLE_STEP_S / sim.dt_s), 1)
+    step_s = ticks * sim.dt_s
+    radius = params.radius_m
+    others = np.arange(sim.n) != robot
+    ok = np.ones(first.shape[0], dtype=bool)
+    for k in range(start + ticks, until + 1, ticks):
+        t = (k - start) * sim.dt_s
+        command = np.where((t - 0.5 * step_s < switch)[:, None], first, second)
+        ramp = params.max_accel_m_s2 * step_s
+        wheels = wheels + np.clip(command - wheels, -ramp, ramp)
+        v, w = 0.5 * (wheels[:, 0] + wheels[:, 1]), (wheels[:, 0] - wheels[:, 1]) / params.track_m
+        mid = psi + 0.5 * step_s * w
+        x, y, psi = x + step_s * v * np.cos(mid), y + step_s * v * np.sin(mid), psi + step_s * w
+        points = np.column_stack([x, y])
+        ok &= sim.world.static_clearance(points) >= radius
+        discs, _, disc_r = sim.world.moving_state(k * sim.dt_s)
+        if disc_r.size:
+            gap = np.hypot(*(points[:, None, :] - discs[None]).transpose(2, 0, 1)) - disc_r[None] - radius
+            ok &= gap.min(axis=1) > 0
+        mates = state[k, others, :2]
+        if mates.size:
+            gap = (
+                np.hypot(*(points[:, None, :] - mates[None]).transpose(2, 0, 1))
+                - sim.robots.radius_m[others][None]
+                - radius
+            )
+            ok &= gap.min(axis=1) > 0
+        if not ok.any():
+            return False
+    return True
 
 
 def _run(seed: int, shield: bool = True) -> dict[str, Any]:
     scenario = parse_scenario(random_scenario(seed))
     scenario = dataclasses.replace(scenario, schemas=dataclasses.replace(scenario.schemas, shield=shield))
     sim = scenario.build()
+    ticks = int(scenario.duration_s / sim.dt_s)
+    # The plant's x, y, heading, speed and yaw rate, and the discs' velocities, at every tick (0: the
+    # start), for the oracle.
+    state = np.empty((ticks + 1, sim.n, 5))
+    disc_velocity = np.empty((ticks + 1, len(sim.world.moving), 2))
+    contacts: list[tuple[int, int, int]] = []
+
+    def record(k: int) -> None:
+        p = sim.plant
+        state[k] = np.column_stack([p.x_m, p.y_m, p.heading_rad, p.speed_m_s, p.yaw_rate_rad_s])
+        disc_velocity[k] = sim.world.moving_state(sim.time_s)[1]
+
+    record(0)
     closest = np.full(4, np.inf)
     touching = np.zeros((sim.n, 2), dtype=bool)
     hits = {"driving": 0, "at rest": 0, "robot-robot": 0}
-    for _ in range(int(scenario.duration_s / sim.dt_s)):
+    for k in range(1, ticks + 1):
         result = sim.step()
+        record(k)
         c = result.contacts
         closest = np.minimum(closest, c[:, [0, 2, 3, 5]].min(axis=0))
         now = np.column_stack([c[:, 3] < 0, c[:, 5] < 0])
@@ -39,11 +123,21 @@ def _run(seed: int, shield: bool = True) -> dict[str, Any]:
         for i in np.flatnonzero(fresh[:, 0]):
             driving = result.status[i] in (Status.FOLLOWING, Status.AVOIDING)
             hits["driving" if driving else "at rest"] += 1
+            contacts.append((int(i), k, int(c[i, 4])))
         hits["robot-robot"] += int(fresh[:, 1].sum()) // 2
+    escapable = 0
+    for robot, k, disc in contacts:
+        turn = k
+        while turn > 0 and np.array_equal(disc_velocity[turn, disc], disc_velocity[turn - 1, disc]):
+            turn -= 1
+        turn = max(turn, k - round(ORACLE_LEAD_S / sim.dt_s))
+        until = min(k + round(ORACLE_AFTER_S / sim.dt_s), ticks)
+        escapable += _escape(sim, state, robot, turn, until)
     status = sim.tracker.status
     return {
         "closest": closest,
         "hits": hits,
+        "escapable": escapable,
         "robots": sim.n,
         "goal": int((status == Status.GOAL_REACHED).sum()),
         "blocked": int((status == Status.BLOCKED).sum()),
@@ -57,6 +151,7 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "closest": closest,
         "hits": hits,
         "with_hits": sum(1 for r in runs if r["hits"]["driving"] or r["hits"]["at rest"]),
+        "escapable": sum(int(r["escapable"]) for r in runs),
         "robots": sum(int(r["robots"]) for r in runs),
         "goal": sum(int(r["goal"]) for r in runs),
         "blocked": sum(int(r["blocked"]) for r in runs),
@@ -93,6 +188,12 @@ def _table(seeds: range) -> str:
             None,
         ),
         row("runs with a moving-disc contact", lambda s: s["with_hits"], None),
+        row(
+            f"moving-disc contacts the oracle keeps clear of (from the disc's last turn, at most "
+            f"{ORACLE_LEAD_S:g} s before)",
+            lambda s: f"{s['escapable']} of {s['hits']['driving'] + s['hits']['at rest']}",
+            None,
+        ),
         row("robots at their goal at 40 s", lambda s: f"{s['goal']} of {s['robots']}", None),
         row("robots BLOCKED at 40 s", lambda s: s["blocked"], None),
     ]
@@ -107,6 +208,13 @@ def run(seeds: int = SEEDS) -> str:
             "0.2-0.8 m/s, routes that may cross circles), 40 s each at 200 Hz, compiled engine; as shipped "
             "and, on the same seeds, without the shield (`SchemaParams(shield=False)`). Robots end BLOCKED "
             "where a waypoint lies inside or behind a circle; the others were still driving.",
+            "Each disc contact is put to an oracle (`_escape`): from the disc's last turn (at most "
+            f"{ORACLE_LEAD_S:g} s before the contact) to {ORACLE_AFTER_S:g} s after it, a search over "
+            f"{GRID**4 * len(ORACLE_SWITCH_S):,} two-phase manoeuvres (the shield's {GRID**2} wheel "
+            f"pairs, then any of them from {', '.join(f'{t:g}' for t in ORACLE_SWITCH_S)} s) with the "
+            "disc's true motion and the other robots where they went, the wheels ramping at the robot's "
+            "acceleration bound. A contact it keeps clear of is one a better controller could have "
+            "avoided; one it does not, no manoeuvre of that family avoids once the disc has turned.",
             f"Seeds 0-{seeds - 1}, the ones the shield was developed on:",
             _table(range(seeds)),
             f"Seeds {seeds}-{2 * seeds - 1}, held out (first run once the shield was done):",
