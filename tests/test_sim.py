@@ -523,6 +523,47 @@ def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
     np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
 
 
+def _backing(engine: str, speed_m_s: float, circle: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A robot at (4.8, 5) on a route along +x but facing +y, so that the tracker turns it right on the
+    spot, measured at ``speed_m_s``, with a circle 0.28 m behind it (or none); a still disc far off, so
+    that the shield runs. The wheel commands and shielding flags of three ticks."""
+    world = World(
+        Workspace(),
+        circles=[Circle((4.8, 4.2), 0.3)] if circle else [],
+        moving=[MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))],
+    )
+    sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+    sim.add_robot("a", preset("pioneer-2dxe"), (4.8, 5.0, 0.0))
+    sim.drive("a", np.array([[4.8, 5.0], [8.0, 5.0]]), tolerance_m=0.01)
+    rows = []
+    for _ in range(3):
+        sim.measured("a", (4.8, 5.0, np.pi / 2), speed_m_s, 0.0)
+        result = sim.step()
+        rows.append([result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0]])
+    out = np.array(rows)
+    return out[:, :2], out[:, 2]
+
+
+def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both_engines():
+    """Seed 455 of the safety bench: a robot the shield had sent backing away from a disc was handed
+    back to the tracker, whose turn on the spot left it backing at 0.8 m/s (one wheel speeding up as the
+    other slowed) into a circle behind it. Backing, a command that would close in on a static obstacle
+    makes the shield act; driving forwards, or with nothing behind, the command goes through."""
+    for engine in ("compiled", "numpy"):
+        wheels, shielding = _backing(engine, -0.8, circle=True)
+        assert shielding.all(), engine
+        # The spin keeps the robot backing at 0.8 m/s for 0.4 s, 0.32 m: the pair taken brakes.
+        assert 0.5 * (wheels[0, 0] + wheels[0, 1]) > -0.8, engine
+        for speed, circle in ((0.8, True), (-0.8, False)):
+            wheels, shielding = _backing(engine, speed, circle)
+            assert not shielding.any(), (engine, speed, circle)
+            assert wheels[0, 0] < 0 < wheels[0, 1], "the tracker's turn on the spot, to the right"
+    for speed, circle in ((-0.8, True), (0.8, True), (-0.8, False)):
+        np.testing.assert_allclose(
+            _backing("compiled", speed, circle)[0], _backing("numpy", speed, circle)[0], rtol=0, atol=1e-9
+        )
+
+
 def test_the_compiled_tick_reproduces_the_reference_while_shielding():
     schemas = dataclasses.replace(PAPER_SCHEMAS, shield=True)
     # 1,300 ticks: the shield takes over as the disc's repulsion turns the robot into its lane.
@@ -554,7 +595,8 @@ def _random_run(seed: int, **schemas) -> np.ndarray:
 
 
 # Seed 264: a robot at rest backed into a circle when every wheel pair the shield had closed in on it.
-@pytest.mark.parametrize("seed", [*range(6), 264])
+# Seed 455 (fresh seeds 400-599): a robot the shield had sent backing backed on into a circle.
+@pytest.mark.parametrize("seed", [*range(6), 264, 455])
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds)."""
     closest = _random_run(seed)

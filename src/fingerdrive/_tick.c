@@ -564,6 +564,7 @@ static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, cons
 #define SHIELD_HOLD 1.0                /* shield._HOLD */
 #define SHIELD_HOLD_GAP_M 0.02         /* shield._HOLD_GAP_M */
 #define SHIELD_TIE 1e-9                /* shield._TIE */
+#define SHIELD_BACKING_M_S 1e-3        /* shield._BACKING_M_S */
 
 typedef struct {
     const double *p;
@@ -753,14 +754,18 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
             memcpy(sc->discs + 5 * nd++, mo, 5 * sizeof(double));
     }
     /* Robots keep clear of one another, except those the shield steers (fleeing a disc): like the
-     * world's discs they make it act (shield.shield). Without any, the grid need not be walked. */
-    if (nd == 0 && nb->fleeing == NULL)
+     * world's discs they make it act (shield.shield). Without any, the grid need not be walked,
+     * unless the robot is backing: only the shield drives backwards, and it also watches the static
+     * obstacles until the robot is no longer backing (shield._BACKING_M_S). */
+    int backing = speed < -SHIELD_BACKING_M_S;
+    if (nd == 0 && nb->fleeing == NULL && !backing)
         return 0;
     Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, i, nb->near);
     nd = shield_add_robots(sc->discs, nd, nb, k, 1, p, radius, range, horizon, reach, margin);
     Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], rp[R_ACCEL], steps, sc->discs, nd,
                  sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
-    if (nd == 0 || shield_path(&sh, *vr, *vl, nd, NULL) >= margin)
+    int threat = nd > 0 && shield_path(&sh, *vr, *vl, nd, NULL) < margin;
+    if (!threat && !backing)
         return 0;
     sh.n_discs = shield_add_robots(sc->discs, nd, nb, k, 0, p, radius, range, horizon, reach, margin);
     /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs. */
@@ -785,6 +790,12 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
     double gaps_now[4] = {p[0] - w->wx0, p[1] - w->wy0, w->wx1 - p[0], w->wy1 - p[1]};
     for (int e = 0; e < 4; ++e)
         sh.edge_allowed[e] = min2(gaps_now[e], radius + SHIELD_STATIC_CLEARANCE_M);
+    if (!threat) {
+        double intrusion;
+        shield_path(&sh, *vr, *vl, 0, &intrusion);
+        if (intrusion == 0.0)
+            return 0;
+    }
     return shield_one(&sh, vr, vl, rp[R_VMAX], rp[R_AMAX], margin, previous);
 }
 

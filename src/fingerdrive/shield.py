@@ -10,6 +10,10 @@ wheel-speed range, that keeps every disc and robot out of it without closing in 
 or the workspace edge; when none does, by the one that keeps the discs farthest off. Static obstacles
 come first: where every pair closes in on one, only those that close in least are considered.
 
+Only the shield drives backwards. While a robot it sent backing is still backing, a command that
+would close in on a static obstacle or the edge makes it act too: the tracker's turn on the spot does
+not slow a backing robot (one wheel speeds up as the other slows).
+
 Robots keep clear of one another by their schemas, so another robot makes the shield act only while
 the shield steers it: fleeing a disc, it does not keep clear, and the robot it backs into makes way for
 it as for a disc (two robots at rest were squeezed together in 2 of 400 random runs without this).
@@ -52,6 +56,12 @@ _TIE = 1e-9
 # A wheel pair may not bring the robot's rim nearer than this to a static obstacle or the workspace
 # edge, nor nearer than it already is, m.
 _STATIC_CLEARANCE_M = 0.05
+# Only the shield drives backwards (the schemas never do), so a robot backing faster than this, m/s, is
+# one it set going: until it no longer is, a command that would close in on a static obstacle or the
+# edge makes the shield act as a disc does. A robot sent backing away from a disc and handed back to
+# the tracker got a turn on the spot, which left it backing at the same speed (one wheel speeding up
+# as the other slows) into a circle behind it (seed 455 of the safety bench, 0.9 cm deep).
+_BACKING_M_S = 1e-3
 
 
 def _tie(value: FloatArray) -> FloatArray:
@@ -237,6 +247,20 @@ def shield(
         position_m, heading_rad, wheels_m_s, command_m_s[:, None, :], track_m, accel_m_s2, steps
     )
     threat = _disc_gaps(nominal_path, radius_m, trigger_m, disc_velocity_m_s, disc_radius_m)[:, 0] < margin_m
+    backing = np.flatnonzero(~threat & (0.5 * (wheels_m_s[:, 0] + wheels_m_s[:, 1]) < -_BACKING_M_S))
+    if backing.size:
+        b = backing
+        closing = _tie(
+            _intrusion(
+                position_m[b],
+                nominal_path[b],
+                radius_m[b],
+                static_surface_m[b],
+                static_distance_m[b],
+                bounds_m,
+            )
+        )[:, 0]
+        threat[b[closing > 0]] = True
     out = command_m_s.copy()
     acting = np.flatnonzero(threat)
     if acting.size == 0:
