@@ -18,6 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from common import table
 from fingerdrive._check import FloatArray
@@ -64,11 +65,17 @@ def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: in
     step_s = ticks * sim.dt_s
     radius = params.radius_m
     others = np.arange(sim.n) != robot
+    ramp = params.max_accel_m_s2 * step_s
+
+    def clear_of(points: FloatArray, centres: FloatArray, radii: FloatArray) -> NDArray[np.bool_]:
+        gap = np.hypot(*(points[:, None, :] - centres[None]).transpose(2, 0, 1)) - radii[None] - radius
+        out: NDArray[np.bool_] = gap.min(axis=1, initial=np.inf) > 0
+        return out
+
     ok = np.ones(first.shape[0], dtype=bool)
     for k in range(start + ticks, until + 1, ticks):
         t = (k - start) * sim.dt_s
         command = np.where((t - 0.5 * step_s < switch)[:, None], first, second)
-        ramp = params.max_accel_m_s2 * step_s
         wheels = wheels + np.clip(command - wheels, -ramp, ramp)
         v, w = 0.5 * (wheels[:, 0] + wheels[:, 1]), (wheels[:, 0] - wheels[:, 1]) / params.track_m
         mid = psi + 0.5 * step_s * w
@@ -76,17 +83,8 @@ def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: in
         points = np.column_stack([x, y])
         ok &= sim.world.static_clearance(points) >= radius
         discs, _, disc_r = sim.world.moving_state(k * sim.dt_s)
-        if disc_r.size:
-            gap = np.hypot(*(points[:, None, :] - discs[None]).transpose(2, 0, 1)) - disc_r[None] - radius
-            ok &= gap.min(axis=1) > 0
-        mates = state[k, others, :2]
-        if mates.size:
-            gap = (
-                np.hypot(*(points[:, None, :] - mates[None]).transpose(2, 0, 1))
-                - sim.robots.radius_m[others][None]
-                - radius
-            )
-            ok &= gap.min(axis=1) > 0
+        ok &= clear_of(points, discs, disc_r)
+        ok &= clear_of(points, state[k, others, :2], sim.robots.radius_m[others])
         if not ok.any():
             return False
     return True

@@ -549,19 +549,19 @@ def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both
     back to the tracker, whose turn on the spot left it backing at 0.8 m/s (one wheel speeding up as the
     other slowed) into a circle behind it. Backing, a command that would close in on a static obstacle
     makes the shield act; driving forwards, or with nothing behind, the command goes through."""
+    cases = ((-0.8, True), (0.8, True), (-0.8, False))
+    runs = {(engine, *case): _backing(engine, *case) for engine in ("compiled", "numpy") for case in cases}
     for engine in ("compiled", "numpy"):
-        wheels, shielding = _backing(engine, -0.8, circle=True)
+        wheels, shielding = runs[engine, -0.8, True]
         assert shielding.all(), engine
         # The spin keeps the robot backing at 0.8 m/s for 0.4 s, 0.32 m: the pair taken brakes.
         assert 0.5 * (wheels[0, 0] + wheels[0, 1]) > -0.8, engine
-        for speed, circle in ((0.8, True), (-0.8, False)):
-            wheels, shielding = _backing(engine, speed, circle)
+        for speed, circle in cases[1:]:
+            wheels, shielding = runs[engine, speed, circle]
             assert not shielding.any(), (engine, speed, circle)
             assert wheels[0, 0] < 0 < wheels[0, 1], "the tracker's turn on the spot, to the right"
-    for speed, circle in ((-0.8, True), (0.8, True), (-0.8, False)):
-        np.testing.assert_allclose(
-            _backing("compiled", speed, circle)[0], _backing("numpy", speed, circle)[0], rtol=0, atol=1e-9
-        )
+    for case in cases:
+        np.testing.assert_allclose(runs[("compiled", *case)][0], runs[("numpy", *case)][0], rtol=0, atol=1e-9)
 
 
 def test_the_compiled_tick_reproduces_the_reference_while_shielding():

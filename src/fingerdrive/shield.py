@@ -247,9 +247,8 @@ def shield(
         position_m, heading_rad, wheels_m_s, command_m_s[:, None, :], track_m, accel_m_s2, steps
     )
     threat = _disc_gaps(nominal_path, radius_m, trigger_m, disc_velocity_m_s, disc_radius_m)[:, 0] < margin_m
-    backing = np.flatnonzero(~threat & (0.5 * (wheels_m_s[:, 0] + wheels_m_s[:, 1]) < -_BACKING_M_S))
-    if backing.size:
-        b = backing
+    b = np.flatnonzero(~threat & (0.5 * (wheels_m_s[:, 0] + wheels_m_s[:, 1]) < -_BACKING_M_S))
+    if b.size:
         closing = _tie(
             _intrusion(
                 position_m[b],
