@@ -221,6 +221,9 @@ def run(seeds: int = SEEDS) -> str:
             f"the shield steers was made to count as a disc for the others (seed 228), "
             f"{3 * seeds}-{4 * seeds - 1} first run with it:",
             _table(range(2 * seeds, 4 * seeds)),
+            f"Seeds {4 * seeds}-{6 * seeds - 1}: first run with the backing rule (seed 455), then looked at "
+            "while a predicted contact with any robot was made to trigger the shield (seed 484):",
+            _table(range(4 * seeds, 6 * seeds)),
         ]
     )
 

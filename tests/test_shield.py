@@ -102,16 +102,35 @@ def test_a_command_with_nothing_in_its_way_is_left_alone():
     assert one((1.2, 1.0)) == (pytest.approx([1.2, 1.0]), False)
     far_disc = (0.0, 5.0, 1.0, 0.0, 0.3)  # passes 5 m to the side
     assert one((1.2, 1.2), discs=[far_disc]) == (pytest.approx([1.2, 1.2]), False)
-    # Robots alone never make it act: they see the robot and keep clear themselves.
-    robot = (1.0, 0.0, -1.0, 0.0, 0.22)
-    assert one((1.2, 1.2), robots=[robot]) == (pytest.approx([1.2, 1.2]), False)
+    # Robots that come near but not into contact do not make it act: they keep clear by themselves.
+    passing = (2.0, 0.5, -1.0, 0.0, 0.22)  # 0.5 m to the side, the gap 0.06 m as it passes
+    assert one((1.2, 1.2), robots=[passing]) == (pytest.approx([1.2, 1.2]), False)
+
+
+def test_a_command_predicted_to_end_in_contact_with_another_robot_is_replaced():
+    """Fresh seed 484 of the safety bench: the schemas' keeping clear of robots failed, and a robot
+    drove at 0.26 m/s into another, nearly stopped (0.6 cm deep). A command that the prediction says
+    ends in contact makes the shield act, and the pair it takes keeps the other robot out of the zone."""
+    standing = (0.8, 0.0, 0.0, 0.0, 0.22)
+    command = (0.3, 0.3)
+    assert least_gap(command, standing, wheels=command) < 0.0
+    out, acted = one(command, wheels=command, robots=[standing])
+    assert acted
+    assert least_gap(out, standing, wheels=command) >= MARGIN
+    # Farther ahead: within the zone by the shield's reckoning (a gap t seconds ahead counts 0.1 t m
+    # more) but not in contact: a disc there makes it act, a robot does not.
+    ahead = (0.9, 0.0, 0.0, 0.0, 0.22)
+    assert 0.0 < least_gap(command, ahead, wheels=command) < MARGIN
+    assert one(command, wheels=command, robots=[ahead]) == (pytest.approx(command), False)
+    assert one(command, wheels=command, discs=[ahead])[1]
 
 
 def test_a_robot_fleeing_a_disc_is_made_way_for_like_a_disc():
-    # Another robot backing at the one at rest (a gap of 0.26 m closing at 0.4 m/s): one the shield
-    # steered last tick is fleeing a disc and will not keep clear, so it is made way for; one driving
-    # its own route keeps clear by itself, and one beyond range_m is not looked at.
-    coming = (0.7, 0.0, -0.4, 0.0, 0.22)
+    # Another robot backing at the one at rest (a gap of 0.26 m closing at 0.2 m/s, within the zone
+    # but not in contact after 2 s): one the shield steered last tick is fleeing a disc and will not
+    # keep clear, so it is made way for; one driving its own route keeps clear by itself, and one
+    # beyond range_m is not looked at.
+    coming = (0.7, 0.0, -0.2, 0.0, 0.22)
     assert one((0.0, 0.0), robots=[coming]) == (pytest.approx([0.0, 0.0]), False)
     out, acted = one((0.0, 0.0), fleeing=[coming])
     assert acted and not np.allclose(out, 0.0)

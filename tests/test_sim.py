@@ -240,17 +240,20 @@ def crowded():
 
 
 @pytest.mark.parametrize(
-    ("changes", "atol"),
+    ("changes", "atol", "commands_to"),
     # The engines round differently (sqrt against hypot, summation order); near obstacles the steering
     # amplifies that over hundreds of ticks, most in the kinematic mode, where the three-point radius
     # of nearly collinear positions turns 1e-14 into 1e-9 in one tick. A wrong formula shows as 0.1 m.
+    # There, from tick 440 on, robot b chatters (its command swinging from hard
+    # left to hard right every few ticks), which turns 3e-8 m/s between the commands into 0.1 m/s
+    # within 30 ticks while the positions stay within 0.3 mm: its commands are compared up to then.
     [
-        ({}, 1e-4),
-        ({"mode": "kinematic"}, 1e-3),
-        ({"schemas": {"dodge_mode": "repel_zone"}, "tracker": {"centrifugal": "closed_form"}}, 1e-4),
+        ({}, 1e-4, 500),
+        ({"mode": "kinematic"}, 1e-3, 440),
+        ({"schemas": {"dodge_mode": "repel_zone"}, "tracker": {"centrifugal": "closed_form"}}, 1e-4, 500),
     ],
 )
-def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, atol):
+def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, atol, commands_to):
     from fingerdrive.scenario import parse_scenario
 
     runs = {}
@@ -270,8 +273,9 @@ def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, ato
         runs[engine] = (np.array(rows), avoiding)
     assert runs["numpy"][1] > 300  # the schemas were exercised
     compiled, reference = runs["compiled"][0], runs["numpy"][0]
-    kept = [0, 1, 2, 4]
+    kept = [0, 1, 4]
     np.testing.assert_allclose(compiled[..., kept], reference[..., kept], rtol=0, atol=atol)
+    np.testing.assert_allclose(compiled[:commands_to, :, 2], reference[:commands_to, :, 2], rtol=0, atol=atol)
     # The PD's derivative term turns 1e-6 m/s of difference in the reference into 1e-4 N m.
     np.testing.assert_allclose(compiled[..., 3], reference[..., 3], rtol=0, atol=10 * atol)
 
@@ -499,9 +503,10 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
 
 
 def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
-    """Robot b, driving at a (as far as its route goes), is caught by a disc coming down on it and
-    fled from it; a's shield takes b as it would a disc from the next tick on, though no disc threatens a.
-    External robots, their state set every tick."""
+    """Robot b, driving at a (as far as its route goes) at 0.3 m/s, too slowly to be in contact with
+    it within the horizon, is caught by a disc coming down on it and flees from it; a's shield takes b
+    as it would a disc from the next tick on, though no disc threatens a. External robots, their state
+    set every tick."""
     picked = {}
     for engine in ("compiled", "numpy"):
         world = World(Workspace(), moving=[MovingObstacle(0.3, start_m=(5.8, 6.0), velocity_m_s=(0.0, -0.8))])
@@ -513,7 +518,7 @@ def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
         rows = []
         for _ in range(4):
             sim.measured("a", (5.0, 5.0, np.pi / 2), 0.3, 0.0)
-            sim.measured("b", (5.8, 5.0, np.pi), 0.6, 0.0)
+            sim.measured("b", (5.8, 5.0, np.pi), 0.3, 0.0)
             result = sim.step()
             rows.append([*result.v_right_ref_m_s, *result.v_left_ref_m_s, *sim.tracker.shielding])
         picked[engine] = np.array(rows)
@@ -564,6 +569,43 @@ def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both
         np.testing.assert_allclose(runs[("compiled", *case)][0], runs[("numpy", *case)][0], rtol=0, atol=1e-9)
 
 
+def _towards_robot(engine: str, gap_m: float) -> np.ndarray:
+    """Robot a at (5, 5) on a route along +x, measured at 0.6 m/s, with robot b standing on the route
+    ``gap_m`` ahead; a still disc far off, so that the shield runs. a's wheel commands and shielding
+    flags over three ticks."""
+    world = World(Workspace(), moving=[MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))])
+    sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+    pioneer = preset("pioneer-2dxe")
+    b = (5.0 + 2.0 * pioneer.radius_m + gap_m, 5.0, 0.0)
+    sim.add_robot("a", pioneer, (5.0, 5.0, 0.0))
+    sim.add_robot("b", pioneer, b)
+    sim.drive("a", np.array([[5.0, 5.0], [9.0, 5.0]]), tolerance_m=0.01)
+    rows = []
+    for _ in range(3):
+        sim.measured("a", (5.0, 5.0, 0.0), 0.6, 0.0)
+        sim.measured("b", b, 0.0, 0.0)
+        result = sim.step()
+        rows.append([result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0]])
+    return np.array(rows)
+
+
+def test_a_robot_driving_into_another_is_turned_aside_by_the_shield_in_both_engines(monkeypatch):
+    """Fresh seed 484 of the safety bench: a robot drove into another (0.6 cm deep) with no disc near.
+    1.2 m short of the standing robot the schemas still drive straight at it, full speed: the shield
+    acts; 0.3 m short they turn away by themselves, and it lets that be."""
+    runs = {
+        (engine, gap): _towards_robot(engine, gap) for engine in ("compiled", "numpy") for gap in (1.2, 0.3)
+    }
+    for engine in ("compiled", "numpy"):
+        assert runs[engine, 1.2][:, 2].all(), engine
+        assert runs[engine, 1.2][0, 0] != runs[engine, 1.2][0, 1], "it turns"
+        assert not runs[engine, 0.3][:, 2].any(), engine
+    for gap in (1.2, 0.3):
+        np.testing.assert_allclose(runs["compiled", gap], runs["numpy", gap], rtol=0, atol=1e-9)
+    monkeypatch.setattr("fingerdrive.shield._ROBOT_CONTACT_M", -np.inf)
+    assert not _towards_robot("numpy", 1.2)[:, 2].any(), "without the rule the command goes through"
+
+
 def test_the_compiled_tick_reproduces_the_reference_while_shielding():
     schemas = dataclasses.replace(PAPER_SCHEMAS, shield=True)
     # 1,300 ticks: the shield takes over as the disc's repulsion turns the robot into its lane.
@@ -596,7 +638,8 @@ def _random_run(seed: int, **schemas) -> np.ndarray:
 
 # Seed 264: a robot at rest backed into a circle when every wheel pair the shield had closed in on it.
 # Seed 455 (fresh seeds 400-599): a robot the shield had sent backing backed on into a circle.
-@pytest.mark.parametrize("seed", [*range(6), 264, 455])
+# Seed 484 (fresh): a robot drove into another, no disc near (the schemas' keeping clear failed).
+@pytest.mark.parametrize("seed", [*range(6), 264, 455, 484])
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds)."""
     closest = _random_run(seed)

@@ -565,6 +565,7 @@ static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, cons
 #define SHIELD_HOLD_GAP_M 0.02         /* shield._HOLD_GAP_M */
 #define SHIELD_TIE 1e-9                /* shield._TIE */
 #define SHIELD_BACKING_M_S 1e-3        /* shield._BACKING_M_S */
+#define SHIELD_ROBOT_CONTACT_M 0.0     /* shield._ROBOT_CONTACT_M */
 
 typedef struct {
     const double *p;
@@ -753,21 +754,25 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
         if (apart - len2d(mo[2], mo[3]) * horizon - reach < margin + 1e-6)
             memcpy(sc->discs + 5 * nd++, mo, 5 * sizeof(double));
     }
-    /* Robots keep clear of one another, except those the shield steers (fleeing a disc): like the
-     * world's discs they make it act (shield.shield). Without any, the grid need not be walked,
-     * unless the robot is backing: only the shield drives backwards, and it also watches the static
-     * obstacles until the robot is no longer backing (shield._BACKING_M_S). */
+    /* Robots the shield steers (fleeing a disc) do not keep clear: like the world's discs they make
+     * it act (shield.shield). The others keep clear by their schemas and make it act only on a
+     * predicted contact. Only the shield drives backwards, and it also watches the static obstacles
+     * until the robot is no longer backing (shield._BACKING_M_S). */
     int backing = speed < -SHIELD_BACKING_M_S;
-    if (nd == 0 && nb->fleeing == NULL && !backing)
-        return 0;
     Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, i, nb->near);
     nd = shield_add_robots(sc->discs, nd, nb, k, 1, p, radius, range, horizon, reach, margin);
     Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], rp[R_ACCEL], steps, sc->discs, nd,
                  sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
     int threat = nd > 0 && shield_path(&sh, *vr, *vl, nd, NULL) < margin;
+    Py_ssize_t n_all = shield_add_robots(sc->discs, nd, nb, k, 0, p, radius, range, horizon, reach, margin);
+    if (!threat && n_all > nd) {
+        Shield others = sh;
+        others.discs = sc->discs + 5 * nd;
+        threat = shield_path(&others, *vr, *vl, n_all - nd, NULL) < SHIELD_ROBOT_CONTACT_M;
+    }
     if (!threat && !backing)
         return 0;
-    sh.n_discs = shield_add_robots(sc->discs, nd, nb, k, 0, p, radius, range, horizon, reach, margin);
+    sh.n_discs = n_all;
     /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs. */
     static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);

@@ -14,9 +14,11 @@ Only the shield drives backwards. While a robot it sent backing is still backing
 would close in on a static obstacle or the edge makes it act too: the tracker's turn on the spot does
 not slow a backing robot (one wheel speeds up as the other slows).
 
-Robots keep clear of one another by their schemas, so another robot makes the shield act only while
-the shield steers it: fleeing a disc, it does not keep clear, and the robot it backs into makes way for
-it as for a disc (two robots at rest were squeezed together in 2 of 400 random runs without this).
+Robots keep clear of one another by their schemas, so another robot makes the shield act as a disc
+does only while the shield steers it: fleeing a disc, it does not keep clear, and the robot it backs
+into makes way for it as for a disc (two robots at rest were squeezed together in 2 of 400 random runs
+without this). Any other robot makes it act only where the command is predicted to end in contact
+with it: the schemas' own keeping clear failed once in 600 random runs.
 
 The robot is predicted as a differential drive whose wheels ramp to the commanded rim speeds at the
 robot's ``max_accel_m_s2``, sampled every ``STEP_S``; the discs keep their velocity. Static obstacles
@@ -62,6 +64,11 @@ _STATIC_CLEARANCE_M = 0.05
 # the tracker got a turn on the spot, which left it backing at the same speed (one wheel speeding up
 # as the other slows) into a circle behind it (seed 455 of the safety bench, 0.9 cm deep).
 _BACKING_M_S = 1e-3
+# Robots keep clear of one another by their schemas, so one the shield does not steer makes it act
+# only when the command is predicted to bring the two into contact (gap + _LATER_M_S t below this, m):
+# at fresh seed 484 of the safety bench two robots beside a circle, with no disc within 2.4 m, met
+# 0.6 cm deep, the one driving at 0.26 m/s into the other.
+_ROBOT_CONTACT_M = 0.0
 
 
 def _tie(value: FloatArray) -> FloatArray:
@@ -227,7 +234,8 @@ def shield(
             each robot sees them; ``disc_is_robot`` ``(Q,)``: other robots are kept clear of, but only
             a disc that is not a robot makes the shield act (robots see one another and keep clear),
             or a robot within ``range_m`` that ``disc_fleeing`` ``(Q,)`` marks: one the shield steered
-            last tick, which is fleeing a disc and does not keep clear either.
+            last tick, which is fleeing a disc and does not keep clear either. Another robot within
+            ``range_m`` makes it act where the command is predicted to end in contact with it.
         static_surface_m, static_distance_m: ``(N, M, 2)``, ``(N, M)`` as :meth:`World.static_surfaces`.
         bounds_m: ``(4,)`` the workspace ``x0, y0, x1, y1`` (``None``: unbounded).
         previous_m_s, previous_on: ``(N, 2)``, ``(N,)`` the pair chosen last tick, where the shield acted:
@@ -247,6 +255,9 @@ def shield(
         position_m, heading_rad, wheels_m_s, command_m_s[:, None, :], track_m, accel_m_s2, steps
     )
     threat = _disc_gaps(nominal_path, radius_m, trigger_m, disc_velocity_m_s, disc_radius_m)[:, 0] < margin_m
+    others_m = np.where((disc_is_robot & ~disc_fleeing)[None, :, None], near_m, FAR_M)
+    contact = _disc_gaps(nominal_path, radius_m, others_m, disc_velocity_m_s, disc_radius_m)[:, 0]
+    threat |= contact < _ROBOT_CONTACT_M
     b = np.flatnonzero(~threat & (0.5 * (wheels_m_s[:, 0] + wheels_m_s[:, 1]) < -_BACKING_M_S))
     if b.size:
         closing = _tie(
