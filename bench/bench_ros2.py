@@ -1,10 +1,12 @@
-"""ROS 2 over Cyclone DDS on loopback: message round trip, watchdog latencies, supervisor tick cost.
+"""ROS 2 over Cyclone DDS on loopback: message round trip, watchdog latencies, supervisor tick cost;
+and, in one process, the follower's loop under odometry rate, command lag and route planning.
 
 Every participant is on loopback (``ros2.dds.loopback_config``), in a domain of its own.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -16,12 +18,16 @@ import time
 import numpy as np
 
 from common import time_calls
+from fingerdrive.mapping import Workspace
 from fingerdrive.robot import preset
 from fingerdrive.ros2 import msgs
 from fingerdrive.ros2.bridge import RobotConfig, Ros2Fleet
 from fingerdrive.ros2.convert import OdomSample, odom_sample, twist
 from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node
 from fingerdrive.scenario import load_scenario
+from fingerdrive.tracker import DYNAMIC_TRACKING, Status
+from fingerdrive.world import Circle, World
+from lag_loop import lagged_run
 
 os.environ["ROS_DOMAIN_ID"] = str(200 + os.getpid() % 30)
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -159,6 +165,59 @@ def supervisor_tick(node: Node, n_robots: int) -> float:
     return time_calls(tick, min_time_s=1.0).median_s
 
 
+def linked_loop() -> list[str]:
+    """The follower's loop round a circle only its laser sees, in one process (``lag_loop``): the route
+    planned as ``follow`` plans it and as a stroke, eq. (8)'s heading turned in 50 ms (as shipped) and
+    in 0.1 s, two odometry rates and command lags; 5 circle offsets each."""
+    route = np.array([[2.0, 2.0], [4.0, 2.0], [6.0, 2.0], [8.0, 2.0]])
+    ws = Workspace(x_m=0.0, y_m=0.0, width_m=15.0, height_m=10.0)
+    rows = []
+    for as_follow_plans in (True, False):
+        for heading_s in (0.05, 0.1):
+            tracker = dataclasses.replace(DYNAMIC_TRACKING, heading_time_s=heading_s)
+            for rate_hz in (50.0, 10.0):
+                for lag in (1, 4):
+                    runs = [
+                        lagged_run(
+                            World(ws, circles=[Circle((5.0, y), 0.4)]),
+                            preset("pioneer-2dxe"),
+                            (2.0, 2.0, 0.0),
+                            route,
+                            tracker,
+                            odom_rate_hz=rate_hz,
+                            command_lag_ticks=lag,
+                            as_follow_plans=as_follow_plans,
+                        )
+                        for y in (1.9, 2.0, 2.1, 2.2, 2.3)
+                    ]
+                    times = [r.time_s for r in runs if r.status == Status.GOAL_REACHED]
+                    median = statistics.median(times) if times else math.nan
+                    cells = [
+                        "4 waypoints, final heading (`follow`)"
+                        if as_follow_plans
+                        else "1 segment (a stroke)",
+                        f"{heading_s * 1e3:.0f} ms",
+                        f"{rate_hz:.0f} Hz",
+                        f"{lag * tracker.dt_s * 1e3:.0f} ms",
+                        f"{len(times)} of {len(runs)}",
+                        str(sum(r.status == Status.BLOCKED for r in runs)),
+                        str(sum(r.heading_span_rad > math.pi for r in runs)),
+                        f"{median:.2f} / {max(times, default=math.nan):.2f}",
+                    ]
+                    rows.append("| " + " | ".join(cells) + " |")
+    return [
+        "Round a circle only the laser sees (at y = 1.9-2.3 m on a route along y = 2 m), in one process and "
+        "one clock (`bench/lag_loop.py`: `simbot`'s dynamics and 180° scan, odometry carried forward on its "
+        "twist as `follow` does, each command reaching the wheels after the lag). A loop: the heading swung "
+        "through more than half a turn.",
+        "",
+        "| route planned | eq. (8) heading time | odometry | command lag | at the goal | BLOCKED | looped "
+        "| s to the goal, median / max |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        *rows,
+    ]
+
+
 def run() -> str:
     node = Node.create()
     rtt = round_trip(node)
@@ -189,6 +248,8 @@ def run() -> str:
         "| robots | µs per tick | share of the 5 ms period |",
         "|---:|---:|---:|",
         *(f"| {n} | {t * 1e6:.0f} | {100 * t / 0.005:.0f} % |" for n, t in ticks.items()),
+        "",
+        *linked_loop(),
     ]
     print(json.dumps({"rtt_ms": statistics.median(rtt) * 1e3}), file=sys.stderr)
     return "\n".join(lines)

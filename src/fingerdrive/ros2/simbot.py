@@ -20,7 +20,7 @@ from .dds import COMMAND_QOS, SENSOR_QOS, Node
 from .link import Watchdog
 from .msgs import Header, LaserScan, Odometry, Twist
 
-__all__ = ["CMD_TIMEOUT_S", "SimBot", "simulated_scan"]
+__all__ = ["CMD_TIMEOUT_S", "SimBot", "scan_message", "simulated_scan"]
 
 CMD_TIMEOUT_S = 0.5
 _SCAN_RANGE_M = 8.0
@@ -65,6 +65,20 @@ def simulated_scan(
             wall = np.where(comp > 0, (hi - origin) / comp, np.where(comp < 0, (lo - origin) / comp, np.inf))
             best = np.minimum(best, np.where(wall > 0, wall, np.inf))
     return np.where(best <= max_range_m, best, np.inf)
+
+
+def scan_message(ranges: FloatArray, time_s: float, frame_id: str, scan_time_s: float) -> LaserScan:
+    """The ``sensor_msgs/LaserScan`` of :func:`simulated_scan`'s ranges."""
+    return LaserScan(
+        header=Header(stamp=stamp(time_s), frame_id=frame_id),
+        angle_min=-0.5 * math.pi,
+        angle_max=0.5 * math.pi,
+        angle_increment=math.pi / (ranges.size - 1),
+        scan_time=scan_time_s,
+        range_min=0.05,
+        range_max=_SCAN_RANGE_M,
+        ranges=ranges.astype(np.float32).tolist(),
+    )
 
 
 @dataclass(eq=False)
@@ -136,14 +150,5 @@ class SimBot:
         if self._scan is not None and self.world is not None and self.ticks % self._scan_every == 0:
             ranges = simulated_scan(self.world, self.current_pose(), self.time_s)
             self._scan.write(
-                LaserScan(
-                    header=Header(stamp=stamp(wall), frame_id=f"{self.namespace}/base_link"),
-                    angle_min=-0.5 * math.pi,
-                    angle_max=0.5 * math.pi,
-                    angle_increment=math.pi / (ranges.size - 1),
-                    scan_time=1.0 / self.scan_rate_hz,
-                    range_min=0.05,
-                    range_max=_SCAN_RANGE_M,
-                    ranges=ranges.astype(np.float32).tolist(),
-                )
+                scan_message(ranges, wall, f"{self.namespace}/base_link", 1.0 / self.scan_rate_hz)
             )
