@@ -166,13 +166,14 @@ def supervisor_tick(node: Node, n_robots: int) -> float:
 
 
 def linked_loop() -> list[str]:
-    """The follower's loop round a circle only its laser sees, in one process (``lag_loop``): the route
-    planned as ``follow`` plans it and as a stroke, eq. (8)'s heading turned in 50 ms (as shipped) and
-    in 0.1 s, two odometry rates and command lags; 5 circle offsets each."""
+    """The follower's loop round a circle only its laser sees, in one process (``lag_loop``): every
+    waypoint kept (as ``follow`` planned a route until this was measured) and one segment; eq. (8)'s
+    heading turned in 50 ms (as shipped) and in 0.1 s; two odometry rates and command lags; 5 circle
+    offsets each."""
     route = np.array([[2.0, 2.0], [4.0, 2.0], [6.0, 2.0], [8.0, 2.0]])
     ws = Workspace(x_m=0.0, y_m=0.0, width_m=15.0, height_m=10.0)
     rows = []
-    for as_follow_plans in (True, False):
+    for keep_waypoints in (True, False):
         for heading_s in (0.05, 0.1):
             tracker = dataclasses.replace(DYNAMIC_TRACKING, heading_time_s=heading_s)
             for rate_hz in (50.0, 10.0):
@@ -186,16 +187,16 @@ def linked_loop() -> list[str]:
                             tracker,
                             odom_rate_hz=rate_hz,
                             command_lag_ticks=lag,
-                            as_follow_plans=as_follow_plans,
+                            keep_waypoints=keep_waypoints,
                         )
                         for y in (1.9, 2.0, 2.1, 2.2, 2.3)
                     ]
                     times = [r.time_s for r in runs if r.status == Status.GOAL_REACHED]
                     median = statistics.median(times) if times else math.nan
                     cells = [
-                        "4 waypoints, final heading (`follow`)"
-                        if as_follow_plans
-                        else "1 segment (a stroke)",
+                        "4 waypoints kept, final heading"
+                        if keep_waypoints
+                        else "1 segment (collinear waypoints dropped)",
                         f"{heading_s * 1e3:.0f} ms",
                         f"{rate_hz:.0f} Hz",
                         f"{lag * tracker.dt_s * 1e3:.0f} ms",

@@ -1,7 +1,7 @@
 """A robot behind a link, in one process and one clock: what the odometry rate, the delay of a
 command and the route's planning do to the follower's loop, without DDS and deterministically
-(``bench_ros2.linked_loop``; the CI failure of ``test_an_obstacle_only_the_laser_sees_is_avoided`` at
-10 Hz odometry).
+(``bench_ros2.linked_loop``; the failure of ``test_an_obstacle_only_the_laser_sees_is_avoided`` at
+10 Hz odometry while ``follow`` kept every waypoint of a route).
 
 The robot is ``simbot``'s (the wheel PD and the Table I dynamics), its laser the same simulated 180°
 scan; the follower's side is what ``fingerdrive follow`` does each tick: the last odometry reading
@@ -57,14 +57,15 @@ def lagged_run(
     odom_rate_hz: float,
     command_lag_ticks: int,
     odom_phase_ticks: int = 0,
-    as_follow_plans: bool = True,
+    keep_waypoints: bool = True,
     duration_s: float = 30.0,
 ) -> LaggedRun:
     """Drive ``route_m`` from ``start`` among ``world``'s obstacles, which the follower knows only
     through the scan; until the goal, ``BLOCKED`` or ``duration_s``. The first reading comes at tick 0,
-    the next ``odom_phase_ticks`` later, then one per odometry period. ``as_follow_plans``: every
-    waypoint kept and the last leg's direction as the final heading, as ``follow`` plans a
-    ``nav_msgs/Path``; otherwise as a drawn stroke (significant points at 1 cm, a free final heading)."""
+    the next ``odom_phase_ticks`` later, then one per odometry period. ``keep_waypoints``: every
+    waypoint kept and the last leg's direction as the final heading, as ``follow`` planned a
+    ``nav_msgs/Path`` until collinear waypoints were dropped (``follower.COLLINEAR_M``); otherwise as a
+    drawn stroke (significant points at 1 cm, a free final heading)."""
     dt = tracker.dt_s
     every = max(1, round(1.0 / (odom_rate_hz * dt)))
     scan_every = max(1, round(_SCAN_EVERY_S / dt))
@@ -74,7 +75,7 @@ def lagged_run(
     ref_angle, prev_error = np.zeros((1, 2)), np.zeros((1, 2))
     follower = Simulator(World(_OPEN), mode="external", tracker_params=tracker)
     follower.add_robot("r", robot, start)
-    if as_follow_plans:
+    if keep_waypoints:
         leg = route_m[-1] - route_m[-2]
         planning = dataclasses.replace(PlanParams(), end_heading_rad=float(np.arctan2(leg[1], leg[0])))
         follower.follow(

@@ -373,6 +373,9 @@ def test_an_obstacle_only_the_laser_sees_is_avoided(fleet, tmp_path):
     # Waypoints past the obstacle: eq. (7) rewrites the segment being driven, its end point included in
     # its last quarter, so an obstacle on the last segment would move the goal.
     fleet.spawn("source", "-c", ROUTE_SOURCE, json.dumps([[2.0, 2.0], [4.0, 2.0], [6.0, 2.0], [8.0, 2.0]]))
+    # One segment: with every waypoint kept the circle lay between two joints that eq. (7) moves, and
+    # the robot looped before it (at 10 Hz odometry it ended BLOCKED in 2 of 6 runs three at once).
+    fleet.wait_log("follow", "route: 4 poses, 2 waypoints")
     closest = math.inf
 
     def arrived(o) -> bool:

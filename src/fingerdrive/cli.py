@@ -305,12 +305,13 @@ def _cmd_follow(args: argparse.Namespace) -> int:
         from .scenario import load_scenario
 
         kwargs["world"] = load_scenario(args.scenario).world
+    if args.extract_tolerance_m is not None:
+        kwargs["extract_tolerance_m"] = args.extract_tolerance_m
     follower = Follower(
         Node.create(),
         args.ns,
         preset(args.preset),
         odom_in_map=args.odom_in_map,
-        extract_tolerance_m=args.extract_tolerance_m,
         end_heading_from_path=not args.free_end_heading,
         use_scan=not args.no_scan,
         **kwargs,
@@ -478,7 +479,8 @@ def _parser() -> argparse.ArgumentParser:
     follow.add_argument(
         "--extract-tolerance-m",
         type=float,
-        help="routes are dense paths: extract waypoints with this linear tolerance (default: use as given)",
+        help="extract the route's waypoints with this linear tolerance (default: 0.01, which drops collinear "
+        "ones; a planner's dense path: 0.1)",
     )
     follow.add_argument("--free-end-heading", action="store_true", help="ignore the last pose's orientation")
     follow.add_argument("--no-scan", action="store_true", help="do not use /NS/scan as obstacles")

@@ -27,8 +27,13 @@ from .convert import poses_from_path
 from .dds import Node
 from .link import RobotLink
 
-__all__ = ["Follower"]
+__all__ = ["COLLINEAR_M", "Follower"]
 
+#: Waypoints of a route within this of the line through their neighbours are dropped, m. Kept, a
+#: straight leg is several Bezier segments, and an obstacle between two of their joints, which eq. (7)
+#: moves, sent the robot round in a loop before it: 38 of 40 runs in one process (``bench/lag_loop.py``),
+#: and at 10 Hz odometry 2 of 6 real runs three at once ended ``BLOCKED``; dropped, 15 of 15 went round.
+COLLINEAR_M = 0.01
 _PATHS_EVERY_S = 0.2
 # A robot on its own has no workspace of the supervisor's; this one only keeps the walls' schema away.
 _OPEN_WORKSPACE = Workspace(x_m=-1000.0, y_m=-1000.0, width_m=2000.0, height_m=2000.0)
@@ -45,7 +50,7 @@ class Follower:
     tracker: TrackerParams = DYNAMIC_TRACKING
     planning: PlanParams = field(default_factory=PlanParams)
     odom_in_map: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    extract_tolerance_m: float | None = None
+    extract_tolerance_m: float | None = COLLINEAR_M
     end_heading_from_path: bool = True
     use_scan: bool = True
     log: list[str] = field(default_factory=list)
