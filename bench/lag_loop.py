@@ -56,13 +56,12 @@ def lagged_run(
     *,
     odom_rate_hz: float,
     command_lag_ticks: int,
-    odom_phase_ticks: int = 0,
     keep_waypoints: bool = True,
     duration_s: float = 30.0,
 ) -> LaggedRun:
     """Drive ``route_m`` from ``start`` among ``world``'s obstacles, which the follower knows only
-    through the scan; until the goal, ``BLOCKED`` or ``duration_s``. The first reading comes at tick 0,
-    the next ``odom_phase_ticks`` later, then one per odometry period. ``keep_waypoints``: every
+    through the scan; until the goal, ``BLOCKED`` or ``duration_s``. Odometry comes at tick 0 and every
+    odometry period after. ``keep_waypoints``: every
     waypoint kept and the last leg's direction as the final heading, as ``follow`` planned a
     ``nav_msgs/Path`` until collinear waypoints were dropped (``follower.COLLINEAR_M``); otherwise as a
     drawn stroke (significant points at 1 cm, a free final heading)."""
@@ -91,7 +90,7 @@ def lagged_run(
     k = 0
     for k in range(round(duration_s / dt)):
         true_pose = (float(plant.x_m[0]), float(plant.y_m[0]), float(plant.heading_rad[0]))
-        if k == 0 or (k - odom_phase_ticks) % every == 0:
+        if k % every == 0:
             reading = (*true_pose, float(plant.speed_m_s[0]), float(plant.yaw_rate_rad_s[0]))
             read_at = k
         pose = extrapolate(reading[:3], reading[3], reading[4], (k - read_at) * dt)

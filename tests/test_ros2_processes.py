@@ -354,6 +354,12 @@ def test_the_link_carries_the_last_odometry_forward_from_its_arrival(fleet):
     assert link.pose_in_map(99.0) == pytest.approx((1.0, 0.0, math.pi / 2))
 
 
+def test_follow_refuses_a_tolerance_that_would_refuse_every_route(fleet):
+    p = fleet.spawn("follow", "follow", "--ns", "robot1", "--extract-tolerance-m", "-1")
+    assert p.wait(30) == 1
+    assert "extract_tolerance_m must be > 0 m, got -1.0" in fleet.log("follow")
+
+
 def test_an_obstacle_only_the_laser_sees_is_avoided(fleet, tmp_path):
     # The follower knows no map: the circle on the route reaches it only through /robot1/scan.
     world = tmp_path / "world.json"

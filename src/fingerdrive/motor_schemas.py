@@ -79,8 +79,9 @@ class SchemaParams:
         shield: Beyond the paper: the last check of every robot's wheel command that is not idle
             (:mod:`fingerdrive.shield`): a command that would let a moving disc (not a robot) into the
             collision zone within ``horizon_s`` is replaced by the nearest one that keeps every disc and
-            robot out of it; so is one that would close in on a static obstacle while the robot backs
-            (only the shield drives backwards). ``False``: the schemas' command goes to the wheels as
+            robot out of it; so is one predicted to end in contact with another robot, and one that
+            would close in on a static obstacle while the robot backs (only the shield drives
+            backwards). ``False``: the schemas' command goes to the wheels as
             it is.
     """
 

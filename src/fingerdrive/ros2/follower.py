@@ -15,6 +15,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from .. import _check
 from ..errors import FingerdriveError
 from ..mapping import Workspace
 from ..plan import PlanParams, plan_route
@@ -57,6 +58,9 @@ class Follower:
     on_step: Recorder | None = None
 
     def __post_init__(self) -> None:
+        # Checked now: a bad tolerance would otherwise refuse every route as it arrives.
+        if self.extract_tolerance_m is not None:
+            _check.positive("extract_tolerance_m", self.extract_tolerance_m, "m")
         self.link = RobotLink(self.node, self.namespace, self.odom_in_map, route_reader=True)
         self.sim = Simulator(self.world, mode="external", tracker_params=self.tracker, planning=self.planning)
         self._last_paths = -math.inf
