@@ -7,12 +7,14 @@ from hypothesis.extra.numpy import arrays
 from fingerdrive.arclength import (
     advance,
     cumulative_lengths,
+    nearest_ahead,
     partial_length,
     project,
     rk4_step,
     segment_lengths,
 )
-from fingerdrive.bezier import control_points, derivative, evaluate
+from fingerdrive.bezier import control_points, curvature, derivative, evaluate
+from fingerdrive.errors import PathError
 
 waypoint_sets = arrays(np.float64, st.tuples(st.integers(2, 10), st.just(2)), elements=st.floats(-20, 20))
 
@@ -128,6 +130,43 @@ def test_project_recovers_points_on_the_curve(rng):
     assert np.allclose(evaluate(seg, pk, pt), p, atol=1e-9)
     off = p + np.array([0.0, 0.05])
     assert (project(seg, off)[2] <= 0.05 + 1e-9).all()
+
+
+def test_nearest_ahead_follows_the_foot_of_the_perpendicular_but_never_back():
+    line = np.array([[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]])
+    beside = np.array([[1.8, 0.7]])
+    assert np.isclose(nearest_ahead(line, np.array([0.2]), beside)[0], 0.6)
+    assert nearest_ahead(line, np.array([0.8]), beside)[0] == 0.8  # the point is behind t
+    assert nearest_ahead(line, np.array([0.9]), np.array([[5.0, 1.0]]))[0] == 1.0
+
+
+def test_nearest_ahead_does_not_jump_to_where_a_segment_comes_back():
+    # A hairpin whose end comes back within 0.1 m of its start: a robot at the start stays at the start
+    # (a global nearest point, as project's table finds, would be the end).
+    hairpin = np.array([[[0.0, 0.0], [4.0, 0.0], [4.0, 0.1], [0.0, 0.1]]])
+    near_end = np.array([[0.0, 0.09]])
+    assert nearest_ahead(hairpin, np.array([0.0]), near_end)[0] < 0.01
+    assert project(hairpin[0:1], near_end)[1][0] > 0.99
+
+
+@given(waypoint_sets, st.floats(0.05, 0.95), st.floats(-0.02, 0.02), st.floats(0.0, 0.03))
+def test_nearest_ahead_finds_the_foot_of_the_perpendicular_just_ahead(w, t0, offset_m, behind):
+    try:
+        seg = control_points(w)
+    except PathError:
+        assume(False)
+    k = np.zeros(1, dtype=np.intp)
+    d1 = derivative(seg, k, np.array([t0]))
+    speed = float(np.hypot(*d1[0]))
+    # Well inside the centre of curvature, where the nearest point is the foot of the perpendicular.
+    assume(speed > 0.5 and abs(curvature(seg, k, np.array([t0]))[0]) * 0.02 < 0.2)
+    normal = np.array([-d1[0, 1], d1[0, 0]]) / speed
+    point = evaluate(seg, k, np.array([t0])) + offset_m * normal
+    out = nearest_ahead(seg[:1], np.array([max(t0 - behind, 0.0)]), point)
+    assert out[0] <= 1.0
+    # The point's foot on the curve is t0: found from behind it, and not left from there.
+    assert abs(out[0] - t0) < 1e-6
+    assert abs(nearest_ahead(seg[:1], np.array([t0]), point)[0] - t0) < 1e-9
 
 
 @given(arrays(np.float64, st.tuples(st.integers(1, 12), st.just(4), st.just(2)), elements=st.floats(-20, 20)))

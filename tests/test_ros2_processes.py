@@ -4,6 +4,7 @@ Each test gets its own ROS_DOMAIN_ID; every participant (the test's own included
 interface lo, no multicast, peer 127.0.0.1 (``ros2.dds.loopback_config``).
 """
 
+import contextlib
 import json
 import math
 import os
@@ -60,6 +61,7 @@ class Fleet:
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.node = Node.create()
         self.readers: dict[tuple[str, str], object] = {}
+        self.connections = contextlib.ExitStack()
 
     def spawn(self, name: str, *args: str) -> subprocess.Popen[bytes]:
         out = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115 (closed with the process)
@@ -123,6 +125,7 @@ class Fleet:
         raise AssertionError(f"no zero command on /{ns}/cmd_vel within {timeout_s} s")
 
     def close(self) -> None:
+        self.connections.close()
         for p in self.procs.values():
             if p.poll() is None:
                 p.kill()
@@ -194,7 +197,8 @@ def _operator_ws(fleet: Fleet, name: str):
     deadline = time.monotonic() + 20
     while True:  # the link is printed just before uvicorn listens
         try:
-            ws = connect(url.replace("http://", "ws://").replace("/?", "/ws?"), open_timeout=10)
+            ws_url = url.replace("http://", "ws://").replace("/?", "/ws?")
+            ws = fleet.connections.enter_context(connect(ws_url, open_timeout=10))
             break
         except ConnectionRefusedError:
             assert time.monotonic() < deadline, fleet.log(name)

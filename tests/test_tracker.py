@@ -11,6 +11,7 @@ from fingerdrive.bezier import derivative, evaluate
 from fingerdrive.errors import ParameterError, PathError
 from fingerdrive.mapping import Workspace
 from fingerdrive.motor_schemas import SchemaParams
+from fingerdrive.plan import PlanParams, plan_route
 from fingerdrive.robot import preset
 from fingerdrive.sim import Simulator
 from fingerdrive.tracker import DYNAMIC_TRACKING, Status, Tracker, TrackerParams, bernstein, rewrite_through
@@ -192,3 +193,53 @@ def test_schema_gains_steer_the_robot_away_from_an_obstacle_on_its_path():
         sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.02, 0.0))
         drive(sim, "r", [[1, 5.02], [15, 5.02]], seconds=20)
         assert not [e for e in sim.events if e.kind == "collision"]
+
+
+def _corners_past_a_circle(engine: str, catch_up: bool) -> tuple[Status, float, float]:
+    """A route drawn along y = 2 m with waypoints every 2 m (each kept, the last leg's heading at the
+    end) and a circle on its middle leg: status, time and how far the heading swung (unwrapped)."""
+    world = World(Workspace(width_m=15.0, height_m=10.0), circles=[Circle((5.0, 2.0), 0.4)])
+    sim = Simulator(
+        world, tracker_params=dataclasses.replace(DYNAMIC_TRACKING, catch_up=catch_up), engine=engine
+    )
+    robot = preset("pioneer-2dxe")
+    sim.add_robot("r", robot, (2.0, 2.0, 0.0))
+    route = np.array([[2.0, 2.0], [4.0, 2.0], [6.0, 2.0], [8.0, 2.0]])
+    planning = dataclasses.replace(PlanParams(), end_heading_rad=0.0)
+    sim.follow(
+        "r", plan_route(route, robot, planning, tolerance_m=0.01, start_pose=(2.0, 2.0, 0.0), extract=False)
+    )
+    headings = []
+    for _ in range(4000):
+        sim.step()
+        headings.append(sim.pose("r")[2])
+        if sim.tracker.status[0] in (Status.GOAL_REACHED, Status.BLOCKED):
+            break
+    return Status(int(sim.tracker.status[0])), sim.time_s, float(np.ptp(np.unwrap(headings)))
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_a_robot_round_a_circle_between_corners_rejoins_its_route_without_a_loop(engine):
+    status, time_s, swing_rad = _corners_past_a_circle(engine, catch_up=True)
+    assert status == Status.GOAL_REACHED and time_s < 7.5
+    assert swing_rad < 2.6  # out round the circle and back: no turn on the spot
+    # t from eq. (5) alone falls behind while the robot is pushed sideways: it loops at the next joint.
+    status, time_s, swing_rad = _corners_past_a_circle(engine, catch_up=False)
+    assert swing_rad > 2 * math.pi and time_s > 9.0
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+@pytest.mark.parametrize(("offset_m", "ends"), [(0.2, Status.GOAL_REACHED), (0.5, Status.BLOCKED)])
+def test_a_robot_past_its_goal_ends_its_route_there(engine, offset_m, ends):
+    # Measured moving along a line beside the route at 1 m/s: the route ends on the first tick past the
+    # line through the goal square to the route, whatever eq. (5) made of the sideways offset.
+    sim = Simulator(World(Workspace(width_m=15.0, height_m=10.0)), mode="external", engine=engine)
+    sim.add_robot("r", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.drive("r", [[2.0, 5.0], [6.0, 5.0]], tolerance_m=0.01)
+    for k in range(1, 1000):
+        x = 2.0 + k * 0.005
+        sim.measured("r", (x, 5.0 + offset_m * min(1.0, k / 100), 0.0), 1.0, 0.0)
+        status = Status(int(sim.step().status[0]))
+        if status in (Status.GOAL_REACHED, Status.BLOCKED):
+            break
+    assert status == ends and 6.0 < x < 6.0 + 0.006

@@ -23,7 +23,8 @@ enum {
     P_OBSTACLE_GAIN, P_INFLUENCE, P_SAFETY_MARGIN, P_SWIRL, P_WALL_INFLUENCE, P_MAP_INFLUENCE,
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
-    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_DODGE_AT_REST, P_SHIELD, P_COUNT
+    P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_DODGE_AT_REST, P_SHIELD, P_CATCH_UP,
+    P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -33,9 +34,12 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
     "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m", "dodge_at_rest", "shield",
+    "catch_up",
 };
 /* The least Bernstein weight eq. (7) divides by when the goal is pinned (tracker._PIN_MIN_WEIGHT). */
 #define PIN_MIN_WEIGHT 0.05
+/* Where B_2 falls to that weight (tracker._PIN_LAST_T). */
+#define PIN_LAST_T 0.9827428545280977
 /* Per-robot parameters (RobotArrays.matrix: the RobotParams fields in order; radius = body / 2). */
 enum { R_TRACK, R_BODY, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_ACCEL, R_COUNT };
 /* Tracker state columns (fingerdrive.tracker: _F_COLUMNS, _I_COLUMNS). */
@@ -167,6 +171,24 @@ static int advance(const double *segs, int64_t *k, double *t, double ds, int64_t
         *t = 0.0;
     }
     return 0;
+}
+
+/* arclength.nearest_ahead for one segment: Newton on g(t) = (p(t) - P) . p'(t) from t, kept in [t, 1]. */
+static double nearest_ahead(const double *s, double t, const double *p)
+{
+    double start = t;
+    for (int i = 0; i < 3; ++i) {
+        double b[2], d1[2], d2[2];
+        bz_eval(s, t, b);
+        bz_d1(s, t, d1);
+        bz_d2(s, t, d2);
+        double rx = b[0] - p[0], ry = b[1] - p[1];
+        double g = rx * d1[0] + ry * d1[1];
+        double gp = d1[0] * d1[0] + d1[1] * d1[1] + rx * d2[0] + ry * d2[1];
+        if (gp > 0)
+            t = clamp(t - g / gp, start, 1.0);
+    }
+    return t;
 }
 
 /* ---- Static obstacles: nearest surface point and signed distance per column ---- */
@@ -1118,6 +1140,19 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             int64_t k = iv[I_K];
             double t = f[F_T];
             int at_end = advance(rs, &k, &t, ds, last);
+            int passed = 0;
+            if (par[P_CATCH_UP] != 0.0) { /* tracker.TrackerParams.catch_up */
+                const double *planned = ro + 8 * k;
+                double caught = nearest_ahead(planned, t, p);
+                if (k == last) {
+                    double beyond = (p[0] - planned[6]) * (planned[6] - planned[4]) +
+                                    (p[1] - planned[7]) * (planned[7] - planned[5]);
+                    passed = caught >= 1.0 && beyond > 0;
+                    if (par[P_PIN_GOAL] != 0.0)
+                        caught = min2(caught, max2(t, PIN_LAST_T));
+                }
+                t = caught;
+            }
             iv[I_K] = k;
             f[F_T] = t;
             f[F_PROGRESS] += ds;
@@ -1191,7 +1226,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             /* Status. */
             const double *goal = ro + 8 * last + 6;
             double to_goal = len2d(p[0] - goal[0], p[1] - goal[1]);
-            int ended = at_end || (k == last && to_goal < par[P_GOAL_RADIUS]);
+            int ended = at_end || passed || (k == last && to_goal < par[P_GOAL_RADIUS]);
             int reached = ended && to_goal <= par[P_GOAL_TOLERANCE];
             int yielding = isfinite(yield_limit);
             int avoiding = acc.strongest > 0 || isfinite(soonest) || yielding;

@@ -21,6 +21,7 @@ __all__ = [
     "S_MIN_M",
     "advance",
     "cumulative_lengths",
+    "nearest_ahead",
     "partial_length",
     "project",
     "rk4_step",
@@ -193,6 +194,25 @@ def advance(
         tt[moving] = 0.0
         active[moving] = left[moving] > 0
     return kk, tt, at_end
+
+
+def nearest_ahead(segments: FloatArray, t: FloatArray, points: FloatArray) -> FloatArray:
+    """The parameter of the point of each segment ``(n, 4, 2)`` nearest each point ``(n, 2)``, followed
+    forward from ``t``: Newton on ``g(t) = (p(t) - P) · p'(t)`` started at ``t`` and kept in ``[t, 1]``.
+
+    Started where the last tick left it, so it follows the nearest point as it moves and cannot jump
+    to a far part of a segment that comes back near the point (as ``project``'s table could). Where
+    ``g' <= 0`` (the point beyond the centre of curvature) it does not move.
+    """
+    rows = np.arange(segments.shape[0])
+    start = t
+    for _ in range(_NEWTON_STEPS):
+        r = evaluate(segments, rows, t) - points
+        d1 = derivative(segments, rows, t)
+        g = (r * d1).sum(axis=1)
+        gp = (d1 * d1).sum(axis=1) + (r * second_derivative(segments, rows, t)).sum(axis=1)
+        t = np.clip(t - np.where(gp > 0, g / np.where(gp > 0, gp, 1.0), 0.0), start, 1.0)
+    return t
 
 
 def project(

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from . import _check
 from ._check import FloatArray
-from .arclength import S_MIN_M, advance, partial_length, segment_lengths
+from .arclength import S_MIN_M, advance, nearest_ahead, partial_length, segment_lengths
 from .bezier import derivative, evaluate, second_derivative
 from .errors import PathError
 from .motor_schemas import FAR_M, SchemaParams, avoid, dodge, yield_speed
@@ -56,6 +56,8 @@ _GOAL_CRAWL_M_S = 0.05
 _REST_STRAIGHT_RAD = math.radians(60.0)
 # The least Bernstein weight eq. (7) divides by when the goal is pinned (B_2 -> 0 as t -> 1).
 _PIN_MIN_WEIGHT = 0.05
+# Where B_2 = 3 t^2 (1 - t) falls to _PIN_MIN_WEIGHT (the root of the cubic in (0.75, 1)).
+_PIN_LAST_T = 0.9827428545280977
 
 
 class Status(enum.IntEnum):
@@ -84,6 +86,16 @@ class TrackerParams:
             tangent there points at the goal). ``False``: the paper's rule, under which a robot that
             avoids something in the last quarter of its route drags the goal along and may end
             ``BLOCKED`` beside it (bench/README.md, obstacles).
+        catch_up: Beyond the paper: ``t`` is never behind the robot's nearest point of the segment
+            as planned (followed forward from ``t``, ``arclength.nearest_ahead``). Avoiding, the robot
+            moves across the tangent, which eq. (5)'s displacement along it does not count: ``t``
+            falls behind, eq. (7) bends the rest of the segment ever harder to meet the joint, the
+            robot overshoots it and loops (a route with corners past a circle: the heading swung
+            through 9.6 rad against 2.4, ``tests/test_tracker.py``, ``bench/lag_loop.py``). A robot
+            whose nearest point is the goal, past the line through it square to the route, has
+            passed it: its route ends (``GOAL_REACHED`` within ``goal_tolerance_m``, else
+            ``BLOCKED``). With ``pin_goal``, catching up stops where ``B_2`` reaches its floor, so
+            eq. (7) still meets the robot. ``False``: ``t`` from eq. (5) alone.
         ds_source: What advances ``t``: the robot's ``displacement`` along the previous tangent
             (default, spec §5.3) or the ``commanded`` distance ``V_f Δt``.
         goal_radius_m: The goal counts as reached within this distance of the final waypoint, m (the
@@ -107,6 +119,7 @@ class TrackerParams:
     centrifugal: CentrifugalMode = "three_point"
     propagate_joints: bool = True
     pin_goal: bool = True
+    catch_up: bool = True
     ds_source: DsSource = "displacement"
     goal_radius_m: float = 0.02
     goal_decel_m_s2: float | None = 2.0
@@ -125,6 +138,7 @@ class TrackerParams:
         _check.one_of("centrifugal", self.centrifugal, ("three_point", "closed_form"))
         _check.boolean("propagate_joints", self.propagate_joints)
         _check.boolean("pin_goal", self.pin_goal)
+        _check.boolean("catch_up", self.catch_up)
         _check.one_of("ds_source", self.ds_source, ("displacement", "commanded"))
         _check.positive("goal_radius_m", self.goal_radius_m, "m")
         if self.goal_decel_m_s2 is not None:
@@ -692,6 +706,18 @@ class Tracker:
         gk = live * cap + self.k[live]
         last = live * cap + self.n_segments[live] - 1
         gk, t, at_end = advance(flat, gk, self.t[live], ds, last)
+        passed = np.zeros(live.size, dtype=bool)
+        if p.catch_up:
+            planned = self.original.reshape(-1, 4, 2)[gk]
+            caught = nearest_ahead(planned, t, pos)
+            on_last = gk == last
+            # Nearest to the goal and past the line through it square to the route: the route is done.
+            beyond = ((pos - planned[:, 3]) * (planned[:, 3] - planned[:, 2])).sum(axis=1) > 0
+            passed = on_last & (caught >= 1.0) & beyond
+            if p.pin_goal:
+                # Past this the pinned rewrite cannot reach a robot beside the goal.
+                caught = np.where(on_last, np.minimum(caught, np.maximum(t, _PIN_LAST_T)), caught)
+            t = caught
         self.k[live] = gk - live * cap
         self.t[live] = t
         self.progress_m[live] += ds
@@ -845,7 +871,7 @@ class Tracker:
         goal = self.goal_m()[live]
         to_goal = np.hypot(*(pos - goal).T)
         on_last = gk == last
-        ended = at_end | (on_last & (to_goal < p.goal_radius_m))
+        ended = at_end | passed | (on_last & (to_goal < p.goal_radius_m))
         reached = ended & (to_goal <= p.goal_tolerance_m)
         yielding = np.isfinite(yield_limit)
         avoiding = (strongest > 0) | np.isfinite(soonest) | yielding
