@@ -51,8 +51,10 @@ def test_no_collision_and_no_limit_broken_in_any_shipped_scenario(shipped):
             assert r["max_wheel_speed_m_s"] <= 1.02 * vmax, (name, rid)
             assert r["max_torque_n_m"] <= 3.0 + 1e-12, (name, rid)
             # Eq. (7) passes through the robot exactly but for the last ~2 % of a route, where the pinned
-            # goal (TrackerParams.pin_goal) floors B_2: within 1 mm there (tests/test_tracker.py).
-            assert r["max_residual_m"] <= 1e-3, (name, rid)
+            # goal (TrackerParams.pin_goal) floors B_2 (tests/test_tracker.py): 2.9 mm at most there, in
+            # goal_in_obstacle, where the robot slides round the circle its goal lies in (1 mm before
+            # TrackerParams.catch_up, which brings t that far while the robot is still beside the goal).
+            assert r["max_residual_m"] <= 5e-3, (name, rid)
             assert r["min_static_clearance_m"] > 0 and r["min_moving_clearance_m"] > 0, (name, rid)
             assert r["min_robot_clearance_m"] > 0, (name, rid)
 

@@ -229,10 +229,11 @@ def test_a_robot_round_a_circle_between_corners_rejoins_its_route_without_a_loop
 
 
 @pytest.mark.parametrize("engine", ["compiled", "numpy"])
-@pytest.mark.parametrize(("offset_m", "ends"), [(0.2, Status.GOAL_REACHED), (0.5, Status.BLOCKED)])
-def test_a_robot_past_its_goal_ends_its_route_there(engine, offset_m, ends):
-    # Measured moving along a line beside the route at 1 m/s: the route ends on the first tick past the
-    # line through the goal square to the route, whatever eq. (5) made of the sideways offset.
+@pytest.mark.parametrize(("offset_m", "reached"), [(0.2, True), (0.5, False)])
+def test_a_robot_past_its_goal_within_the_tolerance_has_reached_it(engine, offset_m, reached):
+    # Measured moving along a line beside the route at 1 m/s: 0.2 m off, the goal is reached on the first
+    # tick past the line through it square to the route (before, the robot circled it); 0.5 m off (more
+    # than goal_tolerance_m), the robot goes on.
     sim = Simulator(World(Workspace(width_m=15.0, height_m=10.0)), mode="external", engine=engine)
     sim.add_robot("r", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
     sim.drive("r", [[2.0, 5.0], [6.0, 5.0]], tolerance_m=0.01)
@@ -240,6 +241,9 @@ def test_a_robot_past_its_goal_ends_its_route_there(engine, offset_m, ends):
         x = 2.0 + k * 0.005
         sim.measured("r", (x, 5.0 + offset_m * min(1.0, k / 100), 0.0), 1.0, 0.0)
         status = Status(int(sim.step().status[0]))
-        if status in (Status.GOAL_REACHED, Status.BLOCKED):
+        if status != Status.FOLLOWING or x > 6.1:
             break
-    assert status == ends and 6.0 < x < 6.0 + 0.006
+    if reached:
+        assert status == Status.GOAL_REACHED and 6.0 < x < 6.0 + 0.006
+    else:
+        assert status == Status.FOLLOWING and x > 6.1

@@ -92,10 +92,10 @@ class TrackerParams:
             falls behind, eq. (7) bends the rest of the segment ever harder to meet the joint, the
             robot overshoots it and loops (a route with corners past a circle: the heading swung
             through 9.6 rad against 2.4, ``tests/test_tracker.py``, ``bench/lag_loop.py``). A robot
-            whose nearest point is the goal, past the line through it square to the route, has
-            passed it: its route ends (``GOAL_REACHED`` within ``goal_tolerance_m``, else
-            ``BLOCKED``). With ``pin_goal``, catching up stops where ``B_2`` reaches its floor, so
-            eq. (7) still meets the robot. ``False``: ``t`` from eq. (5) alone.
+            whose nearest point is the goal, past the line through it square to the route, within
+            ``goal_tolerance_m`` of it, has reached it (it used to circle the goal; farther off it
+            goes on, as before). With ``pin_goal``, catching up stops where ``B_2`` reaches its
+            floor, so eq. (7) still meets the robot. ``False``: ``t`` from eq. (5) alone.
         ds_source: What advances ``t``: the robot's ``displacement`` along the previous tangent
             (default, spec §5.3) or the ``commanded`` distance ``V_f Δt``.
         goal_radius_m: The goal counts as reached within this distance of the final waypoint, m (the
@@ -711,7 +711,8 @@ class Tracker:
             planned = self.original.reshape(-1, 4, 2)[gk]
             caught = nearest_ahead(planned, t, pos)
             on_last = gk == last
-            # Nearest to the goal and past the line through it square to the route: the route is done.
+            # Nearest to the goal and past the line through it square to the route: within the
+            # tolerance the goal is reached (instead of circling it); farther off the robot goes on.
             beyond = ((pos - planned[:, 3]) * (planned[:, 3] - planned[:, 2])).sum(axis=1) > 0
             passed = on_last & (caught >= 1.0) & beyond
             if p.pin_goal:
@@ -871,7 +872,7 @@ class Tracker:
         goal = self.goal_m()[live]
         to_goal = np.hypot(*(pos - goal).T)
         on_last = gk == last
-        ended = at_end | passed | (on_last & (to_goal < p.goal_radius_m))
+        ended = at_end | (passed & (to_goal <= p.goal_tolerance_m)) | (on_last & (to_goal < p.goal_radius_m))
         reached = ended & (to_goal <= p.goal_tolerance_m)
         yielding = np.isfinite(yield_limit)
         avoiding = (strongest > 0) | np.isfinite(soonest) | yielding
