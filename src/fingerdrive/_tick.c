@@ -1226,7 +1226,8 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             /* Status. */
             const double *goal = ro + 8 * last + 6;
             double to_goal = len2d(p[0] - goal[0], p[1] - goal[1]);
-            int ended = at_end || (passed && to_goal <= par[P_GOAL_TOLERANCE]) || (k == last && to_goal < par[P_GOAL_RADIUS]);
+            int ended = at_end || (passed && to_goal <= par[P_GOAL_TOLERANCE]) ||
+                        (k == last && to_goal < par[P_GOAL_RADIUS]);
             int reached = ended && to_goal <= par[P_GOAL_TOLERANCE];
             int yielding = isfinite(yield_limit);
             int avoiding = acc.strongest > 0 || isfinite(soonest) || yielding;
