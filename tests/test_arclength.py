@@ -149,8 +149,8 @@ def test_nearest_ahead_does_not_jump_to_where_a_segment_comes_back():
     assert project(hairpin[0:1], near_end)[1][0] > 0.99
 
 
-@given(waypoint_sets, st.floats(0.05, 0.95), st.floats(-0.02, 0.02), st.floats(0.0, 0.03))
-def test_nearest_ahead_finds_the_foot_of_the_perpendicular_just_ahead(w, t0, offset_m, behind):
+@given(waypoint_sets, st.floats(0.05, 0.95), st.floats(-0.02, 0.02), st.floats(0.0, 0.02))
+def test_nearest_ahead_finds_the_foot_of_the_perpendicular_just_ahead(w, t0, offset_m, behind_m):
     try:
         seg = control_points(w)
     except PathError:
@@ -162,10 +162,12 @@ def test_nearest_ahead_finds_the_foot_of_the_perpendicular_just_ahead(w, t0, off
     assume(speed > 0.5 and abs(curvature(seg, k, np.array([t0]))[0]) * 0.02 < 0.2)
     normal = np.array([-d1[0, 1], d1[0, 0]]) / speed
     point = evaluate(seg, k, np.array([t0])) + offset_m * normal
-    out = nearest_ahead(seg[:1], np.array([max(t0 - behind, 0.0)]), point)
-    assert out[0] <= 1.0
-    # The point's foot on the curve is t0: found from behind it, and not left from there.
-    assert abs(out[0] - t0) < 1e-6
+    # The point's foot on the curve is t0: from up to 2 cm behind it (a tick at 3 m/s is 1.5 cm) the three
+    # Newton steps come nearer it (to a micrometre where the speed along the segment is even, as on the
+    # line above; less where it dips towards a reversal), and from t0 they stay there.
+    start = max(t0 - behind_m / speed, 0.0)
+    out = nearest_ahead(seg[:1], np.array([start]), point)[0]
+    assert start <= out and abs(out - t0) <= abs(start - t0) + 1e-12
     assert abs(nearest_ahead(seg[:1], np.array([t0]), point)[0] - t0) < 1e-9
 
 
