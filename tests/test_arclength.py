@@ -146,7 +146,7 @@ def test_nearest_ahead_does_not_jump_to_where_a_segment_comes_back():
     hairpin = np.array([[[0.0, 0.0], [4.0, 0.0], [4.0, 0.1], [0.0, 0.1]]])
     near_end = np.array([[0.0, 0.09]])
     assert nearest_ahead(hairpin, np.array([0.0]), near_end)[0] < 0.01
-    assert project(hairpin[0:1], near_end)[1][0] > 0.99
+    assert project(hairpin, near_end)[1][0] > 0.99
 
 
 @given(waypoint_sets, st.floats(0.05, 0.95), st.floats(-0.02, 0.02), st.floats(0.0, 0.02))

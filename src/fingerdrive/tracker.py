@@ -706,11 +706,11 @@ class Tracker:
         gk = live * cap + self.k[live]
         last = live * cap + self.n_segments[live] - 1
         gk, t, at_end = advance(flat, gk, self.t[live], ds, last)
+        on_last = gk == last
         passed = np.zeros(live.size, dtype=bool)
         if p.catch_up:
             planned = self.original.reshape(-1, 4, 2)[gk]
             caught = nearest_ahead(planned, t, pos)
-            on_last = gk == last
             # Nearest to the goal and past the line through it square to the route: within the
             # tolerance the goal is reached (instead of circling it); farther off the robot goes on.
             beyond = ((pos - planned[:, 3]) * (planned[:, 3] - planned[:, 2])).sum(axis=1) > 0
@@ -871,7 +871,6 @@ class Tracker:
         # Status: goal, blocked, avoiding, following.
         goal = self.goal_m()[live]
         to_goal = np.hypot(*(pos - goal).T)
-        on_last = gk == last
         ended = at_end | (passed & (to_goal <= p.goal_tolerance_m)) | (on_last & (to_goal < p.goal_radius_m))
         reached = ended & (to_goal <= p.goal_tolerance_m)
         yielding = np.isfinite(yield_limit)
