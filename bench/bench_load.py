@@ -23,8 +23,8 @@ WARM_UP_S = 20.0  # memory is compared from here (connection buffers and first-u
 POLICIES = ("realtime", "slice", "none")
 
 
-def _rss_mib() -> float:
-    with open("/proc/self/status") as f:
+def _rss_mib(pid: int | str = "self") -> float:
+    with open(f"/proc/{pid}/status") as f:
         for line in f:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024.0
@@ -133,10 +133,10 @@ def _once(seconds: float, policy: str) -> dict[str, Any]:
             dropped = now - reached
         if "warm" not in rss and now >= WARM_UP_S:
             gc.collect()
-            rss["warm"] = _rss_mib()
+            rss["warm"], rss["loop_warm"] = _rss_mib(), _rss_mib(server.loop.pid)
         if "end" not in rss and now >= seconds - 2.0:
             gc.collect()
-            rss["end"] = _rss_mib()
+            rss["end"], rss["loop_end"] = _rss_mib(), _rss_mib(server.loop.pid)
     result = out.get(timeout=60)
     p.join(10)
     ticks, misses = server.ticks - ticks0, server.deadline_misses - misses0
@@ -164,10 +164,10 @@ def run(seconds: float = SECONDS) -> str:
         "`--loop-priority`: `realtime` (SCHED_FIFO for the 200 Hz thread, the default; granted here, "
         "as root), `slice` (a 0.5 ms EEVDF slice at normal priority: what `realtime` comes to without "
         "CAP_SYS_NICE on Linux 6.12 and later) and `none` (the default scheduler, as on older "
-        "kernels). Memory is the RSS "
-        "of the process the server runs in (in a full `bench.sh` run it holds every section's imports, "
-        f"about 130 MiB more: the growth is what counts) from {WARM_UP_S:.0f} s into the run (every "
-        "connection open) to its end. Targets (issue 7): "
+        "kernels); the 200 Hz thread runs in a process of its own, the socket work in the server's. "
+        "Memory is the RSS of the process the server runs in (in a full `bench.sh` run it holds every "
+        "section's imports, about 130 MiB more: the growth is what counts) and of the loop's process, "
+        f"from {WARM_UP_S:.0f} s into the run (every connection open) to its end. Targets (issue 7): "
         "< 0.1 % missed ticks, >= 30 Hz to every client, no growth in memory."
     )
     rows = []
@@ -183,6 +183,7 @@ def run(seconds: float = SECONDS) -> str:
                 "-" if r["dropped_s"] is None else f"{r['dropped_s']:.1f}",
                 f"{sum(r['sent']):,} ({sum(r['errors'])})",
                 f"{rss.get('warm', float('nan')):.1f} → {rss.get('end', float('nan')):.1f}",
+                f"{rss.get('loop_warm', float('nan')):.1f} → {rss.get('loop_end', float('nan')):.1f}",
                 f"{r['steal_percent']:.1f}",
             ]
         )
@@ -198,7 +199,8 @@ def run(seconds: float = SECONDS) -> str:
                     "state msg/s per viewer, min / median",
                     "never-reading clients dropped after s",
                     "operator messages (errors)",
-                    "RSS MiB, warm → end",
+                    "server RSS MiB, warm → end",
+                    "loop process RSS MiB",
                     "CPU steal %",
                 ],
                 rows,

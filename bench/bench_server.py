@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 import multiprocessing
 import socket
@@ -15,6 +16,7 @@ import uvicorn
 import websockets
 
 from common import table
+from fingerdrive.protocol import Control
 from fingerdrive.scenario import load_scenario
 from fingerdrive.server.app import Server, Tokens, uvicorn_config
 from fingerdrive.server.session import Session
@@ -28,7 +30,7 @@ def _port() -> int:
 
 def _start(loop_priority: str = "realtime") -> tuple[Server, uvicorn.Server, int]:
     server = Server(
-        Session(load_scenario("serve_default")),
+        functools.partial(Session, load_scenario("serve_default")),
         Tokens(operator="op", viewer="view"),
         loop_priority=loop_priority,  # type: ignore[arg-type]
     )
@@ -51,7 +53,8 @@ async def _latency(port: int, server: Server, trials: int) -> tuple[list[float],
     async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token=op") as ws:
         await ws.recv()
         for k in range(trials):
-            server.session.sim.tracker.stop()
+            for action in ("estop", "release"):  # r1 at rest for the next stroke
+                server.loop.call(Session.control, Control(action, None))
             await asyncio.sleep(0.3)
             t0 = time.perf_counter()
             await ws.send(_stroke(400.0 - (k % 2) * 5))

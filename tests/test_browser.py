@@ -1,6 +1,8 @@
 """The page in real headless Chromium (Debian's), driven by Playwright with genuine touch input (CDP
-Input.dispatchTouchEvent), a mouse and a pen; the server runs in-process on 127.0.0.1."""
+Input.dispatchTouchEvent), a mouse and a pen; the server runs in a thread of the test on 127.0.0.1,
+its 200 Hz loop in a process of its own, as ``fingerdrive serve`` runs them."""
 
+import functools
 import os
 import shutil
 import time
@@ -32,8 +34,8 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-net
 
 @pytest.fixture
 def live(request, serve_in_thread):
-    session = Session(load_scenario(getattr(request, "param", "serve_default")))
-    server = Server(session, Tokens(operator="op-token", viewer="view-token"))
+    build = functools.partial(Session, load_scenario(getattr(request, "param", "serve_default")))
+    server = Server(build, Tokens(operator="op-token", viewer="view-token"))
     return server, f"http://127.0.0.1:{serve_in_thread(server)}"
 
 
@@ -88,16 +90,22 @@ def line(a, b, n=8):
     return [(a[0] + (b[0] - a[0]) * i / n, a[1] + (b[1] - a[1]) * i / n) for i in range(n + 1)]
 
 
+def robot_state(server, robot):
+    """``robot`` in the newest state the server has (the session lives in the loop's process)."""
+    (r,) = [r for r in server.loop.latest()["robots"] if r["id"] == robot]
+    return r
+
+
+def statuses(server):
+    return [Status(r["status"]) for r in server.loop.latest()["robots"]]
+
+
 def wait_moving(server, robot, timeout=5.0):
-    sim = server.session.sim
-    i = sim.index(robot)
-    x0 = float(sim.plant.x_m[i])
+    x0 = robot_state(server, robot)["pose"][0]
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if float(sim.plant.x_m[i]) > x0 + 0.3 and sim.tracker.status[i] in (
-            Status.FOLLOWING,
-            Status.AVOIDING,
-        ):
+        r = robot_state(server, robot)
+        if r["pose"][0] > x0 + 0.3 and r["status"] in (Status.FOLLOWING, Status.AVOIDING):
             return True
         time.sleep(0.05)
     return False
@@ -150,10 +158,9 @@ def test_tap_selects_then_a_mouse_drag_elsewhere_routes_the_selection_and_stop_h
     shot(page, "desktop_mouse_route")
     page.keyboard.press("Space")
     deadline = time.monotonic() + 3
-    sim = server.session.sim
-    while time.monotonic() < deadline and not (sim.tracker.status == Status.IDLE).all():
+    while time.monotonic() < deadline and set(statuses(server)) != {Status.IDLE}:
         time.sleep(0.05)
-    assert (sim.tracker.status == Status.IDLE).all()
+    assert set(statuses(server)) == {Status.IDLE}
     assert page.locator("#release").is_visible()
 
 
@@ -191,7 +198,7 @@ def test_the_viewer_link_watches_but_cannot_command(live, browser):
     assert "view only" in page.locator("#conn").text_content()
     touch_stroke(page, [line(robot_px(page, 1.5, 2.0), robot_px(page, 8.0, 2.5))])
     page.wait_for_timeout(800)
-    assert server.session.sim.tracker.status[0] == Status.IDLE
+    assert statuses(server)[0] == Status.IDLE
 
 
 @pytest.mark.parametrize("live", ["warehouse_map"], indirect=True)

@@ -292,7 +292,16 @@ def test_killing_the_supervisor_stops_the_robot_and_leaves_a_readable_recording(
     _stroke(ws, [[100, 400, 0.0], [300, 380, 0.3], [650, 300, 0.6]])
     fleet.wait_until("robot1", moving, 20.0, "started")
     time.sleep(1.5)  # at least one flush of the recording
-    fleet.procs["serve"].kill()
+    # The whole supervisor at once: the server and its 200 Hz loop's process (which, were the server
+    # killed alone, would stop the robot and close the recording itself).
+    server = fleet.procs["serve"].pid
+    children = [
+        int(c)
+        for task in Path(f"/proc/{server}/task").iterdir()
+        for c in (task / "children").read_text().split()
+    ]
+    for pid in [*children, server]:
+        os.kill(pid, signal.SIGKILL)
     killed = time.monotonic()
     killed_wall_ns = time.time_ns()
     # The robot base (simbot) sees cmd_vel fall silent and stops itself.

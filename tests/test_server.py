@@ -13,9 +13,8 @@ from fingerdrive.tracker import Status
 
 @pytest.fixture
 def server():
-    return Server(
-        Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"), realtime=False
-    )
+    # The session stays in this process, stepped by the test (no 200 Hz loop).
+    return Server(Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"))
 
 
 def client(server):
@@ -51,14 +50,14 @@ def test_an_operator_stroke_plans_and_starts_the_robot(server):
         ws.send_text(json.dumps(stroke(preview=True)))
         preview = json.loads(ws.receive_text())
         assert preview["type"] == "preview" and preview["robot"] == "r1" and preview["waypoints_m"]
-        assert server.session.sim.tracker.status[0] == Status.IDLE  # a preview starts nothing
+        assert server.loop.session.sim.tracker.status[0] == Status.IDLE  # a preview starts nothing
         ws.send_text(json.dumps(stroke()))
         plan = json.loads(ws.receive_text())
         assert plan["type"] == "plan" and plan["robot"] == "r1"
         assert len(plan["path_m"]) == len(plan["speed_m_s"])
-        assert server.session.sim.tracker.status[0] == Status.FOLLOWING
+        assert server.loop.session.sim.tracker.status[0] == Status.FOLLOWING
     # Shutting the server down stops every robot.
-    assert server.session.sim.tracker.status[0] == Status.IDLE
+    assert server.loop.session.sim.tracker.status[0] == Status.IDLE
 
 
 def test_several_selected_robots_get_the_route_as_a_formation(server):
@@ -98,7 +97,7 @@ def test_viewers_cannot_command(server):
         ws.send_text(json.dumps(stroke()))
         assert "read-only" in json.loads(ws.receive_text())["message"]
     assert server.counters.refused_command == 1
-    assert server.session.sim.tracker.status[0] == Status.IDLE
+    assert server.loop.session.sim.tracker.status[0] == Status.IDLE
 
 
 def test_missing_token_and_foreign_origin_are_refused(server):
@@ -125,7 +124,7 @@ def test_a_flood_is_rate_limited_and_the_rest_carries_on(server):
 
 
 def test_controls_and_obstacles(server):
-    s = server.session
+    s = server.loop.session
     with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
         ws.receive_text()
         ws.send_text(json.dumps({"type": "add_obstacle", "center_m": [7.0, 2.0], "radius_m": 0.3}))
@@ -157,7 +156,7 @@ def test_the_state_stream_reaches_every_client(server):
         a.receive_text()
         b.receive_text()
         for _ in range(7):
-            server.session.step()
+            server.loop.session.step()
         server.broadcast(with_paths=True)
         for ws in (a, b):
             m = json.loads(ws.receive_text())
@@ -222,13 +221,13 @@ HOSTILE = [
 def test_hostile_messages_each_get_an_error_and_change_nothing(server):
     with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
         ws.receive_text()
-        obstacles = len(server.session.sim.world.circles)
+        obstacles = len(server.loop.session.sim.world.circles)
         for bad in HOSTILE:
             ws.send_text(bad)
             reply = json.loads(ws.receive_text())
             assert reply["type"] == "error", (bad, reply)
-        assert len(server.session.sim.world.circles) == obstacles
-        assert (server.session.sim.tracker.status == Status.IDLE).all()
+        assert len(server.loop.session.sim.world.circles) == obstacles
+        assert (server.loop.session.sim.tracker.status == Status.IDLE).all()
         ws.send_text(json.dumps(stroke()))  # and the connection still works
         assert json.loads(ws.receive_text())["type"] == "plan"
     assert server.counters.bad_messages == len(HOSTILE)
@@ -248,7 +247,7 @@ def test_a_viewer_can_use_no_command_at_all(server):
             ws.send_text(json.dumps(cmd))
             assert "read-only" in json.loads(ws.receive_text())["message"]
     assert server.counters.refused_command == len(commands)
-    assert not server.session.estopped and len(server.session.sim.world.circles) == 2
+    assert not server.loop.session.estopped and len(server.loop.session.sim.world.circles) == 2
 
 
 def test_tokens_in_the_wrong_place_or_guessed_are_refused(server):

@@ -2,6 +2,7 @@
 vanish mid-stroke, and a restart with the same scenario (the server as a process)."""
 
 import base64
+import functools
 import itertools
 import json
 import math
@@ -13,12 +14,14 @@ import struct
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
 from fingerdrive.protocol import MAX_MESSAGE_BYTES
+from fingerdrive.record import json_messages, replay
 from fingerdrive.scenario import load_scenario
 from fingerdrive.server.app import TRANSPORT_MAX_BYTES, Server, Tokens
 from fingerdrive.server.session import Session
@@ -29,8 +32,10 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture
 def live(serve_in_thread):
-    """The app as `fingerdrive serve` runs it, with a 0.5 s keepalive so that dead clients go quickly."""
-    server = Server(Session(load_scenario("serve_default")), Tokens(operator="op", viewer="view"))
+    """The app as `fingerdrive serve` runs it (the session built and stepped in a process of its own),
+    with a 0.5 s keepalive so that dead clients go quickly."""
+    build = functools.partial(Session, load_scenario("serve_default"))
+    server = Server(build, Tokens(operator="op", viewer="view"))
     return server, serve_in_thread(server, ping_interval_s=0.5, ping_timeout_s=0.5)
 
 
@@ -148,14 +153,14 @@ def test_a_slow_page_that_acknowledges_sees_fresh_states_and_one_that_does_not_f
         ``inf`` if the keepalive dropped the connection: its pong waited behind the backlog too."""
         age = math.inf
         with connect(ws_url(port, "view")) as viewer:
-            viewer.recv()
+            dt_s = json.loads(viewer.recv())["world"]["dt_s"]
             end = time.monotonic() + seconds
             try:
                 while time.monotonic() < end:
                     m = json.loads(viewer.recv())
                     if m["type"] != "state":
                         continue
-                    age = (server.session.sim.tick_count - m["tick"]) * server.session.sim.dt_s
+                    age = (server.loop.latest()["tick"] - m["tick"]) * dt_s
                     if acknowledge:
                         viewer.send(json.dumps({"type": "ack", "tick": m["tick"]}))
                     time.sleep(0.1)
@@ -178,9 +183,14 @@ def vanish(ws) -> None:
     ws.socket.close()
 
 
+def r1_status(server) -> Status:
+    """r1's status in the newest state the server has."""
+    (r1,) = [r for r in server.loop.latest()["robots"] if r["id"] == "r1"]
+    return Status(r1["status"])
+
+
 def test_an_operator_vanishing_mid_stroke_starts_nothing_and_the_rest_carries_on(live):
     server, port = live
-    r1 = server.session.sim.index("r1")
     with connect(ws_url(port, "view")) as viewer:
         viewer.recv()
         with connect(ws_url(port, "op")) as op:
@@ -190,14 +200,14 @@ def test_an_operator_vanishing_mid_stroke_starts_nothing_and_the_rest_carries_on
                 time.sleep(0.05)
             vanish(op)
             wait_for(lambda: len(server.clients) == 1, what="the server to notice")
-        assert server.session.sim.tracker.status[r1] == Status.IDLE
         seen = states(viewer, 0.5)
+        assert r1_status(server) == Status.IDLE
         assert len(seen) >= 5 and seen[0]["robots"][0]["status"] == Status.IDLE
         # A stroke that was finished before the operator vanished is driven.
         with connect(ws_url(port, "op")) as op:
             op.recv()
             op.send(stroke_text())
-            wait_for(lambda: server.session.sim.tracker.status[r1] != Status.IDLE, what="the route to start")
+            wait_for(lambda: r1_status(server) != Status.IDLE, what="the route to start")
             vanish(op)
             wait_for(lambda: len(server.clients) == 1, what="the server to notice")
         moving = states(viewer, 0.5)[-1]["robots"][0]
@@ -205,10 +215,20 @@ def test_an_operator_vanishing_mid_stroke_starts_nothing_and_the_rest_carries_on
         assert max(abs(v) for v in moving["wheels_m_s"]) > 0
 
 
-def _serve(port: int, log_path) -> tuple[subprocess.Popen, str]:
+def _serve(port: int, log_path, *extra: str) -> tuple[subprocess.Popen, str]:
     out = open(log_path, "wb")  # noqa: SIM115 (closed with the process)
     p = subprocess.Popen(
-        [sys.executable, "-m", "fingerdrive", "serve", "--port", str(port), "--scenario", "serve_default"],
+        [
+            sys.executable,
+            "-m",
+            "fingerdrive",
+            "serve",
+            "--port",
+            str(port),
+            "--scenario",
+            "serve_default",
+            *extra,
+        ],
         stdout=out,
         stderr=subprocess.STDOUT,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
@@ -262,3 +282,64 @@ def test_a_restart_with_the_same_scenario_starts_the_same_world_and_refuses_the_
     finally:
         second_run.kill()
         second_run.wait(10)
+
+
+def loop_process(server_pid: int) -> int:
+    """The pid of the process ``fingerdrive serve`` steps its world in."""
+    for task in Path(f"/proc/{server_pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                return int(child)
+    raise AssertionError("serve has no loop process")
+
+
+def gone(pid: int) -> bool:
+    """``pid`` has ended (a zombie left to its init counts as ended)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def test_a_killed_server_leaves_its_loop_to_stop_the_robots_and_close_the_recording(tmp_path, free_port):
+    rec = tmp_path / "serve.mcap"
+    server, token = _serve(free_port, tmp_path / "serve.log", "--record", str(rec))
+    try:
+        loop = loop_process(server.pid)
+        with connect(ws_url(free_port, token)) as op:
+            first(op, "welcome")
+            op.send(stroke_text())
+            first(op, "plan")
+            moving = [s for s in states(op, 1.0) if s["robots"][0]["status"] != Status.IDLE]
+            assert moving, "the route never started"
+            server.kill()
+            wait_for(lambda: gone(loop), 5.0, "the loop's process to end")
+    finally:
+        server.kill()
+        server.wait(10)
+    # It stopped every robot and closed the recording in order: the file is whole and replays.
+    inputs = [m["kind"] for m in json_messages(rec, "/fingerdrive/input")]
+    assert inputs == ["follow", "stop_all"], inputs
+    report = replay(rec)
+    assert report.reproduces and report.ticks > 200, report
+    assert "the server is gone: every robot is stopped" in (tmp_path / "serve.log").read_text()
+
+
+def test_a_server_whose_loop_has_died_says_so_and_stops(tmp_path, free_port):
+    log = tmp_path / "serve.log"
+    server, token = _serve(free_port, log)
+    try:
+        with connect(ws_url(free_port, token)) as op:
+            first(op, "welcome")
+            os.kill(loop_process(server.pid), signal.SIGKILL)
+            # It can command nothing: it says why and exits with an error, for whatever restarts it.
+            assert server.wait(10) == 1
+            with pytest.raises(ConnectionClosed):
+                while True:
+                    op.recv(timeout=5)
+        text = log.read_text()
+        assert "the 200 Hz loop's process has ended (exit code -9)" in text
+        assert "fingerdrive serve: error: the 200 Hz loop's process has ended" in text, text
+    finally:
+        server.kill()
+        server.wait(10)

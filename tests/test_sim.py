@@ -771,3 +771,28 @@ def test_a_robot_at_rest_never_moves_for_a_disc_that_would_pass_it_by(start_angl
         if at_rest:
             assert result.v_right_ref_m_s[0] == 0.0 and result.v_left_ref_m_s[0] == 0.0
         at_rest = sim.tracker.status[0] == Status.GOAL_REACHED
+
+
+def test_the_compiled_ticks_constants_are_the_python_ones():
+    # The engine-agreement tests would not notice a constant both engines got wrong the same way, nor
+    # one that only matters in rare states: each mirrored define is checked against what it mirrors.
+    import importlib
+    import math
+    import re
+    from pathlib import Path
+
+    import fingerdrive
+
+    source = (Path(fingerdrive.__file__).parent / "_tick.c").read_text()
+    mirrored = re.findall(r"^#define (\w+) +(.+?) +/\* (\w+)\.(\w+) \*/$", source, re.MULTILINE)
+    assert len(mirrored) == len(re.findall(r"^#define .*/\* \w+\.\w+ \*/", source, re.MULTILINE)) >= 20
+    for name, value, module, attribute in mirrored:
+        python = getattr(importlib.import_module(f"fingerdrive.{module}"), attribute)
+        c = eval(value, {"M_PI": math.pi})  # our own source: numbers and M_PI
+        assert c == python, f"{name} = {value} in _tick.c, {module}.{attribute} = {python}"
+    # The pinned goal's last t is where eq. (7)'s weight B_2 = 3 t^2 (1 - t) falls to its floor.
+    from fingerdrive.tracker import _PIN_LAST_T, _PIN_MIN_WEIGHT
+
+    weight = 3.0 * _PIN_LAST_T**2 * (1.0 - _PIN_LAST_T)
+    assert weight == pytest.approx(_PIN_MIN_WEIGHT, abs=1e-15)
+    assert 0.75 < _PIN_LAST_T < 1.0  # the falling side, past B_2's peak at t = 2/3

@@ -36,10 +36,10 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m", "dodge_at_rest", "shield",
     "catch_up",
 };
-/* The least Bernstein weight eq. (7) divides by when the goal is pinned (tracker._PIN_MIN_WEIGHT). */
-#define PIN_MIN_WEIGHT 0.05
-/* Where B_2 falls to that weight (tracker._PIN_LAST_T). */
-#define PIN_LAST_T 0.9827428545280977
+/* The least Bernstein weight eq. (7) divides by when the goal is pinned, and where B_2 falls to it.
+ * A define that mirrors a Python constant names it (tests/test_sim.py compares them). */
+#define PIN_MIN_WEIGHT 0.05            /* tracker._PIN_MIN_WEIGHT */
+#define PIN_LAST_T 0.9827428545280977  /* tracker._PIN_LAST_T */
 /* Per-robot parameters (RobotArrays.matrix: the RobotParams fields in order; radius = body / 2). */
 enum { R_TRACK, R_BODY, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_ACCEL, R_COUNT };
 /* Tracker state columns (fingerdrive.tracker: _F_COLUMNS, _I_COLUMNS). */
@@ -53,17 +53,16 @@ enum { ST_IDLE, ST_FOLLOWING, ST_AVOIDING, ST_BLOCKED, ST_GOAL };
 enum { O_VR, O_VL, O_TAU_R, O_TAU_L, O_RESIDUAL, O_COUNT };
 enum { C_STATIC, C_STATIC_INDEX, C_WALL, C_MOVING, C_MOVING_INDEX, C_ROBOT, C_ROBOT_INDEX, C_COUNT };
 
-#define S_MIN_M 1e-6
-#define SECTORS 8
-#define INSIDE_MARGIN_FACTOR 1e3
-#define HEAD_ON_M 0.05
-#define GOAL_CRAWL_M_S 0.05 /* tracker._GOAL_CRAWL_M_S */
-/* motor_schemas._CROSSING_SIN, _YIELD_FLOOR_M_S, _YIELD_BISECTIONS */
-#define CROSSING_SIN 0.5
-#define YIELD_FLOOR_M_S 0.01
-#define YIELD_BISECTIONS 24
+#define S_MIN_M 1e-6                              /* arclength.S_MIN_M */
+#define SECTORS 8                                 /* world.SECTORS */
+#define INSIDE_MARGIN_FACTOR 1e3                  /* motor_schemas._INSIDE_MARGIN_FACTOR */
+#define HEAD_ON_M 0.05                            /* motor_schemas._HEAD_ON_M */
+#define GOAL_CRAWL_M_S 0.05                       /* tracker._GOAL_CRAWL_M_S */
+#define CROSSING_SIN 0.5                          /* motor_schemas._CROSSING_SIN */
+#define YIELD_FLOOR_M_S 0.01                      /* motor_schemas._YIELD_FLOOR_M_S */
+#define YIELD_BISECTIONS 24                       /* motor_schemas._YIELD_BISECTIONS */
 #define RELEASE_GIL_ROBOTS 64
-#define REST_STRAIGHT_RAD (M_PI / 3.0) /* tracker._REST_STRAIGHT_RAD */
+#define REST_STRAIGHT_RAD (M_PI / 3.0)            /* tracker._REST_STRAIGHT_RAD */
 
 static const double GL_X[5] = {0.04691007703066802, 0.23076534494715845, 0.5, 0.7692346550528415,
                                0.9530899229693319};

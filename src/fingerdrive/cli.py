@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from .record import Recorder
     from .ros2.bridge import Ros2Fleet
     from .scenario import Scenario
+    from .server.session import Session
     from .sim import Simulator, StepResult
 
 __all__ = ["main"]
@@ -182,19 +183,11 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0 if report.reproduces else 3
 
 
-def _cmd_serve(args: argparse.Namespace) -> int:
-    try:
-        import uvicorn
-
-        from .server.app import Server, describe, uvicorn_config
-        from .server.session import Session, headline
-    except ImportError as exc:
-        raise FingerdriveError(
-            f"serve needs the server extra (pip install 'fingerdrive[server]'): {exc}"
-        ) from None
-    import logging
-
+def _serve_session(args: argparse.Namespace) -> Session:
+    """The session ``fingerdrive serve`` supervises, built in the loop's process: the ROS 2 link and
+    the recording are made there, where they are used."""
     from .scenario import load_scenario, resolve
+    from .server.session import Session
 
     ros2 = args.ros2 is not None or args.ros2_config is not None
     scenario = load_scenario(args.scenario or ("ros2_default" if ros2 else "serve_default"))
@@ -205,19 +198,44 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     factory = None
     if args.record is not None:
         factory = functools.partial(_recorder_for_session, args.record, scenario, source)
-    session = Session(scenario, link, factory)
-    server = Server(session, loop_priority=args.loop_priority)
+    return Session(scenario, link, factory)
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    try:
+        import uvicorn
+
+        from .server.app import Server, describe, uvicorn_config
+        from .server.loop import LoopProcess
+    except ImportError as exc:
+        raise FingerdriveError(
+            f"serve needs the server extra (pip install 'fingerdrive[server]'): {exc}"
+        ) from None
+    import logging
+
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    server = Server(functools.partial(_serve_session, args), loop_priority=args.loop_priority)
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         logging.getLogger("fingerdrive.serve").warning(
             "binding to %s: anyone who can reach this address and has the link can drive the robots",
             args.host,
         )
-    urls = describe(server, args.host, args.port)
-    print(f"fingerdrive serve: {headline(session)}")
-    print(f"  operator (can drive):  {urls['operator_url']}")
-    print(f"  viewer (watch only):   {urls['viewer_url']}", flush=True)
-    uvicorn.Server(uvicorn_config(server, args.host, args.port)).run()
+    loop = server.loop
+    assert isinstance(loop, LoopProcess)
+    try:
+        loop.start()
+        urls = describe(server, args.host, args.port)
+        print(f"fingerdrive serve: {loop.headline}")
+        print(f"  operator (can drive):  {urls['operator_url']}")
+        print(f"  viewer (watch only):   {urls['viewer_url']}", flush=True)
+        uv = uvicorn.Server(uvicorn_config(server, args.host, args.port))
+        # A server without its loop can command nothing: it stops, for whatever restarts it.
+        loop.on_failure = lambda: setattr(uv, "should_exit", True)
+        uv.run()
+    finally:
+        loop.close()
+    if loop.failure is not None:
+        raise FingerdriveError(loop.failure)
     return 0
 
 

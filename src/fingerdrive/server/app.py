@@ -5,9 +5,9 @@ operator token that may command, a viewer token that may only watch), compared i
 socket's ``Origin`` must be the page's own; each connection has a message-rate budget. A bad message
 gets an ``error`` reply and the connection, the other clients and the 200 Hz loop carry on.
 
-The loop paces ticks with a fixed-step accumulator against the monotonic clock (asyncio timers jitter
-by milliseconds) and counts deadline misses; every client gets the state at 30 Hz through its own
-one-slot mailbox, so a slow reader only misses frames.
+The world is stepped at 200 Hz in a process of its own (:mod:`fingerdrive.server.loop`), so that
+nothing here shares its GIL; every client gets the state at 30 Hz through its own one-slot mailbox, so
+a slow reader only misses frames.
 """
 
 from __future__ import annotations
@@ -15,14 +15,11 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
-import gc
 import hmac
 import logging
 import secrets
-import sys
-import threading
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -51,16 +48,14 @@ from ..protocol import (
     decode,
     encode,
 )
-from .scheduling import LOOP_PRIORITIES, LoopPriority, prioritise
+from .loop import LocalLoop, LoopProcess, LoopStoppedError, Published
+from .scheduling import LOOP_PRIORITIES, LoopPriority
 from .session import Session
 
 __all__ = ["TRANSPORT_MAX_BYTES", "Server", "Tokens", "create_app", "uvicorn_config"]
 
 log = logging.getLogger("fingerdrive.serve")
 
-STATE_HZ = 30.0
-# Every fifth state message carries the on-line modified paths (6 Hz): they change slowly.
-_PATHS_EVERY = 5
 # Message budget per connection: a finger at 240 Hz with previews at 20 Hz stays far below it.
 RATE_PER_S = 60.0
 RATE_BURST = 120.0
@@ -168,104 +163,58 @@ class Client:
 
 
 class Server:
-    """The session, its clients and the real-time loop."""
+    """The clients, their access, and the loop that steps the session.
+
+    ``session`` is either a :class:`Session`, kept in this process and stepped by the caller (tests),
+    or a picklable callable that builds one, which then lives and is stepped at 200 Hz in a process of
+    its own (:class:`LoopProcess`, as ``fingerdrive serve`` runs it) at ``loop_priority``."""
 
     def __init__(
         self,
-        session: Session,
+        session: Session | Callable[[], Session],
         tokens: Tokens | None = None,
         *,
-        realtime: bool = True,
         loop_priority: LoopPriority = "realtime",
     ) -> None:
         _check.one_of("loop_priority", loop_priority, LOOP_PRIORITIES)
-        self.session = session
+        self.loop: LocalLoop | LoopProcess = (
+            LocalLoop(session) if isinstance(session, Session) else LoopProcess(session, loop_priority)
+        )
         self.tokens = tokens or Tokens()
-        self.realtime = realtime
-        self.loop_priority = loop_priority
-        self.loop_policy = "not started"
         self.clients: set[Client] = set()
         self.counters = Counters()
-        self.ticks = 0
-        self.deadline_misses = 0
-        self.tick_rate_hz = 0.0
-        # The loop thread and the event loop both touch the session: one lock, held for a tick
-        # (~30 us) or for planning one stroke (~1 ms).
-        self.lock = threading.Lock()
 
-    # ---- the loop ----
+    @property
+    def ticks(self) -> int:
+        return self.loop.ticks
 
-    def run_loop(self, stop: threading.Event, loop: asyncio.AbstractEventLoop) -> None:
-        """The 200 Hz loop, in its own thread: a tick must not wait for the event loop's socket work.
-        Ticks are paced by a fixed-step accumulator on the monotonic clock; state goes to the clients
-        through ``loop``."""
-        dt = self.session.sim.dt_s
-        # At least STATE_HZ: 200 Hz / 6 = 33 Hz.
-        state_every = max(1, int(1.0 / (STATE_HZ * dt)))
-        start = time.monotonic()
-        rate_window = (start, 0)
-        n = 0
-        while not stop.is_set():
-            due = start + n * dt
-            now = time.monotonic()
-            if now < due:
-                time.sleep(due - now)
-            elif now - due > 0.25:  # far behind (the machine stalled): drop the backlog, count it
-                skipped = int((now - due) / dt)
-                self.deadline_misses += skipped
-                start += skipped * dt
-                continue
-            try:
-                with self.lock:
-                    self.session.step()
-                    state = (
-                        self.state_text(with_paths=(n // state_every) % _PATHS_EVERY == 0)
-                        if n % state_every == 0
-                        else None
-                    )
-                    events = self.session.drain_events() if state is not None else []
-                    tick = self.session.sim.tick_count
-                self.ticks += 1
-                n += 1
-                if time.monotonic() > start + n * dt:
-                    self.deadline_misses += 1
-                if state is not None:
-                    loop.call_soon_threadsafe(self.deliver, state, tick, events)
-                    t0, c0 = rate_window
-                    if time.monotonic() - t0 >= 1.0:
-                        self.tick_rate_hz = (self.ticks - c0) / (time.monotonic() - t0)
-                        rate_window = (time.monotonic(), self.ticks)
-            except Exception:  # the robots must keep being commanded: log, stop them, carry on
-                log.exception("tick %d failed; every robot is stopped", self.ticks)
-                with self.lock:
-                    self.session.control(Control("estop", None))
-                n += 1
+    @property
+    def deadline_misses(self) -> int:
+        return self.loop.deadline_misses
 
-    def state_text(self, *, with_paths: bool) -> str:
-        state = self.session.state_message(with_paths=with_paths)
-        state["tick_rate_hz"] = round(self.tick_rate_hz, 1)
-        state["deadline_misses"] = self.deadline_misses
-        state["clients"] = len(self.clients)
-        return encode("state", **state)
+    @property
+    def loop_policy(self) -> str:
+        return self.loop.policy
 
-    def deliver(self, state: str, tick: int, events: list[dict[str, object]]) -> None:
-        """On the event loop: hand the state frame of ``tick`` and the events to every client."""
+    def deliver(self, frame: Published) -> None:
+        """On the event loop: hand a state frame and its events to every client."""
         for c in list(self.clients):
-            c.offer_state(state, tick)
-            for e in events:
-                c.send_soon(encode("event", **e))
+            c.offer_state(frame.state, frame.tick)
+            for e in frame.events:
+                c.send_soon(e)
 
     def broadcast(self, *, with_paths: bool) -> None:
-        """Send the state now (from the event loop; the loop thread does this at 33 Hz)."""
-        with self.lock:
-            text = self.state_text(with_paths=with_paths)
-            tick = self.session.sim.tick_count
-            events = self.session.drain_events()
-        self.deliver(text, tick, events)
+        """Send the state now, where the caller steps the session (the loop does this at 33 Hz)."""
+        assert isinstance(self.loop, LocalLoop), "the loop's process sends the state itself"
+        self.deliver(self.loop.publish(with_paths=with_paths))
 
     def send_all(self, text: str) -> None:
         for c in list(self.clients):
             c.send_soon(text)
+
+    def _count_clients(self) -> None:
+        with contextlib.suppress(LoopStoppedError):
+            self.loop.call(Session.watched_by, len(self.clients))
 
     # ---- one connection ----
 
@@ -289,17 +238,15 @@ class Server:
             await ws.close(code=4401)
             return
         await ws.accept()
+        try:
+            welcome = self.loop.call(Session.welcome)
+        except LoopStoppedError as exc:
+            await ws.close(code=1011, reason=str(exc)[:120])
+            return
         client = Client(ws, role)
         self.clients.add(client)
-        with self.lock:
-            welcome = encode(
-                "welcome",
-                version=PROTOCOL_VERSION,
-                role=role,
-                world=self.session.world_message(),
-                tolerance_m=self.session.tolerance_m,
-            )
-        await ws.send_text(welcome)
+        self._count_clients()
+        await ws.send_text(encode("welcome", version=PROTOCOL_VERSION, role=role, **welcome))
         sender = asyncio.create_task(self._sender(client))
         try:
             while True:
@@ -314,6 +261,7 @@ class Server:
             pass
         finally:
             self.clients.discard(client)
+            self._count_clients()
             log.info("a %s left; %d state frames were skipped for it", role, client.states_dropped)
             sender.cancel()
             with contextlib.suppress(asyncio.CancelledError):
@@ -356,40 +304,40 @@ class Server:
                 log.warning("refused %s from a viewer", type(msg).__name__)
                 raise ProtocolError("this link is read-only: commands need the operator link")
             if isinstance(msg, StrokeMessage):
-                # Planning a long stroke takes milliseconds: not while holding up the 200 Hz thread.
-                with self.lock:
-                    view = self.session.snapshot()
+                # Planning a long stroke takes milliseconds: here, on what the session was, not where
+                # the session lives.
+                view = self.loop.call(Session.snapshot)
                 if msg.preview:
-                    return encode("preview", **self.session.preview(msg, view))
-                plans = self.session.plan_stroke(msg, view)
-                with self.lock:
-                    self.session.start(plans, msg)
+                    return encode("preview", **Session.preview(msg, view))
+                plans = Session.plan_stroke(msg, view)
+                self.loop.call(Session.start, plans, msg)
                 for rid, plan in plans:
-                    self.send_all(encode("plan", **self.session.plan_message(rid, plan)))
+                    self.send_all(encode("plan", **Session.plan_message(rid, plan)))
                 return None
-            with self.lock:
-                return self._apply(msg)
+            return self._apply(msg)
         except ProtocolError as exc:
             self.counters.bad_messages += 1
+            return encode("error", message=str(exc))
+        except LoopStoppedError as exc:
             return encode("error", message=str(exc))
         except FingerdriveError as exc:
             self.counters.bad_messages += 1
             return encode("error", message=str(exc))
 
     def _apply(self, msg: object) -> str | None:
-        """An operator's command, under the session lock; returns the reply for that client."""
+        """An operator's command; returns the reply for that client."""
         if isinstance(msg, Control):
-            self.session.control(msg)
+            self.loop.call(Session.control, msg)
             self.send_all(encode("control", action=msg.action, robot=msg.robot))
             return None
         if isinstance(msg, SetParams):
-            self.session.settings(msg)
-            return encode("settings", tolerance_m=self.session.tolerance_m)
+            return encode("settings", tolerance_m=self.loop.call(Session.settings, msg))
         if isinstance(msg, AddObstacle):
-            self.session.add_obstacle(msg)
-        elif isinstance(msg, RemoveObstacle):
-            self.session.remove_obstacle(msg)
-        self.send_all(encode("world", **self.session.world_message()))
+            world = self.loop.call(Session.add_obstacle, msg)
+        else:
+            assert isinstance(msg, RemoveObstacle)
+            world = self.loop.call(Session.remove_obstacle, msg)
+        self.send_all(encode("world", **world))
         return None
 
 
@@ -412,39 +360,16 @@ def create_app(server: Server) -> Starlette:
 
     @contextlib.asynccontextmanager
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
-        stop = threading.Event()
-        thread = None
-        if server.realtime:
-            # A thread that wants the GIL gets it within 0.5 ms instead of the default 5 ms: the tick
-            # thread must not wait a whole period behind socket work.
-            sys.setswitchinterval(0.0005)
-            # A full collection holds the GIL for as long as it takes to walk every object: 27-30 ms
-            # with the server's modules loaded, six missed ticks each time. What exists at start-up
-            # lives as long as the server, so it is taken out of the collector's walk.
-            gc.collect()
-            gc.freeze()
-            thread = threading.Thread(
-                target=server.run_loop,
-                args=(stop, asyncio.get_running_loop()),
-                name="fingerdrive-200hz",
-                daemon=True,
-            )
-            thread.start()
-            server.loop_policy = (
-                "normal priority"
-                if thread.native_id is None
-                else prioritise(thread.native_id, server.loop_priority)
-            )
-            log.info("200 Hz loop: %s", server.loop_policy)
+        server.loop.attach(server.deliver)
+        log.info("200 Hz loop: %s", server.loop_policy)
         try:
             yield
         finally:
-            stop.set()
-            if thread is not None:
-                thread.join(timeout=2.0)
-            with server.lock:
-                server.session.close()
-            log.info("stopped: every robot commanded to rest, recording (if any) closed")
+            server.loop.close()
+            if server.loop.failure is None:
+                log.info("stopped: every robot commanded to rest, recording (if any) closed")
+            else:  # nothing was left to stop the robots: a ROS 2 robot's own watchdog does
+                log.error("stopped without its loop: a ROS 2 robot now stops only by its own cmd_vel timeout")
 
     return Starlette(
         routes=[

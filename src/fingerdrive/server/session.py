@@ -67,6 +67,20 @@ def _map_runs(grid: OccupancyGrid) -> dict[str, Any]:
     }
 
 
+def _path_fields(plan: Plan) -> dict[str, Any]:
+    path = _polyline(plan.segments_m)
+    prof = plan.profile
+    # The planned speed at each drawn point, for colouring: nearest profile sample by segment and t.
+    k, t = sample_parameters(plan.segments_m.shape[0], _PATH_POINTS)
+    key = prof.segment + prof.t
+    idx = np.clip(np.searchsorted(key, k + t), 0, len(key) - 1)
+    return {
+        "waypoints_m": np.round(plan.waypoints_m, 4).tolist(),
+        "path_m": path,
+        "speed_m_s": np.round(prof.speed_m_s[idx], 3).tolist(),
+    }
+
+
 def _page_planning(planning: PlanParams) -> PlanParams:
     """``planning`` for the routes planned here. The tracker needs only the path; the profile colours
     the page, which draws 16 points per segment: a coarser profile starts the robot sooner on long
@@ -137,6 +151,8 @@ class Session:
     tolerance_m: float = 0.375
     plans: dict[str, list[Plan]] = field(default_factory=dict)
     events: list[Event] = field(default_factory=list)
+    #: Connections watching, as the server last counted them (the page shows it).
+    clients: int = 0
 
     def __post_init__(self) -> None:
         self.sim = (
@@ -164,9 +180,11 @@ class Session:
             estopped=self.estopped,
         )
 
-    def plan_stroke(self, msg: StrokeMessage, view: Snapshot) -> list[tuple[str, Plan]]:
+    @staticmethod
+    def plan_stroke(msg: StrokeMessage, view: Snapshot) -> list[tuple[str, Plan]]:
         """The plans for a stroke: for ``msg.robots``, or for the robot it starts on; several robots
-        as a formation. Reads only ``view``, so it may run outside the session lock.
+        as a formation. Reads only ``view``, so it may run outside the session lock, or outside the
+        session's process.
 
         Raises:
             ProtocolError: no robot to drive, an unknown robot, or a route that cannot be planned.
@@ -233,13 +251,12 @@ class Session:
         """Plan and start a stroke at once (see :meth:`plan_stroke`); returns the ``plan`` messages."""
         plans = self.plan_stroke(msg, self.snapshot())
         self.start(plans, msg)
-        return [self.plan_message(rid, plan) for rid, plan in plans]
+        return [Session.plan_message(rid, plan) for rid, plan in plans]
 
-    def preview(self, msg: StrokeMessage, view: Snapshot | None = None) -> dict[str, Any]:
+    @staticmethod
+    def preview(msg: StrokeMessage, v: Snapshot) -> dict[str, Any]:
         """The significant points and the Bezier path of a stroke still being drawn, coloured by the
-        planned speed, for the first robot it is meant for (nothing is started). With ``view`` it
-        reads nothing else, so it may run outside the session lock."""
-        v = view or self.snapshot()
+        planned speed, for the first robot it is meant for (nothing is started). Reads only ``v``."""
         pad = Pad(width=msg.width, height=msg.height, y_down=True)
         try:
             stroke = Stroke.from_samples(pad, np.array(msg.samples, dtype=np.float64))
@@ -253,23 +270,11 @@ class Session:
             )
         except (FingerdriveError, StopIteration) as exc:
             return {"robot": None, "waypoints_m": [], "path_m": [], "speed_m_s": [], "note": str(exc)}
-        return {"robot": rid, **self._path_fields(plan)}
+        return {"robot": rid, **_path_fields(plan)}
 
-    def _path_fields(self, plan: Plan) -> dict[str, Any]:
-        path = _polyline(plan.segments_m)
-        prof = plan.profile
-        # The planned speed at each drawn point, for colouring: nearest profile sample by segment and t.
-        k, t = sample_parameters(plan.segments_m.shape[0], _PATH_POINTS)
-        key = prof.segment + prof.t
-        idx = np.clip(np.searchsorted(key, k + t), 0, len(key) - 1)
-        return {
-            "waypoints_m": np.round(plan.waypoints_m, 4).tolist(),
-            "path_m": path,
-            "speed_m_s": np.round(prof.speed_m_s[idx], 3).tolist(),
-        }
-
-    def plan_message(self, rid: str, plan: Plan) -> dict[str, Any]:
-        return {"robot": rid, **self._path_fields(plan)}
+    @staticmethod
+    def plan_message(rid: str, plan: Plan) -> dict[str, Any]:
+        return {"robot": rid, **_path_fields(plan)}
 
     def control(self, msg: Control) -> None:
         if msg.action == "estop":
@@ -294,7 +299,8 @@ class Session:
             if self.link is not None:
                 self.link.stopped(msg.robot)
 
-    def settings(self, msg: SetParams) -> None:
+    def settings(self, msg: SetParams) -> float:
+        """Apply ``msg``; returns the tolerance now in effect, m."""
         for rid, _ in msg.speed_limits_m_s:
             if rid not in self.sim.ids:
                 raise ProtocolError(f"unknown robot {rid!r}")
@@ -302,8 +308,10 @@ class Session:
             self.tolerance_m = msg.tolerance_m
         for rid, limit in msg.speed_limits_m_s:
             self.sim.set_speed_limit(rid, limit)
+        return self.tolerance_m
 
-    def add_obstacle(self, msg: AddObstacle) -> None:
+    def add_obstacle(self, msg: AddObstacle) -> dict[str, Any]:
+        """Add an obstacle; returns the new :meth:`world_message`."""
         if not self.sim.world.workspace.contains(np.array([msg.center_m]))[0]:
             raise ProtocolError(f"obstacle centre {list(msg.center_m)} is outside the workspace")
         if msg.velocity_m_s is None:
@@ -321,13 +329,23 @@ class Session:
                     msg.radius_m, waypoints_m=(msg.center_m, (float(end[0]), float(end[1]))), speed_m_s=speed
                 )
             )
+        return self.world_message()
 
-    def remove_obstacle(self, msg: RemoveObstacle) -> None:
+    def remove_obstacle(self, msg: RemoveObstacle) -> dict[str, Any]:
+        """Remove an obstacle; returns the new :meth:`world_message`."""
         w = self.sim.world
         items = w.circles if msg.kind == "static" else w.moving
         if msg.index >= len(items):
             raise ProtocolError(f"there is no {msg.kind} obstacle {msg.index}")
         (self.sim.remove_circle if msg.kind == "static" else self.sim.remove_moving)(msg.index)
+        return self.world_message()
+
+    def welcome(self) -> dict[str, Any]:
+        """What a new connection is told first, besides its role: the world and the tolerance."""
+        return {"world": self.world_message(), "tolerance_m": self.tolerance_m}
+
+    def watched_by(self, clients: int) -> None:
+        self.clients = clients
 
     def step(self) -> None:
         """One tick, unless paused."""
@@ -398,6 +416,7 @@ class Session:
             "estop": self.estopped,
             "robots": robots,
             "moving_m": np.round(mo, 3).tolist(),
+            "clients": self.clients,
         }
 
     def drain_events(self) -> list[dict[str, object]]:
