@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from fingerdrive.errors import FingerdriveError
+from fingerdrive.errors import FingerdriveError, ParameterError
 from fingerdrive.protocol import Control, StrokeMessage
 from fingerdrive.scenario import load_scenario
 from fingerdrive.server.loop import LoopProcess, LoopStoppedError
@@ -70,3 +70,10 @@ def test_a_session_that_cannot_be_built_is_an_error_at_start():
     with pytest.raises(FingerdriveError, match=r"the session could not be built: .*no_such_scenario"):
         process.start()
     process.close()
+
+
+def test_a_builder_that_cannot_reach_the_loops_process_is_refused_clearly():
+    scenario = load_scenario("serve_default")
+    process = LoopProcess(lambda: Session(scenario), "none")
+    with pytest.raises(ParameterError, match="must pickle"):
+        process.start()

@@ -22,6 +22,7 @@ import gc
 import json
 import logging
 import multiprocessing as mp
+import pickle
 import signal
 import sys
 import threading
@@ -31,7 +32,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from typing import Any, TypeVar
 
-from ..errors import FingerdriveError
+from ..errors import FingerdriveError, ParameterError
 from ..protocol import Control, encode
 from .scheduling import LoopPriority, prioritise
 from .session import EVENT_HISTORY, Session, headline
@@ -338,7 +339,16 @@ class LoopProcess:
             name="fingerdrive-loop",
             daemon=True,
         )
-        self.process.start()
+        try:
+            self.process.start()
+        except (pickle.PicklingError, AttributeError, TypeError) as exc:
+            self.process = None
+            for conn in (self._requests, child_requests, self._states, child_states):
+                conn.close()
+            raise ParameterError(
+                "session: what builds it is sent to the loop's process, so it must pickle (a module-level "
+                f"function, or a functools.partial of one): {exc}"
+            ) from None
         child_requests.close()
         child_states.close()
         self._stopped = None
