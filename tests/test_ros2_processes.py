@@ -339,6 +339,13 @@ def test_serve_sends_routes_to_an_on_robot_follower(fleet, tmp_path):
     ws.close()
 
 
+def test_serve_for_a_robot_that_never_reports_exits_with_the_reason(fleet):
+    # The session is built in the loop's process; what went wrong there reaches the command line.
+    p = fleet.spawn("serve", "serve", "--ros2", "ghost", "--odom-wait-s", "1", "--port", "8914")
+    assert p.wait(30) == 1
+    assert "error: the session could not be built: no odometry from /ghost/odom in 1 s" in fleet.log("serve")
+
+
 def test_the_test_participant_is_on_loopback(fleet):
     # The test's own participant must not be an unconfigured one (which would multicast on eth0).
     assert fleet.node._domain is not None
