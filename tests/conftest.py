@@ -65,3 +65,37 @@ def serve_in_thread():
     for uv, thread in running:
         uv.should_exit = True
         thread.join(timeout=10)
+
+
+def _loop_pid(server_pid: int) -> int:
+    for task in Path(f"/proc/{server_pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                return int(child)
+    raise AssertionError(f"process {server_pid} has no loop process")
+
+
+@pytest.fixture
+def loop_pid():
+    """``loop_pid(server_pid)``: the process a ``fingerdrive serve`` steps its world in."""
+    return _loop_pid
+
+
+def _gone(pid: int) -> bool:
+    try:  # a zombie whose parent was killed counts as ended
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def _wait_gone(pid: int, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not _gone(pid):
+        assert time.monotonic() < deadline, f"process {pid} still runs after {timeout_s} s"
+        time.sleep(0.02)
+
+
+@pytest.fixture
+def wait_gone():
+    """``wait_gone(pid, timeout_s)``: until process ``pid`` has ended."""
+    return _wait_gone

@@ -284,7 +284,7 @@ def test_serve_drives_two_simbots_by_touch_with_watchdogs_and_estop(fleet, tmp_p
     assert counts["/robots/robot1/pose"] and counts["/robots/robot2/pose"] and counts["/scene"]
 
 
-def test_killing_the_supervisor_stops_the_robot_and_leaves_a_readable_recording(fleet, tmp_path):
+def test_killing_the_supervisor_stops_the_robot_and_leaves_a_readable_recording(fleet, tmp_path, loop_pid):
     fleet.spawn("bot1", "simbot", "--ns", "robot1", "--pose", "2,2,0")
     rec = tmp_path / "killed.mcap"
     fleet.spawn("serve", "serve", "--ros2", "robot1", "--port", "8912", "--record", str(rec))
@@ -295,13 +295,8 @@ def test_killing_the_supervisor_stops_the_robot_and_leaves_a_readable_recording(
     # The whole supervisor at once: the server and its 200 Hz loop's process (which, were the server
     # killed alone, would stop the robot and close the recording itself).
     server = fleet.procs["serve"].pid
-    children = [
-        int(c)
-        for task in Path(f"/proc/{server}/task").iterdir()
-        for c in (task / "children").read_text().split()
-    ]
-    for pid in [*children, server]:
-        os.kill(pid, signal.SIGKILL)
+    os.kill(loop_pid(server), signal.SIGKILL)
+    os.kill(server, signal.SIGKILL)
     killed = time.monotonic()
     killed_wall_ns = time.time_ns()
     # The robot base (simbot) sees cmd_vel fall silent and stops itself.
@@ -312,6 +307,25 @@ def test_killing_the_supervisor_stops_the_robot_and_leaves_a_readable_recording(
     assert lost_s < 1.0 + 0.25, f"the recording ends {lost_s:.2f} s before the kill"
     assert ticks[-1][1]["robots"] == ["robot1"] and ticks[-1][1]["v_right_m_s"][0] > 0.3
     assert np.isfinite(np.array(ticks[-1][1]["pose"])).all()
+
+
+def test_a_killed_server_leaves_its_loop_to_command_the_robot_to_rest(fleet, tmp_path, loop_pid, wait_gone):
+    fleet.spawn("bot1", "simbot", "--ns", "robot1", "--pose", "2,2,0")
+    rec = tmp_path / "server_killed.mcap"
+    fleet.spawn("serve", "serve", "--ros2", "robot1", "--port", "8915", "--record", str(rec))
+    ws, _ = _operator_ws(fleet, "serve")
+    _stroke(ws, [[100, 400, 0.0], [300, 380, 0.3], [650, 300, 0.6]])
+    fleet.wait_until("robot1", moving, 20.0, "started")
+    loop = loop_pid(fleet.procs["serve"].pid)
+    fleet.take("robot1", "cmd_vel")  # what was commanded so far
+    fleet.procs["serve"].kill()  # the server alone: its loop's process lives on
+    # A zero cmd_vel is the loop's own (the base's watchdog stops the wheels without one).
+    fleet.first_zero_command("robot1", 5.0)
+    fleet.wait_until("robot1", lambda o: abs(o.speed_m_s) < 0.01, 10.0, "stopped")
+    wait_gone(loop, 10.0)
+    assert "the server is gone: every robot is stopped" in fleet.log("serve")
+    with open(rec, "rb") as f:
+        assert make_reader(f).get_summary() is not None  # closed in order: footer and summary written
 
 
 def test_serve_sends_routes_to_an_on_robot_follower(fleet, tmp_path):

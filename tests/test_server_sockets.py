@@ -14,7 +14,6 @@ import struct
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
@@ -284,28 +283,13 @@ def test_a_restart_with_the_same_scenario_starts_the_same_world_and_refuses_the_
         second_run.wait(10)
 
 
-def loop_process(server_pid: int) -> int:
-    """The pid of the process ``fingerdrive serve`` steps its world in."""
-    for task in Path(f"/proc/{server_pid}/task").iterdir():
-        for child in (task / "children").read_text().split():
-            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
-                return int(child)
-    raise AssertionError("serve has no loop process")
-
-
-def gone(pid: int) -> bool:
-    """``pid`` has ended (a zombie left to its init counts as ended)."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
-    except FileNotFoundError:
-        return True
-
-
-def test_a_killed_server_leaves_its_loop_to_stop_the_robots_and_close_the_recording(tmp_path, free_port):
+def test_a_killed_server_leaves_its_loop_to_stop_the_robots_and_close_the_recording(
+    tmp_path, free_port, loop_pid, wait_gone
+):
     rec = tmp_path / "serve.mcap"
     server, token = _serve(free_port, tmp_path / "serve.log", "--record", str(rec))
     try:
-        loop = loop_process(server.pid)
+        loop = loop_pid(server.pid)
         with connect(ws_url(free_port, token)) as op:
             first(op, "welcome")
             op.send(stroke_text())
@@ -313,7 +297,7 @@ def test_a_killed_server_leaves_its_loop_to_stop_the_robots_and_close_the_record
             moving = [s for s in states(op, 1.0) if s["robots"][0]["status"] != Status.IDLE]
             assert moving, "the route never started"
             server.kill()
-            wait_for(lambda: gone(loop), 5.0, "the loop's process to end")
+            wait_gone(loop, 5.0)
     finally:
         server.kill()
         server.wait(10)
@@ -325,13 +309,13 @@ def test_a_killed_server_leaves_its_loop_to_stop_the_robots_and_close_the_record
     assert "the server is gone: every robot is stopped" in (tmp_path / "serve.log").read_text()
 
 
-def test_a_server_whose_loop_has_died_says_so_and_stops(tmp_path, free_port):
+def test_a_server_whose_loop_has_died_says_so_and_stops(tmp_path, free_port, loop_pid):
     log = tmp_path / "serve.log"
     server, token = _serve(free_port, log)
     try:
         with connect(ws_url(free_port, token)) as op:
             first(op, "welcome")
-            os.kill(loop_process(server.pid), signal.SIGKILL)
+            os.kill(loop_pid(server.pid), signal.SIGKILL)
             # It can command nothing: it says why and exits with an error, for whatever restarts it.
             assert server.wait(10) == 1
             with pytest.raises(ConnectionClosed):
