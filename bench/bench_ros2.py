@@ -25,7 +25,7 @@ from fingerdrive.ros2.bridge import RobotConfig, Ros2Fleet
 from fingerdrive.ros2.convert import OdomSample, odom_sample, twist
 from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node
 from fingerdrive.scenario import load_scenario
-from fingerdrive.tracker import DYNAMIC_TRACKING, Status
+from fingerdrive.tracker import REAL_ROBOT_TRACKING, Status
 from fingerdrive.world import Circle, World
 from lag_loop import lagged_run
 
@@ -175,7 +175,7 @@ def linked_loop() -> list[str]:
     rows = []
     for keep_waypoints in (True, False):
         for heading_s in (0.05, 0.1):
-            tracker = dataclasses.replace(DYNAMIC_TRACKING, heading_time_s=heading_s)
+            tracker = dataclasses.replace(REAL_ROBOT_TRACKING, heading_time_s=heading_s)
             for rate_hz in (50.0, 10.0):
                 for lag in (1, 4):
                     runs = [

@@ -623,13 +623,17 @@ def test_the_compiled_tick_reproduces_the_reference_while_yielding_and_dodging()
     np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
 
 
-def _random_run(seed: int, **schemas) -> np.ndarray:
+def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray:
     """The least gaps of a ``synthetic.random_scenario`` run: static, workspace, moving disc, robot."""
     from fingerdrive.scenario import parse_scenario
     from fingerdrive.synthetic import random_scenario
 
     scenario = parse_scenario(random_scenario(seed))
-    scenario = dataclasses.replace(scenario, schemas=dataclasses.replace(scenario.schemas, **schemas))
+    scenario = dataclasses.replace(
+        scenario,
+        schemas=dataclasses.replace(scenario.schemas, **schemas),
+        tracker=dataclasses.replace(scenario.tracker, **(tracker or {})),
+    )
     sim = scenario.build()
     closest = np.full(4, np.inf)
     for _ in range(int(scenario.duration_s / sim.dt_s)):
@@ -641,13 +645,11 @@ def _random_run(seed: int, **schemas) -> np.ndarray:
 # Seed 264: a robot at rest backed into a circle when every wheel pair the shield had closed in on it.
 # Seed 455 (fresh seeds 400-599): a robot the shield had sent backing backed on into a circle.
 # Seed 484 (fresh): a robot drove into another, no disc near (the schemas' keeping clear failed).
-# Seed 2 since TrackerParams.catch_up: a robot at rest between two circles, facing so that backing out
-# closes in on one, is caught by a disc it could only escape by turning first (the shield's pairs are
-# held for the whole horizon; the bench's oracle, with two phases, escapes).
-_AT_REST_BOXED_IN = pytest.mark.xfail(strict=True, reason="the shield has no turn-then-go escape")
+# Seeds 2 and 14 since TrackerParams.catch_up: a robot BLOCKED 0.1 m from a circle (between two, at
+# seed 2) had no room to step out of a disc's way; now it backs off to blocked_standoff_m first.
 
 
-@pytest.mark.parametrize("seed", [0, 1, pytest.param(2, marks=_AT_REST_BOXED_IN), 3, 4, 5, 264, 455, 484])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 264, 455, 484])
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds)."""
     closest = _random_run(seed)
@@ -655,6 +657,11 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     assert closest[1] > 0.0, "a robot left the workspace"
     assert closest[2] > 0.0, "a moving disc touched a robot"
     assert closest[3] > 0.0, "two robots touched"
+
+
+@pytest.mark.parametrize("seed", [2, 14])
+def test_a_blocked_robot_left_where_it_stopped_is_caught_by_a_disc_in_those_scenarios(seed):
+    assert _random_run(seed, tracker={"blocked_standoff_m": 0.0})[2] < 0.0
 
 
 @pytest.mark.parametrize("seed", [2, 3])

@@ -247,3 +247,47 @@ def test_a_robot_past_its_goal_within_the_tolerance_has_reached_it(engine, offse
         assert status == Status.GOAL_REACHED and 6.0 < x < 6.0 + 0.006
     else:
         assert status == Status.FOLLOWING and x > 6.1
+
+
+def _blocked_between_two_circles(engine, standoff_m, start_x_m=2.0, behind=None):
+    """A route through a 0.1 m gap between two circles at x = 6: the robot stops at the safety margin,
+    BLOCKED, turning hard. Its least gap to anything static when it was blocked, at the end and over
+    the run, and where it ends."""
+    circles = [Circle((6.0, 4.45), 0.5), Circle((6.0, 5.55), 0.5), *([behind] if behind else [])]
+    sim = Simulator(
+        World(Workspace(x_m=0.0, y_m=0.0, width_m=20.0, height_m=10.0), circles=circles),
+        tracker_params=dataclasses.replace(DYNAMIC_TRACKING, blocked_standoff_m=standoff_m),
+        engine=engine,
+    )
+    robot = preset("pioneer-2dxe")
+    sim.add_robot("r", robot, (start_x_m, 5.0, 0.0))
+    route = np.array([[start_x_m, 5.0], [0.5 * (start_x_m + 6.0), 5.0], [6.0, 5.0], [10.0, 5.0]])
+    sim.follow(
+        "r", plan_route(route, robot, tolerance_m=0.01, start_pose=(start_x_m, 5.0, 0.0), extract=False)
+    )
+    blocked, least = None, math.inf
+    for _ in range(round(10.0 / sim.dt_s)):
+        sim.step()
+        gap = float(sim.clearances()[0, 0])
+        least = min(least, gap)
+        if blocked is None and sim.tracker.status[0] == Status.BLOCKED:
+            blocked = gap
+    assert sim.tracker.status[0] == Status.BLOCKED
+    return blocked, float(sim.clearances()[0, 0]), least, (float(sim.plant.x_m[0]), float(sim.plant.y_m[0]))
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_a_blocked_robot_backs_off_from_what_blocked_it(engine):
+    blocked, final, least, _ = _blocked_between_two_circles(engine, 0.4)
+    assert blocked < 0.16  # it stopped at the safety margin, 0.1 m off
+    assert 0.39 <= final <= 0.45  # then backed away to the standoff
+    assert least > 0.0
+    # Left where it stopped, it coasts on: its yaw, braked at full torque, leaves no torque to stop
+    # its 0.3 m/s, and it rolls into a circle. Backing off brakes that too.
+    _, _, least, _ = _blocked_between_two_circles(engine, 0.0)
+    assert least < 0.0
+    # With a circle close behind, it backs only as far as it can still stop before that one's margin.
+    behind = Circle((4.75, 5.0), 0.2)
+    _, final, least, (x, y) = _blocked_between_two_circles(engine, 0.4, start_x_m=5.2, behind=behind)
+    assert final < 0.39 and least > 0.0
+    assert math.hypot(x - 4.75, y - 5.0) - 0.2 - 0.22 >= 0.1 - 0.02

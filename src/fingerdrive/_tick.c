@@ -24,7 +24,7 @@ enum {
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
     P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_DODGE_AT_REST, P_SHIELD, P_CATCH_UP,
-    P_COUNT
+    P_BLOCKED_STANDOFF, P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -34,7 +34,7 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
     "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m", "dodge_at_rest", "shield",
-    "catch_up",
+    "catch_up", "blocked_standoff_m",
 };
 /* The least Bernstein weight eq. (7) divides by when the goal is pinned, and where B_2 falls to it.
  * A define that mirrors a Python constant names it (tests/test_sim.py compares them). */
@@ -63,6 +63,7 @@ enum { C_STATIC, C_STATIC_INDEX, C_WALL, C_MOVING, C_MOVING_INDEX, C_ROBOT, C_RO
 #define YIELD_BISECTIONS 24                       /* motor_schemas._YIELD_BISECTIONS */
 #define RELEASE_GIL_ROBOTS 64
 #define REST_STRAIGHT_RAD (M_PI / 3.0)            /* tracker._REST_STRAIGHT_RAD */
+#define BACK_OFF_COS 0.5                          /* tracker._BACK_OFF_COS */
 
 static const double GL_X[5] = {0.04691007703066802, 0.23076534494715845, 0.5, 0.7692346550528415,
                                0.9530899229693319};
@@ -869,6 +870,83 @@ static void centrifugal(double *vr, double *vl, const double *p_prev, const doub
     }
 }
 
+/* tracker.Tracker._dodge_at_rest: out of a moving disc's way (robots are not dodged at rest, so without
+ * the world's moving discs there is nothing to do), pushed off whatever is near. */
+static void dodge_at_rest(double *vr, double *vl, const World *w, const Statics *st, const Neighbours *nb,
+                          const double *par, const double *rp, const double *p, const double *heading, const double *vel,
+                          double margin, double vmax, double brake, double psi, double dt)
+{
+    Avoid acc = {0.0, 0.0, 0.0, INFINITY};
+    Meeting meet = {p, heading, heading, vel, par, NULL, 0.5 * rp[R_BODY], vmax, margin, 0.0, 0, 1, &acc,
+                    0.0, 0.0, INFINITY, INFINITY};
+    meet_all(&meet, w->moving, w->n_moving, nb);
+    if (isfinite(meet.soonest) && len2d(meet.dvx, meet.dvy) > 1e-6) {
+        avoid_statics(&acc, w, st, par, p, margin, NULL, heading, 0.0);
+        double ex = meet.dvx + acc.vx, ey = meet.dvy + acc.vy;
+        if (len2d(ex, ey) > 1e-6) {
+            double theta = wrap_pi(atan2(ey, ex) - psi);
+            /* Backwards as well as forwards: no turn beyond 90 degrees. */
+            int backwards = fabs(theta) > 0.5 * M_PI;
+            if (backwards)
+                theta = wrap_pi(theta + M_PI);
+            double travel[2] = {backwards ? -heading[0] : heading[0], backwards ? -heading[1] : heading[1]};
+            double speed = vmax;
+            if (brake > 0) {
+                /* Again, braking for what lies in the direction of travel. */
+                Avoid ahead = {0.0, 0.0, 0.0, INFINITY};
+                Meeting braking = {p, travel, heading, vel, par, NULL, 0.5 * rp[R_BODY], vmax, margin, brake, 0, 1,
+                                   &ahead, 0.0, 0.0, INFINITY, INFINITY};
+                avoid_statics(&ahead, w, st, par, p, margin, NULL, travel, brake);
+                meet_all(&braking, w->moving, w->n_moving, nb);
+                speed = clamp(ahead.stop, min2(par[P_CREEP], vmax), vmax);
+            }
+            double rate = fabs(theta) <= REST_STRAIGHT_RAD
+                              ? 0.0
+                              : theta / (par[P_HEADING_TIME] > 0 ? par[P_HEADING_TIME] : dt);
+            eq8(rate, speed, rp[R_TRACK], vr, vl);
+            centrifugal(vr, vl, p, p, travel, dt, rp[R_AMAX], 1, rate, speed);
+            if (backwards) {
+                double right = *vr;
+                *vr = -*vl;
+                *vl = -right;
+            }
+        }
+    }
+}
+
+/* tracker.Tracker._back_off: how fast a BLOCKED robot backs away from the obstacles ahead of it (within
+ * 60 degrees of its heading, nearer than blocked_standoff_m to its rim), braked for what lies behind. */
+static double back_off(const World *w, const Statics *st, const double *par, const double *p, const double *heading,
+                       double radius, double vmax, double margin, double brake)
+{
+    static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
+    Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
+    int near_ahead = 0;
+    for (Py_ssize_t m = 0; m < columns && !near_ahead; ++m) {
+        double surface[2], d;
+        if (m < M) {
+            surface[0] = st->surf[2 * m];
+            surface[1] = st->surf[2 * m + 1];
+            d = st->dist[m];
+        } else {
+            d = sensed_surface(st->sensed + 3 * (st->sensed_from + m - M), p, surface);
+        }
+        double tx = surface[0] - p[0], ty = surface[1] - p[1], norm = len2d(tx, ty);
+        double ahead = norm > 0 ? (tx * heading[0] + ty * heading[1]) / norm : 0.0;
+        near_ahead = ahead > BACK_OFF_COS && d - radius < par[P_BLOCKED_STANDOFF] && d > 0;
+    }
+    if (!near_ahead)
+        return 0.0;
+    double speed = min2(par[P_CREEP], vmax);
+    if (brake > 0) {
+        double back[2] = {-heading[0], -heading[1]};
+        Avoid behind = {0.0, 0.0, 0.0, INFINITY};
+        avoid_statics(&behind, w, st, par, p, margin, NULL, back, brake);
+        speed = min2(speed, behind.stop);
+    }
+    return speed;
+}
+
 /* ---- Plant ---- */
 
 typedef struct {
@@ -1252,50 +1330,16 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             f[F_PREV_UY] = up[1];
             f[F_HEADING_GOAL] = psi_d;
             f[F_COMMANDED] = 0.5 * (vr + vl) * dt;
-        } else if (par[P_DODGE_AT_REST] != 0.0 && w.n_moving > 0 && (iv[I_STATUS] == ST_GOAL || iv[I_STATUS] == ST_BLOCKED)) {
-            /* tracker.Tracker._dodge_at_rest: out of a moving disc's way (robots are not dodged at rest, so
-             * without the world's moving discs there is nothing to do), pushed off whatever is near. */
+        } else if (iv[I_STATUS] == ST_GOAL || iv[I_STATUS] == ST_BLOCKED) {
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             double heading[2] = {cos(pl.psi[i]), sin(pl.psi[i])}, vel[2] = {rvx[i], rvy[i]};
             double margin = par[P_SAFETY_MARGIN] < 0 ? 0.5 * rp[R_BODY] + 0.1 : par[P_SAFETY_MARGIN];
             double vmax = rp[R_VMAX], brake = par[P_OBSTACLE_BRAKE];
             Statics st = {surf, dist, influence, object, sensed, sensed_start[i], sensed_start[i + 1]};
-            Avoid acc = {0.0, 0.0, 0.0, INFINITY};
-            Meeting meet = {p, heading, heading, vel, par, NULL, 0.5 * rp[R_BODY], vmax, margin, 0.0, 0, 1, &acc,
-                            0.0, 0.0, INFINITY, INFINITY};
-            meet_all(&meet, w.moving, w.n_moving, &nb);
-            if (isfinite(meet.soonest) && len2d(meet.dvx, meet.dvy) > 1e-6) {
-                avoid_statics(&acc, &w, &st, par, p, margin, NULL, heading, 0.0);
-                double ex = meet.dvx + acc.vx, ey = meet.dvy + acc.vy;
-                if (len2d(ex, ey) > 1e-6) {
-                    double theta = wrap_pi(atan2(ey, ex) - pl.psi[i]);
-                    /* Backwards as well as forwards: no turn beyond 90 degrees. */
-                    int backwards = fabs(theta) > 0.5 * M_PI;
-                    if (backwards)
-                        theta = wrap_pi(theta + M_PI);
-                    double travel[2] = {backwards ? -heading[0] : heading[0], backwards ? -heading[1] : heading[1]};
-                    double speed = vmax;
-                    if (brake > 0) {
-                        /* Again, braking for what lies in the direction of travel. */
-                        Avoid ahead = {0.0, 0.0, 0.0, INFINITY};
-                        Meeting braking = {p, travel, heading, vel, par, NULL, 0.5 * rp[R_BODY], vmax, margin, brake, 0, 1,
-                                           &ahead, 0.0, 0.0, INFINITY, INFINITY};
-                        avoid_statics(&ahead, &w, &st, par, p, margin, NULL, travel, brake);
-                        meet_all(&braking, w.moving, w.n_moving, &nb);
-                        speed = clamp(ahead.stop, min2(par[P_CREEP], vmax), vmax);
-                    }
-                    double rate = fabs(theta) <= REST_STRAIGHT_RAD
-                                      ? 0.0
-                                      : theta / (par[P_HEADING_TIME] > 0 ? par[P_HEADING_TIME] : dt);
-                    eq8(rate, speed, rp[R_TRACK], &vr, &vl);
-                    centrifugal(&vr, &vl, p, p, travel, dt, rp[R_AMAX], 1, rate, speed);
-                    if (backwards) {
-                        double right = vr;
-                        vr = -vl;
-                        vl = -right;
-                    }
-                }
-            }
+            if (par[P_DODGE_AT_REST] != 0.0 && w.n_moving > 0)
+                dodge_at_rest(&vr, &vl, &w, &st, &nb, par, rp, p, heading, vel, margin, vmax, brake, pl.psi[i], dt);
+            if (iv[I_STATUS] == ST_BLOCKED && vr == 0.0 && vl == 0.0 && par[P_BLOCKED_STANDOFF] > 0.0)
+                vr = vl = -back_off(&w, &st, par, p, heading, 0.5 * rp[R_BODY], vmax, margin, brake);
         }
         if (iv[I_STATUS] == ST_IDLE)
             iv[I_SHIELDING] = 0;

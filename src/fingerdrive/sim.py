@@ -538,6 +538,7 @@ class Simulator:
                 "external": self.mode == "external",
                 "pin_goal": t.pin_goal,
                 "catch_up": t.catch_up,
+                "blocked_standoff_m": t.blocked_standoff_m,
                 "yield_to_crossing": sc.yield_to_crossing,
                 "dodge_taper_m": sc.dodge_taper_m,
                 "dodge_at_rest": sc.dodge_at_rest,

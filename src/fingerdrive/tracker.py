@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -39,6 +39,7 @@ from .shield import shield
 
 __all__ = [
     "DYNAMIC_TRACKING",
+    "REAL_ROBOT_TRACKING",
     "DsSource",
     "Status",
     "TickResult",
@@ -54,6 +55,8 @@ DsSource = Literal["displacement", "commanded"]
 _GOAL_CRAWL_M_S = 0.05
 # A robot at rest stepping out of a disc's way drives straight when that is within this of the way out.
 _REST_STRAIGHT_RAD = math.radians(60.0)
+# A BLOCKED robot backs away from the obstacles within this cosine of its heading (60 degrees).
+_BACK_OFF_COS = 0.5
 # The least Bernstein weight eq. (7) divides by when the goal is pinned (B_2 -> 0 as t -> 1).
 _PIN_MIN_WEIGHT = 0.05
 # Where B_2 = 3 t^2 (1 - t) falls to _PIN_MIN_WEIGHT (the root of the cubic in (0.75, 1)).
@@ -112,6 +115,12 @@ class TrackerParams:
             ``blocked_progress_m`` closer to the end of its current segment (and stays on it) is
             ``BLOCKED`` and stops, s.
         blocked_progress_m: See ``blocked_after_s``, m.
+        blocked_standoff_m: Beyond the paper: a ``BLOCKED`` robot backs straight away, at
+            ``creep_speed_m_s`` and braked for what lies behind it, from the obstacles ahead of it until
+            its rim is this far from them, m (0: it stays where it stopped). It stopped at the safety
+            margin, 0.1 m off the obstacle that blocked it, where it has no room to step out of a
+            disc's way: 9 of the 10 robots at rest that discs touched in the safety bench had been
+            ``BLOCKED`` 0.10-0.15 m from a circle.
     """
 
     dt_s: float = 0.005
@@ -128,6 +137,7 @@ class TrackerParams:
     creep_speed_m_s: float = 0.2
     blocked_after_s: float = 3.0
     blocked_progress_m: float = 0.05
+    blocked_standoff_m: float = 0.4
 
     def __post_init__(self) -> None:
         _check.in_range("dt_s", self.dt_s, 1e-5, 1.0, "s")
@@ -149,6 +159,7 @@ class TrackerParams:
         _check.positive("creep_speed_m_s", self.creep_speed_m_s, "m/s")
         _check.positive("blocked_after_s", self.blocked_after_s, "s")
         _check.non_negative("blocked_progress_m", self.blocked_progress_m, "m")
+        _check.in_range("blocked_standoff_m", self.blocked_standoff_m, 0.0, 10.0, "m")
 
 
 #: The tracker settings of the shipped dynamic scenarios: eq. (8)'s heading error turned in 50 ms and the
@@ -156,6 +167,9 @@ class TrackerParams:
 #: three-point radius), under which the heading lag of the real dynamics holds the Pioneer to a mean of
 #: 0.87 m/s on a route it drives at 1.50 m/s with these (bench/README.md).
 DYNAMIC_TRACKING = TrackerParams(centrifugal="closed_form", heading_time_s=0.05)
+#: The same for real robots (the ROS 2 bridge and the on-robot follower): a ``BLOCKED`` robot stays
+#: where it stopped. Behind a real robot there may be what neither its map nor its scan shows.
+REAL_ROBOT_TRACKING = replace(DYNAMIC_TRACKING, blocked_standoff_m=0.0)
 
 
 def bernstein(t: FloatArray) -> FloatArray:
@@ -545,6 +559,42 @@ class Tracker:
         r_ref, l_ref = np.where(backwards, -l_ref, r_ref), np.where(backwards, -r_ref, l_ref)
         return np.where(threat, r_ref, 0.0), np.where(threat, l_ref, 0.0)
 
+    def _back_off(
+        self,
+        pos: FloatArray,
+        heading_rad: FloatArray,
+        radius_m: FloatArray,
+        vmax: FloatArray,
+        static_surface_m: FloatArray,
+        static_distance_m: FloatArray,
+        static_influence_m: object,
+    ) -> FloatArray:
+        """How fast each ``BLOCKED`` robot backs away from the obstacles ahead of it (within 60 degrees
+        of its heading, nearer than ``blocked_standoff_m`` to its rim), m/s (0: none, or no room
+        behind)."""
+        p = self.params
+        heading_unit = np.column_stack([np.cos(heading_rad), np.sin(heading_rad)])
+        toward = static_surface_m - pos[:, None, :]
+        norm = np.hypot(toward[..., 0], toward[..., 1])
+        unit = toward / np.where(norm > 0, norm, 1.0)[..., None]
+        ahead = (unit * heading_unit[:, None, :]).sum(axis=-1) > _BACK_OFF_COS
+        near = static_distance_m - radius_m[:, None] < p.blocked_standoff_m
+        speed = np.where(
+            (ahead & near & (static_distance_m > 0)).any(axis=1), np.minimum(p.creep_speed_m_s, vmax), 0.0
+        )
+        if p.obstacle_brake_m_s2 is not None:
+            behind = _stopping_speed(
+                pos,
+                -heading_unit,
+                static_surface_m,
+                static_distance_m,
+                self.schemas.margin_for(radius_m),
+                p.obstacle_brake_m_s2,
+                static_influence_m,
+            )
+            speed = np.minimum(speed, behind)
+        return speed
+
     def _fleeing(self, is_robot: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """Which discs are robots the shield steered last tick (the discs marked as robots are the
         fleet's, in order, when there are as many as robots)."""
@@ -691,6 +741,18 @@ class Tracker:
                     moving_velocity_m_s[rest],
                     moving_radius_m[rest],
                     is_robot,
+                )
+        if p.blocked_standoff_m > 0:
+            backing = np.flatnonzero((self.status == Status.BLOCKED) & (vr == 0.0) & (vl == 0.0))
+            if backing.size:
+                vr[backing] = vl[backing] = -self._back_off(
+                    position_m[backing],
+                    heading_rad[backing],
+                    radius[backing],
+                    vmax[backing],
+                    static_surface_m[backing],
+                    static_distance_m[backing],
+                    static_influence_m,
                 )
         live = np.flatnonzero((self.status == Status.FOLLOWING) | (self.status == Status.AVOIDING))
         if live.size == 0:

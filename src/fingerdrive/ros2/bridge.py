@@ -30,7 +30,7 @@ from ..plan import Plan
 from ..robot import RobotParams, preset
 from ..scenario import Scenario
 from ..sim import Simulator, StepResult
-from ..tracker import DYNAMIC_TRACKING, Status
+from ..tracker import REAL_ROBOT_TRACKING, Status
 from .convert import path_from_poses
 from .dds import Node
 from .link import RobotLink
@@ -149,7 +149,7 @@ class Ros2Fleet:
         sim = Simulator(
             scenario.world,
             mode="external",
-            tracker_params=DYNAMIC_TRACKING,
+            tracker_params=REAL_ROBOT_TRACKING,
             schemas=scenario.schemas,
             controller=scenario.controller,
             planning=scenario.planning,

@@ -22,7 +22,7 @@ from ..plan import PlanParams, plan_route
 from ..record import Recorder
 from ..robot import RobotParams
 from ..sim import Simulator
-from ..tracker import DYNAMIC_TRACKING, Status, TrackerParams
+from ..tracker import REAL_ROBOT_TRACKING, Status, TrackerParams
 from ..world import World
 from .convert import poses_from_path
 from .dds import Node
@@ -48,7 +48,7 @@ class Follower:
     namespace: str
     robot: RobotParams
     world: World = field(default_factory=lambda: World(_OPEN_WORKSPACE))
-    tracker: TrackerParams = DYNAMIC_TRACKING
+    tracker: TrackerParams = REAL_ROBOT_TRACKING
     planning: PlanParams = field(default_factory=PlanParams)
     odom_in_map: tuple[float, float, float] = (0.0, 0.0, 0.0)
     extract_tolerance_m: float | None = COLLINEAR_M
