@@ -357,6 +357,18 @@ static double sensed_surface(const double *so, const double *p, double *surface)
     return dc - so[2];
 }
 
+/* Static column m, once static_surfaces has filled st: its nearest surface point and signed distance.
+ * The columns past the world's M are the discs this robot senses. */
+static double column_surface(const Statics *st, const double *p, Py_ssize_t m, Py_ssize_t M, double *surface)
+{
+    if (m < M) {
+        surface[0] = st->surf[2 * m];
+        surface[1] = st->surf[2 * m + 1];
+        return st->dist[m];
+    }
+    return sensed_surface(st->sensed + 3 * (st->sensed_from + m - M), p, surface);
+}
+
 /* avoid_one over every static obstacle and sensed disc at p. */
 static void avoid_statics(Avoid *acc, const World *w, const Statics *st, const double *par, const double *p, double margin,
                           const double *swirl_up, const double *heading, double brake)
@@ -799,14 +811,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
     static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
     for (Py_ssize_t m = 0; m < columns; ++m) {
-        double surface[2], d;
-        if (m < M) {
-            surface[0] = st->surf[2 * m];
-            surface[1] = st->surf[2 * m + 1];
-            d = st->dist[m];
-        } else {
-            d = sensed_surface(st->sensed + 3 * (st->sensed_from + m - M), p, surface);
-        }
+        double surface[2], d = column_surface(st, p, m, M, surface);
         double ax = p[0] - surface[0], ay = p[1] - surface[1], norm = sqrt(ax * ax + ay * ay), flip = d < 0 ? -1.0 : 1.0;
         sc->unit[2 * m] = flip * (norm > 0 ? ax / norm : ax);
         sc->unit[2 * m + 1] = flip * (norm > 0 ? ay / norm : ay);
@@ -923,14 +928,7 @@ static double back_off(const World *w, const Statics *st, const double *par, con
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
     int near_ahead = 0;
     for (Py_ssize_t m = 0; m < columns && !near_ahead; ++m) {
-        double surface[2], d;
-        if (m < M) {
-            surface[0] = st->surf[2 * m];
-            surface[1] = st->surf[2 * m + 1];
-            d = st->dist[m];
-        } else {
-            d = sensed_surface(st->sensed + 3 * (st->sensed_from + m - M), p, surface);
-        }
+        double surface[2], d = column_surface(st, p, m, M, surface);
         double tx = surface[0] - p[0], ty = surface[1] - p[1], norm = len2d(tx, ty);
         double ahead = norm > 0 ? (tx * heading[0] + ty * heading[1]) / norm : 0.0;
         near_ahead = ahead > BACK_OFF_COS && d - radius < par[P_BLOCKED_STANDOFF] && d > 0;
