@@ -327,3 +327,16 @@ def test_a_server_whose_loop_has_died_says_so_and_stops(tmp_path, free_port, loo
     finally:
         server.kill()
         server.wait(10)
+
+
+def test_ctrl_c_stops_serve_in_order_without_a_traceback(tmp_path, free_port):
+    log = tmp_path / "serve.log"
+    server, _ = _serve(free_port, log)
+    try:
+        server.send_signal(signal.SIGINT)
+        assert server.wait(15) == 130  # as a shell reports a command ended by Ctrl-C
+    finally:
+        server.kill()
+        server.wait(10)
+    text = log.read_text()
+    assert "stopped: every robot commanded to rest" in text and "Traceback" not in text, text

@@ -222,6 +222,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         )
     loop = server.loop
     assert isinstance(loop, LoopProcess)
+    interrupted = False
     try:
         loop.start()
         urls = describe(server, args.host, args.port)
@@ -231,12 +232,15 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         uv = uvicorn.Server(uvicorn_config(server, args.host, args.port))
         # A server without its loop can command nothing: it stops, for whatever restarts it.
         loop.on_failure = lambda: setattr(uv, "should_exit", True)
-        uv.run()
+        try:
+            uv.run()
+        except KeyboardInterrupt:  # Ctrl-C: uvicorn has shut down in order, then raises it again
+            interrupted = True
     finally:
         loop.close()
     if loop.failure is not None:
         raise FingerdriveError(loop.failure)
-    return 0
+    return 130 if interrupted else 0
 
 
 def _ros2_fleet(args: argparse.Namespace) -> Ros2Fleet:
