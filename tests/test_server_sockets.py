@@ -334,7 +334,9 @@ def test_ctrl_c_stops_serve_in_order_without_a_traceback(tmp_path, free_port):
     server, _ = _serve(free_port, log)
     try:
         server.send_signal(signal.SIGINT)
-        assert server.wait(15) == 130  # as a shell reports a command ended by Ctrl-C
+        # 130, as a shell reports a command ended by Ctrl-C, when uvicorn raises it again once it has
+        # shut down; 0 when the signal came before it could (it then stops all the same).
+        assert server.wait(15) in (0, 130)
     finally:
         server.kill()
         server.wait(10)

@@ -222,7 +222,6 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         )
     loop = server.loop
     assert isinstance(loop, LoopProcess)
-    interrupted = False
     try:
         loop.start()
         urls = describe(server, args.host, args.port)
@@ -232,15 +231,12 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         uv = uvicorn.Server(uvicorn_config(server, args.host, args.port))
         # A server without its loop can command nothing: it stops, for whatever restarts it.
         loop.on_failure = lambda: setattr(uv, "should_exit", True)
-        try:
-            uv.run()
-        except KeyboardInterrupt:  # Ctrl-C: uvicorn has shut down in order, then raises it again
-            interrupted = True
+        uv.run()
     finally:
         loop.close()
     if loop.failure is not None:
         raise FingerdriveError(loop.failure)
-    return 130 if interrupted else 0
+    return 0
 
 
 def _ros2_fleet(args: argparse.Namespace) -> Ros2Fleet:
@@ -532,6 +528,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         code: int = args.func(args)
         return code
+    except KeyboardInterrupt:
+        # Ctrl-C: what was running has shut down in order (uvicorn raises it again once it has).
+        if args.debug:
+            raise
+        return 130
     except (FingerdriveError, OSError) as exc:
         if args.debug:
             raise
