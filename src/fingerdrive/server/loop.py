@@ -18,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import dataclasses
 import gc
 import json
 import logging
@@ -70,13 +71,18 @@ class Published:
     deadline_misses: int
 
 
-def state_text(session: Session, *, with_paths: bool, tick_rate_hz: float, deadline_misses: int) -> str:
-    return encode(
+def _publish(
+    session: Session, *, with_paths: bool, tick_rate_hz: float, ticks: int, deadline_misses: int
+) -> Published:
+    """The session's state now and the events since the last frame, encoded."""
+    state = encode(
         "state",
         **session.state_message(with_paths=with_paths),
         tick_rate_hz=round(tick_rate_hz, 1),
         deadline_misses=deadline_misses,
     )
+    events = tuple(encode("event", **e) for e in session.drain_events())
+    return Published(state, session.sim.tick_count, events, ticks, deadline_misses)
 
 
 @dataclass(eq=False)
@@ -113,17 +119,12 @@ class _Ticker:
                     self.session.step()
                     frame = None
                     if n % state_every == 0:
-                        frame = Published(
-                            state_text(
-                                self.session,
-                                with_paths=(n // state_every) % _PATHS_EVERY == 0,
-                                tick_rate_hz=self.tick_rate_hz,
-                                deadline_misses=self.deadline_misses,
-                            ),
-                            self.session.sim.tick_count,
-                            tuple(encode("event", **e) for e in self.session.drain_events()),
-                            self.ticks + 1,
-                            self.deadline_misses,
+                        frame = _publish(
+                            self.session,
+                            with_paths=(n // state_every) % _PATHS_EVERY == 0,
+                            tick_rate_hz=self.tick_rate_hz,
+                            ticks=self.ticks + 1,
+                            deadline_misses=self.deadline_misses,
                         )
                 self.ticks += 1
                 n += 1
@@ -174,13 +175,7 @@ class _Mailbox:
                     self.ready.wait()
                 if self.frame is None:
                     return
-                frame = Published(
-                    self.frame.state,
-                    self.frame.tick,
-                    tuple(self.events),
-                    self.frame.ticks,
-                    self.frame.deadline_misses,
-                )
+                frame = dataclasses.replace(self.frame, events=tuple(self.events))
                 self.frame = None
                 self.events.clear()
             try:
@@ -275,13 +270,7 @@ class LocalLoop:
     def publish(self, *, with_paths: bool) -> Published:
         """The state now, and the events since the last one."""
         with self.lock:
-            return Published(
-                state_text(self.session, with_paths=with_paths, tick_rate_hz=0.0, deadline_misses=0),
-                self.session.sim.tick_count,
-                tuple(encode("event", **e) for e in self.session.drain_events()),
-                0,
-                0,
-            )
+            return _publish(self.session, with_paths=with_paths, tick_rate_hz=0.0, ticks=0, deadline_misses=0)
 
     def close(self) -> None:
         with self.lock:
