@@ -3,11 +3,22 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fingerdrive.shield import GRID, STEP_S, _disc_gaps, _intrusion, candidate_wheels, predict, shield
+from fingerdrive.shield import (
+    ESCAPE_BLOCKS,
+    ESCAPE_SWITCH_STEPS,
+    GRID,
+    STEP_S,
+    _disc_gaps,
+    _intrusion,
+    candidate_wheels,
+    predict,
+    shield,
+)
 
 # The Pioneer 2-DXE (Table I): radius, V_max, track, a_max lateral, tangential.
 RADIUS, VMAX, TRACK, LATERAL, ACCEL = 0.22, 1.6, 0.4, 3.0, 2.0
 MARGIN = 0.1
+DT = 0.005
 
 
 def one(
@@ -21,13 +32,47 @@ def one(
     statics=(),
     bounds=(-100.0, -100.0, 100.0, 100.0),
     previous=None,
+    plan=(0.0, 0.0, 0.0, 0.0),
+    circles=None,
+):
+    """``shield_of`` without the plan."""
+    out, acted, _ = shield_of(
+        command,
+        wheels=wheels,
+        heading=heading,
+        discs=discs,
+        robots=robots,
+        fleeing=fleeing,
+        statics=statics,
+        bounds=bounds,
+        previous=previous,
+        plan=plan,
+        circles=circles,
+    )
+    return out, acted
+
+
+def shield_of(
+    command,
+    *,
+    wheels=(0.0, 0.0),
+    heading=0.0,
+    discs=(),
+    robots=(),
+    fleeing=(),
+    statics=(),
+    bounds=(-100.0, -100.0, 100.0, 100.0),
+    previous=None,
+    plan=(0.0, 0.0, 0.0, 0.0),
+    circles=None,
 ):
     """A robot at the origin; ``discs``, ``robots`` and ``fleeing`` robots (the shield steered them last
-    tick) as ``(x, y, vx, vy, r)``, ``statics`` as ``(surface_x, surface_y, distance)``."""
+    tick) as ``(x, y, vx, vy, r)``, ``statics`` as ``(surface_x, surface_y, distance)``, the first of
+    them the ``circles`` ``(x, y, r)``. Returns the command, whether the shield acted and the plan."""
     rows = list(discs) + list(robots) + list(fleeing)
     d = np.array(rows, dtype=float).reshape(1, -1, 5)
     s = np.array(statics, dtype=float).reshape(1, -1, 3)
-    out, acted = shield(
+    out, acted, plan_out = shield(
         np.zeros((1, 2)),
         np.array([heading]),
         np.array([wheels], dtype=float),
@@ -47,11 +92,14 @@ def one(
         np.array(bounds),
         np.zeros((1, 2)) if previous is None else np.array([previous], dtype=float),
         np.array([previous is not None]),
+        np.array([plan], dtype=float),
         horizon_s=2.0,
         margin_m=MARGIN,
         range_m=3.0,
+        dt_s=DT,
+        circles_m=None if circles is None else np.array(circles, dtype=float).reshape(-1, 3),
     )
-    return out[0], bool(acted[0])
+    return out[0], bool(acted[0]), plan_out[0]
 
 
 def path_of(command, wheels=(0.0, 0.0), heading=0.0, steps=40):
@@ -196,7 +244,13 @@ def test_where_every_pair_closes_in_on_a_circle_the_one_that_closes_in_least_is_
         40,
     )
     intrusion = _intrusion(
-        np.zeros((1, 2)), paths, np.array([RADIUS]), np.array([[circle[:2]]]), np.array([[circle[2]]]), None
+        np.zeros((1, 2)),
+        paths,
+        np.array([RADIUS]),
+        np.array([[circle[:2]]]),
+        np.array([[circle[2]]]),
+        None,
+        None,
     )[0]
     assert intrusion[:-1].min() > 0.0, "every pair closes in"
     assert intrusion[-1] == pytest.approx(intrusion[:-1].min(), abs=1e-9)
@@ -239,3 +293,112 @@ def test_the_shield_keeps_a_disc_out_whenever_some_pair_can(bearing, distance, h
     candidates = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
     if any(least_gap(c, disc) >= MARGIN for c in candidates):
         assert least_gap(out, disc) >= MARGIN
+
+
+# A circle 0.08 m behind the robot's rim (centre, radius) and its column (surface, distance), and a disc
+# 1.4 m ahead coming head-on at 0.8 m/s.
+_BEHIND = (-0.6, 0.0, 0.3)
+_BEHIND_COLUMN = (-0.3, 0.0, 0.3)
+_HEAD_ON = (1.4, 0.0, -0.8, 0.0, 0.3)
+
+
+def escape_gap(first, switch_steps, second, disc=_HEAD_ON):
+    """The least gap + later term of the two-phase manoeuvre to ``disc``, and its static intrusion."""
+    path = predict(
+        np.zeros((1, 2)),
+        np.zeros(1),
+        np.zeros((1, 2)),
+        np.array([[first]], dtype=float),
+        np.array([TRACK]),
+        np.array([ACCEL]),
+        40,
+        np.array([switch_steps]),
+        np.array([[second]], dtype=float),
+    )
+    d = np.array([disc]).reshape(1, 1, 5)
+    gap = _disc_gaps(path, np.array([RADIUS]), d[..., :2], d[..., 2:4], d[..., 4])[0, 0]
+    circle = np.array([_BEHIND])
+    column = np.array([[_BEHIND_COLUMN]])
+    intrusion = _intrusion(
+        np.zeros((1, 2)), path, np.array([RADIUS]), column[..., :2], column[..., 2], None, circle
+    )
+    return float(gap), float(intrusion[0, 0])
+
+
+def escape_is_clear(first, switch_steps, second):
+    """Whether the two-phase manoeuvre keeps the head-on disc out and closes in on no static obstacle."""
+    gap, intrusion = escape_gap(first, switch_steps, second)
+    return gap >= MARGIN and intrusion == 0.0
+
+
+def test_a_robot_that_no_single_pair_gets_clear_turns_then_drives_out():
+    """Backed against a circle with a disc coming head-on, no wheel pair held throughout keeps the disc
+    out (seed 55 of the safety bench, where the robot spun on the spot until it was hit): the shield
+    turns the robot, then drives it out of the disc's lane, and keeps to that plan."""
+    singles = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
+    assert not any(escape_is_clear(c, 40, c) for c in singles), "no single pair escapes"
+    # The search goes a few blocks a tick (the robot, as if it stood still meanwhile).
+    plan, previous = (0.0, 0.0, 0.0, 0.0), None
+    for _ in range(5):
+        out, acted, plan = shield_of(
+            (0.0, 0.0),
+            discs=[_HEAD_ON],
+            statics=[_BEHIND_COLUMN],
+            circles=[_BEHIND],
+            previous=previous,
+            plan=plan,
+        )
+        assert acted
+        previous = out
+        if plan[2] > 0:
+            break
+    switch_steps = round((plan[2] + DT) / STEP_S)
+    assert switch_steps in ESCAPE_SWITCH_STEPS
+    assert escape_is_clear(out, switch_steps, plan[:2])
+    assert not np.allclose(out, plan[:2]), "two phases"
+    # Next tick (from the same state, as if it had not moved yet) it keeps to the plan.
+    again, acted, kept = shield_of(
+        (0.0, 0.0), discs=[_HEAD_ON], statics=[_BEHIND_COLUMN], circles=[_BEHIND], previous=out, plan=plan
+    )
+    assert acted
+    np.testing.assert_array_equal(again, out)
+    np.testing.assert_allclose(kept, [plan[0], plan[1], plan[2] - DT, 0.0])
+
+
+def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
+    """The disc 1.0 m ahead leaves no escape either. Each tick searches ESCAPE_BLOCKS more (first pair,
+    switch time) blocks, so a tick costs at most about 1 ms, and the whole search goes round in 26
+    ticks; meanwhile the pair that keeps the disc farthest off is taken, the same every tick."""
+    disc = (1.0, 0.0, -0.8, 0.0, 0.3)
+    blocks = (GRID * GRID + 1) * len(ESCAPE_SWITCH_STEPS)
+    plan, previous, searched, chosen = (0.0, 0.0, 0.0, 0.0), None, [], set()
+    for _ in range(-(-blocks // ESCAPE_BLOCKS)):
+        out, acted, plan = shield_of(
+            (0.0, 0.0),
+            discs=[disc],
+            statics=[_BEHIND_COLUMN],
+            circles=[_BEHIND],
+            previous=previous,
+            plan=plan,
+        )
+        assert acted
+        assert plan[2] == 0.0, "no escape"
+        searched.append(int(plan[3]))
+        chosen.add(tuple(out))
+        previous = out
+    assert searched == [*range(ESCAPE_BLOCKS, blocks, ESCAPE_BLOCKS), 0]
+    assert len(chosen) == 1
+
+
+def test_a_path_past_a_circle_is_judged_by_its_true_distance():
+    """A circle 85 degrees to the left, its rim 0.06 m from the robot's: driving straight on, the
+    distance extended along the normal closes in (a lower bound), while the true distance never comes
+    below the allowed 0.27 m (0.05 m from the rim)."""
+    angle = np.radians(85.0)
+    centre = 0.6 * np.array([np.cos(angle), np.sin(angle)])
+    circle = np.array([[*centre, 0.32]])
+    surface = centre * (1.0 - 0.32 / 0.6)
+    path = path_of((1.0, 1.0))[None, None]
+    columns = (np.zeros((1, 2)), path, np.array([RADIUS]), surface[None, None], np.array([[0.28]]), None)
+    assert _intrusion(*columns, None)[0, 0] > 0.01
+    assert _intrusion(*columns, circle)[0, 0] == 0.0

@@ -476,14 +476,25 @@ def test_the_shield_alone_keeps_the_crossing_disc_off_the_papers_schemas():
 
 
 @pytest.mark.parametrize(
-    ("speed_m_s", "disc_x_m"),
-    # Backing (no pair keeps off the circle), standing, driving on; a disc so near that no pair keeps
-    # it out of the zone (the one that keeps it farthest off is taken), standing and driving on.
-    [(-0.8, 6.2), (0.0, 6.2), (0.6, 6.2), (0.0, 5.65), (0.3, 5.7)],
+    ("speed_m_s", "disc_x_m", "escapes"),
+    # Backing (no pair keeps off the circle), standing, driving on; a disc so near that nothing keeps
+    # it out of the zone (the pair that keeps it farthest off is taken), standing and driving on;
+    # standing with the disc farther off, where only a turn and then a drive out keep it out (found
+    # by the fourth tick of the search, shield._escape; at 6.2 m the search finds none in time).
+    [
+        (-0.8, 6.2, False),
+        (0.0, 6.2, False),
+        (0.6, 6.2, False),
+        (0.0, 5.65, False),
+        (0.3, 5.7, False),
+        (0.0, 6.4, True),
+    ],
 )
-def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circle(speed_m_s, disc_x_m):
+def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circle(
+    speed_m_s, disc_x_m, escapes
+):
     """A robot at (5, 5) driving at a disc head-on with a circle 0.28 m behind it: the engines pick the
-    same pair, for an external robot whose state is set."""
+    same pair and search the same escapes, for an external robot whose state is set (30 ticks)."""
     picked = {}
     for engine in ("compiled", "numpy"):
         world = World(
@@ -496,11 +507,15 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
         sim.drive("r", np.array([[5.0, 5.0], [9.0, 5.0]]), tolerance_m=0.01)
         sim.measured("r", (5.0, 5.0, 0.0), speed_m_s, 0.0)
         rows = []
-        for _ in range(5):
+        for _ in range(30):
             result = sim.step()
-            rows.append([result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0]])
+            plan = sim.tracker.shield_plan[0]
+            rows.append(
+                [result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0], *plan]
+            )
         picked[engine] = np.array(rows)
     assert (picked["numpy"][:, 2] == 1).all(), "the shield acts"
+    assert (picked["numpy"][:, 5] > 0).any() == escapes, "an escape found"
     np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
 
 
@@ -646,10 +661,16 @@ def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray
 # Seed 455 (fresh seeds 400-599): a robot the shield had sent backing backed on into a circle.
 # Seed 484 (fresh): a robot drove into another, no disc near (the schemas' keeping clear failed).
 # Seeds 2 and 14 since TrackerParams.catch_up: a robot BLOCKED 0.1 m from a circle (between two, at
-# seed 2) had no room to step out of a disc's way; now it backs off to blocked_standoff_m first.
+# seed 2) had no room to step out of a disc's way; now it backs off to blocked_standoff_m first. At
+# seed 2 the shield's two-phase escapes (shield._escape) would now get it out without the back-off.
+# Seed 55: a robot BLOCKED between two circles spun on the spot until a disc ran into it (24 cm): no
+# single wheel pair got it out of the disc's lane, and the normal-extended distance forbade the way out
+# between the circles; it turns, then drives out (shield._escape, circles judged exactly).
+# Seed 422 (fresh, with those escapes): two robots BLOCKED side by side backed off into each other; a
+# robot now backs off only as far as it can stop before the others' margin too.
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 264, 455, 484])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 55, 264, 422, 455, 484])
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds)."""
     closest = _random_run(seed)
@@ -659,9 +680,8 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     assert closest[3] > 0.0, "two robots touched"
 
 
-@pytest.mark.parametrize("seed", [2, 14])
-def test_a_blocked_robot_left_where_it_stopped_is_caught_by_a_disc_in_those_scenarios(seed):
-    assert _random_run(seed, tracker={"blocked_standoff_m": 0.0})[2] < 0.0
+def test_a_blocked_robot_left_where_it_stopped_is_caught_by_a_disc_at_seed_14():
+    assert _random_run(14, tracker={"blocked_standoff_m": 0.0})[2] < 0.0
 
 
 @pytest.mark.parametrize("seed", [2, 3])
@@ -795,7 +815,8 @@ def test_the_compiled_ticks_constants_are_the_python_ones():
     assert len(mirrored) == len(re.findall(r"^#define .*/\* \w+\.\w+ \*/", source, re.MULTILINE)) >= 20
     for name, value, module, attribute in mirrored:
         python = getattr(importlib.import_module(f"fingerdrive.{module}"), attribute)
-        c = eval(value, {"M_PI": math.pi})  # our own source: numbers and M_PI
+        # Our own source: numbers, M_PI and initialiser lists ({2, 4} for the tuple (2, 4)).
+        c = eval(value.replace("{", "(").replace("}", ")"), {"M_PI": math.pi})
         assert c == python, f"{name} = {value} in _tick.c, {module}.{attribute} = {python}"
     # The pinned goal's last t is where eq. (7)'s weight B_2 = 3 t^2 (1 - t) falls to its floor.
     from fingerdrive.tracker import _PIN_LAST_T, _PIN_MIN_WEIGHT

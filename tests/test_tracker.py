@@ -291,3 +291,26 @@ def test_a_blocked_robot_backs_off_from_what_blocked_it(engine):
     _, final, least, (x, y) = _blocked_between_two_circles(engine, 0.4, start_x_m=5.2, behind=behind)
     assert final < 0.39 and least > 0.0
     assert math.hypot(x - 4.75, y - 5.0) - 0.2 - 0.22 >= 0.1 - 0.02
+
+
+@pytest.mark.parametrize(("behind_is_robot", "brakes"), [(True, True), (False, False)])
+def test_a_blocked_robot_backs_off_only_as_far_as_it_can_stop_before_a_robot_behind(behind_is_robot, brakes):
+    """A circle 0.1 m ahead of the rim and, 0.11 m behind it, another robot (at fresh seed 422 two
+    robots side by side backed off into each other) or a disc (the shield's to watch, not the
+    back-off's). The compiled engine's rule is checked by that seed (tests/test_sim.py)."""
+    tracker = Tracker(1, DYNAMIC_TRACKING)
+    speed = tracker._back_off(
+        np.zeros((1, 2)),
+        np.zeros(1),
+        np.array([0.22]),
+        np.array([1.6]),
+        np.array([[[0.32, 0.0]]]),
+        np.array([[0.32]]),
+        np.array([1.2]),
+        np.array([[[-0.55, 0.0]]]),
+        np.array([[0.22]]),
+        np.array([behind_is_robot]),
+    )[0]
+    # Room before the other's margin (r + 0.1): 0.33 - 0.32 m, at the obstacle braking of 1 m/s^2.
+    expected = math.sqrt(2.0 * 1.0 * 0.01) if brakes else DYNAMIC_TRACKING.creep_speed_m_s
+    assert speed == pytest.approx(expected)

@@ -45,7 +45,7 @@ enum { R_TRACK, R_BODY, R_WHEEL, R_MASS, R_IZ, R_IY, R_VMAX, R_UMAX, R_AMAX, R_A
 /* Tracker state columns (fingerdrive.tracker: _F_COLUMNS, _I_COLUMNS). */
 enum {
     F_T, F_PREV_X, F_PREV_Y, F_PREV_UX, F_PREV_UY, F_HEADING_GOAL, F_PROGRESS, F_WINDOW_START, F_COMMANDED, F_SHIELD_R,
-    F_SHIELD_L, F_COUNT
+    F_SHIELD_L, F_PLAN_R, F_PLAN_L, F_PLAN_S, F_PLAN_SEARCHED, F_COUNT
 };
 enum { I_K, I_NSEG, I_STATUS, I_WINDOW_TICKS, I_WINDOW_K, I_SHIELDING, I_COUNT };
 enum { ST_IDLE, ST_FOLLOWING, ST_AVOIDING, ST_BLOCKED, ST_GOAL };
@@ -600,6 +600,8 @@ static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, cons
 #define SHIELD_TIE 1e-9                /* shield._TIE */
 #define SHIELD_BACKING_M_S 1e-3        /* shield._BACKING_M_S */
 #define SHIELD_ROBOT_CONTACT_M 0.0     /* shield._ROBOT_CONTACT_M */
+#define SHIELD_SWITCH_STEPS {2, 4, 6, 10, 16} /* shield.ESCAPE_SWITCH_STEPS */
+#define SHIELD_ESCAPE_BLOCKS 16               /* shield.ESCAPE_BLOCKS */
 
 typedef struct {
     const double *p;
@@ -625,20 +627,39 @@ static void shield_centrifugal(double *r, double *l, double track, double amax)
     }
 }
 
-/* shield.predict and shield._disc_gaps for one command: the least gap + later t over the first upto
- * discs; with intrusion, how far the path comes nearer than allowed to a static column or the edge, at
- * worst (shield._intrusion). */
-static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upto, double *intrusion)
+/* shield.predict and shield._disc_gaps for one command, (cr, cl) for the first switch_k steps and (br,
+ * bl) after (shield._escape; switch_k >= steps: one command): the least gap + later t over the first
+ * upto discs; with intrusion, how far the path comes nearer than allowed to a static column or the
+ * edge, at worst (shield._intrusion). */
+static double shield_path2(const Shield *sh, double cr, double cl, int switch_k, double br, double bl, Py_ssize_t upto,
+                           double *intrusion, double give_up)
 {
     double x = sh->p[0], y = sh->p[1], psi = sh->psi;
-    double gr = cr - sh->wheel_r, gl = cl - sh->wheel_l;
+    double w0r = sh->wheel_r, w0l = sh->wheel_l;
+    double gr = cr - w0r, gl = cl - w0l;
     double ramp_r = fabs(gr) / sh->accel, ramp_l = fabs(gl) / sh->accel;
     double sr = gr > 0 ? 1.0 : (gr < 0 ? -1.0 : 0.0), sl = gl > 0 ? 1.0 : (gl < 0 ? -1.0 : 0.0);
     double least = INFINITY, worst = 0.0;
+    int k0 = 0;
     for (int k = 0; k < sh->steps; ++k) {
-        double t_mid = (k + 0.5) * SHIELD_STEP_S;
-        double wr = ramp_r > t_mid ? sh->wheel_r + sr * sh->accel * t_mid : cr;
-        double wl = ramp_l > t_mid ? sh->wheel_l + sl * sh->accel * t_mid : cl;
+        if (k == switch_k) {
+            /* The wheels where the first ramp left them, ramping on to the second command. */
+            double t_end = k * SHIELD_STEP_S;
+            w0r = ramp_r > t_end ? w0r + sr * sh->accel * t_end : cr;
+            w0l = ramp_l > t_end ? w0l + sl * sh->accel * t_end : cl;
+            cr = br;
+            cl = bl;
+            gr = cr - w0r;
+            gl = cl - w0l;
+            ramp_r = fabs(gr) / sh->accel;
+            ramp_l = fabs(gl) / sh->accel;
+            sr = gr > 0 ? 1.0 : (gr < 0 ? -1.0 : 0.0);
+            sl = gl > 0 ? 1.0 : (gl < 0 ? -1.0 : 0.0);
+            k0 = k;
+        }
+        double t_mid = (k - k0 + 0.5) * SHIELD_STEP_S;
+        double wr = ramp_r > t_mid ? w0r + sr * sh->accel * t_mid : cr;
+        double wl = ramp_l > t_mid ? w0l + sl * sh->accel * t_mid : cl;
         double v = 0.5 * (wr + wl), om = (wr - wl) / sh->track;
         double mid = psi + 0.5 * SHIELD_STEP_S * om;
         x = x + SHIELD_STEP_S * v * cos(mid);
@@ -651,11 +672,22 @@ static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upt
             double later = sqrt(dx * dx + dy * dy) - sh->radius - d[4] + SHIELD_LATER_M_S * t;
             least = min2(least, later);
         }
+        /* The least gap only falls: a path that has come below give_up is done with. */
+        if (least < give_up) {
+            if (intrusion != NULL)
+                *intrusion = INFINITY;
+            return least;
+        }
         if (intrusion != NULL) {
             double mx = x - sh->p[0], my = y - sh->p[1];
-            for (Py_ssize_t m = 0; m < sh->n_statics; ++m)
-                worst = max2(worst, sh->allowed[m] - (sh->dist[m] + (mx * sh->unit[2 * m] + my * sh->unit[2 * m + 1])));
             const World *w = sh->w;
+            Py_ssize_t exact = min2(w->n_circles, sh->n_statics);
+            for (Py_ssize_t m = 0; m < exact; ++m) {
+                const double *ci = w->circles + 3 * m;
+                worst = max2(worst, sh->allowed[m] - (len2d(x - ci[0], y - ci[1]) - ci[2]));
+            }
+            for (Py_ssize_t m = exact; m < sh->n_statics; ++m)
+                worst = max2(worst, sh->allowed[m] - (sh->dist[m] + (mx * sh->unit[2 * m] + my * sh->unit[2 * m + 1])));
             double edge[4] = {x - w->wx0, y - w->wy0, w->wx1 - x, w->wy1 - y};
             for (int e = 0; e < 4; ++e)
                 worst = max2(worst, sh->edge_allowed[e] - edge[e]);
@@ -666,10 +698,82 @@ static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upt
     return least;
 }
 
+static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upto, double *intrusion)
+{
+    return shield_path2(sh, cr, cl, sh->steps, cr, cl, upto, intrusion, -INFINITY);
+}
+
+/* shield._escape: where no single pair keeps the discs out, a two-phase manoeuvre that does, its
+ * first pair held for one of SHIELD_SWITCH_STEPS, then the second. Last tick's, while it stays good;
+ * else the search goes on through SHIELD_ESCAPE_BLOCKS more (first pair, switch) blocks, in the order
+ * of the first pairs (nearest the command first), then of the switch times, each with every second
+ * pair in the same order; plan[3] counts the blocks searched. The first pair found goes to (vr, vl),
+ * the rest to plan (second pair, time left on the first); returns 1 if one was found. */
+static int shield_escape(const Shield *sh, double *vr, double *vl, const double *cand, const int *order, int n_cand,
+                         double least_intrusion, double margin, const double *previous, double *plan, double dt)
+{
+    static const int SWITCH_STEPS[] = SHIELD_SWITCH_STEPS;
+    int n_switch = 0;
+    while (n_switch < (int)(sizeof SWITCH_STEPS / sizeof SWITCH_STEPS[0]) && SWITCH_STEPS[n_switch] < sh->steps)
+        ++n_switch;
+    double intrusion;
+    if (previous != NULL && plan[2] > 0.0) {
+        int k = (int)lround(plan[2] / SHIELD_STEP_S);
+        if (k > 0 &&
+            shield_path2(sh, previous[0], previous[1], k, plan[0], plan[1], sh->n_discs, &intrusion, margin) >= margin &&
+            intrusion <= least_intrusion) {
+            *vr = previous[0];
+            *vl = previous[1];
+            plan[2] -= dt;
+            return 1;
+        }
+    }
+    plan[0] = plan[1] = plan[2] = 0.0;
+    int blocks = n_cand * n_switch, from = (int)plan[3];
+    if (from >= blocks)
+        from = 0;
+    int to = from + SHIELD_ESCAPE_BLOCKS < blocks ? from + SHIELD_ESCAPE_BLOCKS : blocks;
+    int failed_from = blocks; /* the first block of the present first pair whose first phase failed */
+    for (int j = from; j < to; ++j) {
+        int a = j / n_switch, s = j % n_switch;
+        const double *first = cand + 2 * order[a];
+        if (s == 0 || j == from)
+            failed_from = blocks;
+        if (j >= failed_from)
+            continue;
+        /* A first phase that already fails fails longer too. */
+        Shield prefix = *sh;
+        prefix.steps = SWITCH_STEPS[s];
+        if (shield_path2(&prefix, first[0], first[1], prefix.steps, first[0], first[1], sh->n_discs, &intrusion, margin) <
+                margin ||
+            intrusion > least_intrusion) {
+            failed_from = j;
+            continue;
+        }
+        for (int b = 0; b < n_cand; ++b) {
+            const double *second = cand + 2 * order[b];
+            if (shield_path2(sh, first[0], first[1], SWITCH_STEPS[s], second[0], second[1], sh->n_discs, &intrusion,
+                             margin) >= margin &&
+                intrusion <= least_intrusion) {
+                *vr = first[0];
+                *vl = first[1];
+                plan[0] = second[0];
+                plan[1] = second[1];
+                plan[2] = SWITCH_STEPS[s] * SHIELD_STEP_S - dt;
+                plan[3] = 0.0;
+                return 1;
+            }
+        }
+    }
+    plan[3] = to >= blocks ? 0.0 : to;
+    return 0;
+}
+
 /* Replaces (vr, vl), which would let a disc into the collision zone, by the nearest wheel pair of the
  * grid that keeps the discs out (shield.shield); returns 1. The pairs are tried nearest
  * first, so the usual case, a clear pair next to the command, costs a few predictions, not 82. */
-static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double amax, double margin, const double *previous)
+static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double amax, double margin, const double *previous,
+                      double *plan, double dt)
 {
     enum { N_CAND = 1 + SHIELD_GRID * SHIELD_GRID };
     double cand[2 * N_CAND], gaps[N_CAND], key[N_CAND];
@@ -729,7 +833,13 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
                 best_any = c;
             }
         }
+        if (best_clear < 0 && shield_escape(sh, vr, vl, cand, order, N_CAND, least_intrusion, margin, previous, plan, dt))
+            return 1;
+        if (best_clear >= 0)
+            memset(plan, 0, 4 * sizeof(double));
         best = best_clear >= 0 ? best_clear : best_any;
+    } else {
+        memset(plan, 0, 4 * sizeof(double));
     }
     if (best >= 0) {
         *vr = cand[2 * best];
@@ -770,7 +880,7 @@ static Py_ssize_t shield_add_robots(double *discs, Py_ssize_t nd, const Neighbou
 /* Robot i's command (vr, vl) through the shield. Discs that cannot come within the margin over the
  * horizon, whatever the robot does, are left out (they change no choice; shield.shield considers them
  * all), and the static columns are gathered only once the command is found wanting. */
-static int shield_robot(double *vr, double *vl, const double *previous, const World *w, const Statics *st,
+static int shield_robot(double *vr, double *vl, const double *previous, double *plan, const World *w, const Statics *st,
                         const Neighbours *nb, const double *par, const double *rp, const double *p, double psi,
                         double yaw_rate, const ShieldScratch *sc)
 {
@@ -828,7 +938,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, const Wo
         if (intrusion == 0.0)
             return 0;
     }
-    return shield_one(&sh, vr, vl, rp[R_VMAX], rp[R_AMAX], margin, previous);
+    return shield_one(&sh, vr, vl, rp[R_VMAX], rp[R_AMAX], margin, previous, plan, par[P_DT]);
 }
 
 /* ---- Wheel-speed references for one robot: eq. (8), eqs. (9)-(10) ---- */
@@ -921,8 +1031,8 @@ static void dodge_at_rest(double *vr, double *vl, const World *w, const Statics 
 
 /* tracker.Tracker._back_off: how fast a BLOCKED robot backs away from the obstacles ahead of it (within
  * 60 degrees of its heading, nearer than blocked_standoff_m to its rim), braked for what lies behind. */
-static double back_off(const World *w, const Statics *st, const double *par, const double *p, const double *heading,
-                       double radius, double vmax, double margin, double brake)
+static double back_off(const World *w, const Statics *st, const Neighbours *nb, const double *par, const double *p,
+                       const double *heading, double radius, double vmax, double margin, double brake)
 {
     static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
@@ -940,6 +1050,18 @@ static double back_off(const World *w, const Statics *st, const double *par, con
         double back[2] = {-heading[0], -heading[1]};
         Avoid behind = {0.0, 0.0, 0.0, INFINITY};
         avoid_statics(&behind, w, st, par, p, margin, NULL, back, brake);
+        /* And for the other robots: one beside it, backing off too, was backed into (seed 422). */
+        Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, nb->i, nb->near);
+        for (Py_ssize_t a = 0; a < k; ++a) {
+            Py_ssize_t jj = nb->near[a];
+            double ax = p[0] - nb->rx[jj], ay = p[1] - nb->ry[jj], apart = len2d(ax, ay);
+            double surface[2] = {nb->rx[jj], nb->ry[jj]};
+            if (apart > 0) {
+                surface[0] += ax / apart * nb->rr[jj];
+                surface[1] += ay / apart * nb->rr[jj];
+            }
+            avoid_one(&behind, p, surface, apart - nb->rr[jj], par[P_INFLUENCE], margin, 0.0, NULL, 0, back, brake);
+        }
         speed = min2(speed, behind.stop);
     }
     return speed;
@@ -1337,16 +1459,18 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             if (par[P_DODGE_AT_REST] != 0.0 && w.n_moving > 0)
                 dodge_at_rest(&vr, &vl, &w, &st, &nb, par, rp, p, heading, vel, margin, vmax, brake, pl.psi[i], dt);
             if (iv[I_STATUS] == ST_BLOCKED && vr == 0.0 && vl == 0.0 && par[P_BLOCKED_STANDOFF] > 0.0)
-                vr = vl = -back_off(&w, &st, par, p, heading, 0.5 * rp[R_BODY], vmax, margin, brake);
+                vr = vl = -back_off(&w, &st, &nb, par, p, heading, 0.5 * rp[R_BODY], vmax, margin, brake);
         }
         if (iv[I_STATUS] == ST_IDLE)
             iv[I_SHIELDING] = 0;
         if (par[P_SHIELD] != 0.0 && w.n_moving > 0 && iv[I_STATUS] != ST_IDLE) {
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             Statics st = {surf, dist, influence, object, sensed, sensed_start[i], sensed_start[i + 1]};
-            int acted = shield_robot(&vr, &vl, iv[I_SHIELDING] ? f + F_SHIELD_R : NULL, &w, &st, &nb, par, rp, p,
+            int acted = shield_robot(&vr, &vl, iv[I_SHIELDING] ? f + F_SHIELD_R : NULL, f + F_PLAN_R, &w, &st, &nb, par, rp, p,
                                      pl.psi[i], pl.w[i], &scratch);
             iv[I_SHIELDING] = acted;
+            if (!acted)
+                memset(f + F_PLAN_R, 0, 4 * sizeof(double));
             f[F_SHIELD_R] = vr;
             f[F_SHIELD_L] = vl;
             /* A driving robot the shield steers is avoiding; one at rest keeps its status. */

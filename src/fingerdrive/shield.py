@@ -7,8 +7,11 @@ is caught (``bench/README.md``, safety). The shield predicts, over the dodge hor
 goes under its command and where each disc goes on its present velocity. When the command would bring
 a disc within the collision zone, it is replaced by the nearest wheel pair, on a grid over the whole
 wheel-speed range, that keeps every disc and robot out of it without closing in on a static obstacle
-or the workspace edge; when none does, by the one that keeps the discs farthest off. Static obstacles
-come first: where every pair closes in on one, only those that close in least are considered.
+or the workspace edge. When no pair held throughout does, the shield looks for an escape in two
+phases: one pair held for 0.1 to 0.8 s, then another (a robot wedged between circles must often turn
+before it can drive out of a disc's lane); it keeps to the escape it found while it stays good. Only
+when there is none either is the pair that keeps the discs farthest off taken. Static obstacles come
+first: where every pair closes in on one, only those that close in least are considered.
 
 Only the shield drives backwards. While a robot it sent backing is still backing, a command that
 would close in on a static obstacle or the edge makes it act too: the tracker's turn on the spot does
@@ -21,16 +24,21 @@ without this). Any other robot makes it act only where the command is predicted 
 with it: the schemas' own keeping clear failed once in 600 random runs.
 
 The robot is predicted as a differential drive whose wheels ramp to the commanded rim speeds at the
-robot's ``max_accel_m_s2``, sampled every ``STEP_S``; the discs keep their velocity. Static obstacles
-are judged by their distance at the robot's present position, extended along the surface normal:
-for a convex obstacle that is a lower bound of the true distance. The workspace edge is exact.
+robot's ``max_accel_m_s2``, sampled every ``STEP_S``; the discs keep their velocity. Circles are
+judged by their true distance along the path. The other static obstacles (polygons, the map, sensed
+points) by their distance at the robot's present position, extended along the surface normal: for a
+convex obstacle that is a lower bound of the true distance, which forbade the way out between two
+circles (seed 55 of the safety bench). The workspace edge is exact.
 
 Every function works on many robots at once, like :mod:`fingerdrive.motor_schemas`; ``_tick.c``
-reproduces them (``shield_robot``), leaving out the discs that cannot come within the margin and
-trying the pairs nearest first, which changes no choice.
+reproduces them (``shield_robot``), leaving out the discs that cannot come within the margin,
+trying the pairs nearest first and giving up on an escape's first pair as soon as its first phase
+fails, which changes no choice.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,10 +46,18 @@ from numpy.typing import NDArray
 from ._check import FloatArray
 from .motor_schemas import FAR_M
 
-__all__ = ["GRID", "STEP_S", "candidate_wheels", "predict", "shield"]
+__all__ = ["ESCAPE_BLOCKS", "ESCAPE_SWITCH_STEPS", "GRID", "STEP_S", "candidate_wheels", "predict", "shield"]
 
 #: Wheel speeds per wheel in the candidate grid, over ``[-V_max, V_max]`` (0 among them).
 GRID = 9
+#: An escape's first pair is held for one of these many prediction steps (0.1 to 0.8 s), then the
+#: second: where no single pair keeps the discs out, a robot wedged between circles must often turn
+#: before it can drive out of a disc's lane (seed 55 of the safety bench).
+ESCAPE_SWITCH_STEPS = (2, 4, 6, 10, 16)
+#: (First pair, switch time) blocks of the escape search, each with every second pair, judged per
+#: tick: the whole search (82 x 5 blocks, 33,620 manoeuvres) took up to 200 ms where there was no way
+#: out, and a tick has 5 ms. 16 blocks cost at most about 1 ms; the search goes round in 26 ticks.
+ESCAPE_BLOCKS = 16
 #: Prediction step, s: at the closing speeds here (up to 2.4 m/s) a disc moves 12 cm between samples,
 #: less than the collision zone's margin and the robot's radius together.
 STEP_S = 0.05
@@ -110,6 +126,8 @@ def predict(
     track_m: FloatArray,
     accel_m_s2: FloatArray,
     steps: int,
+    switch_steps: NDArray[np.int64] | None = None,
+    then_m_s: FloatArray | None = None,
 ) -> FloatArray:
     """Where each robot is at ``STEP_S, 2 STEP_S, ...`` under each command, ``(N, C, steps, 2)``.
 
@@ -119,19 +137,35 @@ def predict(
         commands_m_s: ``(N, C, 2)`` commanded rim speeds; each wheel ramps to its command at
             ``accel_m_s2`` ``(N,)`` and holds it.
         track_m: ``(N,)`` wheel separation.
+        switch_steps, then_m_s: ``(C,)``, ``(N, C, 2)``: after this many steps the wheels ramp on,
+            from where they are, to the second command (an escape, see ``ESCAPE_SWITCH_STEPS``);
+            ``None``: one command throughout.
     """
     n, c = commands_m_s.shape[:2]
     x = np.broadcast_to(position_m[:, None, 0], (n, c)).copy()
     y = np.broadcast_to(position_m[:, None, 1], (n, c)).copy()
     psi = np.broadcast_to(heading_rad[:, None], (n, c)).copy()
-    now = wheels_m_s[:, None, :]
-    gap = commands_m_s - now
-    ramp_s = np.abs(gap) / accel_m_s2[:, None, None]
+    accel = accel_m_s2[:, None, None]
+    now = np.broadcast_to(wheels_m_s[:, None, :], commands_m_s.shape).copy()
+    command = commands_m_s.copy()
+    gap = command - now
+    ramp_s = np.abs(gap) / accel
+    since = np.zeros(c, dtype=np.int64)
     out = np.empty((n, c, steps, 2))
     for k in range(steps):
+        if switch_steps is not None and then_m_s is not None and (switch_steps == k).any():
+            # The wheels where the first ramp left them, ramping on to the second command.
+            on = switch_steps == k
+            t_end = k * STEP_S
+            left = np.where(ramp_s > t_end, now + np.sign(gap) * accel * t_end, command)
+            now[:, on] = left[:, on]
+            command[:, on] = then_m_s[:, on]
+            gap = command - now
+            ramp_s = np.abs(gap) / accel
+            since[on] = k
         # The wheels at the middle of the step, on their ramp.
-        t_mid = (k + 0.5) * STEP_S
-        wheel = np.where(ramp_s > t_mid, now + np.sign(gap) * accel_m_s2[:, None, None] * t_mid, commands_m_s)
+        t_mid = ((k - since) + 0.5)[None, :, None] * STEP_S
+        wheel = np.where(ramp_s > t_mid, now + np.sign(gap) * accel * t_mid, command)
         v = 0.5 * (wheel[..., 0] + wheel[..., 1])
         w = (wheel[..., 0] - wheel[..., 1]) / track_m[:, None]
         mid = psi + 0.5 * STEP_S * w
@@ -174,9 +208,11 @@ def _intrusion(
     static_surface_m: FloatArray,
     static_distance_m: FloatArray,
     bounds_m: FloatArray | None,
+    circles_m: FloatArray | None,
 ) -> FloatArray:
     """``(N, C)``: how far the predicted path comes nearer than allowed to a static obstacle or the
-    edge, at worst, m (0 where it keeps its distance)."""
+    edge, at worst, m (0 where it keeps its distance). The first ``K`` columns are the circles
+    ``circles_m`` ``(K, 3)`` (centre, radius), whose distance along the path is exact."""
     away = position_m[:, None, :] - static_surface_m
     norm = np.sqrt(away[..., 0] * away[..., 0] + away[..., 1] * away[..., 1])
     unit = away / np.where(norm > 0, norm, 1.0)[..., None]
@@ -187,7 +223,12 @@ def _intrusion(
         moved[:, :, :, None, 0] * unit[:, None, None, :, 0]
         + moved[:, :, :, None, 1] * unit[:, None, None, :, 1]
     )
-    deficit = allowed[:, None, None, :] - (static_distance_m[:, None, None, :] + along)
+    distance = static_distance_m[:, None, None, :] + along
+    if circles_m is not None and circles_m.shape[0]:
+        k = min(circles_m.shape[0], distance.shape[-1])
+        d = path_m[:, :, :, None, :] - circles_m[None, None, None, :k, :2]
+        distance[..., :k] = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) - circles_m[:k, 2]
+    deficit = allowed[:, None, None, :] - distance
     worst: FloatArray = np.maximum(deficit.max(axis=(2, 3), initial=0.0), 0.0)
     if bounds_m is not None:
         lo, hi = bounds_m[:2], bounds_m[2:]
@@ -218,12 +259,16 @@ def shield(
     bounds_m: FloatArray | None,
     previous_m_s: FloatArray,
     previous_on: NDArray[np.bool_],
+    plan: FloatArray,
     *,
     horizon_s: float,
     margin_m: float,
     range_m: float,
-) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """The wheel commands after the check, ``(N, 2)``, and which robots it changed ``(N,)``.
+    dt_s: float,
+    circles_m: FloatArray | None = None,
+) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+    """The wheel commands after the check, ``(N, 2)``, which robots it changed ``(N,)``, and the
+    escapes under way or searched for ``(N, 4)`` (see ``plan``).
 
     Args:
         position_m, heading_rad, wheels_m_s: ``(N, 2)``, ``(N,)``, ``(N, 2)`` present state (rim speeds
@@ -240,9 +285,15 @@ def shield(
         bounds_m: ``(4,)`` the workspace ``x0, y0, x1, y1`` (``None``: unbounded).
         previous_m_s, previous_on: ``(N, 2)``, ``(N,)`` the pair chosen last tick, where the shield acted:
             a choice is kept while it stays good (see ``_HOLD``).
+        plan: ``(N, 4)`` the escape under way where the shield acted last tick (see
+            ``ESCAPE_SWITCH_STEPS``): its second pair, the time left on the first, s (0: none), and,
+            while one is searched for, the blocks searched (see ``ESCAPE_BLOCKS``).
         horizon_s: How far ahead to look, s.
         margin_m: Clearance beyond the two radii that counts as keeping out, m.
         range_m: Robots farther than this are not considered (discs always are), m.
+        dt_s: The control tick, s: how much of an escape's first phase one tick uses.
+        circles_m: ``(K, 3)`` the circles (centre, radius) that are the first ``K`` static columns,
+            judged by their exact distance along each path (``None``: none).
     """
     steps = max(round(horizon_s / STEP_S), 1)
     offset = disc_m - position_m[:, None, :]
@@ -268,13 +319,15 @@ def shield(
                 static_surface_m[b],
                 static_distance_m[b],
                 bounds_m,
+                circles_m,
             )
         )[:, 0]
         threat[b[closing > 0]] = True
     out = command_m_s.copy()
+    plan_out = np.zeros((position_m.shape[0], 4))
     acting = np.flatnonzero(threat)
     if acting.size == 0:
-        return out, threat
+        return out, threat, plan_out
     i = acting
     near_m = near_m[i]
     candidates = np.concatenate(
@@ -284,7 +337,9 @@ def shield(
     path = predict(position_m[i], heading_rad[i], wheels_m_s[i], candidates, track_m[i], accel_m_s2[i], steps)
     gaps = _disc_gaps(path, radius_m[i], near_m, disc_velocity_m_s[i], disc_radius_m[i])
     intrusion = _tie(
-        _intrusion(position_m[i], path, radius_m[i], static_surface_m[i], static_distance_m[i], bounds_m)
+        _intrusion(
+            position_m[i], path, radius_m[i], static_surface_m[i], static_distance_m[i], bounds_m, circles_m
+        )
     )
     # Keeping off static obstacles comes first: only the pairs that close in on one least (not at all,
     # where some pair does not) are considered. Were every pair that closes in allowed, a robot backing
@@ -296,11 +351,130 @@ def shield(
     e = candidates - previous_m_s[i, None, :]
     change = np.where(previous_on[i, None], (e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]) / vmax2, 0.0)
     clear = allowed & (gaps >= margin_m)
+    key = _tie(cost + _HOLD * change)
     # The clear pair nearest the command; without one, the pair that keeps the discs farthest off.
     best = np.where(
         clear.any(axis=1),
-        np.argmin(np.where(clear, _tie(cost + _HOLD * change), np.inf), axis=1),
+        np.argmin(np.where(clear, key, np.inf), axis=1),
         np.argmax(np.where(allowed, _tie(gaps - _HOLD_GAP_M * change), -np.inf), axis=1),
     )
     out[i] = candidates[np.arange(i.size), best]
-    return out, threat
+    for j in np.flatnonzero(~clear.any(axis=1)):
+        r = i[j]
+        found, plan_out[r] = _escape(
+            _Escaping(
+                position_m[r],
+                heading_rad[r],
+                wheels_m_s[r],
+                radius_m[r],
+                track_m[r],
+                accel_m_s2[r],
+                near_m[j],
+                disc_velocity_m_s[r],
+                disc_radius_m[r],
+                static_surface_m[r],
+                static_distance_m[r],
+                bounds_m,
+                circles_m,
+                steps,
+                margin_m,
+                float(intrusion[j].min()),
+            ),
+            candidates[j][np.argsort(key[j], kind="stable")],
+            previous_m_s[r] if previous_on[r] else None,
+            plan[r],
+            dt_s,
+        )
+        if found is not None:
+            out[r] = found
+    return out, threat, plan_out
+
+
+@dataclass(frozen=True)
+class _Escaping:
+    """One robot, as :func:`_escape` judges its manoeuvres."""
+
+    position_m: FloatArray
+    heading_rad: float
+    wheels_m_s: FloatArray
+    radius_m: float
+    track_m: float
+    accel_m_s2: float
+    disc_m: FloatArray
+    disc_velocity_m_s: FloatArray
+    disc_radius_m: FloatArray
+    static_surface_m: FloatArray
+    static_distance_m: FloatArray
+    bounds_m: FloatArray | None
+    circles_m: FloatArray | None
+    steps: int
+    margin_m: float
+    least_intrusion: float
+
+    def good(self, first: FloatArray, switch: NDArray[np.int64], second: FloatArray) -> NDArray[np.bool_]:
+        """Which of the manoeuvres ``first`` ``(C, 2)`` for ``switch`` ``(C,)`` steps, then ``second``,
+        keep every disc out and close in on no static obstacle more than the best single pair does."""
+        path = predict(
+            self.position_m[None],
+            np.array([self.heading_rad]),
+            self.wheels_m_s[None],
+            first[None],
+            np.array([self.track_m]),
+            np.array([self.accel_m_s2]),
+            self.steps,
+            switch,
+            second[None],
+        )
+        radius = np.array([self.radius_m])
+        gaps = _disc_gaps(
+            path, radius, self.disc_m[None], self.disc_velocity_m_s[None], self.disc_radius_m[None]
+        )
+        intrusion = _tie(
+            _intrusion(
+                self.position_m[None],
+                path,
+                radius,
+                self.static_surface_m[None],
+                self.static_distance_m[None],
+                self.bounds_m,
+                self.circles_m,
+            )
+        )
+        out: NDArray[np.bool_] = ((gaps >= self.margin_m) & (intrusion <= self.least_intrusion))[0]
+        return out
+
+
+def _escape(
+    robot: _Escaping,
+    ordered_m_s: FloatArray,
+    previous_m_s: FloatArray | None,
+    plan: FloatArray,
+    dt_s: float,
+) -> tuple[FloatArray | None, FloatArray]:
+    """Where no single pair keeps the discs out: a two-phase manoeuvre that does, its first pair held
+    for one of ``ESCAPE_SWITCH_STEPS``, then the second. Last tick's, while it stays good; else the
+    search goes on through ``ESCAPE_BLOCKS`` more blocks of (first pair, switch time), in the order of
+    ``ordered_m_s`` ``(C, 2)`` (nearest the command first), then of the switch times, each with every
+    second pair in the same order. Returns the first pair found (``None``: none yet) and the plan: the
+    second pair, the time left on the first after this tick, and the blocks searched so far."""
+    if previous_m_s is not None and plan[2] > 0:
+        left = int(np.floor(plan[2] / STEP_S + 0.5))
+        if left > 0 and robot.good(previous_m_s[None], np.array([left]), plan[None, :2])[0]:
+            return previous_m_s.copy(), np.array([plan[0], plan[1], plan[2] - dt_s, plan[3]])
+    switches = np.array([k for k in ESCAPE_SWITCH_STEPS if k < robot.steps], dtype=np.int64)
+    c = ordered_m_s.shape[0]
+    blocks = c * switches.size
+    if blocks == 0:
+        return None, np.zeros(4)
+    start = int(plan[3]) if int(plan[3]) < blocks else 0
+    stop = min(start + ESCAPE_BLOCKS, blocks)
+    block = np.arange(start, stop)
+    # Manoeuvres in the order taken: first pair, then switch time, then second pair.
+    first = np.repeat(ordered_m_s[block // switches.size], c, axis=0)
+    switch = np.repeat(switches[block % switches.size], c)
+    second = np.tile(ordered_m_s, (block.size, 1))
+    good = np.flatnonzero(robot.good(first, switch, second))
+    if good.size:
+        m = good[0]
+        return first[m].copy(), np.array([second[m, 0], second[m, 1], switch[m] * STEP_S - dt_s, 0.0])
+    return None, np.array([0.0, 0.0, 0.0, 0.0 if stop >= blocks else float(stop)])

@@ -403,6 +403,7 @@ class Simulator:
             moving_is_robot=is_robot,
             yaw_rate_rad_s=plant.yaw_rate_rad_s,
             workspace_bounds_m=np.concatenate([ws.lower, ws.lower + ws.size]),
+            static_circles_m=self.world.kernel_arrays().circles,
         )
         vr, vl = result.v_right_m_s, result.v_left_m_s
         if self.mode == "external":

@@ -258,6 +258,7 @@ class _Seen(NamedTuple):
     moving_is_robot: NDArray[np.bool_]
     yaw_rate_rad_s: FloatArray | None
     workspace_bounds_m: FloatArray | None
+    static_circles_m: FloatArray | None
 
 
 @dataclass(frozen=True, eq=False)
@@ -287,6 +288,10 @@ F_COLUMNS = (
     "commanded_m",
     "shield_right_m_s",
     "shield_left_m_s",
+    "shield_next_right_m_s",
+    "shield_next_left_m_s",
+    "shield_switch_s",
+    "shield_searched",
 )
 I_COLUMNS = ("k", "n_segments", "status", "window_ticks", "window_k", "shielding")
 
@@ -352,6 +357,13 @@ class Tracker:
         """The wheel pair the shield chose last tick, where ``shielding``, ``(n, 2)`` view, m/s."""
         i = F_COLUMNS.index("shield_right_m_s")
         return self.state_f[:, i : i + 2]
+
+    @property
+    def shield_plan(self) -> FloatArray:
+        """The escape under way or searched for (``shield.shield``'s ``plan``), ``(n, 4)`` view: second
+        pair, m/s, the time left on the first, s, and the blocks searched."""
+        i = F_COLUMNS.index("shield_next_right_m_s")
+        return self.state_f[:, i : i + 4]
 
     @property
     def shielding(self) -> NDArray[np.int64]:
@@ -568,10 +580,13 @@ class Tracker:
         static_surface_m: FloatArray,
         static_distance_m: FloatArray,
         static_influence_m: object,
+        moving_m: FloatArray,
+        moving_radius_m: FloatArray,
+        is_robot: NDArray[np.bool_],
     ) -> FloatArray:
         """How fast each ``BLOCKED`` robot backs away from the obstacles ahead of it (within 60 degrees
         of its heading, nearer than ``blocked_standoff_m`` to its rim), m/s (0: none, or no room
-        behind)."""
+        behind: static obstacles and other robots, ``moving_m`` where ``is_robot``)."""
         p = self.params
         heading_unit = np.column_stack([np.cos(heading_rad), np.sin(heading_rad)])
         toward = static_surface_m - pos[:, None, :]
@@ -583,14 +598,24 @@ class Tracker:
             (ahead & near & (static_distance_m > 0)).any(axis=1), np.minimum(p.creep_speed_m_s, vmax), 0.0
         )
         if p.obstacle_brake_m_s2 is not None:
+            # Other robots count too: one beside it, backing off as well, was backed into (seed 422).
+            _, robot_surface, robot_distance = _moving_surfaces(pos, moving_m, moving_radius_m)
+            robot_distance = np.where(is_robot[None, :], robot_distance, np.inf)
+            m = static_surface_m.shape[1]
+            influence = np.concatenate(
+                [
+                    np.broadcast_to(np.asarray(static_influence_m, dtype=np.float64), (m,)),
+                    np.full(is_robot.shape, self.schemas.influence_m),
+                ]
+            )
             behind = _stopping_speed(
                 pos,
                 -heading_unit,
-                static_surface_m,
-                static_distance_m,
+                np.concatenate([static_surface_m, robot_surface], axis=1),
+                np.concatenate([static_distance_m, robot_distance], axis=1),
                 self.schemas.margin_for(radius_m),
                 p.obstacle_brake_m_s2,
-                static_influence_m,
+                influence,
             )
             speed = np.minimum(speed, behind)
         return speed
@@ -623,7 +648,7 @@ class Tracker:
         track = watched_of(seen.robots.track_m)
         spin = 0.5 * track * watched_of(0.0 if seen.yaw_rate_rad_s is None else seen.yaw_rate_rad_s)
         command = np.column_stack([result.v_right_m_s[watched], result.v_left_m_s[watched]])
-        shielded, changed = shield(
+        shielded, changed, plan = shield(
             seen.position_m[watched],
             heading,
             np.column_stack([speed + spin, speed - spin]),
@@ -643,15 +668,20 @@ class Tracker:
             seen.workspace_bounds_m,
             self.shield_m_s[watched],
             self.shielding[watched] != 0,
+            self.shield_plan[watched],
             horizon_s=self.schemas.horizon_s,
             margin_m=self.schemas.dodge_margin_m,
             range_m=self.schemas.dodge_range_m,
+            dt_s=self.params.dt_s,
+            circles_m=seen.static_circles_m,
         )
         vr, vl = result.v_right_m_s.copy(), result.v_left_m_s.copy()
         vr[watched], vl[watched] = shielded[:, 0], shielded[:, 1]
         self.shielding[:] = 0
         self.shielding[watched] = changed
         self.shield_m_s[watched] = shielded
+        self.shield_plan[:] = 0.0
+        self.shield_plan[watched] = plan
         # A driving robot the shield steers is avoiding; one at rest keeps its status.
         steered = watched[changed & (self.status[watched] == Status.FOLLOWING)]
         self.status[steered] = Status.AVOIDING
@@ -678,6 +708,7 @@ class Tracker:
         moving_is_robot: NDArray[np.bool_] | None = None,
         yaw_rate_rad_s: FloatArray | None = None,
         workspace_bounds_m: FloatArray | None = None,
+        static_circles_m: FloatArray | None = None,
     ) -> TickResult:
         """One control tick for every robot.
 
@@ -695,6 +726,8 @@ class Tracker:
                 shield steered last tick (fleeing a disc) is made way for like a disc.
             yaw_rate_rad_s: ``(n,)`` measured yaw rate, for the shield's prediction (``None``: 0).
             workspace_bounds_m: ``(4,)`` ``x0, y0, x1, y1`` the shield keeps the robots inside.
+            static_circles_m: ``(K, 3)`` centre and radius of the circles that are the first ``K``
+                static columns, which the shield then judges exactly (``World.circles``).
         """
         is_robot = np.zeros(moving_m.shape[1], dtype=bool) if moving_is_robot is None else moving_is_robot
         seen = _Seen(
@@ -710,6 +743,7 @@ class Tracker:
             is_robot,
             yaw_rate_rad_s,
             workspace_bounds_m,
+            static_circles_m,
         )
         p = self.params
         n = self.n
@@ -753,6 +787,9 @@ class Tracker:
                     static_surface_m[backing],
                     static_distance_m[backing],
                     static_influence_m,
+                    moving_m[backing],
+                    moving_radius_m[backing],
+                    is_robot,
                 )
         live = np.flatnonzero((self.status == Status.FOLLOWING) | (self.status == Status.AVOIDING))
         if live.size == 0:
