@@ -367,7 +367,7 @@ def test_a_robot_that_no_single_pair_gets_clear_turns_then_drives_out():
 
 def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
     """The disc 1.0 m ahead leaves no escape either. Each tick searches ESCAPE_BLOCKS more (first pair,
-    switch time) blocks, so a tick costs at most about 1 ms, and the whole search goes round in 26
+    switch time) blocks, so that a tick keeps within its budget, and the whole search goes round in 26
     ticks; meanwhile the pair that keeps the disc farthest off is taken, the same every tick."""
     disc = (1.0, 0.0, -0.8, 0.0, 0.3)
     blocks = (GRID * GRID + 1) * len(ESCAPE_SWITCH_STEPS)

@@ -56,7 +56,9 @@ GRID = 9
 ESCAPE_SWITCH_STEPS = (2, 4, 6, 10, 16)
 #: (First pair, switch time) blocks of the escape search, each with every second pair, judged per
 #: tick: the whole search (82 x 5 blocks, 33,620 manoeuvres) took up to 200 ms where there was no way
-#: out, and a tick has 5 ms. 16 blocks cost at most about 1 ms; the search goes round in 26 ticks.
+#: out, and a tick has 5 ms. With 16 a tick took 0.2 ms (median) where no escape was left and 1.2 ms
+#: where one was found and kept (a robot pinned before a disc, compiled); the search goes round in 26
+#: ticks.
 ESCAPE_BLOCKS = 16
 #: Prediction step, s: at the closing speeds here (up to 2.4 m/s) a disc moves 12 cm between samples,
 #: less than the collision zone's margin and the robot's radius together.
