@@ -21,34 +21,9 @@ MARGIN = 0.1
 DT = 0.005
 
 
-def one(
-    command,
-    *,
-    wheels=(0.0, 0.0),
-    heading=0.0,
-    discs=(),
-    robots=(),
-    fleeing=(),
-    statics=(),
-    bounds=(-100.0, -100.0, 100.0, 100.0),
-    previous=None,
-    plan=(0.0, 0.0, 0.0, 0.0),
-    circles=None,
-):
+def one(command, **kwargs):
     """``shield_of`` without the plan."""
-    out, acted, _ = shield_of(
-        command,
-        wheels=wheels,
-        heading=heading,
-        discs=discs,
-        robots=robots,
-        fleeing=fleeing,
-        statics=statics,
-        bounds=bounds,
-        previous=previous,
-        plan=plan,
-        circles=circles,
-    )
+    out, acted, _ = shield_of(command, **kwargs)
     return out, acted
 
 

@@ -480,6 +480,16 @@ typedef struct {
     double dvx, dvy, soonest, yield_limit;
 } Meeting;
 
+/* The nearest surface point of a moving disc (centre o, radius r_o) to p, its centre if the two
+ * coincide, and the distance to it (tracker._moving_surfaces). */
+static double moving_surface(const double *o, double r_o, const double *p, double *surface)
+{
+    double ax = p[0] - o[0], ay = p[1] - o[1], dc = len2d(ax, ay);
+    surface[0] = o[0] + (dc > 0 ? ax / dc : 0.0) * r_o;
+    surface[1] = o[1] + (dc > 0 ? ay / dc : 0.0) * r_o;
+    return dc - r_o;
+}
+
 /* One moving disc: yielded to (then neither dodged nor pushed away from, as it passes in front), or
  * avoided and dodged; braking only if it does not come towards the robot. A robot at rest is not
  * pushed away from a disc that comes at it either: that push is along the disc's own path. */
@@ -493,11 +503,10 @@ static void meet_disc(Meeting *m, const double *o, const double *v_o, double r_o
             return;
         }
     }
-    double ax = p[0] - o[0], ay = p[1] - o[1], dc = len2d(ax, ay);
-    double surface[2] = {o[0] + (dc > 0 ? ax / dc : 0.0) * r_o, o[1] + (dc > 0 ? ay / dc : 0.0) * r_o};
-    int coming = approaching(ax, ay, v_o);
+    double surface[2], distance = moving_surface(o, r_o, p, surface);
+    int coming = approaching(p[0] - o[0], p[1] - o[1], v_o);
     if (!(m->at_rest && coming))
-        avoid_one(m->acc, p, surface, dc - r_o, par[P_INFLUENCE], m->margin, par[P_OBSTACLE_GAIN], m->swirl_up, 1,
+        avoid_one(m->acc, p, surface, distance, par[P_INFLUENCE], m->margin, par[P_OBSTACLE_GAIN], m->swirl_up, 1,
                   m->heading, coming ? 0.0 : m->brake);
     /* Robots see a robot at rest and keep clear: it steps out of the way of the others only. */
     if (!(m->at_rest && is_robot))
@@ -1054,13 +1063,8 @@ static double back_off(const World *w, const Statics *st, const Neighbours *nb, 
         Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, nb->i, nb->near);
         for (Py_ssize_t a = 0; a < k; ++a) {
             Py_ssize_t jj = nb->near[a];
-            double ax = p[0] - nb->rx[jj], ay = p[1] - nb->ry[jj], apart = len2d(ax, ay);
-            double surface[2] = {nb->rx[jj], nb->ry[jj]};
-            if (apart > 0) {
-                surface[0] += ax / apart * nb->rr[jj];
-                surface[1] += ay / apart * nb->rr[jj];
-            }
-            avoid_one(&behind, p, surface, apart - nb->rr[jj], par[P_INFLUENCE], margin, 0.0, NULL, 0, back, brake);
+            double o[2] = {nb->rx[jj], nb->ry[jj]}, surface[2], d = moving_surface(o, nb->rr[jj], p, surface);
+            avoid_one(&behind, p, surface, d, par[P_INFLUENCE], margin, 0.0, NULL, 0, back, brake);
         }
         speed = min2(speed, behind.stop);
     }
