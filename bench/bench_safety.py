@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from common import table
 from fingerdrive._check import FloatArray
 from fingerdrive.scenario import parse_scenario
-from fingerdrive.shield import GRID, candidate_wheels
+from fingerdrive.shield import GRID, candidate_wheels, wheel_accelerations, wheel_ramp
 from fingerdrive.sim import Simulator
 from fingerdrive.synthetic import random_scenario
 from fingerdrive.tracker import Status
@@ -45,8 +45,9 @@ def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: in
     went (``state`` ``(ticks + 1, n, 5)``: every robot's x, y, heading, speed and yaw rate per tick).
 
     The manoeuvres: every pair of wheel commands of the shield's grid (``shield.candidate_wheels``),
-    the first held until one of ``ORACLE_SWITCH_S``, the second after, the wheels ramping at the
-    robot's ``max_accel_m_s2``: the shield's model of the robot, not the dynamics."""
+    the first held until one of ``ORACLE_SWITCH_S``, the second after, the wheels ramping as the
+    torque bound drives them (``shield.wheel_ramp``, ``torque``): the shield's model of the robot,
+    which is within 3 cm of the dynamics over 2 s (``tests/test_shield.py``)."""
     params = sim.robot_params[robot]
     grid = candidate_wheels(
         np.array([params.max_wheel_speed_m_s]),
@@ -65,7 +66,9 @@ def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: in
     step_s = ticks * sim.dt_s
     radius = params.radius_m
     others = np.arange(sim.n) != robot
-    ramp = params.max_accel_m_s2 * step_s
+    accel, coupling = (np.full(first.shape[0], a) for a in wheel_accelerations(params, "torque"))
+    ramp = wheel_ramp(wheels, first, accel, coupling)
+    switched = wheel_ramp(ramp.at(switch[:, None]), second, accel, coupling)
 
     def clear_of(points: FloatArray, centres: FloatArray, radii: FloatArray) -> NDArray[np.bool_]:
         gap = np.hypot(*(points[:, None, :] - centres[None]).transpose(2, 0, 1)) - radii[None] - radius
@@ -75,8 +78,8 @@ def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: in
     ok = np.ones(first.shape[0], dtype=bool)
     for k in range(start + ticks, until + 1, ticks):
         t = (k - start) * sim.dt_s
-        command = np.where((t - 0.5 * step_s < switch)[:, None], first, second)
-        wheels = wheels + np.clip(command - wheels, -ramp, ramp)
+        mid_s = t - 0.5 * step_s
+        wheels = np.where((mid_s < switch)[:, None], ramp.at(mid_s), switched.at((mid_s - switch)[:, None]))
         v, w = 0.5 * (wheels[:, 0] + wheels[:, 1]), (wheels[:, 0] - wheels[:, 1]) / params.track_m
         mid = psi + 0.5 * step_s * w
         x, y, psi = x + step_s * v * np.cos(mid), y + step_s * v * np.sin(mid), psi + step_s * w
@@ -210,8 +213,9 @@ def run(seeds: int = SEEDS) -> str:
             f"{ORACLE_LEAD_S:g} s before the contact) to {ORACLE_AFTER_S:g} s after it, a search over "
             f"{GRID**4 * len(ORACLE_SWITCH_S):,} two-phase manoeuvres (the shield's {GRID**2} wheel "
             f"pairs, then any of them from {', '.join(f'{t:g}' for t in ORACLE_SWITCH_S)} s) with the "
-            "disc's true motion and the other robots where they went, the wheels ramping at the robot's "
-            "acceleration bound. A contact it keeps clear of is one a better controller could have "
+            "disc's true motion and the other robots where they went, the wheels ramping as the torque "
+            "bound drives them (`shield.wheel_ramp`). A contact it keeps clear of is one a better "
+            "controller could have "
             "avoided; one it does not, no manoeuvre of that family avoids once the disc has turned.",
             f"Seeds 0-{seeds - 1}, the ones the shield was developed on:",
             _table(range(seeds)),

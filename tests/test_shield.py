@@ -3,20 +3,26 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, wheel_pd
+from fingerdrive.robot import preset
 from fingerdrive.shield import (
     ESCAPE_BLOCKS,
     ESCAPE_SWITCH_STEPS,
     GRID,
     STEP_S,
+    _centrifugal,
     _disc_gaps,
     _intrusion,
     candidate_wheels,
     predict,
     shield,
+    wheel_accelerations,
 )
 
-# The Pioneer 2-DXE (Table I): radius, V_max, track, a_max lateral, tangential.
+# The Pioneer 2-DXE (Table I): radius, V_max, track, a_max lateral, tangential. The shield's logic is
+# tested with the wheels ramping on their own at ACCEL (``ramp``: no coupling).
 RADIUS, VMAX, TRACK, LATERAL, ACCEL = 0.22, 1.6, 0.4, 3.0, 2.0
+COUPLING = 0.0
 MARGIN = 0.1
 DT = 0.005
 
@@ -57,6 +63,7 @@ def shield_of(
         np.array([TRACK]),
         np.array([LATERAL]),
         np.array([ACCEL]),
+        np.array([COUPLING]),
         d[..., :2],
         d[..., 2:4],
         d[..., 4],
@@ -85,6 +92,7 @@ def path_of(command, wheels=(0.0, 0.0), heading=0.0, steps=40):
         np.array([[command]], dtype=float),
         np.array([TRACK]),
         np.array([ACCEL]),
+        np.array([COUPLING]),
         steps,
     )[0, 0]
 
@@ -104,6 +112,61 @@ def test_the_wheels_ramp_to_the_command_at_the_robots_acceleration():
     assert np.abs(path[:, 1]).max() == 0.0
     spin = path_of((1.0, -1.0))
     assert np.abs(spin).max() < 1e-12, "turning on the spot stays on the spot"
+
+
+def test_the_pioneers_wheels_ramp_as_fast_as_its_torque_bound_drives_them_through_the_body():
+    a, b = wheel_accelerations(preset("pioneer-2dxe"), "torque")
+    assert float(a + b) == pytest.approx(5.714, abs=1e-3), "both wheels speeding up"
+    assert float(a - b) == pytest.approx(2.116, abs=1e-3), "the wheels parting: turning on the spot"
+    assert float(a - b * b / a) == pytest.approx(3.089, abs=1e-3), "one wheel, the other held"
+    assert wheel_accelerations(preset("pioneer-2dxe"), "ramp") == (2.0, 0.0)
+
+
+def test_the_torque_ramp_predicts_where_the_simulated_pioneer_goes():
+    """Twelve robots driven by the simulator's PD (Table I), each settled at one wheel pair and then
+    given another for 2 s: the coupled torque ramp predicts their paths within 3 cm; the ramp at
+    max_accel_m_s2 for each wheel on its own is off by decimetres."""
+    robot = preset("pioneer-2dxe")
+    rng = np.random.default_rng(7)
+    n = 12
+    start = rng.uniform(-0.8, 0.8, (n, 2)) * VMAX
+    levels = np.linspace(-1.0, 1.0, GRID) * VMAX
+    command = _centrifugal(
+        rng.choice(levels, (n, 1, 2)), np.full(n, robot.track_m), np.full(n, robot.max_lateral_accel_m_s2)
+    )[:, 0]
+    plant = PlantState.at_rest(np.zeros((n, 3)))
+    controller = ControllerParams()
+    ref, prev = np.zeros((n, 2)), np.zeros((n, 2))
+
+    def drive(wheels, ticks):
+        out = []
+        for _ in range(ticks):
+            tau = wheel_pd(plant, robot, controller, ref, prev, wheels[:, 0], wheels[:, 1], DT)
+            dynamic_step(plant, *tau, DT, robot, controller)
+            out.append(plant.positions_m())
+        return np.array(out)
+
+    drive(start, 400)
+    position, heading = plant.positions_m(), plant.heading_rad.copy()
+    wheels = np.column_stack(plant.wheel_speeds_m_s(robot))
+    driven = drive(command, 400)[9::10].transpose(1, 0, 2)
+
+    def error(response):
+        accel, coupling = wheel_accelerations(robot, response)
+        path = predict(
+            position,
+            heading,
+            wheels,
+            command[:, None],
+            np.full(n, robot.track_m),
+            np.full(n, accel),
+            np.full(n, coupling),
+            40,
+        )[:, 0]
+        return np.hypot(*(path - driven).transpose(2, 0, 1)).max()
+
+    assert error("torque") < 0.03
+    assert error("ramp") > 0.3
 
 
 @given(
@@ -216,6 +279,7 @@ def test_where_every_pair_closes_in_on_a_circle_the_one_that_closes_in_least_is_
         np.vstack([candidates, out])[None],
         np.array([TRACK]),
         np.array([ACCEL]),
+        np.array([COUPLING]),
         40,
     )
     intrusion = _intrusion(
@@ -286,6 +350,7 @@ def escape_gap(first, switch_steps, second, disc=_HEAD_ON):
         np.array([[first]], dtype=float),
         np.array([TRACK]),
         np.array([ACCEL]),
+        np.array([COUPLING]),
         40,
         np.array([switch_steps]),
         np.array([[second]], dtype=float),
@@ -312,8 +377,9 @@ def test_a_robot_that_no_single_pair_gets_clear_turns_then_drives_out():
     turns the robot, then drives it out of the disc's lane, and keeps to that plan."""
     singles = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
     assert not any(escape_is_clear(c, 40, c) for c in singles), "no single pair escapes"
-    # The search goes a few blocks a tick (the robot, as if it stood still meanwhile).
-    plan, previous = (0.0, 0.0, 0.0, 0.0), None
+    # The search goes a few blocks a tick (the robot, as if it stood still meanwhile); until it finds a
+    # good one it takes the manoeuvre that keeps the disc farthest off, and goes on searching.
+    plan, previous, farthest = (0.0, 0.0, 0.0, 0.0), None, []
     for _ in range(5):
         out, acted, plan = shield_of(
             (0.0, 0.0),
@@ -325,8 +391,12 @@ def test_a_robot_that_no_single_pair_gets_clear_turns_then_drives_out():
         )
         assert acted
         previous = out
-        if plan[2] > 0:
+        if plan[2] > 0 and plan[3] == 0:
             break
+        if plan[2] > 0:
+            farthest.append(escape_gap(out, round((plan[2] + DT) / STEP_S), plan[:2])[0])
+    assert farthest, "a manoeuvre taken while the search goes on"
+    assert farthest == sorted(farthest), "each one taken keeps the disc farther off"
     switch_steps = round((plan[2] + DT) / STEP_S)
     assert switch_steps in ESCAPE_SWITCH_STEPS
     assert escape_is_clear(out, switch_steps, plan[:2])
@@ -341,12 +411,15 @@ def test_a_robot_that_no_single_pair_gets_clear_turns_then_drives_out():
 
 
 def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
-    """The disc 1.0 m ahead leaves no escape either. Each tick searches ESCAPE_BLOCKS more (first pair,
-    switch time) blocks, so that a tick keeps within its budget, and the whole search goes round in 26
-    ticks; meanwhile the pair that keeps the disc farthest off is taken, the same every tick."""
+    """The disc 1.0 m ahead leaves no escape that keeps it out. Each tick searches ESCAPE_BLOCKS more
+    (first pair, switch time) blocks, so that a tick keeps within its budget, and the whole search goes
+    round in 26 ticks; meanwhile the manoeuvre that keeps the disc farthest off is taken, in two
+    phases where they keep it farther off than the best single pair."""
     disc = (1.0, 0.0, -0.8, 0.0, 0.3)
+    singles = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
+    best_single = max(escape_gap(c, 40, c, disc)[0] for c in singles if escape_gap(c, 40, c, disc)[1] == 0.0)
     blocks = (GRID * GRID + 1) * len(ESCAPE_SWITCH_STEPS)
-    plan, previous, searched, chosen = (0.0, 0.0, 0.0, 0.0), None, [], set()
+    plan, previous, searched, taken = (0.0, 0.0, 0.0, 0.0), None, [], []
     for _ in range(-(-blocks // ESCAPE_BLOCKS)):
         out, acted, plan = shield_of(
             (0.0, 0.0),
@@ -357,12 +430,18 @@ def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
             plan=plan,
         )
         assert acted
-        assert plan[2] == 0.0, "no escape"
         searched.append(int(plan[3]))
-        chosen.add(tuple(out))
+        switch = round((plan[2] + DT) / STEP_S) if plan[2] > 0 else 40
+        taken.append(escape_gap(out, switch, plan[:2] if plan[2] > 0 else out, disc))
         previous = out
     assert searched == [*range(ESCAPE_BLOCKS, blocks, ESCAPE_BLOCKS), 0]
-    assert len(chosen) == 1
+    assert all(intrusion == 0.0 for _, intrusion in taken)
+    gaps = [gap for gap, _ in taken]
+    assert max(gaps) < MARGIN, "no escape"
+    assert min(gaps) >= best_single - 1e-9
+    # 20 cm nearer than the margin against 34 (seed 292 of the safety bench: 3 cm clear against a
+    # 20 cm deep contact).
+    assert max(gaps) > best_single + 0.1, "two phases keep it farther off than any single pair"
 
 
 def test_a_path_past_a_circle_is_judged_by_its_true_distance():

@@ -476,22 +476,24 @@ def test_the_shield_alone_keeps_the_crossing_disc_off_the_papers_schemas():
 
 
 @pytest.mark.parametrize(
-    ("speed_m_s", "disc_x_m", "escapes"),
+    ("speed_m_s", "disc_x_m", "response"),
     # Backing (no pair keeps off the circle), standing, driving on; a disc so near that nothing keeps
-    # it out of the zone (the pair that keeps it farthest off is taken), standing and driving on;
-    # standing with the disc farther off, where only a turn and then a drive out keep it out (found
-    # by the fourth tick of the search, shield._escape; at 6.2 m the search finds none in time).
+    # it out of the zone, standing and driving on; the disc farther off, where only a turn and then a
+    # drive out keep it out (shield._escape); with the wheels driven at the torque bound and ramping at
+    # 2 m/s^2 each. In every case two-phase manoeuvres are taken: escapes, or where none is found, the
+    # one that keeps the disc farthest off.
     [
-        (-0.8, 6.2, False),
-        (0.0, 6.2, False),
-        (0.6, 6.2, False),
-        (0.0, 5.65, False),
-        (0.3, 5.7, False),
-        (0.0, 6.4, True),
+        (-0.8, 6.2, "torque"),
+        (0.0, 6.2, "torque"),
+        (0.6, 6.2, "torque"),
+        (0.0, 5.65, "torque"),
+        (0.3, 5.7, "torque"),
+        (0.0, 6.2, "ramp"),
+        (0.0, 6.4, "ramp"),
     ],
 )
 def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circle(
-    speed_m_s, disc_x_m, escapes
+    speed_m_s, disc_x_m, response
 ):
     """A robot at (5, 5) driving at a disc head-on with a circle 0.28 m behind it: the engines pick the
     same pair and search the same escapes, for an external robot whose state is set (30 ticks)."""
@@ -502,7 +504,8 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
             circles=[Circle((4.32, 5.0), 0.4)],
             moving=[MovingObstacle(0.3, start_m=(disc_x_m, 5.0), velocity_m_s=(-0.8, 0.0))],
         )
-        sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+        tracking = dataclasses.replace(DYNAMIC_TRACKING, wheel_response=response)
+        sim = Simulator(world, mode="external", tracker_params=tracking, engine=engine)
         sim.add_robot("r", preset("pioneer-2dxe"), (5.0, 5.0, 0.0))
         sim.drive("r", np.array([[5.0, 5.0], [9.0, 5.0]]), tolerance_m=0.01)
         sim.measured("r", (5.0, 5.0, 0.0), speed_m_s, 0.0)
@@ -515,7 +518,7 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
             )
         picked[engine] = np.array(rows)
     assert (picked["numpy"][:, 2] == 1).all(), "the shield acts"
-    assert (picked["numpy"][:, 5] > 0).any() == escapes, "an escape found"
+    assert (picked["numpy"][:, 5] > 0).any(), "two phases taken"
     np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
 
 
@@ -661,16 +664,20 @@ def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray
 # Seed 455 (fresh seeds 400-599): a robot the shield had sent backing backed on into a circle.
 # Seed 484 (fresh): a robot drove into another, no disc near (the schemas' keeping clear failed).
 # Seeds 2 and 14 since TrackerParams.catch_up: a robot BLOCKED 0.1 m from a circle (between two, at
-# seed 2) had no room to step out of a disc's way; now it backs off to blocked_standoff_m first. At
-# seed 2 the shield's two-phase escapes (shield._escape) would now get it out without the back-off.
+# seed 2) had no room to step out of a disc's way; it backs off to blocked_standoff_m first. Since the
+# shield's two-phase escapes and its torque-bound wheel ramp it gets out without the back-off too.
 # Seed 55: a robot BLOCKED between two circles spun on the spot until a disc ran into it (24 cm): no
 # single wheel pair got it out of the disc's lane, and the normal-extended distance forbade the way out
 # between the circles; it turns, then drives out (shield._escape, circles judged exactly).
 # Seed 422 (fresh, with those escapes): two robots BLOCKED side by side backed off into each other; a
 # robot now backs off only as far as it can stop before the others' margin too.
+# Seed 249: escapes were left after a tick or two as the robot strayed from the shield's prediction
+# (each wheel ramping at 2 m/s^2 on its own); the wheels now ramp as the torque bound drives them.
+# Seed 292: a robot wedged between two circles, which no manoeuvre got clear of a disc by the margin,
+# spun on the spot until hit (20 cm); it now takes the manoeuvre that keeps the disc farthest off.
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 55, 264, 422, 455, 484])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 55, 249, 264, 292, 422, 455, 484])
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds)."""
     closest = _random_run(seed)
@@ -678,10 +685,6 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     assert closest[1] > 0.0, "a robot left the workspace"
     assert closest[2] > 0.0, "a moving disc touched a robot"
     assert closest[3] > 0.0, "two robots touched"
-
-
-def test_a_blocked_robot_left_where_it_stopped_is_caught_by_a_disc_at_seed_14():
-    assert _random_run(14, tracker={"blocked_standoff_m": 0.0})[2] < 0.0
 
 
 @pytest.mark.parametrize("seed", [2, 3])

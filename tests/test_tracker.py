@@ -164,6 +164,8 @@ def test_bad_tracker_input():
         TrackerParams(centrifugal="guess")  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="pin_goal"):
         TrackerParams(pin_goal="no")  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="wheel_response"):
+        TrackerParams(wheel_response="instant")  # type: ignore[arg-type]
 
 
 def test_routes_of_different_lengths_share_the_fleet_arrays():

@@ -24,7 +24,7 @@ enum {
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
     P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_DODGE_AT_REST, P_SHIELD, P_CATCH_UP,
-    P_BLOCKED_STANDOFF, P_COUNT
+    P_BLOCKED_STANDOFF, P_TORQUE_RESPONSE, P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -34,7 +34,7 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
     "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m", "dodge_at_rest", "shield",
-    "catch_up", "blocked_standoff_m",
+    "catch_up", "blocked_standoff_m", "torque_response",
 };
 /* The least Bernstein weight eq. (7) divides by when the goal is pinned, and where B_2 falls to it.
  * A define that mirrors a Python constant names it (tests/test_sim.py compares them). */
@@ -598,6 +598,18 @@ static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, cons
     }
 }
 
+/* dynamics.wheel_coupling: the wheel accelerations phi''_r = a tau_r + b tau_l, phi''_l = b tau_r + a tau_l,
+ * rad/s^2 per N m. */
+static void wheel_coupling(const double *rp, double *a, double *b)
+{
+    double r = rp[R_WHEEL];
+    double mass = rp[R_MASS] + 2.0 * rp[R_IY] / (r * r);
+    double inertia = rp[R_IZ] + rp[R_IY] * rp[R_TRACK] * rp[R_TRACK] / (2.0 * r * r);
+    double common = 1.0 / (r * r * mass), differential = rp[R_TRACK] * rp[R_TRACK] / (4.0 * r * r * inertia);
+    *a = common + differential;
+    *b = common - differential;
+}
+
 /* ---- The shield: the last check of the wheel command (fingerdrive.shield) ---- */
 
 #define SHIELD_GRID 9                  /* shield.GRID */
@@ -615,7 +627,7 @@ static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, cons
 typedef struct {
     const double *p;
     double psi, wheel_r, wheel_l; /* present pose and rim speeds */
-    double radius, track, accel;
+    double radius, track, accel, coupling; /* accel, coupling: shield.wheel_accelerations */
     int steps;
     const double *discs; /* rows of 5 (x, y, vx, vy, r): the world's discs first, then nearby robots */
     Py_ssize_t n_discs;
@@ -624,6 +636,42 @@ typedef struct {
     const World *w;
     double edge_allowed[4]; /* left, bottom, right, top */
 } Shield;
+
+/* shield.WheelRamp: the wheels' way from now to command, per wheel (right, left). */
+typedef struct {
+    double now[2], command[2], first[2], t1, at_t1[2], hold[2], t2[2];
+} Ramp;
+
+static double sign_of(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
+
+/* shield.wheel_ramp */
+static Ramp ramp_to(double now_r, double now_l, double cr, double cl, double accel, double coupling)
+{
+    Ramp m = {{now_r, now_l}, {cr, cl}, {0, 0}, 0, {0, 0}, {0, 0}, {0, 0}};
+    double sign[2] = {sign_of(cr - now_r), sign_of(cl - now_l)}, arrive[2];
+    for (int j = 0; j < 2; ++j) {
+        m.first[j] = accel * sign[j] + coupling * sign[1 - j];
+        arrive[j] = fabs(m.command[j] - m.now[j]) / (sign[j] != 0 ? fabs(m.first[j]) : 1.0);
+    }
+    m.t1 = min2(arrive[0], arrive[1]);
+    for (int j = 0; j < 2; ++j) {
+        m.at_t1[j] = m.now[j] + m.first[j] * m.t1;
+        m.hold[j] = (accel - coupling * coupling / accel) * sign[j];
+        m.t2[j] = arrive[j] <= m.t1 ? m.t1
+                                     : m.t1 + fabs(m.command[j] - m.at_t1[j]) / (sign[j] != 0 ? fabs(m.hold[j]) : 1.0);
+    }
+    return m;
+}
+
+/* shield.WheelRamp.at: the rim speed of wheel j, t into the ramp. */
+static double ramp_at(const Ramp *m, int j, double t)
+{
+    if (t < m->t1)
+        return m->now[j] + m->first[j] * t;
+    if (t < m->t2[j])
+        return m->at_t1[j] + m->hold[j] * (t - m->t1);
+    return m->command[j];
+}
 
 /* shield._centrifugal for one pair. */
 static void shield_centrifugal(double *r, double *l, double track, double amax)
@@ -644,31 +692,18 @@ static double shield_path2(const Shield *sh, double cr, double cl, int switch_k,
                            double *intrusion, double give_up)
 {
     double x = sh->p[0], y = sh->p[1], psi = sh->psi;
-    double w0r = sh->wheel_r, w0l = sh->wheel_l;
-    double gr = cr - w0r, gl = cl - w0l;
-    double ramp_r = fabs(gr) / sh->accel, ramp_l = fabs(gl) / sh->accel;
-    double sr = gr > 0 ? 1.0 : (gr < 0 ? -1.0 : 0.0), sl = gl > 0 ? 1.0 : (gl < 0 ? -1.0 : 0.0);
+    Ramp ramp = ramp_to(sh->wheel_r, sh->wheel_l, cr, cl, sh->accel, sh->coupling);
     double least = INFINITY, worst = 0.0;
     int k0 = 0;
     for (int k = 0; k < sh->steps; ++k) {
         if (k == switch_k) {
             /* The wheels where the first ramp left them, ramping on to the second command. */
             double t_end = k * SHIELD_STEP_S;
-            w0r = ramp_r > t_end ? w0r + sr * sh->accel * t_end : cr;
-            w0l = ramp_l > t_end ? w0l + sl * sh->accel * t_end : cl;
-            cr = br;
-            cl = bl;
-            gr = cr - w0r;
-            gl = cl - w0l;
-            ramp_r = fabs(gr) / sh->accel;
-            ramp_l = fabs(gl) / sh->accel;
-            sr = gr > 0 ? 1.0 : (gr < 0 ? -1.0 : 0.0);
-            sl = gl > 0 ? 1.0 : (gl < 0 ? -1.0 : 0.0);
+            ramp = ramp_to(ramp_at(&ramp, 0, t_end), ramp_at(&ramp, 1, t_end), br, bl, sh->accel, sh->coupling);
             k0 = k;
         }
         double t_mid = (k - k0 + 0.5) * SHIELD_STEP_S;
-        double wr = ramp_r > t_mid ? w0r + sr * sh->accel * t_mid : cr;
-        double wl = ramp_l > t_mid ? w0l + sl * sh->accel * t_mid : cl;
+        double wr = ramp_at(&ramp, 0, t_mid), wl = ramp_at(&ramp, 1, t_mid);
         double v = 0.5 * (wr + wl), om = (wr - wl) / sh->track;
         double mid = psi + 0.5 * SHIELD_STEP_S * om;
         x = x + SHIELD_STEP_S * v * cos(mid);
@@ -716,33 +751,55 @@ static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upt
  * first pair held for one of SHIELD_SWITCH_STEPS, then the second. Last tick's, while it stays good;
  * else the search goes on through SHIELD_ESCAPE_BLOCKS more (first pair, switch) blocks, in the order
  * of the first pairs (nearest the command first), then of the switch times, each with every second
- * pair in the same order; plan[3] counts the blocks searched. The first pair found goes to (vr, vl),
- * the rest to plan (second pair, time left on the first); returns 1 if one was found. */
+ * pair in the same order; plan[3] counts the blocks searched. Without a good one, the manoeuvre that
+ * keeps the discs farthest off: last tick's, or one of this tick's blocks that keeps them
+ * SHIELD_HOLD_GAP_M farther off, if it keeps them that much farther off than the best single pair
+ * (fallback_gap, on the grid of SHIELD_TIE). The first pair taken goes to (vr, vl), the rest to plan
+ * (second pair, time left on the first); returns 1 if one was taken. */
 static int shield_escape(const Shield *sh, double *vr, double *vl, const double *cand, const int *order, int n_cand,
-                         double least_intrusion, double margin, const double *previous, double *plan, double dt)
+                         double least_intrusion, double margin, double fallback_gap, const double *previous,
+                         double *plan, double dt)
 {
     static const int SWITCH_STEPS[] = SHIELD_SWITCH_STEPS;
     int n_switch = 0;
     while (n_switch < (int)(sizeof SWITCH_STEPS / sizeof SWITCH_STEPS[0]) && SWITCH_STEPS[n_switch] < sh->steps)
         ++n_switch;
-    double intrusion;
+    double intrusion, hold = SHIELD_HOLD_GAP_M / SHIELD_TIE;
+    /* What a manoeuvre must keep the discs beyond to be taken, on the grid of SHIELD_TIE. */
+    double beat = fallback_gap + hold;
+    double kept[2] = {0.0, 0.0}, kept_then[2] = {0.0, 0.0}, kept_left = 0.0;
     if (previous != NULL && plan[2] > 0.0) {
         int k = (int)lround(plan[2] / SHIELD_STEP_S);
-        if (k > 0 &&
-            shield_path2(sh, previous[0], previous[1], k, plan[0], plan[1], sh->n_discs, &intrusion, margin) >= margin &&
-            intrusion <= least_intrusion) {
-            *vr = previous[0];
-            *vl = previous[1];
-            plan[2] -= dt;
-            return 1;
+        if (k > 0) {
+            double gap = shield_path2(sh, previous[0], previous[1], k, plan[0], plan[1], sh->n_discs, &intrusion,
+                                      -INFINITY);
+            if (intrusion <= least_intrusion) {
+                if (gap >= margin) {
+                    *vr = previous[0];
+                    *vl = previous[1];
+                    plan[2] -= dt;
+                    return 1;
+                }
+                double tied = floor(gap / SHIELD_TIE + 0.5);
+                if (tied > fallback_gap + hold) {
+                    kept_left = plan[2];
+                    kept[0] = previous[0];
+                    kept[1] = previous[1];
+                    kept_then[0] = plan[0];
+                    kept_then[1] = plan[1];
+                    beat = tied + hold;
+                }
+            }
         }
     }
-    plan[0] = plan[1] = plan[2] = 0.0;
     int blocks = n_cand * n_switch, from = (int)plan[3];
     if (from >= blocks)
         from = 0;
     int to = from + SHIELD_ESCAPE_BLOCKS < blocks ? from + SHIELD_ESCAPE_BLOCKS : blocks;
     int failed_from = blocks; /* the first block of the present first pair whose first phase failed */
+    /* The best of this tick's blocks: its gap on the grid, first pair, switch, second pair. */
+    double found = -INFINITY;
+    int found_a = -1, found_s = 0, found_b = 0;
     for (int j = from; j < to; ++j) {
         int a = j / n_switch, s = j % n_switch;
         const double *first = cand + 2 * order[a];
@@ -750,20 +807,25 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
             failed_from = blocks;
         if (j >= failed_from)
             continue;
+        /* Below this a manoeuvre can be neither good nor taken. */
+        double floor_gap = min2(margin, max2(found, beat) * SHIELD_TIE);
         /* A first phase that already fails fails longer too. */
         Shield prefix = *sh;
         prefix.steps = SWITCH_STEPS[s];
-        if (shield_path2(&prefix, first[0], first[1], prefix.steps, first[0], first[1], sh->n_discs, &intrusion, margin) <
-                margin ||
-            intrusion > least_intrusion) {
+        double gap = shield_path2(&prefix, first[0], first[1], prefix.steps, first[0], first[1], sh->n_discs,
+                                  &intrusion, floor_gap);
+        if (gap < floor_gap || intrusion > least_intrusion) {
             failed_from = j;
             continue;
         }
         for (int b = 0; b < n_cand; ++b) {
             const double *second = cand + 2 * order[b];
-            if (shield_path2(sh, first[0], first[1], SWITCH_STEPS[s], second[0], second[1], sh->n_discs, &intrusion,
-                             margin) >= margin &&
-                intrusion <= least_intrusion) {
+            floor_gap = min2(margin, max2(found, beat) * SHIELD_TIE);
+            gap = shield_path2(sh, first[0], first[1], SWITCH_STEPS[s], second[0], second[1], sh->n_discs, &intrusion,
+                               floor_gap);
+            if (intrusion > least_intrusion)
+                continue;
+            if (gap >= margin) {
                 *vr = first[0];
                 *vl = first[1];
                 plan[0] = second[0];
@@ -772,9 +834,34 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
                 plan[3] = 0.0;
                 return 1;
             }
+            double tied = floor(gap / SHIELD_TIE + 0.5);
+            if (tied > found && tied > beat) {
+                found = tied;
+                found_a = a;
+                found_s = s;
+                found_b = b;
+            }
         }
     }
     plan[3] = to >= blocks ? 0.0 : to;
+    if (found_a >= 0) {
+        const double *first = cand + 2 * order[found_a], *second = cand + 2 * order[found_b];
+        *vr = first[0];
+        *vl = first[1];
+        plan[0] = second[0];
+        plan[1] = second[1];
+        plan[2] = SWITCH_STEPS[found_s] * SHIELD_STEP_S - dt;
+        return 1;
+    }
+    if (kept_left > 0.0) {
+        *vr = kept[0];
+        *vl = kept[1];
+        plan[0] = kept_then[0];
+        plan[1] = kept_then[1];
+        plan[2] = kept_left - dt;
+        return 1;
+    }
+    plan[0] = plan[1] = plan[2] = 0.0;
     return 0;
 }
 
@@ -842,7 +929,8 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
                 best_any = c;
             }
         }
-        if (best_clear < 0 && shield_escape(sh, vr, vl, cand, order, N_CAND, least_intrusion, margin, previous, plan, dt))
+        if (best_clear < 0 && shield_escape(sh, vr, vl, cand, order, N_CAND, least_intrusion, margin,
+                                            floor(gaps[best_any] / SHIELD_TIE + 0.5), previous, plan, dt))
             return 1;
         if (best_clear >= 0)
             memset(plan, 0, 4 * sizeof(double));
@@ -914,7 +1002,14 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
     int backing = speed < -SHIELD_BACKING_M_S;
     Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, i, nb->near);
     nd = shield_add_robots(sc->discs, nd, nb, k, 1, p, radius, range, horizon, reach, margin);
-    Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], rp[R_ACCEL], steps, sc->discs, nd,
+    /* shield.wheel_accelerations */
+    double accel = rp[R_ACCEL], coupling = 0.0;
+    if (par[P_TORQUE_RESPONSE] != 0.0) {
+        wheel_coupling(rp, &accel, &coupling);
+        accel *= rp[R_WHEEL] * rp[R_UMAX];
+        coupling *= rp[R_WHEEL] * rp[R_UMAX];
+    }
+    Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], accel, coupling, steps, sc->discs, nd,
                  sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
     int threat = nd > 0 && shield_path(&sh, *vr, *vl, nd, NULL) < margin;
     Py_ssize_t n_all = shield_add_robots(sc->discs, nd, nb, k, 0, p, radius, range, horizon, reach, margin);
@@ -1150,10 +1245,9 @@ static void pd(const Plant *pl, Py_ssize_t i, double vr, double vl, const double
             raw = par[P_KP] * err + par[P_KD] * (err - prev_err[j]) / dt;
         tau[j] = clamp(raw, -umax, umax);
     }
-    double mass = rp[R_MASS] + 2.0 * rp[R_IY] / (r * r);
-    double inertia = rp[R_IZ] + rp[R_IY] * rp[R_TRACK] * rp[R_TRACK] / (2.0 * r * r);
-    double common = 1.0 / (r * r * mass), differential = rp[R_TRACK] * rp[R_TRACK] / (4.0 * r * r * inertia);
-    double ratio = (common - differential) / (common + differential);
+    double a, b;
+    wheel_coupling(rp, &a, &b);
+    double ratio = b / a;
     double limit = rp[R_VMAX] / r, out[2];
     for (int j = 0; j < 2; ++j) {
         double hold = -ratio * tau[1 - j];

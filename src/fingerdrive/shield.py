@@ -9,9 +9,10 @@ a disc within the collision zone, it is replaced by the nearest wheel pair, on a
 wheel-speed range, that keeps every disc and robot out of it without closing in on a static obstacle
 or the workspace edge. When no pair held throughout does, the shield looks for an escape in two
 phases: one pair held for 0.1 to 0.8 s, then another (a robot wedged between circles must often turn
-before it can drive out of a disc's lane); it keeps to the escape it found while it stays good. Only
-when there is none either is the pair that keeps the discs farthest off taken. Static obstacles come
-first: where every pair closes in on one, only those that close in least are considered.
+before it can drive out of a disc's lane); it keeps to the escape it found while it stays good. Until
+it finds one, it takes the manoeuvre that keeps the discs farthest off, single pair or two phases.
+Static obstacles come first: where every pair closes in on one, only those that close in least are
+considered.
 
 Only the shield drives backwards. While a robot it sent backing is still backing, a command that
 would close in on a static obstacle or the edge makes it act too: the tracker's turn on the spot does
@@ -23,8 +24,12 @@ into makes way for it as for a disc (two robots at rest were squeezed together i
 without this). Any other robot makes it act only where the command is predicted to end in contact
 with it: the schemas' own keeping clear failed once in 600 random runs.
 
-The robot is predicted as a differential drive whose wheels ramp to the commanded rim speeds at the
-robot's ``max_accel_m_s2``, sampled every ``STEP_S``; the discs keep their velocity. Circles are
+The robot is predicted as a differential drive whose wheels ramp to the commanded rim speeds, sampled
+every ``STEP_S``; the discs keep their velocity. In the simulator the wheels ramp as fast as the torque
+bound lets them, coupled through the body (``wheel_accelerations``): the Pioneer's PD saturates, and
+a ramp at ``max_accel_m_s2`` (2 m/s²) for each wheel on its own was off by up to 0.4 m after 0.5 s and
+3.5 m after 2 s (200 random states and commands), the coupled ramp by at most 7 mm and 2.4 cm. Escapes
+found under the first were left after a tick or two as the robot strayed from them. Circles are
 judged by their true distance along the path. The other static obstacles (polygons, the map, sensed
 points) by their distance at the robot's present position, extended along the surface normal: for a
 convex obstacle that is a lower bound of the true distance, which forbade the way out between two
@@ -39,14 +44,31 @@ fails, which changes no choice.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._check import FloatArray
+from .dynamics import wheel_coupling
 from .motor_schemas import FAR_M
+from .robot import Robots
 
-__all__ = ["ESCAPE_BLOCKS", "ESCAPE_SWITCH_STEPS", "GRID", "STEP_S", "candidate_wheels", "predict", "shield"]
+__all__ = [
+    "ESCAPE_BLOCKS",
+    "ESCAPE_SWITCH_STEPS",
+    "GRID",
+    "STEP_S",
+    "WheelRamp",
+    "WheelResponse",
+    "candidate_wheels",
+    "predict",
+    "shield",
+    "wheel_accelerations",
+    "wheel_ramp",
+]
+
+WheelResponse = Literal["torque", "ramp"]
 
 #: Wheel speeds per wheel in the candidate grid, over ``[-V_max, V_max]`` (0 among them).
 GRID = 9
@@ -56,9 +78,8 @@ GRID = 9
 ESCAPE_SWITCH_STEPS = (2, 4, 6, 10, 16)
 #: (First pair, switch time) blocks of the escape search, each with every second pair, judged per
 #: tick: the whole search (82 x 5 blocks, 33,620 manoeuvres) took up to 200 ms where there was no way
-#: out, and a tick has 5 ms. With 16 a tick took 0.2 ms (median) where no escape was left and 1.2 ms
-#: where one was found and kept (a robot pinned before a disc, compiled); the search goes round in 26
-#: ticks.
+#: out, and a tick has 5 ms. With 16 the search goes round in 26 ticks (``bench/README.md``, tick
+#: cost).
 ESCAPE_BLOCKS = 16
 #: Prediction step, s: at the closing speeds here (up to 2.4 m/s) a disc moves 12 cm between samples,
 #: less than the collision zone's margin and the robot's radius together.
@@ -120,6 +141,67 @@ def _centrifugal(pairs: FloatArray, track_m: FloatArray, max_lateral_m_s2: Float
     return out
 
 
+def wheel_accelerations(robots: Robots, response: WheelResponse) -> tuple[FloatArray, FloatArray]:
+    """``(A, B)``, ``(N,)`` each, m/s²: a wheel ramping to its command gains ``A`` from its own drive
+    and ``B`` times the other's direction from the other's (see :func:`predict`).
+
+    ``torque``: both wheels driven at ``U_max`` through the body (Table I's masses and inertias,
+    :func:`fingerdrive.dynamics.wheel_coupling`), as the simulator's PD drives them while they are
+    far from their references: on the Pioneer 5.7 m/s² when both speed up, 2.1 when they part, 3.1
+    with the other wheel held. ``ramp``: each wheel at ``max_accel_m_s2`` on its own, for a robot whose
+    own controller ramps its wheels.
+    """
+    if response == "ramp":
+        accel = np.asarray(robots.max_accel_m_s2, dtype=np.float64)
+        return accel, np.zeros_like(accel)
+    a, b = wheel_coupling(robots)
+    scale = np.asarray(robots.wheel_radius_m) * np.asarray(robots.max_torque_n_m)
+    return np.asarray(a * scale, dtype=np.float64), np.asarray(b * scale, dtype=np.float64)
+
+
+def wheel_ramp(
+    now_m_s: FloatArray, command_m_s: FloatArray, accel: FloatArray, coupling: FloatArray
+) -> WheelRamp:
+    """The wheels' way from ``now_m_s`` to ``command_m_s`` (``(..., 2)``): each gains ``accel`` in
+    the direction of its gap plus ``coupling`` in the other's until the first arrives, which is then
+    held there (its drive cancels what the other's does to it); the other goes on at
+    ``accel - coupling² / accel``. ``accel``, ``coupling`` broadcast against ``(...)``."""
+    accel = accel[..., None]
+    coupling = coupling[..., None]
+    sign = np.sign(command_m_s - now_m_s)
+    first = accel * sign + coupling * sign[..., ::-1]
+    gap = np.abs(command_m_s - now_m_s)
+    arrive = gap / np.where(sign != 0, np.abs(first), 1.0)
+    t1 = arrive.min(axis=-1, keepdims=True)
+    at_t1 = now_m_s + first * t1
+    hold = (accel - coupling * coupling / accel) * sign
+    t2 = np.where(arrive <= t1, t1, t1 + np.abs(command_m_s - at_t1) / np.where(sign != 0, np.abs(hold), 1.0))
+    return WheelRamp(now_m_s, command_m_s, first, t1, at_t1, hold, t2)
+
+
+@dataclass(frozen=True)
+class WheelRamp:
+    """See :func:`wheel_ramp`: the wheels' start, command, first acceleration, time the first arrives, the
+    wheels then, the second acceleration and each wheel's arrival."""
+
+    now_m_s: FloatArray
+    command_m_s: FloatArray
+    first: FloatArray
+    t1_s: FloatArray
+    at_t1_m_s: FloatArray
+    hold: FloatArray
+    t2_s: FloatArray
+
+    def at(self, t_s: FloatArray | float) -> FloatArray:
+        """The rim speeds ``t_s`` (broadcast against ``(..., 1)``) into the ramp."""
+        out: FloatArray = np.where(
+            t_s < self.t1_s,
+            self.now_m_s + self.first * t_s,
+            np.where(t_s < self.t2_s, self.at_t1_m_s + self.hold * (t_s - self.t1_s), self.command_m_s),
+        )
+        return out
+
+
 def predict(
     position_m: FloatArray,
     heading_rad: FloatArray,
@@ -127,6 +209,7 @@ def predict(
     commands_m_s: FloatArray,
     track_m: FloatArray,
     accel_m_s2: FloatArray,
+    coupling_m_s2: FloatArray,
     steps: int,
     switch_steps: NDArray[np.int64] | None = None,
     then_m_s: FloatArray | None = None,
@@ -136,9 +219,10 @@ def predict(
     Args:
         position_m, heading_rad: ``(N, 2)``, ``(N,)`` present pose.
         wheels_m_s: ``(N, 2)`` present right and left rim speeds.
-        commands_m_s: ``(N, C, 2)`` commanded rim speeds; each wheel ramps to its command at
-            ``accel_m_s2`` ``(N,)`` and holds it.
+        commands_m_s: ``(N, C, 2)`` commanded rim speeds; the wheels ramp to them (see :func:`wheel_ramp`)
+            and hold them.
         track_m: ``(N,)`` wheel separation.
+        accel_m_s2, coupling_m_s2: ``(N,)`` the ramp's ``A`` and ``B`` (:func:`wheel_accelerations`).
         switch_steps, then_m_s: ``(C,)``, ``(N, C, 2)``: after this many steps the wheels ramp on,
             from where they are, to the second command (an escape, see ``ESCAPE_SWITCH_STEPS``);
             ``None``: one command throughout.
@@ -147,27 +231,22 @@ def predict(
     x = np.broadcast_to(position_m[:, None, 0], (n, c)).copy()
     y = np.broadcast_to(position_m[:, None, 1], (n, c)).copy()
     psi = np.broadcast_to(heading_rad[:, None], (n, c)).copy()
-    accel = accel_m_s2[:, None, None]
-    now = np.broadcast_to(wheels_m_s[:, None, :], commands_m_s.shape).copy()
-    command = commands_m_s.copy()
-    gap = command - now
-    ramp_s = np.abs(gap) / accel
+    accel = accel_m_s2[:, None]
+    coupling = coupling_m_s2[:, None]
+    now = np.broadcast_to(wheels_m_s[:, None, :], commands_m_s.shape)
+    ramp = wheel_ramp(now, commands_m_s, accel, coupling)
     since = np.zeros(c, dtype=np.int64)
     out = np.empty((n, c, steps, 2))
     for k in range(steps):
         if switch_steps is not None and then_m_s is not None and (switch_steps == k).any():
-            # The wheels where the first ramp left them, ramping on to the second command.
-            on = switch_steps == k
-            t_end = k * STEP_S
-            left = np.where(ramp_s > t_end, now + np.sign(gap) * accel * t_end, command)
-            now[:, on] = left[:, on]
-            command[:, on] = then_m_s[:, on]
-            gap = command - now
-            ramp_s = np.abs(gap) / accel
-            since[on] = k
+            # The wheels where the first ramp left them, ramping on to the second command (the
+            # others' ramps, made again from their start, are the same).
+            on = (switch_steps == k)[None, :, None]
+            now = np.where(on, ramp.at(k * STEP_S), ramp.now_m_s)
+            ramp = wheel_ramp(now, np.where(on, then_m_s, ramp.command_m_s), accel, coupling)
+            since[switch_steps == k] = k
         # The wheels at the middle of the step, on their ramp.
-        t_mid = ((k - since) + 0.5)[None, :, None] * STEP_S
-        wheel = np.where(ramp_s > t_mid, now + np.sign(gap) * accel * t_mid, command)
+        wheel = ramp.at(((k - since) + 0.5)[None, :, None].astype(np.float64) * STEP_S)
         v = 0.5 * (wheel[..., 0] + wheel[..., 1])
         w = (wheel[..., 0] - wheel[..., 1]) / track_m[:, None]
         mid = psi + 0.5 * STEP_S * w
@@ -251,6 +330,7 @@ def shield(
     track_m: FloatArray,
     max_lateral_m_s2: FloatArray,
     accel_m_s2: FloatArray,
+    coupling_m_s2: FloatArray,
     disc_m: FloatArray,
     disc_velocity_m_s: FloatArray,
     disc_radius_m: FloatArray,
@@ -276,7 +356,8 @@ def shield(
         position_m, heading_rad, wheels_m_s: ``(N, 2)``, ``(N,)``, ``(N, 2)`` present state (rim speeds
             right, left).
         command_m_s: ``(N, 2)`` the tracker's wheel command.
-        radius_m, max_wheel_speed_m_s, track_m, max_lateral_m_s2, accel_m_s2: ``(N,)`` robots.
+        radius_m, max_wheel_speed_m_s, track_m, max_lateral_m_s2: ``(N,)`` robots.
+        accel_m_s2, coupling_m_s2: ``(N,)`` how their wheels ramp (:func:`wheel_accelerations`).
         disc_m, disc_velocity_m_s, disc_radius_m: ``(N, Q, 2)``, ``(N, Q, 2)``, ``(N, Q)`` moving discs as
             each robot sees them; ``disc_is_robot`` ``(Q,)``: other robots are kept clear of, but only
             a disc that is not a robot makes the shield act (robots see one another and keep clear),
@@ -305,7 +386,14 @@ def shield(
     near_m = np.where(far[..., None], FAR_M, disc_m)
     trigger_m = np.where((disc_is_robot & ~disc_fleeing)[None, :, None], FAR_M, near_m)
     nominal_path = predict(
-        position_m, heading_rad, wheels_m_s, command_m_s[:, None, :], track_m, accel_m_s2, steps
+        position_m,
+        heading_rad,
+        wheels_m_s,
+        command_m_s[:, None, :],
+        track_m,
+        accel_m_s2,
+        coupling_m_s2,
+        steps,
     )
     threat = _disc_gaps(nominal_path, radius_m, trigger_m, disc_velocity_m_s, disc_radius_m)[:, 0] < margin_m
     others_m = np.where((disc_is_robot & ~disc_fleeing)[None, :, None], near_m, FAR_M)
@@ -336,7 +424,16 @@ def shield(
         [command_m_s[i, None, :], candidate_wheels(max_wheel_speed_m_s[i], track_m[i], max_lateral_m_s2[i])],
         axis=1,
     )
-    path = predict(position_m[i], heading_rad[i], wheels_m_s[i], candidates, track_m[i], accel_m_s2[i], steps)
+    path = predict(
+        position_m[i],
+        heading_rad[i],
+        wheels_m_s[i],
+        candidates,
+        track_m[i],
+        accel_m_s2[i],
+        coupling_m_s2[i],
+        steps,
+    )
     gaps = _disc_gaps(path, radius_m[i], near_m, disc_velocity_m_s[i], disc_radius_m[i])
     intrusion = _tie(
         _intrusion(
@@ -371,6 +468,7 @@ def shield(
                 radius_m[r],
                 track_m[r],
                 accel_m_s2[r],
+                coupling_m_s2[r],
                 near_m[j],
                 disc_velocity_m_s[r],
                 disc_radius_m[r],
@@ -386,6 +484,7 @@ def shield(
             previous_m_s[r] if previous_on[r] else None,
             plan[r],
             dt_s,
+            float(_tie(gaps[j, best[j]])),
         )
         if found is not None:
             out[r] = found
@@ -402,6 +501,7 @@ class _Escaping:
     radius_m: float
     track_m: float
     accel_m_s2: float
+    coupling_m_s2: float
     disc_m: FloatArray
     disc_velocity_m_s: FloatArray
     disc_radius_m: FloatArray
@@ -413,9 +513,12 @@ class _Escaping:
     margin_m: float
     least_intrusion: float
 
-    def good(self, first: FloatArray, switch: NDArray[np.int64], second: FloatArray) -> NDArray[np.bool_]:
-        """Which of the manoeuvres ``first`` ``(C, 2)`` for ``switch`` ``(C,)`` steps, then ``second``,
-        keep every disc out and close in on no static obstacle more than the best single pair does."""
+    def judge(
+        self, first: FloatArray, switch: NDArray[np.int64], second: FloatArray
+    ) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """The manoeuvres ``first`` ``(C, 2)`` for ``switch`` ``(C,)`` steps, then ``second``: the least gap
+        + later term to the discs ``(C,)``, m, and which close in on no static obstacle more than the
+        best single pair does ``(C,)``."""
         path = predict(
             self.position_m[None],
             np.array([self.heading_rad]),
@@ -423,6 +526,7 @@ class _Escaping:
             first[None],
             np.array([self.track_m]),
             np.array([self.accel_m_s2]),
+            np.array([self.coupling_m_s2]),
             self.steps,
             switch,
             second[None],
@@ -442,8 +546,7 @@ class _Escaping:
                 self.circles_m,
             )
         )
-        out: NDArray[np.bool_] = ((gaps >= self.margin_m) & (intrusion <= self.least_intrusion))[0]
-        return out
+        return gaps[0], (intrusion <= self.least_intrusion)[0]
 
 
 def _escape(
@@ -452,31 +555,56 @@ def _escape(
     previous_m_s: FloatArray | None,
     plan: FloatArray,
     dt_s: float,
+    fallback_gap: float,
 ) -> tuple[FloatArray | None, FloatArray]:
     """Where no single pair keeps the discs out: a two-phase manoeuvre that does, its first pair held
     for one of ``ESCAPE_SWITCH_STEPS``, then the second. Last tick's, while it stays good; else the
     search goes on through ``ESCAPE_BLOCKS`` more blocks of (first pair, switch time), in the order of
     ``ordered_m_s`` ``(C, 2)`` (nearest the command first), then of the switch times, each with every
-    second pair in the same order. Returns the first pair found (``None``: none yet) and the plan: the
-    second pair, the time left on the first after this tick, and the blocks searched so far."""
+    second pair in the same order. Without a good one, the manoeuvre that keeps the discs farthest off:
+    last tick's, or one of this tick's blocks that keeps them ``_HOLD_GAP_M`` farther off, where it
+    keeps them that much farther off than the best single pair (``fallback_gap``, on the grid of
+    ``_TIE``): a robot wedged between circles that no manoeuvre gets clear by the margin turned on the
+    spot until it was hit, where one got it clear by 3 cm (seed 292 of the safety bench).
+
+    Returns the first pair taken (``None``: none) and the plan: the second pair, the time left on the
+    first after this tick, and the blocks searched so far."""
+    hold = _HOLD_GAP_M / _TIE
+    beat = fallback_gap + hold
+    kept: tuple[FloatArray, FloatArray] | None = None
     if previous_m_s is not None and plan[2] > 0:
         left = int(np.floor(plan[2] / STEP_S + 0.5))
-        if left > 0 and robot.good(previous_m_s[None], np.array([left]), plan[None, :2])[0]:
-            return previous_m_s.copy(), np.array([plan[0], plan[1], plan[2] - dt_s, plan[3]])
+        if left > 0:
+            gap, ok = robot.judge(previous_m_s[None], np.array([left]), plan[None, :2])
+            if ok[0] and gap[0] >= robot.margin_m:
+                return previous_m_s.copy(), np.array([plan[0], plan[1], plan[2] - dt_s, plan[3]])
+            tied = float(_tie(gap)[0])
+            if ok[0] and tied > beat:
+                kept = previous_m_s.copy(), np.array([plan[0], plan[1], plan[2] - dt_s, 0.0])
+                beat = tied + hold
     switches = np.array([k for k in ESCAPE_SWITCH_STEPS if k < robot.steps], dtype=np.int64)
     c = ordered_m_s.shape[0]
     blocks = c * switches.size
     if blocks == 0:
-        return None, np.zeros(4)
+        return (None, np.zeros(4)) if kept is None else kept
     start = int(plan[3]) if int(plan[3]) < blocks else 0
     stop = min(start + ESCAPE_BLOCKS, blocks)
+    searched = 0.0 if stop >= blocks else float(stop)
     block = np.arange(start, stop)
     # Manoeuvres in the order taken: first pair, then switch time, then second pair.
     first = np.repeat(ordered_m_s[block // switches.size], c, axis=0)
     switch = np.repeat(switches[block % switches.size], c)
     second = np.tile(ordered_m_s, (block.size, 1))
-    good = np.flatnonzero(robot.good(first, switch, second))
+    gap, ok = robot.judge(first, switch, second)
+    good = np.flatnonzero(ok & (gap >= robot.margin_m))
     if good.size:
         m = good[0]
         return first[m].copy(), np.array([second[m, 0], second[m, 1], switch[m] * STEP_S - dt_s, 0.0])
-    return None, np.array([0.0, 0.0, 0.0, 0.0 if stop >= blocks else float(stop)])
+    farthest = np.where(ok, _tie(gap), -np.inf)
+    m = int(np.argmax(farthest))
+    if farthest[m] > beat:
+        return first[m].copy(), np.array([second[m, 0], second[m, 1], switch[m] * STEP_S - dt_s, searched])
+    if kept is not None:
+        kept[1][3] = searched
+        return kept
+    return None, np.array([0.0, 0.0, 0.0, searched])

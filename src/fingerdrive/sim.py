@@ -540,6 +540,7 @@ class Simulator:
                 "pin_goal": t.pin_goal,
                 "catch_up": t.catch_up,
                 "blocked_standoff_m": t.blocked_standoff_m,
+                "torque_response": t.wheel_response == "torque",
                 "yield_to_crossing": sc.yield_to_crossing,
                 "dodge_taper_m": sc.dodge_taper_m,
                 "dodge_at_rest": sc.dodge_at_rest,

@@ -35,7 +35,7 @@ from .errors import PathError
 from .motor_schemas import FAR_M, SchemaParams, avoid, dodge, yield_speed
 from .profile import CentrifugalMode, centrifugal_limit, eq8_wheel_speeds
 from .robot import Robots
-from .shield import shield
+from .shield import WheelResponse, shield, wheel_accelerations
 
 __all__ = [
     "DYNAMIC_TRACKING",
@@ -121,6 +121,10 @@ class TrackerParams:
             margin, 0.1 m off the obstacle that blocked it, where it has no room to step out of a
             disc's way: 9 of the 10 robots at rest that discs touched in the safety bench had been
             ``BLOCKED`` 0.10-0.15 m from a circle.
+        wheel_response: How the shield predicts the wheels' answer to a command
+            (:func:`fingerdrive.shield.wheel_accelerations`): ``torque``, as fast as ``U_max`` drives
+            them through the body, as the simulator's PD does; ``ramp``, each at the robot's
+            ``max_accel_m_s2``, for a robot whose own controller ramps its wheels.
     """
 
     dt_s: float = 0.005
@@ -138,6 +142,7 @@ class TrackerParams:
     blocked_after_s: float = 3.0
     blocked_progress_m: float = 0.05
     blocked_standoff_m: float = 0.4
+    wheel_response: WheelResponse = "torque"
 
     def __post_init__(self) -> None:
         _check.in_range("dt_s", self.dt_s, 1e-5, 1.0, "s")
@@ -160,6 +165,7 @@ class TrackerParams:
         _check.positive("blocked_after_s", self.blocked_after_s, "s")
         _check.non_negative("blocked_progress_m", self.blocked_progress_m, "m")
         _check.in_range("blocked_standoff_m", self.blocked_standoff_m, 0.0, 10.0, "m")
+        _check.one_of("wheel_response", self.wheel_response, ("torque", "ramp"))
 
 
 #: The tracker settings of the shipped dynamic scenarios: eq. (8)'s heading error turned in 50 ms and the
@@ -168,8 +174,9 @@ class TrackerParams:
 #: 0.87 m/s on a route it drives at 1.50 m/s with these (bench/README.md).
 DYNAMIC_TRACKING = TrackerParams(centrifugal="closed_form", heading_time_s=0.05)
 #: The same for real robots (the ROS 2 bridge and the on-robot follower): a ``BLOCKED`` robot stays
-#: where it stopped. Behind a real robot there may be what neither its map nor its scan shows.
-REAL_ROBOT_TRACKING = replace(DYNAMIC_TRACKING, blocked_standoff_m=0.0)
+#: where it stopped. Behind a real robot there may be what neither its map nor its scan shows. Its
+#: wheels are taken to ramp at ``max_accel_m_s2``: a real base's own controller limits them.
+REAL_ROBOT_TRACKING = replace(DYNAMIC_TRACKING, blocked_standoff_m=0.0, wheel_response="ramp")
 
 
 def bernstein(t: FloatArray) -> FloatArray:
@@ -648,6 +655,7 @@ class Tracker:
         track = watched_of(seen.robots.track_m)
         spin = 0.5 * track * watched_of(0.0 if seen.yaw_rate_rad_s is None else seen.yaw_rate_rad_s)
         command = np.column_stack([result.v_right_m_s[watched], result.v_left_m_s[watched]])
+        accel, coupling = wheel_accelerations(seen.robots, self.params.wheel_response)
         shielded, changed, plan = shield(
             seen.position_m[watched],
             heading,
@@ -657,7 +665,8 @@ class Tracker:
             watched_of(seen.robots.max_wheel_speed_m_s),
             track,
             watched_of(seen.robots.max_lateral_accel_m_s2),
-            watched_of(seen.robots.max_accel_m_s2),
+            watched_of(accel),
+            watched_of(coupling),
             seen.moving_m[watched],
             seen.moving_velocity_m_s[watched],
             seen.moving_radius_m[watched],
