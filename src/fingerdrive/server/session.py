@@ -247,12 +247,6 @@ class Session:
         if self.link is not None:
             self.link.routes_started(plans)
 
-    def stroke(self, msg: StrokeMessage) -> list[dict[str, Any]]:
-        """Plan and start a stroke at once (see :meth:`plan_stroke`); returns the ``plan`` messages."""
-        plans = self.plan_stroke(msg, self.snapshot())
-        self.start(plans, msg)
-        return [Session.plan_message(rid, plan) for rid, plan in plans]
-
     @staticmethod
     def preview(msg: StrokeMessage, v: Snapshot) -> dict[str, Any]:
         """The significant points and the Bezier path of a stroke still being drawn, coloured by the
