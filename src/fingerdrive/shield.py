@@ -78,8 +78,8 @@ GRID = 9
 ESCAPE_SWITCH_STEPS = (2, 4, 6, 10, 16)
 #: (First pair, switch time) blocks of the escape search, each with every second pair, judged per
 #: tick: the whole search (82 x 5 blocks, 33,620 manoeuvres) took up to 200 ms where there was no way
-#: out, and a tick has 5 ms. With 16 the search goes round in 26 ticks (``bench/README.md``, tick
-#: cost).
+#: out, and a tick has 5 ms. With 16 the search goes round in 26 ticks, and a robot pinned before a
+#: disc with no escape left costs 1.0 ms a tick (median, compiled, quiet machine; ``docs/reliability.md``).
 ESCAPE_BLOCKS = 16
 #: Prediction step, s: at the closing speeds here (up to 2.4 m/s) a disc moves 12 cm between samples,
 #: less than the collision zone's margin and the robot's radius together.
