@@ -365,6 +365,18 @@ def escape_gap(first, switch_steps, second, disc=_HEAD_ON):
     return float(gap), float(intrusion[0, 0])
 
 
+def against_the_circle(disc, previous, plan):
+    """``shield_of`` for a robot at rest backed against ``_BEHIND``, with ``disc`` coming at it."""
+    return shield_of(
+        (0.0, 0.0), discs=[disc], statics=[_BEHIND_COLUMN], circles=[_BEHIND], previous=previous, plan=plan
+    )
+
+
+def switch_steps_of(plan):
+    """The steps left on an escape's first pair when it was taken, one tick before ``plan``."""
+    return round((plan[2] + DT) / STEP_S)
+
+
 def escape_is_clear(first, switch_steps, second):
     """Whether the two-phase manoeuvre keeps the head-on disc out and closes in on no static obstacle."""
     gap, intrusion = escape_gap(first, switch_steps, second)
@@ -381,30 +393,21 @@ def test_a_robot_that_no_single_pair_gets_clear_turns_then_drives_out():
     # good one it takes the manoeuvre that keeps the disc farthest off, and goes on searching.
     plan, previous, farthest = (0.0, 0.0, 0.0, 0.0), None, []
     for _ in range(5):
-        out, acted, plan = shield_of(
-            (0.0, 0.0),
-            discs=[_HEAD_ON],
-            statics=[_BEHIND_COLUMN],
-            circles=[_BEHIND],
-            previous=previous,
-            plan=plan,
-        )
+        out, acted, plan = against_the_circle(_HEAD_ON, previous, plan)
         assert acted
         previous = out
         if plan[2] > 0 and plan[3] == 0:
             break
         if plan[2] > 0:
-            farthest.append(escape_gap(out, round((plan[2] + DT) / STEP_S), plan[:2])[0])
+            farthest.append(escape_gap(out, switch_steps_of(plan), plan[:2])[0])
     assert farthest, "a manoeuvre taken while the search goes on"
     assert farthest == sorted(farthest), "each one taken keeps the disc farther off"
-    switch_steps = round((plan[2] + DT) / STEP_S)
+    switch_steps = switch_steps_of(plan)
     assert switch_steps in ESCAPE_SWITCH_STEPS
     assert escape_is_clear(out, switch_steps, plan[:2])
     assert not np.allclose(out, plan[:2]), "two phases"
     # Next tick (from the same state, as if it had not moved yet) it keeps to the plan.
-    again, acted, kept = shield_of(
-        (0.0, 0.0), discs=[_HEAD_ON], statics=[_BEHIND_COLUMN], circles=[_BEHIND], previous=out, plan=plan
-    )
+    again, acted, kept = against_the_circle(_HEAD_ON, out, plan)
     assert acted
     np.testing.assert_array_equal(again, out)
     np.testing.assert_allclose(kept, [plan[0], plan[1], plan[2] - DT, 0.0])
@@ -417,21 +420,16 @@ def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
     phases where they keep it farther off than the best single pair."""
     disc = (1.0, 0.0, -0.8, 0.0, 0.3)
     singles = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
-    best_single = max(escape_gap(c, 40, c, disc)[0] for c in singles if escape_gap(c, 40, c, disc)[1] == 0.0)
+    best_single = max(
+        gap for gap, intrusion in (escape_gap(c, 40, c, disc) for c in singles) if intrusion == 0.0
+    )
     blocks = (GRID * GRID + 1) * len(ESCAPE_SWITCH_STEPS)
     plan, previous, searched, taken = (0.0, 0.0, 0.0, 0.0), None, [], []
     for _ in range(-(-blocks // ESCAPE_BLOCKS)):
-        out, acted, plan = shield_of(
-            (0.0, 0.0),
-            discs=[disc],
-            statics=[_BEHIND_COLUMN],
-            circles=[_BEHIND],
-            previous=previous,
-            plan=plan,
-        )
+        out, acted, plan = against_the_circle(disc, previous, plan)
         assert acted
         searched.append(int(plan[3]))
-        switch = round((plan[2] + DT) / STEP_S) if plan[2] > 0 else 40
+        switch = switch_steps_of(plan) if plan[2] > 0 else 40
         taken.append(escape_gap(out, switch, plan[:2] if plan[2] > 0 else out, disc))
         previous = out
     assert searched == [*range(ESCAPE_BLOCKS, blocks, ESCAPE_BLOCKS), 0]

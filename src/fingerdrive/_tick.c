@@ -747,6 +747,16 @@ static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upt
     return shield_path2(sh, cr, cl, sh->steps, cr, cl, upto, intrusion, -INFINITY);
 }
 
+/* An escape taken: its first pair to (vr, vl), its second pair and the time left on the first to plan. */
+static void shield_take(double *vr, double *vl, double *plan, const double *first, const double *second, double left)
+{
+    *vr = first[0];
+    *vl = first[1];
+    plan[0] = second[0];
+    plan[1] = second[1];
+    plan[2] = left;
+}
+
 /* shield._escape: where no single pair keeps the discs out, a two-phase manoeuvre that does, its
  * first pair held for one of SHIELD_SWITCH_STEPS, then the second. Last tick's, while it stays good;
  * else the search goes on through SHIELD_ESCAPE_BLOCKS more (first pair, switch) blocks, in the order
@@ -767,7 +777,8 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
     double intrusion, hold = SHIELD_HOLD_GAP_M / SHIELD_TIE;
     /* What a manoeuvre must keep the discs beyond to be taken, on the grid of SHIELD_TIE. */
     double beat = fallback_gap + hold;
-    double kept[2] = {0.0, 0.0}, kept_then[2] = {0.0, 0.0}, kept_left = 0.0;
+    /* Last tick's manoeuvre where it keeps the discs farthest off so far (its second pair stays in plan). */
+    int keep = 0;
     if (previous != NULL && plan[2] > 0.0) {
         int k = (int)lround(plan[2] / SHIELD_STEP_S);
         if (k > 0) {
@@ -781,12 +792,8 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
                     return 1;
                 }
                 double tied = floor(gap / SHIELD_TIE + 0.5);
-                if (tied > fallback_gap + hold) {
-                    kept_left = plan[2];
-                    kept[0] = previous[0];
-                    kept[1] = previous[1];
-                    kept_then[0] = plan[0];
-                    kept_then[1] = plan[1];
+                if (tied > beat) {
+                    keep = 1;
                     beat = tied + hold;
                 }
             }
@@ -826,11 +833,7 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
             if (intrusion > least_intrusion)
                 continue;
             if (gap >= margin) {
-                *vr = first[0];
-                *vl = first[1];
-                plan[0] = second[0];
-                plan[1] = second[1];
-                plan[2] = SWITCH_STEPS[s] * SHIELD_STEP_S - dt;
+                shield_take(vr, vl, plan, first, second, SWITCH_STEPS[s] * SHIELD_STEP_S - dt);
                 plan[3] = 0.0;
                 return 1;
             }
@@ -845,20 +848,14 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
     }
     plan[3] = to >= blocks ? 0.0 : to;
     if (found_a >= 0) {
-        const double *first = cand + 2 * order[found_a], *second = cand + 2 * order[found_b];
-        *vr = first[0];
-        *vl = first[1];
-        plan[0] = second[0];
-        plan[1] = second[1];
-        plan[2] = SWITCH_STEPS[found_s] * SHIELD_STEP_S - dt;
+        shield_take(vr, vl, plan, cand + 2 * order[found_a], cand + 2 * order[found_b],
+                    SWITCH_STEPS[found_s] * SHIELD_STEP_S - dt);
         return 1;
     }
-    if (kept_left > 0.0) {
-        *vr = kept[0];
-        *vl = kept[1];
-        plan[0] = kept_then[0];
-        plan[1] = kept_then[1];
-        plan[2] = kept_left - dt;
+    if (keep) {
+        *vr = previous[0];
+        *vl = previous[1];
+        plan[2] -= dt;
         return 1;
     }
     plan[0] = plan[1] = plan[2] = 0.0;

@@ -571,7 +571,8 @@ def _escape(
     first after this tick, and the blocks searched so far."""
     hold = _HOLD_GAP_M / _TIE
     beat = fallback_gap + hold
-    kept: tuple[FloatArray, FloatArray] | None = None
+    # Last tick's manoeuvre where it keeps the discs farthest off so far (its second pair stays in plan).
+    kept_m_s: FloatArray | None = None
     if previous_m_s is not None and plan[2] > 0:
         left = int(np.floor(plan[2] / STEP_S + 0.5))
         if left > 0:
@@ -580,13 +581,19 @@ def _escape(
                 return previous_m_s.copy(), np.array([plan[0], plan[1], plan[2] - dt_s, plan[3]])
             tied = float(_tie(gap)[0])
             if ok[0] and tied > beat:
-                kept = previous_m_s.copy(), np.array([plan[0], plan[1], plan[2] - dt_s, 0.0])
+                kept_m_s = previous_m_s
                 beat = tied + hold
+
+    def without_a_new_one(searched: float) -> tuple[FloatArray | None, FloatArray]:
+        if kept_m_s is not None:
+            return kept_m_s.copy(), np.array([plan[0], plan[1], plan[2] - dt_s, searched])
+        return None, np.array([0.0, 0.0, 0.0, searched])
+
     switches = np.array([k for k in ESCAPE_SWITCH_STEPS if k < robot.steps], dtype=np.int64)
     c = ordered_m_s.shape[0]
     blocks = c * switches.size
     if blocks == 0:
-        return (None, np.zeros(4)) if kept is None else kept
+        return without_a_new_one(0.0)
     start = int(plan[3]) if int(plan[3]) < blocks else 0
     stop = min(start + ESCAPE_BLOCKS, blocks)
     searched = 0.0 if stop >= blocks else float(stop)
@@ -596,15 +603,15 @@ def _escape(
     switch = np.repeat(switches[block % switches.size], c)
     second = np.tile(ordered_m_s, (block.size, 1))
     gap, ok = robot.judge(first, switch, second)
+
+    def taken(m: int, searched: float) -> tuple[FloatArray | None, FloatArray]:
+        return first[m].copy(), np.array([second[m, 0], second[m, 1], switch[m] * STEP_S - dt_s, searched])
+
     good = np.flatnonzero(ok & (gap >= robot.margin_m))
     if good.size:
-        m = good[0]
-        return first[m].copy(), np.array([second[m, 0], second[m, 1], switch[m] * STEP_S - dt_s, 0.0])
+        return taken(int(good[0]), 0.0)
     farthest = np.where(ok, _tie(gap), -np.inf)
     m = int(np.argmax(farthest))
     if farthest[m] > beat:
-        return first[m].copy(), np.array([second[m, 0], second[m, 1], switch[m] * STEP_S - dt_s, searched])
-    if kept is not None:
-        kept[1][3] = searched
-        return kept
-    return None, np.array([0.0, 0.0, 0.0, searched])
+        return taken(m, searched)
+    return without_a_new_one(searched)
