@@ -46,10 +46,12 @@ def shield_of(
     previous=None,
     plan=(0.0, 0.0, 0.0, 0.0),
     circles=None,
+    turn_s=0.0,
 ):
     """A robot at the origin; ``discs``, ``robots`` and ``fleeing`` robots (the shield steered them last
     tick) as ``(x, y, vx, vy, r)``, ``statics`` as ``(surface_x, surface_y, distance)``, the first of
-    them the ``circles`` ``(x, y, r)``. Returns the command, whether the shield acted and the plan."""
+    them the ``circles`` ``(x, y, r)``. The discs' zones are not widened unless ``turn_s`` says so.
+    Returns the command, whether the shield acted and the plan."""
     rows = list(discs) + list(robots) + list(fleeing)
     d = np.array(rows, dtype=float).reshape(1, -1, 5)
     s = np.array(statics, dtype=float).reshape(1, -1, 3)
@@ -79,6 +81,7 @@ def shield_of(
         margin_m=MARGIN,
         range_m=3.0,
         dt_s=DT,
+        turn_s=turn_s,
         circles_m=None if circles is None else np.array(circles, dtype=float).reshape(-1, 3),
     )
     return out[0], bool(acted[0]), plan_out[0]
@@ -225,6 +228,25 @@ def test_a_robot_fleeing_a_disc_is_made_way_for_like_a_disc():
     assert one((0.0, 0.0), fleeing=[far]) == (pytest.approx([0.0, 0.0]), False)
 
 
+def test_a_disc_is_kept_out_by_as_far_again_as_it_moves_in_the_turn_time():
+    """Seeds 256 and 303 of the safety bench: a robot driving beside a disc's lane, 1-2 cm beyond the
+    margin, was caught when the blind disc turned onto it at its waypoint, and from the turn no
+    manoeuvre kept clear. With ``turn_s`` the disc is kept out by as far again as it moves in that
+    time: here 0.12 m at 0.8 m/s, which a disc passing the robot at rest 0.1 m beyond the margin
+    (by the shield's reckoning) is not."""
+    passing = (-0.8, 0.62, 0.8, 0.0, 0.3)
+    assert MARGIN < least_gap((0.0, 0.0), passing) < MARGIN + 0.15 * 0.8
+    assert one((0.0, 0.0), discs=[passing]) == (pytest.approx([0.0, 0.0]), False)
+    out, acted = one((0.0, 0.0), discs=[passing], turn_s=0.15)
+    assert acted
+    assert least_gap(out, passing) >= MARGIN + 0.15 * 0.8
+    # A robot, even one fleeing a disc, is not widened: it does not turn blindly. Nor is a disc at rest.
+    assert one((0.0, 0.0), fleeing=[passing], turn_s=0.15) == (pytest.approx([0.0, 0.0]), False)
+    standing = (0.0, 0.62, 0.0, 0.0, 0.3)
+    assert least_gap((0.0, 0.0), standing) < MARGIN + 0.15 * 0.8
+    assert one((0.0, 0.0), discs=[standing], turn_s=0.15) == (pytest.approx([0.0, 0.0]), False)
+
+
 def test_a_disc_crossing_ahead_gets_a_command_that_keeps_it_out_of_the_zone():
     disc = (1.28, -0.96, 0.0, 0.8, 0.3)  # where the robot at full speed is in 1.2 s, at 0.8 m/s
     command = (1.6, 1.6)
@@ -317,13 +339,18 @@ def test_a_choice_is_kept_while_it_stays_clear():
     st.floats(0.2, 0.8),
     st.floats(-1.6, 1.6),
     st.floats(-1.6, 1.6),
+    st.sampled_from([0.0, 0.15]),
 )
-def test_the_shield_keeps_a_disc_out_whenever_some_pair_can(bearing, distance, heading, speed, right, left):
+def test_the_shield_keeps_a_disc_out_whenever_some_pair_can(
+    bearing, distance, heading, speed, right, left, turn_s
+):
     """Whatever the command: if it keeps the disc out it is kept, else the pair chosen keeps the disc out
-    whenever any candidate does, and always lies within the wheel limits."""
+    whenever any candidate does, and always lies within the wheel limits; with ``turn_s``, out of the
+    zone widened by as far as the disc moves in that time."""
     start = (distance * np.cos(bearing), distance * np.sin(bearing))
-    disc = (*start, speed * np.cos(heading), speed * np.sin(heading), 0.3)
-    out, acted = one((right, left), discs=[disc])
+    velocity = (speed * np.cos(heading), speed * np.sin(heading))
+    out, acted = one((right, left), discs=[(*start, *velocity, 0.3)], turn_s=turn_s)
+    disc = (*start, *velocity, 0.3 + turn_s * speed)
     assert np.abs(out).max() <= VMAX + 1e-12
     if least_gap((right, left), disc) >= MARGIN:
         assert not acted and out == pytest.approx([right, left])

@@ -675,11 +675,14 @@ def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray
 # (each wheel ramping at 2 m/s^2 on its own); the wheels now ramp as the torque bound drives them.
 # Seed 292: a robot wedged between two circles, which no manoeuvre got clear of a disc by the margin,
 # spun on the spot until hit (20 cm); it now takes the manoeuvre that keeps the disc farthest off.
+# Seeds 17, 256 and 303: a disc turned at its waypoint onto a robot beside its lane just beyond the
+# margin (driving at 256 and 303; at 17 BLOCKED between two circles), and from the turn no manoeuvre
+# kept clear; a disc is now kept out by as far again as it moves in SchemaParams.shield_turn_s.
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 55, 249, 264, 292, 422, 455, 484])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 17, 55, 249, 256, 264, 292, 303, 422, 455, 484])
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
-    """Issue 7 §6 in short (bench/bench_safety.py runs 100 seeds)."""
+    """Issue 7 §6 in short (bench/bench_safety.py runs 600 seeds)."""
     closest = _random_run(seed)
     assert closest[0] > 0.0, "a robot entered a static obstacle"
     assert closest[1] > 0.0, "a robot left the workspace"
@@ -691,6 +694,11 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
 def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
     """The short safety runs can fail: in seed 3 a disc catches a driving robot, in seed 2 one at rest."""
     assert _random_run(seed, shield=False)[2] < 0.0
+
+
+@pytest.mark.parametrize("seed", [256, 303])
+def test_without_the_turn_time_a_disc_turning_at_its_waypoint_catches_a_robot_beside_its_lane(seed):
+    assert _random_run(seed, shield_turn_s=0.0)[2] < 0.0
 
 
 # Discs aimed at a robot standing at its goal (5, 5), facing +x: across its heading (it drives straight

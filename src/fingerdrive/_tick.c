@@ -24,7 +24,7 @@ enum {
     P_DODGE_GAIN, P_DODGE_RANGE, P_HORIZON, P_MIN_TIME, P_DODGE_MARGIN, P_REPEL_ZONE, P_KP, P_KD,
     P_MAX_LAG, P_PD_VELOCITY, P_SUBSTEPS, P_FRICTION, P_KINEMATIC, P_WALL_X0, P_WALL_Y0, P_WALL_X1,
     P_WALL_Y1, P_EXTERNAL, P_PIN_GOAL, P_YIELD, P_DODGE_TAPER, P_DODGE_AT_REST, P_SHIELD, P_CATCH_UP,
-    P_BLOCKED_STANDOFF, P_TORQUE_RESPONSE, P_COUNT
+    P_BLOCKED_STANDOFF, P_TORQUE_RESPONSE, P_SHIELD_TURN, P_COUNT
 };
 static const char *PARAM_NAMES[P_COUNT] = {
     "dt_s", "heading_time_s", "closed_form", "propagate_joints", "ds_commanded", "goal_radius_m",
@@ -34,7 +34,7 @@ static const char *PARAM_NAMES[P_COUNT] = {
     "dodge_margin_m", "repel_zone", "kp_n_m_rad", "kd_n_m_s_rad", "max_lag_rad", "pd_velocity",
     "substeps", "wheel_friction_n_m_s_rad", "kinematic", "wall_x0_m", "wall_y0_m", "wall_x1_m",
     "wall_y1_m", "external", "pin_goal", "yield_to_crossing", "dodge_taper_m", "dodge_at_rest", "shield",
-    "catch_up", "blocked_standoff_m", "torque_response",
+    "catch_up", "blocked_standoff_m", "torque_response", "shield_turn_s",
 };
 /* The least Bernstein weight eq. (7) divides by when the goal is pinned, and where B_2 falls to it.
  * A define that mirrors a Python constant names it (tests/test_sim.py compares them). */
@@ -987,10 +987,15 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
     double reach = max2(max2(rp[R_VMAX], max2(fabs(*vr), fabs(*vl))), max2(fabs(speed + spin), fabs(speed - spin))) * horizon;
     Py_ssize_t nd = 0;
     for (Py_ssize_t q = 0; q < w->n_moving; ++q) {
+        /* Widened by as far as the disc moves in shield_turn_s (shield.shield). */
         const double *mo = w->moving + 5 * q;
-        double apart = len2d(mo[0] - p[0], mo[1] - p[1]) - radius - mo[4];
-        if (apart - len2d(mo[2], mo[3]) * horizon - reach < margin + 1e-6)
-            memcpy(sc->discs + 5 * nd++, mo, 5 * sizeof(double));
+        double disc_speed = len2d(mo[2], mo[3]), r_o = mo[4] + par[P_SHIELD_TURN] * disc_speed;
+        double apart = len2d(mo[0] - p[0], mo[1] - p[1]) - radius - r_o;
+        if (apart - disc_speed * horizon - reach < margin + 1e-6) {
+            double *d = sc->discs + 5 * nd++;
+            memcpy(d, mo, 4 * sizeof(double));
+            d[4] = r_o;
+        }
     }
     /* Robots the shield steers (fleeing a disc) do not keep clear: like the world's discs they make
      * it act (shield.shield). The others keep clear by their schemas and make it act only on a

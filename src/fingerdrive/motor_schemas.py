@@ -83,6 +83,10 @@ class SchemaParams:
             would close in on a static obstacle while the robot backs (only the shield drives
             backwards). ``False``: the schemas' command goes to the wheels as
             it is.
+        shield_turn_s: The shield keeps a moving disc (not a robot) out of a zone widened by as far
+            as the disc moves in this time, s: a blind disc turns without warning, and a robot at
+            the margin beside its lane had no escape once it turned onto it (bench/README.md, safety).
+            0: the collision zone alone.
     """
 
     path_gain: float = 1.0
@@ -102,6 +106,7 @@ class SchemaParams:
     yield_to_crossing: bool = True
     dodge_at_rest: bool = True
     shield: bool = True
+    shield_turn_s: float = 0.15
 
     def __post_init__(self) -> None:
         for flag in ("swirl", "yield_to_crossing", "dodge_at_rest", "shield"):
@@ -129,6 +134,7 @@ class SchemaParams:
         _check.non_negative("dodge_margin_m", self.dodge_margin_m, "m")
         _check.one_of("dodge_mode", self.dodge_mode, _DODGE_MODES)
         _check.non_negative("dodge_taper_m", self.dodge_taper_m, "m")
+        _check.non_negative("shield_turn_s", self.shield_turn_s, "s")
 
     def margin_for(self, robot_radius_m: object) -> FloatArray:
         """The safety margin ``s`` for robots of these radii, m."""

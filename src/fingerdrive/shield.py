@@ -18,6 +18,15 @@ Only the shield drives backwards. While a robot it sent backing is still backing
 would close in on a static obstacle or the edge makes it act too: the tracker's turn on the spot does
 not slow a backing robot (one wheel speeds up as the other slows).
 
+A disc is predicted on its present velocity, but a blind one turns without warning at its
+waypoints. A robot driving beside a disc's lane just beyond the margin, or resting there, was caught
+when the disc turned onto it, and from the turn on no manoeuvre kept clear (three of the last four
+contacts in 600 random runs, by the bench's oracle). So a disc is kept out by as far again as it
+moves in ``SchemaParams.shield_turn_s`` (0.15 s: 12 cm at 0.8 m/s), the time a robot needs to start
+getting out of the way of a disc that has turned onto it; with it, none of the 600 runs had a
+contact (``bench/RESULTS.md``). Robots are not widened: none turns blindly (how the shield treats
+them follows).
+
 Robots keep clear of one another by their schemas, so another robot makes the shield act as a disc
 does only while the shield steers it: fleeing a disc, it does not keep clear, and the robot it backs
 into makes way for it as for a disc (two robots at rest were squeezed together in 2 of 400 random runs
@@ -347,6 +356,7 @@ def shield(
     margin_m: float,
     range_m: float,
     dt_s: float,
+    turn_s: float,
     circles_m: FloatArray | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """The wheel commands after the check, ``(N, 2)``, which robots it changed ``(N,)``, and the
@@ -375,10 +385,15 @@ def shield(
         margin_m: Clearance beyond the two radii that counts as keeping out, m.
         range_m: Robots farther than this are not considered (discs always are), m.
         dt_s: The control tick, s: how much of an escape's first phase one tick uses.
+        turn_s: A disc that is not a robot is kept out by as far again as it moves in this time, s
+            (see ``SchemaParams.shield_turn_s``).
         circles_m: ``(K, 3)`` the circles (centre, radius) that are the first ``K`` static columns,
             judged by their exact distance along each path (``None``: none).
     """
     steps = max(round(horizon_s / STEP_S), 1)
+    disc_radius_m = disc_radius_m + np.where(
+        disc_is_robot[None, :], 0.0, turn_s * np.hypot(disc_velocity_m_s[..., 0], disc_velocity_m_s[..., 1])
+    )
     offset = disc_m - position_m[:, None, :]
     far = disc_is_robot[None, :] & (
         offset[..., 0] * offset[..., 0] + offset[..., 1] * offset[..., 1] > range_m * range_m

@@ -545,6 +545,7 @@ class Simulator:
                 "dodge_taper_m": sc.dodge_taper_m,
                 "dodge_at_rest": sc.dodge_at_rest,
                 "shield": sc.shield,
+                "shield_turn_s": sc.shield_turn_s,
                 "wall_x0_m": ws.x_m,
                 "wall_y0_m": ws.y_m,
                 "wall_x1_m": ws.x_m + ws.width_m,

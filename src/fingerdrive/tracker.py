@@ -682,6 +682,7 @@ class Tracker:
             margin_m=self.schemas.dodge_margin_m,
             range_m=self.schemas.dodge_range_m,
             dt_s=self.params.dt_s,
+            turn_s=self.schemas.shield_turn_s,
             circles_m=seen.static_circles_m,
         )
         vr, vl = result.v_right_m_s.copy(), result.v_left_m_s.copy()
