@@ -598,13 +598,20 @@ static void meet_all(Meeting *m, const double *moving, Py_ssize_t n_moving, cons
     }
 }
 
+/* dynamics._body_inertia: the mass and yaw inertia the wheel torques drive, the wheels' own included. */
+static void body_inertia(const double *rp, double *mass, double *inertia)
+{
+    double r = rp[R_WHEEL];
+    *mass = rp[R_MASS] + 2.0 * rp[R_IY] / (r * r);
+    *inertia = rp[R_IZ] + rp[R_IY] * rp[R_TRACK] * rp[R_TRACK] / (2.0 * r * r);
+}
+
 /* dynamics.wheel_coupling: the wheel accelerations phi''_r = a tau_r + b tau_l, phi''_l = b tau_r + a tau_l,
  * rad/s^2 per N m. */
 static void wheel_coupling(const double *rp, double *a, double *b)
 {
-    double r = rp[R_WHEEL];
-    double mass = rp[R_MASS] + 2.0 * rp[R_IY] / (r * r);
-    double inertia = rp[R_IZ] + rp[R_IY] * rp[R_TRACK] * rp[R_TRACK] / (2.0 * r * r);
+    double r = rp[R_WHEEL], mass, inertia;
+    body_inertia(rp, &mass, &inertia);
     double common = 1.0 / (r * r * mass), differential = rp[R_TRACK] * rp[R_TRACK] / (4.0 * r * r * inertia);
     *a = common + differential;
     *b = common - differential;
@@ -1178,9 +1185,8 @@ static void derivatives(const double *y, double tr_in, double tl_in, const doubl
 {
     double r = rp[R_WHEEL], half = 0.5 * rp[R_TRACK];
     double rate_r = (y[3] + y[4] * half) / r, rate_l = (y[3] - y[4] * half) / r;
-    double tr = tr_in - friction * rate_r, tl = tl_in - friction * rate_l;
-    double mass = rp[R_MASS] + 2.0 * rp[R_IY] / (r * r);
-    double inertia = rp[R_IZ] + rp[R_IY] * rp[R_TRACK] * rp[R_TRACK] / (2.0 * r * r);
+    double tr = tr_in - friction * rate_r, tl = tl_in - friction * rate_l, mass, inertia;
+    body_inertia(rp, &mass, &inertia);
     out[0] = y[3] * cos(y[2]);
     out[1] = y[3] * sin(y[2]);
     out[2] = y[4];

@@ -148,12 +148,20 @@ def pd_torques(
     return out
 
 
+def _body_inertia(robot: Robots) -> tuple[FloatArray, FloatArray]:
+    """The mass and yaw inertia the wheel torques drive, the wheels' own included: kg, kg m²."""
+    r = np.asarray(robot.wheel_radius_m)
+    wheel = np.asarray(robot.wheel_inertia_kg_m2)
+    mass = robot.mass_kg + 2.0 * wheel / r**2
+    inertia = robot.yaw_inertia_kg_m2 + wheel * np.asarray(robot.track_m) ** 2 / (2.0 * r**2)
+    return mass, inertia
+
+
 def wheel_coupling(robot: Robots) -> tuple[FloatArray, FloatArray]:
     """``(a, b)`` of the wheel accelerations ``φ̈_r = a τ_r + b τ_l``, ``φ̈_l = b τ_r + a τ_l``,
     rad/s² per N m."""
     r, d = np.asarray(robot.wheel_radius_m), np.asarray(robot.track_m)
-    mass = robot.mass_kg + 2.0 * np.asarray(robot.wheel_inertia_kg_m2) / r**2
-    inertia = robot.yaw_inertia_kg_m2 + np.asarray(robot.wheel_inertia_kg_m2) * d**2 / (2.0 * r**2)
+    mass, inertia = _body_inertia(robot)
     common, differential = 1.0 / (r**2 * mass), d**2 / (4.0 * r**2 * inertia)
     return np.asarray(common + differential), np.asarray(common - differential)
 
@@ -225,8 +233,7 @@ def _derivatives(
     rate_l = (v - w * half_track) / r
     tr = tau_r - friction * rate_r
     tl = tau_l - friction * rate_l
-    mass = robot.mass_kg + 2.0 * robot.wheel_inertia_kg_m2 / r**2
-    inertia = robot.yaw_inertia_kg_m2 + robot.wheel_inertia_kg_m2 * robot.track_m**2 / (2.0 * r**2)
+    mass, inertia = _body_inertia(robot)
     return np.stack(
         [
             v * np.cos(psi),
