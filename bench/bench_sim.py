@@ -1,4 +1,5 @@
-"""The 200 Hz loop: one robot's full tick, fleets of 1 to 10,000 robots, CPU share in real time."""
+"""The 200 Hz loop: one robot's full tick, fleets of 1 to 10,000 robots, robots the shield has pinned,
+CPU share in real time."""
 
 from __future__ import annotations
 
@@ -10,9 +11,10 @@ import numpy as np
 from common import table
 from fingerdrive.mapping import Workspace
 from fingerdrive.robot import preset
+from fingerdrive.shield import ESCAPE_FLEET_BLOCKS
 from fingerdrive.sim import Simulator, run_realtime
 from fingerdrive.tracker import DYNAMIC_TRACKING
-from fingerdrive.world import Circle, World
+from fingerdrive.world import Circle, MovingObstacle, World
 
 DYNAMIC = DYNAMIC_TRACKING
 
@@ -52,6 +54,34 @@ def fleet(n: int) -> Simulator:
     return sim
 
 
+def pinned(rows: int) -> tuple[Simulator, list[tuple[float, float]]]:
+    """``4 rows`` robots, each at rest with a circle 0.28 m behind it and a disc 0.43 m ahead coming at
+    it at 0.8 m/s: no manoeuvre keeps the disc out, so each searches for an escape every tick (as
+    ``tests/test_sim.py``). External robots, held where they are by :func:`hold`."""
+    spots = [(float(x), float(y)) for y in np.linspace(1.0, 9.0, rows) for x in (2.0, 5.5, 9.0, 12.5)]
+    world = World(
+        Workspace(),
+        circles=[Circle((x - 0.68, y), 0.4) for x, y in spots],
+        moving=[MovingObstacle(0.3, start_m=(x + 0.65, y), velocity_m_s=(-0.8, 0.0)) for x, y in spots],
+    )
+    sim = Simulator(world, mode="external", tracker_params=DYNAMIC)
+    for k, (x, y) in enumerate(spots):
+        sim.add_robot(f"r{k}", preset("pioneer-2dxe"), (x, y, 0.0))
+        sim.drive(f"r{k}", [[x, y], [x, y + 0.5]], tolerance_m=0.01)
+    return sim, spots
+
+
+def pinned_tick_times(sim: Simulator, spots: list[tuple[float, float]], ticks: int) -> np.ndarray:
+    out = np.empty(ticks)
+    for i in range(ticks):
+        for k, (x, y) in enumerate(spots):
+            sim.measured(f"r{k}", (x, y, 0.0), 0.0, 0.0)
+        t0 = time.perf_counter()
+        sim.step()
+        out[i] = time.perf_counter() - t0
+    return out
+
+
 def run() -> str:
     rows = []
     for engine in ("compiled", "numpy"):
@@ -84,6 +114,22 @@ def run() -> str:
                 f"{0.005 / med:.1f}",
             ]
         )
+    pinned_rows = []
+    for rows_of_four in (1, 2, 3, 5):
+        sim, spots = pinned(rows_of_four)
+        pinned_tick_times(sim, spots, 5)
+        # The disc reaches the robot after about 70 ticks; it is pinned until then.
+        t = pinned_tick_times(sim, spots, 50)
+        searching = int((sim.tracker.shield_plan[:, 3] > 0).sum())
+        pinned_rows.append(
+            [
+                str(len(spots)),
+                str(searching),
+                f"{np.median(t) * 1e3:.2f}",
+                f"{np.percentile(t, 99) * 1e3:.2f}",
+                f"{t.max() * 1e3:.2f}",
+            ]
+        )
     sim = one_robot("compiled")
     stats = run_realtime(sim, 10.0)
     realtime = (
@@ -102,6 +148,13 @@ def run() -> str:
             "Fleets on one core, compiled engine; robots 4 m apart, all driving (each sees its neighbours "
             "as moving discs). Target: 1,000 robots within the 5 ms period.",
             table(["robots", "ticks", "median ms", "p99 ms", "µs per robot", "real-time factor"], fleet_rows),
+            "Robots the shield has pinned, compiled engine: each at rest before a circle with a disc "
+            "coming at it that no manoeuvre keeps out, so each searches for an escape every tick (50 ticks "
+            "after 5). "
+            f"The fleet searches at most {ESCAPE_FLEET_BLOCKS} (first pair, switch time) blocks a tick, "
+            "shared evenly by the robots that searched the tick before; the rest of each robot's shield "
+            "(its 82 single pairs, judged in full) grows with their number.",
+            table(["robots", "searching", "median ms", "p99 ms", "max ms"], pinned_rows),
             realtime,
         ]
     )

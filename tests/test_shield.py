@@ -459,7 +459,8 @@ def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
         switch = switch_steps_of(plan) if plan[2] > 0 else 40
         taken.append(escape_gap(out, switch, plan[:2] if plan[2] > 0 else out, disc))
         previous = out
-    assert searched == [*range(ESCAPE_BLOCKS, blocks, ESCAPE_BLOCKS), 0]
+    # 1 + the blocks searched so far: 0 means no search under way.
+    assert searched == [1 + b for b in (*range(ESCAPE_BLOCKS, blocks, ESCAPE_BLOCKS), blocks)]
     assert all(intrusion == 0.0 for _, intrusion in taken)
     gaps = [gap for gap, _ in taken]
     assert max(gaps) < MARGIN, "no escape"

@@ -12,6 +12,7 @@ from fingerdrive.plan import plan_route
 from fingerdrive.profile import circumradius
 from fingerdrive.robot import preset
 from fingerdrive.scenario import builtin_names, load_scenario
+from fingerdrive.shield import ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS
 from fingerdrive.sim import Simulator, run_realtime
 from fingerdrive.trace import Trace
 from fingerdrive.tracker import DYNAMIC_TRACKING, Status, TrackerParams
@@ -520,6 +521,36 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
     assert (picked["numpy"][:, 2] == 1).all(), "the shield acts"
     assert (picked["numpy"][:, 5] > 0).any(), "two phases taken"
     np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
+
+
+def test_robots_pinned_at_once_share_the_fleets_escape_blocks_in_both_engines():
+    """Six robots, each at rest before a circle with a disc so near that nothing keeps it out (as in the
+    test above), all search for an escape every tick. The fleet searches at most ESCAPE_FLEET_BLOCKS a
+    tick: on the first, the first three robots take ESCAPE_BLOCKS each and the others none; from then on
+    each of the six gets an even share. External robots, their state set every tick."""
+    spots = [(x, y) for y in (2.5, 7.5) for x in (3.0, 7.5, 12.0)]
+    searched = {}
+    for engine in ("compiled", "numpy"):
+        world = World(
+            Workspace(),
+            circles=[Circle((x - 0.68, y), 0.4) for x, y in spots],
+            moving=[MovingObstacle(0.3, start_m=(x + 0.65, y), velocity_m_s=(-0.8, 0.0)) for x, y in spots],
+        )
+        sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+        for k, (x, y) in enumerate(spots):
+            sim.add_robot(f"r{k}", preset("pioneer-2dxe"), (x, y, 0.0))
+            sim.drive(f"r{k}", np.array([[x, y], [x, y + 2.0]]), tolerance_m=0.01)
+        rows = []
+        for _ in range(8):
+            for k, (x, y) in enumerate(spots):
+                sim.measured(f"r{k}", (x, y, 0.0), 0.0, 0.0)
+            result = sim.step()
+            rows.append([*result.v_right_ref_m_s, *result.v_left_ref_m_s, *sim.tracker.shield_plan[:, 3]])
+        searched[engine] = np.array(rows)
+    np.testing.assert_allclose(searched["compiled"], searched["numpy"], rtol=0, atol=1e-9)
+    blocks = np.diff(np.vstack([np.ones(6), searched["numpy"][:, 12:]]), axis=0)
+    assert blocks[0].tolist() == [ESCAPE_BLOCKS] * 3 + [0] * 3
+    assert (blocks[1:] == ESCAPE_FLEET_BLOCKS // 6).all()
 
 
 def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():

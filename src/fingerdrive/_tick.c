@@ -630,6 +630,13 @@ static void wheel_coupling(const double *rp, double *a, double *b)
 #define SHIELD_ROBOT_CONTACT_M 0.0     /* shield._ROBOT_CONTACT_M */
 #define SHIELD_SWITCH_STEPS {2, 4, 6, 10, 16} /* shield.ESCAPE_SWITCH_STEPS */
 #define SHIELD_ESCAPE_BLOCKS 16               /* shield.ESCAPE_BLOCKS */
+#define SHIELD_FLEET_BLOCKS 48                /* shield.ESCAPE_FLEET_BLOCKS */
+
+/* The escape search's blocks over the fleet this tick (shield.ESCAPE_FLEET_BLOCKS): those left, and each
+ * robot's share. */
+typedef struct {
+    int left, share;
+} EscapeBudget;
 
 typedef struct {
     const double *p;
@@ -638,8 +645,10 @@ typedef struct {
     int steps;
     const double *discs; /* rows of 5 (x, y, vx, vy, r): the world's discs first, then nearby robots */
     Py_ssize_t n_discs;
-    const double *unit, *dist, *allowed; /* per static column: outward normal, distance, least allowed */
+    const double *unit, *dist, *allowed; /* per half-plane column: outward normal, distance, least allowed */
     Py_ssize_t n_statics;
+    const double *circles; /* rows of 4 (x, y, r, least allowed distance): the circles, judged exactly */
+    Py_ssize_t n_circles;
     const World *w;
     double edge_allowed[4]; /* left, bottom, right, top */
 } Shield;
@@ -732,12 +741,11 @@ static double shield_path2(const Shield *sh, double cr, double cl, int switch_k,
         if (intrusion != NULL) {
             double mx = x - sh->p[0], my = y - sh->p[1];
             const World *w = sh->w;
-            Py_ssize_t exact = min2(w->n_circles, sh->n_statics);
-            for (Py_ssize_t m = 0; m < exact; ++m) {
-                const double *ci = w->circles + 3 * m;
-                worst = max2(worst, sh->allowed[m] - (len2d(x - ci[0], y - ci[1]) - ci[2]));
+            for (Py_ssize_t m = 0; m < sh->n_circles; ++m) {
+                const double *ci = sh->circles + 4 * m;
+                worst = max2(worst, ci[3] - (len2d(x - ci[0], y - ci[1]) - ci[2]));
             }
-            for (Py_ssize_t m = exact; m < sh->n_statics; ++m)
+            for (Py_ssize_t m = 0; m < sh->n_statics; ++m)
                 worst = max2(worst, sh->allowed[m] - (sh->dist[m] + (mx * sh->unit[2 * m] + my * sh->unit[2 * m + 1])));
             double edge[4] = {x - w->wx0, y - w->wy0, w->wx1 - x, w->wy1 - y};
             for (int e = 0; e < 4; ++e)
@@ -772,10 +780,11 @@ static void shield_take(double *vr, double *vl, double *plan, const double *firs
  * keeps the discs farthest off: last tick's, or one of this tick's blocks that keeps them
  * SHIELD_HOLD_GAP_M farther off, if it keeps them that much farther off than the best single pair
  * (fallback_gap, on the grid of SHIELD_TIE). The first pair taken goes to (vr, vl), the rest to plan
- * (second pair, time left on the first); returns 1 if one was taken. */
+ * (second pair, time left on the first); returns 1 if one was taken. plan[3] is 1 + the blocks searched
+ * (0: no search under way); the blocks come out of budget. */
 static int shield_escape(const Shield *sh, double *vr, double *vl, const double *cand, const int *order, int n_cand,
                          double least_intrusion, double margin, double fallback_gap, const double *previous,
-                         double *plan, double dt)
+                         double *plan, double dt, EscapeBudget *budget)
 {
     static const int SWITCH_STEPS[] = SHIELD_SWITCH_STEPS;
     int n_switch = 0;
@@ -806,10 +815,14 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
             }
         }
     }
-    int blocks = n_cand * n_switch, from = (int)plan[3];
-    if (from >= blocks)
+    int blocks = n_cand * n_switch, from = (int)plan[3] - 1;
+    if (from < 0 || from >= blocks)
         from = 0;
-    int to = from + SHIELD_ESCAPE_BLOCKS < blocks ? from + SHIELD_ESCAPE_BLOCKS : blocks;
+    int allowance = SHIELD_ESCAPE_BLOCKS;
+    allowance = budget->share < allowance ? budget->share : allowance;
+    allowance = budget->left < allowance ? budget->left : allowance;
+    budget->left -= allowance;
+    int to = from + allowance < blocks ? from + allowance : blocks;
     int failed_from = blocks; /* the first block of the present first pair whose first phase failed */
     /* The best of this tick's blocks: its gap on the grid, first pair, switch, second pair. */
     double found = -INFINITY;
@@ -853,7 +866,7 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
             }
         }
     }
-    plan[3] = to >= blocks ? 0.0 : to;
+    plan[3] = 1.0 + to;
     if (found_a >= 0) {
         shield_take(vr, vl, plan, cand + 2 * order[found_a], cand + 2 * order[found_b],
                     SWITCH_STEPS[found_s] * SHIELD_STEP_S - dt);
@@ -873,7 +886,7 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
  * grid that keeps the discs out (shield.shield); returns 1. The pairs are tried nearest
  * first, so the usual case, a clear pair next to the command, costs a few predictions, not 82. */
 static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double amax, double margin, const double *previous,
-                      double *plan, double dt)
+                      double *plan, double dt, EscapeBudget *budget)
 {
     enum { N_CAND = 1 + SHIELD_GRID * SHIELD_GRID };
     double cand[2 * N_CAND], gaps[N_CAND], key[N_CAND];
@@ -934,7 +947,7 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
             }
         }
         if (best_clear < 0 && shield_escape(sh, vr, vl, cand, order, N_CAND, least_intrusion, margin,
-                                            floor(gaps[best_any] / SHIELD_TIE + 0.5), previous, plan, dt))
+                                            floor(gaps[best_any] / SHIELD_TIE + 0.5), previous, plan, dt, budget))
             return 1;
         if (best_clear >= 0)
             memset(plan, 0, 4 * sizeof(double));
@@ -951,7 +964,7 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
 
 /* Scratch for shield_robot: disc rows (the world's and every robot's), static columns. */
 typedef struct {
-    double *discs, *unit, *dist, *allowed;
+    double *discs, *unit, *dist, *allowed, *circles;
 } ShieldScratch;
 
 /* Appends to the disc rows at nd the robots among the k nearby ones that are (fleeing = 1) or are
@@ -983,7 +996,7 @@ static Py_ssize_t shield_add_robots(double *discs, Py_ssize_t nd, const Neighbou
  * all), and the static columns are gathered only once the command is found wanting. */
 static int shield_robot(double *vr, double *vl, const double *previous, double *plan, const World *w, const Statics *st,
                         const Neighbours *nb, const double *par, const double *rp, const double *p, double psi,
-                        double yaw_rate, const ShieldScratch *sc)
+                        double yaw_rate, const ShieldScratch *sc, EscapeBudget *budget)
 {
     Py_ssize_t i = nb->i;
     double margin = par[P_DODGE_MARGIN], radius = 0.5 * rp[R_BODY], range = par[P_DODGE_RANGE];
@@ -1019,7 +1032,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
         coupling *= rp[R_WHEEL] * rp[R_UMAX];
     }
     Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], accel, coupling, steps, sc->discs, nd,
-                 sc->unit, sc->dist, sc->allowed, 0, w, {0.0, 0.0, 0.0, 0.0}};
+                 sc->unit, sc->dist, sc->allowed, 0, sc->circles, 0, w, {0.0, 0.0, 0.0, 0.0}};
     int threat = nd > 0 && shield_path(&sh, *vr, *vl, nd, NULL) < margin;
     Py_ssize_t n_all = shield_add_robots(sc->discs, nd, nb, k, 0, p, radius, range, horizon, reach, margin);
     if (!threat && n_all > nd) {
@@ -1030,18 +1043,33 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
     if (!threat && !backing)
         return 0;
     sh.n_discs = n_all;
-    /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs. */
+    /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs; the
+     * circles first, judged by their exact distance. A column the robot cannot come nearer than allowed
+     * to, moving at most reach over the horizon, changes no choice and is left out. */
     static_surfaces(w, par, p, st->surf, st->dist, st->influence, st->object);
     Py_ssize_t M = n_static(w), columns = M + (Py_ssize_t)(st->sensed_to - st->sensed_from);
+    Py_ssize_t exact = min2(w->n_circles, columns), kept = 0, kept_circles = 0;
     for (Py_ssize_t m = 0; m < columns; ++m) {
-        double surface[2], d = column_surface(st, p, m, M, surface);
+        double surface[2], d = column_surface(st, p, m, M, surface), allowed = min2(d, radius + SHIELD_STATIC_CLEARANCE_M);
+        if (m < exact) {
+            const double *ci = w->circles + 3 * m;
+            if (len2d(p[0] - ci[0], p[1] - ci[1]) - ci[2] - reach > allowed + 1e-9)
+                continue;
+            double *row = sc->circles + 4 * kept_circles++;
+            memcpy(row, ci, 3 * sizeof(double));
+            row[3] = allowed;
+            continue;
+        }
+        if (d - reach > allowed + 1e-9)
+            continue;
         double ax = p[0] - surface[0], ay = p[1] - surface[1], norm = sqrt(ax * ax + ay * ay), flip = d < 0 ? -1.0 : 1.0;
-        sc->unit[2 * m] = flip * (norm > 0 ? ax / norm : ax);
-        sc->unit[2 * m + 1] = flip * (norm > 0 ? ay / norm : ay);
-        sc->dist[m] = d;
-        sc->allowed[m] = min2(d, radius + SHIELD_STATIC_CLEARANCE_M);
+        sc->unit[2 * kept] = flip * (norm > 0 ? ax / norm : ax);
+        sc->unit[2 * kept + 1] = flip * (norm > 0 ? ay / norm : ay);
+        sc->dist[kept] = d;
+        sc->allowed[kept++] = allowed;
     }
-    sh.n_statics = columns;
+    sh.n_statics = kept;
+    sh.n_circles = kept_circles;
     double gaps_now[4] = {p[0] - w->wx0, p[1] - w->wy0, w->wx1 - p[0], w->wy1 - p[1]};
     for (int e = 0; e < 4; ++e)
         sh.edge_allowed[e] = min2(gaps_now[e], radius + SHIELD_STATIC_CLEARANCE_M);
@@ -1051,7 +1079,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
         if (intrusion == 0.0)
             return 0;
     }
-    return shield_one(&sh, vr, vl, rp[R_VMAX], rp[R_AMAX], margin, previous, plan, par[P_DT]);
+    return shield_one(&sh, vr, vl, rp[R_VMAX], rp[R_AMAX], margin, previous, plan, par[P_DT], budget);
 }
 
 /* ---- Wheel-speed references for one robot: eq. (8), eqs. (9)-(10) ---- */
@@ -1376,7 +1404,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         most_sensed = sensed_start[i + 1] - sensed_start[i] > most_sensed ? sensed_start[i + 1] - sensed_start[i] : most_sensed;
     Py_ssize_t shield_columns = M + (Py_ssize_t)most_sensed;
     double *work = PyMem_Malloc((size_t)(M * 4 + 4) * sizeof(double) + (size_t)(n + 1) * 5 * sizeof(double) +
-                                (size_t)(5 * (w.n_moving + n) + 4 * shield_columns + 4) * sizeof(double));
+                                (size_t)(5 * (w.n_moving + n) + 4 * shield_columns + 4 * w.n_circles + 4) * sizeof(double));
     int *object = PyMem_Malloc((size_t)(M + 1) * sizeof(int));
     Py_ssize_t *near = PyMem_Malloc((size_t)(n + 1) * sizeof(Py_ssize_t));
     unsigned char *fleeing = PyMem_Malloc((size_t)(n + 1));
@@ -1393,10 +1421,12 @@ static PyObject *py_step(PyObject *self, PyObject *args)
     double *rx = work + 4 * M + 4, *ry = rx + n + 1, *rvx = ry + n + 1, *rvy = rvx + n + 1, *rr = rvy + n + 1;
     double *shield_discs = rr + n + 1, *shield_unit = shield_discs + 5 * (w.n_moving + n) + 4;
     double *shield_dist = shield_unit + 2 * shield_columns;
-    ShieldScratch scratch = {shield_discs, shield_unit, shield_dist, shield_dist + shield_columns};
+    ShieldScratch scratch = {shield_discs, shield_unit, shield_dist, shield_dist + shield_columns,
+                             shield_dist + 2 * shield_columns};
     double rmax = 0.0;
-    int any_fleeing = 0;
+    int any_fleeing = 0, searching = 0;
     for (Py_ssize_t i = 0; i < n; ++i) {
+        searching += ti[i * I_COUNT + I_STATUS] != ST_IDLE && tf[i * F_COUNT + F_PLAN_SEARCHED] > 0.0;
         rx[i] = pl.x[i];
         ry[i] = pl.y[i];
         rvx[i] = pl.v[i] * cos(pl.psi[i]);
@@ -1406,6 +1436,9 @@ static PyObject *py_step(PyObject *self, PyObject *args)
         fleeing[i] = ti[i * I_COUNT + I_SHIELDING] != 0 && ti[i * I_COUNT + I_STATUS] != ST_IDLE;
         any_fleeing |= fleeing[i];
     }
+    /* The robots that searched last tick share the fleet's escape blocks (shield.shield). */
+    EscapeBudget budget = {SHIELD_FLEET_BLOCKS, SHIELD_FLEET_BLOCKS / (searching > 0 ? searching : 1)};
+    budget.share = budget.share > 0 ? budget.share : 1;
     Grid g;
     double cell = max2(max2(par[P_DODGE_RANGE], par[P_INFLUENCE] + 2.0 * rmax), 1e-3);
     if (grid_build(&g, rx, ry, n, cell) < 0) {
@@ -1573,7 +1606,7 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             Statics st = {surf, dist, influence, object, sensed, sensed_start[i], sensed_start[i + 1]};
             int acted = shield_robot(&vr, &vl, iv[I_SHIELDING] ? f + F_SHIELD_R : NULL, f + F_PLAN_R, &w, &st, &nb, par, rp, p,
-                                     pl.psi[i], pl.w[i], &scratch);
+                                     pl.psi[i], pl.w[i], &scratch, &budget);
             iv[I_SHIELDING] = acted;
             if (!acted)
                 memset(f + F_PLAN_R, 0, 4 * sizeof(double));

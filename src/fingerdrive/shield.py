@@ -45,9 +45,10 @@ convex obstacle that is a lower bound of the true distance, which forbade the wa
 circles (seed 55 of the safety bench). The workspace edge is exact.
 
 Every function works on many robots at once, like :mod:`fingerdrive.motor_schemas`; ``_tick.c``
-reproduces them (``shield_robot``), leaving out the discs that cannot come within the margin,
-trying the pairs nearest first and giving up on an escape's first pair as soon as its first phase
-fails, which changes no choice.
+reproduces them (``shield_robot``), leaving out the discs that cannot come within the margin and the
+static obstacles the robot cannot come nearer than allowed to within the horizon, trying the pairs
+nearest first and giving up on an escape's first pair as soon as its first phase fails, which changes
+no choice.
 """
 
 from __future__ import annotations
@@ -65,6 +66,7 @@ from .robot import Robots
 
 __all__ = [
     "ESCAPE_BLOCKS",
+    "ESCAPE_FLEET_BLOCKS",
     "ESCAPE_SWITCH_STEPS",
     "GRID",
     "STEP_S",
@@ -90,6 +92,11 @@ ESCAPE_SWITCH_STEPS = (2, 4, 6, 10, 16)
 #: out, and a tick has 5 ms. With 16 the search goes round in 26 ticks, and a robot pinned before a
 #: disc with no escape left costs 1.0 ms a tick (median, compiled, quiet machine; ``docs/reliability.md``).
 ESCAPE_BLOCKS = 16
+#: Blocks the escape search may take a tick over the whole fleet: three robots' ``ESCAPE_BLOCKS``, as
+#: many as the safety bench's three robots can take, about 3 ms of the 5 ms tick. Robots that searched
+#: last tick share it evenly (more than three pinned robots at once would fill the tick otherwise);
+#: a robot that starts searching gets what they leave, in the fleet's order.
+ESCAPE_FLEET_BLOCKS = 3 * ESCAPE_BLOCKS
 #: Prediction step, s: at the closing speeds here (up to 2.4 m/s) a disc moves 12 cm between samples,
 #: less than the collision zone's margin and the robot's radius together.
 STEP_S = 0.05
@@ -380,7 +387,8 @@ def shield(
             a choice is kept while it stays good (see ``_HOLD``).
         plan: ``(N, 4)`` the escape under way where the shield acted last tick (see
             ``ESCAPE_SWITCH_STEPS``): its second pair, the time left on the first, s (0: none), and,
-            while one is searched for, the blocks searched (see ``ESCAPE_BLOCKS``).
+            while one is searched for, 1 + the blocks searched (0: no search under way; see
+            ``ESCAPE_BLOCKS`` and ``ESCAPE_FLEET_BLOCKS``).
         horizon_s: How far ahead to look, s.
         margin_m: Clearance beyond the two radii that counts as keeping out, m.
         range_m: Robots farther than this are not considered (discs always are), m.
@@ -473,8 +481,11 @@ def shield(
         np.argmax(np.where(allowed, _tie(gaps - _HOLD_GAP_M * change), -np.inf), axis=1),
     )
     out[i] = candidates[np.arange(i.size), best]
+    budget = ESCAPE_FLEET_BLOCKS
+    share = max(ESCAPE_FLEET_BLOCKS // max(int((plan[:, 3] > 0).sum()), 1), 1)
     for j in np.flatnonzero(~clear.any(axis=1)):
         r = i[j]
+        allowance = min(ESCAPE_BLOCKS, share, budget)
         found, plan_out[r] = _escape(
             _Escaping(
                 position_m[r],
@@ -500,7 +511,9 @@ def shield(
             plan[r],
             dt_s,
             float(_tie(gaps[j, best[j]])),
+            allowance,
         )
+        budget -= allowance
         if found is not None:
             out[r] = found
     return out, threat, plan_out
@@ -571,10 +584,11 @@ def _escape(
     plan: FloatArray,
     dt_s: float,
     fallback_gap: float,
+    allowance: int,
 ) -> tuple[FloatArray | None, FloatArray]:
     """Where no single pair keeps the discs out: a two-phase manoeuvre that does, its first pair held
     for one of ``ESCAPE_SWITCH_STEPS``, then the second. Last tick's, while it stays good; else the
-    search goes on through ``ESCAPE_BLOCKS`` more blocks of (first pair, switch time), in the order of
+    search goes on through ``allowance`` more blocks of (first pair, switch time), in the order of
     ``ordered_m_s`` ``(C, 2)`` (nearest the command first), then of the switch times, each with every
     second pair in the same order. Without a good one, the manoeuvre that keeps the discs farthest off:
     last tick's, or one of this tick's blocks that keeps them ``_HOLD_GAP_M`` farther off, where it
@@ -583,7 +597,7 @@ def _escape(
     spot until it was hit, where one got it clear by 3 cm (seed 292 of the safety bench).
 
     Returns the first pair taken (``None``: none) and the plan: the second pair, the time left on the
-    first after this tick, and the blocks searched so far."""
+    first after this tick, and 1 + the blocks searched so far (0 once a good one is found)."""
     hold = _HOLD_GAP_M / _TIE
     beat = fallback_gap + hold
     # Last tick's manoeuvre where it keeps the discs farthest off so far (its second pair stays in plan).
@@ -609,9 +623,11 @@ def _escape(
     blocks = c * switches.size
     if blocks == 0:
         return without_a_new_one(0.0)
-    start = int(plan[3]) if int(plan[3]) < blocks else 0
-    stop = min(start + ESCAPE_BLOCKS, blocks)
-    searched = 0.0 if stop >= blocks else float(stop)
+    start = int(plan[3]) - 1 if 0 < int(plan[3]) <= blocks else 0
+    stop = min(start + allowance, blocks)
+    searched = 1.0 + stop
+    if stop == start:
+        return without_a_new_one(searched)
     block = np.arange(start, stop)
     # Manoeuvres in the order taken: first pair, then switch time, then second pair.
     first = np.repeat(ordered_m_s[block // switches.size], c, axis=0)
