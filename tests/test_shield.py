@@ -100,11 +100,29 @@ def path_of(command, wheels=(0.0, 0.0), heading=0.0, steps=40):
     )[0, 0]
 
 
-def least_gap(command, disc, wheels=(0.0, 0.0)):
-    """The least gap + later term the shield sees along the path of ``command``."""
+def least_gap(command, disc, wheels=(0.0, 0.0), viable_m=None):
+    """The least gap + later term the shield sees along the path of ``command`` (with ``viable_m``, as
+    it judges the pairs it may take: see ``_disc_gaps``)."""
     path = path_of(command, wheels)[None, None]
     d = np.array([disc], dtype=float).reshape(1, 1, 5)
-    return float(_disc_gaps(path, np.array([RADIUS]), d[..., :2], d[..., 2:4], d[..., 4])[0, 0])
+    return float(_disc_gaps(path, np.array([RADIUS]), d[..., :2], d[..., 2:4], d[..., 4], viable_m)[0, 0])
+
+
+def test_a_pair_that_ends_the_horizon_closing_on_a_disc_inside_the_margin_is_not_clear():
+    """Seed 1080 of the safety bench: a robot crept towards a disc for 2 s, every pair clear by the
+    credit for later gaps, until no pair was and it was caught. A disc comes head-on at 0.5 m/s, 0.3 m
+    off: backing at 0.4 m/s, the nearest pair to the zero command that the credit passes (the gap
+    closes at 0.1 m/s), ends the horizon 6 cm from the disc and still closing. The shield takes a pair
+    that backs out of the disc's lane instead, clear at the end as throughout."""
+    disc = (RADIUS + 0.3 + 0.3, 0.0, -0.5, 0.0, 0.3)
+    creeping = (-0.4, -0.4)
+    assert least_gap(creeping, disc) >= MARGIN, "clear by the credit"
+    assert least_gap(creeping, disc, viable_m=MARGIN) < MARGIN
+    out, acted = one((0.0, 0.0), discs=[disc])
+    assert acted
+    assert tuple(out) != creeping
+    assert least_gap(tuple(out), disc, viable_m=MARGIN) >= MARGIN
+    assert abs(out[0] - out[1]) > 0.0, "turning out of the lane"
 
 
 def test_the_wheels_ramp_to_the_command_at_the_robots_acceleration():

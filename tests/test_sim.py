@@ -620,6 +620,47 @@ def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both
         np.testing.assert_allclose(runs[("compiled", *case)][0], runs[("numpy", *case)][0], rtol=0, atol=1e-9)
 
 
+def _coasting_at_goal(engine: str, circle: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A robot at its goal (5, 5) facing +x, measured still moving at 1.2 m/s, with a circle whose rim is
+    0.13 m ahead of its own (or none); a still disc far off, so that the shield runs. The wheel commands
+    and shielding flags of three ticks."""
+    world = World(
+        Workspace(),
+        circles=[Circle((5.65, 5.0), 0.3)] if circle else [],
+        moving=[MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))],
+    )
+    sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+    sim.add_robot("a", preset("pioneer-2dxe"), (4.8, 5.0, 0.0))
+    sim.drive("a", np.array([[4.8, 5.0], [5.0, 5.0]]), tolerance_m=0.01)
+    rows = []
+    for _ in range(3):
+        sim.measured("a", (5.0, 5.0, 0.0), 1.2, 0.0)
+        result = sim.step()
+        assert sim.tracker.status[0] == Status.GOAL_REACHED
+        rows.append([result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0]])
+    out = np.array(rows)
+    return out[:, :2], out[:, 2]
+
+
+def test_a_robot_at_rest_still_moving_is_kept_off_the_circle_ahead_in_both_engines():
+    """Seed 72 of the safety bench: a BLOCKED robot the shield had sent forwards was handed back to its
+    dodge, whose turn on the spot left it driving on at 0.5 m/s into a circle (0.5 cm short). A robot at
+    its goal or BLOCKED moves only as the shield, its dodge or its back-off set it moving, so while it
+    moves a command that would close in on a static obstacle makes the shield act, as for a backing
+    robot. Braking from 1.2 m/s takes 13 cm, past the 5 cm the shield keeps off a circle; with nothing
+    ahead the command goes through."""
+    runs = {
+        (engine, circle): _coasting_at_goal(engine, circle)
+        for engine in ("compiled", "numpy")
+        for circle in (True, False)
+    }
+    for engine in ("compiled", "numpy"):
+        assert runs[engine, True][1].all(), engine
+        assert not runs[engine, False][1].any(), engine
+    for circle in (True, False):
+        np.testing.assert_allclose(runs["compiled", circle][0], runs["numpy", circle][0], rtol=0, atol=1e-9)
+
+
 def _towards_robot(engine: str, gap_m: float) -> np.ndarray:
     """Robot a at (5, 5) on a route along +x, measured at 0.6 m/s, with robot b standing on the route
     ``gap_m`` ahead; a still disc far off, so that the shield runs. a's wheel commands and shielding
@@ -709,9 +750,12 @@ def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray
 # Seeds 17, 256 and 303: a disc turned at its waypoint onto a robot beside its lane just beyond the
 # margin (driving at 256 and 303; at 17 BLOCKED between two circles), and from the turn no manoeuvre
 # kept clear; a disc is now kept out by as far again as it moves in SchemaParams.shield_turn_s.
+# Seed 1080 (fresh): two slow discs closed on a robot from ahead and behind, and it crept towards the
+# one ahead, each pair clear by the credit for later gaps, until none was; a pair that ends the horizon
+# closing on a disc inside the margin is now not clear.
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 17, 55, 249, 256, 264, 292, 303, 422, 455, 484])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 17, 55, 249, 256, 264, 292, 303, 422, 455, 484, 1080])
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     """Issue 7 §6 in short (bench/bench_safety.py runs 600 seeds)."""
     closest = _random_run(seed)

@@ -622,6 +622,7 @@ static void wheel_coupling(const double *rp, double *a, double *b)
 #define SHIELD_GRID 9                  /* shield.GRID */
 #define SHIELD_STEP_S 0.05             /* shield.STEP_S */
 #define SHIELD_LATER_M_S 0.1           /* shield._LATER_M_S */
+#define SHIELD_CLOSING_M 1e-9          /* shield._CLOSING_M */
 #define SHIELD_STATIC_CLEARANCE_M 0.05 /* shield._STATIC_CLEARANCE_M */
 #define SHIELD_HOLD 1.0                /* shield._HOLD */
 #define SHIELD_HOLD_GAP_M 0.02         /* shield._HOLD_GAP_M */
@@ -643,6 +644,7 @@ typedef struct {
     double psi, wheel_r, wheel_l; /* present pose and rim speeds */
     double radius, track, accel, coupling; /* accel, coupling: shield.wheel_accelerations */
     int steps;
+    double viable; /* a disc the path ends nearer than this to and still closing on gets no credit */
     const double *discs; /* rows of 5 (x, y, vx, vy, r): the world's discs first, then nearby robots */
     Py_ssize_t n_discs;
     const double *unit, *dist, *allowed; /* per half-plane column: outward normal, distance, least allowed */
@@ -721,7 +723,7 @@ static double shield_path2(const Shield *sh, double cr, double cl, int switch_k,
         double t_mid = (k - k0 + 0.5) * SHIELD_STEP_S;
         double wr = ramp_at(&ramp, 0, t_mid), wl = ramp_at(&ramp, 1, t_mid);
         double v = 0.5 * (wr + wl), om = (wr - wl) / sh->track;
-        double mid = psi + 0.5 * SHIELD_STEP_S * om;
+        double mid = psi + 0.5 * SHIELD_STEP_S * om, px = x, py = y;
         x = x + SHIELD_STEP_S * v * cos(mid);
         y = y + SHIELD_STEP_S * v * sin(mid);
         psi = psi + SHIELD_STEP_S * om;
@@ -729,8 +731,13 @@ static double shield_path2(const Shield *sh, double cr, double cl, int switch_k,
         for (Py_ssize_t q = 0; q < upto; ++q) {
             const double *d = sh->discs + 5 * q;
             double dx = x - (d[0] + d[2] * t), dy = y - (d[1] + d[3] * t);
-            double later = sqrt(dx * dx + dy * dy) - sh->radius - d[4] + SHIELD_LATER_M_S * t;
-            least = min2(least, later);
+            double gap = sqrt(dx * dx + dy * dy) - sh->radius - d[4];
+            least = min2(least, gap + SHIELD_LATER_M_S * t);
+            if (k == sh->steps - 1 && k > 0 && gap < sh->viable) {
+                double ex = px - (d[0] + d[2] * (t - SHIELD_STEP_S)), ey = py - (d[1] + d[3] * (t - SHIELD_STEP_S));
+                if (gap < sqrt(ex * ex + ey * ey) - sh->radius - d[4] - SHIELD_CLOSING_M)
+                    least = min2(least, gap);
+            }
         }
         /* The least gap only falls: a path that has come below give_up is done with. */
         if (least < give_up) {
@@ -839,6 +846,7 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
         /* A first phase that already fails fails longer too. */
         Shield prefix = *sh;
         prefix.steps = SWITCH_STEPS[s];
+        prefix.viable = -INFINITY; /* the path goes on past the prefix's end */
         double gap = shield_path2(&prefix, first[0], first[1], prefix.steps, first[0], first[1], sh->n_discs,
                                   &intrusion, floor_gap);
         if (gap < floor_gap || intrusion > least_intrusion) {
@@ -996,7 +1004,7 @@ static Py_ssize_t shield_add_robots(double *discs, Py_ssize_t nd, const Neighbou
  * all), and the static columns are gathered only once the command is found wanting. */
 static int shield_robot(double *vr, double *vl, const double *previous, double *plan, const World *w, const Statics *st,
                         const Neighbours *nb, const double *par, const double *rp, const double *p, double psi,
-                        double yaw_rate, const ShieldScratch *sc, EscapeBudget *budget)
+                        double yaw_rate, int resting, const ShieldScratch *sc, EscapeBudget *budget)
 {
     Py_ssize_t i = nb->i;
     double margin = par[P_DODGE_MARGIN], radius = 0.5 * rp[R_BODY], range = par[P_DODGE_RANGE];
@@ -1021,7 +1029,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
      * it act (shield.shield). The others keep clear by their schemas and make it act only on a
      * predicted contact. Only the shield drives backwards, and it also watches the static obstacles
      * until the robot is no longer backing (shield._BACKING_M_S). */
-    int backing = speed < -SHIELD_BACKING_M_S;
+    int backing = speed < -SHIELD_BACKING_M_S || (resting && fabs(speed) > SHIELD_BACKING_M_S);
     Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, i, nb->near);
     nd = shield_add_robots(sc->discs, nd, nb, k, 1, p, radius, range, horizon, reach, margin);
     /* shield.wheel_accelerations */
@@ -1031,7 +1039,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
         accel *= rp[R_WHEEL] * rp[R_UMAX];
         coupling *= rp[R_WHEEL] * rp[R_UMAX];
     }
-    Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], accel, coupling, steps, sc->discs, nd,
+    Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], accel, coupling, steps, -INFINITY, sc->discs, nd,
                  sc->unit, sc->dist, sc->allowed, 0, sc->circles, 0, w, {0.0, 0.0, 0.0, 0.0}};
     int threat = nd > 0 && shield_path(&sh, *vr, *vl, nd, NULL) < margin;
     Py_ssize_t n_all = shield_add_robots(sc->discs, nd, nb, k, 0, p, radius, range, horizon, reach, margin);
@@ -1043,6 +1051,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
     if (!threat && !backing)
         return 0;
     sh.n_discs = n_all;
+    sh.viable = margin;
     /* The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs; the
      * circles first, judged by their exact distance. A column the robot cannot come nearer than allowed
      * to, moving at most reach over the horizon, changes no choice and is left out. */
@@ -1606,7 +1615,8 @@ static PyObject *py_step(PyObject *self, PyObject *args)
             double p[2] = {seen[2 * i], seen[2 * i + 1]};
             Statics st = {surf, dist, influence, object, sensed, sensed_start[i], sensed_start[i + 1]};
             int acted = shield_robot(&vr, &vl, iv[I_SHIELDING] ? f + F_SHIELD_R : NULL, f + F_PLAN_R, &w, &st, &nb, par, rp, p,
-                                     pl.psi[i], pl.w[i], &scratch, &budget);
+                                     pl.psi[i], pl.w[i], iv[I_STATUS] == ST_GOAL || iv[I_STATUS] == ST_BLOCKED,
+                                     &scratch, &budget);
             iv[I_SHIELDING] = acted;
             if (!acted)
                 memset(f + F_PLAN_R, 0, 4 * sizeof(double));

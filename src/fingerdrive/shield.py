@@ -14,9 +14,16 @@ it finds one, it takes the manoeuvre that keeps the discs farthest off, single p
 Static obstacles come first: where every pair closes in on one, only those that close in least are
 considered.
 
+Later predicted gaps get a credit (``_LATER_M_S``): a meeting 2 s away can still be mended next tick.
+But only while there is a way out then: a pair that ends the horizon nearer than the margin to a disc
+and still closing on it gets no credit for that disc (a robot crept towards a disc for 2 s, each pair
+clear by the credit, until none was and it was caught: seed 1080 of the safety bench).
+
 Only the shield drives backwards. While a robot it sent backing is still backing, a command that
 would close in on a static obstacle or the edge makes it act too: the tracker's turn on the spot does
-not slow a backing robot (one wheel speeds up as the other slows).
+not slow a backing robot (one wheel speeds up as the other slows). The same holds for a robot at its
+goal or ``BLOCKED`` that still moves either way: it was set moving by the shield, its dodge or its
+back-off, and the dodge's turn on the spot left one driving on into a circle (seed 72, 0.5 cm short).
 
 A disc is predicted on its present velocity, but a blind one turns without warning at its
 waypoints. A robot driving beside a disc's lane just beyond the margin, or resting there, was caught
@@ -101,8 +108,11 @@ ESCAPE_FLEET_BLOCKS = 3 * ESCAPE_BLOCKS
 #: less than the collision zone's margin and the robot's radius together.
 STEP_S = 0.05
 # Later predicted gaps count for this much more per second, m/s: a meeting 2 s away can still be
-# mended next tick, one 0.1 s away cannot.
+# mended next tick, one 0.1 s away cannot (but see _disc_gaps' viable_m).
 _LATER_M_S = 0.1
+# A gap that fell by less than this over the last prediction step, m, is not closing (both engines round
+# differently where a gap stays the same).
+_CLOSING_M = 1e-9
 # Moving away from last tick's choice costs this much of the distance from the command (both squared,
 # in units of V_max): without it a robot between a disc and a wall picked a different escape every few
 # ticks, spun in place and was caught. Without a clear pair, the gap given up for a change, m per unit.
@@ -280,8 +290,12 @@ def _disc_gaps(
     disc_m: FloatArray,
     disc_velocity_m_s: FloatArray,
     disc_radius_m: FloatArray,
+    viable_m: float | None = None,
 ) -> FloatArray:
-    """The least over discs and steps of ``gap + _LATER_M_S t``, ``(N, C)`` (``inf`` without discs), m."""
+    """The least over discs and steps of ``gap + _LATER_M_S t``, ``(N, C)`` (``inf`` without discs), m.
+
+    With ``viable_m``, a disc the path ends nearer than ``viable_m`` to and still closing on is given no
+    credit: its gap at the end counts as it is."""
     steps = path_m.shape[2]
     t = (np.arange(steps) + 1.0) * STEP_S
     centres = (
@@ -295,6 +309,10 @@ def _disc_gaps(
     )
     later = gap + _LATER_M_S * t[None, None, :, None]
     out: FloatArray = later.min(axis=(2, 3), initial=np.inf)
+    if viable_m is not None and steps > 1:
+        end = gap[:, :, -1, :]
+        closing = (end < viable_m) & (end < gap[:, :, -2, :] - _CLOSING_M)
+        out = np.minimum(out, np.where(closing, end, np.inf).min(axis=2, initial=np.inf))
     return out
 
 
@@ -365,6 +383,7 @@ def shield(
     dt_s: float,
     turn_s: float,
     circles_m: FloatArray | None = None,
+    resting: NDArray[np.bool_] | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
     """The wheel commands after the check, ``(N, 2)``, which robots it changed ``(N,)``, and the
     escapes under way or searched for ``(N, 4)`` (see ``plan``).
@@ -397,6 +416,9 @@ def shield(
             (see ``SchemaParams.shield_turn_s``).
         circles_m: ``(K, 3)`` the circles (centre, radius) that are the first ``K`` static columns,
             judged by their exact distance along each path (``None``: none).
+        resting: ``(N,)`` robots at their goal or ``BLOCKED`` (``None``: none): one that moves was set
+            moving by the shield, or by its own dodge or back-off, and is watched as a backing robot
+            is (see ``_BACKING_M_S``).
     """
     steps = max(round(horizon_s / STEP_S), 1)
     disc_radius_m = disc_radius_m + np.where(
@@ -422,7 +444,11 @@ def shield(
     others_m = np.where((disc_is_robot & ~disc_fleeing)[None, :, None], near_m, FAR_M)
     contact = _disc_gaps(nominal_path, radius_m, others_m, disc_velocity_m_s, disc_radius_m)[:, 0]
     threat |= contact < _ROBOT_CONTACT_M
-    b = np.flatnonzero(~threat & (0.5 * (wheels_m_s[:, 0] + wheels_m_s[:, 1]) < -_BACKING_M_S))
+    speed = 0.5 * (wheels_m_s[:, 0] + wheels_m_s[:, 1])
+    moving = speed < -_BACKING_M_S
+    if resting is not None:
+        moving |= resting & (np.abs(speed) > _BACKING_M_S)
+    b = np.flatnonzero(~threat & moving)
     if b.size:
         closing = _tie(
             _intrusion(
@@ -457,7 +483,7 @@ def shield(
         coupling_m_s2[i],
         steps,
     )
-    gaps = _disc_gaps(path, radius_m[i], near_m, disc_velocity_m_s[i], disc_radius_m[i])
+    gaps = _disc_gaps(path, radius_m[i], near_m, disc_velocity_m_s[i], disc_radius_m[i], margin_m)
     intrusion = _tie(
         _intrusion(
             position_m[i], path, radius_m[i], static_surface_m[i], static_distance_m[i], bounds_m, circles_m
@@ -561,7 +587,12 @@ class _Escaping:
         )
         radius = np.array([self.radius_m])
         gaps = _disc_gaps(
-            path, radius, self.disc_m[None], self.disc_velocity_m_s[None], self.disc_radius_m[None]
+            path,
+            radius,
+            self.disc_m[None],
+            self.disc_velocity_m_s[None],
+            self.disc_radius_m[None],
+            self.margin_m,
         )
         intrusion = _tie(
             _intrusion(

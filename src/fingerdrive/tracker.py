@@ -684,6 +684,7 @@ class Tracker:
             dt_s=self.params.dt_s,
             turn_s=self.schemas.shield_turn_s,
             circles_m=seen.static_circles_m,
+            resting=(self.status[watched] == Status.GOAL_REACHED) | (self.status[watched] == Status.BLOCKED),
         )
         vr, vl = result.v_right_m_s.copy(), result.v_left_m_s.copy()
         vr[watched], vl[watched] = shielded[:, 0], shielded[:, 1]
