@@ -1028,7 +1028,8 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
     /* Robots the shield steers (fleeing a disc) do not keep clear: like the world's discs they make
      * it act (shield.shield). The others keep clear by their schemas and make it act only on a
      * predicted contact. Only the shield drives backwards, and it also watches the static obstacles
-     * until the robot is no longer backing (shield._BACKING_M_S). */
+     * until the robot is no longer backing, or, at its goal or BLOCKED, no longer moving
+     * (shield._BACKING_M_S). */
     int backing = speed < -SHIELD_BACKING_M_S || (resting && fabs(speed) > SHIELD_BACKING_M_S);
     Py_ssize_t k = grid_near(nb->g, nb->rx, nb->ry, p, i, nb->near);
     nd = shield_add_robots(sc->discs, nd, nb, k, 1, p, radius, range, horizon, reach, margin);

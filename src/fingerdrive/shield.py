@@ -127,7 +127,8 @@ _STATIC_CLEARANCE_M = 0.05
 # one it set going: until it no longer is, a command that would close in on a static obstacle or the
 # edge makes the shield act as a disc does. A robot sent backing away from a disc and handed back to
 # the tracker got a turn on the spot, which left it backing at the same speed (one wheel speeding up
-# as the other slows) into a circle behind it (seed 455 of the safety bench, 0.9 cm deep).
+# as the other slows) into a circle behind it (seed 455 of the safety bench, 0.9 cm deep). A robot at
+# its goal or BLOCKED moving faster than this either way is watched the same way (``resting``).
 _BACKING_M_S = 1e-3
 # Robots keep clear of one another by their schemas, so one the shield does not steer makes it act
 # only when the command is predicted to bring the two into contact (gap + _LATER_M_S t below this, m):
