@@ -92,6 +92,13 @@ def test_samples_outside_the_pad_are_clipped():
     assert plan.waypoints_m[0, 0] == 0.0 and plan.waypoints_m[-1, 0] == 15.0
 
 
+@pytest.mark.filterwarnings("error")
+def test_huge_finite_coordinates_are_refused_without_an_overflow_warning():
+    # Their sum overflows in the finiteness check (the hypothesis property below found it).
+    with pytest.raises(StrokeError, match="1e"):
+        plan_route([[1e308, 0.0], [1e308, 1.0]], preset("pioneer-2dxe"), tolerance_m=0.01)
+
+
 hostile_values = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(-1e300, 1e300),

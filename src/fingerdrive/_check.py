@@ -96,8 +96,12 @@ def points(
         raise error(f"{name} must have shape (N, 2), got {arr.shape}")
     if arr.shape[0] < min_rows:
         raise error(f"{name} needs at least {min_rows} point(s), got {arr.shape[0]}")
-    # One reduction decides the common case: a sum is finite only if every term is, or it overflowed.
-    if finite and not math.isfinite(float(arr.sum())) and (bad := ~np.isfinite(arr).all(axis=1)).any():
+    # One reduction decides the common case: a sum is finite only if every term is, or it overflowed
+    # (huge finite coordinates) or met inf and -inf: expected, hence no warning.
+    if finite:
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = float(arr.sum())
+    if finite and not math.isfinite(total) and (bad := ~np.isfinite(arr).all(axis=1)).any():
         row = int(np.flatnonzero(bad)[0])
         raise error(f"{name} has a non-finite value at row {row}: {arr[row].tolist()}")
     return arr
