@@ -57,7 +57,7 @@ def fleet(n: int) -> Simulator:
 def pinned(rows: int) -> tuple[Simulator, list[tuple[float, float]]]:
     """``4 rows`` robots, each at rest with a circle 0.28 m behind it and a disc 0.43 m ahead coming at
     it at 0.8 m/s: no manoeuvre keeps the disc out, so each searches for an escape every tick (as
-    ``tests/test_sim.py``). External robots, held where they are by :func:`hold`."""
+    ``tests/test_sim.py``). External robots, held where they are by :func:`pinned_tick_times`."""
     spots = [(float(x), float(y)) for y in np.linspace(1.0, 9.0, rows) for x in (2.0, 5.5, 9.0, 12.5)]
     world = World(
         Workspace(),

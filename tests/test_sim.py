@@ -579,25 +579,49 @@ def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
     np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
 
 
-def _backing(engine: str, speed_m_s: float, circle: bool) -> tuple[np.ndarray, np.ndarray]:
-    """A robot at (4.8, 5) on a route along +x but facing +y, so that the tracker turns it right on the
-    spot, measured at ``speed_m_s``, with a circle 0.28 m behind it (or none); a still disc far off, so
-    that the shield runs. The wheel commands and shielding flags of three ticks."""
+def _three_ticks_held(
+    engine: str,
+    circles: list[Circle],
+    route: list[list[float]],
+    pose: tuple[float, float, float],
+    speed_m_s: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A robot on ``route`` measured at ``pose`` and ``speed_m_s`` every tick, among ``circles``, with a
+    still disc far off so that the shield runs. The wheel commands, shielding flags and statuses of three
+    ticks."""
     world = World(
         Workspace(),
-        circles=[Circle((4.8, 4.2), 0.3)] if circle else [],
+        circles=circles,
         moving=[MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))],
     )
     sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
-    sim.add_robot("a", preset("pioneer-2dxe"), (4.8, 5.0, 0.0))
-    sim.drive("a", np.array([[4.8, 5.0], [8.0, 5.0]]), tolerance_m=0.01)
+    sim.add_robot("a", preset("pioneer-2dxe"), (*route[0], 0.0))
+    sim.drive("a", np.array(route), tolerance_m=0.01)
     rows = []
     for _ in range(3):
-        sim.measured("a", (4.8, 5.0, np.pi / 2), speed_m_s, 0.0)
+        sim.measured("a", pose, speed_m_s, 0.0)
         result = sim.step()
-        rows.append([result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0]])
+        rows.append(
+            [
+                result.v_right_ref_m_s[0],
+                result.v_left_ref_m_s[0],
+                sim.tracker.shielding[0],
+                sim.tracker.status[0],
+            ]
+        )
     out = np.array(rows)
-    return out[:, :2], out[:, 2]
+    return out[:, :2], out[:, 2], out[:, 3]
+
+
+def _backing(engine: str, speed_m_s: float, circle: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A robot at (4.8, 5) on a route along +x but facing +y, so that the tracker turns it right on the
+    spot, measured at ``speed_m_s``, with a circle 0.28 m behind it (or none). The wheel commands and
+    shielding flags of three ticks."""
+    circles = [Circle((4.8, 4.2), 0.3)] if circle else []
+    wheels, shielding, _ = _three_ticks_held(
+        engine, circles, [[4.8, 5.0], [8.0, 5.0]], (4.8, 5.0, np.pi / 2), speed_m_s
+    )
+    return wheels, shielding
 
 
 def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both_engines():
@@ -622,24 +646,13 @@ def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both
 
 def _coasting_at_goal(engine: str, circle: bool) -> tuple[np.ndarray, np.ndarray]:
     """A robot at its goal (5, 5) facing +x, measured still moving at 1.2 m/s, with a circle whose rim is
-    0.13 m ahead of its own (or none); a still disc far off, so that the shield runs. The wheel commands
-    and shielding flags of three ticks."""
-    world = World(
-        Workspace(),
-        circles=[Circle((5.65, 5.0), 0.3)] if circle else [],
-        moving=[MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))],
+    0.13 m ahead of its own (or none). The wheel commands and shielding flags of three ticks."""
+    circles = [Circle((5.65, 5.0), 0.3)] if circle else []
+    wheels, shielding, status = _three_ticks_held(
+        engine, circles, [[4.8, 5.0], [5.0, 5.0]], (5.0, 5.0, 0.0), 1.2
     )
-    sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
-    sim.add_robot("a", preset("pioneer-2dxe"), (4.8, 5.0, 0.0))
-    sim.drive("a", np.array([[4.8, 5.0], [5.0, 5.0]]), tolerance_m=0.01)
-    rows = []
-    for _ in range(3):
-        sim.measured("a", (5.0, 5.0, 0.0), 1.2, 0.0)
-        result = sim.step()
-        assert sim.tracker.status[0] == Status.GOAL_REACHED
-        rows.append([result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0]])
-    out = np.array(rows)
-    return out[:, :2], out[:, 2]
+    assert (status == Status.GOAL_REACHED).all()
+    return wheels, shielding
 
 
 def test_a_robot_at_rest_still_moving_is_kept_off_the_circle_ahead_in_both_engines():

@@ -101,7 +101,7 @@ def points(
     if finite:
         with np.errstate(over="ignore", invalid="ignore"):
             total = float(arr.sum())
-    if finite and not math.isfinite(total) and (bad := ~np.isfinite(arr).all(axis=1)).any():
-        row = int(np.flatnonzero(bad)[0])
-        raise error(f"{name} has a non-finite value at row {row}: {arr[row].tolist()}")
+        if not math.isfinite(total) and (bad := ~np.isfinite(arr).all(axis=1)).any():
+            row = int(np.flatnonzero(bad)[0])
+            raise error(f"{name} has a non-finite value at row {row}: {arr[row].tolist()}")
     return arr
