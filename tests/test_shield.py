@@ -6,6 +6,8 @@ from hypothesis import strategies as st
 from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, wheel_pd
 from fingerdrive.robot import preset
 from fingerdrive.shield import (
+    _STATIC_CLEARANCE_M,
+    _STATIC_FLOOR_M,
     ESCAPE_BLOCKS,
     ESCAPE_SWITCH_STEPS,
     GRID,
@@ -386,8 +388,9 @@ _BEHIND_COLUMN = (-0.3, 0.0, 0.3)
 _HEAD_ON = (1.4, 0.0, -0.8, 0.0, 0.3)
 
 
-def escape_gap(first, switch_steps, second, disc=_HEAD_ON):
-    """The least gap + later term of the two-phase manoeuvre to ``disc``, and its static intrusion."""
+def escape_gap(first, switch_steps, second, disc=_HEAD_ON, clearance_m=_STATIC_CLEARANCE_M):
+    """The least gap + later term of the two-phase manoeuvre to ``disc``, and its static intrusion
+    (nearer than ``clearance_m``)."""
     path = predict(
         np.zeros((1, 2)),
         np.zeros(1),
@@ -405,7 +408,7 @@ def escape_gap(first, switch_steps, second, disc=_HEAD_ON):
     circle = np.array([_BEHIND])
     column = np.array([[_BEHIND_COLUMN]])
     intrusion = _intrusion(
-        np.zeros((1, 2)), path, np.array([RADIUS]), column[..., :2], column[..., 2], None, circle
+        np.zeros((1, 2)), path, np.array([RADIUS]), column[..., :2], column[..., 2], None, circle, clearance_m
     )
     return float(gap), float(intrusion[0, 0])
 
@@ -462,11 +465,14 @@ def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
     """The disc 1.0 m ahead leaves no escape that keeps it out. Each tick searches ESCAPE_BLOCKS more
     (first pair, switch time) blocks, so that a tick keeps within its budget, and the whole search goes
     round in 26 ticks; meanwhile the manoeuvre that keeps the disc farthest off is taken, in two
-    phases where they keep it farther off than the best single pair."""
+    phases where they keep it farther off than the best single pair, which may come nearer the circle
+    than the clearance, down to the floor."""
     disc = (1.0, 0.0, -0.8, 0.0, 0.3)
     singles = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
     best_single = max(
-        gap for gap, intrusion in (escape_gap(c, 40, c, disc) for c in singles) if intrusion == 0.0
+        gap
+        for gap, intrusion in (escape_gap(c, 40, c, disc, _STATIC_FLOOR_M) for c in singles)
+        if intrusion == 0.0
     )
     blocks = (GRID * GRID + 1) * len(ESCAPE_SWITCH_STEPS)
     plan, previous, searched, taken = (0.0, 0.0, 0.0, 0.0), None, [], []
@@ -475,17 +481,42 @@ def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
         assert acted
         searched.append(int(plan[3]))
         switch = switch_steps_of(plan) if plan[2] > 0 else 40
-        taken.append(escape_gap(out, switch, plan[:2] if plan[2] > 0 else out, disc))
+        second = plan[:2] if plan[2] > 0 else out
+        floor = escape_gap(out, switch, second, disc, _STATIC_FLOOR_M)[1]
+        taken.append((*escape_gap(out, switch, second, disc), floor, plan[2] > 0))
         previous = out
     # 1 + the blocks searched so far: 0 means no search under way.
     assert searched == [1 + b for b in (*range(ESCAPE_BLOCKS, blocks, ESCAPE_BLOCKS), blocks)]
-    assert all(intrusion == 0.0 for _, intrusion in taken)
-    gaps = [gap for gap, _ in taken]
+    assert all(floor == 0.0 for *_, floor, _ in taken)
+    assert all(intrusion == 0.0 for _, intrusion, _, two_phases in taken if two_phases)
+    gaps = [gap for gap, *_ in taken]
     assert max(gaps) < MARGIN, "no escape"
     assert min(gaps) >= best_single - 1e-9
     # 20 cm nearer than the margin against 34 (seed 292 of the safety bench: 3 cm clear against a
     # 20 cm deep contact).
     assert max(gaps) > best_single + 0.1, "two phases keep it farther off than any single pair"
+
+
+def test_without_a_clear_pair_the_farthest_off_may_come_nearer_a_circle_down_to_the_floor():
+    """Fresh seed 808 of the safety bench: a blind disc turned onto a robot beside a circle, and the only
+    ways clear passed 4 to 5 cm from the circle, nearer than the 5 cm the shield keeps (2.1 cm deep).
+    Backed against a circle with a disc 1.0 m ahead coming head-on, no pair keeps the disc out but
+    those that drive into the circle. The one taken keeps the disc farther off than any that keeps the
+    clearance, coming nearer the circle than the clearance but not than the floor: the farthest off of
+    all that keep the floor."""
+    disc = (1.0, 0.0, -0.8, 0.0, 0.3)
+    singles = candidate_wheels(np.array([VMAX]), np.array([TRACK]), np.array([LATERAL]))[0]
+    judged = [(escape_gap(c, 40, c, disc), escape_gap(c, 40, c, disc, _STATIC_FLOOR_M)[1]) for c in singles]
+    keeping_clearance = max(gap for (gap, intrusion), _ in judged if intrusion == 0.0)
+    keeping_floor = max(gap for (gap, _), floor in judged if floor == 0.0)
+    assert keeping_floor < MARGIN, "no pair that keeps off the circle keeps the disc out"
+    out, acted, _ = against_the_circle(disc, None, (0.0, 0.0, 0.0, 0.0))
+    assert acted
+    gap, intrusion = escape_gap(out, 40, out, disc)
+    assert intrusion > 0.0, "nearer the circle than the clearance"
+    assert escape_gap(out, 40, out, disc, _STATIC_FLOOR_M)[1] == 0.0, "not than the floor"
+    assert gap > keeping_clearance
+    assert gap == pytest.approx(keeping_floor, abs=1e-9)
 
 
 def test_a_path_past_a_circle_is_judged_by_its_true_distance():

@@ -12,7 +12,7 @@ from fingerdrive.plan import plan_route
 from fingerdrive.profile import circumradius
 from fingerdrive.robot import preset
 from fingerdrive.scenario import builtin_names, load_scenario
-from fingerdrive.shield import ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS
+from fingerdrive.shield import ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS, predict, wheel_accelerations
 from fingerdrive.sim import Simulator, run_realtime
 from fingerdrive.trace import Trace
 from fingerdrive.tracker import DYNAMIC_TRACKING, Status, TrackerParams
@@ -585,15 +585,14 @@ def _three_ticks_held(
     route: list[list[float]],
     pose: tuple[float, float, float],
     speed_m_s: float,
+    disc: MovingObstacle | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A robot on ``route`` measured at ``pose`` and ``speed_m_s`` every tick, among ``circles``, with a
-    still disc far off so that the shield runs. The wheel commands, shielding flags and statuses of three
-    ticks."""
-    world = World(
-        Workspace(),
-        circles=circles,
-        moving=[MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))],
-    )
+    """A robot on ``route`` measured at ``pose`` and ``speed_m_s`` every tick, among ``circles``, with
+    ``disc`` (``None``: a still disc far off, so that the shield runs). The wheel commands, shielding
+    flags and statuses of three ticks."""
+    if disc is None:
+        disc = MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))
+    world = World(Workspace(), circles=circles, moving=[disc])
     sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
     sim.add_robot("a", preset("pioneer-2dxe"), (*route[0], 0.0))
     sim.drive("a", np.array(route), tolerance_m=0.01)
@@ -672,6 +671,40 @@ def test_a_robot_at_rest_still_moving_is_kept_off_the_circle_ahead_in_both_engin
         assert not runs[engine, False][1].any(), engine
     for circle in (True, False):
         np.testing.assert_allclose(runs["compiled", circle][0], runs["numpy", circle][0], rtol=0, atol=1e-9)
+
+
+def test_without_a_clear_pair_the_shield_may_come_nearer_a_circle_down_to_the_floor_in_both_engines():
+    """Fresh seed 808 of the safety bench (see ``test_shield``): a robot at rest with a circle 8 cm
+    behind its rim and a disc 0.58 m ahead coming head-on at 0.8 m/s. No pair keeps the disc out; the
+    one that keeps it farthest off turns the robot away backing, nearer the circle than the 5 cm the
+    shield keeps but not than the 2.5 cm floor. The two engines agree tick by tick."""
+    pioneer = preset("pioneer-2dxe")
+    centre = 5.0 - pioneer.radius_m - 0.08 - 0.3
+    disc = MovingObstacle(0.3, start_m=(5.8, 5.0), velocity_m_s=(-0.8, 0.0))
+    runs = {
+        engine: _three_ticks_held(
+            engine, [Circle((centre, 5.0), 0.3)], [[5.0, 5.0], [9.0, 5.0]], (5.0, 5.0, 0.0), 0.0, disc
+        )
+        for engine in ("compiled", "numpy")
+    }
+    for engine, (wheels, shielding, _) in runs.items():
+        assert shielding.all(), engine
+        np.testing.assert_allclose(wheels, runs["numpy"][0], rtol=0, atol=1e-9, err_msg=engine)
+    wheels = runs["compiled"][0]
+    accel, coupling = (np.atleast_1d(a) for a in wheel_accelerations(pioneer, "torque"))
+    path = predict(
+        np.array([[5.0, 5.0]]),
+        np.zeros(1),
+        np.zeros((1, 2)),
+        wheels[None, :1],
+        np.array([pioneer.track_m]),
+        accel,
+        coupling,
+        40,
+    )[0, 0]
+    rim_gap = np.hypot(path[:, 0] - centre, path[:, 1] - 5.0).min() - 0.3 - pioneer.radius_m
+    assert wheels[0, 0] + wheels[0, 1] < 0.0, "backing"
+    assert 0.025 <= rim_gap < 0.05
 
 
 def _towards_robot(engine: str, gap_m: float) -> np.ndarray:
@@ -766,9 +799,13 @@ def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray
 # Seed 1080 (fresh): two slow discs closed on a robot from ahead and behind, and it crept towards the
 # one ahead, each pair clear by the credit for later gaps, until none was; a pair that ends the horizon
 # closing on a disc inside the margin is now not clear.
+# Seed 808 (fresh): a blind disc turned onto a BLOCKED robot beside a circle, and the only ways clear
+# passed 4 to 5 cm from the circle; without a clear pair, the farthest-off may now come within 2.5 cm.
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5, 14, 17, 55, 249, 256, 264, 292, 303, 422, 455, 484, 1080])
+@pytest.mark.parametrize(
+    "seed", [0, 1, 2, 3, 4, 5, 14, 17, 55, 249, 256, 264, 292, 303, 422, 455, 484, 808, 1080]
+)
 def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     """Issue 7 §6 in short (bench/bench_safety.py runs 600 seeds)."""
     closest = _random_run(seed)

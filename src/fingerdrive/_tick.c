@@ -624,6 +624,7 @@ static void wheel_coupling(const double *rp, double *a, double *b)
 #define SHIELD_LATER_M_S 0.1           /* shield._LATER_M_S */
 #define SHIELD_CLOSING_M 1e-9          /* shield._CLOSING_M */
 #define SHIELD_STATIC_CLEARANCE_M 0.05 /* shield._STATIC_CLEARANCE_M */
+#define SHIELD_STATIC_FLOOR_M 0.025    /* shield._STATIC_FLOOR_M */
 #define SHIELD_HOLD 1.0                /* shield._HOLD */
 #define SHIELD_HOLD_GAP_M 0.02         /* shield._HOLD_GAP_M */
 #define SHIELD_TIE 1e-9                /* shield._TIE */
@@ -705,13 +706,15 @@ static void shield_centrifugal(double *r, double *l, double track, double amax)
 /* shield.predict and shield._disc_gaps for one command, (cr, cl) for the first switch_k steps and (br,
  * bl) after (shield._escape; switch_k >= steps: one command): the least gap + later t over the first
  * upto discs; with intrusion, how far the path comes nearer than allowed to a static column or the
- * edge, at worst (shield._intrusion). */
+ * edge, at worst (shield._intrusion), and with near_floor, the same down to SHIELD_STATIC_FLOOR_M. */
 static double shield_path2(const Shield *sh, double cr, double cl, int switch_k, double br, double bl, Py_ssize_t upto,
-                           double *intrusion, double give_up)
+                           double *intrusion, double *near_floor, double give_up)
 {
     double x = sh->p[0], y = sh->p[1], psi = sh->psi;
     Ramp ramp = ramp_to(sh->wheel_r, sh->wheel_l, cr, cl, sh->accel, sh->coupling);
-    double least = INFINITY, worst = 0.0;
+    /* Down to the floor a column allows min(allowed, radius + floor): allowed is already the least of
+     * the present distance and radius + clearance, and the floor is below the clearance. */
+    double least = INFINITY, worst = 0.0, worst_floor = 0.0, floor_m = sh->radius + SHIELD_STATIC_FLOOR_M;
     int k0 = 0;
     for (int k = 0; k < sh->steps; ++k) {
         if (k == switch_k) {
@@ -743,6 +746,8 @@ static double shield_path2(const Shield *sh, double cr, double cl, int switch_k,
         if (least < give_up) {
             if (intrusion != NULL)
                 *intrusion = INFINITY;
+            if (near_floor != NULL)
+                *near_floor = INFINITY;
             return least;
         }
         if (intrusion != NULL) {
@@ -750,23 +755,33 @@ static double shield_path2(const Shield *sh, double cr, double cl, int switch_k,
             const World *w = sh->w;
             for (Py_ssize_t m = 0; m < sh->n_circles; ++m) {
                 const double *ci = sh->circles + 4 * m;
-                worst = max2(worst, ci[3] - (len2d(x - ci[0], y - ci[1]) - ci[2]));
+                double d = len2d(x - ci[0], y - ci[1]) - ci[2];
+                worst = max2(worst, ci[3] - d);
+                worst_floor = max2(worst_floor, min2(ci[3], floor_m) - d);
             }
-            for (Py_ssize_t m = 0; m < sh->n_statics; ++m)
-                worst = max2(worst, sh->allowed[m] - (sh->dist[m] + (mx * sh->unit[2 * m] + my * sh->unit[2 * m + 1])));
+            for (Py_ssize_t m = 0; m < sh->n_statics; ++m) {
+                double d = sh->dist[m] + (mx * sh->unit[2 * m] + my * sh->unit[2 * m + 1]);
+                worst = max2(worst, sh->allowed[m] - d);
+                worst_floor = max2(worst_floor, min2(sh->allowed[m], floor_m) - d);
+            }
             double edge[4] = {x - w->wx0, y - w->wy0, w->wx1 - x, w->wy1 - y};
-            for (int e = 0; e < 4; ++e)
+            for (int e = 0; e < 4; ++e) {
                 worst = max2(worst, sh->edge_allowed[e] - edge[e]);
+                worst_floor = max2(worst_floor, min2(sh->edge_allowed[e], floor_m) - edge[e]);
+            }
         }
     }
     if (intrusion != NULL)
         *intrusion = floor(worst / SHIELD_TIE + 0.5);
+    if (near_floor != NULL)
+        *near_floor = floor(worst_floor / SHIELD_TIE + 0.5);
     return least;
 }
 
-static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upto, double *intrusion)
+static double shield_path(const Shield *sh, double cr, double cl, Py_ssize_t upto, double *intrusion,
+                          double *near_floor)
 {
-    return shield_path2(sh, cr, cl, sh->steps, cr, cl, upto, intrusion, -INFINITY);
+    return shield_path2(sh, cr, cl, sh->steps, cr, cl, upto, intrusion, near_floor, -INFINITY);
 }
 
 /* An escape taken: its first pair to (vr, vl), its second pair and the time left on the first to plan. */
@@ -806,7 +821,7 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
         int k = (int)lround(plan[2] / SHIELD_STEP_S);
         if (k > 0) {
             double gap = shield_path2(sh, previous[0], previous[1], k, plan[0], plan[1], sh->n_discs, &intrusion,
-                                      -INFINITY);
+                                      NULL, -INFINITY);
             if (intrusion <= least_intrusion) {
                 if (gap >= margin) {
                     *vr = previous[0];
@@ -848,7 +863,7 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
         prefix.steps = SWITCH_STEPS[s];
         prefix.viable = -INFINITY; /* the path goes on past the prefix's end */
         double gap = shield_path2(&prefix, first[0], first[1], prefix.steps, first[0], first[1], sh->n_discs,
-                                  &intrusion, floor_gap);
+                                  &intrusion, NULL, floor_gap);
         if (gap < floor_gap || intrusion > least_intrusion) {
             failed_from = j;
             continue;
@@ -857,7 +872,7 @@ static int shield_escape(const Shield *sh, double *vr, double *vl, const double 
             const double *second = cand + 2 * order[b];
             floor_gap = min2(margin, max2(found, beat) * SHIELD_TIE);
             gap = shield_path2(sh, first[0], first[1], SWITCH_STEPS[s], second[0], second[1], sh->n_discs, &intrusion,
-                               floor_gap);
+                               NULL, floor_gap);
             if (intrusion > least_intrusion)
                 continue;
             if (gap >= margin) {
@@ -898,7 +913,7 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
 {
     enum { N_CAND = 1 + SHIELD_GRID * SHIELD_GRID };
     double cand[2 * N_CAND], gaps[N_CAND], key[N_CAND];
-    double intrusion[N_CAND];
+    double intrusion[N_CAND], near_floor[N_CAND];
     int order[N_CAND];
     cand[0] = *vr;
     cand[1] = *vl;
@@ -930,24 +945,27 @@ static int shield_one(Shield *sh, double *vr, double *vl, double vmax, double am
     int best = -1;
     for (int k = 0; k < N_CAND && best < 0; ++k) {
         int c = order[k];
-        gaps[c] = shield_path(sh, cand[2 * c], cand[2 * c + 1], sh->n_discs, &intrusion[c]);
+        gaps[c] = shield_path(sh, cand[2 * c], cand[2 * c + 1], sh->n_discs, &intrusion[c], &near_floor[c]);
         if (intrusion[c] == 0.0 && gaps[c] >= margin)
             best = c;
     }
     if (best < 0) {
-        /* Every pair was predicted: only those that close in least on a static obstacle are considered
-         * (shield.shield); of them the nearest clear one, or the one that keeps the discs farthest off. */
-        double least_intrusion = INFINITY, best_key = INFINITY, best_gap = -INFINITY;
+        /* Every pair was predicted: of those that close in least on a static obstacle (shield.shield),
+         * the nearest clear one; without one, of those that close in least down to the floor, the one
+         * that keeps the discs farthest off. */
+        double least_intrusion = INFINITY, least_near_floor = INFINITY, best_key = INFINITY, best_gap = -INFINITY;
         int best_clear = -1, best_any = -1;
-        for (int c = 0; c < N_CAND; ++c)
-            least_intrusion = min2(least_intrusion, intrusion[c]);
         for (int c = 0; c < N_CAND; ++c) {
-            if (intrusion[c] > least_intrusion)
-                continue;
-            if (gaps[c] >= margin && key[c] < best_key) {
+            least_intrusion = min2(least_intrusion, intrusion[c]);
+            least_near_floor = min2(least_near_floor, near_floor[c]);
+        }
+        for (int c = 0; c < N_CAND; ++c) {
+            if (intrusion[c] <= least_intrusion && gaps[c] >= margin && key[c] < best_key) {
                 best_key = key[c];
                 best_clear = c;
             }
+            if (near_floor[c] > least_near_floor)
+                continue;
             double kept_off = floor((gaps[c] - SHIELD_HOLD_GAP_M * change[c]) / SHIELD_TIE + 0.5);
             if (kept_off > best_gap) {
                 best_gap = kept_off;
@@ -1042,12 +1060,12 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
     }
     Shield sh = {p, psi, speed + spin, speed - spin, radius, rp[R_TRACK], accel, coupling, steps, -INFINITY, sc->discs, nd,
                  sc->unit, sc->dist, sc->allowed, 0, sc->circles, 0, w, {0.0, 0.0, 0.0, 0.0}};
-    int threat = nd > 0 && shield_path(&sh, *vr, *vl, nd, NULL) < margin;
+    int threat = nd > 0 && shield_path(&sh, *vr, *vl, nd, NULL, NULL) < margin;
     Py_ssize_t n_all = shield_add_robots(sc->discs, nd, nb, k, 0, p, radius, range, horizon, reach, margin);
     if (!threat && n_all > nd) {
         Shield others = sh;
         others.discs = sc->discs + 5 * nd;
-        threat = shield_path(&others, *vr, *vl, n_all - nd, NULL) < SHIELD_ROBOT_CONTACT_M;
+        threat = shield_path(&others, *vr, *vl, n_all - nd, NULL, NULL) < SHIELD_ROBOT_CONTACT_M;
     }
     if (!threat && !backing)
         return 0;
@@ -1085,7 +1103,7 @@ static int shield_robot(double *vr, double *vl, const double *previous, double *
         sh.edge_allowed[e] = min2(gaps_now[e], radius + SHIELD_STATIC_CLEARANCE_M);
     if (!threat) {
         double intrusion;
-        shield_path(&sh, *vr, *vl, 0, &intrusion);
+        shield_path(&sh, *vr, *vl, 0, &intrusion, NULL);
         if (intrusion == 0.0)
             return 0;
     }

@@ -12,7 +12,9 @@ phases: one pair held for 0.1 to 0.8 s, then another (a robot wedged between cir
 before it can drive out of a disc's lane); it keeps to the escape it found while it stays good. Until
 it finds one, it takes the manoeuvre that keeps the discs farthest off, single pair or two phases.
 Static obstacles come first: where every pair closes in on one, only those that close in least are
-considered.
+considered. But the single pair that keeps the discs farthest off, where none keeps them out, may come
+nearer a static obstacle than the shield otherwise keeps, down to a floor (``_STATIC_FLOOR_M``): a
+robot beside a circle was caught where the only ways clear passed 4 to 5 cm from the circle.
 
 Later predicted gaps get a credit (``_LATER_M_S``): a meeting 2 s away can still be mended next tick.
 But only while there is a way out then: a pair that ends the horizon nearer than the margin to a disc
@@ -123,6 +125,12 @@ _TIE = 1e-9
 # A wheel pair may not bring the robot's rim nearer than this to a static obstacle or the workspace
 # edge, nor nearer than it already is, m.
 _STATIC_CLEARANCE_M = 0.05
+# Where no pair keeps the discs out, the single pair that keeps them farthest off may come this near,
+# nor nearer than it already is, m (an escape in two phases keeps the clearance): a blind disc turned
+# onto a robot beside a circle, and the only ways clear passed 4 to 5 cm from the circle (fresh seed
+# 808 of the safety bench, 2.1 cm deep). Half the clearance leaves room for the prediction's error
+# (2.4 cm at most over 2 s, see the module's docstring).
+_STATIC_FLOOR_M = 0.025
 # Only the shield drives backwards (the schemas never do), so a robot backing faster than this, m/s, is
 # one it set going: until it no longer is, a command that would close in on a static obstacle or the
 # edge makes the shield act as a disc does. A robot sent backing away from a disc and handed back to
@@ -325,15 +333,17 @@ def _intrusion(
     static_distance_m: FloatArray,
     bounds_m: FloatArray | None,
     circles_m: FloatArray | None,
+    clearance_m: float = _STATIC_CLEARANCE_M,
 ) -> FloatArray:
-    """``(N, C)``: how far the predicted path comes nearer than allowed to a static obstacle or the
-    edge, at worst, m (0 where it keeps its distance). The first ``K`` columns are the circles
-    ``circles_m`` ``(K, 3)`` (centre, radius), whose distance along the path is exact."""
+    """``(N, C)``: how far the predicted path comes nearer than allowed (``clearance_m`` from the rim,
+    or where it is now if nearer) to a static obstacle or the edge, at worst, m (0 where it keeps its
+    distance). The first ``K`` columns are the circles ``circles_m`` ``(K, 3)`` (centre, radius), whose
+    distance along the path is exact."""
     away = position_m[:, None, :] - static_surface_m
     norm = np.sqrt(away[..., 0] * away[..., 0] + away[..., 1] * away[..., 1])
     unit = away / np.where(norm > 0, norm, 1.0)[..., None]
     unit = np.where((static_distance_m < 0)[..., None], -unit, unit)
-    allowed = np.minimum(static_distance_m, radius_m[:, None] + _STATIC_CLEARANCE_M)
+    allowed = np.minimum(static_distance_m, radius_m[:, None] + clearance_m)
     moved = path_m - position_m[:, None, None, :]
     along = (
         moved[:, :, :, None, 0] * unit[:, None, None, :, 0]
@@ -349,7 +359,7 @@ def _intrusion(
     if bounds_m is not None:
         lo, hi = bounds_m[:2], bounds_m[2:]
         gaps_now = np.concatenate([position_m - lo, hi - position_m], axis=1)
-        allowed_edge = np.minimum(gaps_now, radius_m[:, None] + _STATIC_CLEARANCE_M)
+        allowed_edge = np.minimum(gaps_now, radius_m[:, None] + clearance_m)
         gaps = np.concatenate([path_m - lo, hi - path_m], axis=-1)
         worst = np.maximum(worst, (allowed_edge[:, None, None, :] - gaps).max(axis=(2, 3), initial=0.0))
     return worst
@@ -485,15 +495,22 @@ def shield(
         steps,
     )
     gaps = _disc_gaps(path, radius_m[i], near_m, disc_velocity_m_s[i], disc_radius_m[i], margin_m)
-    intrusion = _tie(
-        _intrusion(
-            position_m[i], path, radius_m[i], static_surface_m[i], static_distance_m[i], bounds_m, circles_m
-        )
+    columns = (
+        position_m[i],
+        path,
+        radius_m[i],
+        static_surface_m[i],
+        static_distance_m[i],
+        bounds_m,
+        circles_m,
     )
+    intrusion = _tie(_intrusion(*columns))
     # Keeping off static obstacles comes first: only the pairs that close in on one least (not at all,
     # where some pair does not) are considered. Were every pair that closes in allowed, a robot backing
     # towards a circle, which no pair could stop in time, would back into it.
     allowed = intrusion <= intrusion.min(axis=1, keepdims=True)
+    near_floor = _tie(_intrusion(*columns, _STATIC_FLOOR_M))
+    fallback = near_floor <= near_floor.min(axis=1, keepdims=True)
     vmax2 = (max_wheel_speed_m_s[i] * max_wheel_speed_m_s[i])[:, None]
     d = candidates - command_m_s[i, None, :]
     cost = (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) / vmax2
@@ -501,11 +518,12 @@ def shield(
     change = np.where(previous_on[i, None], (e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]) / vmax2, 0.0)
     clear = allowed & (gaps >= margin_m)
     key = _tie(cost + _HOLD * change)
-    # The clear pair nearest the command; without one, the pair that keeps the discs farthest off.
+    # The clear pair nearest the command; without one, the pair that keeps the discs farthest off, down
+    # to _STATIC_FLOOR_M from a static obstacle.
     best = np.where(
         clear.any(axis=1),
         np.argmin(np.where(clear, key, np.inf), axis=1),
-        np.argmax(np.where(allowed, _tie(gaps - _HOLD_GAP_M * change), -np.inf), axis=1),
+        np.argmax(np.where(fallback, _tie(gaps - _HOLD_GAP_M * change), -np.inf), axis=1),
     )
     out[i] = candidates[np.arange(i.size), best]
     budget = ESCAPE_FLEET_BLOCKS
