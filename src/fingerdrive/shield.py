@@ -325,6 +325,52 @@ def _disc_gaps(
     return out
 
 
+def _static_distances(
+    position_m: FloatArray,
+    path_m: FloatArray,
+    static_surface_m: FloatArray,
+    static_distance_m: FloatArray,
+    bounds_m: FloatArray | None,
+    circles_m: FloatArray | None,
+) -> tuple[FloatArray, FloatArray]:
+    """The distances :func:`_intrusion` judges: along the predicted path ``(N, C, steps, M')`` and now
+    ``(N, M')``, m, to each static column and then (``bounds_m`` given) to the four edges. The first
+    ``K`` columns are the circles ``circles_m`` ``(K, 3)`` (centre, radius), whose distance along the
+    path is exact; the others are extended along their surface normal."""
+    away = position_m[:, None, :] - static_surface_m
+    norm = np.sqrt(away[..., 0] * away[..., 0] + away[..., 1] * away[..., 1])
+    unit = away / np.where(norm > 0, norm, 1.0)[..., None]
+    unit = np.where((static_distance_m < 0)[..., None], -unit, unit)
+    moved = path_m - position_m[:, None, None, :]
+    along = (
+        moved[:, :, :, None, 0] * unit[:, None, None, :, 0]
+        + moved[:, :, :, None, 1] * unit[:, None, None, :, 1]
+    )
+    distance = static_distance_m[:, None, None, :] + along
+    if circles_m is not None and circles_m.shape[0]:
+        k = min(circles_m.shape[0], distance.shape[-1])
+        d = path_m[:, :, :, None, :] - circles_m[None, None, None, :k, :2]
+        distance[..., :k] = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) - circles_m[:k, 2]
+    if bounds_m is None:
+        return distance, static_distance_m
+    lo, hi = bounds_m[:2], bounds_m[2:]
+    gaps_now = np.concatenate([position_m - lo, hi - position_m], axis=1)
+    gaps = np.concatenate([path_m - lo, hi - path_m], axis=-1)
+    return np.concatenate([distance, gaps], axis=-1), np.concatenate([static_distance_m, gaps_now], axis=1)
+
+
+def _nearer_than(
+    distances: tuple[FloatArray, FloatArray], radius_m: FloatArray, clearance_m: float
+) -> FloatArray:
+    """``(N, C)``: how far the path comes nearer than ``clearance_m`` from the rim (or than it is now,
+    if nearer) to any column of ``distances`` (:func:`_static_distances`), at worst, m (0 where it
+    keeps its distance)."""
+    along, now = distances
+    allowed = np.minimum(now, radius_m[:, None] + clearance_m)
+    worst: FloatArray = np.maximum((allowed[:, None, None, :] - along).max(axis=(2, 3), initial=0.0), 0.0)
+    return worst
+
+
 def _intrusion(
     position_m: FloatArray,
     path_m: FloatArray,
@@ -339,30 +385,10 @@ def _intrusion(
     or where it is now if nearer) to a static obstacle or the edge, at worst, m (0 where it keeps its
     distance). The first ``K`` columns are the circles ``circles_m`` ``(K, 3)`` (centre, radius), whose
     distance along the path is exact."""
-    away = position_m[:, None, :] - static_surface_m
-    norm = np.sqrt(away[..., 0] * away[..., 0] + away[..., 1] * away[..., 1])
-    unit = away / np.where(norm > 0, norm, 1.0)[..., None]
-    unit = np.where((static_distance_m < 0)[..., None], -unit, unit)
-    allowed = np.minimum(static_distance_m, radius_m[:, None] + clearance_m)
-    moved = path_m - position_m[:, None, None, :]
-    along = (
-        moved[:, :, :, None, 0] * unit[:, None, None, :, 0]
-        + moved[:, :, :, None, 1] * unit[:, None, None, :, 1]
+    distances = _static_distances(
+        position_m, path_m, static_surface_m, static_distance_m, bounds_m, circles_m
     )
-    distance = static_distance_m[:, None, None, :] + along
-    if circles_m is not None and circles_m.shape[0]:
-        k = min(circles_m.shape[0], distance.shape[-1])
-        d = path_m[:, :, :, None, :] - circles_m[None, None, None, :k, :2]
-        distance[..., :k] = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) - circles_m[:k, 2]
-    deficit = allowed[:, None, None, :] - distance
-    worst: FloatArray = np.maximum(deficit.max(axis=(2, 3), initial=0.0), 0.0)
-    if bounds_m is not None:
-        lo, hi = bounds_m[:2], bounds_m[2:]
-        gaps_now = np.concatenate([position_m - lo, hi - position_m], axis=1)
-        allowed_edge = np.minimum(gaps_now, radius_m[:, None] + clearance_m)
-        gaps = np.concatenate([path_m - lo, hi - path_m], axis=-1)
-        worst = np.maximum(worst, (allowed_edge[:, None, None, :] - gaps).max(axis=(2, 3), initial=0.0))
-    return worst
+    return _nearer_than(distances, radius_m, clearance_m)
 
 
 def shield(
@@ -495,21 +521,16 @@ def shield(
         steps,
     )
     gaps = _disc_gaps(path, radius_m[i], near_m, disc_velocity_m_s[i], disc_radius_m[i], margin_m)
-    columns = (
-        position_m[i],
-        path,
-        radius_m[i],
-        static_surface_m[i],
-        static_distance_m[i],
-        bounds_m,
-        circles_m,
+    # Judged against the clearance and against the floor: the distances once.
+    distances = _static_distances(
+        position_m[i], path, static_surface_m[i], static_distance_m[i], bounds_m, circles_m
     )
-    intrusion = _tie(_intrusion(*columns))
+    intrusion = _tie(_nearer_than(distances, radius_m[i], _STATIC_CLEARANCE_M))
     # Keeping off static obstacles comes first: only the pairs that close in on one least (not at all,
     # where some pair does not) are considered. Were every pair that closes in allowed, a robot backing
     # towards a circle, which no pair could stop in time, would back into it.
     allowed = intrusion <= intrusion.min(axis=1, keepdims=True)
-    near_floor = _tie(_intrusion(*columns, _STATIC_FLOOR_M))
+    near_floor = _tie(_nearer_than(distances, radius_m[i], _STATIC_FLOOR_M))
     fallback = near_floor <= near_floor.min(axis=1, keepdims=True)
     vmax2 = (max_wheel_speed_m_s[i] * max_wheel_speed_m_s[i])[:, None]
     d = candidates - command_m_s[i, None, :]
