@@ -1,10 +1,14 @@
+import contextlib
 import json
+import re
+import threading
 
 import pytest
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
 from fingerdrive.errors import ParameterError
+from fingerdrive.protocol import MAX_MESSAGE_BYTES
 from fingerdrive.scenario import load_scenario
 from fingerdrive.server.app import Server, Tokens, create_app
 from fingerdrive.server.session import Session
@@ -19,6 +23,17 @@ def server():
 
 def client(server):
     return TestClient(create_app(server))
+
+
+HELLO = json.dumps({"type": "hello", "version": 1})
+
+
+@contextlib.contextmanager
+def joined(c, token):
+    """A socket that has said hello, as every client must first."""
+    with c.websocket_connect(f"/ws?token={token}") as ws:
+        ws.send_text(HELLO)
+        yield ws
 
 
 def stroke(width=750, height=500, **extra):
@@ -43,7 +58,7 @@ def test_the_page_needs_a_token(server):
 
 
 def test_an_operator_stroke_plans_and_starts_the_robot(server):
-    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+    with client(server) as c, joined(c, "op") as ws:
         welcome = json.loads(ws.receive_text())
         assert welcome["type"] == "welcome" and welcome["role"] == "operator"
         assert [r["id"] for r in welcome["world"]["robots"]] == ["r1", "r2", "r3"]
@@ -61,7 +76,7 @@ def test_an_operator_stroke_plans_and_starts_the_robot(server):
 
 
 def test_several_selected_robots_get_the_route_as_a_formation(server):
-    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+    with client(server) as c, joined(c, "op") as ws:
         ws.receive_text()
         ws.send_text(json.dumps(stroke(robots=["r1", "r2", "r3"])))
         plans = [json.loads(ws.receive_text()) for _ in range(3)]
@@ -73,7 +88,7 @@ def test_several_selected_robots_get_the_route_as_a_formation(server):
 
 
 def test_bad_messages_get_an_error_and_the_connection_carries_on(server):
-    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+    with client(server) as c, joined(c, "op") as ws:
         ws.receive_text()
         for bad in (
             "{oops",
@@ -92,7 +107,7 @@ def test_bad_messages_get_an_error_and_the_connection_carries_on(server):
 
 
 def test_viewers_cannot_command(server):
-    with client(server) as c, c.websocket_connect("/ws?token=view") as ws:
+    with client(server) as c, joined(c, "view") as ws:
         assert json.loads(ws.receive_text())["role"] == "viewer"
         ws.send_text(json.dumps(stroke()))
         assert "read-only" in json.loads(ws.receive_text())["message"]
@@ -113,7 +128,7 @@ def test_missing_token_and_foreign_origin_are_refused(server):
 
 
 def test_a_flood_is_rate_limited_and_the_rest_carries_on(server):
-    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+    with client(server) as c, joined(c, "op") as ws:
         ws.receive_text()
         for _ in range(200):
             ws.send_text('{"type": "hello", "version": 1}')
@@ -125,7 +140,7 @@ def test_a_flood_is_rate_limited_and_the_rest_carries_on(server):
 
 def test_controls_and_obstacles(server):
     s = server.loop.session
-    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+    with client(server) as c, joined(c, "op") as ws:
         ws.receive_text()
         ws.send_text(json.dumps({"type": "add_obstacle", "center_m": [7.0, 2.0], "radius_m": 0.3}))
         assert len(json.loads(ws.receive_text())["circles"]) == 3
@@ -150,8 +165,8 @@ def test_controls_and_obstacles(server):
 def test_the_state_stream_reaches_every_client(server):
     with (
         client(server) as c,
-        c.websocket_connect("/ws?token=op") as a,
-        c.websocket_connect("/ws?token=view") as b,
+        joined(c, "op") as a,
+        joined(c, "view") as b,
     ):
         a.receive_text()
         b.receive_text()
@@ -219,7 +234,7 @@ HOSTILE = [
 
 
 def test_hostile_messages_each_get_an_error_and_change_nothing(server):
-    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+    with client(server) as c, joined(c, "op") as ws:
         ws.receive_text()
         obstacles = len(server.loop.session.sim.world.circles)
         for bad in HOSTILE:
@@ -241,7 +256,7 @@ def test_a_viewer_can_use_no_command_at_all(server):
         {"type": "add_obstacle", "center_m": [7, 7], "radius_m": 0.3},
         {"type": "remove_obstacle", "kind": "static", "index": 0},
     ]
-    with client(server) as c, c.websocket_connect("/ws?token=view") as ws:
+    with client(server) as c, joined(c, "view") as ws:
         ws.receive_text()
         for cmd in commands:
             ws.send_text(json.dumps(cmd))
@@ -357,3 +372,159 @@ def test_a_client_that_acknowledges_has_at_most_two_states_unacknowledged():
     assert c.next_message() == "event" and c.next_message() is None
     assert c.acknowledge(12) and c.next_message() == "state 54"  # the newest, not the next in line
     assert list(c.unacked) == [18, 54] and c.acknowledge(60) and not c.unacked
+
+
+# ---- hostile and heavy input (each case was a traceback, a stall or a silent acceptance before) ----
+
+
+@pytest.mark.parametrize(
+    ("raw", "match"),
+    [
+        ("[" * 1000 + "]" * 1000, "nested 1000 deep"),
+        ('{"a":' * 2000 + "1" + "}" * 2000, "nested 2000 deep"),
+        ('{"type": "ack", "tick": ' + "9" * 5000 + "}", "5000 digits"),
+        ('{"type": "set", "tolerance_m": ' + "9" * 400 + "}", "400 digits"),
+    ],
+)
+@pytest.mark.parametrize("token", ["op", "view"])
+def test_malformed_messages_get_an_error_and_the_connection_carries_on(server, raw, match, token):
+    with client(server) as c, joined(c, token) as ws:
+        ws.receive_text()
+        ws.send_text(raw)
+        reply = json.loads(ws.receive_text())
+        assert reply["type"] == "error"
+        # A viewer's long message is refused as a command, unread; anything short is read and refused.
+        assert re.search(match, reply["message"]) or (token == "view" and "read-only" in reply["message"])
+        ws.send_text(json.dumps({"type": "ack", "tick": 0}))
+        ws.send_text(json.dumps({"type": "control", "action": "pause"}))
+        reply = json.loads(ws.receive_text())
+        assert reply["type"] == ("control" if token == "op" else "error")
+
+
+def test_every_message_before_hello_and_a_hello_of_another_version_is_refused(server):
+    with client(server) as c, c.websocket_connect("/ws?token=op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps({"type": "control", "action": "estop"}))
+        assert "send hello first" in json.loads(ws.receive_text())["message"]
+        ws.send_text(json.dumps(stroke(samples=[[75, 400, 0.0], [200, 390, 0.2]] * 100)))
+        assert "send hello first" in json.loads(ws.receive_text())["message"]
+        for version in ("1.0", "true", '"1"', "2"):
+            ws.send_text(f'{{"type": "hello", "version": {version}}}')
+            assert "not supported" in json.loads(ws.receive_text())["message"]
+        ws.send_text(json.dumps({"type": "control", "action": "pause"}))
+        assert "send hello first" in json.loads(ws.receive_text())["message"]
+        ws.send_text(HELLO)
+        ws.send_text(json.dumps({"type": "control", "action": "pause"}))
+        assert json.loads(ws.receive_text())["type"] == "control"
+    assert not server.loop.session.estopped
+
+
+def test_an_ambiguous_token_is_refused(server):
+    with client(server) as c:
+        assert c.get("/?token=bad&token=op").status_code == 401
+        assert c.get("/?token=op&token=op").status_code == 401
+        with pytest.raises(WebSocketDisconnect), c.websocket_connect("/ws?token=bad&token=op") as ws:
+            ws.receive_text()
+    assert server.counters.refused_token == 3
+
+
+def test_duplicate_robots_and_fast_walkers_are_refused(server):
+    s = server.loop.session
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps(stroke(robots=["r1"] * 64)))
+        assert "more than once" in json.loads(ws.receive_text())["message"]
+        for v in ([1e308, 1e308], [1e6, 0.0]):
+            ws.send_text(
+                json.dumps(
+                    {"type": "add_obstacle", "center_m": [7.0, 5.0], "radius_m": 0.3, "velocity_m_s": v}
+                )
+            )
+            assert "velocity_m_s" in json.loads(ws.receive_text())["message"]
+    assert len(s.sim.world.moving) == 2 and s.sim.tracker.status[0] == Status.IDLE
+
+
+def test_a_preview_for_an_unknown_robot_or_for_no_robot_has_no_path(server):
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps(stroke(robots=["r9"], preview=True)))
+        reply = json.loads(ws.receive_text())
+        assert reply["robot"] is None and reply["path_m"] == [] and "unknown robot" in reply["note"]
+        far = {"samples": [[400, 100, 0.0], [500, 120, 0.2], [600, 150, 0.4]]}
+        ws.send_text(json.dumps(stroke(preview=True, **far)))
+        reply = json.loads(ws.receive_text())
+        assert reply["robot"] is None and "no robot is selected" in reply["note"]
+
+
+def test_bytes_are_charged_on_arrival(server):
+    samples = [[75 + i // 40, 400 - i // 100, round(i / 240, 2)] for i in range(14_000)]
+    big = json.dumps(stroke(samples=samples, preview=True, robots=["r1"]), separators=(",", ":"))
+    assert 200_000 < len(big) <= MAX_MESSAGE_BYTES
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        for _ in range(8):
+            ws.send_text(big)
+        replies = [json.loads(ws.receive_text()) for _ in range(8)]
+    refused = [m for m in replies if "too many bytes" in m.get("message", "")]
+    assert 2 <= len(refused) <= 6 and server.counters.rate_limited == len(refused)
+
+
+def test_a_viewer_flooding_long_messages_has_them_refused_unread(server):
+    big = json.dumps(stroke(samples=[[75 + i // 40, 400, i / 240] for i in range(5_000)]))
+    with client(server) as c, joined(c, "view") as ws:
+        ws.receive_text()
+        for _ in range(3):
+            ws.send_text(big)
+            assert "read-only" in json.loads(ws.receive_text())["message"]
+    assert server.counters.refused_command == 3 and server.counters.bad_messages == 0
+
+
+def test_the_emergency_stop_is_applied_while_strokes_wait_for_the_planning_thread(server):
+    """STOP is not queued behind planning: with the planning thread held, a stroke waits and STOP is
+    applied at once; the stroke, planned afterwards, is refused."""
+    s = server.loop.session
+    hold = threading.Event()
+    with client(server) as c, joined(c, "op") as a, joined(c, "op") as b:
+        a.receive_text()
+        b.receive_text()
+        busy = server.planner.submit(hold.wait, 10.0)
+        a.send_text(json.dumps(stroke()))
+        b.send_text(json.dumps({"type": "control", "action": "estop"}))
+        assert json.loads(b.receive_text()) == {"type": "control", "action": "estop", "robot": None}
+        assert s.estopped and not busy.done()
+        assert json.loads(a.receive_text())["action"] == "estop"  # the echo reaches every client
+        hold.set()
+        assert "emergency stop" in json.loads(a.receive_text())["message"]
+    assert s.sim.tracker.status[0] == Status.IDLE
+
+
+def test_a_stroke_sent_in_pieces_as_the_page_does_previews_and_drives(server):
+    """15,000 samples (a minute at 240 Hz) in pieces of 250, each a preview, then the last piece."""
+    samples = [[75 + i * 0.04, 400 - i * 0.01, round(i / 240, 3)] for i in range(15_000)]
+    s = server.loop.session
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        previews = 0
+        for k in range(0, 15_000, 250):
+            last = k + 250 >= 15_000
+            ws.send_text(json.dumps(stroke(id=5, offset=k, samples=samples[k : k + 250], preview=not last)))
+            if not last:
+                m = json.loads(ws.receive_text())
+                assert m["type"] == "preview" and m["stroke"] == 5 and m["robot"] == "r1"
+                previews += 1
+        plan = json.loads(ws.receive_text())
+        assert plan["type"] == "plan" and plan["robot"] == "r1"
+        assert s.sim.tracker.status[0] == Status.FOLLOWING
+    assert previews == 59
+    # The route runs the whole stroke: from about x = 1.5 m to 1.5 + 15,000 * 0.04 / 50 = 13.5 m.
+    assert plan["waypoints_m"][-1][0] == pytest.approx(13.5, abs=0.1)
+
+
+def test_a_piece_out_of_order_names_its_stroke(server):
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps(stroke(id=3, offset=0, preview=True)))
+        assert json.loads(ws.receive_text())["type"] == "preview"
+        ws.send_text(json.dumps(stroke(id=3, offset=10, preview=False)))
+        reply = json.loads(ws.receive_text())
+        assert reply["type"] == "error" and reply["stroke"] == 3 and "from offset 0" in reply["message"]

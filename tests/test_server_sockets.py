@@ -2,6 +2,7 @@
 vanish mid-stroke, and a restart with the same scenario (the server as a process)."""
 
 import base64
+import contextlib
 import functools
 import itertools
 import json
@@ -36,6 +37,14 @@ def live(serve_in_thread):
     build = functools.partial(Session, load_scenario("serve_default"))
     server = Server(build, Tokens(operator="op", viewer="view"))
     return server, serve_in_thread(server, ping_interval_s=0.5, ping_timeout_s=0.5)
+
+
+@contextlib.contextmanager
+def joined(url: str, **kwargs):
+    """A socket that has said hello, as every client must first."""
+    with connect(url, **kwargs) as ws:
+        ws.send(json.dumps({"type": "hello", "version": 1}))
+        yield ws
 
 
 def ws_url(port: int, token: str) -> str:
@@ -100,7 +109,7 @@ def raw_websocket(port: int, token: str) -> socket.socket:
 
 def test_an_oversized_message_closes_only_that_connection(live):
     server, port = live
-    with connect(ws_url(port, "view")) as viewer, connect(ws_url(port, "op"), max_size=None) as op:
+    with joined(ws_url(port, "view")) as viewer, joined(ws_url(port, "op"), max_size=None) as op:
         viewer.recv()
         op.recv()
         # Over the protocol's limit but within the transport's: an error, and the connection stays.
@@ -117,7 +126,7 @@ def test_an_oversized_message_closes_only_that_connection(live):
         seen = states(viewer, 1.0)
         assert len(seen) >= 10 and seen[-1]["tick"] > seen[0]["tick"]
         assert server.ticks > ticks_before
-    with connect(ws_url(port, "op")) as op:
+    with joined(ws_url(port, "op")) as op:
         op.recv()
         op.send(stroke_text())
         assert first(op, "plan")["robot"] == "r1"
@@ -127,7 +136,7 @@ def test_a_client_that_never_reads_is_dropped_and_costs_the_others_nothing(live)
     server, port = live
     stuck = raw_websocket(port, "view")
     try:
-        with connect(ws_url(port, "view")) as viewer:
+        with joined(ws_url(port, "view")) as viewer:
             viewer.recv()
             wait_for(lambda: len(server.clients) == 2, what="both clients")
             # It answers no ping: the keepalive (0.5 s + 0.5 s here, 5 s + 10 s in serve) drops it.
@@ -151,7 +160,7 @@ def test_a_slow_page_that_acknowledges_sees_fresh_states_and_one_that_does_not_f
         """Read one state every 0.1 s (a third of the stream's rate): how old is the last one, s?
         ``inf`` if the keepalive dropped the connection: its pong waited behind the backlog too."""
         age = math.inf
-        with connect(ws_url(port, "view")) as viewer:
+        with joined(ws_url(port, "view")) as viewer:
             dt_s = json.loads(viewer.recv())["world"]["dt_s"]
             end = time.monotonic() + seconds
             try:
@@ -190,9 +199,9 @@ def r1_status(server) -> Status:
 
 def test_an_operator_vanishing_mid_stroke_starts_nothing_and_the_rest_carries_on(live):
     server, port = live
-    with connect(ws_url(port, "view")) as viewer:
+    with joined(ws_url(port, "view")) as viewer:
         viewer.recv()
-        with connect(ws_url(port, "op")) as op:
+        with joined(ws_url(port, "op")) as op:
             op.recv()
             for n in (20, 40, 60):
                 op.send(stroke_text(n=n, preview=True))
@@ -203,7 +212,7 @@ def test_an_operator_vanishing_mid_stroke_starts_nothing_and_the_rest_carries_on
         assert r1_status(server) == Status.IDLE
         assert len(seen) >= 5 and seen[0]["robots"][0]["status"] == Status.IDLE
         # A stroke that was finished before the operator vanished is driven.
-        with connect(ws_url(port, "op")) as op:
+        with joined(ws_url(port, "op")) as op:
             op.recv()
             op.send(stroke_text())
             wait_for(lambda: r1_status(server) != Status.IDLE, what="the route to start")
@@ -252,7 +261,7 @@ def test_a_restart_with_the_same_scenario_starts_the_same_world_and_refuses_the_
     port = free_port
     first_run, token = _serve(port, tmp_path / "first.log")
     try:
-        with connect(ws_url(port, token)) as op:
+        with joined(ws_url(port, token)) as op:
             welcome = first(op, "welcome")
             start = first(op, "state")
             op.send(stroke_text())
@@ -267,11 +276,11 @@ def test_a_restart_with_the_same_scenario_starts_the_same_world_and_refuses_the_
     try:
         assert new_token != token
         # The old operator link, replayed: refused in the handshake (a close before accept is HTTP 403).
-        with pytest.raises(InvalidStatus) as refused, connect(ws_url(port, token)):
+        with pytest.raises(InvalidStatus) as refused, joined(ws_url(port, token)):
             pass
         assert refused.value.response.status_code == 403
         wait_for(lambda: "wrong token" in (tmp_path / "second.log").read_text(), 5, "the refusal logged")
-        with connect(ws_url(port, new_token)) as op:
+        with joined(ws_url(port, new_token)) as op:
             again = first(op, "welcome")
             state = first(op, "state")
         assert again["world"] == welcome["world"]
@@ -290,7 +299,7 @@ def test_a_killed_server_leaves_its_loop_to_stop_the_robots_and_close_the_record
     server, token = _serve(free_port, tmp_path / "serve.log", "--record", str(rec))
     try:
         loop = loop_pid(server.pid)
-        with connect(ws_url(free_port, token)) as op:
+        with joined(ws_url(free_port, token)) as op:
             first(op, "welcome")
             op.send(stroke_text())
             first(op, "plan")
@@ -313,7 +322,7 @@ def test_a_server_whose_loop_has_died_says_so_and_stops(tmp_path, free_port, loo
     log = tmp_path / "serve.log"
     server, token = _serve(free_port, log)
     try:
-        with connect(ws_url(free_port, token)) as op:
+        with joined(ws_url(free_port, token)) as op:
             first(op, "welcome")
             os.kill(loop_pid(server.pid), signal.SIGKILL)
             # It can command nothing: it says why and exits with an error, for whatever restarts it.

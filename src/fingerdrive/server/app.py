@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import concurrent.futures
 import contextlib
 import hmac
 import logging
 import secrets
+import sys
 import time
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
@@ -35,6 +37,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from .. import _check
 from ..errors import FingerdriveError
 from ..protocol import (
+    CONTROL_MAX_BYTES,
     PROTOCOL_VERSION,
     Ack,
     AddObstacle,
@@ -44,6 +47,7 @@ from ..protocol import (
     ProtocolError,
     RemoveObstacle,
     SetParams,
+    StrokeAssembly,
     StrokeMessage,
     decode,
     encode,
@@ -56,18 +60,27 @@ __all__ = ["TRANSPORT_MAX_BYTES", "Server", "Tokens", "create_app", "uvicorn_con
 
 log = logging.getLogger("fingerdrive.serve")
 
-# Message budget per connection: a finger at 240 Hz with previews at 20 Hz stays far below it.
+# Budget per connection, charged when a message arrives: a finger at 240 Hz sending a preview every
+# 50 ms of only its new samples uses about 20 messages and 4 KiB a second; a whole 15,000-sample
+# stroke in one message is 240 KiB.
 RATE_PER_S = 60.0
 RATE_BURST = 120.0
+BYTES_PER_S = 512 * 1024
+BYTES_BURST = 1024 * 1024
 # A message up to protocol.MAX_MESSAGE_BYTES is decoded; one a little longer gets an error reply; beyond
 # this uvicorn closes the connection (code 1009) without buffering the rest.
 TRANSPORT_MAX_BYTES = 300_000
 URGENT_DEPTH = 256
+#: Messages of one connection waiting to be decoded or planned, at most; one more is refused (busy).
+WORK_DEPTH = 16
 # States sent and not yet acknowledged, at most, to a client that acknowledges: two, so a page one
 # network round trip of up to 66 ms away still gets the full 30 Hz.
 MAX_UNACKED = 2
 # An acknowledgement is a few dozen bytes ({"type": "ack", "tick": 9223372036854775807} is 45).
 _ACK_BYTES = 64
+# While the planning thread runs Python, the event loop waits at most this long for the GIL, s
+# (CPython's default is 5 ms: a STOP would wait that long several times over).
+_SWITCH_INTERVAL_S = 0.0005
 PING_INTERVAL_S = 5.0
 PING_TIMEOUT_S = 10.0
 
@@ -98,17 +111,58 @@ class Counters:
     rate_limited: int = 0
 
 
+class _Bucket:
+    """A token bucket: ``rate`` a second, at most ``burst`` saved."""
+
+    def __init__(self, rate: float, burst: float) -> None:
+        self.rate, self.burst = rate, burst
+        self.allowance = burst
+        self.last = time.monotonic()
+
+    def spend(self, amount: float) -> bool:
+        now = time.monotonic()
+        self.allowance = min(self.burst, self.allowance + (now - self.last) * self.rate)
+        self.last = now
+        if self.allowance < amount:
+            return False
+        self.allowance -= amount
+        return True
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """What the planning thread made of one message: the reply for its client, the messages for every
+    client, and whether it was refused (counted as a bad message)."""
+
+    reply: str | None = None
+    to_all: tuple[str, ...] = ()
+    refused: bool = False
+
+    @staticmethod
+    def failed(exc: FingerdriveError, stroke_id: int | None = None) -> _Outcome:
+        """An ``error`` reply, naming the stroke a piece of which was refused (the page then sends it
+        again from its start); a refusal unless the loop has stopped (nothing the client did)."""
+        refused = not isinstance(exc, LoopStoppedError)
+        fields: dict[str, Any] = {} if stroke_id is None else {"stroke": stroke_id}
+        return _Outcome(reply=encode("error", message=str(exc), **fields), refused=refused)
+
+
 class Client:
     """One connection: its role, its replies and events in order, and a one-slot mailbox for state
     (newest wins), so a client that reads slowly misses state frames and nothing piles up here.
 
     What was already written can still pile up in the socket buffers and the client's own queue (a
     browser's WebSocket has no backpressure): a client that acknowledges states (:class:`Ack`, as the
-    page does) is sent a new one only while fewer than ``MAX_UNACKED`` are unacknowledged."""
+    page does) is sent a new one only while fewer than ``MAX_UNACKED`` are unacknowledged.
+
+    Its messages that take time (strokes, and anything longer than a control) wait in ``work``, at most
+    ``WORK_DEPTH``, for the planning thread, one at a time; ``strokes`` joins the pieces of its strokes
+    there."""
 
     def __init__(self, ws: WebSocket, role: str) -> None:
         self.ws = ws
         self.role = role
+        self.greeted = False
         self.latest_state: str | None = None
         self.latest_tick = 0
         self.acknowledges = False
@@ -116,8 +170,11 @@ class Client:
         self.urgent: collections.deque[str] = collections.deque(maxlen=URGENT_DEPTH)
         self.states_dropped = 0
         self.wake = asyncio.Event()
-        self.allowance = RATE_BURST
-        self.last = time.monotonic()
+        self.messages = _Bucket(RATE_PER_S, RATE_BURST)
+        self.bytes = _Bucket(BYTES_PER_S, BYTES_BURST)
+        self.work: collections.deque[str | ClientMessage] = collections.deque()
+        self.has_work = asyncio.Event()
+        self.strokes = StrokeAssembly()
 
     def offer_state(self, text: str, tick: int) -> None:
         if self.latest_state is not None:
@@ -152,14 +209,21 @@ class Client:
             self.unacked.append(self.latest_tick)
         return text
 
-    def spend(self) -> bool:
-        now = time.monotonic()
-        self.allowance = min(RATE_BURST, self.allowance + (now - self.last) * RATE_PER_S)
-        self.last = now
-        if self.allowance < 1.0:
-            return False
-        self.allowance -= 1.0
-        return True
+    def spend(self, size_bytes: int) -> str | None:
+        """Charge one message of ``size_bytes`` on arrival; the reason if it is over the budget."""
+        if not self.messages.spend(1.0):
+            return f"too many messages: at most {RATE_PER_S:g} per second"
+        if not self.bytes.spend(size_bytes):
+            return f"too many bytes: at most {BYTES_PER_S // 1024} KiB per second"
+        return None
+
+    def superseded(self, msg: StrokeMessage) -> bool:
+        """A preview not worth planning: a later piece of its stroke is already waiting (or a message
+        not yet decoded, which may be one)."""
+        return any(
+            isinstance(m, str) or (isinstance(m, StrokeMessage) and m.stroke_id == msg.stroke_id)
+            for m in self.work
+        )
 
 
 class Server:
@@ -183,6 +247,8 @@ class Server:
         self.tokens = tokens or Tokens()
         self.clients: set[Client] = set()
         self.counters = Counters()
+        #: The one thread that decodes long messages and plans strokes, off the event loop.
+        self.planner = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="fingerdrive-planner")
 
     @property
     def ticks(self) -> int:
@@ -226,7 +292,8 @@ class Server:
         return origin in (f"http://{host}", f"https://{host}")
 
     async def connection(self, ws: WebSocket) -> None:
-        role = self.tokens.role(ws.query_params.get("token"))
+        tokens = ws.query_params.getlist("token")
+        role = self.tokens.role(tokens[0]) if len(tokens) == 1 else None
         if not self.origin_ok(ws):
             self.counters.refused_origin += 1
             log.warning("refused a WebSocket from origin %r", ws.headers.get("origin"))
@@ -234,7 +301,7 @@ class Server:
             return
         if role is None:
             self.counters.refused_token += 1
-            log.warning("refused a WebSocket with a missing or wrong token")
+            log.warning("refused a WebSocket with a missing or wrong token, or more than one")
             await ws.close(code=4401)
             return
         await ws.accept()
@@ -247,14 +314,14 @@ class Server:
         self.clients.add(client)
         self._count_clients()
         await ws.send_text(encode("welcome", version=PROTOCOL_VERSION, role=role, **welcome))
-        sender = asyncio.create_task(self._sender(client))
+        helpers = [asyncio.create_task(self._sender(client)), asyncio.create_task(self._worker(client))]
         try:
             while True:
                 message = await ws.receive()
                 if message["type"] == "websocket.disconnect":
                     break
                 text = message.get("text")
-                reply = self.handle(client, text if text is not None else message.get("bytes", b""))
+                reply = self.arrive(client, text if text is not None else message.get("bytes", b""))
                 if reply is not None:
                     client.send_soon(reply)
         except WebSocketDisconnect:
@@ -262,10 +329,12 @@ class Server:
         finally:
             self.clients.discard(client)
             self._count_clients()
-            log.info("a %s left; %d state frames were skipped for it", role, client.states_dropped)
-            sender.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await sender
+            log.info("%s left; %d state frames were skipped for it", _a(role), client.states_dropped)
+            for task in helpers:
+                task.cancel()
+            for task in helpers:
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
 
     async def _sender(self, client: Client) -> None:
         try:
@@ -277,68 +346,143 @@ class Server:
         except (WebSocketDisconnect, RuntimeError, OSError):
             return
 
-    def handle(self, client: Client, raw: str | bytes) -> str | None:
-        """One client message; returns the reply for that client (or ``None``)."""
-        # An acknowledgement of a state sent is not charged to the message budget (it comes with every
-        # state); anything else short that claims to be one is, below. A short message decoded here is
-        # not decoded again.
+    def arrive(self, client: Client, raw: str | bytes) -> str | None:
+        """A message as it arrives, on the event loop: charged to the budget, and then either answered
+        at once (a short message: decoded here; a control other than ``undo`` is applied here, ahead of
+        any work waiting) or queued for the planning thread. Returns the reply for that client (or
+        ``None``)."""
+        size = len(raw) if isinstance(raw, bytes) or raw.isascii() else len(raw.encode("utf-8", "replace"))
+        # An acknowledgement of a state sent is not charged to the budget (it comes with every state);
+        # anything else short that claims to be one is, below. A short message decoded here is not
+        # decoded again.
         msg: ClientMessage | None = None
-        if isinstance(raw, str) and len(raw) <= _ACK_BYTES and client.unacked:
+        if client.greeted and isinstance(raw, str) and size <= _ACK_BYTES and client.unacked:
             with contextlib.suppress(ProtocolError):
                 msg = decode(raw)
             if isinstance(msg, Ack) and client.acknowledge(msg.tick):
                 return None
-        if not client.spend():
+        if (over := client.spend(size)) is not None:
             self.counters.rate_limited += 1
-            return encode("error", message=f"too many messages: at most {RATE_PER_S:g} per second")
+            return encode("error", message=over)
+        if isinstance(raw, bytes):
+            return self._refused("binary frames are not accepted: send JSON text")
+        if client.role != "operator" and size > CONTROL_MAX_BYTES:
+            return self._refuse_command("a long message")
+        if size > CONTROL_MAX_BYTES:
+            if not client.greeted:
+                return self._refused(_HELLO_FIRST)
+            return self._queue(client, raw)
         try:
             if msg is None:
                 msg = decode(raw)
-            if isinstance(msg, Hello):
-                return None
-            if isinstance(msg, Ack):
-                client.acknowledge(msg.tick)
-                return None
-            if client.role != "operator":
-                self.counters.refused_command += 1
-                log.warning("refused %s from a viewer", type(msg).__name__)
-                raise ProtocolError("this link is read-only: commands need the operator link")
-            if isinstance(msg, StrokeMessage):
-                # Planning a long stroke takes milliseconds: here, on what the session was, not where
-                # the session lives.
-                view = self.loop.call(Session.snapshot)
-                if msg.preview:
-                    return encode("preview", **Session.preview(msg, view))
-                plans = Session.plan_stroke(msg, view)
-                self.loop.call(Session.start, plans, msg)
-                for rid, plan in plans:
-                    self.send_all(encode("plan", **Session.plan_message(rid, plan)))
-                return None
-            return self._apply(msg)
         except ProtocolError as exc:
-            self.counters.bad_messages += 1
-            return encode("error", message=str(exc))
-        except LoopStoppedError as exc:
-            return encode("error", message=str(exc))
-        except FingerdriveError as exc:
-            self.counters.bad_messages += 1
-            return encode("error", message=str(exc))
-
-    def _apply(self, msg: object) -> str | None:
-        """An operator's command; returns the reply for that client."""
-        if isinstance(msg, Control):
-            self.loop.call(Session.control, msg)
-            self.send_all(encode("control", action=msg.action, robot=msg.robot))
+            return self._refused(str(exc))
+        if isinstance(msg, Hello):
+            client.greeted = True
             return None
-        if isinstance(msg, SetParams):
-            return encode("settings", tolerance_m=self.loop.call(Session.settings, msg))
-        if isinstance(msg, AddObstacle):
-            world = self.loop.call(Session.add_obstacle, msg)
-        else:
-            assert isinstance(msg, RemoveObstacle)
-            world = self.loop.call(Session.remove_obstacle, msg)
-        self.send_all(encode("world", **world))
+        if not client.greeted:
+            return self._refused(_HELLO_FIRST)
+        if isinstance(msg, Ack):
+            client.acknowledge(msg.tick)
+            return None
+        if client.role != "operator":
+            return self._refuse_command(type(msg).__name__)
+        if isinstance(msg, Control) and msg.action != "undo":
+            return self._outcome(self._apply(msg))
+        return self._queue(client, msg)
+
+    def _refused(self, message: str) -> str:
+        self.counters.bad_messages += 1
+        return encode("error", message=message)
+
+    def _refuse_command(self, what: str) -> str:
+        self.counters.refused_command += 1
+        log.warning("refused %s from a viewer", what)
+        return encode("error", message="this link is read-only: commands need the operator link")
+
+    def _queue(self, client: Client, item: str | ClientMessage) -> str | None:
+        if len(client.work) >= WORK_DEPTH:
+            self.counters.rate_limited += 1
+            return encode(
+                "error",
+                message=f"busy: {len(client.work)} messages of this link are waiting; this one was dropped",
+            )
+        client.work.append(item)
+        client.has_work.set()
         return None
+
+    def _outcome(self, outcome: _Outcome) -> str | None:
+        """Send what a message came to; returns the reply for its own client."""
+        if outcome.refused:
+            self.counters.bad_messages += 1
+        for text in outcome.to_all:
+            self.send_all(text)
+        return outcome.reply
+
+    async def _worker(self, client: Client) -> None:
+        """The client's waiting messages, one at a time, through the planning thread (shared by every
+        connection, first come first served, so no connection can hold it for the others)."""
+        loop = asyncio.get_running_loop()
+        while True:
+            await client.has_work.wait()
+            client.has_work.clear()
+            while client.work:
+                item = client.work.popleft()
+                skip = isinstance(item, StrokeMessage) and item.preview and client.superseded(item)
+                outcome = await loop.run_in_executor(self.planner, self._work, client, item, skip)
+                if (reply := self._outcome(outcome)) is not None:
+                    client.send_soon(reply)
+
+    def _work(self, client: Client, item: str | ClientMessage, skip_preview: bool) -> _Outcome:
+        """In the planning thread: decode (a long message), join a stroke's pieces, plan. Touches no
+        client state but the stroke pieces, which only this thread uses."""
+        try:
+            msg = decode(item) if isinstance(item, str) else item
+        except ProtocolError as exc:
+            return _Outcome.failed(exc)
+        if isinstance(msg, Hello | Ack):
+            return _Outcome()
+        if not isinstance(msg, StrokeMessage):
+            return self._apply(msg)
+        try:
+            stroke = client.strokes.add(msg)
+            if stroke.preview and skip_preview:
+                return _Outcome()
+            # Planning a long stroke takes milliseconds: here, on what the session was, not where the
+            # session lives.
+            view = self.loop.call(Session.snapshot)
+            if stroke.preview:
+                preview = Session.preview(stroke, view)
+                return _Outcome(reply=encode("preview", stroke=stroke.stroke_id, **preview))
+            plans = Session.plan_stroke(stroke, view)
+            self.loop.call(Session.start, plans, stroke)
+            return _Outcome(to_all=tuple(encode("plan", **Session.plan_message(r, p)) for r, p in plans))
+        except FingerdriveError as exc:
+            return _Outcome.failed(exc, msg.stroke_id)
+
+    def _apply(self, msg: ClientMessage) -> _Outcome:
+        """An operator's command other than a stroke."""
+        try:
+            if isinstance(msg, Control):
+                self.loop.call(Session.control, msg)
+                return _Outcome(to_all=(encode("control", action=msg.action, robot=msg.robot),))
+            if isinstance(msg, SetParams):
+                return _Outcome(reply=encode("settings", tolerance_m=self.loop.call(Session.settings, msg)))
+            if isinstance(msg, AddObstacle):
+                world = self.loop.call(Session.add_obstacle, msg)
+            else:
+                assert isinstance(msg, RemoveObstacle)
+                world = self.loop.call(Session.remove_obstacle, msg)
+            return _Outcome(to_all=(encode("world", **world),))
+        except FingerdriveError as exc:
+            return _Outcome.failed(exc)
+
+
+_HELLO_FIRST = f'send hello first: {{"type": "hello", "version": {PROTOCOL_VERSION}}}'
+
+
+def _a(role: str) -> str:
+    return f"an {role}" if role[0] in "aeiou" else f"a {role}"
 
 
 def _static_dir() -> Path:
@@ -350,9 +494,10 @@ def create_app(server: Server) -> Starlette:
     page = (_static_dir() / "index.html").read_text("utf-8")
 
     async def index(request: Request) -> Response:
-        if server.tokens.role(request.query_params.get("token")) is None:
+        tokens = request.query_params.getlist("token")
+        if len(tokens) != 1 or server.tokens.role(tokens[0]) is None:
             server.counters.refused_token += 1
-            log.warning("refused the page without a valid token")
+            log.warning("refused the page without a valid token (or with more than one)")
             return PlainTextResponse(
                 "fingerdrive: open the link printed by `fingerdrive serve` (it carries the token)", 401
             )
@@ -362,9 +507,12 @@ def create_app(server: Server) -> Starlette:
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
         server.loop.attach(server.deliver)
         log.info("200 Hz loop: %s", server.loop_policy)
+        switch_interval_s = sys.getswitchinterval()
+        sys.setswitchinterval(_SWITCH_INTERVAL_S)
         try:
             yield
         finally:
+            sys.setswitchinterval(switch_interval_s)
             server.loop.close()
             if server.loop.failure is None:
                 log.info("stopped: every robot commanded to rest, recording (if any) closed")

@@ -102,6 +102,21 @@ def _lateral_offset(points: np.ndarray, offset_m: float) -> np.ndarray:
     return out
 
 
+def _robots_for(msg: StrokeMessage, view: Snapshot, points_m: np.ndarray) -> list[str]:
+    """The robots a stroke is for: ``msg.robots``, or the robot it starts on.
+
+    Raises:
+        ProtocolError: no robot, or a robot that is not in the world.
+    """
+    robots = list(msg.robots) or [r for r in [view.robot_at(tuple(points_m[0]))] if r is not None]
+    if not robots:
+        raise ProtocolError("the stroke starts on no robot and no robot is selected: tap a robot first")
+    unknown = [r for r in robots if r not in view.ids]
+    if unknown:
+        raise ProtocolError(f"unknown robot(s): {', '.join(unknown)}")
+    return robots
+
+
 @dataclass(frozen=True, eq=False)
 class Snapshot:
     """The part of the world that planning a stroke reads (:meth:`Session.snapshot`)."""
@@ -196,12 +211,7 @@ class Session:
             raise ProtocolError(f"stroke: {exc}") from None
         mapping = Mapping(workspace=view.workspace, pad_aspect=msg.width / msg.height, mode="uniform")
         points = mapping.to_workspace(stroke.pad_fractions())
-        robots = list(msg.robots) or [r for r in [view.robot_at(tuple(points[0]))] if r is not None]
-        if not robots:
-            raise ProtocolError("the stroke starts on no robot and no robot is selected: tap a robot first")
-        unknown = [r for r in robots if r not in view.ids]
-        if unknown:
-            raise ProtocolError(f"unknown robot(s): {', '.join(unknown)}")
+        robots = _robots_for(msg, view, points)
         if view.estopped:
             raise ProtocolError("emergency stop is on: release it before sending routes")
         # The robot farthest to the left of the route's first direction takes the leftmost place.
@@ -250,19 +260,22 @@ class Session:
     @staticmethod
     def preview(msg: StrokeMessage, v: Snapshot) -> dict[str, Any]:
         """The significant points and the Bezier path of a stroke still being drawn, coloured by the
-        planned speed, for the first robot it is meant for (nothing is started). Reads only ``v``."""
+        planned speed, for the first robot it is meant for (nothing is started); or ``robot: null``
+        and a ``note`` saying why there is none. Reads only ``v``."""
         pad = Pad(width=msg.width, height=msg.height, y_down=True)
         try:
             stroke = Stroke.from_samples(pad, np.array(msg.samples, dtype=np.float64))
             mapping = Mapping(workspace=v.workspace, pad_aspect=msg.width / msg.height, mode="uniform")
             points = mapping.to_workspace(stroke.pad_fractions())
-            rid = (list(msg.robots) or [v.robot_at(tuple(points[0])) or ""])[0]
-            pose = v.poses.get(rid)
-            params = v.params.get(rid) or next(iter(v.params.values()))
+            rid = _robots_for(msg, v, points)[0]
             plan = plan_route(
-                points, params, _page_planning(v.planning), tolerance_m=v.tolerance_m, start_pose=pose
+                points,
+                v.params[rid],
+                _page_planning(v.planning),
+                tolerance_m=v.tolerance_m,
+                start_pose=v.poses[rid],
             )
-        except (FingerdriveError, StopIteration) as exc:
+        except FingerdriveError as exc:
             return {"robot": None, "waypoints_m": [], "path_m": [], "speed_m_s": [], "note": str(exc)}
         return {"robot": rid, **_path_fields(plan)}
 

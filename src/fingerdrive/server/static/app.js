@@ -10,6 +10,7 @@ const el = (id) => document.getElementById(id);
 
 const STATUS = ["idle", "following", "avoiding", "blocked", "goal reached"];
 const TAP_PX = 12, TAP_MS = 350, PREVIEW_MS = 120, TRACE_POINTS = 1500, PLOT_S = 10;
+const MAX_SAMPLES = 15000;     // per stroke, as the server accepts (protocol.MAX_SAMPLES)
 
 let ws = null, role = null, world = null, state = null, retry = 500;
 const selected = new Set();
@@ -17,7 +18,8 @@ const traces = new Map();      // robot id -> [[x, y], ...]
 const planned = new Map();     // robot id -> {path_m, waypoints_m, speed_m_s}
 const modified = new Map();    // robot id -> path_m
 const wheelHistory = new Map(); // robot id -> [[t, vr, vl], ...]
-const strokes = new Map();     // pointerId -> {samples, start, robots, preview, lastPreview, type}
+const strokes = new Map();     // pointerId -> {id, samples, sent, start, onRobot, preview, lastPreview, type}
+let nextStrokeId = 1;
 let tool = null;               // null | "add-static" | "add-moving" | "remove"
 
 // ---- geometry: the workspace drawn to scale and centred; turned a quarter (x up) when the screen's
@@ -40,13 +42,27 @@ function toM(f, u, v) {
   if (f.rot) return [w.x_m + w.width_m - (v - f.oy) / f.s, w.y_m + w.height_m - (u - f.ox) / f.s];
   return [w.x_m + (u - f.ox) / f.s, w.y_m + (f.H - f.oy - v) / f.s];
 }
-// Canvas samples to the virtual surface: the workspace at SURFACE_PX_PER_M, y down.
+// Canvas samples to the virtual surface: the workspace at SURFACE_PX_PER_M, y down, to 0.1 px (1 mm)
+// and 1 ms, which is all a finger or a pen resolves.
+const round = (x, k) => Math.round(x * k) / k;
 function toSurface(f, samples) {
   const w = f.w;
   return samples.map(([u, v, t]) => {
     const [x, y] = toM(f, u, v);
-    return [(x - w.x_m) * SURFACE_PX_PER_M, (w.y_m + w.height_m - y) * SURFACE_PX_PER_M, t];
+    return [round((x - w.x_m) * SURFACE_PX_PER_M, 10), round((w.y_m + w.height_m - y) * SURFACE_PX_PER_M, 10), round(t, 1000)];
   });
+}
+// A stroke goes to the server in pieces: each message carries only the samples not yet sent, from
+// `offset` on (at most PIECE_SAMPLES, about 90 KiB), so a minute of drawing at 240 Hz previews and
+// drives in messages of a few KiB; a piece the server refused makes it ask for the stroke again.
+const PIECE_SAMPLES = 4000;
+function sendStroke(s, robots, preview) {
+  const [sw, sh] = surfaceSize(), f = frame();
+  do {
+    const end = Math.min(s.samples.length, s.sent + PIECE_SAMPLES), last = end === s.samples.length;
+    send({ type: "stroke", id: s.id, offset: s.sent, samples: toSurface(f, s.samples.slice(s.sent, end)), width: sw, height: sh, robots, pointer: s.type, preview: last ? preview : true });
+    s.sent = end;
+  } while (s.sent < s.samples.length);
 }
 function surfaceSize() { return [world.workspace.width_m * SURFACE_PX_PER_M, world.workspace.height_m * SURFACE_PX_PER_M]; }
 function box(f, xa, ya, xb, yb) {  // the screen rectangle of a workspace rectangle
@@ -94,7 +110,7 @@ function receive(m) {
     case "world": world = m; break;
     case "state": onState(m); break;
     case "plan": planned.set(m.robot, m); break;
-    case "preview": for (const s of strokes.values()) if (s.waiting) { s.preview = m; s.waiting = false; } break;
+    case "preview": for (const s of strokes.values()) if (s.id === m.stroke) { s.preview = m; s.waiting = false; } break;
     case "control":
       if (m.action === "estop") { el("estop").classList.add("on"); el("release").hidden = false; planned.clear(); }
       if (m.action === "release") { el("estop").classList.remove("on"); el("release").hidden = true; }
@@ -103,7 +119,11 @@ function receive(m) {
       if (m.action === "undo" && m.robot) planned.delete(m.robot);
       break;
     case "event": if (["collision", "blocked", "goal_reached"].includes(m.kind)) say(`${m.robot}: ${m.kind.replace("_", " ")} ${m.detail || ""}`); break;
-    case "error": say(m.message); break;
+    case "error":
+      say(m.message);
+      // A piece of a stroke was refused: the next message of that stroke carries it from its start.
+      for (const s of strokes.values()) if (s.id === m.stroke) s.sent = 0;
+      break;
   }
 }
 
@@ -261,17 +281,19 @@ canvas.addEventListener("pointerdown", (e) => {
   e.preventDefault();
   canvas.setPointerCapture(e.pointerId);
   const p = sample(e), f = frame(), onRobot = robotAt(f, p[0], p[1]);
-  strokes.set(e.pointerId, { samples: [p], start: p, onRobot, preview: null, lastPreview: 0, waiting: false, type: e.pointerType });
+  strokes.set(e.pointerId, { id: nextStrokeId++, samples: [p], sent: 0, start: p, onRobot, preview: null, lastPreview: 0, waiting: false, type: e.pointerType });
 });
 canvas.addEventListener("pointermove", (e) => {
   const s = strokes.get(e.pointerId);
   if (!s) return;
-  for (const ev of (e.getCoalescedEvents ? e.getCoalescedEvents() : [e])) s.samples.push(sample(ev));
+  for (const ev of (e.getCoalescedEvents ? e.getCoalescedEvents() : [e])) {
+    if (s.samples.length < MAX_SAMPLES) s.samples.push(sample(ev));
+    else if (!s.full) { s.full = true; say(`this stroke has reached ${MAX_SAMPLES} samples: lift to send it`); }
+  }
   const now = performance.now();
   if (!tool && role === "operator" && now - s.lastPreview > PREVIEW_MS && s.samples.length > 3 && travel(s) > TAP_PX) {
     s.lastPreview = now; s.waiting = true;
-    const [sw, sh] = surfaceSize();
-    send({ type: "stroke", preview: true, samples: toSurface(frame(), s.samples.slice(-15000)), width: sw, height: sh, robots: targets(s), pointer: s.type });
+    sendStroke(s, targets(s), true);
   }
 });
 function travel(s) { const a = s.start, b = s.samples[s.samples.length - 1]; return Math.hypot(b[0] - a[0], b[1] - a[1]); }
@@ -293,8 +315,7 @@ function finish(e, cancelled) {
   if (role !== "operator") { say("view-only link: routes need the operator link"); return; }
   const robots = targets(s);
   if (!robots.length) { say("tap a robot first, or start the stroke on one"); return; }
-  const [sw, sh] = surfaceSize();
-  send({ type: "stroke", samples: toSurface(f, s.samples.slice(-15000)), width: sw, height: sh, robots, pointer: s.type });
+  sendStroke(s, robots, false);
   say("");
 }
 canvas.addEventListener("pointerup", (e) => finish(e, false));
