@@ -3,6 +3,7 @@ Input.dispatchTouchEvent), a mouse and a pen; the server runs in a thread of the
 its 200 Hz loop in a process of its own, as ``fingerdrive serve`` runs them."""
 
 import functools
+import json
 import os
 import shutil
 import time
@@ -216,3 +217,47 @@ def test_the_occupancy_map_is_the_background(live, browser):
     )
     shot(page, "desktop_warehouse_map")
     assert dark[0] < 100 < dark[1], dark
+
+
+def test_a_minute_long_pen_stroke_previews_and_drives_in_small_messages(live, browser):
+    """15,000 samples, a minute of a 240 Hz pen: a genuine pen press and release on r3, the moves in
+    between dispatched in the page (CDP takes ~26 ms a move, 6.5 minutes for these) through the
+    page's own handlers, 250 every 50 ms. Every message stays small, previews come back, and the
+    robot drives the whole stroke."""
+    server, base = live
+    page = open_page(browser, f"{base}/?token=op-token", size=(1280, 800))
+    frames = []
+    page.on("websocket", lambda ws: ws.on("framesent", lambda f: frames.append(f)))
+    page.reload()  # the socket opened after the listener, so its frames are seen
+    page.wait_for_function("document.getElementById('conn').textContent.startsWith('connected')")
+    page.wait_for_function("state !== null")
+    x0, y0 = robot_px(page, 1.5, 8.0)
+    x1, _ = robot_px(page, 13.0, 8.0)
+    cdp = page.context.new_cdp_session(page)
+    pen = {"button": "left", "pointerType": "pen"}
+    cdp.send("Input.dispatchMouseEvent", {"type": "mousePressed", "x": x0, "y": y0, "buttons": 1, **pen})
+    page.evaluate(
+        """async ([x0, y0, x1, n]) => {
+            const id = [...strokes.keys()][0], b = canvas.getBoundingClientRect();
+            for (let i = 1; i < n; i++) {
+                const x = x0 + (x1 - x0) * i / n, y = y0 + 30 * Math.sin(i / 800);
+                canvas.dispatchEvent(new PointerEvent("pointermove", { pointerId: id, pointerType: "pen",
+                    clientX: x, clientY: y, buttons: 1, bubbles: true }));
+                if (i % 250 === 0) await new Promise((r) => setTimeout(r, 50));
+            }
+        }""",
+        [x0, y0, x1, 15_000],
+    )
+    assert page.evaluate("[...strokes.values()][0].samples.length") == 15_000
+    cdp.send("Input.dispatchMouseEvent", {"type": "mouseReleased", "x": x1, "y": y0, **pen})
+    assert wait_moving(server, "r3", timeout=10.0)
+    page.wait_for_timeout(300)  # Playwright hands over the frames' events while it waits
+    strokes = [json.loads(f) for f in frames if '"type":"stroke"' in f]
+    assert sum(len(m["samples"]) for m in strokes) == 15_000 and len({m["id"] for m in strokes}) == 1
+    assert sum(m["preview"] for m in strokes) >= 10 and not strokes[-1]["preview"]
+    assert max(len(f) for f in frames) < 64 * 1024
+    planned = page.evaluate("planned.get('r3')")
+    assert planned["waypoints_m"][-1][0] == pytest.approx(13.0, abs=0.3)
+    assert page.evaluate("el('message').textContent") == ""
+    assert page.evaluate("el('conn').textContent") == "connected"
+    shot(page, "desktop_minute_long_pen_stroke")

@@ -429,7 +429,11 @@ class Server:
             while client.work:
                 item = client.work.popleft()
                 skip = isinstance(item, StrokeMessage) and item.preview and client.superseded(item)
-                outcome = await loop.run_in_executor(self.planner, self._work, client, item, skip)
+                try:
+                    outcome = await loop.run_in_executor(self.planner, self._work, client, item, skip)
+                except Exception as exc:  # a bug, not the client's doing: say so, keep the connection
+                    log.exception("a message could not be handled")
+                    outcome = _Outcome(reply=encode("error", message=f"internal error: {type(exc).__name__}"))
                 if (reply := self._outcome(outcome)) is not None:
                     client.send_soon(reply)
 

@@ -279,14 +279,17 @@ function sample(e) { const b = canvas.getBoundingClientRect(); return [e.clientX
 canvas.addEventListener("pointerdown", (e) => {
   if (!world) return;
   e.preventDefault();
-  canvas.setPointerCapture(e.pointerId);
+  // Capture fails for a pointer already lifted (a late event): the stroke is still drawn.
+  try { canvas.setPointerCapture(e.pointerId); } catch (err) { /* not capturable */ }
   const p = sample(e), f = frame(), onRobot = robotAt(f, p[0], p[1]);
   strokes.set(e.pointerId, { id: nextStrokeId++, samples: [p], sent: 0, start: p, onRobot, preview: null, lastPreview: 0, waiting: false, type: e.pointerType });
 });
 canvas.addEventListener("pointermove", (e) => {
   const s = strokes.get(e.pointerId);
   if (!s) return;
-  for (const ev of (e.getCoalescedEvents ? e.getCoalescedEvents() : [e])) {
+  // Every sample the pointer gave since the last event (none listed for some browsers' events: then this one).
+  const coalesced = e.getCoalescedEvents ? e.getCoalescedEvents() : [];
+  for (const ev of (coalesced.length ? coalesced : [e])) {
     if (s.samples.length < MAX_SAMPLES) s.samples.push(sample(ev));
     else if (!s.full) { s.full = true; say(`this stroke has reached ${MAX_SAMPLES} samples: lift to send it`); }
   }
