@@ -114,31 +114,31 @@ def _moving(odom: object) -> None:
     raise RuntimeError("the robot never started")
 
 
-def watchdogs(node: Node, trials: int) -> tuple[list[float], list[float]]:
-    """Seconds from a kill to the first zero command: (route source killed, odometry source killed)."""
+def watchdogs(node: Node, trials: int) -> list[float]:
+    """Seconds from killing the odometry source (``simbot``) to the first zero command. (A route
+    whose source dies is driven to its end: ``docs/ros2.md``.)"""
     cmd = node.reader("robot1", "cmd_vel", msgs.Twist, SENSOR_QOS)
     odom = node.reader("robot1", "odom", msgs.Odometry, SENSOR_QOS)
-    lease, odom_loss = [], []
-    for kill_what, out in (("source", lease), ("simbot", odom_loss)):
-        for _ in range(trials):
-            procs = {
-                "simbot": _spawn("simbot", "--ns", "robot1", "--pose", "2,2,0"),
-                "follow": _spawn("follow", "--ns", "robot1"),
-            }
-            try:
-                _wait_line(procs["follow"], "odometry: robot at")
-                procs["source"] = _spawn("-c", SOURCE)
-                _wait_line(procs["source"], "sent")
-                _moving(odom)
-                cmd.take(256)
-                killed = time.monotonic()
-                procs[kill_what].kill()
-                out.append(_first_zero(cmd, 5.0) - killed)
-            finally:
-                for p in procs.values():
-                    p.kill()
-                    p.wait()
-    return lease, odom_loss
+    odom_loss = []
+    for _ in range(trials):
+        procs = {
+            "simbot": _spawn("simbot", "--ns", "robot1", "--pose", "2,2,0"),
+            "follow": _spawn("follow", "--ns", "robot1"),
+        }
+        try:
+            _wait_line(procs["follow"], "odometry: robot at")
+            procs["source"] = _spawn("-c", SOURCE)
+            _wait_line(procs["source"], "sent")
+            _moving(odom)
+            cmd.take(256)
+            killed = time.monotonic()
+            procs["simbot"].kill()
+            odom_loss.append(_first_zero(cmd, 5.0) - killed)
+        finally:
+            for p in procs.values():
+                p.kill()
+                p.wait()
+    return odom_loss
 
 
 def supervisor_tick(node: Node, n_robots: int) -> float:
@@ -222,7 +222,7 @@ def linked_loop() -> list[str]:
 def run() -> str:
     node = Node.create()
     rtt = round_trip(node)
-    lease, odom_loss = watchdogs(node, trials=8)
+    odom_loss = watchdogs(node, trials=8)
     ticks = {n: supervisor_tick(node, n) for n in (1, 2, 5, 10)}
 
     def stats(xs: list[float]) -> str:
@@ -237,8 +237,6 @@ def run() -> str:
         "",
         f"- `geometry_msgs/Twist` round trip between two processes ({len(rtt)} messages): median "
         f"{statistics.median(rtt) * 1e3:.2f} ms, p99 {rtt_sorted[int(0.99 * len(rtt))] * 1e3:.2f} ms.",
-        f"- Route source killed (SIGKILL) while `follow` drives: zero `cmd_vel` after {stats(lease)} "
-        f"({len(lease)} kills; the liveliness lease is 0.3 s).",
         f"- Odometry source (`simbot`) killed while `follow` drives: zero `cmd_vel` after {stats(odom_loss)} "
         f"({len(odom_loss)} kills; the watchdog threshold is 0.5 s after the last odometry, which comes "
         "at 50 Hz).",

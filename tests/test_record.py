@@ -7,7 +7,8 @@ import time
 import numpy as np
 import pytest
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from mcap.reader import make_reader
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import Writer
 
 from fingerdrive.cli import main
@@ -227,3 +228,159 @@ def test_replay_refuses_what_it_cannot_rerun(tmp_path):
         w.finish()
     with pytest.raises(FormatError, match="not a fingerdrive recording"):
         replay(not_ours)
+
+
+def _kill_a_recorder(rec) -> None:
+    """A real recording process (a real-time simulation, flushing every second), killed mid-run."""
+    p = subprocess.Popen(
+        [sys.executable, "-m", "fingerdrive", "simulate", "fig10_dynamic", "--realtime", "--record", str(rec)]
+    )
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and (not rec.exists() or rec.stat().st_size < 50_000):
+        time.sleep(0.05)
+    time.sleep(1.3)
+    p.send_signal(signal.SIGKILL)
+    p.wait(10)
+
+
+def _streamed(path) -> list[tuple[str, int, bytes]]:
+    """What the mcap library's non-seeking reader yields in file order before it fails, if it does."""
+    out = []
+    with open(path, "rb") as f:
+        try:
+            for _, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                out.append((channel.topic, message.log_time, message.data))
+        except Exception:
+            pass
+    return out
+
+
+def _read_recovered(path) -> list[tuple[str, int, bytes]]:
+    """The messages of a complete file, through the mcap library's default reader."""
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.chunk_indexes and summary.statistics is not None
+        messages = [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
+        assert summary.statistics.message_count == len(messages)
+        assert len(list(reader.iter_messages())) == len(messages)  # in log-time order, by the index
+    return messages
+
+
+def test_recover_makes_a_killed_recording_readable_by_the_default_reader(tmp_path):
+    rec = tmp_path / "killed.mcap"
+    _kill_a_recorder(rec)
+    raw = rec.read_bytes()
+    with open(rec, "rb") as f, pytest.raises(McapError):
+        list(make_reader(f).iter_messages())  # no footer, no summary
+    streamed = _streamed(rec)
+    assert len(streamed) > 200
+    r = subprocess.run(
+        [sys.executable, "-m", "fingerdrive", "recover", str(rec)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "killed.recovered.mcap"
+    assert f"recovered {len(streamed)} messages" in r.stdout and str(out) in r.stdout
+    assert "it had no summary" in r.stdout
+    assert _read_recovered(out) == streamed
+    assert rec.read_bytes() == raw  # the input is left as it was
+    with open(out, "rb") as f:
+        assert [m.name for m in make_reader(f).iter_metadata()] == ["fingerdrive"]
+    assert read_metadata(out)["command"] == "simulate"
+
+
+@pytest.fixture
+def flushed_recording(tmp_path):
+    """A complete recording of a real-time run: a chunk flushed every second."""
+    scenario = tmp_path / "s.json"
+    scenario.write_text(json.dumps({**SCENARIO, "duration_s": 3.5}))
+    rec = tmp_path / "run.mcap"
+    assert main(["simulate", str(scenario), "--realtime", "--record", str(rec)]) == 0
+    return rec
+
+
+def _chunks(path):
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    return sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+
+
+@pytest.mark.parametrize("into", ["the middle of a chunk", "a record's length field"])
+def test_recover_stops_cleanly_at_a_record_cut_in_the_middle(flushed_recording, tmp_path, capsys, into):
+    recording = flushed_recording
+    chunks = _chunks(recording)
+    assert len(chunks) >= 3
+    chunk = chunks[len(chunks) // 2]
+    cut = chunk.chunk_start_offset + (chunk.chunk_length // 2 if into == "the middle of a chunk" else 5)
+    part = tmp_path / "cut.mcap"
+    part.write_bytes(recording.read_bytes()[:cut])
+    with open(part, "rb") as f, pytest.raises(McapError):
+        list(make_reader(f).iter_messages())
+    streamed = _streamed(part)
+    whole = _streamed(recording)
+    # Every message of the chunks before the cut one, and none after.
+    assert 0 < len(streamed) < len(whole) and streamed == whole[: len(streamed)]
+    out = tmp_path / "out.mcap"
+    assert main(["recover", str(part), "-o", str(out)]) == 0
+    said = capsys.readouterr().out
+    dropped = cut - chunk.chunk_start_offset
+    assert f"recovered {len(streamed)} messages" in said
+    assert f"its tail was truncated: the last {dropped} bytes, a record cut short, dropped" in said
+    assert _read_recovered(out) == streamed
+
+
+def test_recover_keeps_attachments_and_metadata_and_drops_a_message_cut_short(tmp_path, capsys):
+    src = tmp_path / "unchunked.mcap"
+    payloads = [f"message {i} ".encode() * 20 for i in range(5)]
+    with open(src, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start(profile="x-test", library="a test")
+        sid = w.register_schema("test.Thing", "jsonschema", b"{}")
+        cid = w.register_channel("/things", "json", sid, {"k": "v"})
+        w.add_attachment(create_time=1, log_time=2, name="map.pgm", media_type="image/x-pgm", data=b"P5 ...")
+        w.add_metadata("site", {"room": "lab"})
+        for i, data in enumerate(payloads):
+            w.add_message(cid, 100 + i, data, 100 + i, sequence=i)
+        w.finish()
+    raw = src.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(raw[: raw.index(payloads[-1]) + 30])  # inside the last message's data
+    out = tmp_path / "out.mcap"
+    assert main(["recover", str(cut), "-o", str(out)]) == 0
+    assert (
+        "recovered 4 messages (1 channels, 1 schemas, 1 metadata, 1 attachments)" in capsys.readouterr().out
+    )
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        assert (header.profile, header.library) == ("x-test", "a test")
+        got = [(c.topic, c.metadata, s.name, m.sequence, m.data) for s, c, m in reader.iter_messages()]
+        assert got == [("/things", {"k": "v"}, "test.Thing", i, payloads[i]) for i in range(4)]
+        assert [(a.name, a.media_type, a.data, a.log_time) for a in reader.iter_attachments()] == [
+            ("map.pgm", "image/x-pgm", b"P5 ...", 2)
+        ]
+        assert [(m.name, m.metadata) for m in reader.iter_metadata()] == [("site", {"room": "lab"})]
+
+
+def test_recover_never_writes_over_the_input_and_says_what_is_wrong(recording, tmp_path, capsys):
+    before = recording.read_bytes()
+    assert main(["recover", str(recording), "-o", str(recording)]) == 1
+    assert "is the recording itself" in capsys.readouterr().err
+    assert main(["recover", str(recording), "-o", str(recording), "--force"]) == 1
+    assert recording.read_bytes() == before
+    assert main(["recover", str(recording)]) == 0
+    assert "it was complete" in capsys.readouterr().out
+    assert main(["recover", str(recording)]) == 1  # run.recovered.mcap is there now
+    assert "run.recovered.mcap exists" in capsys.readouterr().err
+    assert main(["recover", str(recording), "--force"]) == 0
+    bad = tmp_path / "notes.mcap"
+    bad.write_bytes(b"these are not the bytes of an MCAP file")
+    assert main(["recover", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert "not an MCAP file" in err and err.count("\n") == 1
+    assert not (tmp_path / "notes.recovered.mcap").exists()
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no partial files

@@ -17,13 +17,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cyclonedds.core import Policy, Qos
+from cyclonedds.util import duration
 from mcap.reader import make_reader
 from websockets.sync.client import connect
 
-from fingerdrive.record import read_messages, read_metadata
+from fingerdrive.record import json_messages, read_messages, read_metadata
 from fingerdrive.ros2 import msgs
 from fingerdrive.ros2.convert import odom_sample, odometry, poses_from_path
-from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node
+from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node, loopback_config
 from fingerdrive.ros2.link import ODOM_TIMEOUT_S, RobotLink
 from fingerdrive.tracker import TrackerParams
 
@@ -48,6 +50,43 @@ print("sent", flush=True)
 time.sleep(600)
 """
 
+# A route publisher as a ROS 2 node makes one: ROS 2's default QoS profile (reliable, keep last 10,
+# volatile, automatic liveliness with an infinite lease), spelled out with cyclonedds itself rather
+# than taken from fingerdrive. Publishes the route argv[2] times a second apart, as
+# `ros2 topic pub --times N --rate 1` does, then exits (deleting its writer); no points: an empty path.
+DEFAULT_QOS_SOURCE = """
+import json, sys, time, numpy as np
+from cyclonedds.core import Policy, Qos
+from cyclonedds.pub import DataWriter
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+from fingerdrive.ros2 import msgs
+from fingerdrive.ros2.convert import path_from_poses
+from fingerdrive.ros2.dds import Node
+qos = Qos(
+    Policy.Reliability.Reliable(duration(milliseconds=100)),
+    Policy.History.KeepLast(10),
+    Policy.Durability.Volatile,
+    Policy.Liveliness.Automatic(duration(infinite=True)),
+)
+node = Node.create()  # only for the loopback participant
+writer = DataWriter(node.participant, Topic(node.participant, "rt/robot1/route", msgs.Path), qos=qos)
+pts = np.array(json.loads(sys.argv[1]), dtype=float).reshape(-1, 2)
+heads = np.zeros(len(pts))
+if len(pts):
+    d = np.diff(pts, axis=0)
+    heads = np.append(np.arctan2(d[:, 1], d[:, 0]), np.arctan2(d[-1, 1], d[-1, 0]))
+deadline = time.monotonic() + 10
+while writer.get_publication_matched_status().current_count == 0 and time.monotonic() < deadline:
+    time.sleep(0.02)
+matched = writer.get_publication_matched_status().current_count > 0
+print("publisher " + ("matched" if matched else "not matched: incompatible QoS?"), flush=True)
+for i in range(int(sys.argv[2])):
+    writer.write(path_from_poses(pts, heads, time.time()))
+    print("sent", i + 1, flush=True)
+    time.sleep(1.0)
+"""
+
 
 class Fleet:
     """The processes of one test and the test's own DDS participant."""
@@ -63,10 +102,10 @@ class Fleet:
         self.readers: dict[tuple[str, str], object] = {}
         self.connections = contextlib.ExitStack()
 
-    def spawn(self, name: str, *args: str) -> subprocess.Popen[bytes]:
+    def spawn(self, name: str, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
         out = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115 (closed with the process)
         cmd = [sys.executable, "-m", "fingerdrive", *args] if args[0] != "-c" else [sys.executable, *args]
-        p = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT)
+        p = subprocess.Popen(cmd, env={**self.env, **(env or {})}, stdout=out, stderr=subprocess.STDOUT)
         self.procs[name] = p
         return p
 
@@ -143,7 +182,7 @@ def moving(o) -> bool:
     return abs(o.speed_m_s) > 0.3
 
 
-def test_follow_drives_a_simbot_and_stops_it_when_the_route_source_dies_or_on_sigterm(fleet, tmp_path):
+def test_follow_drives_a_simbot_finishes_a_route_whose_source_dies_and_stops_on_sigterm(fleet, tmp_path):
     fleet.spawn("simbot", "simbot", "--ns", "robot1", "--pose", "2,2,0")
     rec = tmp_path / "follow.mcap"
     fleet.spawn("follow", "follow", "--ns", "robot1", "--record", str(rec))
@@ -162,21 +201,33 @@ def test_follow_drives_a_simbot_and_stops_it_when_the_route_source_dies_or_on_si
     assert abs(math.remainder(end.heading_rad - math.atan2(1.5, 1.0), math.tau)) < 0.1
     fleet.wait_log("follow", "goal_reached")
 
-    # 2. The route's source is killed mid-route: the follower's zero command comes within the lease.
+    # 2. The route's source is killed mid-route: the route stands, as a ROS message does, and is driven
+    # to its end. DDS discovery tells the follower the source is gone when the source's participant
+    # lease runs out: 10 s by default, 1 s here, so that it happens while the robot drives.
     fleet.procs["source1"].kill()
-    fleet.spawn("source2", "-c", ROUTE_SOURCE, json.dumps([[5.0, 4.0], [5.0, 9.0], [12.0, 9.0]]))
+    short_lease = loopback_config().replace("<Discovery>", "<Discovery><LeaseDuration>1 s</LeaseDuration>")
+    fleet.spawn(
+        "source2",
+        "-c",
+        ROUTE_SOURCE,
+        json.dumps([[5.0, 4.0], [5.0, 9.0], [12.0, 9.0]]),
+        env={"CYCLONEDDS_URI": short_lease},
+    )
     fleet.wait_log("source2", "sent")
     fleet.wait_until("robot1", moving, 20.0, "started the second route")
-    fleet.take("robot1", "cmd_vel")
-    killed = time.monotonic()
     fleet.procs["source2"].kill()
-    zero_after_s = fleet.first_zero_command("robot1", 5.0) - killed
-    assert zero_after_s < 0.5, f"zero command {zero_after_s:.3f} s after the source died"
-    fleet.wait_log("follow", "route source lost")
-    fleet.wait_until("robot1", lambda o: abs(o.speed_m_s) < 0.01, 10.0, "stopped")
+    fleet.wait_log("follow", "route source gone: the publisher of the route being driven left", 10.0)
+    fleet.wait_until(
+        "robot1",
+        lambda o: math.hypot(o.x_m - 12.0, o.y_m - 9.0) < 0.15 and abs(o.speed_m_s) < 0.01,
+        40.0,
+        "drove the second route to its end after its source died",
+    )
+    assert "stopped:" not in fleet.log("follow")
 
-    # 3. SIGTERM while driving: the follower sends zero and exits cleanly, the recording is whole.
-    fleet.spawn("source3", "-c", ROUTE_SOURCE, json.dumps([[5.0, 6.0], [9.0, 6.0]]))
+    # 3. SIGTERM while driving: the follower sends zero and exits cleanly, the recording is whole and
+    # says why the robot stopped.
+    fleet.spawn("source3", "-c", ROUTE_SOURCE, json.dumps([[12.0, 6.0], [8.0, 6.0]]))
     fleet.wait_log("source3", "sent")
     fleet.wait_until("robot1", moving, 20.0, "started the third route")
     fleet.take("robot1", "cmd_vel")
@@ -188,8 +239,58 @@ def test_follow_drives_a_simbot_and_stops_it_when_the_route_source_dies_or_on_si
     assert {"/fingerdrive/tick", "/fingerdrive/input", "/fingerdrive/event", "/tf", "/scene"} <= topics
     assert "/robots/robot1/pose" in topics
     assert read_metadata(rec)["mode"] == "external"
+    events = list(json_messages(rec, "/fingerdrive/event"))
+    assert [e["kind"] for e in events].count("stop") == 1
+    assert events[-1]["kind"] == "stop" and "shut down" in events[-1]["detail"]
     with open(rec, "rb") as f:
         assert make_reader(f).get_summary() is not None  # finished: footer and summary written
+
+
+def test_follow_takes_routes_from_a_ros2_default_qos_publisher_and_says_why_it_stops(fleet, tmp_path):
+    # A reader that asks for more than ROS 2's default offers (a finite liveliness lease, say) never
+    # matches `ros2 topic pub` or a planner node: the robot would never move.
+    fleet.spawn("simbot", "simbot", "--ns", "robot1", "--pose", "2,2,0")
+    rec = tmp_path / "follow.mcap"
+    fleet.spawn("follow", "follow", "--ns", "robot1", "--record", str(rec))
+    fleet.wait_log("follow", "odometry: robot at")
+
+    # 1. `ros2 topic pub --times 3`: the route three times a second apart, then the publisher exits,
+    # long before the robot is at the end. The repeats are not new routes; the route is driven out.
+    fleet.spawn("pub1", "-c", DEFAULT_QOS_SOURCE, json.dumps([[2.0, 2.0], [6.0, 2.5], [10.0, 4.0]]), "3")
+    assert fleet.wait_log("pub1", r"publisher (not )?matched").group(0) == "publisher matched"
+    fleet.wait_until("robot1", moving, 20.0, "started the route of a default-QoS publisher")
+    fleet.wait_log("follow", "route source gone", 15.0)
+    fleet.wait_until(
+        "robot1",
+        lambda o: math.hypot(o.x_m - 10.0, o.y_m - 4.0) < 0.15 and abs(o.speed_m_s) < 0.01,
+        40.0,
+        "reached (10, 4) after its publisher left",
+    )
+    fleet.wait_log("follow", "goal_reached")
+    log = fleet.log("follow")
+    assert log.count("route: 3 poses") == 1 and "the same route again from its publisher: ignored" in log
+    assert log.index("route source gone") < log.index("goal_reached"), log
+
+    # 2. A publisher that repeats its route every second (`ros2 topic pub`), cancelled from another
+    # (`ros2 topic pub --once` of an empty path): the robot stops, and the repeats do not restart it.
+    fleet.spawn("pub2", "-c", DEFAULT_QOS_SOURCE, json.dumps([[10.0, 4.0], [10.0, 8.0], [3.0, 8.0]]), "600")
+    fleet.wait_until("robot1", moving, 20.0, "started the second route")
+    fleet.spawn("cancel", "-c", DEFAULT_QOS_SOURCE, "[]", "1")
+    fleet.wait_log("follow", r"stopped: route cancelled \(an empty path on /robot1/route\)")
+    fleet.wait_until("robot1", lambda o: abs(o.speed_m_s) < 0.01, 10.0, "stopped after the cancel")
+    sent = len(re.findall("sent", fleet.log("pub2")))
+    fleet.wait_log("pub2", f"sent {sent + 2}")  # two repeats after the cancel
+    time.sleep(0.5)
+    assert abs(fleet.odom("robot1").speed_m_s) < 0.01
+    assert len(re.findall(r"route: \d+ poses", fleet.log("follow"))) == 2
+
+    fleet.procs["follow"].send_signal(signal.SIGTERM)
+    assert fleet.procs["follow"].wait(10) == 0
+    events = list(json_messages(rec, "/fingerdrive/event"))
+    stops = [e for e in events if e["kind"] == "stop"]
+    assert [e["detail"] for e in stops] == ["route cancelled (an empty path on /robot1/route)"]
+    lost = [e for e in events if e["kind"] == "source_lost"]
+    assert len(lost) == 1 and "driven to its end" in lost[0]["detail"]
 
 
 def _operator_ws(fleet: Fleet, name: str):
@@ -199,6 +300,7 @@ def _operator_ws(fleet: Fleet, name: str):
         try:
             ws_url = url.replace("http://", "ws://").replace("/?", "/ws?")
             ws = fleet.connections.enter_context(connect(ws_url, open_timeout=10))
+            ws.send(json.dumps({"type": "hello", "version": 1}))  # every client's first message
             break
         except ConnectionRefusedError:
             assert time.monotonic() < deadline, fleet.log(name)
@@ -386,6 +488,34 @@ def test_the_link_carries_the_last_odometry_forward_from_its_arrival(fleet):
     # Never further than the watchdog's timeout, after which the robot is stopped anyway.
     assert link.pose_in_map(200.0) == pytest.approx((1.0, ODOM_TIMEOUT_S, math.pi / 2))
     assert link.pose_in_map(99.0) == pytest.approx((1.0, 0.0, math.pi / 2))
+
+
+def test_the_route_reader_hears_ros2_publishers_and_names_the_policy_of_one_it_refuses(fleet):
+    link = RobotLink(fleet.node, "robot1", route_reader=True)
+    lease = Policy.Liveliness.ManualByTopic(duration(seconds=1))
+    offered = {
+        "ROS 2 default": Qos(
+            Policy.Reliability.Reliable(duration(milliseconds=100)),
+            Policy.History.KeepLast(10),
+            Policy.Durability.Volatile,
+            Policy.Liveliness.Automatic(duration(infinite=True)),
+        ),
+        "latched, as a map or plan topic": Qos(Policy.Durability.TransientLocal, Policy.History.KeepLast(1)),
+        "liveliness by topic, 1 s lease": Qos(lease),
+        "best effort": Qos(Policy.Reliability.BestEffort),
+    }
+    writers = {k: fleet.node.writer("robot1", "route", msgs.Path, q) for k, q in offered.items()}
+    deadline = time.monotonic() + 10
+    while len(link.route_sources()) < 3 or link.route_refusals().total < 1:
+        assert time.monotonic() < deadline, (link.route_sources(), link.route_refusals())
+        time.sleep(0.02)
+    assert link.route_refusals() == (1, "RELIABILITY")
+    writers["ROS 2 default"].write(msgs.Path())
+    while not (got := link.take_routes()):
+        assert time.monotonic() < deadline, "no route"
+        time.sleep(0.02)
+    # A route's source is one of the matched publishers, by the same handle.
+    assert got[0].source in link.route_sources()
 
 
 def test_follow_refuses_a_tolerance_that_would_refuse_every_route(fleet):

@@ -183,6 +183,32 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0 if report.reproduces else 3
 
 
+def _cmd_recover(args: argparse.Namespace) -> int:
+    from .record import recover
+
+    source = Path(args.recording)
+    stem = source.name.removesuffix(".mcap")
+    target = Path(args.out) if args.out is not None else source.with_name(f"{stem}.recovered.mcap")
+    r = recover(source, target, overwrite=args.force)
+    if r.complete:
+        state = "it was complete (closed in order): rewritten as it was"
+    elif r.error is not None:
+        state = f"it had no summary, and reading stopped early ({r.error}): {r.dropped_bytes} bytes dropped"
+    elif r.truncated:
+        state = (
+            f"it had no summary, and its tail was truncated: the last {r.dropped_bytes} bytes, "
+            "a record cut short, dropped"
+        )
+    else:
+        state = "it had no summary (the recorder was killed); the tail was not truncated"
+    print(
+        f"{source}: recovered {r.messages} messages ({r.channels} channels, {r.schemas} schemas, "
+        f"{r.metadata} metadata, {r.attachments} attachments) into {target}, with index and summary; "
+        f"{state}" + (f"; {r.skipped} messages of undefined channels skipped" if r.skipped else "")
+    )
+    return 0
+
+
 def _serve_session(args: argparse.Namespace) -> Session:
     """The session ``fingerdrive serve`` supervises, built in the loop's process: the ROS 2 link and
     the recording are made there, where they are used."""
@@ -509,6 +535,14 @@ def _parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("replay", help="re-run a simulation recording and say whether it reproduces")
     rep.add_argument("recording", help="RUN.mcap written by --record")
     rep.set_defaults(func=_cmd_replay)
+
+    rec = sub.add_parser(
+        "recover", help="rewrite a recording left by a killed process (no summary) as a complete MCAP"
+    )
+    rec.add_argument("recording", help="RUN.mcap, e.g. left by a process killed while recording")
+    rec.add_argument("-o", "--out", metavar="OUT.mcap", help="file to write (default: RUN.recovered.mcap)")
+    rec.add_argument("--force", action="store_true", help="replace OUT.mcap if it exists (never the input)")
+    rec.set_defaults(func=_cmd_recover)
 
     fig = sub.add_parser("figures", help="reproduce the paper's figures as PNG")
     fig.add_argument("--out", default="figures", help="output folder (default: figures)")

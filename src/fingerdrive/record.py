@@ -47,7 +47,16 @@ if TYPE_CHECKING:
     from .scenario import Scenario
     from .sim import Event, Input, Simulator, StepResult
 
-__all__ = ["RECORD_VERSION", "Recorder", "ReplayReport", "read_messages", "read_metadata", "replay"]
+__all__ = [
+    "RECORD_VERSION",
+    "Recorder",
+    "RecoverReport",
+    "ReplayReport",
+    "read_messages",
+    "read_metadata",
+    "recover",
+    "replay",
+]
 
 RECORD_VERSION = 1
 _POSE_EVERY_TICKS = 4  # 50 Hz
@@ -241,14 +250,24 @@ class Recorder:
             },
         )
         # All of the simulator's events, not only the tick's: routes and stops happen between ticks.
-        fresh, self._fresh_events = self._fresh_events, []
-        for e in fresh:
-            self.write_json("/fingerdrive/event", "fingerdrive.Event", e.to_json())
+        fresh = self._write_events()
         if sim.tick_count % _POSE_EVERY_TICKS == 0:
             self._poses(sim)
         if sim.tick_count % _SCENE_EVERY_TICKS == 0 or fresh:
             self._scene(sim)
         self.maybe_flush()
+
+    def _write_events(self) -> list[Event]:
+        fresh, self._fresh_events = self._fresh_events, []
+        for e in fresh:
+            self.write_json("/fingerdrive/event", "fingerdrive.Event", e.to_json())
+        return fresh
+
+    def event(self, event: Event) -> None:
+        """Write an event of the shell's own at once (``follow``'s odometry hold, while the simulator
+        does not tick), after the simulator's not yet written."""
+        self._fresh_events.append(event)
+        self._write_events()
 
     def _poses(self, sim: Simulator) -> None:
         import foxglove.messages as fm
@@ -282,6 +301,7 @@ class Recorder:
     def close(self) -> None:
         if not self.closed:
             self.closed = True
+            self._write_events()  # a stop on shutdown comes after the last tick
             self._writer.finish()  # type: ignore[no-untyped-call]
             self._file.close()
 
@@ -430,33 +450,92 @@ def scene_update(sim: Simulator, time_ns: int) -> Any:
 # ---- reading ----
 
 
-def read_messages(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
-    """``(topic, schema name, log time ns, data)`` of every message, in file order. A file cut short
-    (a killed recorder) is read to its last complete record."""
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Chunk, Message, Schema
-    from mcap.stream_reader import StreamReader, breakup_chunk
+class _CutError(Exception):
+    """The file ends inside a record."""
 
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, int]] = {}
-    with open(path, "rb") as f:
-        records = StreamReader(f, emit_chunks=True).records
+
+class _Exact:
+    """A file whose reads give all that was asked, or nothing at its very end, or raise :class:`_CutError`:
+    the mcap stream reader would take a short read at the end of a cut file for a whole record (a
+    message with part of its data)."""
+
+    def __init__(self, f: BinaryIO) -> None:
+        self._f = f
+        self.offset = 0
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._f.read(n)
+        if 0 < len(data) < n:
+            raise _CutError
+        self.offset += len(data)
+        return data
+
+
+class _Scan:
+    """The complete records of an MCAP file in file order, chunks broken up into theirs; reading
+    stops cleanly where the file stops being readable. After iterating: ``end`` is the offset just
+    past the last complete record, ``size`` the file's size, ``complete`` whether its footer was read,
+    ``error`` why reading stopped early if not at a cut (a chunk that does not decode, a bad magic)."""
+
+    def __init__(self, f: BinaryIO) -> None:
+        self._f = f
+        f.seek(0, 2)
+        self.size = f.tell()
+        f.seek(0)
+        self.end = 0
+        self.complete = False
+        self.error: str | None = None
+        self.chunks = 0
+
+    def __iter__(self) -> Iterator[Any]:
+        from mcap.exceptions import EndOfFile, McapError
+        from mcap.records import Chunk, Footer
+        from mcap.stream_reader import StreamReader, breakup_chunk
+
+        exact = _Exact(self._f)
+        records = StreamReader(exact, emit_chunks=True).records  # type: ignore[arg-type]
         while True:
+            start = exact.offset
             try:
                 record = next(records)
             except StopIteration:
                 return
-            except (McapError, struct.error):  # the file ends inside a record: read to there
+            except (_CutError, EndOfFile):
+                return  # the end of the file: inside a record if end < size
+            except (McapError, struct.error, ValueError) as exc:
+                self.error = f"unreadable at byte {start}: {exc}"
                 return
-            inner = breakup_chunk(record) if isinstance(record, Chunk) else [record]
-            for r in inner:
-                if isinstance(r, Schema):
-                    schemas[r.id] = r.name
-                elif isinstance(r, Channel):
-                    channels[r.id] = (r.topic, r.schema_id)
-                elif isinstance(r, Message):
-                    topic, schema_id = channels[r.channel_id]
-                    yield topic, schemas.get(schema_id, ""), r.log_time, r.data
+            if isinstance(record, Chunk):
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except Exception as exc:  # zstd, lz4 and CRC errors alike
+                    self.error = f"the chunk at byte {start} does not decode: {exc}"
+                    return
+                self.chunks += 1
+            else:
+                inner = [record]
+            self.end = exact.offset
+            if isinstance(record, Footer):
+                self.complete = True
+            yield from inner
+
+
+def read_messages(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
+    """``(topic, schema name, log time ns, data)`` of every message, in file order. A file cut short
+    (a killed recorder) is read to its last complete record."""
+    from mcap.records import Channel, Message, Schema
+
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, int]] = {}
+    with open(path, "rb") as f:
+        for r in _Scan(f):
+            if isinstance(r, Schema):
+                schemas[r.id] = r.name
+            elif isinstance(r, Channel):
+                channels[r.id] = (r.topic, r.schema_id)
+            elif isinstance(r, Message) and r.channel_id in channels:
+                topic, schema_id = channels[r.channel_id]
+                yield topic, schemas.get(schema_id, ""), r.log_time, r.data
 
 
 def read_metadata(path: str | Path) -> dict[str, str]:
@@ -465,18 +544,121 @@ def read_metadata(path: str | Path) -> dict[str, str]:
     Raises:
         FormatError: the file has none (not a fingerdrive recording).
     """
-    from mcap.exceptions import McapError
     from mcap.records import Metadata
-    from mcap.stream_reader import StreamReader
 
     with open(path, "rb") as f:
-        try:
-            for record in StreamReader(f).records:
-                if isinstance(record, Metadata) and record.name == "fingerdrive":
-                    return dict(record.metadata)
-        except (McapError, struct.error):
-            pass
+        for record in _Scan(f):
+            if isinstance(record, Metadata) and record.name == "fingerdrive":
+                return dict(record.metadata)
     raise FormatError(f"{path}: no fingerdrive metadata record: not a fingerdrive recording")
+
+
+@dataclass(frozen=True)
+class RecoverReport:
+    """What :func:`recover` read and wrote.
+
+    ``dropped_bytes`` are the bytes after the last record read, dropped: a record cut short
+    (:attr:`truncated`), or what followed an ``error`` (why reading stopped where the file was not
+    cut: a chunk that does not decode); ``complete``: the input had its footer (it was closed in
+    order); ``skipped``: messages of channels the file never defined."""
+
+    messages: int
+    schemas: int
+    channels: int
+    attachments: int
+    metadata: int
+    chunks: int
+    size_bytes: int
+    dropped_bytes: int
+    complete: bool
+    error: str | None
+    skipped: int
+
+    @property
+    def truncated(self) -> bool:
+        """The file ends inside a record."""
+        return self.dropped_bytes > 0 and self.error is None
+
+
+def recover(source: str | Path, target: str | Path, *, overwrite: bool = False) -> RecoverReport:
+    """Rewrite what can be read of an MCAP file, e.g. one left by a killed recorder (no footer, no
+    summary, maybe a record cut short), as a complete one: every complete schema, channel, message,
+    attachment and metadata record, in file order, written by the mcap library's writer with chunk and
+    message indexes, statistics and summary. ``target`` is written whole or not at all.
+
+    Raises:
+        FormatError: ``target`` is ``source``, or exists and not ``overwrite``; ``source`` is not
+            an MCAP file.
+    """
+    import os
+
+    from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
+    from mcap.writer import Writer
+
+    source, target = Path(source), Path(target)
+    if target.exists():
+        if os.path.samefile(source, target):
+            raise FormatError(f"{target} is the recording itself: write the recovered file elsewhere")
+        if not overwrite:
+            raise FormatError(f"{target} exists: choose another output, or replace it with --force")
+    schema_ids: dict[int, int] = {}
+    channel_ids: dict[int, int] = {}
+    counts = {"messages": 0, "attachments": 0, "metadata": 0, "skipped": 0}
+    with open(source, "rb") as f:
+        scan = _Scan(f)
+        tmp = target.with_name(f".{target.name}.part")
+        try:
+            with open(tmp, "wb") as out:
+                writer: Writer | None = None
+                for r in scan:
+                    if isinstance(r, Header):
+                        if writer is None:
+                            writer = Writer(out)
+                            writer.start(profile=r.profile, library=r.library)
+                        continue
+                    if writer is None:
+                        break  # records before a header: not an MCAP file
+                    if isinstance(r, Schema):
+                        if r.id not in schema_ids:  # once: the summary section repeats them
+                            schema_ids[r.id] = writer.register_schema(r.name, r.encoding, r.data)
+                    elif isinstance(r, Channel):
+                        if r.id not in channel_ids:
+                            schema = schema_ids.get(r.schema_id, 0)
+                            channel_ids[r.id] = writer.register_channel(
+                                r.topic, r.message_encoding, schema, dict(r.metadata)
+                            )
+                    elif isinstance(r, Message):
+                        if r.channel_id not in channel_ids:
+                            counts["skipped"] += 1
+                            continue
+                        writer.add_message(
+                            channel_ids[r.channel_id], r.log_time, r.data, r.publish_time, r.sequence
+                        )
+                        counts["messages"] += 1
+                    elif isinstance(r, Attachment):
+                        writer.add_attachment(r.create_time, r.log_time, r.name, r.media_type, r.data)
+                        counts["attachments"] += 1
+                    elif isinstance(r, Metadata):
+                        writer.add_metadata(r.name, dict(r.metadata))
+                        counts["metadata"] += 1
+                    # Indexes, statistics, summary offsets, data end, footer: the writer makes its own.
+                if writer is None:
+                    why = scan.error or "no MCAP header"
+                    raise FormatError(f"{source}: not an MCAP file, nothing to recover ({why})")
+                writer.finish()  # type: ignore[no-untyped-call]
+            os.replace(tmp, target)
+        finally:
+            tmp.unlink(missing_ok=True)
+    return RecoverReport(
+        schemas=len(schema_ids),
+        channels=len(channel_ids),
+        chunks=scan.chunks,
+        size_bytes=scan.size,
+        dropped_bytes=0 if scan.complete else scan.size - scan.end,
+        complete=scan.complete,
+        error=scan.error,
+        **counts,
+    )
 
 
 def json_messages(path: str | Path, topic: str) -> Iterator[dict[str, Any]]:

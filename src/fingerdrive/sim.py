@@ -321,11 +321,12 @@ class Simulator:
                 "robot's radius; the robot will stop when blocked",
             )
 
-    def stop(self, robot_id: str) -> None:
-        """One robot drops its route and is commanded to rest."""
+    def stop(self, robot_id: str, reason: str = "") -> None:
+        """One robot drops its route and is commanded to rest; ``reason`` is the ``stop`` event's
+        detail (why it was stopped)."""
         self._input("stop", robot_id)
         self.tracker.stop(np.array([self.index(robot_id)]))
-        self._event(self.index(robot_id), "stop")
+        self._event(self.index(robot_id), "stop", reason)
 
     def stop_all(self) -> None:
         """Emergency stop: every robot drops its route and is commanded to rest."""

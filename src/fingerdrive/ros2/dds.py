@@ -22,6 +22,7 @@ from ..errors import ParameterError
 
 __all__ = [
     "COMMAND_QOS",
+    "ROS_DEFAULT_QOS",
     "ROUTE_QOS",
     "SENSOR_QOS",
     "Node",
@@ -30,18 +31,25 @@ __all__ = [
     "ros_topic",
 ]
 
-# ROS 2's default: reliable, keep-last 10, volatile. A best-effort reader matches reliable and
-# best-effort writers alike, which is why sensor topics are read best-effort (rclcpp's SensorDataQoS).
-COMMAND_QOS = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(10))
-SENSOR_QOS = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
-# A route source must stay alive: its writer asserts liveliness with this lease, and a follower that
-# sees it lapse stops the robot (the route came from someone who is no longer there).
-ROUTE_LEASE_S = 0.3
-ROUTE_QOS = Qos(
+# ROS 2's default (rmw_qos_profile_default): reliable, keep-last 10, volatile, automatic liveliness with
+# an infinite lease, no deadline. DDS matches a reader only with writers that offer at least what it
+# requests, so a reader must request no more than this to hear ordinary ROS 2 publishers (a finite
+# liveliness lease, for one, refuses every one of them: LIVELINESS). A best-effort reader matches
+# reliable and best-effort writers alike, which is why sensor topics are read best-effort (rclcpp's
+# SensorDataQoS).
+ROS_DEFAULT_QOS = Qos(
     Policy.Reliability.Reliable(duration(milliseconds=100)),
-    Policy.History.KeepLast(1),
-    Policy.Liveliness.Automatic(duration(seconds=ROUTE_LEASE_S)),
+    Policy.History.KeepLast(10),
+    Policy.Durability.Volatile,
+    Policy.Liveliness.Automatic(duration(infinite=True)),
 )
+COMMAND_QOS = ROS_DEFAULT_QOS
+SENSOR_QOS = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
+# Routes are read (``follow``) and written (``serve``) with ROS 2's default, so that ``ros2 topic pub``
+# and planner nodes are heard. Whether the route's source is still there is told by DDS discovery (the
+# publisher unmatched: at once when it leaves in order, after the participant's lease, 10 s by
+# default, when it dies), not by a liveliness lease.
+ROUTE_QOS = ROS_DEFAULT_QOS
 
 
 def domain_id() -> int:

@@ -9,6 +9,7 @@ for RViz.
 import math
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,9 +19,44 @@ from .convert import OdomSample, compose, extrapolate, odom_sample, path_from_se
 from .dds import COMMAND_QOS, ROUTE_QOS, SENSOR_QOS, Node
 from .msgs import LaserScan, Odometry, Path, Twist
 
-__all__ = ["ODOM_TIMEOUT_S", "RobotLink", "Watchdog"]
+__all__ = ["ODOM_TIMEOUT_S", "QosRefusal", "RobotLink", "RouteSample", "Watchdog"]
 
 ODOM_TIMEOUT_S = 0.5
+
+# DDS QoS policy ids (``dds_qos_policy_id_t``) of the policies on which a reader and a writer can
+# fail to match: what ``requested_incompatible_qos`` reports.
+_POLICY_NAMES = {
+    2: "DURABILITY",
+    3: "PRESENTATION",
+    4: "DEADLINE",
+    5: "LATENCY_BUDGET",
+    6: "OWNERSHIP",
+    8: "LIVELINESS",
+    11: "RELIABILITY",
+    12: "DESTINATION_ORDER",
+    24: "TYPE_CONSISTENCY_ENFORCEMENT",
+    25: "DATA_REPRESENTATION",
+}
+
+
+def _handle(value: int) -> int:
+    """An instance handle as ``get_matched_publications`` gives it (signed 64 bit); sample infos
+    give the same handle unsigned."""
+    return value - (1 << 64) if value >= 1 << 63 else value
+
+
+class RouteSample(NamedTuple):
+    """A route as it arrived, and the handle of the DDS writer that sent it."""
+
+    path: Path
+    source: int
+
+
+class QosRefusal(NamedTuple):
+    """Writers refused so far for incompatible QoS (``total``), and the policy of the last one."""
+
+    total: int
+    policy: str
 
 
 @dataclass
@@ -144,15 +180,29 @@ class RobotLink:
     def stop(self) -> None:
         self.command(0.0, 0.0)
 
-    def take_routes(self) -> list[Path]:
+    def take_routes(self) -> list[RouteSample]:
         assert self._route is not None
-        return [s for s in self._route.take(4) if s.sample_info.valid_data]
+        return [
+            RouteSample(s, _handle(int(s.sample_info.publication_handle)))
+            for s in self._route.take(4)
+            if s.sample_info.valid_data
+        ]
 
-    def route_source_alive(self) -> bool:
-        """Whether a writer of ``route`` is alive (its DDS liveliness lease has not lapsed)."""
+    def route_sources(self) -> frozenset[int]:
+        """The writers of ``route`` this reader is matched with (their handles, as in
+        :class:`RouteSample`). A writer leaves this set when it is deleted (its process ends in order),
+        or when DDS discovery loses its participant (the process died: after the participant's lease,
+        10 s by Cyclone's default)."""
         assert self._route is not None
-        status = self._route.get_liveliness_changed_status()  # type: ignore[no-untyped-call]
-        return int(status.alive_count) > 0
+        return frozenset(_handle(int(h)) for h in self._route.get_matched_publications())
+
+    def route_refusals(self) -> QosRefusal:
+        """Writers of ``route`` that were not matched because their QoS is incompatible with the
+        reader's (a best-effort publisher, for one: the reader is reliable)."""
+        assert self._route is not None
+        status = self._route.get_requested_incompatible_qos_status()  # type: ignore[no-untyped-call]
+        policy = int(status.last_policy_id)
+        return QosRefusal(int(status.total_count), _POLICY_NAMES.get(policy, f"policy {policy}"))
 
     def publish_paths(self, segments_m: FloatArray, original_m: FloatArray | None) -> None:
         now = time.time()
