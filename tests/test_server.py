@@ -1,8 +1,10 @@
 import contextlib
+import dataclasses
 import json
 import re
 import threading
 
+import numpy as np
 import pytest
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
@@ -11,7 +13,7 @@ from fingerdrive.errors import ParameterError
 from fingerdrive.protocol import MAX_MESSAGE_BYTES
 from fingerdrive.scenario import load_scenario
 from fingerdrive.server.app import Server, Tokens, create_app
-from fingerdrive.server.session import Session
+from fingerdrive.server.session import Session, _crosses
 from fingerdrive.tracker import Status
 
 
@@ -528,3 +530,126 @@ def test_a_piece_out_of_order_names_its_stroke(server):
         ws.send_text(json.dumps(stroke(id=3, offset=10, preview=False)))
         reply = json.loads(ws.receive_text())
         assert reply["type"] == "error" and reply["stroke"] == 3 and "from offset 0" in reply["message"]
+
+
+# ---- the console's second pass: edited routes, late joiners, formations ----
+
+
+def test_an_edited_route_is_previewed_then_driven_through_exactly_its_waypoints(server):
+    s = server.loop.session
+    waypoints = [[4.0, 2.5], [6.0, 1.5], [8.0, 2.0]]
+    with client(server) as c, joined(c, "op") as a, joined(c, "view") as b:
+        a.receive_text()
+        b.receive_text()
+        a.send_text(
+            json.dumps({"type": "route", "robot": "r1", "waypoints_m": waypoints, "preview": True, "id": 9})
+        )
+        preview = json.loads(a.receive_text())
+        assert preview["type"] == "preview" and preview["stroke"] == 9 and preview["robot"] == "r1"
+        assert preview["waypoints_m"] == [[1.5, 2.0], *waypoints]  # from the robot, no point dropped
+        assert s.sim.tracker.status[0] == Status.IDLE
+        a.send_text(json.dumps({"type": "route", "robot": "r1", "waypoints_m": waypoints}))
+        plan = json.loads(a.receive_text())
+        assert plan["type"] == "plan" and plan["waypoints_m"] == preview["waypoints_m"]
+        assert json.loads(b.receive_text())["type"] == "plan"  # every client sees the new route
+        assert s.sim.tracker.status[0] == Status.FOLLOWING
+        a.send_text(json.dumps({"type": "route", "robot": "r7", "waypoints_m": waypoints, "id": 2}))
+        reply = json.loads(a.receive_text())
+        assert "unknown robot" in reply["message"] and reply["stroke"] == 2
+
+
+def test_a_page_that_joins_late_is_sent_the_plans_of_the_robots_driving_and_their_segment(server):
+    s = server.loop.session
+    with client(server) as c:
+        with joined(c, "op") as a:
+            a.receive_text()
+            a.send_text(json.dumps(stroke()))
+            a.receive_text()
+        for _ in range(40):
+            s.step()
+        with joined(c, "view") as late:
+            welcome = json.loads(late.receive_text())
+            assert [p["robot"] for p in welcome["plans"]] == ["r1"] and welcome["plans"][0]["path_m"]
+            server.broadcast(with_paths=False)
+            robots = json.loads(late.receive_text())["robots"]
+    assert robots[0]["segment"] == s.sim.tracker.k[0] and "segment" not in robots[1]
+
+
+def test_a_scenario_s_scripted_routes_start_when_the_first_client_watches():
+    session = Session(load_scenario("warehouse_map"))
+    for _ in range(20):
+        session.step()
+    assert (session.sim.tracker.status == Status.IDLE).all()
+    session.watched_by(1)
+    session.step()
+    assert (session.sim.tracker.status == Status.FOLLOWING).any()
+
+
+def test_a_formation_drawn_from_behind_with_a_jittery_start_does_not_cross(server):
+    # r1 at (1.5, 2), r2 at (1.5, 5); the stroke starts behind them (x = 0.5 m) and drives east at
+    # y = 3.5 m, its first samples wobbling as a finger's do.
+    wobble = [[25, 325, 0.0], [24, 323, 0.004], [23, 328, 0.008], [25, 322, 0.012], [24, 326, 0.016]]
+    samples = wobble + [[25 + 10 * i, 325, 0.02 + 0.01 * i] for i in range(1, 60)]
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps(stroke(samples=samples, robots=["r1", "r2"])))
+        plans = {p["robot"]: p for p in (json.loads(ws.receive_text()) for _ in range(2))}
+    (a0, a1), (b0, b1) = (plans[r]["waypoints_m"][:2] for r in ("r1", "r2"))
+    assert not _crosses(*np.array([a0, a1, b0, b1]))
+    assert (
+        plans["r2"]["waypoints_m"][1][1] > plans["r1"]["waypoints_m"][1][1]
+    )  # r2, to the north, keeps north
+
+
+def test_formation_places_never_make_robots_cross_on_the_way_there():
+    from fingerdrive.server.session import FORMATION_SPACING_M, _formation_order, _left_normals
+
+    rng = np.random.default_rng(25)
+    view = Session(load_scenario("serve_default")).snapshot()
+    for _ in range(200):
+        n = int(rng.integers(2, 6))
+        ids = [f"q{i}" for i in range(n)]
+        poses = {r: (*rng.uniform(0, 10, 2), 0.0) for r in ids}
+        points = np.cumsum(rng.normal(0.0, 0.3, (40, 2)), axis=0) + rng.uniform(2, 8, 2)
+        v = dataclasses.replace(view, ids=tuple(ids), poses=poses)
+        order = _formation_order(ids, v, points)
+        left = _left_normals(points)[0]
+        slots = points[0] + np.outer((np.arange(n) - (n - 1) / 2) * FORMATION_SPACING_M, left)
+        ways = [(poses[r][:2], slots[k]) for k, r in enumerate(order)]
+        assert sorted(order) == sorted(ids)
+        for i in range(n):
+            for j in range(i + 1, n):
+                assert not _crosses(*ways[i], *ways[j])
+
+
+def test_a_formation_preview_shows_every_robot(server):
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps(stroke(robots=["r1", "r2", "r3"], preview=True)))
+        preview = json.loads(ws.receive_text())
+    assert preview["robot"] == "r1" and sorted(p["robot"] for p in preview["formation"]) == ["r1", "r2", "r3"]
+    assert all(p["path_m"] and len(p["path_m"]) == len(p["speed_m_s"]) for p in preview["formation"])
+
+
+def test_the_links_to_print_for_this_machine_and_for_a_phone_on_the_network(server, monkeypatch):
+    from fingerdrive.cli import _qr
+    from fingerdrive.server import app
+
+    local = app.describe(server, "127.0.0.1", 8765)
+    assert local["operator_url"] == "http://127.0.0.1:8765/?token=op" and local["lan"] == []
+    one = app.describe(server, "192.0.2.7", 8765)  # an address of the documentation range
+    assert one["lan"] == [
+        {"operator_url": "http://192.0.2.7:8765/?token=op", "viewer_url": "http://192.0.2.7:8765/?token=view"}
+    ]
+    # Bound to every address: this machine's own non-loopback addresses, as its name resolves.
+    monkeypatch.setattr(
+        app.socket,
+        "getaddrinfo",
+        lambda *a, **k: [(2, 1, 6, "", ("127.0.1.1", 0)), (2, 1, 6, "", ("198.51.100.4", 0))],
+    )
+    every = app.describe(server, "0.0.0.0", 9000)
+    assert every["operator_url"].startswith("http://127.0.0.1:9000/")
+    assert [x["operator_url"] for x in every["lan"]] == ["http://198.51.100.4:9000/?token=op"]
+    code = _qr(every["lan"][0]["operator_url"])
+    rows = code.splitlines()
+    assert len(rows) >= 12 and {"█", "▀", "▄"} & set(code) and len({len(r) for r in rows}) == 1

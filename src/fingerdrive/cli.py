@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import io
 import json
 import math
 import sys
@@ -227,6 +228,17 @@ def _serve_session(args: argparse.Namespace) -> Session:
     return Session(scenario, link, factory)
 
 
+def _qr(text: str) -> str:
+    """``text`` as a QR code drawn with block characters, for a phone's camera (segno, if installed)."""
+    try:
+        import segno
+    except ImportError:
+        return "  (pip install segno to see the link as a QR code here)\n"
+    out = io.StringIO()
+    segno.make(text, error="m").terminal(out=out, compact=True, border=2)
+    return out.getvalue()
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     try:
         import uvicorn
@@ -243,7 +255,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     server = Server(functools.partial(_serve_session, args), loop_priority=args.loop_priority)
     if args.host not in ("127.0.0.1", "localhost", "::1"):
         logging.getLogger("fingerdrive.serve").warning(
-            "binding to %s: anyone who can reach this address and has the link can drive the robots",
+            "binding to %s: anyone on this network who has the link can drive the robots, and the link "
+            "travels unencrypted (http): use a network you trust, and stop the server when done",
             args.host,
         )
     loop = server.loop
@@ -253,7 +266,16 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         urls = describe(server, args.host, args.port)
         print(f"fingerdrive serve: {loop.headline}")
         print(f"  operator (can drive):  {urls['operator_url']}")
-        print(f"  viewer (watch only):   {urls['viewer_url']}", flush=True)
+        print(f"  viewer (watch only):   {urls['viewer_url']}")
+        for lan in urls["lan"]:
+            print(f"  from a phone on this network, operator: {lan['operator_url']}")
+            print(f"                                viewer:   {lan['viewer_url']}")
+        if urls["lan"]:
+            print(_qr(urls["lan"][0]["operator_url"]), end="")
+            print("  (scan it with the phone's camera: the operator link above)")
+        elif args.host in ("0.0.0.0", "::"):
+            print("  (no network address found for this machine: use its address in place of 127.0.0.1)")
+        sys.stdout.flush()
         uv = uvicorn.Server(uvicorn_config(server, args.host, args.port))
         # A server without its loop can command nothing: it stops, for whatever restarts it.
         loop.on_failure = lambda: setattr(uv, "should_exit", True)
@@ -468,7 +490,10 @@ def _parser() -> argparse.ArgumentParser:
 
     serve = sub.add_parser("serve", help="the touch interface in the browser, on the simulated world")
     serve.add_argument(
-        "--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)"
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default 127.0.0.1: this machine only; 0.0.0.0: reachable from a phone on "
+        "the same network, which prints the network link and its QR code)",
     )
     serve.add_argument("--port", type=int, default=8765)
     serve.add_argument(

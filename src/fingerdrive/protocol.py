@@ -45,6 +45,7 @@ __all__ = [
     "Hello",
     "ProtocolError",
     "RemoveObstacle",
+    "RouteMessage",
     "SetParams",
     "StrokeAssembly",
     "StrokeMessage",
@@ -74,9 +75,11 @@ MAX_SURFACE_PX = 1e5
 #: Sample times, s: the page's clock counts from the page's load, so days at the most.
 MAX_SAMPLE_TIME_S = 1e7
 MAX_OBSTACLE_INDEX = 100_000
+#: Waypoints in one edited route.
+MAX_WAYPOINTS = 1_000
 MAX_ID_CHARS = 64
 _CONTROLS = ("estop", "pause", "resume", "undo", "release")
-_KINDS = "hello, ack, stroke, control, set, add_obstacle, remove_obstacle"
+_KINDS = "hello, ack, stroke, route, control, set, add_obstacle, remove_obstacle"
 # A JSON string literal (for the nesting scan: brackets inside strings do not nest).
 _STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"', re.DOTALL)
 _LONG_NUMBER = re.compile(rf"\d{{{MAX_NUMBER_CHARS + 1},}}")
@@ -125,6 +128,18 @@ class StrokeMessage:
 
 
 @dataclass(frozen=True)
+class RouteMessage:
+    """A route given by its waypoints in workspace metres, as the page's route editor sends it: the
+    robot drives from where it is through exactly these (no significant points are taken). With
+    ``preview`` nothing starts: the server replies with the plan it would make, tagged ``route_id``."""
+
+    robot: str
+    waypoints_m: tuple[tuple[float, float], ...]
+    preview: bool = False
+    route_id: int | None = None
+
+
+@dataclass(frozen=True)
 class Control:
     """``estop`` (every robot stops, routes dropped), ``pause``/``resume`` the simulation, ``undo`` the
     last route of ``robot``, ``release`` the emergency stop."""
@@ -158,7 +173,9 @@ class RemoveObstacle:
     index: int
 
 
-ClientMessage = Hello | Ack | StrokeMessage | Control | SetParams | AddObstacle | RemoveObstacle
+ClientMessage = (
+    Hello | Ack | StrokeMessage | RouteMessage | Control | SetParams | AddObstacle | RemoveObstacle
+)
 
 
 def _show(value: Any, limit: int = 40) -> str:
@@ -304,6 +321,23 @@ def _message(doc: dict[str, Any]) -> ClientMessage:
         return Ack(tick)
     if kind == "stroke":
         return _stroke(doc)
+    if kind == "route":
+        _fields(doc, kind, {"robot", "waypoints_m"}, {"preview", "id"})
+        points = doc["waypoints_m"]
+        if not isinstance(points, list) or not 0 < len(points) <= MAX_WAYPOINTS:
+            raise ProtocolError(f"route.waypoints_m must be a list of 1 to {MAX_WAYPOINTS} points [x, y]")
+        preview = doc.get("preview", False)
+        if not isinstance(preview, bool):
+            raise ProtocolError(f"route.preview must be true or false, got {_show(preview)}")
+        route_id = doc.get("id")
+        return RouteMessage(
+            robot=_id(doc["robot"], "route.robot"),
+            waypoints_m=tuple(
+                _point(p, f"route.waypoints_m[{i}]", MAX_COORDINATE_M) for i, p in enumerate(points)
+            ),
+            preview=preview,
+            route_id=None if route_id is None else _integer(route_id, "route.id", low=0, high=2**53),
+        )
     if kind == "control":
         _fields(doc, kind, {"action"}, {"robot"})
         if doc["action"] not in _CONTROLS:

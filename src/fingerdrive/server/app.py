@@ -19,6 +19,7 @@ import contextlib
 import hmac
 import logging
 import secrets
+import socket
 import sys
 import time
 from collections.abc import AsyncIterator, Callable
@@ -46,6 +47,7 @@ from ..protocol import (
     Hello,
     ProtocolError,
     RemoveObstacle,
+    RouteMessage,
     SetParams,
     StrokeAssembly,
     StrokeMessage,
@@ -446,6 +448,8 @@ class Server:
             return _Outcome.failed(exc)
         if isinstance(msg, Hello | Ack):
             return _Outcome()
+        if isinstance(msg, RouteMessage):
+            return self._route(msg)
         if not isinstance(msg, StrokeMessage):
             return self._apply(msg)
         try:
@@ -463,6 +467,19 @@ class Server:
             return _Outcome(to_all=tuple(encode("plan", **Session.plan_message(r, p)) for r, p in plans))
         except FingerdriveError as exc:
             return _Outcome.failed(exc, msg.stroke_id)
+
+    def _route(self, msg: RouteMessage) -> _Outcome:
+        """In the planning thread: an edited route, previewed or started."""
+        try:
+            view = self.loop.call(Session.snapshot)
+            plan = Session.plan_route(msg, view)
+            if msg.preview:
+                preview = Session.plan_message(msg.robot, plan)
+                return _Outcome(reply=encode("preview", stroke=msg.route_id, **preview, formation=[]))
+            self.loop.call(Session.start, [(msg.robot, plan)])
+            return _Outcome(to_all=(encode("plan", **Session.plan_message(msg.robot, plan)),))
+        except FingerdriveError as exc:
+            return _Outcome.failed(exc, msg.route_id)
 
     def _apply(self, msg: ClientMessage) -> _Outcome:
         """An operator's command other than a stroke."""
@@ -557,9 +574,35 @@ def uvicorn_config(
     )
 
 
+_LOOPBACK = ("127.0.0.1", "localhost", "::1")
+_EVERY_ADDRESS = ("0.0.0.0", "::", "")
+
+
+def lan_addresses(host: str) -> list[str]:
+    """The addresses a phone on the same network can reach this server at, bound to ``host``: none
+    for a loopback address; ``host`` itself for one address; for every address (``0.0.0.0``), this
+    machine's own IPv4 addresses other than loopback, as its name resolves (no packet is sent)."""
+    if host in _LOOPBACK:
+        return []
+    if host not in _EVERY_ADDRESS:
+        return [host]
+    try:
+        infos = socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)
+    except OSError:
+        return []
+    return sorted({str(i[4][0]) for i in infos if not str(i[4][0]).startswith("127.")})
+
+
 def describe(server: Server, host: str, port: int) -> dict[str, Any]:
-    base = f"http://{'127.0.0.1' if host in ('0.0.0.0', '::') else host}:{port}/"
-    return {
-        "operator_url": f"{base}?token={server.tokens.operator}",
-        "viewer_url": f"{base}?token={server.tokens.viewer}",
-    }
+    """The links to print: this machine's (``operator_url``, ``viewer_url``) and, when the server is
+    reachable from the network, each network address's (``lan``: a list of the same two)."""
+    local = "127.0.0.1" if host in _EVERY_ADDRESS else host
+
+    def links(address: str) -> dict[str, str]:
+        base = f"http://{f'[{address}]' if ':' in address else address}:{port}/"
+        return {
+            "operator_url": f"{base}?token={server.tokens.operator}",
+            "viewer_url": f"{base}?token={server.tokens.viewer}",
+        }
+
+    return {**links(local), "lan": [links(a) for a in lan_addresses(host)]}

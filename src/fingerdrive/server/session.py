@@ -9,6 +9,7 @@ each robot gets the route shifted sideways by its place in the row.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,7 +21,15 @@ from ..bezier import sample, sample_parameters
 from ..errors import FingerdriveError
 from ..mapping import Mapping, Workspace
 from ..plan import Plan, PlanParams, plan_route
-from ..protocol import AddObstacle, Control, ProtocolError, RemoveObstacle, SetParams, StrokeMessage
+from ..protocol import (
+    AddObstacle,
+    Control,
+    ProtocolError,
+    RemoveObstacle,
+    RouteMessage,
+    SetParams,
+    StrokeMessage,
+)
 from ..robot import RobotParams
 from ..scenario import Scenario
 from ..sim import Event, Simulator, StepResult
@@ -34,6 +43,10 @@ __all__ = ["FORMATION_SPACING_M", "Session"]
 
 #: Lateral distance between robots driving one stroke as a formation, m.
 FORMATION_SPACING_M = 1.0
+# Up to this many robots, every assignment of robots to places is tried (6! = 720 orders, ~7 ms).
+_FORMATION_SEARCH = 6
+# A route's direction at a point is taken over this much of its length either side, m.
+_DIRECTION_WINDOW_M = 0.25
 # Points per Bezier segment when a path is sent to the page.
 _PATH_POINTS = 16
 # Speed-profile spacing for paths planned here, m (the profile only colours the page).
@@ -88,17 +101,30 @@ def _page_planning(planning: PlanParams) -> PlanParams:
     return dataclasses.replace(planning, profile_spacing_m=max(planning.profile_spacing_m, _PAGE_PROFILE_M))
 
 
-def _lateral_offset(points: np.ndarray, offset_m: float) -> np.ndarray:
-    """``points`` shifted ``offset_m`` to the left of the direction of travel (right if negative)."""
-    if offset_m == 0.0 or len(points) < 2:
-        return points
-    d = np.gradient(points, axis=0)
+def _left_normals(points: np.ndarray) -> np.ndarray:
+    """The unit normal to the left of the direction of travel at each point, the direction taken
+    across ``_DIRECTION_WINDOW_M`` of arc length either side, so that a finger's jitter between
+    neighbouring samples does not turn it."""
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    if arc[-1] <= 1e-9:
+        return np.tile([0.0, 1.0], (len(points), 1))
+    ahead = np.clip(arc + _DIRECTION_WINDOW_M, 0.0, arc[-1])
+    behind = np.clip(arc - _DIRECTION_WINDOW_M, 0.0, arc[-1])
+    d = np.column_stack(
+        [np.interp(ahead, arc, points[:, j]) - np.interp(behind, arc, points[:, j]) for j in range(2)]
+    )
     norm = np.hypot(d[:, 0], d[:, 1])
     ok = norm > 1e-9
     d[ok] /= norm[ok, None]
     d[~ok] = d[ok][0] if ok.any() else (1.0, 0.0)
-    left = np.column_stack([-d[:, 1], d[:, 0]])
-    out: np.ndarray = points + offset_m * left
+    return np.column_stack([-d[:, 1], d[:, 0]])
+
+
+def _lateral_offset(points: np.ndarray, offset_m: float) -> np.ndarray:
+    """``points`` shifted ``offset_m`` to the left of the direction of travel (right if negative)."""
+    if offset_m == 0.0 or len(points) < 2:
+        return points
+    out: np.ndarray = points + offset_m * _left_normals(points)
     return out
 
 
@@ -115,6 +141,45 @@ def _robots_for(msg: StrokeMessage, view: Snapshot, points_m: np.ndarray) -> lis
     if unknown:
         raise ProtocolError(f"unknown robot(s): {', '.join(unknown)}")
     return robots
+
+
+def _crosses(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> bool:
+    """Whether the segments ``a0 a1`` and ``b0 b1`` cross (each one's ends strictly either side)."""
+
+    def side(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> float:
+        return float((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]))
+
+    return side(a0, a1, b0) * side(a0, a1, b1) < 0 and side(b0, b1, a0) * side(b0, b1, a1) < 0
+
+
+def _formation_order(robots: list[str], view: Snapshot, points_m: np.ndarray) -> list[str]:
+    """``robots`` in the order of their places (:func:`_lateral_offset`'s, right to left), chosen so
+    that no two cross on the way to their places' starts: of the orders whose straight ways there do
+    not cross, the one with the least sum of squared distances (robots standing in a line with the
+    places keep their turn). Every order is tried for up to ``_FORMATION_SEARCH`` robots; beyond, the
+    robots take places by the side of the route they stand on."""
+    if len(robots) == 1:
+        return robots
+    n = len(robots)
+    left = _left_normals(points_m)[0]
+    slots = points_m[0] + np.outer((np.arange(n) - (n - 1) / 2.0) * FORMATION_SPACING_M, left)
+    at = np.array([view.poses[r][:2] for r in robots])
+    if n > _FORMATION_SEARCH:
+        side = (at - points_m[0]) @ left
+        return [robots[i] for i in np.argsort(side, kind="stable")]
+    orders = np.array(list(itertools.permutations(range(n))))
+    squares = ((at[orders] - slots) ** 2).sum(axis=(1, 2))
+    for order in orders[np.argsort(squares, kind="stable")]:
+        starts = at[order]
+        if not any(
+            _crosses(starts[i], slots[i], starts[j], slots[j]) for i in range(n) for j in range(i + 1, n)
+        ):
+            return [robots[i] for i in order]
+    # Not reached: the order with the least sum of distances never crosses (two ways that cross can
+    # be swapped for two shorter ones); kept for rounding at the edge of a crossing.
+    return [
+        robots[i] for i in orders[np.argmin(np.hypot(*(at[orders] - slots).transpose(2, 0, 1)).sum(axis=1))]
+    ]
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,6 +233,8 @@ class Session:
     events: list[Event] = field(default_factory=list)
     #: Connections watching, as the server last counted them (the page shows it).
     clients: int = 0
+    #: Whether the scenario's scripted routes have started (they start with the first watcher).
+    routes_started: bool = field(init=False, default=False)
 
     def __post_init__(self) -> None:
         self.sim = (
@@ -175,8 +242,8 @@ class Session:
         )
         self.sim.keep_events(EVENT_HISTORY)
         self.recorder = None if self.recorder_factory is None else self.recorder_factory(self.sim)
-        if self.link is None:
-            self.scenario.start_initial_routes(self.sim)
+        # A ROS 2 session drives no scripted routes; a simulated one starts them when watched.
+        self.routes_started = self.link is not None
 
     @property
     def robot_ids(self) -> list[str]:
@@ -214,13 +281,7 @@ class Session:
         robots = _robots_for(msg, view, points)
         if view.estopped:
             raise ProtocolError("emergency stop is on: release it before sending routes")
-        # The robot farthest to the left of the route's first direction takes the leftmost place.
-        first = points[min(len(points) - 1, 5)] - points[0]
-        side = [
-            float(first[0] * (view.poses[r][1] - points[0][1]) - first[1] * (view.poses[r][0] - points[0][0]))
-            for r in robots
-        ]
-        robots = [r for _, r in sorted(zip(side, robots, strict=True))]
+        robots = _formation_order(robots, view, points)
         plans = []
         planning = _page_planning(view.planning)
         for rank, rid in enumerate(robots):
@@ -260,24 +321,40 @@ class Session:
     @staticmethod
     def preview(msg: StrokeMessage, v: Snapshot) -> dict[str, Any]:
         """The significant points and the Bezier path of a stroke still being drawn, coloured by the
-        planned speed, for the first robot it is meant for (nothing is started); or ``robot: null``
-        and a ``note`` saying why there is none. Reads only ``v``."""
-        pad = Pad(width=msg.width, height=msg.height, y_down=True)
+        planned speed, for the robot it is for, and in ``formation`` every robot's (nothing is
+        started); or ``robot: null`` and a ``note`` saying why there is none. Reads only ``v``."""
         try:
-            stroke = Stroke.from_samples(pad, np.array(msg.samples, dtype=np.float64))
-            mapping = Mapping(workspace=v.workspace, pad_aspect=msg.width / msg.height, mode="uniform")
-            points = mapping.to_workspace(stroke.pad_fractions())
-            rid = _robots_for(msg, v, points)[0]
-            plan = plan_route(
-                points,
-                v.params[rid],
-                _page_planning(v.planning),
-                tolerance_m=v.tolerance_m,
-                start_pose=v.poses[rid],
-            )
+            plans = Session.plan_stroke(msg, v)
         except FingerdriveError as exc:
             return {"robot": None, "waypoints_m": [], "path_m": [], "speed_m_s": [], "note": str(exc)}
-        return {"robot": rid, **_path_fields(plan)}
+        rid = msg.robots[0] if msg.robots else plans[0][0]
+        main = next(plan for r, plan in plans if r == rid)
+        formation = [Session.plan_message(r, plan) for r, plan in plans] if len(plans) > 1 else []
+        return {"robot": rid, **_path_fields(main), "formation": formation}
+
+    @staticmethod
+    def plan_route(msg: RouteMessage, view: Snapshot) -> Plan:
+        """The plan for an edited route: from the robot's pose through exactly ``msg.waypoints_m``.
+
+        Raises:
+            ProtocolError: an unknown robot, the emergency stop on, or a route that cannot be planned.
+        """
+        if msg.robot not in view.ids:
+            raise ProtocolError(f"unknown robot(s): {msg.robot}")
+        if view.estopped:
+            raise ProtocolError("emergency stop is on: release it before sending routes")
+        route = view.workspace.clip(np.array(msg.waypoints_m, dtype=np.float64))
+        try:
+            return plan_route(
+                route,
+                view.params[msg.robot],
+                _page_planning(view.planning),
+                tolerance_m=view.tolerance_m,
+                start_pose=view.poses[msg.robot],
+                extract=False,
+            )
+        except FingerdriveError as exc:
+            raise ProtocolError(f"route for {msg.robot}: {exc}") from None
 
     @staticmethod
     def plan_message(rid: str, plan: Plan) -> dict[str, Any]:
@@ -348,11 +425,22 @@ class Session:
         return self.world_message()
 
     def welcome(self) -> dict[str, Any]:
-        """What a new connection is told first, besides its role: the world and the tolerance."""
-        return {"world": self.world_message(), "tolerance_m": self.tolerance_m}
+        """What a new connection is told first, besides its role: the world, the tolerance and the
+        plans of the robots driving (as their ``plan`` messages were)."""
+        driving = [
+            self.plan_message(rid, self.sim.plans[rid])
+            for i, rid in enumerate(self.sim.ids)
+            if self.sim.tracker.status[i] in (1, 2) and rid in self.sim.plans
+        ]
+        return {"world": self.world_message(), "tolerance_m": self.tolerance_m, "plans": driving}
 
     def watched_by(self, clients: int) -> None:
+        """The server counted ``clients`` connections; the scenario's scripted routes start when the
+        first one comes, so that nobody misses them."""
         self.clients = clients
+        if clients > 0 and not self.routes_started:
+            self.routes_started = True
+            self.scenario.start_initial_routes(self.sim)
 
     def step(self) -> None:
         """One tick, unless paused."""
@@ -412,6 +500,8 @@ class Session:
                 "wheels_m_s": [round(float(vr[i]), 3), round(float(vl[i]), 3)],
                 "status": int(sim.tracker.status[i]),
             }
+            if sim.tracker.status[i] in (1, 2):
+                item["segment"] = int(sim.tracker.k[i])
             if with_paths and sim.tracker.status[i] in (1, 2):
                 k = int(sim.tracker.n_segments[i])
                 item["path_m"] = _polyline(sim.tracker.segments[i, :k])
