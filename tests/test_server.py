@@ -653,3 +653,27 @@ def test_the_links_to_print_for_this_machine_and_for_a_phone_on_the_network(serv
     code = _qr(every["lan"][0]["operator_url"])
     rows = code.splitlines()
     assert len(rows) >= 12 and {"█", "▀", "▄"} & set(code) and len({len(r) for r in rows}) == 1
+
+
+def test_what_arrives_is_charged_even_when_refused_and_the_debt_says_how_long_to_leave_it_unread():
+    from fingerdrive.server.app import _Bucket
+
+    b = _Bucket(rate=100.0, burst=10.0)
+    assert b.spend(10.0) and not b.spend(5.0)  # refused, and charged: 5 owed
+    assert 0.045 < b.debt_s() <= 0.05
+    assert not b.spend(1e9) and b.allowance == -10.0  # debt is bounded by the burst
+    assert 0.095 < b.debt_s() <= 0.1
+
+
+def test_stop_gets_through_from_a_connection_over_its_budget(server):
+    samples = [[75 + i // 40, 400 - i // 100, round(i / 240, 2)] for i in range(14_000)]
+    big = json.dumps(stroke(samples=samples, preview=True, robots=["r1"]), separators=(",", ":"))
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        for _ in range(6):
+            ws.send_text(big)
+        ws.send_text(json.dumps({"type": "control", "action": "estop"}))
+        replies = [json.loads(ws.receive_text()) for _ in range(7)]
+    # The 5th and 6th were over the budget; STOP, arriving with the budget in debt, was applied.
+    assert sum("too many bytes" in m.get("message", "") for m in replies) == 2
+    assert {"type": "control", "action": "estop", "robot": None} in replies and server.loop.session.estopped

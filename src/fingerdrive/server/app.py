@@ -73,6 +73,7 @@ BYTES_BURST = 1024 * 1024
 # this uvicorn closes the connection (code 1009) without buffering the rest.
 TRANSPORT_MAX_BYTES = 300_000
 URGENT_DEPTH = 256
+WS_QUEUE = 4
 #: Messages of one connection waiting to be decoded or planned, at most; one more is refused (busy).
 WORK_DEPTH = 16
 # States sent and not yet acknowledged, at most, to a client that acknowledges: two, so a page one
@@ -114,7 +115,8 @@ class Counters:
 
 
 class _Bucket:
-    """A token bucket: ``rate`` a second, at most ``burst`` saved."""
+    """A token bucket: ``rate`` a second, at most ``burst`` saved. What arrives is charged whether or
+    not it is accepted, so the allowance can go into debt, down to ``-burst``."""
 
     def __init__(self, rate: float, burst: float) -> None:
         self.rate, self.burst = rate, burst
@@ -122,13 +124,18 @@ class _Bucket:
         self.last = time.monotonic()
 
     def spend(self, amount: float) -> bool:
+        """Charge ``amount``; whether the allowance covered it."""
         now = time.monotonic()
         self.allowance = min(self.burst, self.allowance + (now - self.last) * self.rate)
         self.last = now
-        if self.allowance < amount:
-            return False
-        self.allowance -= amount
-        return True
+        covered = self.allowance >= amount
+        self.allowance = max(self.allowance - amount, -self.burst)
+        return covered
+
+    def debt_s(self) -> float:
+        """How long until the allowance is out of debt, s."""
+        owed = -(self.allowance + (time.monotonic() - self.last) * self.rate)
+        return max(owed, 0.0) / self.rate
 
 
 @dataclass(frozen=True)
@@ -213,11 +220,18 @@ class Client:
 
     def spend(self, size_bytes: int) -> str | None:
         """Charge one message of ``size_bytes`` on arrival; the reason if it is over the budget."""
-        if not self.messages.spend(1.0):
+        messages, size = self.messages.spend(1.0), self.bytes.spend(size_bytes)
+        if not messages:
             return f"too many messages: at most {RATE_PER_S:g} per second"
-        if not self.bytes.spend(size_bytes):
+        if not size:
             return f"too many bytes: at most {BYTES_PER_S // 1024} KiB per second"
         return None
+
+    def throttle_s(self) -> float:
+        """How long to leave this connection unread, s: until its budget is out of debt. Unread, its
+        messages wait in the transport and then in TCP, which slows the sender down to the budget,
+        at no cost here."""
+        return max(self.messages.debt_s(), self.bytes.debt_s())
 
     def superseded(self, msg: StrokeMessage) -> bool:
         """A preview not worth planning: a later piece of its stroke is already waiting (or a message
@@ -326,6 +340,8 @@ class Server:
                 reply = self.arrive(client, text if text is not None else message.get("bytes", b""))
                 if reply is not None:
                     client.send_soon(reply)
+                if (wait_s := client.throttle_s()) > 0.0:
+                    await asyncio.sleep(wait_s)
         except WebSocketDisconnect:
             pass
         finally:
@@ -364,6 +380,17 @@ class Server:
             if isinstance(msg, Ack) and client.acknowledge(msg.tick):
                 return None
         if (over := client.spend(size)) is not None:
+            # STOP gets through whatever the budget: a short message is decoded to see if it is one.
+            if (
+                client.greeted
+                and client.role == "operator"
+                and isinstance(raw, str)
+                and size <= CONTROL_MAX_BYTES
+            ):
+                with contextlib.suppress(ProtocolError):
+                    msg = msg or decode(raw)
+                if isinstance(msg, Control) and msg.action == "estop":
+                    return self._outcome(self._apply(msg))
             self.counters.rate_limited += 1
             return encode("error", message=over)
         if isinstance(raw, bytes):
@@ -569,6 +596,12 @@ def uvicorn_config(
         port=port,
         log_level="warning",
         ws_max_size=TRANSPORT_MAX_BYTES,
+        # Messages the transport reads ahead of the server, per connection: beyond, the socket is not
+        # read (TCP slows the sender down), so a connection left unread costs at most this many.
+        ws_max_queue=WS_QUEUE,
+        # No compression: inflating a flood of compressed 256 KiB messages, and deflating every state
+        # for every client, cost the event loop more CPU than the bandwidth saved is worth here.
+        ws_per_message_deflate=False,
         ws_ping_interval=ping_interval_s,
         ws_ping_timeout=ping_timeout_s,
     )
