@@ -3,6 +3,7 @@ Input.dispatchTouchEvent), a mouse and a pen; the server runs in a thread of the
 its 200 Hz loop in a process of its own, as ``fingerdrive serve`` runs them."""
 
 import functools
+import itertools
 import json
 import os
 import shutil
@@ -211,7 +212,7 @@ def test_the_occupancy_map_is_the_background(live, browser):
     shelf = canvas_px(page, 3.25, 3.7)  # off the 1 m grid lines
     aisle = canvas_px(page, 4.0, 3.7)
     dark = page.evaluate(
-        """([a, b]) => { const c = document.getElementById('world').getContext('2d'); const d = window.devicePixelRatio || 1;
+        """([a, b]) => { const c = document.getElementById('layer-bg').getContext('2d'); const d = window.devicePixelRatio || 1;
         const px = (p) => c.getImageData(Math.round(p[0] * d), Math.round(p[1] * d), 1, 1).data[0]; return [px(a), px(b)]; }""",
         [shelf, aisle],
     )
@@ -261,3 +262,354 @@ def test_a_minute_long_pen_stroke_previews_and_drives_in_small_messages(live, br
     assert page.evaluate("el('message').textContent") == ""
     assert page.evaluate("el('conn').textContent") == "connected"
     shot(page, "desktop_minute_long_pen_stroke")
+
+
+# ---- viewports: a phone (3x, touch), a tablet (touch) and a desktop (mouse) ----
+VIEWPORTS = {
+    "phone": {"viewport": {"width": 390, "height": 844}, "device_scale_factor": 3, "has_touch": True, "is_mobile": True},
+    "tablet": {"viewport": {"width": 820, "height": 1180}, "device_scale_factor": 2, "has_touch": True, "is_mobile": True},
+    "desktop": {"viewport": {"width": 1440, "height": 900}, "device_scale_factor": 1},
+}  # fmt: skip
+OPERATOR_CONTROLS = ["#estop", "#release", "#pause", "#undo", "#redo", "#tolerance", "#speed",
+                     "#add-static", "#add-moving", "#remove"]  # fmt: skip
+
+
+def open_view(browser, url, view):
+    page = browser.new_context(**VIEWPORTS[view]).new_page()
+    page.goto(url)
+    page.wait_for_function(
+        "document.getElementById('conn').textContent.startsWith('connected') && state !== null"
+    )
+    return page
+
+
+def tap(page, x, y, view):
+    """A genuine touch tap where the viewport has touch, else a mouse click."""
+    if VIEWPORTS[view].get("has_touch"):
+        cdp = page.context.new_cdp_session(page)
+        cdp.send(
+            "Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": [{"x": x, "y": y, "id": 0}]}
+        )
+        cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+    else:
+        page.mouse.click(x, y)
+
+
+def box(page, selector="#world"):
+    return page.evaluate(
+        f"(() => {{ const b = document.querySelector('{selector}').getBoundingClientRect(); return [b.left, b.top, b.width, b.height]; }})()"
+    )
+
+
+def received(page):
+    """Every message the page receives from now on, parsed, in a list that grows."""
+    out = []
+    page.on("websocket", lambda ws: ws.on("framereceived", lambda f: out.append(json.loads(f))))
+    page.reload()
+    page.wait_for_function(
+        "document.getElementById('conn').textContent.startsWith('connected') && state !== null"
+    )
+    return out
+
+
+def wait_for(page, predicate, timeout=5.0):
+    """Poll ``predicate()`` while Playwright hands over the page's events."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        page.wait_for_timeout(50)
+    return predicate()
+
+
+def plans_for(messages, robot):
+    return [m for m in messages if m.get("type") == "plan" and m["robot"] == robot]
+
+
+@pytest.mark.parametrize("view", ["phone", "tablet", "desktop"])
+def test_the_viewer_page_has_no_operator_control(live, browser, view):
+    server, base = live
+    page = open_view(browser, f"{base}/?token=view-token", view)
+    for selector in OPERATOR_CONTROLS:
+        assert page.locator(selector).count() == 0, selector
+    buttons = page.evaluate(
+        "[...document.querySelectorAll('button, input, select')].filter((b) => b.offsetParent !== null).map((b) => b.id)"
+    )
+    assert set(buttons) <= {"clear-trace", "help-btn"}, buttons
+    label = page.locator(".viewonly:visible")
+    assert label.count() == 1 and "View only" in label.text_content()
+    assert "view only" in page.locator("#conn").text_content()
+    shot(page, f"{view}_viewer")
+    # Watching only: a drag from a robot sends nothing that moves it.
+    start, end = robot_px(page, 1.5, 2.0), robot_px(page, 8.0, 2.5)
+    if VIEWPORTS[view].get("has_touch"):
+        touch_stroke(page, [line(start, end, 4)], steps=4)
+    page.wait_for_timeout(500)
+    assert statuses(server)[0] == Status.IDLE
+
+
+@pytest.mark.parametrize("view", ["phone", "tablet", "desktop"])
+def test_the_canvas_keeps_its_box_while_robots_are_selected_and_deselected(live, browser, view):
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", view)
+    before = box(page)
+    assert before[2] > 300 and before[3] > 300
+    tap(page, *robot_px(page, 1.5, 2.0), view)
+    page.wait_for_function("selected.has('r1')")
+    assert box(page) == before
+    tap(page, *robot_px(page, 1.5, 5.0), view)  # the second tap lands where the robot still is
+    page.wait_for_function("selected.has('r1') && selected.has('r2')")
+    page.wait_for_timeout(300)
+    assert box(page) == before
+    assert page.locator("#selected").text_content().startswith("r1: idle · r2: idle")
+    # The wheel-speed plot is drawn at the device's pixel density, its title outside the plot.
+    dpr = VIEWPORTS[view]["device_scale_factor"]
+    w, h, cw, ch = page.evaluate(
+        "[wheelsCanvas.width, wheelsCanvas.height, wheelsCanvas.clientWidth, wheelsCanvas.clientHeight]"
+    )
+    assert (w, h) == (round(cw * dpr), round(ch * dpr)) and ch >= 40
+    assert "r1" in page.locator("#plot-title").text_content()
+    # Nothing covers the workspace: toolbar and panel lie outside the canvas' box.
+    left, top, width, height = before
+    for selector in ["#bar", "#panel"]:
+        bl, bt, bw, bh = box(page, selector)
+        assert bl >= left + width - 0.5 or bt >= top + height - 0.5 or bt + bh <= top + 0.5, selector
+    shot(page, f"{view}_two_selected")
+    tap(page, *robot_px(page, 7.0, 1.0), view)  # empty ground: the selection is cleared
+    page.wait_for_function("selected.size === 0")
+    assert box(page) == before
+
+
+def test_two_fingers_give_two_previews(live, browser):
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", "tablet")
+    a = line(robot_px(page, 1.5, 5.0), robot_px(page, 5.0, 5.5), 4)
+    b = line(robot_px(page, 1.5, 8.0), robot_px(page, 5.0, 9.0), 4)
+    cdp = page.context.new_cdp_session(page)
+
+    def points(i):
+        return [{"x": a[i][0], "y": a[i][1], "id": 0}, {"x": b[i][0], "y": b[i][1], "id": 1}]
+
+    cdp.send("Input.dispatchTouchEvent", {"type": "touchStart", "touchPoints": points(0)})
+    for i in range(1, 5):
+        cdp.send("Input.dispatchTouchEvent", {"type": "touchMove", "touchPoints": points(i)})
+        page.wait_for_timeout(130)  # a preview goes out at most every 120 ms
+    page.wait_for_function(
+        "[...strokes.values()].filter((s) => s.preview && s.preview.path_m.length).map((s) => s.preview.robot).sort().join() === 'r2,r3'"
+    )
+    shot(page, "tablet_two_previews")
+    cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+    assert wait_moving(server, "r2") and wait_moving(server, "r3")
+
+
+def test_a_formation_preview_shows_every_robot(live, browser):
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", "phone")
+    tap(page, *robot_px(page, 1.5, 2.0), "phone")
+    tap(page, *robot_px(page, 1.5, 5.0), "phone")
+    page.wait_for_function("selected.size === 2")
+    stroke = line(robot_px(page, 3.0, 3.5), robot_px(page, 9.0, 3.5), 5)
+    cdp = page.context.new_cdp_session(page)
+    cdp.send(
+        "Input.dispatchTouchEvent",
+        {"type": "touchStart", "touchPoints": [{"x": stroke[0][0], "y": stroke[0][1], "id": 0}]},
+    )
+    for x, y in stroke[1:]:
+        cdp.send(
+            "Input.dispatchTouchEvent", {"type": "touchMove", "touchPoints": [{"x": x, "y": y, "id": 0}]}
+        )
+        page.wait_for_timeout(130)
+    page.wait_for_function(
+        "(() => { const s = [...strokes.values()][0]; return s && s.preview && (s.preview.formation || []).map((q) => q.robot).sort().join() === 'r1,r2'; })()"
+    )
+    assert page.evaluate("targets([...strokes.values()][0]).sort().join()") == "r1,r2"
+    shot(page, "phone_formation_preview")
+    cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+    assert wait_moving(server, "r1") and wait_moving(server, "r2")
+
+
+def test_formation_drawn_from_behind_does_not_cross(live, browser):
+    """Two robots selected, a stroke starting behind them going forward: the first segments of the two
+    planned routes do not cross."""
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", "desktop")
+    messages = received(page)
+    for y in (2.0, 5.0):
+        page.mouse.click(*robot_px(page, 1.5, y))
+    page.wait_for_function("selected.size === 2")
+    pts = line(robot_px(page, 0.5, 3.5), robot_px(page, 8.0, 3.5), 10)
+    page.mouse.move(*pts[0])
+    page.mouse.down()
+    for x, y in pts[1:]:
+        page.mouse.move(x, y)
+    page.mouse.up()
+    assert wait_for(page, lambda: plans_for(messages, "r1") and plans_for(messages, "r2"))
+    first = [plans_for(messages, r)[-1]["path_m"][:16] for r in ("r1", "r2")]
+    shot(page, "desktop_formation_from_behind")
+    assert not polylines_cross(*first)
+
+
+def polylines_cross(a, b):
+    def ccw(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+
+    for p, q in itertools.pairwise(a):
+        for r, s in itertools.pairwise(b):
+            if ccw(p, q, r) * ccw(p, q, s) < 0 and ccw(r, s, p) * ccw(r, s, q) < 0:
+                return True
+    return False
+
+
+def test_a_waypoint_drag_changes_the_route_and_undo_and_redo_restore_it(live, browser):
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", "phone")
+    messages = received(page)
+    page.evaluate("send({type: 'control', action: 'pause'})")  # the robot waits where it is while we edit
+    page.wait_for_function("state.paused")
+    # An L: east from r1, then north, so the route has a corner waypoint to drag.
+    corner = robot_px(page, 6.0, 2.0)
+    touch_stroke(
+        page, [line(robot_px(page, 1.5, 2.0), corner, 4) + line(corner, robot_px(page, 6.0, 6.0), 4)[1:]]
+    )
+    assert wait_for(page, lambda: plans_for(messages, "r1"))
+    drawn = plans_for(messages, "r1")[-1]["waypoints_m"]
+    assert len(drawn) >= 3
+    tap(page, *robot_px(page, 1.5, 2.0), "phone")
+    page.wait_for_function("selected.has('r1')")
+    # The first waypoint ahead of the robot, dragged 1.5 m to the robot's left (+y).
+    i = page.evaluate("segmentOf('r1') + 1")
+    wx, wy = drawn[i]
+    touch_stroke(page, [line(robot_px(page, wx, wy), robot_px(page, wx, wy + 1.5), 5)], steps=5)
+    assert wait_for(page, lambda: len(plans_for(messages, "r1")) >= 2)
+    edited = plans_for(messages, "r1")[-1]["waypoints_m"]
+    # The server plans from the robot's pose through exactly the waypoints ahead, the moved one moved.
+    assert len(edited) == len(drawn) - i + 1
+    assert edited[1] == pytest.approx([wx, wy + 1.5], abs=0.1)
+    assert flat(edited[2:]) == pytest.approx(flat(drawn[i + 1 :]), abs=1e-3)
+    assert wait_for(page, lambda: near_path(robot_state(server, "r1"), [wx, wy + 1.5]))
+    shot(page, "phone_route_edited")
+    page.keyboard.press("Control+z")
+    assert wait_for(page, lambda: len(plans_for(messages, "r1")) >= 3)
+    assert flat(plans_for(messages, "r1")[-1]["waypoints_m"][1:]) == pytest.approx(flat(drawn[i:]), abs=1e-3)
+    assert wait_for(page, lambda: near_path(robot_state(server, "r1"), drawn[i]))
+    page.keyboard.press("Control+Shift+z")
+    assert wait_for(page, lambda: len(plans_for(messages, "r1")) >= 4)
+    assert flat(plans_for(messages, "r1")[-1]["waypoints_m"][1:]) == pytest.approx(flat(edited[1:]), abs=1e-3)
+    # Undo past the first route cancels it.
+    page.locator("#undo").click()
+    page.locator("#undo").click()
+    assert wait_for(page, lambda: any(m.get("type") == "control" and m["action"] == "undo" for m in messages))
+
+
+def flat(points):
+    return [c for p in points for c in p]
+
+
+def near_path(robot, point, tol=0.1):
+    """Whether the server's on-line path of ``robot`` passes within ``tol`` m of ``point``."""
+    path = robot.get("path_m") or []
+    return any(abs(p[0] - point[0]) < tol and abs(p[1] - point[1]) < tol for p in path)
+
+
+@pytest.mark.parametrize("view", ["phone", "desktop"])
+def test_stop_shows_the_banner_and_release_removes_it(live, browser, view):
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", view)
+    before = box(page)
+    # STOP sits at the bottom right, in thumb's reach, on every viewport.
+    left, top, width, height = box(page, "#estop")
+    vw, vh = VIEWPORTS[view]["viewport"]["width"], VIEWPORTS[view]["viewport"]["height"]
+    assert left + width > vw - 30 and top + height > vh - 30 and width >= 90 and height >= 64
+    if view == "phone":
+        tap(page, left + width / 2, top + height / 2, view)
+    else:
+        page.keyboard.press("Space")
+    banner = page.locator("#banner")
+    banner.wait_for(state="visible")
+    assert banner.get_attribute("role") == "alert" and "STOPPED" in banner.text_content()
+    assert box(page, "#banner")[2] == vw and box(page) == before
+    # While stopped, a stroke is neither previewed nor sent.
+    sent = []
+    page.on("websocket", lambda ws: ws.on("framesent", lambda f: sent.append(f)))
+    start, end = robot_px(page, 1.5, 2.0), robot_px(page, 6.0, 2.0)
+    if view == "phone":
+        touch_stroke(page, [line(start, end, 4)], steps=4)
+    else:
+        page.mouse.move(*start)
+        page.mouse.down()
+        for x, y in line(start, end, 6)[1:]:
+            page.mouse.move(x, y)
+        page.mouse.up()
+    page.wait_for_timeout(300)
+    assert not [f for f in sent if '"type":"stroke"' in f]
+    assert "release" in page.locator("#message").text_content()
+    shot(page, f"{view}_stopped")
+    page.locator("#release").click()
+    banner.wait_for(state="hidden")
+    assert page.locator("#message").text_content() == ""  # the stop's message goes with the stop
+    assert box(page) == before
+
+
+def test_a_page_that_joins_late_sees_the_plans_of_robots_driving(live, browser):
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", "desktop")
+    page.mouse.move(*robot_px(page, 1.5, 8.0))
+    page.mouse.down()
+    for x, y in line(robot_px(page, 1.5, 8.0), robot_px(page, 13.0, 8.5), 8)[1:]:
+        page.mouse.move(x, y)
+    page.mouse.up()
+    assert wait_moving(server, "r3")
+    late = open_view(browser, f"{base}/?token=view-token", "phone")
+    assert late.evaluate("planned.has('r3') && planned.get('r3').path_m.length > 0")
+    late.wait_for_timeout(300)
+    shot(late, "phone_viewer_late_join")
+
+
+def test_keyboard_labels_and_contrast(live, browser):
+    """Every control has a name for screen readers and a shortcut in the help; text passes WCAG AA."""
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", "desktop")
+    unnamed = page.evaluate(
+        "[...document.querySelectorAll('button, input')].filter((b) => !(b.getAttribute('aria-label') || b.textContent.trim())).map((b) => b.outerHTML)"
+    )
+    assert unnamed == []
+    assert page.locator("#message").get_attribute("role") == "status"
+    assert page.request.get(f"{base}/static/favicon.svg").status == 200
+    assert page.locator("link[rel=icon]").count() == 1
+    page.keyboard.press("Shift+?")
+    page.locator("#help").wait_for(state="visible")
+    help_text = page.locator("#help").text_content()
+    for key in ["Space", "Ctrl", "Esc", "STOP", "BLOCKED", "goal reached", "walker"]:
+        assert key in help_text, key
+    worst = page.evaluate(CONTRAST_JS)
+    shot(page, "desktop_help")
+    page.keyboard.press("Escape")
+    page.locator("#help").wait_for(state="hidden")
+    worst_panel = page.evaluate(CONTRAST_JS)
+    assert min(worst + worst_panel, default=(99,))[0] >= 4.5, sorted(worst + worst_panel)[:5]
+    page.keyboard.press("1")  # digits select robots
+    page.wait_for_function("selected.has('r1')")
+    page.keyboard.press("p")
+    page.wait_for_function("state.paused")
+    page.keyboard.press("p")
+    page.wait_for_function("!state.paused")
+
+
+# The contrast ratio (WCAG 2.x) of every visible text against the first opaque background behind it:
+# [[ratio, text], ...] for the five lowest.
+CONTRAST_JS = """(() => {
+  const rgb = (s) => (s.match(/[\\d.]+/g) || []).map(Number);
+  const lum = ([r, g, b]) => { const f = (c) => { c /= 255; return c <= 0.03928 ? c / 12.92 : ((c + 0.055) / 1.055) ** 2.4; };
+    return 0.2126 * f(r) + 0.7152 * f(g) + 0.0722 * f(b); };
+  const bgOf = (e) => { for (; e; e = e.parentElement) { const c = rgb(getComputedStyle(e).backgroundColor); if (c.length === 3 || c[3] > 0.9) return c.slice(0, 3); } return [255, 255, 255]; };
+  const out = [];
+  for (const e of document.querySelectorAll('body *')) {
+    if (!e.offsetParent && getComputedStyle(e).position !== 'fixed') continue;
+    const own = [...e.childNodes].filter((n) => n.nodeType === 3 && n.textContent.trim()).map((n) => n.textContent.trim()).join(' ');
+    if (!own || (e.closest('button:disabled'))) continue;
+    const st = getComputedStyle(e), a = lum(rgb(st.color)), b = lum(bgOf(e));
+    out.push([Math.round(100 * (Math.max(a, b) + 0.05) / (Math.min(a, b) + 0.05)) / 100, own.slice(0, 40)]);
+  }
+  return out.sort((x, y) => x[0] - y[0]).slice(0, 5);
+})()"""

@@ -2,25 +2,61 @@
 "use strict";
 
 const token = new URLSearchParams(location.search).get("token") || "";
-const canvas = document.getElementById("world");
-const ctx = canvas.getContext("2d");
-const wheelsCanvas = document.getElementById("wheels");
-const wctx = wheelsCanvas.getContext("2d");
 const el = (id) => document.getElementById(id);
+const canvas = el("world");
+const ctx = canvas.getContext("2d");
+// Three layers: what does not move (redrawn when the world or the size changes), the paths and traces
+// (when a state or plan comes), and on top, every frame, the robots, walkers and whatever the finger does.
+const bgCanvas = el("layer-bg"), pathsCanvas = el("layer-paths");
+const pctx = pathsCanvas.getContext("2d");
+const wheelsCanvas = el("wheels");
+const wctx = wheelsCanvas.getContext("2d");
 
 const STATUS = ["idle", "following", "avoiding", "blocked", "goal reached"];
-const TAP_PX = 12, TAP_MS = 350, PREVIEW_MS = 120, TRACE_POINTS = 1500, PLOT_S = 10;
+// Robot bodies by status; walkers, paths and the speed ramp each have a hue of their own (see legend).
+const STATUS_FILL = ["#6b7785", "#1f6fd1", "#0f8a80", "#1b1b1b", "#1a7f37"];
+const C = {
+  walker: "#d62728", obstacle: "#4a4f57", wall: "#3a3d42", grid: "#e4e7ea", planned: "#aab2bd",
+  waypoint: "#5b6470", modified: "#c026d3", trace: "rgba(31, 111, 209, 0.45)", blocked: "#f5a000",
+  select: "#111111", ink: "#1f2328",
+};
+// Viridis: slow (dark violet) to fast (yellow); readable for colour-blind eyes, and no hue of a status.
+const VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
+const TAP_PX = 12, TAP_MS = 350, PREVIEW_MS = 120, PLOT_S = 10;
+const TRACE_S = 60, TRACE_POINTS = 900;          // a trace keeps the last minute, at most 900 points
+const LONG_PRESS_MS = 550, DOUBLE_TAP_MS = 400;
+// A drag is a robot's own route when it starts on the robot's body plus a fingertip (~4 mm of touch
+// screen; a mouse or pen point is exact).
+const FINGERTIP_PX = { touch: 16, pen: 4, mouse: 4 };
+const HANDLE_PX = { touch: 22, pen: 12, mouse: 10 };   // grab radius of a waypoint handle
+const SEGMENT_PX = { touch: 18, pen: 10, mouse: 8 };   // tap distance that inserts a waypoint
+const PATH_POINTS = 16;        // path_m points per Bezier segment (server)
 const MAX_SAMPLES = 15000;     // per stroke, as the server accepts (protocol.MAX_SAMPLES)
 
 let ws = null, role = null, world = null, state = null, retry = 500;
+let prevState = null, stateAt = 0, prevAt = 0;
+let byId = new Map(), prevById = new Map();
+let estopOn = false;
 const selected = new Set();
-const traces = new Map();      // robot id -> [[x, y], ...]
+const traces = new Map();      // robot id -> [[x, y, t_s], ...]
 const planned = new Map();     // robot id -> {path_m, waypoints_m, speed_m_s}
 const modified = new Map();    // robot id -> path_m
 const wheelHistory = new Map(); // robot id -> [[t, vr, vl], ...]
-const strokes = new Map();     // pointerId -> {id, samples, sent, start, onRobot, preview, lastPreview, type}
+const strokes = new Map();     // pointerId -> gesture: a stroke {id, samples, ...} or an edit {edit: true, ...}
+const sentEdits = new Map();   // robot id -> {waypoints, preview, id, at}: an edit sent, until its plan comes
+const history = new Map();     // robot id -> {routes: [plan, ...], idx}: undo and redo, per robot
+const replaying = new Map();   // robot id -> route id: a route re-sent by undo/redo, whose plan is not new
+const lastStatus = new Map();
+const acted = [];              // robots in the order they were given routes (for undo without selection)
 let nextStrokeId = 1;
 let tool = null;               // null | "add-static" | "add-moving" | "remove"
+let lastHandleTap = null;
+let messageKind = "";
+let worldVersion = 0;
+// What the benchmark reads (bench/bench_page.py): timestamps from performance.now().
+const metrics = { lifts: [], edits: [], frames: [], recordFrames: false };
+const operator = () => role === "operator";
+const stopped = () => estopOn || !!(state && state.estop);
 
 // ---- geometry: the workspace drawn to scale and centred; turned a quarter (x up) when the screen's
 // orientation is the opposite of the workspace's, so a wide world fills a phone held upright ----
@@ -29,7 +65,8 @@ function frame() {
   const W = canvas.clientWidth, H = canvas.clientHeight, w = world.workspace;
   const rot = (H > W) !== (w.height_m > w.width_m);
   const [ew, eh] = rot ? [w.height_m, w.width_m] : [w.width_m, w.height_m];
-  const s = Math.min(W / ew, H / eh);
+  const pad = 6;  // the workspace edge stays clear of the canvas edge
+  const s = Math.min((W - 2 * pad) / ew, (H - 2 * pad) / eh);
   return { W, H, s, rot, ox: (W - ew * s) / 2, oy: (H - eh * s) / 2, w };
 }
 function toPx(f, x, y) {
@@ -69,18 +106,20 @@ function box(f, xa, ya, xb, yb) {  // the screen rectangle of a workspace rectan
   const [u0, v0] = toPx(f, xa, ya), [u1, v1] = toPx(f, xb, yb);
   return [Math.min(u0, u1), Math.min(v0, v1), Math.abs(u1 - u0), Math.abs(v1 - v0)];
 }
+const info = (id) => world.robots.find((q) => q.id === id);
+const clamp = (x, a, b) => Math.max(a, Math.min(b, x));
 
-function robotAt(f, u, v) {
+// The robot whose body plus a fingertip holds the canvas point (u, v), the nearest if several.
+function robotAt(f, u, v, pointerType) {
   if (!state) return null;
-  const [x, y] = toM(f, u, v);
+  const slack = FINGERTIP_PX[pointerType] ?? FINGERTIP_PX.touch;
   let best = null, bestD = Infinity;
   for (const r of state.robots) {
-    const info = world.robots.find((q) => q.id === r.id);
-    const d = Math.hypot(r.pose[0] - x, r.pose[1] - y) - info.radius_m;
+    const [pu, pv] = toPx(f, ...shownPose(r.id)), rad = info(r.id).radius_m * f.s;
+    const d = Math.hypot(pu - u, pv - v) - rad;
     if (d < bestD) { bestD = d; best = r.id; }
   }
-  // A fingertip is about 8 mm: accept touches that far outside the body.
-  return bestD <= Math.max(0.3, 24 / f.s) ? best : null;
+  return bestD <= slack ? best : null;
 }
 
 // ---- connection ----
@@ -97,180 +136,575 @@ function connect() {
 }
 function send(msg) { if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(msg)); }
 function setConn(text, cls) { const c = el("conn"); c.textContent = text; c.className = "conn " + cls; }
-function say(text) { el("message").textContent = text; }
+function say(text, kind) {
+  const m = el("message");
+  m.textContent = text; messageKind = text ? kind || "" : "";
+  m.className = "line message " + (kind === "stop" ? "err" : kind || "");
+  m.title = text;
+}
 
 function receive(m) {
+  if (m.type === "state") pathsStale = true; else if (m.type !== "preview") pathsDirty = true;
   switch (m.type) {
     case "welcome":
-      role = m.role; world = m.world;
+      role = m.role; world = m.world; worldVersion++;
       setConn(role === "operator" ? "connected" : "connected (view only)", "ok");
-      el("tolerance").value = m.tolerance_m; el("tolerance-value").textContent = `${m.tolerance_m} m`;
-      document.body.classList.toggle("viewer", role !== "operator");
+      setRole();
+      setTolerance(m.tolerance_m);
+      for (const p of m.plans || []) { planned.set(p.robot, p); pushHistory(p.robot, p); }
       break;
-    case "world": world = m; break;
+    case "world": world = m; worldVersion++; break;
     case "state": onState(m); break;
-    case "plan": planned.set(m.robot, m); break;
-    case "preview": for (const s of strokes.values()) if (s.id === m.stroke) { s.preview = m; s.waiting = false; } break;
-    case "control":
-      if (m.action === "estop") { el("estop").classList.add("on"); el("release").hidden = false; planned.clear(); }
-      if (m.action === "release") { el("estop").classList.remove("on"); el("release").hidden = true; }
-      if (m.action === "pause") el("pause").textContent = "Resume";
-      if (m.action === "resume") el("pause").textContent = "Pause";
-      if (m.action === "undo" && m.robot) planned.delete(m.robot);
+    case "plan": onPlan(m); break;
+    case "preview":
+      for (const s of strokes.values()) if (s.id === m.stroke) { s.preview = m; s.waiting = false; }
       break;
-    case "event": if (["collision", "blocked", "goal_reached"].includes(m.kind)) say(`${m.robot}: ${m.kind.replace("_", " ")} ${m.detail || ""}`); break;
-    case "error":
-      say(m.message);
+    case "control":
+      if (m.action === "estop") { setStopped(true); planned.clear(); sentEdits.clear(); for (const s of strokes.values()) s.preview = null; }
+      if (m.action === "release") setStopped(false);
+      if (m.action === "pause" || m.action === "resume") setPaused(m.action === "pause");
+      if (m.action === "undo" && m.robot) { planned.delete(m.robot); modified.delete(m.robot); }
+      break;
+    case "settings": setTolerance(m.tolerance_m); break;
+    case "event": onEvent(m); break;
+    case "error": {
+      const stopErr = /emergency stop/i.test(m.message);
+      say(m.message, stopErr ? "stop" : "err");
       // A piece of a stroke was refused: the next message of that stroke carries it from its start.
       for (const s of strokes.values()) if (s.id === m.stroke) s.sent = 0;
+      for (const [id, e] of sentEdits) if (e.id === m.stroke) sentEdits.delete(id);
+      for (const [id, rid] of replaying) if (rid === m.stroke) replaying.delete(id);
       break;
+    }
   }
 }
 
+function setRole() {
+  document.body.classList.toggle("operator", operator());
+  document.body.classList.toggle("viewer", !operator());
+  // A viewer watches: its page holds no operator control at all.
+  if (!operator()) for (const e of document.querySelectorAll(".op")) e.remove();
+  for (const e of document.querySelectorAll(".viewonly")) e.hidden = operator();
+  el("world").setAttribute("aria-label", operator() ? el("world").getAttribute("aria-label") : "Workspace, view only: tap a robot to see its status and wheel speeds.");
+}
+
+function setStopped(on) {
+  const was = estopOn;
+  estopOn = on;
+  el("banner").hidden = !on;
+  const b = el("estop");
+  if (b) { b.classList.toggle("on", on); b.setAttribute("aria-pressed", String(on)); b.querySelector(".estop-key").textContent = on ? "stopped" : "Space"; }
+  if (was && !on && messageKind === "stop") say("");
+}
+function setPaused(on) {
+  const b = el("pause");
+  if (!b || b.dataset.paused === String(on)) return;
+  b.dataset.paused = String(on);
+  b.querySelector("use").setAttribute("href", on ? "#i-play" : "#i-pause");
+  b.querySelector(".lbl").textContent = on ? "Resume" : "Pause";
+  b.setAttribute("aria-label", on ? "Resume the simulation (P)" : "Pause the simulation (P)");
+  b.setAttribute("aria-pressed", String(on));
+}
+
+function onEvent(m) {
+  if (m.kind === "goal_reached") { planned.delete(m.robot); modified.delete(m.robot); say(`${m.robot}: goal reached`, "ok"); }
+  else if (m.kind === "blocked") say(`${m.robot} is blocked ${m.detail || ""}`.trim(), "warn");
+  else if (m.kind === "collision") say(`${m.robot}: collision ${m.detail || ""}`.trim(), "err");
+}
+
+function onPlan(m) {
+  planned.set(m.robot, m);
+  const e = sentEdits.get(m.robot);
+  if (e) { metrics.edits.push({ robot: m.robot, up: e.at, plan: performance.now() }); sentEdits.delete(m.robot); }
+  if (replaying.has(m.robot)) replaying.delete(m.robot);   // undo/redo: the route is in the history already
+  else pushHistory(m.robot, m);
+  updateHistoryButtons();
+}
+function pushHistory(robot, plan) {
+  const h = history.get(robot) || { routes: [], idx: -1 };
+  h.routes = h.routes.slice(0, h.idx + 1);
+  h.routes.push(plan);
+  if (h.routes.length > 50) h.routes.shift();
+  h.idx = h.routes.length - 1;
+  history.set(robot, h);
+  acted.push(robot); if (acted.length > 200) acted.shift();
+}
+
 function onState(m) {
-  state = m;
+  prevState = state; prevAt = stateAt; prevById = byId;
+  state = m; stateAt = performance.now();
+  byId = new Map(m.robots.map((r) => [r.id, r]));
   // The server sends the next state once this one is taken in: a page that falls behind gets fewer,
   // fresh states rather than a queue of old ones (docs/protocol.md, ack).
   send({ type: "ack", tick: m.tick });
   for (const r of m.robots) {
     if (!traces.has(r.id)) traces.set(r.id, []);
     const t = traces.get(r.id), last = t[t.length - 1];
-    if (!last || Math.hypot(last[0] - r.pose[0], last[1] - r.pose[1]) > 0.02) { t.push([r.pose[0], r.pose[1]]); if (t.length > TRACE_POINTS) t.shift(); }
+    if (!last || Math.hypot(last[0] - r.pose[0], last[1] - r.pose[1]) > 0.03) t.push([r.pose[0], r.pose[1], m.time_s]);
+    while (t.length > TRACE_POINTS || (t.length && t[0][2] < m.time_s - TRACE_S)) t.shift();
     if (r.path_m) modified.set(r.id, r.path_m);
     if (r.status !== 1 && r.status !== 2) modified.delete(r.id);
+    // A route ends when its robot stops driving at its goal or is halted: its plan goes.
+    const was = lastStatus.get(r.id);
+    if ((r.status === 0 || r.status === 4) && (was === 1 || was === 2 || was === 3)) planned.delete(r.id);
+    lastStatus.set(r.id, r.status);
     if (!wheelHistory.has(r.id)) wheelHistory.set(r.id, []);
     const h = wheelHistory.get(r.id);
     h.push([m.time_s, r.wheels_m_s[0], r.wheels_m_s[1]]);
     while (h.length && h[0][0] < m.time_s - PLOT_S) h.shift();
   }
-  el("rate").textContent = `${m.tick_rate_hz.toFixed(0)} Hz · ${m.deadline_misses} missed · ${m.clients} client${m.clients === 1 ? "" : "s"}`;
-  el("pause").textContent = m.paused ? "Resume" : "Pause";
-  el("estop").classList.toggle("on", m.estop); el("release").hidden = !m.estop;
+  // Lift to motion, for the benchmark: the first state in which a robot of a lifted stroke has moved.
+  // (`turning`: the first in which it drives with a wheel turning, as bench/bench_server.py measures.)
+  for (const l of metrics.lifts) {
+    if (l.moved) continue;
+    for (const id of l.robots) {
+      const r = byId.get(id), p = l.poses[id];
+      if (!r || !p) continue;
+      if (!l.turning && (r.status === 1 || r.status === 2) && (r.wheels_m_s[0] || r.wheels_m_s[1])) l.turning = performance.now();
+      if (r.pose[0] !== p[0] || r.pose[1] !== p[1] || r.pose[2] !== p[2]) { l.moved = performance.now(); break; }
+    }
+  }
+  if (metrics.lifts.length > 200) metrics.lifts.shift();
+  if (m.estop !== estopOn) setStopped(m.estop);
+  setPaused(m.paused);
+  el("diag-rate").textContent = `${m.tick_rate_hz.toFixed(0)} Hz`;
+  el("diag-missed").textContent = String(m.deadline_misses);
+  el("diag-clients").textContent = String(m.clients);
   showSelected();
+  plotDirty = true;
+}
+
+// The pose to draw: between the last two states, by the time since the newer one came, so that robots
+// glide at the display's frame rate rather than step at the state rate.
+function alpha() {
+  const span = stateAt - prevAt;
+  if (!prevState || span <= 0 || span > 300) return 1;
+  return clamp((performance.now() - stateAt) / span, 0, 1);
+}
+function lerpAngle(a, b, t) { let d = b - a; d = Math.atan2(Math.sin(d), Math.cos(d)); return a + d * t; }
+function shownPose(id, a = alpha()) {
+  const cur = byId.get(id);
+  if (!cur) return [0, 0, 0];
+  const prev = prevById.get(id);
+  if (!prev || a >= 1) return cur.pose;
+  const p = prev.pose, q = cur.pose;
+  return [p[0] + (q[0] - p[0]) * a, p[1] + (q[1] - p[1]) * a, lerpAngle(p[2], q[2], a)];
+}
+function shownMoving(a) {
+  const cur = state.moving_m, prev = prevState && prevState.moving_m;
+  if (!prev || prev.length !== cur.length || a >= 1) return cur;
+  return cur.map((q, i) => [prev[i][0] + (q[0] - prev[i][0]) * a, prev[i][1] + (q[1] - prev[i][1]) * a]);
 }
 
 // ---- drawing ----
 function speedColour(v, vmax) {
-  const a = Math.max(0, Math.min(1, v / vmax));
-  return `hsl(${Math.round(a * 120)}, 80%, 42%)`;  // red slow ... green fast
+  const a = clamp(v / vmax, 0, 1) * (VIRIDIS.length - 1), i = Math.min(Math.floor(a), VIRIDIS.length - 2), t = a - i;
+  const c = VIRIDIS[i].map((x, k) => Math.round(x + (VIRIDIS[i + 1][k] - x) * t));
+  return `rgb(${c[0]}, ${c[1]}, ${c[2]})`;
 }
-function polyline(f, pts, colour, width, dash) {
+function polyline(c, f, pts, colour, width, dash) {
   if (!pts || pts.length < 2) return;
-  ctx.beginPath(); ctx.strokeStyle = colour; ctx.lineWidth = width; ctx.setLineDash(dash || []);
-  pts.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); i ? ctx.lineTo(u, v) : ctx.moveTo(u, v); });
-  ctx.stroke(); ctx.setLineDash([]);
+  c.beginPath(); c.strokeStyle = colour; c.lineWidth = width; c.setLineDash(dash || []); c.lineJoin = "round"; c.lineCap = "round";
+  pts.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); i ? c.lineTo(u, v) : c.moveTo(u, v); });
+  c.stroke(); c.setLineDash([]);
 }
 function speedPath(f, path, speeds, vmax, width) {
+  if (!path || path.length < 2) return;
+  polyline(ctx, f, path, "rgba(20, 20, 30, 0.8)", width + 3);  // a dark casing keeps the yellow end visible on white
+  ctx.lineCap = "round";
   for (let i = 1; i < path.length; i++) {
     const [u0, v0] = toPx(f, path[i - 1][0], path[i - 1][1]), [u1, v1] = toPx(f, path[i][0], path[i][1]);
     ctx.beginPath(); ctx.strokeStyle = speedColour(speeds[i] ?? 0, vmax); ctx.lineWidth = width;
     ctx.moveTo(u0, v0); ctx.lineTo(u1, v1); ctx.stroke();
   }
 }
-function dots(f, pts, colour, r) {
-  ctx.fillStyle = colour;
-  for (const p of pts || []) { const [u, v] = toPx(f, p[0], p[1]); ctx.beginPath(); ctx.arc(u, v, r, 0, 2 * Math.PI); ctx.fill(); }
+function dots(f, pts, colour, r, ring, c = ctx) {
+  for (const p of pts || []) {
+    const [u, v] = toPx(f, p[0], p[1]);
+    c.beginPath(); c.arc(u, v, r, 0, 2 * Math.PI); c.fillStyle = colour; c.fill();
+    if (ring) { c.lineWidth = 1.5; c.strokeStyle = ring; c.stroke(); }
+  }
+}
+function label(c, text, u, v, colour, font) {
+  c.font = font || "600 12px system-ui, 'DejaVu Sans', sans-serif"; c.lineJoin = "round";
+  c.lineWidth = 3.5; c.strokeStyle = "rgba(255, 255, 255, 0.92)"; c.strokeText(text, u, v);
+  c.fillStyle = colour || C.ink; c.fillText(text, u, v);
+}
+// A robot's name, rendered once (text is the dearest thing a frame draws).
+const sprites = new Map();
+function sprite(text) {
+  const dpr = window.devicePixelRatio || 1, key = `${text}@${dpr}`;
+  let c = sprites.get(key);
+  if (!c) {
+    const font = "700 12px system-ui, 'DejaVu Sans', sans-serif";
+    c = document.createElement("canvas");
+    const x = c.getContext("2d");
+    x.font = font;
+    c.width = Math.ceil((x.measureText(text).width + 10) * dpr); c.height = Math.ceil(20 * dpr);
+    x.scale(dpr, dpr); label(x, text, 4, 15, C.ink, font);
+    sprites.set(key, c);
+  }
+  return { c };
+}
+function pill(text, u, v, bg, fg, c = ctx) {
+  c.font = "700 11px system-ui, 'DejaVu Sans', sans-serif";
+  const w = c.measureText(text).width + 10;
+  c.fillStyle = bg; c.beginPath(); c.roundRect(u, v - 9, w, 17, 8); c.fill();
+  c.fillStyle = fg; c.fillText(text, u + 5, v + 4);
+  if (c === ctx) drawn.push([u - 1, v - 10, w + 2, 19]);
 }
 
-// The world canvas fills the window below the toolbar, so nothing hides the workspace's top edge.
-// On a phone the panel sits below the world instead of over it.
-function layout() {
-  const top = el("bar").offsetHeight;
-  const bottom = window.innerWidth <= 600 ? el("panel").offsetHeight + 12 : 0;
-  canvas.style.top = `${top}px`;
-  canvas.style.height = `${window.innerHeight - top - bottom}px`;
+// What does not move (the workspace, grid, map, static obstacles, scale bar) is drawn once per world
+// and canvas size into a layer of its own.
+let bgKey = "";
+function background(f, dpr) {
+  const key = `${canvas.width}x${canvas.height}@${dpr}:${worldVersion}`;
+  if (key === bgKey) return;
+  bgKey = key;
+  const c = bgCanvas.getContext("2d");
+  c.setTransform(dpr, 0, 0, dpr, 0, 0);
+  c.clearRect(0, 0, f.W, f.H);
+  const w = world.workspace, x1 = w.x_m + w.width_m, y1 = w.y_m + w.height_m;
+  const wsBox = box(f, w.x_m, w.y_m, x1, y1);
+  c.fillStyle = "#fff"; c.fillRect(...wsBox);
+  // The grid goes under the map, so walls stay solid.
+  for (let x = Math.ceil(w.x_m); x <= x1; x++) polyline(c, f, [[x, w.y_m], [x, y1]], C.grid, 1);
+  for (let y = Math.ceil(w.y_m); y <= y1; y++) polyline(c, f, [[w.x_m, y], [x1, y]], C.grid, 1);
+  if (world.map) {
+    const m = world.map, r = m.resolution_m;
+    c.fillStyle = C.wall;
+    for (const [row, col, len] of m.runs) {
+      const xa = m.origin_m[0] + col * r, ya = m.origin_m[1] + (m.rows - row - 1) * r;
+      const [u, v, bw, bh] = box(f, xa, ya, xa + len * r, ya + r);
+      const x0 = Math.round(u * dpr) / dpr, y0 = Math.round(v * dpr) / dpr;  // whole device pixels: no seams
+      c.fillRect(x0, y0, Math.round((u + bw) * dpr) / dpr - x0, Math.round((v + bh) * dpr) / dpr - y0);
+    }
+  }
+  c.fillStyle = C.obstacle;
+  for (const o of world.circles) { const [u, v] = toPx(f, o.center_m[0], o.center_m[1]); c.beginPath(); c.arc(u, v, o.radius_m * f.s, 0, 2 * Math.PI); c.fill(); }
+  for (const poly of world.polygons) { c.beginPath(); poly.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); i ? c.lineTo(u, v) : c.moveTo(u, v); }); c.closePath(); c.fill(); }
+  c.strokeStyle = "#57606a"; c.lineWidth = 1.5; c.strokeRect(...wsBox);
+  // Scale bar, 1 m, level on the screen at the workspace's lower left, its label clear above it.
+  const bx = wsBox[0] + 12, by = wsBox[1] + wsBox[3] - 14;
+  c.strokeStyle = C.ink; c.lineWidth = 4; c.lineCap = "butt"; c.beginPath(); c.moveTo(bx, by); c.lineTo(bx + f.s, by); c.stroke();
+  c.lineWidth = 2; c.beginPath(); c.moveTo(bx, by - 6); c.lineTo(bx, by + 3); c.moveTo(bx + f.s, by - 6); c.lineTo(bx + f.s, by + 3); c.stroke();
+  c.textAlign = "center"; label(c, "1 m", bx + f.s / 2, by - 9, C.ink); c.textAlign = "start";
 }
-window.addEventListener("resize", layout);
 
-function draw() {
-  layout();
-  const dpr = window.devicePixelRatio || 1;
-  if (canvas.width !== canvas.clientWidth * dpr || canvas.height !== canvas.clientHeight * dpr) {
-    canvas.width = canvas.clientWidth * dpr; canvas.height = canvas.clientHeight * dpr;
-  }
-  ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-  ctx.clearRect(0, 0, canvas.clientWidth, canvas.clientHeight);
-  if (world) {
-    const f = frame(), w = world.workspace, x1 = w.x_m + w.width_m, y1 = w.y_m + w.height_m;
-    const ws = box(f, w.x_m, w.y_m, x1, y1);
-    ctx.fillStyle = "#fff"; ctx.fillRect(...ws);
-    if (world.map) {
-      const m = world.map, r = m.resolution_m;
-      ctx.fillStyle = "#3d3d3d";
-      for (const [row, col, len] of m.runs) {
-        const xa = m.origin_m[0] + col * r, ya = m.origin_m[1] + (m.rows - row - 1) * r;
-        const [u, v, bw, bh] = box(f, xa, ya, xa + len * r, ya + r);
-        ctx.fillRect(u, v, bw + 0.5, bh + 0.5);
-      }
-    }
-    for (let x = Math.ceil(w.x_m); x <= x1; x++) polyline(f, [[x, w.y_m], [x, y1]], "#e3e3e3", 1);
-    for (let y = Math.ceil(w.y_m); y <= y1; y++) polyline(f, [[w.x_m, y], [x1, y]], "#e3e3e3", 1);
-    ctx.strokeStyle = "#666"; ctx.lineWidth = 1; ctx.strokeRect(...ws);
-    // Scale bar: 1 m along x.
-    polyline(f, [[w.x_m + 0.3, w.y_m + 0.3], [w.x_m + 1.3, w.y_m + 0.3]], "#333", 4);
-    const [sbx, sby] = toPx(f, w.x_m + 0.3, w.y_m + (f.rot ? 0.9 : 0.45));
-    ctx.fillStyle = "#333"; ctx.font = "12px system-ui"; ctx.fillText("1 m", sbx, sby);
-    ctx.fillStyle = "#555";
-    for (const c of world.circles) { const [u, v] = toPx(f, c.center_m[0], c.center_m[1]); ctx.beginPath(); ctx.arc(u, v, c.radius_m * f.s, 0, 2 * Math.PI); ctx.fill(); }
-    for (const poly of world.polygons) { ctx.beginPath(); poly.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); i ? ctx.lineTo(u, v) : ctx.moveTo(u, v); }); ctx.closePath(); ctx.fill(); }
-    for (const [id, t] of traces) polyline(f, t, "rgba(40, 90, 200, 0.35)", 1.5);
-    for (const [id, p] of planned) { polyline(f, p.path_m, "#b8b8b8", 5); dots(f, p.waypoints_m, "#888", 3); }
-    for (const [id, path] of modified) polyline(f, path, "#e07800", 2);
-    if (state) {
-      ctx.fillStyle = "#c0392b";
-      state.moving_m.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); ctx.beginPath(); ctx.arc(u, v, (world.moving_radii_m[i] || 0.3) * f.s, 0, 2 * Math.PI); ctx.fill(); });
-      for (const r of state.robots) drawRobot(f, r);
-    }
-    for (const s of strokes.values()) {
-      ctx.beginPath(); ctx.strokeStyle = "rgba(0, 0, 0, 0.45)"; ctx.lineWidth = 2;
-      s.samples.forEach((p, i) => (i ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1]))); ctx.stroke();
-      if (s.preview && s.preview.path_m.length) {
-        speedPath(f, s.preview.path_m, s.preview.speed_m_s, 1.6, 4);
-        dots(f, s.preview.waypoints_m, "#111", 4);
-      }
-    }
-  }
-  drawWheels();
+// The paths layer is redrawn at once for what the operator did (a plan, a selection, an edit), and at
+// most every PATHS_MS for what the states bring (traces, on-line paths): history need not be smooth.
+const PATHS_MS = 100;
+let plotDirty = true, pathsDirty = true, pathsStale = false, pathsAt = 0, fpsFrames = [];
+let drawn = [], fullClear = true;   // the top layer's rectangles drawn in the last frame, CSS px
+function draw(now) {
   requestAnimationFrame(draw);
+  if (metrics.recordFrames) metrics.frames.push(now);
+  fpsFrames.push(now); while (fpsFrames.length && fpsFrames[0] < now - 1000) fpsFrames.shift();
+  const dpr = window.devicePixelRatio || 1;
+  const pw = Math.round(canvas.clientWidth * dpr), ph = Math.round(canvas.clientHeight * dpr);
+  if (canvas.width !== pw || canvas.height !== ph) {
+    for (const c of [canvas, bgCanvas, pathsCanvas]) { c.width = pw; c.height = ph; }
+    pathsDirty = true; fullClear = true;
+  }
+  // The top layer is cleared where it was drawn (robots and walkers are small), or whole while a
+  // finger draws or edits.
+  const full = fullClear || strokes.size > 0 || sentEdits.size > 0;
+  ctx.setTransform(1, 0, 0, 1, 0, 0);
+  if (full) ctx.clearRect(0, 0, pw, ph);
+  else for (const [x, y, w, h] of drawn) ctx.clearRect(Math.floor(x * dpr), Math.floor(y * dpr), Math.ceil(w * dpr) + 2, Math.ceil(h * dpr) + 2);
+  drawn = []; fullClear = strokes.size > 0 || sentEdits.size > 0;
+  if (world && pw && ph) {
+    const f = frame();
+    background(f, dpr);
+    if (pathsDirty || (pathsStale && now - pathsAt > PATHS_MS)) { drawPaths(f, dpr); pathsDirty = pathsStale = false; pathsAt = now; }
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    drawDynamic(f);
+  }
+  if (plotDirty) { drawWheels(); plotDirty = false; }
 }
 
-function drawRobot(f, r) {
-  const info = world.robots.find((q) => q.id === r.id);
-  const [u, v] = toPx(f, r.pose[0], r.pose[1]), rad = info.radius_m * f.s;
+function drawPaths(f, dpr) {
+  pctx.setTransform(1, 0, 0, 1, 0, 0);
+  pctx.clearRect(0, 0, pathsCanvas.width, pathsCanvas.height);
+  pctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  for (const t of traces.values()) polyline(pctx, f, t, C.trace, 2.5);
+  for (const [id, p] of planned) {
+    if (sentEdits.has(id) || editOf(id)) continue;
+    polyline(pctx, f, p.path_m, C.planned, 5); dots(f, p.waypoints_m, C.waypoint, 3, null, pctx);
+  }
+  for (const path of modified.values()) polyline(pctx, f, path, C.modified, 2.5);
+  for (const id of selected) drawHandles(pctx, f, id);
+  if (state && state.paused) {
+    const [u, v] = toPx(f, f.w.x_m, f.w.y_m + f.w.height_m);
+    pill("PAUSED: P or the play button resumes", (f.rot ? f.ox : u) + 8, (f.rot ? f.oy : v) + 16, "#6b4200", "#fff", pctx);
+  }
+}
+
+function drawDynamic(f) {
+  const a = alpha();
+  if (state) {
+    const mv = shownMoving(a), prevMv = prevState && prevState.moving_m;
+    mv.forEach((p, i) => {
+      const [u, v] = toPx(f, p[0], p[1]), rad = (world.moving_radii_m[i] || 0.3) * f.s;
+      drawn.push([u - rad - 2, v - rad - 2, 2 * rad + 4, 2 * rad + 4]);
+      ctx.beginPath(); ctx.arc(u, v, rad, 0, 2 * Math.PI); ctx.fillStyle = C.walker; ctx.fill();
+      ctx.lineWidth = 1.5; ctx.strokeStyle = "#7a1010"; ctx.stroke();
+      const q = state.moving_m[i], o = prevMv && prevMv[i];  // its heading, as a white chevron
+      if (o && Math.hypot(q[0] - o[0], q[1] - o[1]) > 1e-4) {
+        const [qu, qv] = toPx(f, q[0], q[1]), [ou, ov] = toPx(f, o[0], o[1]), ang = Math.atan2(qv - ov, qu - ou), k = rad * 0.55;
+        ctx.beginPath(); ctx.moveTo(u + Math.cos(ang) * k, v + Math.sin(ang) * k);
+        ctx.lineTo(u + Math.cos(ang + 2.4) * k, v + Math.sin(ang + 2.4) * k); ctx.lineTo(u + Math.cos(ang - 2.4) * k, v + Math.sin(ang - 2.4) * k);
+        ctx.closePath(); ctx.fillStyle = "#fff"; ctx.fill();
+      }
+    });
+  }
+  // Editing: the handles of the selected robots' routes, and a route being edited with its preview.
+  for (const g of strokes.values()) if (g.edit) drawEdit(f, g.robot, g.waypoints, g.preview);
+  for (const [id, e] of sentEdits) drawEdit(f, id, e.waypoints, e.preview);
+  const aimed = new Set();
+  for (const s of strokes.values()) if (!s.edit && !s.tool && s.drawing) for (const id of targets(s)) aimed.add(id);
+  if (state) for (const r of state.robots) drawRobot(f, r, shownPose(r.id, a), aimed.has(r.id));
+  for (const s of strokes.values()) {
+    if (s.edit || !s.drawing || !operator()) continue;
+    ctx.beginPath(); ctx.strokeStyle = "rgba(31, 35, 40, 0.55)"; ctx.lineWidth = 2.5; ctx.lineCap = "round"; ctx.lineJoin = "round";
+    s.samples.forEach((p, i) => (i ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1]))); ctx.stroke();
+    const p = s.preview;
+    if (p && !stopped()) {
+      const fleet = p.formation && p.formation.length ? p.formation : p.path_m && p.path_m.length ? [p] : [];
+      for (const q of fleet) { speedPath(f, q.path_m, q.speed_m_s, vmaxOf(q.robot), 4); dots(f, q.waypoints_m, "#fff", 4, C.ink); }
+    }
+    if (!s.tool) {  // which robot(s) this stroke is for, at the finger
+      const t = targets(s), end = s.samples[s.samples.length - 1];
+      const text = !operator() ? "view only" : stopped() ? "stopped" : !t.length ? "no robot: tap one first" : t.length > 1 ? `formation: ${t.join(" ")}` : `route for ${t[0]}`;
+      pill(text, end[0] + 16, end[1] - 22, t.length && operator() && !stopped() ? "#0b3d91" : "#6e2a00", "#fff");
+    }
+  }
+}
+const vmaxOf = (id) => { const i = id && world.robots.find((q) => q.id === id); return i ? i.max_wheel_speed_m_s : 1.6; };
+
+function drawRobot(f, r, pose, aimed) {
+  const inf = info(r.id);
+  const [u, v] = toPx(f, pose[0], pose[1]), rad = inf.radius_m * f.s;
+  const sp = sprite(r.id), dpr = window.devicePixelRatio || 1, lw = sp.c.width / dpr, m = rad + 14;
+  drawn.push([u - m, Math.min(v - m, v - rad - 19), Math.max(2 * m, rad + lw + m), 2 * m + 6]);
+  if (aimed) {  // this robot is what the stroke being drawn is for
+    ctx.beginPath(); ctx.arc(u, v, rad + 9, 0, 2 * Math.PI); ctx.fillStyle = "rgba(11, 61, 145, 0.18)"; ctx.fill();
+    ctx.lineWidth = 2.5; ctx.strokeStyle = "#0b3d91"; ctx.setLineDash([5, 3]); ctx.stroke(); ctx.setLineDash([]);
+  }
+  if (r.status === 3) {  // blocked: an amber hazard ring that pulses, and a tag
+    const pulse = 0.5 + 0.5 * Math.sin(performance.now() / 180);
+    ctx.beginPath(); ctx.arc(u, v, rad + 5 + 4 * pulse, 0, 2 * Math.PI); ctx.lineWidth = 3; ctx.strokeStyle = `rgba(245, 160, 0, ${0.5 + 0.5 * pulse})`; ctx.stroke();
+  }
   ctx.beginPath(); ctx.arc(u, v, rad, 0, 2 * Math.PI);
-  ctx.fillStyle = ["#7f8c8d", "#2e86de", "#e67e22", "#c0392b", "#27ae60"][r.status] || "#2e86de"; ctx.fill();
-  ctx.lineWidth = selected.has(r.id) ? 4 : 1.5; ctx.strokeStyle = selected.has(r.id) ? "#f1c40f" : "#1b2631"; ctx.stroke();
-  const [hu, hv] = toPx(f, r.pose[0] + Math.cos(r.pose[2]) * info.radius_m * 1.4, r.pose[1] + Math.sin(r.pose[2]) * info.radius_m * 1.4);
-  ctx.beginPath(); ctx.moveTo(u, v); ctx.lineTo(hu, hv);
-  ctx.strokeStyle = "#111"; ctx.lineWidth = 2.5; ctx.stroke();
-  ctx.fillStyle = "#111"; ctx.font = "bold 12px system-ui"; ctx.fillText(r.id, u + rad + 3, v - rad - 2);
+  ctx.fillStyle = STATUS_FILL[r.status] || STATUS_FILL[1]; ctx.fill();
+  ctx.lineWidth = r.status === 3 ? 3.5 : 1.5; ctx.strokeStyle = r.status === 3 ? C.blocked : "#0d1117"; ctx.stroke();
+  if (selected.has(r.id)) {
+    ctx.beginPath(); ctx.arc(u, v, rad + 4, 0, 2 * Math.PI); ctx.lineWidth = 3; ctx.strokeStyle = C.select; ctx.stroke();
+    ctx.beginPath(); ctx.arc(u, v, rad + 6.5, 0, 2 * Math.PI); ctx.lineWidth = 1.5; ctx.strokeStyle = "#fff"; ctx.stroke();
+  }
+  const [hu, hv] = toPx(f, pose[0] + Math.cos(pose[2]) * inf.radius_m, pose[1] + Math.sin(pose[2]) * inf.radius_m);
+  ctx.beginPath(); ctx.moveTo(u, v); ctx.lineTo(hu, hv); ctx.strokeStyle = r.status === 3 ? C.blocked : "#fff"; ctx.lineWidth = 2.5; ctx.lineCap = "round"; ctx.stroke();
+  ctx.drawImage(sp.c, u + rad, v - rad - 18, lw, sp.c.height / dpr);
+  if (r.status === 3) pill("BLOCKED", u + rad + 4, v + rad + 8, C.blocked, "#111");
+}
+
+function drawHandles(c, f, id) {
+  if (!operator() || stopped() || editOf(id) || sentEdits.has(id)) return;
+  const p = planned.get(id);
+  if (!p) return;
+  const first = segmentOf(id) + 1, r = 7;
+  p.waypoints_m.forEach((q, i) => {
+    if (i < first) return;
+    const [u, v] = toPx(f, q[0], q[1]);
+    c.beginPath();
+    if (i === p.waypoints_m.length - 1) c.rect(u - r, v - r, 2 * r, 2 * r); else c.arc(u, v, r, 0, 2 * Math.PI);
+    c.fillStyle = "#fff"; c.fill(); c.lineWidth = 2.5; c.strokeStyle = "#0b3d91"; c.stroke();
+  });
+}
+function drawEdit(f, id, waypoints, preview) {
+  const pose = shownPose(id);
+  polyline(ctx, f, [[pose[0], pose[1]], ...waypoints], "rgba(11, 61, 145, 0.7)", 1.5, [6, 4]);
+  if (preview && preview.path_m && preview.path_m.length) speedPath(f, preview.path_m, preview.speed_m_s, vmaxOf(id), 4);
+  dots(f, waypoints, "#fff", 6, "#0b3d91");
 }
 
 function drawWheels() {
-  const W = wheelsCanvas.width, H = wheelsCanvas.height;
-  wctx.clearRect(0, 0, W, H);
+  const dpr = window.devicePixelRatio || 1, cw = wheelsCanvas.clientWidth, ch = wheelsCanvas.clientHeight;
+  if (!cw || !ch) return;
+  const pw = Math.round(cw * dpr), ph = Math.round(ch * dpr);
+  if (wheelsCanvas.width !== pw || wheelsCanvas.height !== ph) { wheelsCanvas.width = pw; wheelsCanvas.height = ph; }
+  wctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  wctx.clearRect(0, 0, cw, ch);
   const id = [...selected][0];
+  const title = id ? `Wheels of ${id}, m/s` : "Wheel speeds, m/s";
+  if (el("plot-title").textContent !== title) el("plot-title").textContent = title;
+  wctx.font = "11px system-ui, 'DejaVu Sans', sans-serif";
   const h = id && wheelHistory.get(id);
-  if (!h || h.length < 2) return;
-  const vmax = world.robots.find((q) => q.id === id).max_wheel_speed_m_s, t1 = h[h.length - 1][0];
-  const y = (v) => H / 2 - (v / vmax) * (H / 2 - 6), x = (t) => W - ((t1 - t) / PLOT_S) * W;
-  wctx.strokeStyle = "#ccc"; wctx.beginPath(); wctx.moveTo(0, y(0)); wctx.lineTo(W, y(0)); wctx.moveTo(0, y(vmax)); wctx.lineTo(W, y(vmax)); wctx.stroke();
-  [["#2e86de", 1], ["#e67e22", 2]].forEach(([c, k]) => {
-    wctx.strokeStyle = c; wctx.lineWidth = 1.5; wctx.beginPath();
+  if (!world || !h || h.length < 2) {
+    wctx.fillStyle = "#57606a"; wctx.textBaseline = "middle";
+    wctx.fillText(id ? "waiting for data…" : "Select a robot to see its wheel speeds.", 6, ch / 2);
+    wctx.textBaseline = "alphabetic";
+    wctx.strokeStyle = "#d0d7de"; wctx.strokeRect(0.5, 0.5, cw - 1, ch - 1);
+    return;
+  }
+  const vmax = vmaxOf(id), t1 = h[h.length - 1][0], L = 34, R = 4, T = 6, B = 6;
+  const y = (v) => T + (1 - (v + vmax) / (2 * vmax)) * (ch - T - B), x = (t) => L + (1 - (t1 - t) / PLOT_S) * (cw - L - R);
+  wctx.strokeStyle = "#d0d7de"; wctx.lineWidth = 1; wctx.strokeRect(L + 0.5, 0.5, cw - L - R - 1, ch - 1);
+  wctx.beginPath(); wctx.moveTo(L, y(0)); wctx.lineTo(cw - R, y(0)); wctx.stroke();
+  wctx.setLineDash([4, 3]); wctx.strokeStyle = "#8c959f";
+  wctx.beginPath(); wctx.moveTo(L, y(vmax)); wctx.lineTo(cw - R, y(vmax)); wctx.moveTo(L, y(-vmax)); wctx.lineTo(cw - R, y(-vmax)); wctx.stroke();
+  wctx.setLineDash([]);
+  wctx.fillStyle = "#57606a"; wctx.textAlign = "right"; wctx.textBaseline = "middle";
+  wctx.fillText(`+${vmax}`, L - 4, y(vmax)); wctx.fillText("0", L - 4, y(0)); wctx.fillText(`−${vmax}`, L - 4, y(-vmax));
+  wctx.textAlign = "start"; wctx.textBaseline = "alphabetic";
+  wctx.save(); wctx.beginPath(); wctx.rect(L, 0, cw - L - R, ch); wctx.clip();
+  [["#1f6fd1", 1], ["#b35900", 2]].forEach(([c, k]) => {
+    wctx.strokeStyle = c; wctx.lineWidth = 1.75; wctx.lineJoin = "round"; wctx.beginPath();
     h.forEach((p, i) => (i ? wctx.lineTo(x(p[0]), y(p[k])) : wctx.moveTo(x(p[0]), y(p[k])))); wctx.stroke();
   });
-  wctx.fillStyle = "#333"; wctx.font = "11px system-ui";
-  wctx.fillText(`right (blue), left (orange) wheel, m/s; V_max ${vmax}`, 4, 12);
+  wctx.restore();
 }
 
+function selectionChanged() { showSelected(); updateHistoryButtons(); plotDirty = pathsDirty = true; }
 function showSelected() {
   const ids = [...selected];
-  wheelsCanvas.hidden = !ids.length;
-  if (!ids.length || !state) { el("selected").textContent = "No robot selected: tap one."; return; }
-  el("selected").textContent = ids.map((id) => {
-    const r = state.robots.find((q) => q.id === id);
-    return r ? `${id}: ${STATUS[r.status]}` : id;
-  }).join(" · ");
+  let text = "No robot selected: tap one.";
+  if (ids.length && state) {
+    text = ids.map((id) => { const r = byId.get(id); return r ? `${id}: ${STATUS[r.status]}` : id; }).join(" · ");
+  }
+  if (el("selected").textContent !== text) el("selected").textContent = text;
+  const blocked = state ? state.robots.filter((r) => r.status === 3).map((r) => r.id) : [];
+  const b = el("blocked");
+  const btext = blocked.length ? `⚠ ${blocked.join(", ")} BLOCKED: give ${blocked.length > 1 ? "them" : "it"} a new route` : "";
+  if (b.textContent !== btext) { b.textContent = btext; b.hidden = !btext; }
+  if (fpsFrames.length) el("diag-fps").textContent = `${fpsFrames.length} frames/s`;
+}
+
+// ---- route editing ----
+// The Bezier segment a robot drives (the server's `segment`; estimated from its pose if missing).
+function segmentOf(id) {
+  const r = byId.get(id), p = planned.get(id);
+  if (!r || !p) return 0;
+  const last = Math.max(0, p.waypoints_m.length - 2);
+  if (Number.isInteger(r.segment)) return Math.min(r.segment, last);
+  return Math.min(Math.floor(nearestIndex(p.path_m, r.pose) / PATH_POINTS), last);
+}
+function nearestIndex(path, pt) {
+  let best = 0, bd = Infinity;
+  path.forEach((q, j) => { const d = (q[0] - pt[0]) ** 2 + (q[1] - pt[1]) ** 2; if (d < bd) { bd = d; best = j; } });
+  return best;
+}
+const editOf = (id) => { for (const g of strokes.values()) if (g.edit && g.robot === id) return g; return null; };
+// The waypoint handle under (u, v): {robot, index} of a selected robot's route not yet passed.
+function handleAt(f, u, v, type) {
+  if (!operator() || stopped()) return null;
+  let best = null, bd = HANDLE_PX[type] ?? HANDLE_PX.touch;
+  for (const id of selected) {
+    const p = planned.get(id);
+    if (!p || sentEdits.has(id)) continue;
+    const first = segmentOf(id) + 1;
+    for (let i = first; i < p.waypoints_m.length; i++) {
+      const [hu, hv] = toPx(f, ...p.waypoints_m[i]), d = Math.hypot(hu - u, hv - v);
+      if (d <= bd) { bd = d; best = { robot: id, index: i, d }; }
+    }
+  }
+  return best;
+}
+// The place on a selected robot's route (ahead of it) that a tap at (u, v) inserts a waypoint into.
+function segmentAt(f, u, v, type) {
+  if (!operator() || stopped()) return null;
+  let best = null, bd = SEGMENT_PX[type] ?? SEGMENT_PX.touch;
+  for (const id of selected) {
+    const p = planned.get(id);
+    if (!p) continue;
+    const seg = segmentOf(id);
+    p.path_m.forEach((q, j) => {
+      const k = Math.min(Math.floor(j / PATH_POINTS), p.waypoints_m.length - 2);
+      if (k < seg) return;
+      const [qu, qv] = toPx(f, q[0], q[1]), d = Math.hypot(qu - u, qv - v);
+      if (d < bd) { bd = d; best = { robot: id, after: k }; }
+    });
+  }
+  return best;
+}
+// The waypoints a robot has not passed yet, which an edited route is sent with.
+function remaining(id) {
+  const p = planned.get(id);
+  return p ? p.waypoints_m.slice(segmentOf(id) + 1).map((q) => [q[0], q[1]]) : [];
+}
+function sendRoute(robot, waypoints, preview, id) {
+  send({ type: "route", robot, waypoints_m: waypoints.map((q) => [round(q[0], 1000), round(q[1], 1000)]), preview, id });
+}
+function commitEdit(robot, waypoints, preview) {
+  const id = nextStrokeId++;
+  sentEdits.set(robot, { waypoints, preview, id, at: performance.now() });
+  setTimeout(() => { const e = sentEdits.get(robot); if (e && e.id === id) { sentEdits.delete(robot); pathsDirty = true; } }, 3000);
+  sendRoute(robot, waypoints, false, id);
+}
+function deleteWaypoint(robot, index) {
+  const p = planned.get(robot), first = segmentOf(robot) + 1;
+  const pts = remaining(robot);
+  if (pts.length <= 1) { say("a route needs a waypoint: use Undo to cancel it", "warn"); return; }
+  pts.splice(index - first, 1);
+  commitEdit(robot, pts, null);
+  say(`${robot}: waypoint deleted`);
+  if (!p) return;
+}
+
+// ---- undo and redo: a history per robot of the routes it was given (strokes and edits) ----
+function historyTargets() {
+  const ids = [...selected].filter((id) => history.has(id));
+  if (ids.length) return ids;
+  for (let i = acted.length - 1; i >= 0; i--) if (history.has(acted[i])) return [acted[i]];
+  return [];
+}
+// The part of a route of the history that lies ahead of the robot now.
+function aheadOf(id, plan) {
+  const r = byId.get(id);
+  const k = r ? Math.min(Math.floor(nearestIndex(plan.path_m, r.pose) / PATH_POINTS), plan.waypoints_m.length - 2) : 0;
+  return plan.waypoints_m.slice(k + 1).map((q) => [q[0], q[1]]);
+}
+function replay(id, plan) {
+  const rid = nextStrokeId++;
+  replaying.set(id, rid);
+  sendRoute(id, aheadOf(id, plan), false, rid);
+}
+function undo() {
+  if (!operator()) return;
+  if (stopped()) { say("stopped: release the stop first", "stop"); return; }
+  const ids = historyTargets();
+  if (!ids.length) { say("nothing to undo"); return; }
+  for (const id of ids) {
+    const h = history.get(id);
+    if (h.idx < 0) { say(`${id}: nothing to undo`); continue; }
+    h.idx -= 1;
+    if (h.idx >= 0) replay(id, h.routes[h.idx]);
+    else send({ type: "control", action: "undo", robot: id });
+    say(`${id}: undone`);
+  }
+  updateHistoryButtons();
+}
+function redo() {
+  if (!operator()) return;
+  if (stopped()) { say("stopped: release the stop first", "stop"); return; }
+  const ids = historyTargets();
+  let any = false;
+  for (const id of ids) {
+    const h = history.get(id);
+    if (h.idx >= h.routes.length - 1) continue;
+    h.idx += 1; any = true;
+    replay(id, h.routes[h.idx]);
+    say(`${id}: redone`);
+  }
+  if (!any) say("nothing to redo");
+  updateHistoryButtons();
+}
+function updateHistoryButtons() {
+  const u = el("undo"), r = el("redo");
+  if (!u || !r) return;
+  const ids = historyTargets();
+  u.disabled = !ids.some((id) => history.get(id).idx >= 0);
+  r.disabled = !ids.some((id) => { const h = history.get(id); return h.idx < h.routes.length - 1; });
 }
 
 // ---- gestures (Pointer Events: finger, pen and mouse alike) ----
@@ -278,46 +712,94 @@ function sample(e) { const b = canvas.getBoundingClientRect(); return [e.clientX
 
 canvas.addEventListener("pointerdown", (e) => {
   if (!world) return;
+  pathsDirty = true;
   e.preventDefault();
   // Capture fails for a pointer already lifted (a late event): the stroke is still drawn.
   try { canvas.setPointerCapture(e.pointerId); } catch (err) { /* not capturable */ }
-  const p = sample(e), f = frame(), onRobot = robotAt(f, p[0], p[1]);
-  strokes.set(e.pointerId, { id: nextStrokeId++, samples: [p], sent: 0, start: p, onRobot, preview: null, lastPreview: 0, waiting: false, type: e.pointerType });
+  const p = sample(e), f = frame(), type = e.pointerType || "mouse";
+  const onRobot = robotAt(f, p[0], p[1], type);
+  const handle = tool ? null : handleAt(f, p[0], p[1], type);
+  // A waypoint handle wins unless the point is on a robot's body itself.
+  if (handle && !(onRobot && robotAt(f, p[0], p[1], "pen") && handle.d > 6)) {
+    const g = { edit: true, robot: handle.robot, index: handle.index, first: segmentOf(handle.robot) + 1, start: p, samples: [p],
+                waypoints: remaining(handle.robot), moved: false, preview: null, lastPreview: 0, id: nextStrokeId++, type };
+    g.timer = setTimeout(() => { if (!g.moved && strokes.get(e.pointerId) === g) { g.done = true; strokes.delete(e.pointerId); deleteWaypoint(g.robot, g.index); } }, LONG_PRESS_MS);
+    strokes.set(e.pointerId, g);
+    return;
+  }
+  strokes.set(e.pointerId, { id: nextStrokeId++, samples: [p], sent: 0, start: p, onRobot, preview: null, lastPreview: 0, waiting: false,
+                             type, tool, drawing: false });
 });
 canvas.addEventListener("pointermove", (e) => {
   const s = strokes.get(e.pointerId);
   if (!s) return;
+  if (s.edit) return moveHandle(s, e);
   // Every sample the pointer gave since the last event (none listed for some browsers' events: then this one).
   const coalesced = e.getCoalescedEvents ? e.getCoalescedEvents() : [];
   for (const ev of (coalesced.length ? coalesced : [e])) {
     if (s.samples.length < MAX_SAMPLES) s.samples.push(sample(ev));
-    else if (!s.full) { s.full = true; say(`this stroke has reached ${MAX_SAMPLES} samples: lift to send it`); }
+    else if (!s.full) { s.full = true; say(`this stroke has reached ${MAX_SAMPLES} samples: lift to send it`, "warn"); }
   }
+  if (!s.drawing && travel(s) > TAP_PX) s.drawing = true;
   const now = performance.now();
-  if (!tool && role === "operator" && now - s.lastPreview > PREVIEW_MS && s.samples.length > 3 && travel(s) > TAP_PX) {
+  if (!s.tool && operator() && !stopped() && now - s.lastPreview > PREVIEW_MS && s.samples.length > 3 && s.drawing && targets(s).length) {
     s.lastPreview = now; s.waiting = true;
     sendStroke(s, targets(s), true);
   }
 });
+function moveHandle(g, e) {
+  const p = sample(e);
+  g.samples.push(p);
+  if (!g.moved && Math.hypot(p[0] - g.start[0], p[1] - g.start[1]) > 4) { g.moved = true; clearTimeout(g.timer); }
+  if (!g.moved) return;
+  g.waypoints[g.index - g.first] = toM(frame(), p[0], p[1]);
+  const now = performance.now();
+  if (now - g.lastPreview > PREVIEW_MS) { g.lastPreview = now; sendRoute(g.robot, g.waypoints, true, g.id); }
+}
 function travel(s) { const a = s.start, b = s.samples[s.samples.length - 1]; return Math.hypot(b[0] - a[0], b[1] - a[1]); }
 function targets(s) { return s.onRobot ? [s.onRobot] : [...selected]; }
 function finish(e, cancelled) {
   const s = strokes.get(e.pointerId);
   if (!s) return;
   strokes.delete(e.pointerId);
+  pathsDirty = true;
+  if (s.edit) {
+    clearTimeout(s.timer);
+    if (cancelled || s.done) return;
+    if (s.moved) { commitEdit(s.robot, s.waypoints, s.preview); return; }
+    // A tap on a handle: a second one soon after on the same waypoint deletes it (double tap or click).
+    const now = performance.now();
+    if (lastHandleTap && lastHandleTap.robot === s.robot && lastHandleTap.index === s.index && now - lastHandleTap.at < DOUBLE_TAP_MS) {
+      lastHandleTap = null; deleteWaypoint(s.robot, s.index);
+    } else lastHandleTap = { robot: s.robot, index: s.index, at: now };
+    return;
+  }
   if (cancelled) return;
   const f = frame(), end = s.samples[s.samples.length - 1];
   const tap = travel(s) < TAP_PX && (end[2] - s.start[2]) * 1000 < TAP_MS;
-  if (tool) return useTool(f, s, tap);
+  if (s.tool) return useTool(f, s, tap);
   if (tap) {
     if (s.onRobot) selected.has(s.onRobot) ? selected.delete(s.onRobot) : selected.add(s.onRobot);
-    else selected.clear();
-    showSelected();
+    else {
+      const at = segmentAt(f, s.start[0], s.start[1], s.type);
+      if (at) {  // a tap on a selected robot's route inserts a waypoint there
+        const first = segmentOf(at.robot) + 1, pts = remaining(at.robot);
+        pts.splice(at.after + 1 - first, 0, toM(f, s.start[0], s.start[1]));
+        commitEdit(at.robot, pts, null);
+        say(`${at.robot}: waypoint inserted`);
+        return;
+      }
+      selected.clear();
+    }
+    selectionChanged();
     return;
   }
-  if (role !== "operator") { say("view-only link: routes need the operator link"); return; }
+  if (!operator()) { say("view only: routes need the operator link"); return; }
+  if (stopped()) { say("Stopped: release to send routes", "stop"); return; }
   const robots = targets(s);
-  if (!robots.length) { say("tap a robot first, or start the stroke on one"); return; }
+  if (!robots.length) { say("tap a robot first, or start the stroke on one", "warn"); return; }
+  const poses = {}; for (const id of robots) { const r = byId.get(id); if (r) poses[id] = r.pose.slice(); }
+  metrics.lifts.push({ robots, up: performance.now(), poses, moved: 0, turning: 0 });
   sendStroke(s, robots, false);
   say("");
 }
@@ -343,24 +825,98 @@ function useTool(f, s, tap) {
   setTool(null);
 }
 function setTool(t) {
-  tool = tool === t ? null : t;
-  for (const id of ["add-static", "add-moving", "remove"]) el(id).classList.toggle("active", tool === id);
+  tool = t && tool !== t ? t : null;
+  for (const id of ["add-static", "add-moving", "remove"]) {
+    const b = el(id); if (!b) continue;
+    b.classList.toggle("active", tool === id); b.setAttribute("aria-pressed", String(tool === id));
+  }
+  if (tool) say({ "add-static": "tap the map to place an obstacle", "add-moving": "drag from a walker's start in its direction", remove: "tap an obstacle or walker to remove it" }[tool]);
 }
 
+// ---- legend (the side panel or dock, and the help) ----
+function legendHTML() {
+  const disc = (fill, ring, extra) => `<svg width="18" height="18" viewBox="0 0 18 18" aria-hidden="true"><circle cx="9" cy="9" r="6.5" fill="${fill}" stroke="${ring || "#0d1117"}" stroke-width="${ring ? 2.5 : 1.2}"/>${extra || ""}</svg>`;
+  const stroke = (colour, w, dash) => `<svg width="24" height="12" viewBox="0 0 24 12" aria-hidden="true"><path d="M1 6h22" stroke="${colour}" stroke-width="${w}" stroke-linecap="round" ${dash ? `stroke-dasharray="${dash}"` : ""}/></svg>`;
+  const ramp = `<svg width="24" height="12" viewBox="0 0 24 12" aria-hidden="true"><defs><linearGradient id="lg-ramp"><stop offset="0" stop-color="rgb(68,1,84)"/><stop offset="0.5" stop-color="rgb(33,145,140)"/><stop offset="1" stop-color="rgb(253,231,37)"/></linearGradient></defs><rect x="0" y="2" width="24" height="8" rx="3" fill="url(#lg-ramp)" stroke="#1f2328" stroke-width="1"/></svg>`;
+  const items = [
+    [disc(STATUS_FILL[0]), "idle"], [disc(STATUS_FILL[1]), "following"],
+    [disc(STATUS_FILL[2]), "avoiding"], [disc(STATUS_FILL[3], C.blocked), "BLOCKED"],
+    [disc(STATUS_FILL[4]), "goal reached"], [disc(C.walker, "#7a1010"), "walker"],
+    [disc(C.obstacle, "#4a4f57"), "obstacle"], [stroke(C.planned, 5), "planned"],
+    [stroke(C.modified, 2.5), "on-line path"], [stroke(C.trace, 2.5), "trace (1 min)"],
+    [ramp, "slow → fast"], [disc("#fff", "#0b3d91"), "waypoint"],
+  ];
+  return `<ul>${items.map(([i, t]) => `<li>${i}<span>${t}</span></li>`).join("")}</ul>`;
+}
+el("legend").innerHTML = legendHTML();
+el("help-legend").innerHTML = legendHTML().replace(/lg-ramp/g, "lg-ramp-2");
+
 // ---- controls ----
-el("estop").onclick = () => send({ type: "control", action: "estop" });
-el("release").onclick = () => send({ type: "control", action: "release" });
-el("pause").onclick = () => send({ type: "control", action: state && state.paused ? "resume" : "pause" });
-el("undo").onclick = () => { const id = [...selected][0]; if (id) send({ type: "control", action: "undo", robot: id }); else say("select a robot to undo its route"); };
-el("tolerance").oninput = (e) => { el("tolerance-value").textContent = `${e.target.value} m`; };
+function bind(id, fn) { const b = el(id); if (b) b.onclick = fn; }
+const estop = () => { if (operator()) send({ type: "control", action: "estop" }); };
+const release = () => { if (operator() && stopped()) send({ type: "control", action: "release" }); };
+const togglePause = () => { if (operator()) send({ type: "control", action: state && state.paused ? "resume" : "pause" }); };
+bind("estop", estop);
+bind("release", release);
+bind("pause", togglePause);
+bind("undo", undo);
+bind("redo", redo);
+const clearTraces = () => { traces.clear(); pathsDirty = true; say("traces cleared"); };
+bind("clear-trace", clearTraces);
+for (const id of ["add-static", "add-moving", "remove"]) bind(id, () => setTool(id));
+function setTolerance(v) { const t = el("tolerance"); if (t) { t.value = v; showSlider("tolerance"); } }
+function showSlider(id) {
+  const v = Number(el(id).value);
+  el(`${id}-value`).textContent = id === "tolerance" ? `${v.toFixed(3).replace(/0$/, "")} m` : `${v.toFixed(1)} m/s`;
+}
+el("tolerance").oninput = () => showSlider("tolerance");
 el("tolerance").onchange = (e) => send({ type: "set", tolerance_m: Number(e.target.value) });
-el("speed").oninput = (e) => { el("speed-value").textContent = `${e.target.value} m/s`; };
+el("speed").oninput = () => showSlider("speed");
 el("speed").onchange = (e) => {
   const limits = {}; for (const id of selected) limits[id] = Number(e.target.value);
-  if (!selected.size) say("select robots to set their speed limit"); else send({ type: "set", speed_limits_m_s: limits });
+  if (!selected.size) say("select robots to set their speed limit", "warn"); else send({ type: "set", speed_limits_m_s: limits });
 };
-for (const id of ["add-static", "add-moving", "remove"]) el(id).onclick = () => setTool(id);
-window.addEventListener("keydown", (e) => { if (e.code === "Space") { e.preventDefault(); send({ type: "control", action: "estop" }); } });
+function nudge(id, dir) {
+  const s = el(id); if (!s) return;
+  dir > 0 ? s.stepUp() : s.stepDown();
+  s.dispatchEvent(new Event("input")); s.dispatchEvent(new Event("change"));
+}
+function openHelp(open) {
+  el("help").hidden = !open;
+  el("help-btn").setAttribute("aria-expanded", String(open));
+  (open ? el("help-close") : el("help-btn")).focus();
+}
+bind("help-btn", () => openHelp(true));
+bind("help-close", () => openHelp(false));
+el("help").addEventListener("click", (e) => { if (e.target === el("help")) openHelp(false); });
+window.addEventListener("keydown", (e) => {
+  const k = e.key, mod = e.ctrlKey || e.metaKey;
+  if (e.code === "Space") { e.preventDefault(); estop(); return; }
+  if (k === "Escape") { if (!el("help").hidden) openHelp(false); else if (tool) setTool(null); else { selected.clear(); selectionChanged(); } return; }
+  if (mod && (k === "z" || k === "Z")) { e.preventDefault(); e.shiftKey ? redo() : undo(); return; }
+  if (mod && (k === "y" || k === "Y")) { e.preventDefault(); redo(); return; }
+  if (mod || e.altKey) return;
+  if (e.target instanceof HTMLInputElement && k.startsWith("Arrow")) return;
+  const lower = k.toLowerCase();
+  if (k === "?" || lower === "h") { openHelp(el("help").hidden); return; }
+  if (lower === "c") { clearTraces(); return; }
+  if (lower === "d") { const d = el("diag"); d.open = !d.open; return; }
+  if (/^[1-9]$/.test(k) && world) {
+    const r = world.robots[Number(k) - 1];
+    if (r) { selected.has(r.id) ? selected.delete(r.id) : selected.add(r.id); selectionChanged(); }
+    return;
+  }
+  if (!operator()) return;
+  // Releasing the stop takes Shift+R, never a stray key.
+  if (k === "R" && e.shiftKey) release();
+  else if (lower === "p") togglePause();
+  else if (lower === "o") setTool("add-static");
+  else if (lower === "w") setTool("add-moving");
+  else if (lower === "x" || k === "Delete") setTool("remove");
+  else if (k === "[" || k === "]") nudge("tolerance", k === "]" ? 1 : -1);
+  else if (k === "-" || k === "+" || k === "=") nudge("speed", k === "-" ? -1 : 1);
+});
+window.addEventListener("resize", () => { plotDirty = true; });
 
 connect();
 requestAnimationFrame(draw);
