@@ -47,6 +47,7 @@ def _steal_percent(before: list[int], after: list[int]) -> float:
 def _clients(port: int, seconds: float, out: mp.Queue) -> None:
     async def viewer(i: int, counts: list[int]) -> None:
         async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token=view", max_size=2**22) as ws:
+            await ws.send(bench_server.HELLO)
             await ws.recv()
             end = time.perf_counter() + seconds
             while time.perf_counter() < end:
@@ -58,6 +59,7 @@ def _clients(port: int, seconds: float, out: mp.Queue) -> None:
         robot = ["r1", "r2", "r3"][i % 3]
         y = {"r1": 400.0, "r2": 250.0, "r3": 100.0}[robot]
         async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token=op", max_size=2**22) as ws:
+            await ws.send(bench_server.HELLO)
             await ws.recv()
 
             async def drain() -> None:

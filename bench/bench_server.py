@@ -16,10 +16,13 @@ import uvicorn
 import websockets
 
 from common import table
-from fingerdrive.protocol import Control
+from fingerdrive.protocol import PROTOCOL_VERSION, Control
 from fingerdrive.scenario import load_scenario
 from fingerdrive.server.app import Server, Tokens, uvicorn_config
 from fingerdrive.server.session import Session
+
+# Every client's first message (the server refuses anything else before it).
+HELLO = json.dumps({"type": "hello", "version": PROTOCOL_VERSION})
 
 
 def _port() -> int:
@@ -51,6 +54,7 @@ def _stroke(y_px: float) -> str:
 async def _latency(port: int, server: Server, trials: int) -> tuple[list[float], list[float]]:
     to_plan, to_move = [], []
     async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token=op") as ws:
+        await ws.send(HELLO)
         await ws.recv()
         for k in range(trials):
             for action in ("estop", "release"):  # r1 at rest for the next stroke
@@ -78,6 +82,7 @@ async def _stream(port: int, clients: int, seconds: float) -> list[float]:
 
     async def one(i: int) -> None:
         async with websockets.connect(f"ws://127.0.0.1:{port}/ws?token=view") as ws:
+            await ws.send(HELLO)
             await ws.recv()
             end = time.perf_counter() + seconds
             while time.perf_counter() < end:
@@ -132,6 +137,7 @@ def _slow_viewer_process(port: int, read_every_s: float, seconds: float, acknowl
 
     ages = []
     with connect(f"ws://127.0.0.1:{port}/ws?token=view") as ws:
+        ws.send(HELLO)
         first: tuple[float, int] | None = None
         end = time.monotonic() + seconds
         while time.monotonic() < end:
