@@ -71,11 +71,12 @@ class SchemaParams:
             travel slows down and lets it pass in front (:func:`yield_speed`) instead of dodging it;
             those obstacles are then neither dodged nor avoided while the yield holds. ``False``: the
             paper's schemas alone, under which the repulsion of a disc approaching from the side can
-            turn the robot along the disc's own lane (bench/README.md, obstacles).
+            turn the robot along the disc's own lane
+            (``docs/decisions/0012-obstacles-yield-no-brake-taper.md``).
         dodge_at_rest: Beyond the paper: a robot at its goal or ``BLOCKED`` steps out of the way of a
             moving disc that would hit it, then stops again (``Tracker._dodge_at_rest``). Idle robots,
             which the operator stopped, never move by themselves. ``False``: robots at rest stand
-            still whatever comes (bench/README.md, safety).
+            still whatever comes (``docs/decisions/0001-shield-a-last-check-of-each-command.md``).
         shield: Beyond the paper: the last check of every robot's wheel command that is not idle
             (:mod:`fingerdrive.shield`): a command that would let a moving disc (not a robot) into the
             collision zone within ``horizon_s`` is replaced by the nearest one that keeps every disc and
@@ -85,8 +86,9 @@ class SchemaParams:
             it is.
         shield_turn_s: The shield keeps a moving disc (not a robot) out of a zone widened by as far
             as the disc moves in this time, s: a blind disc turns without warning, and a robot at
-            the margin beside its lane had no escape once it turned onto it (bench/README.md, safety).
-            0: the collision zone alone.
+            the margin beside its lane has no escape once it turns onto it
+            (``docs/decisions/0005-shield-turn-allowance-for-blind-discs.md``). 0: the collision zone
+            alone.
     """
 
     path_gain: float = 1.0

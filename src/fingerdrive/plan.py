@@ -180,7 +180,7 @@ def plan_route(
             for n, v in zip(("start x_m", "start y_m", "start heading_rad"), start_pose, strict=True)
         )
 
-    # Beyond this the squared speeds of the path overflow (found by tests/test_plan.py's hostile input).
+    # Beyond this the squared speeds of the path overflow.
     if pts.size and float(np.abs(pts).max()) > MAX_COORDINATE_M:
         raise StrokeError(
             f"route coordinates must lie within ±{MAX_COORDINATE_M:g} m; got {float(np.abs(pts).max()):g}"

@@ -207,8 +207,8 @@ def speed_profile(
     kappa = curvature(segments, seg, t)
     # Between two samples v² is linear (constant acceleration) while |κ| may peak: bound each sample by
     # the largest |κ| on both intervals next to it, looked up on a sub-grid, so the limits hold along
-    # the path, not only at the samples (at 5 cm spacing the pointwise rule exceeded them by up to 16 %
-    # on ordinary bends; bench/README.md).
+    # the path, not only at the samples (the pointwise rule exceeds them between samples on ordinary
+    # bends; docs/decisions/0018-speed-profile-holds-between-samples.md).
     frac = np.linspace(0.0, 1.0, _GUARD_POINTS + 1)
     tt = t[:-1, None] + (t_end - t[:-1])[:, None] * frac[None, :]
     # k as a column: each row's control points are gathered once, not once per sub-point.

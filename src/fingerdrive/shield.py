@@ -3,55 +3,53 @@
 The motor schemas sum vectors; they do not look at where the robot will be. Among fast discs and
 clutter that is not enough: a robot whose path crosses a disc's lane is pushed along the lane by the
 disc's repulsion and pulled across it by the path, slows while its heading swings between the two, and
-is caught (``bench/README.md``, safety). The shield predicts, over the dodge horizon, where the robot
-goes under its command and where each disc goes on its present velocity. When the command would bring
-a disc within the collision zone, it is replaced by the nearest wheel pair, on a grid over the whole
-wheel-speed range, that keeps every disc and robot out of it without closing in on a static obstacle
-or the workspace edge. When no pair held throughout does, the shield looks for an escape in two
+is caught. The shield predicts, over the dodge horizon, where the robot goes under its command and
+where each disc goes on its present velocity. When the command would bring a disc within the
+collision zone, it is replaced by the nearest wheel pair, on a grid over the whole wheel-speed range,
+that keeps every disc and robot out of it without closing in on a static obstacle or the workspace
+edge. When no pair held throughout does, the shield looks for an escape in two
 phases: one pair held for 0.1 to 0.8 s, then another (a robot wedged between circles must often turn
 before it can drive out of a disc's lane); it keeps to the escape it found while it stays good. Until
 it finds one, it takes the manoeuvre that keeps the discs farthest off, single pair or two phases.
 Static obstacles come first: where every pair closes in on one, only those that close in least are
 considered. But the single pair that keeps the discs farthest off, where none keeps them out, may come
-nearer a static obstacle than the shield otherwise keeps, down to a floor (``_STATIC_FLOOR_M``): a
-robot beside a circle was caught where the only ways clear passed 4 to 5 cm from the circle.
+nearer a static obstacle than the shield otherwise keeps, down to a floor (``_STATIC_FLOOR_M``): beside
+a circle, the only ways clear of a disc may pass nearer the circle than the clearance.
 
 Later predicted gaps get a credit (``_LATER_M_S``): a meeting 2 s away can still be mended next tick.
 But only while there is a way out then: a pair that ends the horizon nearer than the margin to a disc
-and still closing on it gets no credit for that disc (a robot crept towards a disc for 2 s, each pair
-clear by the credit, until none was and it was caught: seed 1080 of the safety bench).
+and still closing on it gets no credit for that disc; otherwise a robot may creep towards a disc,
+each pair clear by the credit, until none is.
 
 Only the shield drives backwards. While a robot it sent backing is still backing, a command that
 would close in on a static obstacle or the edge makes it act too: the tracker's turn on the spot does
 not slow a backing robot (one wheel speeds up as the other slows). The same holds for a robot at its
 goal or ``BLOCKED`` that still moves either way: it was set moving by the shield, its dodge or its
-back-off, and the dodge's turn on the spot left one driving on into a circle (seed 72, 0.5 cm short).
+back-off, and the dodge's turn on the spot may leave it driving on into a circle.
 
 A disc is predicted on its present velocity, but a blind one turns without warning at its
-waypoints. A robot driving beside a disc's lane just beyond the margin, or resting there, was caught
-when the disc turned onto it, and from the turn on no manoeuvre kept clear (three of the last four
-contacts in 600 random runs, by the bench's oracle). So a disc is kept out by as far again as it
-moves in ``SchemaParams.shield_turn_s`` (0.15 s: 12 cm at 0.8 m/s), the time a robot needs to start
-getting out of the way of a disc that has turned onto it; with it, none of the 600 runs had a
-contact (``bench/RESULTS.md``). Robots are not widened: none turns blindly (how the shield treats
-them follows).
+waypoints: a robot driving or resting beside a disc's lane just beyond the margin has no escape once
+the disc turns onto it. So a disc is kept out by as far again as it moves in
+``SchemaParams.shield_turn_s`` (0.15 s: 12 cm at 0.8 m/s), the time a robot needs to start getting out
+of the way of a disc that has turned onto it. Robots are not widened: none turns blindly (how the
+shield treats them follows).
 
 Robots keep clear of one another by their schemas, so another robot makes the shield act as a disc
 does only while the shield steers it: fleeing a disc, it does not keep clear, and the robot it backs
-into makes way for it as for a disc (two robots at rest were squeezed together in 2 of 400 random runs
-without this). Any other robot makes it act only where the command is predicted to end in contact
-with it: the schemas' own keeping clear failed once in 600 random runs.
+into makes way for it as for a disc. Any other robot makes it act only where the command is predicted
+to end in contact with it, where the schemas' own keeping clear fails.
 
 The robot is predicted as a differential drive whose wheels ramp to the commanded rim speeds, sampled
 every ``STEP_S``; the discs keep their velocity. In the simulator the wheels ramp as fast as the torque
-bound lets them, coupled through the body (``wheel_accelerations``): the Pioneer's PD saturates, and
-a ramp at ``max_accel_m_s2`` (2 m/s²) for each wheel on its own was off by up to 0.4 m after 0.5 s and
-3.5 m after 2 s (200 random states and commands), the coupled ramp by at most 7 mm and 2.4 cm. Escapes
-found under the first were left after a tick or two as the robot strayed from them. Circles are
-judged by their true distance along the path. The other static obstacles (polygons, the map, sensed
-points) by their distance at the robot's present position, extended along the surface normal: for a
-convex obstacle that is a lower bound of the true distance, which forbade the way out between two
-circles (seed 55 of the safety bench). The workspace edge is exact.
+bound lets them, coupled through the body (``wheel_accelerations``): the Pioneer's PD saturates, so a
+ramp at ``max_accel_m_s2`` for each wheel on its own strays by metres over the horizon and the escapes
+found under it are left after a tick or two; the coupled ramp stays within 2.4 cm over 2 s. Circles
+are judged by their true distance along the path. The other static obstacles (polygons, the map,
+sensed points) by their distance at the robot's present position, extended along the surface normal:
+for a convex obstacle that is a lower bound of the true distance, which can forbid the way out between
+two circles. The workspace edge is exact.
+
+Why each rule, and what was measured and tried: ``docs/decisions/0001`` to ``0008``.
 
 Every function works on many robots at once, like :mod:`fingerdrive.motor_schemas`; ``_tick.c``
 reproduces them (``shield_robot``), leaving out the discs that cannot come within the margin and the
@@ -94,12 +92,12 @@ WheelResponse = Literal["torque", "ramp"]
 GRID = 9
 #: An escape's first pair is held for one of these many prediction steps (0.1 to 0.8 s), then the
 #: second: where no single pair keeps the discs out, a robot wedged between circles must often turn
-#: before it can drive out of a disc's lane (seed 55 of the safety bench).
+#: before it can drive out of a disc's lane.
 ESCAPE_SWITCH_STEPS = (2, 4, 6, 10, 16)
 #: (First pair, switch time) blocks of the escape search, each with every second pair, judged per
-#: tick: the whole search (82 x 5 blocks, 33,620 manoeuvres) took up to 200 ms where there was no way
-#: out, and a tick has 5 ms. With 16 the search goes round in 26 ticks, and a robot pinned before a
-#: disc with no escape left costs 1.0 ms a tick (median, compiled, quiet machine; ``docs/reliability.md``).
+#: tick: the whole search (82 x 5 blocks, 33,620 manoeuvres) takes far longer than the 5 ms tick where
+#: there is no way out. With 16 the search goes round in 26 ticks
+#: (``docs/decisions/0004-shield-two-phase-escapes-and-budgets.md``).
 ESCAPE_BLOCKS = 16
 #: Blocks the escape search may take a tick over the whole fleet: three robots' ``ESCAPE_BLOCKS``, as
 #: many as the safety bench's three robots can take, about 3 ms of the 5 ms tick. Robots that searched
@@ -116,8 +114,8 @@ _LATER_M_S = 0.1
 # differently where a gap stays the same).
 _CLOSING_M = 1e-9
 # Moving away from last tick's choice costs this much of the distance from the command (both squared,
-# in units of V_max): without it a robot between a disc and a wall picked a different escape every few
-# ticks, spun in place and was caught. Without a clear pair, the gap given up for a change, m per unit.
+# in units of V_max): without it a robot between a disc and a wall picks a different escape every few
+# ticks and spins in place. Without a clear pair, the gap given up for a change, m per unit.
 _HOLD = 1.0
 _HOLD_GAP_M = 0.02
 # Scores closer than this are a tie (see _tie).
@@ -126,22 +124,21 @@ _TIE = 1e-9
 # edge, nor nearer than it already is, m.
 _STATIC_CLEARANCE_M = 0.05
 # Where no pair keeps the discs out, the single pair that keeps them farthest off may come this near,
-# nor nearer than it already is, m (an escape in two phases keeps the clearance): a blind disc turned
-# onto a robot beside a circle, and the only ways clear passed 4 to 5 cm from the circle (fresh seed
-# 808 of the safety bench, 2.1 cm deep). Half the clearance leaves room for the prediction's error
-# (2.4 cm at most over 2 s, see the module's docstring).
+# nor nearer than it already is, m (an escape in two phases keeps the clearance): where a blind disc
+# turns onto a robot beside a circle, the only ways clear may pass within the clearance of the circle.
+# Half the clearance leaves room for the prediction's error (2.4 cm at most over 2 s, see the module's
+# docstring).
 _STATIC_FLOOR_M = 0.025
 # Only the shield drives backwards (the schemas never do), so a robot backing faster than this, m/s, is
 # one it set going: until it no longer is, a command that would close in on a static obstacle or the
 # edge makes the shield act as a disc does. A robot sent backing away from a disc and handed back to
-# the tracker got a turn on the spot, which left it backing at the same speed (one wheel speeding up
-# as the other slows) into a circle behind it (seed 455 of the safety bench, 0.9 cm deep). A robot at
-# its goal or BLOCKED moving faster than this either way is watched the same way (``resting``).
+# the tracker gets a turn on the spot, which leaves it backing at the same speed (one wheel speeding up
+# as the other slows) into what is behind it. A robot at its goal or BLOCKED moving faster than this
+# either way is watched the same way (``resting``).
 _BACKING_M_S = 1e-3
 # Robots keep clear of one another by their schemas, so one the shield does not steer makes it act
 # only when the command is predicted to bring the two into contact (gap + _LATER_M_S t below this, m):
-# at fresh seed 484 of the safety bench two robots beside a circle, with no disc within 2.4 m, met
-# 0.6 cm deep, the one driving at 0.26 m/s into the other.
+# two robots beside a circle, with no disc near, can meet by their schemas alone.
 _ROBOT_CONTACT_M = 0.0
 
 
@@ -664,8 +661,8 @@ def _escape(
     second pair in the same order. Without a good one, the manoeuvre that keeps the discs farthest off:
     last tick's, or one of this tick's blocks that keeps them ``_HOLD_GAP_M`` farther off, where it
     keeps them that much farther off than the best single pair (``fallback_gap``, on the grid of
-    ``_TIE``): a robot wedged between circles that no manoeuvre gets clear by the margin turned on the
-    spot until it was hit, where one got it clear by 3 cm (seed 292 of the safety bench).
+    ``_TIE``): without it a robot wedged between circles that no manoeuvre gets clear by the margin
+    turns on the spot until it is hit, where one would have kept the discs a few centimetres off.
 
     Returns the first pair taken (``None``: none) and the plan: the second pair, the time left on the
     first after this tick, and 1 + the blocks searched so far (0 once a good one is found)."""

@@ -88,17 +88,16 @@ class TrackerParams:
             so the goal stays where it was drawn (the curve still passes through the robot: the
             tangent there points at the goal). ``False``: the paper's rule, under which a robot that
             avoids something in the last quarter of its route drags the goal along and may end
-            ``BLOCKED`` beside it (bench/README.md, obstacles).
+            ``BLOCKED`` beside it (``docs/decisions/0010-catch-up-and-pinned-goal.md``).
         catch_up: Beyond the paper: ``t`` is never behind the robot's nearest point of the segment
             as planned (followed forward from ``t``, ``arclength.nearest_ahead``). Avoiding, the robot
             moves across the tangent, which eq. (5)'s displacement along it does not count: ``t``
             falls behind, eq. (7) bends the rest of the segment ever harder to meet the joint, the
-            robot overshoots it and loops (a route with corners past a circle: the heading swung
-            through 9.6 rad against 2.4, ``tests/test_tracker.py``, ``bench/lag_loop.py``). A robot
-            whose nearest point is the goal, past the line through it square to the route, within
-            ``goal_tolerance_m`` of it, has reached it (it used to circle the goal; farther off it
-            goes on, as before). With ``pin_goal``, catching up stops where ``B_2`` reaches its
-            floor, so eq. (7) still meets the robot. ``False``: ``t`` from eq. (5) alone.
+            robot overshoots it and loops (``docs/decisions/0010-catch-up-and-pinned-goal.md``). A
+            robot whose nearest point is the goal, past the line through it square to the route,
+            within ``goal_tolerance_m`` of it, has reached it (otherwise it circles the goal; farther
+            off it goes on). With ``pin_goal``, catching up stops where ``B_2`` reaches its floor, so
+            eq. (7) still meets the robot. ``False``: ``t`` from eq. (5) alone.
         ds_source: What advances ``t``: the robot's ``displacement`` along the previous tangent
             (default, spec §5.3) or the ``commanded`` distance ``V_f Δt``.
         goal_radius_m: The goal counts as reached within this distance of the final waypoint, m (the
@@ -119,8 +118,8 @@ class TrackerParams:
             ``creep_speed_m_s`` and braked for what lies behind it, from the obstacles ahead of it until
             its rim is this far from them, m (0: it stays where it stopped). It stopped at the safety
             margin, 0.1 m off the obstacle that blocked it, where it has no room to step out of a
-            disc's way: 9 of the 10 robots at rest that discs touched in the safety bench had been
-            ``BLOCKED`` 0.10-0.15 m from a circle.
+            disc's way, and a robot blocked while turning hard may coast on into the obstacle
+            (``docs/decisions/0009-blocked-robots-back-off.md``).
         wheel_response: How the shield predicts the wheels' answer to a command
             (:func:`fingerdrive.shield.wheel_accelerations`): ``torque``, as fast as ``U_max`` drives
             them through the body, as the simulator's PD does; ``ramp``, each at the robot's
@@ -492,11 +491,10 @@ class Tracker:
         They step aside as :func:`dodge` says, from the discs that are not robots (robots see them and
         keep clear: dodging those too, robots at rest backed into them), pushed off whatever is near
         (:func:`avoid`, no swirl), forwards or backwards, whichever is the smaller turn. Within
-        ``_REST_STRAIGHT_RAD`` of the way out they drive straight: a robot at rest that turns first is
-        still turning when the disc arrives (bench_safety: turning, with the speed scaled by urgency,
-        21 robots at rest were hit in 100 runs; driving straight at ``V_max``, braked for what lies in
-        the direction of travel, 10). Zero when nothing comes; idle robots, which the operator stopped,
-        never move by themselves.
+        ``_REST_STRAIGHT_RAD`` of the way out they drive straight at ``V_max``, braked for what lies in
+        the direction of travel: a robot at rest that turns first is still turning when the disc
+        arrives (``docs/decisions/0001-shield-a-last-check-of-each-command.md``). Zero when nothing
+        comes; idle robots, which the operator stopped, never move by themselves.
         """
         sch = self.schemas
         p = self.params
@@ -605,7 +603,7 @@ class Tracker:
             (ahead & near & (static_distance_m > 0)).any(axis=1), np.minimum(p.creep_speed_m_s, vmax), 0.0
         )
         if p.obstacle_brake_m_s2 is not None:
-            # Other robots count too: one beside it, backing off as well, was backed into (seed 422).
+            # Other robots count too: one beside it may be backing off as well.
             _, robot_surface, robot_distance = _moving_surfaces(pos, moving_m, moving_radius_m)
             robot_distance = np.where(is_robot[None, :], robot_distance, np.inf)
             m = static_surface_m.shape[1]
