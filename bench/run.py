@@ -70,7 +70,7 @@ def _sections(text: str) -> dict[str, tuple[str, str, str, str]]:
     """RESULTS.md's sections: name -> (written, machine, versions, text)."""
     marks = list(_MARK.finditer(text))
     out = {}
-    for m, nxt in zip(marks, [*marks[1:], None], strict=True):
+    for m, nxt in zip(marks, [*marks[1:], None][: len(marks)], strict=True):
         body = text[m.end() : nxt.start() if nxt else len(text)].strip()
         out[m.group(1)] = (m.group(2), m.group(3), m.group(4), body)
     return out

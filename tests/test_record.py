@@ -196,16 +196,7 @@ def test_a_file_cut_anywhere_reads_to_where_it_ends(recording, tmp_path):
 
 def test_a_killed_recorder_leaves_a_file_readable_to_its_last_second(tmp_path):
     rec = tmp_path / "killed.mcap"
-    p = subprocess.Popen(
-        [sys.executable, "-m", "fingerdrive", "simulate", "fig10_dynamic", "--realtime", "--record", str(rec)]
-    )
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and (not rec.exists() or rec.stat().st_size < 50_000):
-        time.sleep(0.05)
-    time.sleep(1.3)
-    p.send_signal(signal.SIGKILL)
-    killed_ns = time.time_ns()
-    p.wait(10)
+    killed_ns = _kill_a_recorder(rec)
     ticks = [(t, json.loads(d)) for topic, _, t, d in read_messages(rec) if topic == "/fingerdrive/tick"]
     assert len(ticks) > 200
     assert (killed_ns - ticks[-1][0]) / 1e9 < 1.0 + 0.25
@@ -230,8 +221,9 @@ def test_replay_refuses_what_it_cannot_rerun(tmp_path):
         replay(not_ours)
 
 
-def _kill_a_recorder(rec) -> None:
-    """A real recording process (a real-time simulation, flushing every second), killed mid-run."""
+def _kill_a_recorder(rec) -> int:
+    """A real recording process (a real-time simulation, flushing every second), killed mid-run;
+    returns when it was killed, ns since the epoch."""
     p = subprocess.Popen(
         [sys.executable, "-m", "fingerdrive", "simulate", "fig10_dynamic", "--realtime", "--record", str(rec)]
     )
@@ -240,7 +232,9 @@ def _kill_a_recorder(rec) -> None:
         time.sleep(0.05)
     time.sleep(1.3)
     p.send_signal(signal.SIGKILL)
+    killed_ns = time.time_ns()
     p.wait(10)
+    return killed_ns
 
 
 def _streamed(path) -> list[tuple[str, int, bytes]]:
