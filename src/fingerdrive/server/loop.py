@@ -4,8 +4,9 @@
 As a thread beside the socket work the loop shared one GIL with it: a socket thread the kernel
 preempted while it held the GIL held up the tick behind it. Under the load bench at normal priority
 the thread missed 0.42-0.63 % of its deadlines; in a process of its own, 0.02-0.08 % in the same
-hour (``docs/reliability.md``). Its only company there is two small threads: one answers the
-server's requests, one writes the state frames to it, so a tick never waits for the server.
+hour (``docs/decisions/0013-200-hz-loop-in-its-own-process.md``). Its only company there is two
+small threads: one answers the server's requests, one writes the state frames to it, so a tick
+never waits for the server.
 
 The server reaches the session through ``call(fn, *args)``: ``fn(session, *args)`` runs under the
 session lock where the session lives, and its result or exception comes back (pickled, from the loop's
