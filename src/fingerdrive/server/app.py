@@ -18,9 +18,11 @@ import concurrent.futures
 import contextlib
 import hmac
 import logging
+import os
 import secrets
 import socket
 import sys
+import threading
 import time
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
@@ -74,6 +76,8 @@ BYTES_BURST = 1024 * 1024
 TRANSPORT_MAX_BYTES = 300_000
 URGENT_DEPTH = 256
 WS_QUEUE = 4
+#: The planning thread's nice value: below the event loop that answers STOP and sends states.
+PLANNER_NICE = 10
 #: Messages of one connection waiting to be decoded or planned, at most; one more is refused (busy).
 WORK_DEPTH = 16
 # States sent and not yet acknowledged, at most, to a client that acknowledges: two, so a page one
@@ -264,7 +268,9 @@ class Server:
         self.clients: set[Client] = set()
         self.counters = Counters()
         #: The one thread that decodes long messages and plans strokes, off the event loop.
-        self.planner = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="fingerdrive-planner")
+        self.planner = concurrent.futures.ThreadPoolExecutor(
+            1, thread_name_prefix="fingerdrive-planner", initializer=_background
+        )
 
     @property
     def ticks(self) -> int:
@@ -524,6 +530,13 @@ class Server:
             return _Outcome(to_all=(encode("world", **world),))
         except FingerdriveError as exc:
             return _Outcome.failed(exc)
+
+
+def _background() -> None:
+    """The planning thread yields the CPU to the event loop (STOP, states): nice 10, which any thread
+    may take for itself."""
+    with contextlib.suppress(OSError, AttributeError):
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), PLANNER_NICE)
 
 
 _HELLO_FIRST = f'send hello first: {{"type": "hello", "version": {PROTOCOL_VERSION}}}'

@@ -36,7 +36,7 @@ from typing import Any, TypeVar
 
 from ..errors import FingerdriveError, ParameterError
 from ..protocol import Control, encode
-from .scheduling import LoopPriority, prioritise
+from .scheduling import RT_PRIORITY_REQUESTS, LoopPriority, prioritise
 from .session import EVENT_HISTORY, Session, headline
 
 __all__ = ["CALL_TIMEOUT_S", "LocalLoop", "LoopProcess", "LoopStoppedError", "Published"]
@@ -221,7 +221,10 @@ def _serve_loop(
     thread.start()
     assert thread.native_id is not None
     try:
-        requests.send((True, (prioritise(thread.native_id, priority), headline(session))))
+        policy = prioritise(thread.native_id, priority)
+        # This thread answers the server, STOP among its requests: next after the tick.
+        prioritise(threading.get_native_id(), priority, RT_PRIORITY_REQUESTS)
+        requests.send((True, (policy, headline(session))))
         while True:
             try:
                 request = requests.recv()

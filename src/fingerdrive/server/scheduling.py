@@ -22,12 +22,23 @@ import platform
 import struct
 from typing import Literal
 
-__all__ = ["LOOP_PRIORITIES", "RT_PRIORITY", "SLICE_NS", "LoopPriority", "prioritise", "slice_ns"]
+__all__ = [
+    "LOOP_PRIORITIES",
+    "RT_PRIORITY",
+    "RT_PRIORITY_REQUESTS",
+    "SLICE_NS",
+    "LoopPriority",
+    "prioritise",
+    "slice_ns",
+]
 
 LoopPriority = Literal["realtime", "slice", "none"]
 LOOP_PRIORITIES: tuple[str, ...] = ("realtime", "slice", "none")
 #: SCHED_FIFO priority of the 200 Hz thread (1-99: low, below the kernel's own real-time threads).
 RT_PRIORITY = 10
+#: That of the loop process's thread that answers the server (STOP among its requests): below the
+#: tick, which it must not delay, above the socket work. It sleeps until a request comes.
+RT_PRIORITY_REQUESTS = 9
 #: The slice asked for: about the tick's run time under load at the 95th percentile (the kernel's
 #: advice), 0.5 ms; 0.1 ms let the tick itself be preempted mid-way (0.08 % missed against 0.05 %).
 SLICE_NS = 500_000
@@ -76,21 +87,22 @@ def _request_slice(tid: int) -> str | None:
     return None
 
 
-def prioritise(tid: int, policy: LoopPriority) -> str:
-    """Give thread ``tid`` (the 200 Hz loop) the CPU before the socket work; says what it got.
+def prioritise(tid: int, policy: LoopPriority, rt_priority: int = RT_PRIORITY) -> str:
+    """Give thread ``tid`` (the 200 Hz loop, or the thread that answers the server's requests) the
+    CPU before the socket work; says what it got.
 
-    ``realtime`` asks for SCHED_FIFO and, where that is refused, for the short slice; ``slice`` asks
-    only for the slice; ``none`` leaves the thread as it is."""
+    ``realtime`` asks for SCHED_FIFO at ``rt_priority`` and, where that is refused, for the short
+    slice; ``slice`` asks only for the slice; ``none`` leaves the thread as it is."""
     if policy == "none" or not hasattr(os, "sched_setscheduler"):
         return "normal priority"
     fifo_refused = None
     if policy == "realtime":
         try:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(rt_priority))
         except OSError as exc:
             fifo_refused = f"SCHED_FIFO refused: {exc.strerror}, grant CAP_SYS_NICE"
         else:
-            return f"SCHED_FIFO {RT_PRIORITY}"
+            return f"SCHED_FIFO {rt_priority}"
     why = _request_slice(tid)
     got = "normal priority" if why is not None else f"normal priority, {SLICE_NS / 1e6:g} ms slice"
     notes = [n for n in (fifo_refused, why and f"no short slice: {why}") if n]
