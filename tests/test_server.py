@@ -642,6 +642,7 @@ def test_the_links_to_print_for_this_machine_and_for_a_phone_on_the_network(serv
         {"operator_url": "http://192.0.2.7:8765/?token=op", "viewer_url": "http://192.0.2.7:8765/?token=view"}
     ]
     # Bound to every address: this machine's own non-loopback addresses, as its name resolves.
+    monkeypatch.setattr(app, "_interface_addresses", lambda: ["127.0.0.1", "203.0.113.9"])
     monkeypatch.setattr(
         app.socket,
         "getaddrinfo",
@@ -649,7 +650,11 @@ def test_the_links_to_print_for_this_machine_and_for_a_phone_on_the_network(serv
     )
     every = app.describe(server, "0.0.0.0", 9000)
     assert every["operator_url"].startswith("http://127.0.0.1:9000/")
-    assert [x["operator_url"] for x in every["lan"]] == ["http://198.51.100.4:9000/?token=op"]
+    assert [x["operator_url"] for x in every["lan"]] == [
+        "http://198.51.100.4:9000/?token=op",
+        "http://203.0.113.9:9000/?token=op",
+    ]
+    assert "127.0.0.1" in app._interface_addresses()  # this machine's own, asked of the kernel
     code = _qr(every["lan"][0]["operator_url"])
     rows = code.splitlines()
     assert len(rows) >= 12 and {"█", "▀", "▄"} & set(code) and len({len(r) for r in rows}) == 1

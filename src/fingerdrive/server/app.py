@@ -21,6 +21,7 @@ import logging
 import os
 import secrets
 import socket
+import struct
 import sys
 import threading
 import time
@@ -622,21 +623,38 @@ def uvicorn_config(
 
 _LOOPBACK = ("127.0.0.1", "localhost", "::1")
 _EVERY_ADDRESS = ("0.0.0.0", "::", "")
+_SIOCGIFADDR = 0x8915
+
+
+def _interface_addresses() -> list[str]:
+    """The IPv4 address of each network interface, asked of the kernel (``SIOCGIFADDR``; Linux),
+    which sends nothing: an empty list elsewhere."""
+    try:
+        import fcntl
+    except ImportError:
+        return []
+    out = []
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for _, name in socket.if_nameindex():
+            request = struct.pack("256s", name[:15].encode())
+            with contextlib.suppress(OSError):  # no IPv4 address on that interface
+                out.append(socket.inet_ntoa(fcntl.ioctl(s.fileno(), _SIOCGIFADDR, request)[20:24]))
+    return out
 
 
 def lan_addresses(host: str) -> list[str]:
     """The addresses a phone on the same network can reach this server at, bound to ``host``: none
     for a loopback address; ``host`` itself for one address; for every address (``0.0.0.0``), this
-    machine's own IPv4 addresses other than loopback, as its name resolves (no packet is sent)."""
+    machine's IPv4 addresses other than loopback: its interfaces' and what its name resolves to (on
+    Debian the name often resolves to 127.0.1.1 alone). No packet is sent."""
     if host in _LOOPBACK:
         return []
     if host not in _EVERY_ADDRESS:
         return [host]
-    try:
-        infos = socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)
-    except OSError:
-        return []
-    return sorted({str(i[4][0]) for i in infos if not str(i[4][0]).startswith("127.")})
+    found = set(_interface_addresses())
+    with contextlib.suppress(OSError):
+        found |= {str(i[4][0]) for i in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)}
+    return sorted(a for a in found if not a.startswith("127."))
 
 
 def describe(server: Server, host: str, port: int) -> dict[str, Any]:
