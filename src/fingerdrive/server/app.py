@@ -2,8 +2,13 @@
 
 Safe by default: the server binds 127.0.0.1; the page and the socket need a per-launch token (an
 operator token that may command, a viewer token that may only watch), compared in constant time; the
-socket's ``Origin`` must be the page's own; each connection has a message-rate budget. A bad message
-gets an ``error`` reply and the connection, the other clients and the 200 Hz loop carry on.
+socket's ``Origin`` must be the page's own. A bad message gets an ``error`` reply and the connection,
+the other clients and the 200 Hz loop carry on.
+
+STOP comes first: each message is charged to its connection's budget (messages and bytes) as it
+arrives, and a connection in debt is left unread until it recovers; a short control is applied at
+once, on the event loop; everything else waits in the connection's bounded queue for the one planning
+thread, which decodes and plans off the event loop, one message of each connection in turn.
 
 The world is stepped at 200 Hz in a process of its own (:mod:`fingerdrive.server.loop`), so that
 nothing here shares its GIL; every client gets the state at 30 Hz through its own one-slot mailbox, so
