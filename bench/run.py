@@ -1,7 +1,7 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
 Sections: plan, arclength, profile, waypoints, sim, tracking, obstacles, safety,
-server, ros2, load, estop, fuzz. Nothing here is collected by the tests. Running some sections
+server, ros2, load, estop, fuzz, page. Nothing here is collected by the tests. Running some sections
 replaces only those in RESULTS.md and keeps the others, each with the date and machine it was
 run on (the file stays entirely generated).
 """
@@ -20,6 +20,7 @@ import bench_estop
 import bench_fuzz
 import bench_load
 import bench_obstacles
+import bench_page
 import bench_plan
 import bench_profile
 import bench_ros2
@@ -44,6 +45,7 @@ SECTIONS = {
     "load": bench_load.run,
     "estop": bench_estop.run,
     "fuzz": bench_fuzz.run,
+    "page": bench_page.run,
 }
 PEERS = (
     "fingerdrive",
