@@ -601,8 +601,15 @@ def test_a_formation_drawn_from_behind_with_a_jittery_start_does_not_cross(serve
     )  # r2, to the north, keeps north
 
 
+def test_formation_places_are_a_spacing_apart_about_the_route():
+    from fingerdrive.server.session import FORMATION_SPACING_M, formation_offsets_m
+
+    assert formation_offsets_m(1).tolist() == [0.0]
+    assert formation_offsets_m(3).tolist() == [-FORMATION_SPACING_M, 0.0, FORMATION_SPACING_M]
+
+
 def test_formation_places_never_make_robots_cross_on_the_way_there():
-    from fingerdrive.server.session import FORMATION_SPACING_M, _formation_order, _left_normals
+    from fingerdrive.server.session import _formation_order, _left_normals, formation_offsets_m
 
     rng = np.random.default_rng(25)
     view = Session(load_scenario("serve_default")).snapshot()
@@ -614,7 +621,7 @@ def test_formation_places_never_make_robots_cross_on_the_way_there():
         v = dataclasses.replace(view, ids=tuple(ids), poses=poses)
         order = _formation_order(ids, v, points)
         left = _left_normals(points)[0]
-        slots = points[0] + np.outer((np.arange(n) - (n - 1) / 2) * FORMATION_SPACING_M, left)
+        slots = points[0] + np.outer(formation_offsets_m(n), left)
         ways = [(poses[r][:2], slots[k]) for k, r in enumerate(order)]
         assert sorted(order) == sorted(ids)
         for i in range(n):

@@ -39,7 +39,7 @@ from ..world import Circle, MovingObstacle, OccupancyGrid
 if TYPE_CHECKING:
     from ..record import Recorder
 
-__all__ = ["FORMATION_SPACING_M", "Session"]
+__all__ = ["FORMATION_SPACING_M", "Session", "formation_offsets_m"]
 
 #: Lateral distance between robots driving one stroke as a formation, m.
 FORMATION_SPACING_M = 1.0
@@ -143,6 +143,11 @@ def _robots_for(msg: StrokeMessage, view: Snapshot, points_m: np.ndarray) -> lis
     return robots
 
 
+def formation_offsets_m(n: int) -> np.ndarray:
+    """The sideways offset of each of ``n`` places in a formation, right to left, m (left positive)."""
+    return (np.arange(n) - (n - 1) / 2.0) * FORMATION_SPACING_M
+
+
 def _crosses(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> bool:
     """Whether the segments ``a0 a1`` and ``b0 b1`` cross (each one's ends strictly either side)."""
 
@@ -162,7 +167,7 @@ def _formation_order(robots: list[str], view: Snapshot, points_m: np.ndarray) ->
         return robots
     n = len(robots)
     left = _left_normals(points_m)[0]
-    slots = points_m[0] + np.outer((np.arange(n) - (n - 1) / 2.0) * FORMATION_SPACING_M, left)
+    slots = points_m[0] + np.outer(formation_offsets_m(n), left)
     at = np.array([view.poses[r][:2] for r in robots])
     if n > _FORMATION_SEARCH:
         side = (at - points_m[0]) @ left
@@ -284,8 +289,7 @@ class Session:
         robots = _formation_order(robots, view, points)
         plans = []
         planning = _page_planning(view.planning)
-        for rank, rid in enumerate(robots):
-            offset = (rank - (len(robots) - 1) / 2.0) * FORMATION_SPACING_M
+        for rid, offset in zip(robots, formation_offsets_m(len(robots)).tolist(), strict=True):
             route = view.workspace.clip(_lateral_offset(points, offset))
             try:
                 plan = plan_route(
