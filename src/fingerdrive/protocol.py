@@ -315,10 +315,7 @@ def _message(doc: dict[str, Any]) -> ClientMessage:
         return Hello(PROTOCOL_VERSION)
     if kind == "ack":
         _fields(doc, kind, {"tick"}, set())
-        tick = doc["tick"]
-        if isinstance(tick, bool) or not isinstance(tick, int) or not 0 <= tick < 2**63:
-            raise ProtocolError(f"ack.tick must be a tick number (an integer >= 0), got {_show(tick)}")
-        return Ack(tick)
+        return Ack(_integer(doc["tick"], "ack.tick", low=0, high=2**63 - 1))
     if kind == "stroke":
         return _stroke(doc)
     if kind == "route":
