@@ -153,6 +153,16 @@ class Fleet:
             time.sleep(0.02)
         raise AssertionError(f"{ns} never {what}; last odometry {last}")
 
+    def wait_at_rest(self, ns: str, x_m, y_m, what: str, *, within_m=0.15, below_m_s=0.01, timeout_s=40.0):
+        """Odometry of ``ns`` once it is within ``within_m`` of ``(x_m, y_m)`` and slower than
+        ``below_m_s``."""
+        return self.wait_until(
+            ns,
+            lambda o: math.hypot(o.x_m - x_m, o.y_m - y_m) < within_m and abs(o.speed_m_s) < below_m_s,
+            timeout_s,
+            what,
+        )
+
     def first_zero_command(self, ns: str, timeout_s: float) -> float:
         """Monotonic time of the first zero cmd_vel to arrive."""
         deadline = time.monotonic() + timeout_s
@@ -192,12 +202,7 @@ def test_follow_drives_a_simbot_finishes_a_route_whose_source_dies_and_stops_on_
     source = [[2.0, 2.0], [4.0, 2.5], [5.0, 4.0]]
     fleet.spawn("source1", "-c", ROUTE_SOURCE, json.dumps(source))
     fleet.wait_log("follow", "route: 3 poses")
-    end = fleet.wait_until(
-        "robot1",
-        lambda o: math.hypot(o.x_m - 5.0, o.y_m - 4.0) < 0.1 and abs(o.speed_m_s) < 1e-3,
-        40.0,
-        "reached (5, 4) and stopped",
-    )
+    end = fleet.wait_at_rest("robot1", 5.0, 4.0, "reached (5, 4) and stopped", within_m=0.1, below_m_s=1e-3)
     assert abs(math.remainder(end.heading_rad - math.atan2(1.5, 1.0), math.tau)) < 0.1
     fleet.wait_log("follow", "goal_reached")
 
@@ -217,12 +222,7 @@ def test_follow_drives_a_simbot_finishes_a_route_whose_source_dies_and_stops_on_
     fleet.wait_until("robot1", moving, 20.0, "started the second route")
     fleet.procs["source2"].kill()
     fleet.wait_log("follow", "route source gone: the publisher of the route being driven left", 10.0)
-    fleet.wait_until(
-        "robot1",
-        lambda o: math.hypot(o.x_m - 12.0, o.y_m - 9.0) < 0.15 and abs(o.speed_m_s) < 0.01,
-        40.0,
-        "drove the second route to its end after its source died",
-    )
+    fleet.wait_at_rest("robot1", 12.0, 9.0, "drove the second route to its end after its source died")
     assert "stopped:" not in fleet.log("follow")
 
     # 3. SIGTERM while driving: the follower sends zero and exits cleanly, the recording is whole and
@@ -260,12 +260,7 @@ def test_follow_takes_routes_from_a_ros2_default_qos_publisher_and_says_why_it_s
     assert fleet.wait_log("pub1", r"publisher (not )?matched").group(0) == "publisher matched"
     fleet.wait_until("robot1", moving, 20.0, "started the route of a default-QoS publisher")
     fleet.wait_log("follow", "route source gone", 15.0)
-    fleet.wait_until(
-        "robot1",
-        lambda o: math.hypot(o.x_m - 10.0, o.y_m - 4.0) < 0.15 and abs(o.speed_m_s) < 0.01,
-        40.0,
-        "reached (10, 4) after its publisher left",
-    )
+    fleet.wait_at_rest("robot1", 10.0, 4.0, "reached (10, 4) after its publisher left")
     fleet.wait_log("follow", "goal_reached")
     log = fleet.log("follow")
     assert log.count("route: 3 poses") == 1 and "the same route again from its publisher: ignored" in log
@@ -333,12 +328,7 @@ def test_serve_drives_two_simbots_by_touch_with_watchdogs_and_estop(fleet, tmp_p
     plan = _stroke(ws, [[100, 400, 0.0], [200, 395, 0.2], [300, 390, 0.4]])
     assert plan["robot"] == "robot1"
     gx, gy = plan["waypoints_m"][-1]
-    fleet.wait_until(
-        "robot1",
-        lambda o: math.hypot(o.x_m - gx, o.y_m - gy) < 0.15 and abs(o.speed_m_s) < 0.01,
-        40.0,
-        f"reached ({gx:.2f}, {gy:.2f})",
-    )
+    fleet.wait_at_rest("robot1", gx, gy, f"reached ({gx:.2f}, {gy:.2f})")
     original = fleet.take("robot1", "plan_original")
     assert original, "no /robot1/plan_original"
     pts, _, frame = poses_from_path(original[-1])
@@ -440,12 +430,7 @@ def test_serve_sends_routes_to_an_on_robot_follower(fleet, tmp_path):
     plan = _stroke(ws, [[100, 400, 0.0], [250, 380, 0.3], [400, 300, 0.6]])
     fleet.wait_log("follow", "route: ")
     gx, gy = plan["waypoints_m"][-1]
-    fleet.wait_until(
-        "robot1",
-        lambda o: math.hypot(o.x_m - gx, o.y_m - gy) < 0.15 and abs(o.speed_m_s) < 0.01,
-        40.0,
-        f"reached ({gx:.2f}, {gy:.2f}) under the on-robot follower",
-    )
+    fleet.wait_at_rest("robot1", gx, gy, f"reached ({gx:.2f}, {gy:.2f}) under the on-robot follower")
     # The estop cancels the on-robot route (an empty path) as well.
     _stroke(ws, [[gx * 50, 500 - gy * 50, 0.0], [500, 200, 0.3], [700, 100, 0.6]])
     fleet.wait_until("robot1", moving, 20.0, "started the second route")
