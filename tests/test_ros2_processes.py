@@ -126,7 +126,9 @@ class Fleet:
         key = (ns, topic)
         if key not in self.readers:
             kind = {"odom": msgs.Odometry, "cmd_vel": msgs.Twist}.get(topic, msgs.Path)
-            self.readers[key] = self.node.reader(ns, topic, kind, SENSOR_QOS)
+            # cmd_vel is read reliably, as a robot base that must not miss its last command would.
+            qos = COMMAND_QOS if topic == "cmd_vel" else SENSOR_QOS
+            self.readers[key] = self.node.reader(ns, topic, kind, qos)
         return self.readers[key]
 
     def take(self, ns: str, topic: str) -> list:

@@ -42,6 +42,7 @@ __all__ = ["COLLINEAR_M", "Follower"]
 #: and at 10 Hz odometry 2 of 6 real runs three at once ended ``BLOCKED``; dropped, 15 of 15 went round.
 COLLINEAR_M = 0.01
 _PATHS_EVERY_S = 0.2
+_SHUTDOWN_DELIVERY_S = 0.5  # how long shutdown waits for the zero command to be acknowledged
 _SOURCES_EVERY_S = 0.1  # how often the route's publishers are looked up (discovery is slower)
 # A robot on its own has no workspace of the supervisor's; this one only keeps the walls' schema away.
 _OPEN_WORKSPACE = Workspace(x_m=-1000.0, y_m=-1000.0, width_m=2000.0, height_m=2000.0)
@@ -229,8 +230,11 @@ class Follower:
             self._last_paths = now
 
     def shutdown(self) -> None:
-        """Stop the robot (a few times: the last command must not be lost)."""
-        if self.following:
-            self._stop("follow shut down (SIGINT or SIGTERM)")
+        """Stop the robot first (a few times, and waiting for reliable readers to have it: the last
+        command must not be lost), then drop the route and say why."""
         for _ in range(3):
             self.link.stop()
+        if not self.link.deliver(_SHUTDOWN_DELIVERY_S):
+            self._note("the zero command was not acknowledged by every reliable cmd_vel reader")
+        if self.following:
+            self._stop("follow shut down (SIGINT or SIGTERM)")

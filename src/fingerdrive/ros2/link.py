@@ -180,6 +180,11 @@ class RobotLink:
     def stop(self) -> None:
         self.command(0.0, 0.0)
 
+    def deliver(self, timeout_s: float) -> bool:
+        """Wait until every reliable reader of ``cmd_vel`` has what was written (before the process
+        ends, so that its last command is not lost with it); whether they all had it in time."""
+        return bool(self.cmd_vel.wait_for_acks(int(timeout_s * 1e9)))
+
     def take_routes(self) -> list[RouteSample]:
         assert self._route is not None
         return [
