@@ -165,6 +165,17 @@ class Fleet:
             what,
         )
 
+    def hearing_commands(self, ns: str, timeout_s: float = 10.0) -> None:
+        """Wait until this reader of ``/ns/cmd_vel`` is matched and hears the moving robot's commands
+        (a reader made a moment before a stop may not be discovered yet: a volatile writer's last
+        command would never reach it), then drop what it heard so far."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if any(s.linear.x != 0.0 or s.angular.z != 0.0 for s in self.take(ns, "cmd_vel")):
+                return
+            time.sleep(0.01)
+        raise AssertionError(f"heard no moving command on /{ns}/cmd_vel within {timeout_s} s")
+
     def first_zero_command(self, ns: str, timeout_s: float) -> float:
         """Monotonic time of the first zero cmd_vel to arrive."""
         deadline = time.monotonic() + timeout_s
@@ -232,7 +243,7 @@ def test_follow_drives_a_simbot_finishes_a_route_whose_source_dies_and_stops_on_
     fleet.spawn("source3", "-c", ROUTE_SOURCE, json.dumps([[12.0, 6.0], [8.0, 6.0]]))
     fleet.wait_log("source3", "sent")
     fleet.wait_until("robot1", moving, 20.0, "started the third route")
-    fleet.take("robot1", "cmd_vel")
+    fleet.hearing_commands("robot1")
     fleet.procs["follow"].send_signal(signal.SIGTERM)
     fleet.first_zero_command("robot1", 2.0)
     assert fleet.procs["follow"].wait(10) == 0
@@ -340,7 +351,7 @@ def test_serve_drives_two_simbots_by_touch_with_watchdogs_and_estop(fleet, tmp_p
     # The emergency stop reaches a moving robot at once.
     _stroke(ws, [[100, 250, 0.0], [300, 250, 0.3], [600, 250, 0.6]])
     fleet.wait_until("robot2", moving, 20.0, "started")
-    fleet.take("robot2", "cmd_vel")
+    fleet.hearing_commands("robot2")
     sent = time.monotonic()
     ws.send(json.dumps({"type": "control", "action": "estop"}))
     assert fleet.first_zero_command("robot2", 2.0) - sent < 0.5
@@ -350,7 +361,7 @@ def test_serve_drives_two_simbots_by_touch_with_watchdogs_and_estop(fleet, tmp_p
     # Odometry stops (the robot's process dies) while driving: zero velocity from the watchdog.
     _stroke(ws, [[plan["waypoints_m"][-1][0] * 50, 500 - gy * 50, 0.0], [600, 420, 0.3], [700, 450, 0.6]])
     fleet.wait_until("robot1", moving, 20.0, "started again")
-    fleet.take("robot1", "cmd_vel")
+    fleet.hearing_commands("robot1")
     killed = time.monotonic()
     fleet.procs["bot1"].kill()
     zero_after_s = fleet.first_zero_command("robot1", 5.0) - killed
@@ -411,7 +422,7 @@ def test_a_killed_server_leaves_its_loop_to_command_the_robot_to_rest(fleet, tmp
     _stroke(ws, [[100, 400, 0.0], [300, 380, 0.3], [650, 300, 0.6]])
     fleet.wait_until("robot1", moving, 20.0, "started")
     loop = loop_pid(fleet.procs["serve"].pid)
-    fleet.take("robot1", "cmd_vel")  # what was commanded so far
+    fleet.hearing_commands("robot1")  # what was commanded so far
     fleet.procs["serve"].kill()  # the server alone: its loop's process lives on
     # A zero cmd_vel is the loop's own (the base's watchdog stops the wheels without one).
     fleet.first_zero_command("robot1", 5.0)
