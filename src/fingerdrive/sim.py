@@ -36,7 +36,7 @@ from .world import Circle, MovingObstacle, World, disc_surfaces
 __all__ = ["Event", "Input", "Mode", "RealtimeStats", "Simulator", "pace", "run_realtime"]
 
 Mode = Literal["dynamic", "kinematic", "external"]
-Engine = Literal["compiled", "numpy"]
+Engine = Literal["compiled", "online", "numpy"]
 
 
 @dataclass(frozen=True)
@@ -101,8 +101,9 @@ class Simulator:
         tracker, schemas, controller, planning: Parameters of each stage.
         seed: Seed of the generator behind ``position_noise_m``.
         position_noise_m: Standard deviation of Gaussian noise on the positions the tracker sees, m.
-        engine: ``compiled`` (``_tick.c``, the default) or ``numpy``, the vectorised reference stages
-            the compiled tick reproduces (the tests run both).
+        engine: ``compiled`` (``_tick.c``, the default), ``online`` (:mod:`fingerdrive.online`, the
+            same tick written once in Cython's pure-Python mode, bit for bit the same) or ``numpy``,
+            the vectorised reference stages the compiled tick reproduces (the tests run them all).
     """
 
     world: World
@@ -117,7 +118,7 @@ class Simulator:
 
     def __post_init__(self) -> None:
         _check.one_of("mode", self.mode, ("dynamic", "kinematic", "external"))
-        _check.one_of("engine", self.engine, ("compiled", "numpy"))
+        _check.one_of("engine", self.engine, ("compiled", "online", "numpy"))
         _check.non_negative("position_noise_m", self.position_noise_m, "m")
         self.rng = np.random.default_rng(self.seed)
         self.tick_count = 0
@@ -358,7 +359,7 @@ class Simulator:
             pos + self.rng.normal(0.0, self.position_noise_m, pos.shape) if self.position_noise_m > 0 else pos
         )
         before = self.tracker.status.copy()
-        if self.engine == "compiled":
+        if self.engine != "numpy":
             vr, vl, tau_r, tau_l, residual, contacts = self._step_compiled(seen)
         else:
             vr, vl, tau_r, tau_l, residual = self._step_numpy(pos, seen)
@@ -430,7 +431,8 @@ class Simulator:
         out = np.empty((n, 5))
         contacts = np.empty((n, 7))
         p = self.plant
-        _tick.step(
+        kernel = _tick if self.engine == "compiled" else _online_tick()
+        kernel.step(
             p.x_m,
             p.y_m,
             p.heading_rad,
@@ -638,6 +640,12 @@ class RealtimeStats:
     def cpu_share(self) -> float:
         """Fraction of the wall-clock time spent computing ticks."""
         return self.busy_s / self.wall_s if self.wall_s > 0 else math.nan
+
+
+def _online_tick() -> Any:
+    from .online import tick
+
+    return tick
 
 
 def pace(

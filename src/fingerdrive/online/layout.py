@@ -1,0 +1,41 @@
+"""The layout of the tick's buffers, written once in ``layout.pxd``.
+
+Compiled modules cimport its enums. This module gives the same names to Python (and to the engine run
+interpreted) by reading that file, and the parameter names in vector order (:data:`PARAM_NAMES`).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+_PXD = Path(__file__).with_name("layout.pxd")
+
+
+def _read(text: str) -> tuple[dict[str, dict[str, int]], tuple[str, ...]]:
+    enums: dict[str, dict[str, int]] = {}
+    params: list[str] = []
+    current: dict[str, int] | None = None
+    for line in text.splitlines():
+        head = re.match(r"cdef enum:\s*#\s*(\w+)", line)
+        if head:
+            current = enums.setdefault(head.group(1), {})
+            continue
+        member = re.match(r"    ([A-Z][A-Z0-9_]*)\s*(?:#\s*(\w+))?\s*$", line)
+        if member and current is not None:
+            current[member.group(1)] = len(current)
+            if member.group(2) and member.group(1).startswith("P_"):
+                params.append(member.group(2))
+        elif line.strip() and not line.startswith("#"):
+            current = None
+    return enums, tuple(params)
+
+
+ENUMS, PARAM_NAMES = _read(_PXD.read_text())
+globals().update({name: value for members in ENUMS.values() for name, value in members.items()})
+__all__ = [name for members in ENUMS.values() for name in members]
+
+
+def columns(enum: str) -> tuple[str, ...]:
+    """The members of one enum of ``layout.pxd`` in order, without the closing ``*_COUNT``."""
+    return tuple(name for name in ENUMS[enum] if not name.endswith("_COUNT"))

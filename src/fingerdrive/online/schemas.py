@@ -1,0 +1,953 @@
+"""The motor schemas (Sec. III.C) for one robot: avoid-static (circles, polygons, map sectors, the
+workspace edge and the discs the robot senses), avoid-moving, dodge (the closest approach of a moving
+disc within the horizon) and yield (slow down for a disc crossing ahead); and the behaviours of a robot
+at rest: stepping out of a moving disc's way and backing off when blocked.
+
+Everything is for one robot at one point; the accumulators (:class:`Avoid`, :class:`Meeting`) are
+allocated once per tick by the driver and reset per robot.
+"""
+
+import cython
+
+if cython.compiled:
+    from cython.cimports.fingerdrive.online.layout import (
+        P_BLOCKED_STANDOFF,
+        P_CREEP,
+        P_DODGE_GAIN,
+        P_DODGE_MARGIN,
+        P_DODGE_RANGE,
+        P_DODGE_TAPER,
+        P_HEADING_TIME,
+        P_HORIZON,
+        P_INFLUENCE,
+        P_MAP_INFLUENCE,
+        P_MIN_TIME,
+        P_OBSTACLE_GAIN,
+        P_REPEL_ZONE,
+        P_WALL_INFLUENCE,
+        R_AMAX,
+        R_BODY,
+        R_TRACK,
+    )
+    from cython.cimports.fingerdrive.online.libm import (
+        INFINITY,
+        M_PI,
+        atan2,
+        clamp,
+        fabs,
+        floor,
+        isfinite,
+        len2d,
+        max2,
+        min2,
+        sqrt,
+        wrap_pi,
+    )
+    from cython.cimports.fingerdrive.online.reference import centrifugal, eq8
+    from cython.cimports.fingerdrive.online.scene import Neighbours, Statics, World
+else:
+    from fingerdrive.online.layout import (
+        P_BLOCKED_STANDOFF,
+        P_CREEP,
+        P_DODGE_GAIN,
+        P_DODGE_MARGIN,
+        P_DODGE_RANGE,
+        P_DODGE_TAPER,
+        P_HEADING_TIME,
+        P_HORIZON,
+        P_INFLUENCE,
+        P_MAP_INFLUENCE,
+        P_MIN_TIME,
+        P_OBSTACLE_GAIN,
+        P_REPEL_ZONE,
+        P_WALL_INFLUENCE,
+        R_AMAX,
+        R_BODY,
+        R_TRACK,
+    )
+    from fingerdrive.online.libm import (
+        INFINITY,
+        M_PI,
+        atan2,
+        clamp,
+        fabs,
+        floor,
+        isfinite,
+        len2d,
+        max2,
+        min2,
+        sqrt,
+        wrap_pi,
+    )
+    from fingerdrive.online.reference import centrifugal, eq8
+    from fingerdrive.online.scene import Neighbours, Statics, World
+
+from fingerdrive.world import SECTORS as _SECTORS
+
+# The map's sectors per grid cell (world.SECTORS).
+SECTORS: cython.Py_ssize_t = _SECTORS
+
+# Inside the safety margin the avoid magnitude is this many times the gain (motor_schemas has it).
+INSIDE_MARGIN_FACTOR: cython.double = 1e3
+# A disc whose path passes nearer than this (m) to the robot is head-on: dodge to the path's side
+# (motor_schemas has it).
+HEAD_ON_M: cython.double = 0.05
+# Yield only to a disc crossing the heading at more than asin(0.5) = 30 degrees (motor_schemas has it).
+CROSSING_SIN: cython.double = 0.5
+# The least yield speed, m/s: a yielding robot creeps (motor_schemas has it).
+YIELD_FLOOR_M_S: cython.double = 0.01
+# Bisections of the yield speed between 0 and vmax (motor_schemas has it).
+YIELD_BISECTIONS: cython.int = 24
+# At rest, a way out within this angle of the heading (or of its reverse) is driven straight, no turn
+# (tracker has it, as math.radians(60.0); here M_PI / 3.0 as the C engine had it).
+REST_STRAIGHT_RAD: cython.double = M_PI / 3.0
+# A blocked robot backs off from what lies within acos(0.5) = 60 degrees of its heading (tracker has it).
+BACK_OFF_COS: cython.double = 0.5
+
+
+@cython.cclass
+class Avoid:
+    """The avoid schemas' sum for one robot: the vector, the largest magnitude and the stopping-speed
+    limit of braking for what lies ahead."""
+
+    def __init__(self):
+        self.reset()
+
+    @cython.cfunc
+    @cython.exceptval(check=False)
+    def reset(self) -> cython.void:
+        self.vx = 0.0
+        self.vy = 0.0
+        self.strongest = 0.0
+        self.stop = INFINITY
+
+
+@cython.cclass
+class Meeting:
+    """One robot meeting moving discs (the world's and the other robots): its context, and what it
+    sums: the avoid vector (into ``acc``), the dodge vector, the soonest dodge and the yield limit."""
+
+    def __init__(self):
+        self.par = None
+        self.acc = None
+        self.px = self.py = self.hx = self.hy = self.upx = self.upy = self.vx = self.vy = 0.0
+        self.has_swirl = False
+        self.sux = self.suy = 0.0
+        self.radius = self.vmax = self.margin = self.brake = 0.0
+        self.yields = False
+        self.at_rest = False
+        self.dvx = self.dvy = 0.0
+        self.soonest = INFINITY
+        self.yield_limit = INFINITY
+
+    @cython.cfunc
+    @cython.exceptval(check=False)
+    def setup(
+        self,
+        px: cython.double,
+        py: cython.double,
+        hx: cython.double,
+        hy: cython.double,
+        upx: cython.double,
+        upy: cython.double,
+        vx: cython.double,
+        vy: cython.double,
+        par: cython.double[::1],
+        has_swirl: cython.bint,
+        sux: cython.double,
+        suy: cython.double,
+        radius: cython.double,
+        vmax: cython.double,
+        margin: cython.double,
+        brake: cython.double,
+        yields: cython.bint,
+        at_rest: cython.bint,
+        acc: Avoid,
+    ) -> cython.void:
+        """Every field for a new robot; the sums start empty (acc is kept as given)."""
+        self.px = px
+        self.py = py
+        self.hx = hx
+        self.hy = hy
+        self.upx = upx
+        self.upy = upy
+        self.vx = vx
+        self.vy = vy
+        self.par = par
+        self.has_swirl = has_swirl
+        self.sux = sux
+        self.suy = suy
+        self.radius = radius
+        self.vmax = vmax
+        self.margin = margin
+        self.brake = brake
+        self.yields = yields
+        self.at_rest = at_rest
+        self.acc = acc
+        self.dvx = 0.0
+        self.dvy = 0.0
+        self.soonest = INFINITY
+        self.yield_limit = INFINITY
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def static_surfaces(
+    w: World, par: cython.double[::1], px: cython.double, py: cython.double, st: Statics
+) -> cython.void:
+    """Each static column's nearest surface point, signed distance (< 0 inside), influence range and
+    whether it is an object (swirled about) at (px, py): the circles, the polygons (nearest edge foot,
+    inside by ray crossings), the map's sectors of the cell round the point and the workspace edge
+    (world.World.static_surfaces)."""
+    surf: cython.double[::1] = st.surf
+    dist: cython.double[::1] = st.dist
+    influence: cython.double[::1] = st.influence
+    obj: cython.int[::1] = st.object
+    circles: cython.double[::1] = w.circles
+    edges: cython.double[::1] = w.edges
+    m: cython.Py_ssize_t = 0
+    c: cython.Py_ssize_t
+    q: cython.Py_ssize_t
+    e: cython.Py_ssize_t
+    k: cython.Py_ssize_t
+    o: cython.Py_ssize_t
+    crossings: cython.int
+    dx: cython.double
+    dy: cython.double
+    norm: cython.double
+    ux: cython.double
+    uy: cython.double
+    best: cython.double
+    fx: cython.double
+    fy: cython.double
+    abx: cython.double
+    aby: cython.double
+    lam: cython.double
+    footx: cython.double
+    footy: cython.double
+    d: cython.double
+    xc: cython.double
+    for c in range(w.n_circles):
+        o = 3 * c
+        dx = px - circles[o]
+        dy = py - circles[o + 1]
+        norm = len2d(dx, dy)
+        ux = dx / norm if norm > 0 else 1.0
+        uy = dy / norm if norm > 0 else 0.0
+        surf[2 * m] = circles[o] + ux * circles[o + 2]
+        surf[2 * m + 1] = circles[o + 1] + uy * circles[o + 2]
+        dist[m] = norm - circles[o + 2]
+        influence[m] = par[P_INFLUENCE]
+        obj[m] = 1
+        m += 1
+    for q in range(w.n_polygons):
+        best = INFINITY
+        fx = 0.0
+        fy = 0.0
+        crossings = 0
+        for e in range(w.n_edges):
+            o = 5 * e
+            if cython.cast(cython.Py_ssize_t, edges[o + 4]) != q:
+                continue
+            abx = edges[o + 2] - edges[o]
+            aby = edges[o + 3] - edges[o + 1]
+            lam = clamp(
+                ((px - edges[o]) * abx + (py - edges[o + 1]) * aby) / max2(abx * abx + aby * aby, 1e-300),
+                0.0,
+                1.0,
+            )
+            footx = edges[o] + lam * abx
+            footy = edges[o + 1] + lam * aby
+            d = len2d(px - footx, py - footy)
+            if d < best:
+                best = d
+                fx = footx
+                fy = footy
+            if (edges[o + 1] > py) != (edges[o + 3] > py):
+                xc = edges[o] + (py - edges[o + 1]) * abx / (
+                    edges[o + 3] - edges[o + 1] if edges[o + 3] != edges[o + 1] else 1.0
+                )
+                if px < xc:
+                    crossings += 1
+        surf[2 * m] = fx
+        surf[2 * m + 1] = fy
+        dist[m] = (-1.0 if crossings % 2 else 1.0) * best
+        influence[m] = par[P_INFLUENCE]
+        obj[m] = 1
+        m += 1
+    col: cython.Py_ssize_t
+    row: cython.Py_ssize_t
+    cn: cython.Py_ssize_t
+    cd: cython.Py_ssize_t
+    half: cython.double
+    nearest: cython.double[::1]
+    gdist: cython.double[::1]
+    if w.has_grid:
+        nearest = w.grid_nearest
+        gdist = w.grid_dist
+        col = cython.cast(cython.Py_ssize_t, floor((px - w.grid_ox) / w.grid_res))
+        row = w.grid_rows - 1 - cython.cast(cython.Py_ssize_t, floor((py - w.grid_oy) / w.grid_res))
+        col = 0 if col < 0 else (w.grid_cols - 1 if col >= w.grid_cols else col)
+        row = 0 if row < 0 else (w.grid_rows - 1 if row >= w.grid_rows else row)
+        cn = (row * w.grid_cols + col) * SECTORS * 2
+        cd = (row * w.grid_cols + col) * SECTORS
+        half = 0.5 * w.grid_res
+        for k in range(SECTORS):
+            influence[m] = par[P_MAP_INFLUENCE]
+            obj[m] = 0
+            if not isfinite(gdist[cd + k]):
+                surf[2 * m] = px
+                surf[2 * m + 1] = py
+                dist[m] = INFINITY
+                m += 1
+                continue
+            dx = px - nearest[cn + 2 * k]
+            dy = py - nearest[cn + 2 * k + 1]
+            norm = len2d(dx, dy)
+            ux = dx / norm if norm > 0 else 0.0
+            uy = dy / norm if norm > 0 else 0.0
+            surf[2 * m] = nearest[cn + 2 * k] + ux * half
+            surf[2 * m + 1] = nearest[cn + 2 * k + 1] + uy * half
+            dist[m] = norm - half
+            m += 1
+    # The workspace edge: the nearest of left, bottom, right, top (ties: the first, as argmin).
+    g0: cython.double = px - w.wx0
+    g1: cython.double = py - w.wy0
+    g2: cython.double = w.wx1 - px
+    g3: cython.double = w.wy1 - py
+    side: cython.int = 0
+    gap: cython.double = g0
+    if g1 < gap:
+        side = 1
+        gap = g1
+    if g2 < gap:
+        side = 2
+        gap = g2
+    if g3 < gap:
+        side = 3
+        gap = g3
+    surf[2 * m] = px
+    surf[2 * m + 1] = py
+    if side == 0:
+        surf[2 * m] = w.wx0
+    elif side == 1:
+        surf[2 * m + 1] = w.wy0
+    elif side == 2:
+        surf[2 * m] = w.wx1
+    else:
+        surf[2 * m + 1] = w.wy1
+    dist[m] = gap
+    influence[m] = par[P_WALL_INFLUENCE]
+    obj[m] = 0
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def avoid_one(
+    acc: Avoid,
+    px: cython.double,
+    py: cython.double,
+    sx: cython.double,
+    sy: cython.double,
+    distance: cython.double,
+    S: cython.double,
+    margin: cython.double,
+    gain: cython.double,
+    has_unit: cython.bint,
+    hux: cython.double,
+    huy: cython.double,
+    swirl: cython.bint,
+    rhx: cython.double,
+    rhy: cython.double,
+    brake: cython.double,
+) -> cython.void:
+    """Avoid one surface (motor_schemas.avoid): away from it, growing linearly from 0 at the influence
+    range S to the gain at the margin and INSIDE_MARGIN_FACTOR times it within; swirled round an object
+    lying ahead of the path direction (hux, huy); and the speed from which braking at ``brake`` stops
+    short of the margin, driving along (rhx, rhy) towards it."""
+    ax: cython.double = px - sx
+    ay: cython.double = py - sy
+    norm: cython.double = len2d(ax, ay)
+    ux: cython.double = ax / norm if norm > 0 else 0.0
+    uy: cython.double = ay / norm if norm > 0 else 0.0
+    if distance < 0:
+        ux = -ux
+        uy = -uy
+    mag: cython.double = (
+        0.0
+        if distance > S
+        else (
+            gain * (S - distance) / max2(S - margin, 1e-12)
+            if distance > margin
+            else INSIDE_MARGIN_FACTOR * gain
+        )
+    )
+    acc.vx += mag * ux
+    acc.vy += mag * uy
+    ahead: cython.double
+    side: cython.double
+    sign: cython.double
+    sw: cython.double
+    if has_unit and swirl:
+        ahead = -(ux * hux + uy * huy)
+        side = ux * huy - uy * hux
+        sign = 1.0 if side > 0 else -1.0
+        sw = min2(mag, gain) * clamp(ahead, 0.0, 1.0)
+        acc.vx += sw * (-uy) * sign
+        acc.vy += sw * ux * sign
+    acc.strongest = max2(acc.strongest, mag)
+    closing: cython.double
+    room: cython.double
+    if brake > 0:
+        closing = -(ux * rhx + uy * rhy)
+        if closing > 1e-3 and distance <= S:
+            room = max2(distance - margin, 0.0)
+            acc.stop = min2(acc.stop, sqrt(2.0 * brake * room) / max2(closing, 1e-3))
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def sensed_surface(
+    sensed: cython.double[::1], o: cython.Py_ssize_t, px: cython.double, py: cython.double
+) -> tuple[cython.double, cython.double, cython.double]:
+    """The nearest surface point of the sensed disc (x, y, r) at sensed[o:] to (px, py), and the
+    distance to it (< 0 inside)."""
+    ax: cython.double = px - sensed[o]
+    ay: cython.double = py - sensed[o + 1]
+    dc: cython.double = len2d(ax, ay)
+    sx: cython.double = sensed[o] + (ax / dc if dc > 0 else 1.0) * sensed[o + 2]
+    sy: cython.double = sensed[o + 1] + (ay / dc if dc > 0 else 0.0) * sensed[o + 2]
+    return dc - sensed[o + 2], sx, sy
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def column_surface(
+    st: Statics, px: cython.double, py: cython.double, m: cython.Py_ssize_t, M: cython.Py_ssize_t
+) -> tuple[cython.double, cython.double, cython.double]:
+    """Static column m once static_surfaces has filled st: its signed distance and nearest surface
+    point. The columns from the world's M on are the discs this robot senses."""
+    if m < M:
+        return st.dist[m], st.surf[2 * m], st.surf[2 * m + 1]
+    return sensed_surface(st.sensed, 3 * (st.sensed_from + m - M), px, py)
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def avoid_statics(
+    acc: Avoid,
+    w: World,
+    st: Statics,
+    par: cython.double[::1],
+    px: cython.double,
+    py: cython.double,
+    margin: cython.double,
+    has_swirl: cython.bint,
+    sux: cython.double,
+    suy: cython.double,
+    hx: cython.double,
+    hy: cython.double,
+    brake: cython.double,
+) -> cython.void:
+    """avoid_one over every static obstacle and every sensed disc at (px, py)."""
+    static_surfaces(w, par, px, py, st)
+    M: cython.Py_ssize_t = w.n_static
+    m: cython.Py_ssize_t
+    q: cython.Py_ssize_t
+    d: cython.double
+    sx: cython.double
+    sy: cython.double
+    surf: cython.double[::1] = st.surf
+    dist: cython.double[::1] = st.dist
+    influence: cython.double[::1] = st.influence
+    obj: cython.int[::1] = st.object
+    for m in range(M):
+        avoid_one(
+            acc,
+            px,
+            py,
+            surf[2 * m],
+            surf[2 * m + 1],
+            dist[m],
+            influence[m],
+            margin,
+            par[P_OBSTACLE_GAIN],
+            has_swirl,
+            sux,
+            suy,
+            obj[m] != 0,
+            hx,
+            hy,
+            brake,
+        )
+    for q in range(st.sensed_from, st.sensed_to):
+        d, sx, sy = sensed_surface(st.sensed, 3 * q, px, py)
+        avoid_one(
+            acc,
+            px,
+            py,
+            sx,
+            sy,
+            d,
+            par[P_INFLUENCE],
+            margin,
+            par[P_OBSTACLE_GAIN],
+            has_swirl,
+            sux,
+            suy,
+            True,
+            hx,
+            hy,
+            brake,
+        )
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def approaching(ax: cython.double, ay: cython.double, vox: cython.double, voy: cython.double) -> cython.bint:
+    """Whether a disc at offset -(ax, ay) from the robot moves towards it: braking cannot keep clear."""
+    return vox * ax + voy * ay > 0.0
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def dodge_one(
+    vx: cython.double,
+    vy: cython.double,
+    px: cython.double,
+    py: cython.double,
+    vrx: cython.double,
+    vry: cython.double,
+    r_r: cython.double,
+    ox: cython.double,
+    oy: cython.double,
+    vox: cython.double,
+    voy: cython.double,
+    r_o: cython.double,
+    upx: cython.double,
+    upy: cython.double,
+    par: cython.double[::1],
+    margin: cython.double,
+) -> tuple[cython.double, cython.double, cython.double]:
+    """Dodge one moving disc (motor_schemas.dodge): active if its closest approach t* lies within the
+    horizon and nearer than the zone (plus the taper it fades over), urgent as t* nears min_time; aside
+    off the disc's path (to the path direction's side if head-on), or (repel_zone) away from where the
+    robot will be at t*. (t* or INFINITY if inactive, vx, vy with the push added)."""
+    rx: cython.double = ox - px
+    ry: cython.double = oy - py
+    wx: cython.double = vox - vrx
+    wy: cython.double = voy - vry
+    w2: cython.double = wx * wx + wy * wy
+    t_star: cython.double = -(rx * wx + ry * wy) / (w2 if w2 > 1e-9 else 1.0)
+    cx: cython.double = rx + wx * t_star
+    cy: cython.double = ry + wy * t_star
+    d_star: cython.double = len2d(cx, cy)
+    zone: cython.double = r_r + r_o + par[P_DODGE_MARGIN]
+    dist: cython.double = len2d(rx, ry)
+    taper: cython.double = par[P_DODGE_TAPER]
+    active: cython.bint = (
+        dist <= par[P_DODGE_RANGE]
+        and w2 > 1e-9
+        and t_star > 0
+        and t_star <= par[P_HORIZON]
+        and d_star <= zone + taper
+    )
+    if not active:
+        return INFINITY, vx, vy
+    urgency: cython.double = clamp((par[P_HORIZON] - t_star) / (par[P_HORIZON] - par[P_MIN_TIME]), 0.0, 1.0)
+    fade: cython.double = 1.0 if d_star <= zone else (zone + taper - d_star) / taper
+    mag: cython.double = par[P_DODGE_GAIN] * (1.0 if t_star < par[P_MIN_TIME] else urgency) * fade
+    vo_norm: cython.double
+    bx: cython.double
+    by: cython.double
+    wn: cython.double
+    nx: cython.double
+    ny: cython.double
+    offset: cython.double
+    toward: cython.double
+    sign: cython.double
+    ts: cython.double
+    centre_x: cython.double
+    centre_y: cython.double
+    ax: cython.double
+    ay: cython.double
+    an: cython.double
+    ux: cython.double
+    uy: cython.double
+    sd: cython.double
+    S: cython.double
+    rep: cython.double
+    if par[P_REPEL_ZONE] == 0.0:
+        vo_norm = len2d(vox, voy)
+        if vo_norm > 1e-6:
+            bx = vox / vo_norm
+            by = voy / vo_norm
+        else:
+            wn = len2d(wx, wy)
+            bx = wx / wn if wn > 0 else 0.0
+            by = wy / wn if wn > 0 else 0.0
+        nx = -by
+        ny = bx
+        offset = -(nx * rx + ny * ry)
+        toward = nx * upx + ny * upy
+        sign = (
+            (1.0 if toward >= 0 else -1.0)
+            if fabs(offset) < HEAD_ON_M
+            else (1.0 if offset > 0 else (-1.0 if offset < 0 else 0.0))
+        )
+        vx += mag * sign * nx
+        vy += mag * sign * ny
+    else:
+        ts = max2(t_star, 0.0)
+        centre_x = px + vrx * ts
+        centre_y = py + vry * ts
+        ax = px - centre_x
+        ay = py - centre_y
+        an = len2d(ax, ay)
+        ux = ax / an if an > 0 else 0.0
+        uy = ay / an if an > 0 else 0.0
+        sd = an - zone
+        S = par[P_INFLUENCE]
+        rep = 0.0 if sd > S else ((S - sd) / max2(S - margin, 1e-12) if sd > margin else INSIDE_MARGIN_FACTOR)
+        vx += par[P_DODGE_GAIN] * rep * fade * ux
+        vy += par[P_DODGE_GAIN] * rep * fade * uy
+    return t_star, vx, vy
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def in_velocity_obstacle(
+    v: cython.double,
+    hx: cython.double,
+    hy: cython.double,
+    rx: cython.double,
+    ry: cython.double,
+    vox: cython.double,
+    voy: cython.double,
+    a: cython.double,
+    s0: cython.double,
+) -> cython.bint:
+    """Whether driving at v along (hx, hy) meets the zone of a disc at offset (rx, ry) moving at
+    (vox, voy) within 1 / s0 seconds (motor_schemas._in_velocity_obstacle; a = |r|^2 - zone^2)."""
+    wx: cython.double = v * hx - vox
+    wy: cython.double = v * hy - voy
+    wr: cython.double = wx * rx + wy * ry
+    s: cython.double = max2(wr / a, s0)
+    return a * s * s - 2.0 * wr * s + (wx * wx + wy * wy) <= 0.0
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def yield_one(
+    px: cython.double,
+    py: cython.double,
+    hx: cython.double,
+    hy: cython.double,
+    r_r: cython.double,
+    ox: cython.double,
+    oy: cython.double,
+    vox: cython.double,
+    voy: cython.double,
+    r_o: cython.double,
+    vmax: cython.double,
+    par: cython.double[::1],
+) -> cython.double:
+    """motor_schemas.yield_speed for one disc: for a disc in range crossing the heading, outside its zone,
+    that full speed would meet within the horizon and standing still would not, the fastest speed (by
+    bisection) that lets it pass first; INFINITY if it is not yielded to."""
+    rx: cython.double = ox - px
+    ry: cython.double = oy - py
+    zone: cython.double = r_r + r_o + par[P_DODGE_MARGIN]
+    dist2: cython.double = rx * rx + ry * ry
+    a: cython.double = dist2 - zone * zone
+    speed_o: cython.double = len2d(vox, voy)
+    if (
+        not (a > 0)
+        or dist2 > par[P_DODGE_RANGE] * par[P_DODGE_RANGE]
+        or not (speed_o > 1e-6)
+        or not (fabs(hx * voy - hy * vox) > CROSSING_SIN * speed_o)
+    ):
+        return INFINITY
+    s0: cython.double = 1.0 / par[P_HORIZON]
+    if not in_velocity_obstacle(vmax, hx, hy, rx, ry, vox, voy, a, s0) or in_velocity_obstacle(
+        0.0, hx, hy, rx, ry, vox, voy, a, s0
+    ):
+        return INFINITY
+    lo: cython.double = 0.0
+    hi: cython.double = vmax
+    mid: cython.double
+    _b: cython.int
+    for _b in range(YIELD_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        if in_velocity_obstacle(mid, hx, hy, rx, ry, vox, voy, a, s0):
+            hi = mid
+        else:
+            lo = mid
+    return max2(lo, YIELD_FLOOR_M_S)
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def moving_surface(
+    ox: cython.double, oy: cython.double, r_o: cython.double, px: cython.double, py: cython.double
+) -> tuple[cython.double, cython.double, cython.double]:
+    """The distance from (px, py) to a moving disc (centre o, radius r_o) and its nearest surface point,
+    the centre if the two coincide (tracker._moving_surfaces)."""
+    ax: cython.double = px - ox
+    ay: cython.double = py - oy
+    dc: cython.double = len2d(ax, ay)
+    sx: cython.double = ox + (ax / dc if dc > 0 else 0.0) * r_o
+    sy: cython.double = oy + (ay / dc if dc > 0 else 0.0) * r_o
+    return dc - r_o, sx, sy
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def meet_disc(
+    m: Meeting,
+    ox: cython.double,
+    oy: cython.double,
+    vox: cython.double,
+    voy: cython.double,
+    r_o: cython.double,
+    is_robot: cython.bint,
+) -> cython.void:
+    """One moving disc: yielded to (then neither dodged nor pushed away from, as it passes in front), or
+    avoided and dodged; braking only if it does not come towards the robot. A robot at rest is not pushed
+    away from a disc that comes at it (that push is along the disc's own path), and does not dodge other
+    robots: they see it at rest and keep clear."""
+    par: cython.double[::1] = m.par
+    y: cython.double
+    if m.yields:
+        y = yield_one(m.px, m.py, m.hx, m.hy, m.radius, ox, oy, vox, voy, r_o, m.vmax, par)
+        if isfinite(y):
+            m.yield_limit = min2(m.yield_limit, y)
+            return
+    distance: cython.double
+    sx: cython.double
+    sy: cython.double
+    distance, sx, sy = moving_surface(ox, oy, r_o, m.px, m.py)
+    coming: cython.bint = approaching(m.px - ox, m.py - oy, vox, voy)
+    if not (m.at_rest and coming):
+        avoid_one(
+            m.acc,
+            m.px,
+            m.py,
+            sx,
+            sy,
+            distance,
+            par[P_INFLUENCE],
+            m.margin,
+            par[P_OBSTACLE_GAIN],
+            m.has_swirl,
+            m.sux,
+            m.suy,
+            True,
+            m.hx,
+            m.hy,
+            0.0 if coming else m.brake,
+        )
+    t_star: cython.double
+    dvx: cython.double
+    dvy: cython.double
+    if not (m.at_rest and is_robot):
+        t_star, dvx, dvy = dodge_one(
+            m.dvx, m.dvy, m.px, m.py, m.vx, m.vy, m.radius, ox, oy, vox, voy, r_o, m.upx, m.upy, par, m.margin
+        )
+        m.dvx = dvx
+        m.dvy = dvy
+        m.soonest = min2(m.soonest, t_star)
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def meet_all(
+    m: Meeting, moving: cython.double[::1], n_moving: cython.Py_ssize_t, nb: Neighbours
+) -> cython.void:
+    """Robot nb.i meets the world's moving discs (rows of 5: x, y, vx, vy, r) and the other robots of the
+    3x3 grid cells round it."""
+    q: cython.Py_ssize_t
+    a: cython.Py_ssize_t
+    jj: cython.Py_ssize_t
+    o: cython.Py_ssize_t
+    for q in range(n_moving):
+        o = 5 * q
+        meet_disc(m, moving[o], moving[o + 1], moving[o + 2], moving[o + 3], moving[o + 4], False)
+    k: cython.Py_ssize_t = nb.grid.near(nb.rx, nb.ry, m.px, m.py, nb.i, nb.near)
+    near: cython.Py_ssize_t[::1] = nb.near
+    for a in range(k):
+        jj = near[a]
+        meet_disc(m, nb.rx[jj], nb.ry[jj], nb.rvx[jj], nb.rvy[jj], nb.rr[jj], True)
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def dodge_at_rest(
+    vr: cython.double,
+    vl: cython.double,
+    w: World,
+    st: Statics,
+    nb: Neighbours,
+    par: cython.double[::1],
+    robots: cython.double[::1],
+    ro: cython.Py_ssize_t,
+    px: cython.double,
+    py: cython.double,
+    hx: cython.double,
+    hy: cython.double,
+    vx: cython.double,
+    vy: cython.double,
+    margin: cython.double,
+    vmax: cython.double,
+    brake: cython.double,
+    psi: cython.double,
+    dt: cython.double,
+    meet: Meeting,
+) -> tuple[cython.double, cython.double]:
+    """A robot at rest steps out of a moving disc's way (tracker.Tracker._dodge_at_rest): the dodge of the
+    world's moving discs (robots are not dodged at rest) plus the push off whatever is near, driven
+    forwards or backwards (no turn beyond 90 degrees), straight if within REST_STRAIGHT_RAD, at vmax
+    braked for what lies in the direction of travel. (vr, vl), unchanged if there is nothing to do.
+    ``meet`` and its ``acc`` are scratch."""
+    acc: Avoid = meet.acc
+    radius: cython.double = 0.5 * robots[ro + R_BODY]
+    acc.reset()
+    meet.setup(
+        px, py, hx, hy, hx, hy, vx, vy, par, False, 0.0, 0.0, radius, vmax, margin, 0.0, False, True, acc
+    )
+    meet_all(meet, w.moving, w.n_moving, nb)
+    if not (isfinite(meet.soonest) and len2d(meet.dvx, meet.dvy) > 1e-6):
+        return vr, vl
+    avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, hx, hy, 0.0)
+    ex: cython.double = meet.dvx + acc.vx
+    ey: cython.double = meet.dvy + acc.vy
+    if not (len2d(ex, ey) > 1e-6):
+        return vr, vl
+    theta: cython.double = wrap_pi(atan2(ey, ex) - psi)
+    # Backwards as well as forwards: no turn beyond 90 degrees.
+    backwards: cython.bint = fabs(theta) > 0.5 * M_PI
+    if backwards:
+        theta = wrap_pi(theta + M_PI)
+    tx: cython.double = -hx if backwards else hx
+    ty: cython.double = -hy if backwards else hy
+    speed: cython.double = vmax
+    if brake > 0:
+        # Again, braking for what lies in the direction of travel (the C engine's second Meeting and
+        # Avoid: meet and acc are done with, so they are reset and reused).
+        acc.reset()
+        meet.setup(
+            px,
+            py,
+            tx,
+            ty,
+            hx,
+            hy,
+            vx,
+            vy,
+            par,
+            False,
+            0.0,
+            0.0,
+            radius,
+            vmax,
+            margin,
+            brake,
+            False,
+            True,
+            acc,
+        )
+        avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, tx, ty, brake)
+        meet_all(meet, w.moving, w.n_moving, nb)
+        speed = clamp(acc.stop, min2(par[P_CREEP], vmax), vmax)
+    rate: cython.double = (
+        0.0
+        if fabs(theta) <= REST_STRAIGHT_RAD
+        else theta / (par[P_HEADING_TIME] if par[P_HEADING_TIME] > 0 else dt)
+    )
+    vr, vl = eq8(rate, speed, robots[ro + R_TRACK])
+    vr, vl = centrifugal(vr, vl, px, py, px, py, tx, ty, dt, robots[ro + R_AMAX], True, rate, speed)
+    right: cython.double
+    if backwards:
+        right = vr
+        vr = -vl
+        vl = -right
+    return vr, vl
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def back_off(
+    w: World,
+    st: Statics,
+    nb: Neighbours,
+    par: cython.double[::1],
+    px: cython.double,
+    py: cython.double,
+    hx: cython.double,
+    hy: cython.double,
+    radius: cython.double,
+    vmax: cython.double,
+    margin: cython.double,
+    brake: cython.double,
+    behind: Avoid,
+) -> cython.double:
+    """How fast a blocked robot backs away from the obstacles ahead of it (tracker.Tracker._back_off):
+    within 60 degrees of its heading and nearer than blocked_standoff_m to its rim, at the creep speed
+    braked for the statics and the other robots behind it; 0 if nothing is near ahead. ``behind`` is
+    scratch."""
+    static_surfaces(w, par, px, py, st)
+    M: cython.Py_ssize_t = w.n_static
+    columns: cython.Py_ssize_t = M + (st.sensed_to - st.sensed_from)
+    near_ahead: cython.bint = False
+    m: cython.Py_ssize_t = 0
+    d: cython.double
+    sx: cython.double
+    sy: cython.double
+    tx: cython.double
+    ty: cython.double
+    norm: cython.double
+    ahead: cython.double
+    while m < columns and not near_ahead:
+        d, sx, sy = column_surface(st, px, py, m, M)
+        tx = sx - px
+        ty = sy - py
+        norm = len2d(tx, ty)
+        ahead = (tx * hx + ty * hy) / norm if norm > 0 else 0.0
+        near_ahead = ahead > BACK_OFF_COS and d - radius < par[P_BLOCKED_STANDOFF] and d > 0
+        m += 1
+    if not near_ahead:
+        return 0.0
+    speed: cython.double = min2(par[P_CREEP], vmax)
+    k: cython.Py_ssize_t
+    a: cython.Py_ssize_t
+    jj: cython.Py_ssize_t
+    near: cython.Py_ssize_t[::1]
+    if brake > 0:
+        behind.reset()
+        avoid_statics(behind, w, st, par, px, py, margin, False, 0.0, 0.0, -hx, -hy, brake)
+        # And for the other robots: one beside it, backing off too, was backed into (seed 422).
+        k = nb.grid.near(nb.rx, nb.ry, px, py, nb.i, nb.near)
+        near = nb.near
+        for a in range(k):
+            jj = near[a]
+            d, sx, sy = moving_surface(nb.rx[jj], nb.ry[jj], nb.rr[jj], px, py)
+            avoid_one(
+                behind,
+                px,
+                py,
+                sx,
+                sy,
+                d,
+                par[P_INFLUENCE],
+                margin,
+                0.0,
+                False,
+                0.0,
+                0.0,
+                False,
+                -hx,
+                -hy,
+                brake,
+            )
+        speed = min2(speed, behind.stop)
+    return speed

@@ -1,0 +1,153 @@
+"""online/curve: compiled and interpreted agree, and both match the NumPy rule in arclength/bezier and the
+C engine's segment_lengths."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+from fingerdrive import _tick, arclength, bezier
+from fingerdrive.online import curve as compiled
+
+_SRC = Path(compiled.__file__).with_name("curve.py")
+
+
+def _interpreted() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("_online_curve_interpreted", _SRC)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+interpreted = _interpreted()
+ENGINES = [compiled, interpreted]
+
+
+@pytest.fixture(scope="module")
+def segments() -> np.ndarray:
+    """A path of six joined segments with varied, some sharp, turns: (6, 4, 2)."""
+    rng = np.random.default_rng(7)
+    out = np.empty((6, 4, 2))
+    start = np.zeros(2)
+    for k in range(6):
+        pts = start + np.cumsum(rng.normal(0.0, 0.8, size=(4, 2)), axis=0)
+        pts[0] = start
+        out[k] = pts
+        start = pts[3]
+    return out
+
+
+def test_compiled_is_compiled() -> None:
+    assert compiled.__file__.endswith((".so", ".pyd")), "build the extension first (setup.py build_ext)"
+    assert not interpreted.__file__.endswith((".so", ".pyd"))
+
+
+def test_bezier_matches_numpy(segments: np.ndarray) -> None:
+    flat = segments.ravel()
+    for k in range(segments.shape[0]):
+        for t in (0.0, 0.13, 0.5, 0.87, 1.0):
+            want = (
+                bezier.evaluate(segments, k, t),
+                bezier.derivative(segments, k, t),
+                bezier.second_derivative(segments, k, t),
+            )
+            results = [m.py_bz(flat, 8 * k, t) for m in ENGINES]
+            assert results[0] == results[1]
+            for got, ref in zip(results[0], want, strict=True):
+                np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_partial_length_matches_numpy(segments: np.ndarray) -> None:
+    flat = segments.ravel()
+    for k in range(segments.shape[0]):
+        for a, b, sub in ((0.0, 1.0, 8), (0.2, 0.7, 4), (0.31, 0.32, 1), (0.9, 1.0, 8)):
+            got = [m.py_partial_length(flat, 8 * k, a, b, sub) for m in ENGINES]
+            assert got[0] == got[1]
+            want = arclength.partial_length(segments, k, a, b, subintervals=sub)
+            assert got[0] == pytest.approx(float(want), rel=1e-12, abs=1e-15)
+
+
+def test_segment_lengths_matches_c_and_numpy(segments: np.ndarray) -> None:
+    # A near-cusp segment makes the refinement run several doublings.
+    segs = np.concatenate([segments, [[[0.0, 0.0], [1.0, 1.0], [0.0, 1.0], [1.0, 0.0]]]])
+    want_c = np.empty(segs.shape[0])
+    _tick.segment_lengths(segs, want_c, 1e-10, 8, 1024)
+    for m in ENGINES:
+        out = np.empty(segs.shape[0])
+        m.segment_lengths(segs, out, 1e-10, 8, 1024)
+        np.testing.assert_array_equal(out, want_c)
+    np.testing.assert_allclose(want_c, arclength.segment_lengths_reference(segs), rtol=1e-12)
+
+
+@pytest.mark.parametrize("engine", ENGINES, ids=["compiled", "interpreted"])
+def test_segment_lengths_rejects_bad_buffers(engine: ModuleType, segments: np.ndarray) -> None:
+    out = np.empty(segments.shape[0])
+    with pytest.raises(ValueError, match="segments must be a C-contiguous float64"):
+        engine.segment_lengths(segments.astype(np.float32), out, 1e-10, 8, 1024)
+    with pytest.raises(ValueError, match="segments must be a C-contiguous float64"):
+        engine.segment_lengths(np.asfortranarray(segments.reshape(-1, 8)), out, 1e-10, 8, 1024)
+    with pytest.raises(ValueError, match=r"segments must be \(K, 4, 2\)"):
+        engine.segment_lengths(segments.ravel()[:-2], out, 1e-10, 8, 1024)
+    with pytest.raises(ValueError, match="out must have 6 items"):
+        engine.segment_lengths(segments, np.empty(5), 1e-10, 8, 1024)
+    with pytest.raises(ValueError, match="out must be a C-contiguous float64"):
+        engine.segment_lengths(segments, np.empty(6, dtype=np.int64), 1e-10, 8, 1024)
+    readonly = np.empty(6)
+    readonly.flags.writeable = False
+    with pytest.raises(ValueError, match="out must be writable"):
+        engine.segment_lengths(segments, readonly, 1e-10, 8, 1024)
+    with pytest.raises(TypeError):
+        engine.segment_lengths([1.0] * 8, out, 1e-10, 8, 1024)
+
+
+def test_rk4_and_corrected_step_match_numpy(segments: np.ndarray) -> None:
+    flat = segments.ravel()
+    for k in range(segments.shape[0]):
+        for t, ds in ((0.0, 0.015), (0.4, 0.05), (0.7, 0.2)):
+            got = [m.py_rk4_step(flat, 8 * k, t, ds) for m in ENGINES]
+            assert got[0] == got[1]
+            assert got[0] == pytest.approx(float(arclength.rk4_step(segments, k, t, ds)), rel=1e-12)
+            got = [m.py_corrected_step(flat, 8 * k, t, ds) for m in ENGINES]
+            assert got[0] == got[1]
+            want = arclength._corrected_step(segments, np.array([k]), np.array([t]), np.array([ds]))
+            assert got[0] == pytest.approx(float(want[0]), rel=1e-12, abs=1e-14)
+
+
+def test_advance_matches_numpy(segments: np.ndarray) -> None:
+    # A second robot's block behind the first: offsets index into one shared array.
+    both = np.concatenate([segments[::-1], segments])
+    flat = both.ravel()
+    o = 8 * segments.shape[0]
+    last = segments.shape[0] - 1
+    total = float(arclength.segment_lengths(segments).sum())
+    for k, t, ds in (
+        (0, 0.0, 0.015),
+        (0, 0.9, 0.5),
+        (2, 0.3, 3.0),
+        (4, 0.5, total),
+        (5, 0.99, 0.1),
+        (1, 0.2, -1),
+    ):
+        got = [m.py_advance(flat, o, k, t, ds, last) for m in ENGINES]
+        assert got[0] == got[1]
+        kk, tt, at_end = arclength.advance(segments, k, t, ds, last)
+        assert bool(got[0][0]) == bool(at_end[0])
+        assert got[0][1] == int(kk[0])
+        assert got[0][2] == pytest.approx(float(tt[0]), rel=1e-12, abs=1e-14)
+
+
+def test_nearest_ahead_matches_numpy(segments: np.ndarray) -> None:
+    flat = segments.ravel()
+    rng = np.random.default_rng(3)
+    for k in range(segments.shape[0]):
+        for t in (0.0, 0.25, 0.6):
+            p = bezier.evaluate(segments, k, min(t + 0.1, 1.0)) + rng.normal(0.0, 0.2, 2)
+            got = [m.py_nearest_ahead(flat, 8 * k, t, p[0], p[1]) for m in ENGINES]
+            assert got[0] == got[1]
+            want = arclength.nearest_ahead(segments[k : k + 1], np.array([t]), p[None, :])
+            assert got[0] == pytest.approx(float(want[0]), rel=1e-12, abs=1e-14)

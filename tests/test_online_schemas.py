@@ -1,0 +1,425 @@
+"""The on-line motor schemas (fingerdrive.online.schemas): compiled and interpreted agree, and both agree
+with the NumPy schemas (motor_schemas.py) and world.World.static_surfaces where the two compute the same."""
+
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fingerdrive.online
+from fingerdrive import motor_schemas as ms
+from fingerdrive.mapping import Workspace
+from fingerdrive.online import layout as lay
+from fingerdrive.world import Circle, Polygon, World
+
+_SRC = Path(fingerdrive.online.__file__).parent
+_TOL = 1e-12
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"fingerdrive.online.{name}", _SRC / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _engines():
+    """(schemas, scene) compiled and interpreted: the interpreted schemas sees the interpreted scene and
+    reference (loaded by path while sys.modules names them, then sys.modules is put back)."""
+    compiled = importlib.import_module("fingerdrive.online.schemas")
+    scene_c = importlib.import_module("fingerdrive.online.scene")
+    names = ("scene", "reference")
+    saved = {n: sys.modules.get(f"fingerdrive.online.{n}") for n in names}
+    try:
+        scene_i = _load("scene")
+        sys.modules["fingerdrive.online.scene"] = scene_i
+        sys.modules["fingerdrive.online.reference"] = _load("reference")
+        interpreted = _load("schemas")
+    finally:
+        for n, mod in saved.items():
+            if mod is None:
+                sys.modules.pop(f"fingerdrive.online.{n}", None)
+            else:
+                sys.modules[f"fingerdrive.online.{n}"] = mod
+    return {"compiled": (compiled, scene_c), "interpreted": (interpreted, scene_i)}
+
+
+@pytest.fixture(scope="module")
+def engines():
+    if not importlib.import_module("fingerdrive.online.schemas").__file__.endswith((".so", ".pyd")):
+        pytest.skip("fingerdrive.online.schemas is not compiled")
+    return _engines()
+
+
+def _params(**over: float) -> np.ndarray:
+    sp = ms.SchemaParams()
+    par = np.zeros(lay.P_COUNT)
+    values = {
+        "P_DT": 0.005,
+        "P_HEADING_TIME": 0.3,
+        "P_OBSTACLE_BRAKE": 1.0,
+        "P_CREEP": 0.1,
+        "P_PATH_GAIN": sp.path_gain,
+        "P_OBSTACLE_GAIN": sp.obstacle_gain,
+        "P_INFLUENCE": sp.influence_m,
+        "P_SWIRL": 1.0,
+        "P_WALL_INFLUENCE": sp.wall_influence_m,
+        "P_MAP_INFLUENCE": sp.map_influence_m,
+        "P_DODGE_GAIN": sp.dodge_gain,
+        "P_DODGE_RANGE": sp.dodge_range_m,
+        "P_HORIZON": sp.horizon_s,
+        "P_MIN_TIME": sp.min_time_s,
+        "P_DODGE_MARGIN": sp.dodge_margin_m,
+        "P_REPEL_ZONE": 0.0,
+        "P_DODGE_TAPER": sp.dodge_taper_m,
+        "P_BLOCKED_STANDOFF": 0.3,
+    }
+    values.update(over)
+    for name, v in values.items():
+        par[getattr(lay, name)] = v
+    return par
+
+
+_WORLD = World(
+    workspace=Workspace(x_m=0.0, y_m=0.0, width_m=6.0, height_m=4.0),
+    circles=[Circle((2.0, 2.0), 0.5)],
+    polygons=[Polygon(((4.0, 1.0), (5.0, 1.0), (5.0, 2.0), (4.0, 2.0)))],
+)
+_POINTS = [(1.2, 2.1), (2.1, 2.2), (4.5, 1.5), (3.9, 2.4), (5.8, 0.3), (2.0, 2.0), (0.2, 3.9)]
+# A synthetic occupancy grid: 2 rows, 3 columns of 1 m cells, one sector of one cell empty.
+_GRID_META = np.array([2.0, 3.0, 1.0, 0.0, 0.0, 1.0])
+
+
+def _grid():
+    rng = np.random.default_rng(7)
+    nearest = rng.uniform(0.0, 3.0, (2, 3, 8, 2))
+    dist = rng.uniform(0.1, 2.0, (2, 3, 8))
+    dist[1, 2, 3] = np.inf
+    return nearest, dist
+
+
+def _scene_world(scene, grid: bool, moving=None):
+    moving = np.zeros((0, 5)) if moving is None else moving
+    k = _WORLD.kernel_arrays()
+    if grid:
+        nearest, dist = _grid()
+        return scene.World(k.circles, k.edges, k.n_polygons, nearest, dist, _GRID_META, moving, (0, 0, 6, 4))
+    return scene.World(
+        k.circles, k.edges, k.n_polygons, k.grid_nearest, k.grid_distance, k.grid_meta, moving, (0, 0, 6, 4)
+    )
+
+
+def _surfaces(engine, grid: bool, par):
+    schemas, scene = engine
+    w = _scene_world(scene, grid)
+    st = scene.Statics(w.n_static, np.zeros(0))
+    rows = []
+    for px, py in _POINTS:
+        schemas.static_surfaces(w, par, px, py, st)
+        rows.append(
+            (
+                np.asarray(st.surf).copy(),
+                np.asarray(st.dist).copy(),
+                np.asarray(st.influence).copy(),
+                np.asarray(st.object).copy(),
+            )
+        )
+    return rows
+
+
+@pytest.mark.parametrize("grid", [False, True])
+def test_static_surfaces_compiled_matches_interpreted(engines, grid):
+    par = _params()
+    for a, b in zip(
+        _surfaces(engines["compiled"], grid, par), _surfaces(engines["interpreted"], grid, par), strict=True
+    ):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_static_surfaces_matches_world(engines):
+    par = _params()
+    surf, dist = _WORLD.static_surfaces(np.array(_POINTS))
+    influence = _WORLD.static_influence(
+        par[lay.P_INFLUENCE], par[lay.P_WALL_INFLUENCE], par[lay.P_MAP_INFLUENCE]
+    )
+    is_object = _WORLD.static_is_object()
+    for name in engines:
+        for n, (s, d, inf, obj) in enumerate(_surfaces(engines[name], False, par)):
+            np.testing.assert_allclose(s.reshape(-1, 2), surf[n], atol=_TOL)
+            np.testing.assert_allclose(d, dist[n], atol=_TOL)
+            np.testing.assert_array_equal(inf, influence)
+            np.testing.assert_array_equal(obj.astype(bool), is_object)
+
+
+def _avoid_statics(engine, par, px, py, margin, swirl, sensed=None):
+    schemas, scene = engine
+    w = _scene_world(scene, True)
+    st = scene.Statics(w.n_static, np.zeros(0) if sensed is None else sensed)
+    if sensed is not None:
+        st.sensed_to = len(sensed) // 3
+    acc = schemas.Avoid()
+    ux, uy = 0.6, 0.8
+    schemas.avoid_statics(
+        acc, w, st, par, px, py, margin, swirl, ux, uy, 0.8, -0.6, par[lay.P_OBSTACLE_BRAKE]
+    )
+    return acc.vx, acc.vy, acc.strongest, acc.stop
+
+
+def test_avoid_statics_compiled_matches_interpreted(engines):
+    par = _params()
+    sensed = np.array([1.5, 1.0, 0.2, 2.8, 1.2, 0.3])
+    for px, py in _POINTS:
+        for swirl in (False, True):
+            a = _avoid_statics(engines["compiled"], par, px, py, 0.32, swirl, sensed)
+            b = _avoid_statics(engines["interpreted"], par, px, py, 0.32, swirl, sensed)
+            assert a == b
+
+
+def test_avoid_statics_matches_numpy(engines):
+    """Without a grid, the summed vector and the strongest magnitude are motor_schemas.avoid's."""
+    par = _params(P_OBSTACLE_BRAKE=0.0)
+    surf, dist = _WORLD.static_surfaces(np.array(_POINTS))
+    influence = _WORLD.static_influence(
+        par[lay.P_INFLUENCE], par[lay.P_WALL_INFLUENCE], par[lay.P_MAP_INFLUENCE]
+    )
+    heading = np.tile([0.6, 0.8], (len(_POINTS), 1))
+    vec, strongest = ms.avoid(
+        np.array(_POINTS),
+        surf,
+        dist,
+        influence_m=influence,
+        margin_m=np.full(len(_POINTS), 0.32),
+        gain=par[lay.P_OBSTACLE_GAIN],
+        heading_unit=heading,
+        swirl_columns=_WORLD.static_is_object(),
+    )
+    for name in engines:
+        schemas, scene = engines[name]
+        w = _scene_world(scene, False)
+        st = scene.Statics(w.n_static, np.zeros(0))
+        for n, (px, py) in enumerate(_POINTS):
+            acc = schemas.Avoid()
+            schemas.avoid_statics(acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0)
+            assert acc.vx == pytest.approx(vec[n, 0], abs=1e-9)
+            assert acc.vy == pytest.approx(vec[n, 1], abs=1e-9)
+            assert acc.strongest == pytest.approx(strongest[n], abs=_TOL)
+            assert acc.stop == np.inf
+
+
+_AVOID_CASES = [
+    # px, py, sx, sy, distance, S, margin, gain, has_unit, hux, huy, swirl, rhx, rhy, brake
+    (0.0, 0.0, 0.5, 0.1, 0.51, 1.2, 0.32, 1.2, True, 1.0, 0.0, True, 1.0, 0.0, 1.0),
+    (0.0, 0.0, 0.5, -0.1, 0.2, 1.2, 0.32, 1.2, True, 1.0, 0.0, True, 0.8, 0.6, 1.0),
+    (0.0, 0.0, 0.3, 0.0, -0.1, 1.2, 0.32, 1.2, True, 0.0, 1.0, True, 1.0, 0.0, 0.5),
+    (0.0, 0.0, 2.0, 0.0, 2.0, 1.2, 0.32, 1.2, True, 1.0, 0.0, True, 1.0, 0.0, 1.0),
+    (1.0, 1.0, 1.0, 1.0, 0.0, 1.2, 0.32, 1.2, False, 0.0, 0.0, False, 1.0, 0.0, 0.0),
+    (0.0, 0.0, -0.4, 0.4, 0.6, 0.5, 0.32, 0.0, True, -1.0, 0.0, False, -1.0, 0.0, 2.0),
+]
+
+
+def test_avoid_one(engines):
+    results = {}
+    for name, (schemas, _) in engines.items():
+        acc = schemas.Avoid()
+        out = []
+        for case in _AVOID_CASES:
+            schemas.avoid_one(acc, *case)
+            out.append((acc.vx, acc.vy, acc.strongest, acc.stop))
+        results[name] = out
+    assert results["compiled"] == results["interpreted"]
+    # One case at a time against motor_schemas.avoid (which neither brakes nor tells swirl from unit).
+    schemas = engines["compiled"][0]
+    for px, py, sx, sy, d, S, margin, gain, has_unit, hux, huy, swirl, *_ in _AVOID_CASES:
+        acc = schemas.Avoid()
+        schemas.avoid_one(acc, px, py, sx, sy, d, S, margin, gain, has_unit, hux, huy, swirl, 0.0, 0.0, 0.0)
+        vec, strongest = ms.avoid(
+            np.array([[px, py]]),
+            np.array([[[sx, sy]]]),
+            np.array([[d]]),
+            influence_m=S,
+            margin_m=np.array([margin]),
+            gain=gain,
+            heading_unit=np.array([[hux, huy]]) if has_unit else None,
+            swirl_columns=np.array([swirl]),
+        )
+        assert (acc.vx, acc.vy) == pytest.approx(tuple(vec[0]), abs=_TOL)
+        assert acc.strongest == pytest.approx(strongest[0], abs=_TOL)
+
+
+_DODGE_CASES = [
+    # robot p, v, r; obstacle o, v, r; path unit
+    ((0.0, 0.0), (0.5, 0.0), 0.22, (2.0, 0.02), (-0.8, 0.0), 0.3, (1.0, 0.0)),  # head-on
+    ((0.0, 0.0), (0.5, 0.0), 0.22, (2.0, -0.3), (-0.8, 0.0), 0.3, (1.0, 0.0)),  # offset
+    ((0.0, 0.0), (0.5, 0.0), 0.22, (1.5, -1.2), (0.0, 1.0), 0.3, (1.0, 0.0)),  # crossing
+    ((0.0, 0.0), (0.5, 0.0), 0.22, (1.0, 0.6), (0.0, 0.0), 0.3, (1.0, 0.0)),  # still, taper
+    ((0.0, 0.0), (0.5, 0.0), 0.22, (-2.0, 0.0), (-0.8, 0.0), 0.3, (1.0, 0.0)),  # receding
+    ((0.0, 0.0), (0.5, 0.0), 0.22, (5.0, 0.0), (-0.8, 0.0), 0.3, (1.0, 0.0)),  # out of range
+    ((0.0, 0.0), (0.0, 0.0), 0.22, (0.6, 0.0), (-1.0, 0.0), 0.3, (0.0, 1.0)),  # urgent
+]
+
+
+@pytest.mark.parametrize("repel", [0.0, 1.0])
+def test_dodge_one(engines, repel):
+    par = _params(P_REPEL_ZONE=repel)
+    sp = ms.SchemaParams(dodge_mode="repel_zone" if repel else "sidestep")
+    for p, v, r, o, vo, ro, up in _DODGE_CASES:
+        got = [
+            schemas.dodge_one(0.1, -0.2, *p, *v, r, *o, *vo, ro, *up, par, 0.32)
+            for schemas, _ in engines.values()
+        ]
+        assert got[0] == got[1]
+        vec, soonest = ms.dodge(
+            np.array([p]),
+            np.array([v]),
+            np.array([r]),
+            np.array([[o]]),
+            np.array([[vo]]),
+            np.array([[ro]]),
+            np.array([up]),
+            sp,
+            np.array([0.32]),
+        )
+        t_star, vx, vy = got[0]
+        assert t_star == pytest.approx(soonest[0], abs=_TOL) if np.isfinite(soonest[0]) else t_star == np.inf
+        assert (vx - 0.1, vy + 0.2) == pytest.approx(tuple(vec[0]), abs=_TOL)
+
+
+_YIELD_CASES = [
+    # robot p, heading, r; obstacle o, v, r; vmax
+    ((0.0, 0.0), (1.0, 0.0), 0.22, (1.5, -1.5), (0.0, 1.0), 0.3, 0.6),  # crossing ahead: yield
+    ((0.0, 0.0), (1.0, 0.0), 0.22, (1.0, -2.0), (0.0, 1.2), 0.3, 0.6),
+    ((0.0, 0.0), (1.0, 0.0), 0.22, (2.0, 0.0), (-1.0, 0.0), 0.3, 0.6),  # head-on: no
+    ((0.0, 0.0), (1.0, 0.0), 0.22, (0.3, 0.0), (0.0, 1.0), 0.3, 0.6),  # inside the zone: no
+    ((0.0, 0.0), (0.0, 1.0), 0.22, (-1.5, 1.2), (1.0, 0.0), 0.3, 0.6),
+    ((0.0, 0.0), (1.0, 0.0), 0.22, (0.8, -0.9), (0.0, 1.5), 0.3, 0.6),  # near the floor
+]
+
+
+def test_yield_one(engines):
+    par = _params()
+    sp = ms.SchemaParams()
+    yielded = 0
+    for p, h, r, o, vo, ro, vmax in _YIELD_CASES:
+        got = [schemas.yield_one(*p, *h, r, *o, *vo, ro, vmax, par) for schemas, _ in engines.values()]
+        assert got[0] == got[1]
+        limit, _ = ms.yield_speed(
+            np.array([p]),
+            np.array([h]),
+            np.array([r]),
+            np.array([[o]]),
+            np.array([[vo]]),
+            np.array([[ro]]),
+            np.array([vmax]),
+            sp,
+        )
+        assert got[0] == pytest.approx(limit[0], abs=_TOL) if np.isfinite(limit[0]) else got[0] == np.inf
+        yielded += np.isfinite(got[0])
+    assert yielded >= 2
+
+
+# A small fleet for the meeting, the dodge at rest and the back-off: robots as (x, y, vx, vy, r).
+_ROBOTS = np.array(
+    [
+        [3.0, 2.6, 0.0, 0.0, 0.22],
+        [3.4, 2.7, 0.3, -0.1, 0.22],
+        [2.6, 3.1, -0.2, 0.2, 0.22],
+        [3.2, 2.0, 0.0, 0.4, 0.22],
+        [5.5, 3.5, 0.1, 0.0, 0.22],
+    ]
+)
+_MOVING = np.array([[3.0, 1.3, 0.0, 0.9, 0.3], [4.6, 2.8, -0.8, -0.1, 0.25]])
+
+
+def _neighbours(scene, i):
+    x, y, vx, vy, r = (np.ascontiguousarray(_ROBOTS[:, k]) for k in range(5))
+    g = scene.Grid()
+    g.build(x, y, len(x), 3.0)
+    nb = scene.Neighbours(g, x, y, vx, vy, r, np.zeros(len(x), dtype=np.uint8), False)
+    nb.i = i
+    return nb
+
+
+def _meet(engine, yields, at_rest, swirl):
+    schemas, scene = engine
+    w = _scene_world(scene, False, _MOVING)
+    par = _params()
+    out = []
+    for i in range(len(_ROBOTS)):
+        m = schemas.Meeting()
+        m.acc = schemas.Avoid()
+        m.px, m.py, m.vx, m.vy, m.radius = _ROBOTS[i]
+        m.hx, m.hy = 0.8, 0.6
+        m.upx, m.upy = 1.0, 0.0
+        m.has_swirl, m.sux, m.suy = swirl, 1.0, 0.0
+        m.par = par
+        m.vmax, m.margin, m.brake = 0.6, 0.32, 1.0
+        m.yields, m.at_rest = yields, at_rest
+        schemas.meet_all(m, w.moving, w.n_moving, _neighbours(scene, i))
+        out.append((m.acc.vx, m.acc.vy, m.acc.strongest, m.acc.stop, m.dvx, m.dvy, m.soonest, m.yield_limit))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("yields", "at_rest", "swirl"), [(True, False, True), (False, False, False), (False, True, False)]
+)
+def test_meet_all_compiled_matches_interpreted(engines, yields, at_rest, swirl):
+    a = _meet(engines["compiled"], yields, at_rest, swirl)
+    assert a == _meet(engines["interpreted"], yields, at_rest, swirl)
+    assert any(np.isfinite(row[6]) for row in a)
+
+
+def _at_rest(engine, brake):
+    schemas, scene = engine
+    w = _scene_world(scene, False, _MOVING)
+    par = _params(P_OBSTACLE_BRAKE=brake)
+    robots = np.zeros(2 * lay.R_COUNT)
+    robots[lay.R_COUNT + lay.R_TRACK] = 0.33
+    robots[lay.R_COUNT + lay.R_BODY] = 0.44
+    robots[lay.R_COUNT + lay.R_AMAX] = 1.5
+    meet = schemas.Meeting()
+    meet.acc = schemas.Avoid()
+    behind = schemas.Avoid()
+    out = []
+    for i in range(len(_ROBOTS)):
+        x, y, vx, vy, r = _ROBOTS[i]
+        nb = _neighbours(scene, i)
+        st = scene.Statics(w.n_static, np.array([x + 0.5, y, 0.1]))
+        st.sensed_to = 1
+        for psi in (0.0, 1.2, 2.9, -2.0):
+            h = (np.cos(psi), np.sin(psi))
+            vr_vl = schemas.dodge_at_rest(
+                0.0,
+                0.0,
+                w,
+                st,
+                nb,
+                par,
+                robots,
+                lay.R_COUNT,
+                x,
+                y,
+                *h,
+                vx,
+                vy,
+                0.32,
+                0.6,
+                brake,
+                psi,
+                0.005,
+                meet,
+            )
+            speed = schemas.back_off(w, st, nb, par, x, y, *h, r, 0.6, 0.32, brake, behind)
+            out.append((*vr_vl, speed))
+    return out
+
+
+@pytest.mark.parametrize("brake", [0.0, 1.0])
+def test_at_rest_compiled_matches_interpreted(engines, brake):
+    a = _at_rest(engines["compiled"], brake)
+    assert a == _at_rest(engines["interpreted"], brake)
+    assert any(row[0] != 0.0 or row[1] != 0.0 for row in a)
+    assert any(row[2] > 0.0 for row in a)

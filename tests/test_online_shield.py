@@ -1,0 +1,235 @@
+"""The on-line shield (fingerdrive.online.shield): compiled and interpreted agree exactly, tick after tick
+(the escape's plan carried in the tracker's float state), on a robot heading at a moving disc, one at
+rest, one among other robots and one boxed in between circles and the edge (the two-phase escape)."""
+
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fingerdrive.online
+from fingerdrive import motor_schemas as ms
+from fingerdrive.mapping import Workspace
+from fingerdrive.online import layout
+from fingerdrive.robot import PRESETS, RobotArrays
+from fingerdrive.world import Circle, World
+
+_SRC = Path(fingerdrive.online.__file__).parent
+_DT = 0.005
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"fingerdrive.online.{name}", _SRC / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def engines():
+    """(shield, scene) compiled and interpreted: the interpreted shield sees the interpreted scene,
+    reference, schemas and plant (loaded by path while sys.modules names them, then put back)."""
+    compiled = importlib.import_module("fingerdrive.online.shield")
+    if not compiled.__file__.endswith((".so", ".pyd")):
+        pytest.skip("fingerdrive.online.shield is not compiled")
+    scene_c = importlib.import_module("fingerdrive.online.scene")
+    names = ("scene", "reference", "schemas", "plant")
+    saved = {n: sys.modules.get(f"fingerdrive.online.{n}") for n in names}
+    try:
+        for n in names:
+            sys.modules[f"fingerdrive.online.{n}"] = _load(n)
+        scene_i = sys.modules["fingerdrive.online.scene"]
+        interpreted = _load("shield")
+    finally:
+        for n, mod in saved.items():
+            if mod is None:
+                sys.modules.pop(f"fingerdrive.online.{n}", None)
+            else:
+                sys.modules[f"fingerdrive.online.{n}"] = mod
+    return {"compiled": (compiled, scene_c), "interpreted": (interpreted, scene_i)}
+
+
+def _params(torque: bool) -> np.ndarray:
+    sp = ms.SchemaParams()
+    par = np.zeros(layout.P_COUNT)
+    values = {
+        "P_DT": _DT,
+        "P_INFLUENCE": sp.influence_m,
+        "P_WALL_INFLUENCE": sp.wall_influence_m,
+        "P_MAP_INFLUENCE": sp.map_influence_m,
+        "P_DODGE_RANGE": sp.dodge_range_m,
+        "P_HORIZON": sp.horizon_s,
+        "P_DODGE_MARGIN": sp.dodge_margin_m,
+        "P_SHIELD": 1.0,
+        "P_SHIELD_TURN": sp.shield_turn_s,
+        "P_TORQUE_RESPONSE": 1.0 if torque else 0.0,
+        "P_WALL_X1": 6.0,
+        "P_WALL_Y1": 4.0,
+    }
+    for name, v in values.items():
+        par[getattr(layout, name)] = v
+    return par
+
+
+def _run(engine, case: dict, ticks: int):
+    """Robot 0 through the shield for ``ticks`` ticks, the discs moving on, the float state carried as
+    the tick carries it: [(acted, vr, vl, the robot's float state, escape blocks left)] per tick."""
+    shield, scene = engine
+    world = World(
+        workspace=Workspace(x_m=0.0, y_m=0.0, width_m=6.0, height_m=4.0),
+        circles=[Circle(c, r) for c, r in case["circles"]],
+    )
+    k = world.kernel_arrays()
+    moving = np.array(case["moving"], dtype=float).reshape(-1, 5)
+    bots = np.array(case["robots"], dtype=float).reshape(-1, 5)  # x, y, psi, speed, yaw rate
+    n = len(bots)
+    robots = RobotArrays.stack([PRESETS["pioneer-2dxe"]] * n).matrix().reshape(-1)
+    par = _params(case.get("torque", False))
+    rx, ry = bots[:, 0].copy(), bots[:, 1].copy()
+    rvx, rvy = bots[:, 3] * np.cos(bots[:, 2]), bots[:, 3] * np.sin(bots[:, 2])
+    rr = np.full(n, 0.5 * PRESETS["pioneer-2dxe"].body_length_m)
+    fleeing = np.array(case.get("fleeing", [0] * n), dtype=np.uint8)
+    sensed = np.array(case.get("sensed", []), dtype=float)
+    f = np.zeros(n * layout.F_COUNT)
+    has_previous = False
+    out = []
+    for _ in range(ticks):
+        w = scene.World(
+            k.circles,
+            k.edges,
+            k.n_polygons,
+            k.grid_nearest,
+            k.grid_distance,
+            k.grid_meta,
+            moving,
+            (0, 0, 6, 4),
+        )
+        st = scene.Statics(w.n_static, sensed)
+        st.sensed_to = len(sensed) // 3
+        grid = scene.Grid()
+        grid.build(rx, ry, n, max(par[layout.P_DODGE_RANGE], 1e-3))
+        nb = scene.Neighbours(grid, rx, ry, rvx, rvy, rr, fleeing, bool(fleeing.any()))
+        nb.i = 0
+        scratch = shield.ShieldScratch(w.n_moving, n, w.n_static + st.sensed_to, w.n_circles)
+        searching = int(f[layout.F_PLAN_SEARCHED] > 0.0)
+        share = 48 // max(searching, 1)
+        budget = shield.EscapeBudget(48, max(share, 1))
+        x, y, psi, _, yaw = bots[0]
+        acted, vr, vl = shield.run_shield_robot(
+            case["command"][0], case["command"][1], has_previous, f, 0, w, st, nb, par, robots, 0, x, y, psi, yaw,
+            case.get("at_rest", False), scratch, budget,
+        )  # fmt: skip
+        has_previous = bool(acted)
+        if not acted:
+            f[layout.F_PLAN_R : layout.F_PLAN_SEARCHED + 1] = 0.0
+        f[layout.F_SHIELD_R] = vr
+        f[layout.F_SHIELD_L] = vl
+        out.append((bool(acted), vr, vl, f[: layout.F_COUNT].copy(), budget.left))
+        moving = moving.copy()
+        moving[:, 0:2] += _DT * moving[:, 2:4]
+    return out
+
+
+_CASES = {
+    # Driving at 0.6 m/s straight at a disc coming the other way.
+    "head_on": {
+        "circles": [((2.0, 3.2), 0.4)],
+        "moving": [(3.0, 2.0, -0.8, 0.0, 0.3)],
+        "robots": [(1.0, 2.0, 0.0, 0.5, 0.0)],
+        "command": (0.6, 0.6),
+        "torque": True,
+    },
+    # At its goal, a disc crossing its place.
+    "at_rest": {
+        "circles": [((1.0, 1.0), 0.3)],
+        "moving": [(1.0, 3.5, 0.0, -0.8, 0.25)],
+        "robots": [(1.0, 2.0, 0.3, 0.0, 0.0)],
+        "command": (0.0, 0.0),
+        "at_rest": True,
+        "sensed": [(1.6, 2.0, 0.1)],
+    },
+    # Among robots: one fleeing a disc ahead, one that is not crossing its way; the disc far off.
+    "robots": {
+        "circles": [((4.0, 3.0), 0.4)],
+        "moving": [(5.5, 0.5, 0.0, 0.5, 0.2)],
+        "robots": [(1.0, 2.0, 0.0, 0.6, 0.1), (1.9, 2.1, 3.0, 0.5, 0.0), (1.6, 2.9, -1.5, 0.7, 0.0)],
+        "fleeing": [0, 1, 0],
+        "command": (0.8, 0.7),
+    },
+    # Boxed in against the left edge between two circles, a fast disc coming down the corridor.
+    "boxed": {
+        "circles": [((0.45, 2.75), 0.4), ((0.45, 1.25), 0.4), ((1.5, 2.6), 0.3), ((1.5, 1.4), 0.3)],
+        "moving": [(2.2, 2.0, -1.2, 0.0, 0.35)],
+        "robots": [(0.4, 2.0, 0.0, 0.0, 0.0)],
+        "command": (0.0, 0.0),
+        "at_rest": True,
+        "torque": True,
+    },
+    # At rest in a gap between circles by the edge: an escape keeps the disc out (taken, then kept).
+    "escape_good": {
+        "circles": [((0.9285, 2.6505), 0.2536), ((1.1114, 0.3198), 0.2787), ((1.1687, 0.6601), 0.3899),
+                    ((1.075, 2.766), 0.3962)],
+        "moving": [(2.5375, 0.6618, -1.0041, 0.4631, 0.3621)],
+        "robots": [(0.4481, 1.6254, -0.994, 0.0, 0.0)],
+        "command": (0.0, 0.0),
+        "at_rest": True,
+        "torque": True,
+    },
+    # Among circles, a disc coming from above: the first tick's blocks find nothing, the next ones do.
+    "escape_none": {
+        "circles": [((0.5462, 1.9395), 0.4684), ((1.1722, 2.3043), 0.2073), ((1.749, 3.4249), 0.448),
+                    ((2.2367, 2.5452), 0.2737)],
+        "moving": [(0.7225, 4.2238, 0.1468, -1.2565, 0.2125)],
+        "robots": [(0.8754, 2.9152, 2.0451, 0.0, 0.0)],
+        "command": (0.0, 0.0),
+        "at_rest": True,
+        "torque": True,
+    },
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["head_on", "at_rest", "robots"])
+def test_compiled_matches_interpreted(engines, name):
+    a = _run(engines["compiled"], _CASES[name], 6)
+    b = _run(engines["interpreted"], _CASES[name], 6)
+    assert any(t[0] for t in a), "the shield should act"
+    for x, y in zip(a, b, strict=True):
+        assert x[:3] == y[:3]
+        np.testing.assert_array_equal(x[3], y[3])
+        assert x[4] == y[4]
+
+
+@pytest.mark.parametrize("name", ["boxed", "escape_good", "escape_none"])
+def test_escape_compiled_matches_interpreted(engines, monkeypatch, name):
+    """Where no single pair keeps the disc out, the two-phase escape (its plan kept over the ticks): the
+    best found so far, one that keeps the disc out, and a tick whose blocks find none."""
+    interpreted = engines["interpreted"][0]
+    calls = []
+    escape = interpreted.shield_escape
+
+    def counted(*args):
+        calls.append(1)
+        return escape(*args)
+
+    monkeypatch.setattr(interpreted, "shield_escape", counted)
+    a = _run(engines["compiled"], _CASES[name], 3)
+    b = _run(engines["interpreted"], _CASES[name], 3)
+    assert calls, "the escape search should run"
+    for x, y in zip(a, b, strict=True):
+        assert x[:3] == y[:3]
+        np.testing.assert_array_equal(x[3], y[3])
+        assert x[4] == y[4]
+
+
+def test_constants_match_numpy_shield():
+    from fingerdrive import shield as ref
+
+    mod = importlib.import_module("fingerdrive.online.shield")
+    assert ref.GRID == 9 and mod.SHIELD_SWITCH_STEPS == ref.ESCAPE_SWITCH_STEPS
+    assert (ref.STEP_S, ref._LATER_M_S, ref._TIE, ref._HOLD_GAP_M, ref._STATIC_FLOOR_M) == (
+        0.05, 0.1, 1e-9, 0.02, 0.025,
+    )  # fmt: skip
+    assert (ref.ESCAPE_BLOCKS, ref.ESCAPE_FLEET_BLOCKS) == (16, 48)
