@@ -92,6 +92,8 @@ class Grid:
     def __init__(self):
         self.size = 0
         self.cell = 1.0
+        self.head = np.zeros(0, dtype=np.intp)
+        self.next = np.zeros(0, dtype=np.intp)
 
     @cython.ccall
     def build(
@@ -104,8 +106,12 @@ class Grid:
             size *= 2
         self.size = size
         self.cell = cell
-        self.head = np.full(size, -1, dtype=np.intp)
-        self.next = np.empty(max(n, 1), dtype=np.intp)
+        if self.head.shape[0] != size:
+            self.head = np.empty(size, dtype=np.intp)
+        if self.next.shape[0] < n:
+            self.next = np.empty(n, dtype=np.intp)
+        for i in range(size):
+            self.head[i] = -1
         for i in range(n):
             b = cell_hash(cell_of(x[i], cell), cell_of(y[i], cell), size)
             self.next[i] = self.head[b]

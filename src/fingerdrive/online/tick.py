@@ -525,6 +525,19 @@ def _most_sensed(ss: cython.longlong[::1], n: cython.Py_ssize_t) -> cython.longl
     return most
 
 
+def _view(key: str, a: object, kind: str, count: int, writable: bool) -> np.ndarray:
+    """:func:`_flat` of ``a``, checked once: the simulator hands the same arrays tick after tick."""
+    hit = _views.get(key)
+    if hit is not None and hit[0] is a and hit[1] == count:
+        return hit[2]
+    view = _flat(a, key, kind, count, writable)
+    _views[key] = (a, count, view)
+    return view
+
+
+_views: dict = {}
+
+
 def step(
     x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix, ref_angle,
     prev_rate_error, circles, edges, grid_nearest, grid_dist, grid_meta, moving, params, out, contacts, seen,
@@ -533,45 +546,55 @@ def step(
     """One tick of every robot, in place (see ``sim.Simulator``). ``seen`` (n, 2) are the positions the
     tracker is given (with any noise); robot i alone sees the discs ``sensed[sensed_start[i]:
     sensed_start[i + 1]]`` (rows of x, y, r)."""
-    xv = _flat(x, "x", "d", -1, True)
+    xv = _view("x", x, "d", -1, True)
     n: cython.Py_ssize_t = xv.shape[0]
-    pl: Plant = Plant(
-        xv,
-        _flat(y, "y", "d", n, True),
-        _flat(psi, "heading", "d", n, True),
-        _flat(v, "speed", "d", n, True),
-        _flat(w, "yaw rate", "d", n, True),
-        _flat(phi_r, "wheel right", "d", n, True),
-        _flat(phi_l, "wheel left", "d", n, True),
-    )
-    rb: cython.double[::1] = _flat(robots, "robots", "d", n * R_COUNT, False)
-    f: cython.double[::1] = _flat(tracker_f, "tracker_f", "d", n * F_COUNT, True)
-    iv: cython.longlong[::1] = _flat(tracker_i, "tracker_i", "i", n * I_COUNT, True)
-    segs: cython.double[::1] = _flat(segments, "segments", "d", n * cap * 8, True)
-    orig: cython.double[::1] = _flat(original, "original", "d", n * cap * 8, False)
-    sfx: cython.double[::1] = _flat(suffix, "suffix", "d", n * (cap + 1), False)
-    ra: cython.double[::1] = _flat(ref_angle, "ref_angle", "d", 2 * n, True)
-    pe: cython.double[::1] = _flat(prev_rate_error, "prev_rate_error", "d", 2 * n, True)
-    par: cython.double[::1] = _flat(params, "params", "d", P_COUNT, False)
-    o: cython.double[::1] = _flat(out, "out", "d", n * O_COUNT, True)
-    ct: cython.double[::1] = _flat(contacts, "contacts", "d", n * C_COUNT, True)
-    sn: cython.double[::1] = _flat(seen, "seen", "d", 2 * n, False)
-    ss: cython.longlong[::1] = _flat(sensed_start, "sensed_start", "i", n + 1, False)
-    sensed_v = _flat(sensed, "sensed", "d", -1, False)
+    plant = (x, y, psi, v, w, phi_r, phi_l)
+    hit = _scratch.get("plant")
+    if hit is None or any(a is not b for a, b in zip(hit[0], plant, strict=True)) or hit[1].x.shape[0] != n:
+        views = [_flat(a, name, "d", n, True) for a, name in zip(plant, _PLANT_NAMES, strict=True)]
+        _scratch["plant"] = (plant, Plant(*views))
+    pl: Plant = _scratch["plant"][1]
+    rb: cython.double[::1] = _view("robots", robots, "d", n * R_COUNT, False)
+    f: cython.double[::1] = _view("tracker_f", tracker_f, "d", n * F_COUNT, True)
+    iv: cython.longlong[::1] = _view("tracker_i", tracker_i, "i", n * I_COUNT, True)
+    segs: cython.double[::1] = _view("segments", segments, "d", n * cap * 8, True)
+    orig: cython.double[::1] = _view("original", original, "d", n * cap * 8, False)
+    sfx: cython.double[::1] = _view("suffix", suffix, "d", n * (cap + 1), False)
+    ra: cython.double[::1] = _view("ref_angle", ref_angle, "d", 2 * n, True)
+    pe: cython.double[::1] = _view("prev_rate_error", prev_rate_error, "d", 2 * n, True)
+    par: cython.double[::1] = _view("params", params, "d", P_COUNT, False)
+    o: cython.double[::1] = _view("out", out, "d", n * O_COUNT, True)
+    ct: cython.double[::1] = _view("contacts", contacts, "d", n * C_COUNT, True)
+    sn: cython.double[::1] = _view("seen", seen, "d", 2 * n, False)
+    ss: cython.longlong[::1] = _view("sensed_start", sensed_start, "i", n + 1, False)
+    sensed_v = _view("sensed", sensed, "d", -1, False)
     if ss[n] * 3 > sensed_v.shape[0] or ss[0] != 0:
         raise ValueError("step: sensed_start does not index sensed")
     most_sensed: cython.longlong = _most_sensed(ss, n)
     if most_sensed < 0:
         raise ValueError("step: sensed_start must not decrease")
-    world: World = World(
-        _flat(circles, "circles", "d", -1, False),
-        _flat(edges, "edges", "d", -1, False),
-        n_polygons,
-        _flat(grid_nearest, "grid_nearest", "d", -1, False),
-        _flat(grid_dist, "grid_dist", "d", -1, False),
-        _flat(grid_meta, "grid_meta", "d", 6, False),
-        _flat(moving, "moving", "d", -1, False),
-        (par[P_WALL_X0], par[P_WALL_Y0], par[P_WALL_X1], par[P_WALL_Y1]),
+    statics = (circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons)
+    hit = _scratch.get("world")
+    if hit is None or any(a is not b for a, b in zip(hit[0], statics, strict=True)):
+        built = World(
+            _flat(circles, "circles", "d", -1, False),
+            _flat(edges, "edges", "d", -1, False),
+            n_polygons,
+            _flat(grid_nearest, "grid_nearest", "d", -1, False),
+            _flat(grid_dist, "grid_dist", "d", -1, False),
+            _flat(grid_meta, "grid_meta", "d", 6, False),
+            np.zeros(0),
+            (0.0, 0.0, 0.0, 0.0),
+        )
+        _scratch["world"] = (statics, built)
+    world: World = _scratch["world"][1]
+    world.moving = _view("moving", moving, "d", -1, False)
+    world.n_moving = world.moving.shape[0] // 5
+    world.wx0, world.wy0, world.wx1, world.wy1 = (
+        par[P_WALL_X0],
+        par[P_WALL_Y0],
+        par[P_WALL_X1],
+        par[P_WALL_Y1],
     )
     # Scratch is kept from tick to tick while the sizes stay (allocating it costs more than a robot's tick).
     sizes = (world.n_static, world.n_moving, n, most_sensed, world.n_circles)
@@ -579,13 +602,67 @@ def step(
         _scratch["sizes"] = sizes
         _scratch["statics"] = Statics(world.n_static, sensed_v)
         _scratch["shield"] = ShieldScratch(world.n_moving, n, world.n_static + most_sensed, world.n_circles)
+        _scratch["fleet"] = Fleet(n)
     st: Statics = _scratch["statics"]
     st.sensed = sensed_v
     scratch: ShieldScratch = _scratch["shield"]
-    _tick(n, pl, rb, f, iv, segs, orig, sfx, ra, pe, par, o, ct, sn, ss, world, st, scratch, cap)
+    _tick(
+        n,
+        pl,
+        rb,
+        f,
+        iv,
+        segs,
+        orig,
+        sfx,
+        ra,
+        pe,
+        par,
+        o,
+        ct,
+        sn,
+        ss,
+        world,
+        st,
+        scratch,
+        _scratch["fleet"],
+        cap,
+    )
+
+
+_PLANT_NAMES = ("x", "y", "heading", "speed", "yaw rate", "wheel right", "wheel left")
+
+
+@cython.cclass
+class Fleet:
+    """Per-tick scratch for n robots: the robots as they were before the plant moved (positions,
+    velocities, radii, who the shield steered), their grid, and the stages' accumulators."""
+
+    rx: cython.double[::1]
+    ry: cython.double[::1]
+    rvx: cython.double[::1]
+    rvy: cython.double[::1]
+    rr: cython.double[::1]
+    fleeing: cython.uchar[::1]
+    grid: Grid
+    nb: Neighbours
+    fl: Follow
+    acc: Avoid
+    meet: Meeting
+
+    def __init__(self, n):
+        self.rx, self.ry, self.rvx, self.rvy, self.rr = (np.zeros(n + 1) for _ in range(5))
+        self.fleeing = np.zeros(n + 1, dtype=np.uint8)
+        self.grid = Grid()
+        self.nb = Neighbours(self.grid, self.rx, self.ry, self.rvx, self.rvy, self.rr, self.fleeing, False)
+        self.fl = Follow()
+        self.acc = Avoid()
+        self.meet = Meeting()
+        self.meet.acc = self.acc
 
 
 @cython.cfunc
+@cython.inline
 def _tick(
     n: cython.Py_ssize_t,
     pl: Plant,
@@ -605,22 +682,17 @@ def _tick(
     w: World,
     st: Statics,
     scratch: ShieldScratch,
+    fleet: Fleet,
     cap: cython.Py_ssize_t,
 ) -> cython.void:
     i: cython.Py_ssize_t
     # The robots before the plant moves: the discs every robot sees this tick.
-    rx = np.empty(n + 1)
-    ry = np.empty(n + 1)
-    rvx = np.empty(n + 1)
-    rvy = np.empty(n + 1)
-    rr = np.empty(n + 1)
-    fleeing = np.zeros(n + 1, dtype=np.uint8)
-    rxv: cython.double[::1] = rx
-    ryv: cython.double[::1] = ry
-    rvxv: cython.double[::1] = rvx
-    rvyv: cython.double[::1] = rvy
-    rrv: cython.double[::1] = rr
-    fv: cython.uchar[::1] = fleeing
+    rxv: cython.double[::1] = fleet.rx
+    ryv: cython.double[::1] = fleet.ry
+    rvxv: cython.double[::1] = fleet.rvx
+    rvyv: cython.double[::1] = fleet.rvy
+    rrv: cython.double[::1] = fleet.rr
+    fv: cython.uchar[::1] = fleet.fleeing
     rmax: cython.double = 0.0
     any_fleeing: cython.bint = False
     searching: cython.int = 0
@@ -638,13 +710,13 @@ def _tick(
     share: cython.int = FLEET_ESCAPE_BLOCKS // (searching if searching > 0 else 1)
     budget: EscapeBudget = EscapeBudget(FLEET_ESCAPE_BLOCKS, share if share > 0 else 1)
     cell: cython.double = max2(max2(par[P_DODGE_RANGE], par[P_INFLUENCE] + 2.0 * rmax), 1e-3)
-    grid: Grid = Grid()
+    grid: Grid = fleet.grid
     grid.build(rxv, ryv, n, cell)
-    nb: Neighbours = Neighbours(grid, rxv, ryv, rvxv, rvyv, rrv, fv, any_fleeing)
-    fl: Follow = Follow()
-    acc: Avoid = Avoid()
-    meet: Meeting = Meeting()
-    meet.acc = acc
+    nb: Neighbours = fleet.nb
+    nb.any_fleeing = any_fleeing
+    fl: Follow = fleet.fl
+    acc: Avoid = fleet.acc
+    meet: Meeting = fleet.meet
     dt: cython.double = par[P_DT]
     vr: cython.double
     vl: cython.double
