@@ -20,7 +20,6 @@ ENGINE = [
 setup(
     ext_modules=[
         Extension("fingerdrive._sleeve", ["src/fingerdrive/_sleeve.c"], extra_compile_args=FLAGS),
-        Extension("fingerdrive._tick", ["src/fingerdrive/_tick.c"], extra_compile_args=FLAGS),
         *cythonize(
             ENGINE,
             compiler_directives={

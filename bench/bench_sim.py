@@ -84,9 +84,9 @@ def pinned_tick_times(sim: Simulator, spots: list[tuple[float, float]], ticks: i
 
 def run() -> str:
     rows = []
-    for engine in ("compiled", "numpy"):
+    for engine in ("online", "numpy"):
         sim = one_robot(engine)
-        ticks = 4000 if engine == "compiled" else 600
+        ticks = 4000 if engine == "online" else 600
         t = tick_times(sim, ticks)
         rows.append(
             [
@@ -130,7 +130,7 @@ def run() -> str:
                 f"{t.max() * 1e3:.2f}",
             ]
         )
-    sim = one_robot("compiled")
+    sim = one_robot("online")
     stats = run_realtime(sim, 10.0)
     realtime = (
         f"One robot paced to the wall clock for 10 s (2,000 ticks): CPU share {100 * stats.cpu_share:.2f} % "
@@ -145,10 +145,10 @@ def run() -> str:
             "the full `Simulator.step` (tracker, schemas, eqs. 8-10, PD, dynamics, contact checks, events). "
             "Target (issue 3): p99 <= 100 µs.",
             table(["engine", "ticks", "median µs", "p99 µs", "max µs"], rows),
-            "Fleets on one core, compiled engine; robots 4 m apart, all driving (each sees its neighbours "
+            "Fleets on one core, online engine; robots 4 m apart, all driving (each sees its neighbours "
             "as moving discs). Target: 1,000 robots within the 5 ms period.",
             table(["robots", "ticks", "median ms", "p99 ms", "µs per robot", "real-time factor"], fleet_rows),
-            "Robots the shield has pinned, compiled engine: each at rest before a circle with a disc "
+            "Robots the shield has pinned, online engine: each at rest before a circle with a disc "
             "coming at it that no manoeuvre keeps out, so each searches for an escape every tick (50 ticks "
             "after 5). "
             f"The fleet searches at most {ESCAPE_FLEET_BLOCKS} (first pair, switch time) blocks a tick, "

@@ -1,6 +1,6 @@
 """Golden runs of the on-line tick: record every tick of many runs with one engine, check another.
 
-    python bench/golden.py record OUT.npz [--engine compiled] [--set full|small] [--plain] [--only ...]
+    python bench/golden.py record OUT.npz [--engine online] [--set full|small] [--plain] [--only ...]
     python bench/golden.py check GOLDEN.npz [--engine online] [--tol-m 1e-6] [--tol-rad 1e-6] [--only ...]
     python bench/golden.py list [--set full|small]
 
@@ -203,7 +203,7 @@ def _git(*args: str) -> str:
 
 def _sources_sha256(engine: str) -> dict[str, str]:
     src = ROOT / "src" / "fingerdrive"
-    files = [src / "_tick.c"] if engine == "compiled" else sorted((src / "online").glob("*.p*"))
+    files = sorted((src / "online").glob("*.p*")) if engine == "online" else []
     files += [src / "sim.py"]
     return {
         str(f.relative_to(ROOT)): hashlib.sha256(f.read_bytes()).hexdigest()[:16] for f in files if f.exists()
@@ -307,7 +307,7 @@ def list_runs(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    engines = ("compiled", "online", "numpy")
+    engines = ("online", "numpy")
 
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("--only", nargs="+", metavar="NAME", help="run names, prefixes or glob patterns")
@@ -315,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("record", help="record golden runs")
     p.add_argument("out", type=Path)
-    p.add_argument("--engine", choices=engines, default="compiled")
+    p.add_argument("--engine", choices=engines, default="online")
     p.add_argument("--set", choices=("full", "small"), default="full")
     p.add_argument("--plain", action="store_true", help="store the poses as float64 arrays, not packed")
     common(p)

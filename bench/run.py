@@ -1,6 +1,6 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
-Sections: plan, arclength, profile, waypoints, sim, tracking, obstacles, safety,
+Sections: plan, arclength, profile, waypoints, sim, engine, tracking, obstacles, safety,
 server, ros2, load, estop, fuzz, page. Nothing here is collected by the tests. Running some sections
 replaces only those in RESULTS.md and keeps the others, each with the date and machine it was
 run on (the file stays entirely generated).
@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import bench_arclength
+import bench_engine
 import bench_estop
 import bench_fuzz
 import bench_load
@@ -37,6 +38,7 @@ SECTIONS = {
     "profile": bench_profile.run,
     "waypoints": bench_waypoints.run,
     "sim": bench_sim.run,
+    "engine": bench_engine.run,
     "tracking": bench_tracking.run,
     "obstacles": bench_obstacles.run,
     "safety": bench_safety.run,

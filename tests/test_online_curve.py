@@ -10,7 +10,7 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from fingerdrive import _tick, arclength, bezier
+from fingerdrive import arclength, bezier
 from fingerdrive.online import curve as compiled
 
 _SRC = Path(compiled.__file__).with_name("curve.py")
@@ -72,16 +72,15 @@ def test_partial_length_matches_numpy(segments: np.ndarray) -> None:
             assert got[0] == pytest.approx(float(want), rel=1e-12, abs=1e-15)
 
 
-def test_segment_lengths_matches_c_and_numpy(segments: np.ndarray) -> None:
+def test_segment_lengths_match_interpreted_and_numpy(segments: np.ndarray) -> None:
     # A near-cusp segment makes the refinement run several doublings.
     segs = np.concatenate([segments, [[[0.0, 0.0], [1.0, 1.0], [0.0, 1.0], [1.0, 0.0]]]])
-    want_c = np.empty(segs.shape[0])
-    _tick.segment_lengths(segs, want_c, 1e-10, 8, 1024)
+    outs = []
     for m in ENGINES:
-        out = np.empty(segs.shape[0])
-        m.segment_lengths(segs, out, 1e-10, 8, 1024)
-        np.testing.assert_array_equal(out, want_c)
-    np.testing.assert_allclose(want_c, arclength.segment_lengths_reference(segs), rtol=1e-12)
+        outs.append(np.empty(segs.shape[0]))
+        m.segment_lengths(segs, outs[-1], 1e-10, 8, 1024)
+    np.testing.assert_array_equal(outs[0], outs[1])
+    np.testing.assert_allclose(outs[0], arclength.segment_lengths_reference(segs), rtol=1e-12)
 
 
 @pytest.mark.parametrize("engine", ENGINES, ids=["compiled", "interpreted"])

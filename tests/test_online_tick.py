@@ -1,6 +1,5 @@
-"""The on-line engine written once (fingerdrive.online): compiled, it reproduces the C tick (_tick.c)
-bit for bit on the shipped scenarios and safety-bench seeds; run interpreted, it gives the same
-numbers as compiled."""
+"""The on-line engine written once (fingerdrive.online): run interpreted, it gives the numbers it gives
+compiled (tests/test_golden.py holds it to the C tick it replaced)."""
 
 from __future__ import annotations
 
@@ -10,14 +9,11 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from fingerdrive.online import layout
-from fingerdrive.scenario import builtin_names, load_scenario, parse_scenario
+from fingerdrive.scenario import load_scenario, parse_scenario
 from fingerdrive.sim import Simulator
 from fingerdrive.synthetic import random_scenario
-
-TICKS = 1200
 
 
 def _scenario(name: str):
@@ -40,14 +36,6 @@ def _run(name: str, engine: str, ticks: int) -> np.ndarray:
         result = sim.step()
         rows.append(np.concatenate([_state(sim), result.v_right_ref_m_s, result.contacts.ravel()]))
     return np.array(rows)
-
-
-@pytest.mark.parametrize("name", [*builtin_names(), "seed55", "seed422", "seed808"])
-def test_the_online_engine_reproduces_the_c_tick_bit_for_bit(name):
-    c = _run(name, "compiled", TICKS)
-    online = _run(name, "online", TICKS)
-    assert c.shape == online.shape
-    np.testing.assert_array_equal(online, c)
 
 
 def test_the_engine_run_interpreted_gives_the_compiled_numbers():

@@ -186,7 +186,7 @@ def test_realtime_runner_paces_ticks_and_counts_deadline_misses():
 @pytest.mark.parametrize("name", builtin_names())
 def test_the_compiled_tick_reproduces_the_numpy_reference(name):  # serve_default: idle robots, walkers
     runs = {}
-    for engine in ("numpy", "compiled"):
+    for engine in ("numpy", "online"):
         sc = load_scenario(name)
         sim = sc.build()
         sim.engine = engine
@@ -210,7 +210,7 @@ def test_the_compiled_tick_reproduces_the_numpy_reference(name):  # serve_defaul
                 )
             )
         runs[engine] = (np.array(rows), sim.tracker.segments.copy(), [e.kind for e in sim.events])
-    a, b = runs["numpy"], runs["compiled"]
+    a, b = runs["numpy"], runs["online"]
     np.testing.assert_allclose(b[0], a[0], rtol=0, atol=1e-7)
     np.testing.assert_allclose(b[1], a[1], rtol=0, atol=1e-7)
     assert a[2] == b[2]
@@ -260,7 +260,7 @@ def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, ato
     from fingerdrive.scenario import parse_scenario
 
     runs = {}
-    for engine in ("numpy", "compiled"):
+    for engine in ("numpy", "online"):
         sim = parse_scenario({**crowded(), **changes}).build()
         sim.engine = engine
         rows = []
@@ -275,7 +275,7 @@ def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, ato
             )
         runs[engine] = (np.array(rows), avoiding)
     assert runs["numpy"][1] > 300  # the schemas were exercised
-    compiled, reference = runs["compiled"][0], runs["numpy"][0]
+    compiled, reference = runs["online"][0], runs["numpy"][0]
     kept = [0, 1, 4]
     np.testing.assert_allclose(compiled[..., kept], reference[..., kept], rtol=0, atol=atol)
     np.testing.assert_allclose(compiled[:commands_to, :, 2], reference[:commands_to, :, 2], rtol=0, atol=atol)
@@ -283,7 +283,7 @@ def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, ato
     np.testing.assert_allclose(compiled[..., 3], reference[..., 3], rtol=0, atol=10 * atol)
 
 
-def _external_pair(engine: str = "compiled") -> Simulator:
+def _external_pair(engine: str = "online") -> Simulator:
     sim = Simulator(World(Workspace()), mode="external", engine=engine)
     sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
     sim.add_robot("b", preset("pioneer-2dxe"), (2.0, 2.0, 0.0))
@@ -304,7 +304,7 @@ def test_external_robots_are_commanded_from_their_measured_state_not_integrated(
         Simulator(World(Workspace())).measured("a", (0.0, 0.0, 0.0), 0.0, 0.0)
 
 
-@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+@pytest.mark.parametrize("engine", ["online", "numpy"])
 def test_sensed_obstacles_bend_only_the_robot_that_sensed_them(engine):
     plain, sensing = _external_pair(engine), _external_pair(engine)
     sensing.sensed("a", np.array([[2.9, 5.05]]), np.array([0.3]))
@@ -344,7 +344,7 @@ def test_inputs_are_reported_with_the_tick_they_apply_before():
 
 def test_the_compiled_tick_reproduces_the_reference_for_external_robots_with_scans():
     runs = {}
-    for engine in ("compiled", "numpy"):
+    for engine in ("online", "numpy"):
         sim = _external_pair(engine)
         rng = np.random.default_rng(7)
         refs = []
@@ -359,7 +359,7 @@ def test_the_compiled_tick_reproduces_the_reference_for_external_robots_with_sca
             r = sim.step()
             refs.append(np.column_stack([r.v_right_ref_m_s, r.v_left_ref_m_s]))
         runs[engine] = np.array(refs)
-    np.testing.assert_allclose(runs["compiled"], runs["numpy"], atol=1e-9)
+    np.testing.assert_allclose(runs["online"], runs["numpy"], atol=1e-9)
 
 
 STRESS = """
@@ -431,7 +431,7 @@ ENCOUNTERS = {
 }
 
 
-def _encounter(kind: str, engine: str = "compiled", schemas: SchemaParams | None = None, ticks: int = 6000):
+def _encounter(kind: str, engine: str = "online", schemas: SchemaParams | None = None, ticks: int = 6000):
     sim = Simulator(
         World(Workspace(), moving=[ENCOUNTERS[kind]]),
         tracker_params=DYNAMIC_TRACKING,
@@ -499,7 +499,7 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
     """A robot at (5, 5) driving at a disc head-on with a circle 0.28 m behind it: the engines pick the
     same pair and search the same escapes, for an external robot whose state is set (30 ticks)."""
     picked = {}
-    for engine in ("compiled", "numpy"):
+    for engine in ("online", "numpy"):
         world = World(
             Workspace(),
             circles=[Circle((4.32, 5.0), 0.4)],
@@ -520,7 +520,7 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
         picked[engine] = np.array(rows)
     assert (picked["numpy"][:, 2] == 1).all(), "the shield acts"
     assert (picked["numpy"][:, 5] > 0).any(), "two phases taken"
-    np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(picked["online"], picked["numpy"], rtol=0, atol=1e-9)
 
 
 def test_robots_pinned_at_once_share_the_fleets_escape_blocks_in_both_engines():
@@ -530,7 +530,7 @@ def test_robots_pinned_at_once_share_the_fleets_escape_blocks_in_both_engines():
     each of the six gets an even share. External robots, their state set every tick."""
     spots = [(x, y) for y in (2.5, 7.5) for x in (3.0, 7.5, 12.0)]
     searched = {}
-    for engine in ("compiled", "numpy"):
+    for engine in ("online", "numpy"):
         world = World(
             Workspace(),
             circles=[Circle((x - 0.68, y), 0.4) for x, y in spots],
@@ -547,7 +547,7 @@ def test_robots_pinned_at_once_share_the_fleets_escape_blocks_in_both_engines():
             result = sim.step()
             rows.append([*result.v_right_ref_m_s, *result.v_left_ref_m_s, *sim.tracker.shield_plan[:, 3]])
         searched[engine] = np.array(rows)
-    np.testing.assert_allclose(searched["compiled"], searched["numpy"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(searched["online"], searched["numpy"], rtol=0, atol=1e-9)
     blocks = np.diff(np.vstack([np.ones(6), searched["numpy"][:, 12:]]), axis=0)
     assert blocks[0].tolist() == [ESCAPE_BLOCKS] * 3 + [0] * 3
     assert (blocks[1:] == ESCAPE_FLEET_BLOCKS // 6).all()
@@ -559,7 +559,7 @@ def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
     as it would a disc from the next tick on, though no disc threatens a. External robots, their state
     set every tick."""
     picked = {}
-    for engine in ("compiled", "numpy"):
+    for engine in ("online", "numpy"):
         world = World(Workspace(), moving=[MovingObstacle(0.3, start_m=(5.8, 6.0), velocity_m_s=(0.0, -0.8))])
         sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
         sim.add_robot("a", preset("pioneer-2dxe"), (5.0, 5.0, np.pi / 2))
@@ -576,7 +576,7 @@ def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
     shielding = picked["numpy"][:, 4:]
     assert shielding[:, 1].all(), "b flees the disc"
     assert not shielding[0, 0] and shielding[1:, 0].all(), "a makes way once b is fleeing"
-    np.testing.assert_allclose(picked["compiled"], picked["numpy"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(picked["online"], picked["numpy"], rtol=0, atol=1e-9)
 
 
 def _three_ticks_held(
@@ -629,8 +629,8 @@ def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both
     other slowed) into a circle behind it. Backing, a command that would close in on a static obstacle
     makes the shield act; driving forwards, or with nothing behind, the command goes through."""
     cases = ((-0.8, True), (0.8, True), (-0.8, False))
-    runs = {(engine, *case): _backing(engine, *case) for engine in ("compiled", "numpy") for case in cases}
-    for engine in ("compiled", "numpy"):
+    runs = {(engine, *case): _backing(engine, *case) for engine in ("online", "numpy") for case in cases}
+    for engine in ("online", "numpy"):
         wheels, shielding = runs[engine, -0.8, True]
         assert shielding.all(), engine
         # The spin keeps the robot backing at 0.8 m/s for 0.4 s, 0.32 m: the pair taken brakes.
@@ -640,7 +640,7 @@ def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both
             assert not shielding.any(), (engine, speed, circle)
             assert wheels[0, 0] < 0 < wheels[0, 1], "the tracker's turn on the spot, to the right"
     for case in cases:
-        np.testing.assert_allclose(runs[("compiled", *case)][0], runs[("numpy", *case)][0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(runs[("online", *case)][0], runs[("numpy", *case)][0], rtol=0, atol=1e-9)
 
 
 def _coasting_at_goal(engine: str, circle: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -663,14 +663,14 @@ def test_a_robot_at_rest_still_moving_is_kept_off_the_circle_ahead_in_both_engin
     ahead the command goes through."""
     runs = {
         (engine, circle): _coasting_at_goal(engine, circle)
-        for engine in ("compiled", "numpy")
+        for engine in ("online", "numpy")
         for circle in (True, False)
     }
-    for engine in ("compiled", "numpy"):
+    for engine in ("online", "numpy"):
         assert runs[engine, True][1].all(), engine
         assert not runs[engine, False][1].any(), engine
     for circle in (True, False):
-        np.testing.assert_allclose(runs["compiled", circle][0], runs["numpy", circle][0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(runs["online", circle][0], runs["numpy", circle][0], rtol=0, atol=1e-9)
 
 
 def test_without_a_clear_pair_the_shield_may_come_nearer_a_circle_down_to_the_floor_in_both_engines():
@@ -685,12 +685,12 @@ def test_without_a_clear_pair_the_shield_may_come_nearer_a_circle_down_to_the_fl
         engine: _three_ticks_held(
             engine, [Circle((centre, 5.0), 0.3)], [[5.0, 5.0], [9.0, 5.0]], (5.0, 5.0, 0.0), 0.0, disc
         )
-        for engine in ("compiled", "numpy")
+        for engine in ("online", "numpy")
     }
     for engine, (wheels, shielding, _) in runs.items():
         assert shielding.all(), engine
         np.testing.assert_allclose(wheels, runs["numpy"][0], rtol=0, atol=1e-9, err_msg=engine)
-    wheels = runs["compiled"][0]
+    wheels = runs["online"][0]
     accel, coupling = (np.atleast_1d(a) for a in wheel_accelerations(pioneer, "torque"))
     path = predict(
         np.array([[5.0, 5.0]]),
@@ -732,14 +732,14 @@ def test_a_robot_driving_into_another_is_turned_aside_by_the_shield_in_both_engi
     1.2 m short of the standing robot the schemas still drive straight at it, full speed: the shield
     acts; 0.3 m short they turn away by themselves, and it lets that be."""
     runs = {
-        (engine, gap): _towards_robot(engine, gap) for engine in ("compiled", "numpy") for gap in (1.2, 0.3)
+        (engine, gap): _towards_robot(engine, gap) for engine in ("online", "numpy") for gap in (1.2, 0.3)
     }
-    for engine in ("compiled", "numpy"):
+    for engine in ("online", "numpy"):
         assert runs[engine, 1.2][:, 2].all(), engine
         assert runs[engine, 1.2][0, 0] != runs[engine, 1.2][0, 1], "it turns"
         assert not runs[engine, 0.3][:, 2].any(), engine
     for gap in (1.2, 0.3):
-        np.testing.assert_allclose(runs["compiled", gap], runs["numpy", gap], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(runs["online", gap], runs["numpy", gap], rtol=0, atol=1e-9)
     monkeypatch.setattr("fingerdrive.shield._ROBOT_CONTACT_M", -np.inf)
     assert not _towards_robot("numpy", 1.2)[:, 2].any(), "without the rule the command goes through"
 
@@ -837,7 +837,7 @@ AT_REST = {
 }
 
 
-def _at_rest(disc: MovingObstacle, *, engine: str = "compiled", stop: bool = False, **schemas):
+def _at_rest(disc: MovingObstacle, *, engine: str = "online", stop: bool = False, **schemas):
     """The robot drives 2 m to (5, 5) (about 1.7 s), then the disc arrives (after 6 s)."""
     sim = Simulator(
         World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10), moving=[disc]),
@@ -876,7 +876,7 @@ def test_the_compiled_tick_reproduces_the_reference_while_stepping_aside():
         np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+@pytest.mark.parametrize("engine", ["online", "numpy"])
 def test_an_idle_robot_is_never_moved_by_itself(engine):
     """Idle is what the operator's stop (and the e-stop) leaves: the robot is held where it is."""
     closest, poses, statuses = _at_rest(AT_REST["from the side"], engine=engine, stop=True)
@@ -936,24 +936,7 @@ def test_a_robot_at_rest_never_moves_for_a_disc_that_would_pass_it_by(start_angl
         at_rest = sim.tracker.status[0] == Status.GOAL_REACHED
 
 
-def test_the_compiled_ticks_constants_are_the_python_ones():
-    # The engine-agreement tests would not notice a constant both engines got wrong the same way, nor
-    # one that only matters in rare states: each mirrored define is checked against what it mirrors.
-    import importlib
-    import math
-    import re
-    from pathlib import Path
-
-    import fingerdrive
-
-    source = (Path(fingerdrive.__file__).parent / "_tick.c").read_text()
-    mirrored = re.findall(r"^#define (\w+) +(.+?) +/\* (\w+)\.(\w+) \*/$", source, re.MULTILINE)
-    assert len(mirrored) == len(re.findall(r"^#define .*/\* \w+\.\w+ \*/", source, re.MULTILINE)) >= 20
-    for name, value, module, attribute in mirrored:
-        python = getattr(importlib.import_module(f"fingerdrive.{module}"), attribute)
-        # Our own source: numbers, M_PI and initialiser lists ({2, 4} for the tuple (2, 4)).
-        c = eval(value.replace("{", "(").replace("}", ")"), {"M_PI": math.pi})
-        assert c == python, f"{name} = {value} in _tick.c, {module}.{attribute} = {python}"
+def test_the_pinned_goals_last_t_is_where_its_weight_floors():
     # The pinned goal's last t is where eq. (7)'s weight B_2 = 3 t^2 (1 - t) falls to its floor.
     from fingerdrive.tracker import _PIN_LAST_T, _PIN_MIN_WEIGHT
 

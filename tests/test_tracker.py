@@ -220,7 +220,7 @@ def _corners_past_a_circle(engine: str, catch_up: bool) -> tuple[Status, float, 
     return Status(int(sim.tracker.status[0])), sim.time_s, float(np.ptp(np.unwrap(headings)))
 
 
-@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+@pytest.mark.parametrize("engine", ["online", "numpy"])
 def test_a_robot_round_a_circle_between_corners_rejoins_its_route_without_a_loop(engine):
     status, time_s, swing_rad = _corners_past_a_circle(engine, catch_up=True)
     assert status == Status.GOAL_REACHED and time_s < 7.5
@@ -230,7 +230,7 @@ def test_a_robot_round_a_circle_between_corners_rejoins_its_route_without_a_loop
     assert swing_rad > 2 * math.pi and time_s > 9.0
 
 
-@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+@pytest.mark.parametrize("engine", ["online", "numpy"])
 @pytest.mark.parametrize(("offset_m", "reached"), [(0.2, True), (0.5, False)])
 def test_a_robot_past_its_goal_within_the_tolerance_has_reached_it(engine, offset_m, reached):
     # Measured moving along a line beside the route at 1 m/s: 0.2 m off, the goal is reached on the first
@@ -278,7 +278,7 @@ def _blocked_between_two_circles(engine, standoff_m, start_x_m=2.0, behind=None)
     return blocked, float(sim.clearances()[0, 0]), least, (float(sim.plant.x_m[0]), float(sim.plant.y_m[0]))
 
 
-@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+@pytest.mark.parametrize("engine", ["online", "numpy"])
 def test_a_blocked_robot_backs_off_from_what_blocked_it(engine):
     blocked, final, least, _ = _blocked_between_two_circles(engine, 0.4)
     assert blocked < 0.16  # it stopped at the safety margin, 0.1 m off

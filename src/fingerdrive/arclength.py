@@ -12,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check, _tick
+from . import _check
 from ._check import FloatArray
 from .bezier import derivative, evaluate, power_coefficients, second_derivative
 from .errors import PathError
+from .online.curve import segment_lengths as _compiled_lengths
 
 __all__ = [
     "S_MIN_M",
@@ -82,14 +83,15 @@ def segment_lengths(segments: FloatArray) -> FloatArray:
 
     Sub-intervals double on the segments where two successive estimates differ by more than 1e-10
     relative: a dip of the speed towards zero puts a singularity of ``|p'|`` near the real axis
-    and slows any fixed rule, and only those segments pay for the refinement. The loop runs in C
-    (``_tick.segment_lengths``; :func:`segment_lengths_reference` is the same rule in NumPy).
+    and slows any fixed rule, and only those segments pay for the refinement. The loop is compiled
+    (``fingerdrive.online.curve.segment_lengths``; :func:`segment_lengths_reference` is the same rule
+    in NumPy).
     """
     segs = np.ascontiguousarray(segments, dtype=np.float64)
     if segs.ndim != 3 or segs.shape[1:] != (4, 2):
         raise PathError(f"segments must have shape (K, 4, 2), got {segs.shape}")
     out = np.empty(segs.shape[0])
-    _tick.segment_lengths(segs, out, _LENGTH_RTOL, _SUBINTERVALS, _MAX_SUBINTERVALS)
+    _compiled_lengths(segs, out, _LENGTH_RTOL, _SUBINTERVALS, _MAX_SUBINTERVALS)
     return out
 
 

@@ -23,11 +23,12 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check, _tick
+from . import _check
 from ._check import FloatArray
 from .dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, wheel_pd
 from .errors import ParameterError, PathError
 from .motor_schemas import FAR_M, SchemaParams
+from .online.layout import PARAM_NAMES
 from .plan import Plan, PlanParams, plan_route
 from .robot import RobotArrays, RobotParams
 from .tracker import Status, Tracker, TrackerParams
@@ -36,7 +37,7 @@ from .world import Circle, MovingObstacle, World, disc_surfaces
 __all__ = ["Event", "Input", "Mode", "RealtimeStats", "Simulator", "pace", "run_realtime"]
 
 Mode = Literal["dynamic", "kinematic", "external"]
-Engine = Literal["compiled", "online", "numpy"]
+Engine = Literal["online", "numpy"]
 
 
 @dataclass(frozen=True)
@@ -101,9 +102,9 @@ class Simulator:
         tracker, schemas, controller, planning: Parameters of each stage.
         seed: Seed of the generator behind ``position_noise_m``.
         position_noise_m: Standard deviation of Gaussian noise on the positions the tracker sees, m.
-        engine: ``compiled`` (``_tick.c``, the default), ``online`` (:mod:`fingerdrive.online`, the
-            same tick written once in Cython's pure-Python mode, bit for bit the same) or ``numpy``,
-            the vectorised reference stages the compiled tick reproduces (the tests run them all).
+        engine: ``online`` (:mod:`fingerdrive.online`, the tick written once in Cython's pure-Python
+            mode, the default) or ``numpy``, the vectorised stages of tracker, motor_schemas, world and
+            dynamics.
     """
 
     world: World
@@ -114,14 +115,15 @@ class Simulator:
     planning: PlanParams = field(default_factory=PlanParams)
     seed: int = 0
     position_noise_m: float = 0.0
-    engine: Engine = "compiled"
+    engine: Engine = "online"
 
     def __post_init__(self) -> None:
         _check.one_of("mode", self.mode, ("dynamic", "kinematic", "external"))
-        _check.one_of("engine", self.engine, ("compiled", "online", "numpy"))
+        _check.one_of("engine", self.engine, ("online", "numpy"))
         _check.non_negative("position_noise_m", self.position_noise_m, "m")
         self.rng = np.random.default_rng(self.seed)
         self.tick_count = 0
+        self._engine: Any = None  # the online engine's state between ticks
         self.ids: list[str] = []
         self.robot_params: list[RobotParams] = []
         self._base_params: list[RobotParams] = []
@@ -359,8 +361,8 @@ class Simulator:
             pos + self.rng.normal(0.0, self.position_noise_m, pos.shape) if self.position_noise_m > 0 else pos
         )
         before = self.tracker.status.copy()
-        if self.engine != "numpy":
-            vr, vl, tau_r, tau_l, residual, contacts = self._step_compiled(seen)
+        if self.engine == "online":
+            vr, vl, tau_r, tau_l, residual, contacts = self._step_online(seen)
         else:
             vr, vl, tau_r, tau_l, residual = self._step_numpy(pos, seen)
             contacts = self.clearances()
@@ -421,8 +423,8 @@ class Simulator:
             dynamic_step(plant, tau_r, tau_l, dt, self.robots, self.controller)
         return vr, vl, tau_r, tau_l, result.residual_m
 
-    def _step_compiled(self, seen: FloatArray) -> tuple[FloatArray, ...]:
-        """The same tick in one call of the compiled kernel (``_tick.c``)."""
+    def _step_online(self, seen: FloatArray) -> tuple[FloatArray, ...]:
+        """The tick in one call of the on-line engine (:mod:`fingerdrive.online`)."""
         n = self.n
         tr = self.tracker
         w = self.world.kernel_arrays()
@@ -431,8 +433,11 @@ class Simulator:
         out = np.empty((n, 5))
         contacts = np.empty((n, 7))
         p = self.plant
-        kernel = _tick if self.engine == "compiled" else _online_tick()
-        kernel.step(
+        if self._engine is None:
+            from .online.tick import Engine
+
+            self._engine = Engine()  # type: ignore[no-untyped-call]
+        self._engine.step(
             p.x_m,
             p.y_m,
             p.heading_rad,
@@ -554,7 +559,7 @@ class Simulator:
                 "wall_x1_m": ws.x_m + ws.width_m,
                 "wall_y1_m": ws.y_m + ws.height_m,
             }
-            self._params = np.array([float(values[k]) for k in _tick.param_names()])
+            self._params = np.array([float(values[k]) for k in PARAM_NAMES])
         return self._params
 
     def clearances(self) -> FloatArray:
@@ -640,12 +645,6 @@ class RealtimeStats:
     def cpu_share(self) -> float:
         """Fraction of the wall-clock time spent computing ticks."""
         return self.busy_s / self.wall_s if self.wall_s > 0 else math.nan
-
-
-def _online_tick() -> Any:
-    from .online import tick
-
-    return tick
 
 
 def pace(

@@ -20,6 +20,7 @@ GL_W = [0.11846344252809454, 0.2393143352496832, 0.28444444444444444, 0.23931433
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def bz_eval(
     s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double
@@ -36,6 +37,7 @@ def bz_eval(
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def bz_d1(
     s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double
@@ -52,6 +54,7 @@ def bz_d1(
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def bz_d2(
     s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double
@@ -67,6 +70,7 @@ def bz_d2(
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def bz_speed(s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double) -> cython.double:
     """|p'(t)|, m per unit t."""
@@ -77,6 +81,7 @@ def bz_speed(s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double) -> c
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 @cython.nogil
 def partial_length(
@@ -107,6 +112,7 @@ def partial_length(
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def rk4_step(
     s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double, h: cython.double
@@ -121,6 +127,7 @@ def rk4_step(
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def corrected_step(
     s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double, ds: cython.double

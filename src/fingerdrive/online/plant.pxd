@@ -9,8 +9,8 @@ cdef (double, double) body_inertia(double[::1] robots, Py_ssize_t ro) noexcept
 cdef (double, double) wheel_coupling(double[::1] robots, Py_ssize_t ro) noexcept
 # d/dt of (x, y, psi, v, w, phi_r, phi_l); only psi, v, w enter.
 cdef (double, double, double, double, double, double, double) derivatives(
-    double psi, double v, double w, double tr_in, double tl_in, double[::1] robots, Py_ssize_t ro,
-    double friction) noexcept
+    double psi, double v, double w, double tr_in, double tl_in, double r, double half, double mass,
+    double inertia, double friction) noexcept
 cdef void dynamic_step(Plant pl, Py_ssize_t i, double tau_r, double tau_l, double[::1] robots, Py_ssize_t ro,
                        double[::1] par) noexcept
 cdef void kinematic_step(Plant pl, Py_ssize_t i, double vr, double vl, double[::1] robots, Py_ssize_t ro,

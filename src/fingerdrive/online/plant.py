@@ -98,23 +98,21 @@ def derivatives(
     w: cython.double,
     tr_in: cython.double,
     tl_in: cython.double,
-    robots: cython.double[::1],
-    ro: cython.Py_ssize_t,
+    r: cython.double,
+    half: cython.double,
+    mass: cython.double,
+    inertia: cython.double,
     friction: cython.double,
 ) -> tuple[
     cython.double, cython.double, cython.double, cython.double, cython.double, cython.double, cython.double
 ]:
     """d/dt of (x, y, psi, v, w, phi_r, phi_l) under the wheel torques less viscous friction (Table I;
-    dynamics._derivatives). Only psi, v and w of the state enter."""
-    r: cython.double = robots[ro + R_WHEEL]
-    half: cython.double = 0.5 * robots[ro + R_TRACK]
+    dynamics._derivatives), for wheels of radius ``r`` ``2 half`` apart driving ``mass`` and ``inertia``
+    (:func:`body_inertia`). Only psi, v and w of the state enter."""
     rate_r: cython.double = (v + w * half) / r
     rate_l: cython.double = (v - w * half) / r
     tr: cython.double = tr_in - friction * rate_r
     tl: cython.double = tl_in - friction * rate_l
-    mass: cython.double
-    inertia: cython.double
-    mass, inertia = body_inertia(robots, ro)
     return (
         v * cos(psi),
         v * sin(psi),
@@ -150,6 +148,11 @@ def dynamic_step(
     sub: cython.int = cython.cast(cython.int, par[P_SUBSTEPS])
     h: cython.double = par[P_DT] / sub
     fr: cython.double = par[P_FRICTION]
+    r: cython.double = robots[ro + R_WHEEL]
+    half: cython.double = 0.5 * robots[ro + R_TRACK]
+    mass: cython.double
+    inertia: cython.double
+    mass, inertia = body_inertia(robots, ro)
     _s: cython.int
     # Stage j's derivative of x, y, psi, v, w, phi_r, phi_l.
     k1x: cython.double
@@ -181,15 +184,33 @@ def dynamic_step(
     k4r: cython.double
     k4l: cython.double
     for _s in range(sub):
-        k1x, k1y, k1p, k1v, k1w, k1r, k1l = derivatives(psi, v, w, tau_r, tau_l, robots, ro, fr)
+        k1x, k1y, k1p, k1v, k1w, k1r, k1l = derivatives(psi, v, w, tau_r, tau_l, r, half, mass, inertia, fr)
         k2x, k2y, k2p, k2v, k2w, k2r, k2l = derivatives(
-            psi + 0.5 * h * k1p, v + 0.5 * h * k1v, w + 0.5 * h * k1w, tau_r, tau_l, robots, ro, fr
+            psi + 0.5 * h * k1p,
+            v + 0.5 * h * k1v,
+            w + 0.5 * h * k1w,
+            tau_r,
+            tau_l,
+            r,
+            half,
+            mass,
+            inertia,
+            fr,
         )
         k3x, k3y, k3p, k3v, k3w, k3r, k3l = derivatives(
-            psi + 0.5 * h * k2p, v + 0.5 * h * k2v, w + 0.5 * h * k2w, tau_r, tau_l, robots, ro, fr
+            psi + 0.5 * h * k2p,
+            v + 0.5 * h * k2v,
+            w + 0.5 * h * k2w,
+            tau_r,
+            tau_l,
+            r,
+            half,
+            mass,
+            inertia,
+            fr,
         )
         k4x, k4y, k4p, k4v, k4w, k4r, k4l = derivatives(
-            psi + h * k3p, v + h * k3v, w + h * k3w, tau_r, tau_l, robots, ro, fr
+            psi + h * k3p, v + h * k3v, w + h * k3w, tau_r, tau_l, r, half, mass, inertia, fr
         )
         x = x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
         y = y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y)

@@ -27,11 +27,12 @@ cdef class Statics:
 cdef class Grid:
     cdef public Py_ssize_t[::1] head
     cdef public Py_ssize_t[::1] next
+    cdef public double[::1] x, y          # the positions it was built from
+    cdef public Py_ssize_t[::1] found     # what near() found
     cdef public Py_ssize_t size
     cdef public double cell
     cpdef void build(self, double[::1] x, double[::1] y, Py_ssize_t n, double cell)
-    cdef Py_ssize_t near(self, double[::1] x, double[::1] y, double px, double py, Py_ssize_t i,
-                         Py_ssize_t[::1] out) noexcept
+    cdef Py_ssize_t near(self, double px, double py, Py_ssize_t i) noexcept
 
 cdef class Neighbours:
     cdef public Grid grid
@@ -39,7 +40,6 @@ cdef class Neighbours:
     cdef public double[::1] rx, ry, rvx, rvy, rr
     cdef public unsigned char[::1] fleeing
     cdef public bint any_fleeing
-    cdef public Py_ssize_t[::1] near
 
 cdef Py_ssize_t cell_hash(long long cx, long long cy, Py_ssize_t size) noexcept
 cdef long long cell_of(double x, double cell) noexcept

@@ -89,11 +89,14 @@ def cell_of(x: cython.double, cell: cython.double) -> cython.longlong:
 class Grid:
     """Robot positions hashed by square cells of side ``cell``: ``head`` per bucket, ``next`` per robot."""
 
-    def __init__(self):
+    def __init__(self, capacity=0):
         self.size = 0
         self.cell = 1.0
         self.head = np.zeros(0, dtype=np.intp)
         self.next = np.zeros(0, dtype=np.intp)
+        self.x = np.zeros(0)
+        self.y = np.zeros(0)
+        self.found = np.empty(max(capacity, 1), dtype=np.intp)
 
     @cython.ccall
     def build(
@@ -106,6 +109,10 @@ class Grid:
             size *= 2
         self.size = size
         self.cell = cell
+        self.x = x
+        self.y = y
+        if self.found.shape[0] < n:
+            self.found = np.empty(n, dtype=np.intp)
         if self.head.shape[0] != size:
             self.head = np.empty(size, dtype=np.intp)
         if self.next.shape[0] < n:
@@ -119,17 +126,9 @@ class Grid:
 
     @cython.cfunc
     @cython.exceptval(check=False)
-    def near(
-        self,
-        x: cython.double[::1],
-        y: cython.double[::1],
-        px: cython.double,
-        py: cython.double,
-        i: cython.Py_ssize_t,
-        out: cython.Py_ssize_t[::1],
-    ) -> cython.Py_ssize_t:
+    def near(self, px: cython.double, py: cython.double, i: cython.Py_ssize_t) -> cython.Py_ssize_t:
         """The robots other than ``i`` in the 3x3 cells round (px, py), in the grid's order, written to
-        ``out``; how many."""
+        ``found``; how many."""
         cell: cython.double = self.cell
         k: cython.Py_ssize_t = 0
         jj: cython.Py_ssize_t
@@ -141,8 +140,12 @@ class Grid:
             for oy in range(-1, 2):
                 jj = self.head[cell_hash(cx + ox, cy + oy, self.size)]
                 while jj >= 0:
-                    if jj != i and cell_of(x[jj], cell) == cx + ox and cell_of(y[jj], cell) == cy + oy:
-                        out[k] = jj
+                    if (
+                        jj != i
+                        and cell_of(self.x[jj], cell) == cx + ox
+                        and cell_of(self.y[jj], cell) == cy + oy
+                    ):
+                        self.found[k] = jj
                         k += 1
                     jj = self.next[jj]
         return k
@@ -151,8 +154,7 @@ class Grid:
 @cython.cclass
 class Neighbours:
     """Robot ``i`` and the others before the plant moved: positions, velocities and radii, in a grid;
-    ``fleeing`` marks the robots the shield steered last tick (``any_fleeing`` if any did); ``near`` is
-    scratch for :meth:`Grid.near`."""
+    ``fleeing`` marks the robots the shield steered last tick (``any_fleeing`` if any did)."""
 
     def __init__(self, grid, rx, ry, rvx, rvy, rr, fleeing, any_fleeing):
         self.grid = grid
@@ -160,4 +162,3 @@ class Neighbours:
         self.rx, self.ry, self.rvx, self.rvy, self.rr = rx, ry, rvx, rvy, rr
         self.fleeing = fleeing
         self.any_fleeing = any_fleeing
-        self.near = np.empty(max(rx.shape[0], 1), dtype=np.intp)

@@ -773,10 +773,9 @@ def meet_all(
     for q in range(n_moving):
         o = 5 * q
         meet_disc(m, moving[o], moving[o + 1], moving[o + 2], moving[o + 3], moving[o + 4], False)
-    k: cython.Py_ssize_t = nb.grid.near(nb.rx, nb.ry, m.px, m.py, nb.i, nb.near)
-    near: cython.Py_ssize_t[::1] = nb.near
+    k: cython.Py_ssize_t = nb.grid.near(m.px, m.py, nb.i)
     for a in range(k):
-        jj = near[a]
+        jj = nb.grid.found[a]
         meet_disc(m, nb.rx[jj], nb.ry[jj], nb.rvx[jj], nb.rvy[jj], nb.rr[jj], True)
 
 
@@ -921,15 +920,13 @@ def back_off(
     k: cython.Py_ssize_t
     a: cython.Py_ssize_t
     jj: cython.Py_ssize_t
-    near: cython.Py_ssize_t[::1]
     if brake > 0:
         behind.reset()
         avoid_statics(behind, w, st, par, px, py, margin, False, 0.0, 0.0, -hx, -hy, brake)
         # And for the other robots: one beside it, backing off too, was backed into (seed 422).
-        k = nb.grid.near(nb.rx, nb.ry, px, py, nb.i, nb.near)
-        near = nb.near
+        k = nb.grid.near(px, py, nb.i)
         for a in range(k):
-            jj = near[a]
+            jj = nb.grid.found[a]
             d, sx, sy = moving_surface(nb.rx[jj], nb.ry[jj], nb.rr[jj], px, py)
             avoid_one(
                 behind,

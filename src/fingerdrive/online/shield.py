@@ -720,7 +720,7 @@ def shield_add_robots(
     reach: cython.double,
     margin: cython.double,
 ) -> cython.Py_ssize_t:
-    """Appends to the disc rows at nd the robots among the k nearby ones (nb.near) that are (fleeing) or
+    """Appends to the disc rows at nd the robots among the k nearby ones (nb.grid.found) that are (fleeing) or
     are not fleeing a disc, within range and able to come within the margin over the horizon; returns
     the new count."""
     a: cython.Py_ssize_t
@@ -730,7 +730,7 @@ def shield_add_robots(
     dy: cython.double
     flees: cython.bint
     for a in range(k):
-        jj = nb.near[a]
+        jj = nb.grid.found[a]
         dx = nb.rx[jj] - px
         dy = nb.ry[jj] - py
         flees = nb.any_fleeing and nb.fleeing[jj] != 0
@@ -818,7 +818,7 @@ def shield_robot(
     # contact. Only the shield drives backwards, and it also watches the static obstacles until the
     # robot is no longer backing, or, at its goal or BLOCKED, no longer moving (shield._BACKING_M_S).
     backing: cython.bint = speed < -SHIELD_BACKING_M_S or (at_rest and fabs(speed) > SHIELD_BACKING_M_S)
-    k: cython.Py_ssize_t = nb.grid.near(nb.rx, nb.ry, px, py, i, nb.near)
+    k: cython.Py_ssize_t = nb.grid.near(px, py, i)
     nd = shield_add_robots(discs, nd, nb, k, True, px, py, radius, range_m, horizon, reach, margin)
     # shield.wheel_accelerations
     accel: cython.double = robots[ro + R_ACCEL]

@@ -84,57 +84,76 @@ class Follow:
     yielding: cython.bint
 
 
+@cython.cclass
+class Buffers:
+    """The simulator's arrays, flat, as the stages read and write them (passed as one object: a
+    memoryview passed to a function is a struct copied whole)."""
+
+    f: cython.double[::1]  # tracker state, F_COUNT per robot
+    iv: cython.longlong[::1]  # tracker state, I_COUNT per robot
+    segs: cython.double[::1]  # each robot's path as modified on-line, cap segments of 8
+    orig: cython.double[::1]  # the paths as planned
+    sfx: cython.double[::1]  # the planned length beyond each segment, cap + 1 per robot
+    rb: cython.double[::1]  # the robot matrix, R_COUNT per robot
+    par: cython.double[::1]  # the parameter vector
+    ra: cython.double[::1]  # the PD's reference wheel angles, 2 per robot
+    pe: cython.double[::1]  # the PD's previous rate errors, 2 per robot
+    out: cython.double[::1]  # outputs, O_COUNT per robot
+    ct: cython.double[::1]  # contacts, C_COUNT per robot
+    seen: cython.double[::1]  # the positions the tracker is given, 2 per robot
+    ss: cython.longlong[::1]  # where each robot's sensed discs start
+
+
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def advance_along(
+    b: Buffers,
     fl: Follow,
-    f: cython.double[::1],
     fo: cython.Py_ssize_t,
-    segs: cython.double[::1],
-    orig: cython.double[::1],
     so: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
-    par: cython.double[::1],
 ) -> cython.void:
     """Step 1, eq. (5): advance t by the distance travelled along the previous tangent (or commanded),
     then, with ``catch_up``, to the nearest point ahead on the drawn segment."""
     ds: cython.double
-    if par[P_DS_COMMANDED] != 0.0:
-        ds = f[fo + F_COMMANDED]
+    if b.par[P_DS_COMMANDED] != 0.0:
+        ds = b.f[fo + F_COMMANDED]
     else:
         ds = max2(
-            (px - f[fo + F_PREV_X]) * f[fo + F_PREV_UX] + (py - f[fo + F_PREV_Y]) * f[fo + F_PREV_UY], 0.0
+            (px - b.f[fo + F_PREV_X]) * b.f[fo + F_PREV_UX] + (py - b.f[fo + F_PREV_Y]) * b.f[fo + F_PREV_UY],
+            0.0,
         )
-    fl.at_end, fl.k, fl.t = advance(segs, so, fl.k, f[fo + F_T], ds, fl.last)
+    fl.at_end, fl.k, fl.t = advance(b.segs, so, fl.k, b.f[fo + F_T], ds, fl.last)
     fl.passed = False
     planned: cython.Py_ssize_t
     caught: cython.double
     beyond: cython.double
-    if par[P_CATCH_UP] != 0.0:
+    if b.par[P_CATCH_UP] != 0.0:
         planned = so + 8 * fl.k
-        caught = nearest_ahead(orig, planned, fl.t, px, py)
+        caught = nearest_ahead(b.orig, planned, fl.t, px, py)
         if fl.k == fl.last:
-            beyond = (px - orig[planned + 6]) * (orig[planned + 6] - orig[planned + 4]) + (
-                py - orig[planned + 7]
-            ) * (orig[planned + 7] - orig[planned + 5])
+            beyond = (px - b.orig[planned + 6]) * (b.orig[planned + 6] - b.orig[planned + 4]) + (
+                py - b.orig[planned + 7]
+            ) * (b.orig[planned + 7] - b.orig[planned + 5])
             fl.passed = caught >= 1.0 and beyond > 0
-            if par[P_PIN_GOAL] != 0.0:
+            if b.par[P_PIN_GOAL] != 0.0:
                 caught = min2(caught, max2(fl.t, PIN_LAST_T))
         fl.t = caught
-    f[fo + F_T] = fl.t
-    f[fo + F_PROGRESS] += ds
+    b.f[fo + F_T] = fl.t
+    b.f[fo + F_PROGRESS] += ds
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def rewrite_through(
+    b: Buffers,
     fl: Follow,
-    segs: cython.double[::1],
     so: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
-    par: cython.double[::1],
 ) -> cython.double:
     """Step 2, eq. (7): move the control point nearest t so the segment passes through the robot, then
     restore the joint with the next segment; the distance left between curve and robot."""
@@ -146,46 +165,51 @@ def rewrite_through(
     w2: cython.double = 3.0 * t * t * u
     w3: cython.double = t * t * t
     j: cython.int = 0 if t <= 0.25 else (1 if t <= 0.5 else (2 if t <= 0.75 else 3))
-    if j == 3 and fl.k == fl.last and par[P_PIN_GOAL] != 0.0:
+    if j == 3 and fl.k == fl.last and b.par[P_PIN_GOAL] != 0.0:
         j = 2  # the goal stays where it was drawn
     weight: cython.double = w0 if j == 0 else (w1 if j == 1 else (w2 if j == 2 else w3))
-    cx: cython.double = w0 * segs[s] + w1 * segs[s + 2] + w2 * segs[s + 4] + w3 * segs[s + 6]
-    cy: cython.double = w0 * segs[s + 1] + w1 * segs[s + 3] + w2 * segs[s + 5] + w3 * segs[s + 7]
-    segs[s + 2 * j] += (px - cx) / max2(weight, PIN_MIN_WEIGHT)
-    segs[s + 2 * j + 1] += (py - cy) / max2(weight, PIN_MIN_WEIGHT)
+    cx: cython.double = w0 * b.segs[s] + w1 * b.segs[s + 2] + w2 * b.segs[s + 4] + w3 * b.segs[s + 6]
+    cy: cython.double = w0 * b.segs[s + 1] + w1 * b.segs[s + 3] + w2 * b.segs[s + 5] + w3 * b.segs[s + 7]
+    b.segs[s + 2 * j] += (px - cx) / max2(weight, PIN_MIN_WEIGHT)
+    b.segs[s + 2 * j + 1] += (py - cy) / max2(weight, PIN_MIN_WEIGHT)
     bx: cython.double
     by: cython.double
-    bx, by = bz_eval(segs, s, t)
+    bx, by = bz_eval(b.segs, s, t)
     residual: cython.double = len2d(bx - px, by - py)
     nx: cython.Py_ssize_t = s + 8
     handle: cython.double
     ox: cython.double
     oy: cython.double
     on: cython.double
-    if par[P_PROPAGATE] != 0.0 and fl.k < fl.last and j >= 2:
-        handle = len2d(segs[nx + 2] - segs[nx], segs[nx + 3] - segs[nx + 1])
-        ox = segs[s + 6] - segs[s + 4]
-        oy = segs[s + 7] - segs[s + 5]
+    if b.par[P_PROPAGATE] != 0.0 and fl.k < fl.last and j >= 2:
+        handle = len2d(b.segs[nx + 2] - b.segs[nx], b.segs[nx + 3] - b.segs[nx + 1])
+        ox = b.segs[s + 6] - b.segs[s + 4]
+        oy = b.segs[s + 7] - b.segs[s + 5]
         on = len2d(ox, oy)
         if on > S_MIN_M:
-            segs[nx] = segs[s + 6]
-            segs[nx + 1] = segs[s + 7]
-            segs[nx + 2] = segs[s + 6] + handle * ox / on
-            segs[nx + 3] = segs[s + 7] + handle * oy / on
+            b.segs[nx] = b.segs[s + 6]
+            b.segs[nx + 1] = b.segs[s + 7]
+            b.segs[nx + 2] = b.segs[s + 6] + handle * ox / on
+            b.segs[nx + 3] = b.segs[s + 7] + handle * oy / on
     return residual
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
-def direction(fl: Follow, segs: cython.double[::1], so: cython.Py_ssize_t) -> cython.void:
+def direction(
+    b: Buffers,
+    fl: Follow,
+    so: cython.Py_ssize_t,
+) -> cython.void:
     """Step 3, eq. (6): the unit direction vector p'(t) (p''(t) where the curve stops, at a cusp)."""
     s: cython.Py_ssize_t = so + 8 * fl.k
     dx: cython.double
     dy: cython.double
-    dx, dy = bz_d1(segs, s, fl.t)
+    dx, dy = bz_d1(b.segs, s, fl.t)
     sp: cython.double = len2d(dx, dy)
     if sp < S_MIN_M:
-        dx, dy = bz_d2(segs, s, fl.t)
+        dx, dy = bz_d2(b.segs, s, fl.t)
         sp = len2d(dx, dy)
     fl.upx = dx / sp if sp > 0 else dx
     fl.upy = dy / sp if sp > 0 else dy
@@ -194,21 +218,24 @@ def direction(fl: Follow, segs: cython.double[::1], so: cython.Py_ssize_t) -> cy
 @cython.cfunc
 @cython.inline
 @cython.exceptval(check=False)
-def safety_margin(par: cython.double[::1], body_m: cython.double) -> cython.double:
-    return 0.5 * body_m + MARGIN_BEYOND_RADIUS_M if par[P_SAFETY_MARGIN] < 0 else par[P_SAFETY_MARGIN]
+def safety_margin(
+    b: Buffers,
+    body_m: cython.double,
+) -> cython.double:
+    return 0.5 * body_m + MARGIN_BEYOND_RADIUS_M if b.par[P_SAFETY_MARGIN] < 0 else b.par[P_SAFETY_MARGIN]
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def steer(
+    b: Buffers,
     fl: Follow,
     acc: Avoid,
     meet: Meeting,
     w: World,
     st: Statics,
     nb: Neighbours,
-    par: cython.double[::1],
-    robots: cython.double[::1],
     ro: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
@@ -219,42 +246,39 @@ def steer(
 ) -> cython.void:
     """Step 3, the motor schemas: the path direction summed with avoid-static, avoid-moving and dodge
     gives the heading to steer to; braking and yielding bound the speed."""
-    margin: cython.double = safety_margin(par, robots[ro + R_BODY])
+    margin: cython.double = safety_margin(b, b.rb[ro + R_BODY])
     hx: cython.double = cos(psi)
     hy: cython.double = sin(psi)
-    brake: cython.double = par[P_OBSTACLE_BRAKE]
-    swirl: cython.bint = par[P_SWIRL] != 0.0
+    brake: cython.double = b.par[P_OBSTACLE_BRAKE]
+    swirl: cython.bint = b.par[P_SWIRL] != 0.0
     acc.reset()
-    avoid_statics(acc, w, st, par, px, py, margin, swirl, fl.upx, fl.upy, hx, hy, brake)
+    avoid_statics(acc, w, st, b.par, px, py, margin, swirl, fl.upx, fl.upy, hx, hy, brake)
     meet.setup(
-        px, py, hx, hy, fl.upx, fl.upy, vx, vy, par, swirl, fl.upx, fl.upy, 0.5 * robots[ro + R_BODY],
-        robots[ro + R_VMAX], margin, brake, par[P_YIELD] != 0.0, False, acc,
+        px, py, hx, hy, fl.upx, fl.upy, vx, vy, b.par, swirl, fl.upx, fl.upy, 0.5 * b.rb[ro + R_BODY],
+        b.rb[ro + R_VMAX], margin, brake, b.par[P_YIELD] != 0.0, False, acc,
     )  # fmt: skip
     meet_all(meet, w.moving, w.n_moving, nb)
-    cvx: cython.double = par[P_PATH_GAIN] * fl.upx + acc.vx + meet.dvx
-    cvy: cython.double = par[P_PATH_GAIN] * fl.upy + acc.vy + meet.dvy
+    cvx: cython.double = b.par[P_PATH_GAIN] * fl.upx + acc.vx + meet.dvx
+    cvy: cython.double = b.par[P_PATH_GAIN] * fl.upy + acc.vy + meet.dvy
     fl.psi_d = atan2(cvy, cvx) if len2d(cvx, cvy) > DIRECTION_MIN else heading_goal
-    vmax: cython.double = robots[ro + R_VMAX]
+    vmax: cython.double = b.rb[ro + R_VMAX]
     limit: cython.double = vmax
     if brake > 0:
-        limit = clamp(acc.stop, min2(par[P_CREEP], vmax), vmax)
+        limit = clamp(acc.stop, min2(b.par[P_CREEP], vmax), vmax)
     fl.limit = min2(limit, meet.yield_limit)
     fl.yielding = isfinite(meet.yield_limit)
     fl.avoiding = acc.strongest > 0 or isfinite(meet.soonest) or fl.yielding
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def reference_speeds(
+    b: Buffers,
     fl: Follow,
-    f: cython.double[::1],
     fo: cython.Py_ssize_t,
-    segs: cython.double[::1],
     so: cython.Py_ssize_t,
-    suffix: cython.double[::1],
     sfo: cython.Py_ssize_t,
-    par: cython.double[::1],
-    robots: cython.double[::1],
     ro: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
@@ -262,23 +286,23 @@ def reference_speeds(
 ) -> tuple[cython.double, cython.double]:
     """Step 4: eq. (8) from the heading error, the centrifugal bound of eqs. (9)-(10), and (beyond the
     paper) the speed that stops at the goal."""
-    dt: cython.double = par[P_DT]
+    dt: cython.double = b.par[P_DT]
     theta: cython.double = wrap_pi(fl.psi_d - psi)
-    rate: cython.double = theta / (par[P_HEADING_TIME] if par[P_HEADING_TIME] > 0 else dt)
+    rate: cython.double = theta / (b.par[P_HEADING_TIME] if b.par[P_HEADING_TIME] > 0 else dt)
     vr: cython.double
     vl: cython.double
-    vr, vl = eq8(rate, fl.limit, robots[ro + R_TRACK])
+    vr, vl = eq8(rate, fl.limit, b.rb[ro + R_TRACK])
     vr, vl = centrifugal(
-        vr, vl, f[fo + F_PREV_X], f[fo + F_PREV_Y], px, py, cos(fl.psi_d), sin(fl.psi_d), dt,
-        robots[ro + R_AMAX], par[P_CLOSED_FORM] != 0.0, rate, fl.limit,
+        vr, vl, b.f[fo + F_PREV_X], b.f[fo + F_PREV_Y], px, py, cos(fl.psi_d), sin(fl.psi_d), dt,
+        b.rb[ro + R_AMAX], b.par[P_CLOSED_FORM] != 0.0, rate, fl.limit,
     )  # fmt: skip
     left: cython.double
     cap_speed: cython.double
     vf: cython.double
     scale: cython.double
-    if par[P_GOAL_DECEL] > 0:
-        left = partial_length(segs, so + 8 * fl.k, fl.t, 1.0, 8) + suffix[sfo + fl.k + 1]
-        cap_speed = max2(sqrt(2.0 * par[P_GOAL_DECEL] * max2(left, 0.0)), GOAL_CRAWL_M_S)
+    if b.par[P_GOAL_DECEL] > 0:
+        left = partial_length(b.segs, so + 8 * fl.k, fl.t, 1.0, 8) + b.sfx[sfo + fl.k + 1]
+        cap_speed = max2(sqrt(2.0 * b.par[P_GOAL_DECEL] * max2(left, 0.0)), GOAL_CRAWL_M_S)
         vf = 0.5 * (vr + vl)
         scale = cap_speed / (vf if vf > 0 else 1.0) if vf > cap_speed else 1.0
         vr *= scale
@@ -287,43 +311,41 @@ def reference_speeds(
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def update_status(
+    b: Buffers,
     fl: Follow,
-    f: cython.double[::1],
     fo: cython.Py_ssize_t,
-    iv: cython.longlong[::1],
     io: cython.Py_ssize_t,
-    orig: cython.double[::1],
     so: cython.Py_ssize_t,
-    par: cython.double[::1],
     px: cython.double,
     py: cython.double,
 ) -> cython.longlong:
     """Step 5: GOAL_REACHED within the goal tolerance, BLOCKED when avoiding has made too little progress
     towards the next waypoint for ``blocked_after_s`` (waiting for a crossing obstacle is not being
     blocked) or the path ended away from the goal, else AVOIDING or FOLLOWING."""
-    dt: cython.double = par[P_DT]
+    dt: cython.double = b.par[P_DT]
     goal: cython.Py_ssize_t = so + 8 * fl.last + 6
-    to_goal: cython.double = len2d(px - orig[goal], py - orig[goal + 1])
+    to_goal: cython.double = len2d(px - b.orig[goal], py - b.orig[goal + 1])
     ended: cython.bint = (
         fl.at_end
-        or (fl.passed and to_goal <= par[P_GOAL_TOLERANCE])
-        or (fl.k == fl.last and to_goal < par[P_GOAL_RADIUS])
+        or (fl.passed and to_goal <= b.par[P_GOAL_TOLERANCE])
+        or (fl.k == fl.last and to_goal < b.par[P_GOAL_RADIUS])
     )
-    reached: cython.bint = ended and to_goal <= par[P_GOAL_TOLERANCE]
-    iv[io + I_WINDOW_TICKS] += 1
-    window_full: cython.bint = iv[io + I_WINDOW_TICKS] * dt >= par[P_BLOCKED_AFTER]
+    reached: cython.bint = ended and to_goal <= b.par[P_GOAL_TOLERANCE]
+    b.iv[io + I_WINDOW_TICKS] += 1
+    window_full: cython.bint = b.iv[io + I_WINDOW_TICKS] * dt >= b.par[P_BLOCKED_AFTER]
     seg_end: cython.Py_ssize_t = so + 8 * fl.k + 6
-    to_next: cython.double = len2d(px - orig[seg_end], py - orig[seg_end + 1])
-    gained: cython.double = INFINITY if fl.k != iv[io + I_WINDOW_K] else f[fo + F_WINDOW_START] - to_next
+    to_next: cython.double = len2d(px - b.orig[seg_end], py - b.orig[seg_end + 1])
+    gained: cython.double = INFINITY if fl.k != b.iv[io + I_WINDOW_K] else b.f[fo + F_WINDOW_START] - to_next
     blocked: cython.bint = (ended and not reached) or (
-        fl.avoiding and window_full and gained < par[P_BLOCKED_PROGRESS]
+        fl.avoiding and window_full and gained < b.par[P_BLOCKED_PROGRESS]
     )
     if window_full or fl.yielding:
-        f[fo + F_WINDOW_START] = to_next
-        iv[io + I_WINDOW_K] = fl.k
-        iv[io + I_WINDOW_TICKS] = 0
+        b.f[fo + F_WINDOW_START] = to_next
+        b.iv[io + I_WINDOW_K] = fl.k
+        b.iv[io + I_WINDOW_TICKS] = 0
     if reached:
         return ST_GOAL
     if blocked:
@@ -348,8 +370,10 @@ def _flat(a: object, name: str, kind: str, count: int, writable: bool) -> np.nda
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def drive(
+    b: Buffers,
     i: cython.Py_ssize_t,
     fl: Follow,
     acc: Avoid,
@@ -358,67 +382,60 @@ def drive(
     st: Statics,
     nb: Neighbours,
     pl: Plant,
-    f: cython.double[::1],
-    iv: cython.longlong[::1],
-    segs: cython.double[::1],
-    orig: cython.double[::1],
-    suffix: cython.double[::1],
-    robots: cython.double[::1],
-    par: cython.double[::1],
     cap: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
-    out: cython.double[::1],
 ) -> tuple[cython.double, cython.double]:
     """A following (or avoiding) robot through the paper's steps; its reference wheel speeds."""
     fo: cython.Py_ssize_t = i * F_COUNT
     io: cython.Py_ssize_t = i * I_COUNT
     ro: cython.Py_ssize_t = i * R_COUNT
     so: cython.Py_ssize_t = i * cap * 8
-    dt: cython.double = par[P_DT]
-    fl.k = iv[io + I_K]
-    fl.last = iv[io + I_NSEG] - 1
-    advance_along(fl, f, fo, segs, orig, so, px, py, par)
-    iv[io + I_K] = fl.k
-    out[i * O_COUNT + O_RESIDUAL] = rewrite_through(fl, segs, so, px, py, par)
-    direction(fl, segs, so)
+    dt: cython.double = b.par[P_DT]
+    fl.k = b.iv[io + I_K]
+    fl.last = b.iv[io + I_NSEG] - 1
+    advance_along(b, fl, fo, so, px, py)
+    b.iv[io + I_K] = fl.k
+    b.out[i * O_COUNT + O_RESIDUAL] = rewrite_through(b, fl, so, px, py)
+    direction(b, fl, so)
     steer(
+        b,
         fl,
         acc,
         meet,
         w,
         st,
         nb,
-        par,
-        robots,
         ro,
         px,
         py,
         pl.psi[i],
         nb.rvx[i],
         nb.rvy[i],
-        f[fo + F_HEADING_GOAL],
+        b.f[fo + F_HEADING_GOAL],
     )
     vr: cython.double
     vl: cython.double
-    vr, vl = reference_speeds(fl, f, fo, segs, so, suffix, i * (cap + 1), par, robots, ro, px, py, pl.psi[i])
-    status: cython.longlong = update_status(fl, f, fo, iv, io, orig, so, par, px, py)
+    vr, vl = reference_speeds(b, fl, fo, so, i * (cap + 1), ro, px, py, pl.psi[i])
+    status: cython.longlong = update_status(b, fl, fo, io, so, px, py)
     if status >= ST_BLOCKED:
         vr = 0.0
         vl = 0.0
-    iv[io + I_STATUS] = status
-    f[fo + F_PREV_X] = px
-    f[fo + F_PREV_Y] = py
-    f[fo + F_PREV_UX] = fl.upx
-    f[fo + F_PREV_UY] = fl.upy
-    f[fo + F_HEADING_GOAL] = fl.psi_d
-    f[fo + F_COMMANDED] = 0.5 * (vr + vl) * dt
+    b.iv[io + I_STATUS] = status
+    b.f[fo + F_PREV_X] = px
+    b.f[fo + F_PREV_Y] = py
+    b.f[fo + F_PREV_UX] = fl.upx
+    b.f[fo + F_PREV_UY] = fl.upy
+    b.f[fo + F_HEADING_GOAL] = fl.psi_d
+    b.f[fo + F_COMMANDED] = 0.5 * (vr + vl) * dt
     return vr, vl
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def rest(
+    b: Buffers,
     i: cython.Py_ssize_t,
     meet: Meeting,
     acc: Avoid,
@@ -426,9 +443,6 @@ def rest(
     st: Statics,
     nb: Neighbours,
     pl: Plant,
-    iv: cython.longlong[::1],
-    robots: cython.double[::1],
-    par: cython.double[::1],
     px: cython.double,
     py: cython.double,
 ) -> tuple[cython.double, cython.double]:
@@ -438,18 +452,23 @@ def rest(
     vr: cython.double = 0.0
     vl: cython.double = 0.0
     psi: cython.double = pl.psi[i]
-    margin: cython.double = safety_margin(par, robots[ro + R_BODY])
-    vmax: cython.double = robots[ro + R_VMAX]
-    brake: cython.double = par[P_OBSTACLE_BRAKE]
+    margin: cython.double = safety_margin(b, b.rb[ro + R_BODY])
+    vmax: cython.double = b.rb[ro + R_VMAX]
+    brake: cython.double = b.par[P_OBSTACLE_BRAKE]
     speed: cython.double
-    if par[P_DODGE_AT_REST] != 0.0 and w.n_moving > 0:
+    if b.par[P_DODGE_AT_REST] != 0.0 and w.n_moving > 0:
         vr, vl = dodge_at_rest(
-            vr, vl, w, st, nb, par, robots, ro, px, py, cos(psi), sin(psi), nb.rvx[i], nb.rvy[i], margin,
-            vmax, brake, psi, par[P_DT], meet,
+            vr, vl, w, st, nb, b.par, b.rb, ro, px, py, cos(psi), sin(psi), nb.rvx[i], nb.rvy[i], margin,
+            vmax, brake, psi, b.par[P_DT], meet,
         )  # fmt: skip
-    if iv[i * I_COUNT + I_STATUS] == ST_BLOCKED and vr == 0.0 and vl == 0.0 and par[P_BLOCKED_STANDOFF] > 0.0:
+    if (
+        b.iv[i * I_COUNT + I_STATUS] == ST_BLOCKED
+        and vr == 0.0
+        and vl == 0.0
+        and b.par[P_BLOCKED_STANDOFF] > 0.0
+    ):
         speed = back_off(
-            w, st, nb, par, px, py, cos(psi), sin(psi), 0.5 * robots[ro + R_BODY], vmax, margin, brake, acc
+            w, st, nb, b.par, px, py, cos(psi), sin(psi), 0.5 * b.rb[ro + R_BODY], vmax, margin, brake, acc
         )
         vr = -speed
         vl = -speed
@@ -457,23 +476,21 @@ def rest(
 
 
 @cython.cfunc
+@cython.inline
 @cython.exceptval(check=False)
 def contacts_at(
+    b: Buffers,
     i: cython.Py_ssize_t,
     w: World,
     st: Statics,
     pl: Plant,
     grid: Grid,
-    near: cython.Py_ssize_t[::1],
-    robots: cython.double[::1],
-    par: cython.double[::1],
-    contacts: cython.double[::1],
 ) -> cython.void:
     """The nearest static obstacle, wall, moving disc and robot at robot i's new position (the robots
     only within the grid's cell)."""
     px: cython.double = pl.x[i]
     py: cython.double = pl.y[i]
-    r_i: cython.double = 0.5 * robots[i * R_COUNT + R_BODY]
+    r_i: cython.double = 0.5 * b.rb[i * R_COUNT + R_BODY]
     c: cython.Py_ssize_t = i * C_COUNT
     M: cython.Py_ssize_t = w.n_static
     m: cython.Py_ssize_t
@@ -482,152 +499,31 @@ def contacts_at(
     jj: cython.Py_ssize_t
     gap: cython.double
     centres: cython.double
-    static_surfaces(w, par, px, py, st)
-    contacts[c + C_STATIC] = INFINITY
-    contacts[c + C_STATIC_INDEX] = -1
+    static_surfaces(w, b.par, px, py, st)
+    b.ct[c + C_STATIC] = INFINITY
+    b.ct[c + C_STATIC_INDEX] = -1
     for m in range(M - 1):
-        if st.dist[m] - r_i < contacts[c + C_STATIC]:
-            contacts[c + C_STATIC] = st.dist[m] - r_i
-            contacts[c + C_STATIC_INDEX] = m
-    contacts[c + C_WALL] = st.dist[M - 1] - r_i
-    contacts[c + C_MOVING] = INFINITY
-    contacts[c + C_MOVING_INDEX] = -1
+        if st.dist[m] - r_i < b.ct[c + C_STATIC]:
+            b.ct[c + C_STATIC] = st.dist[m] - r_i
+            b.ct[c + C_STATIC_INDEX] = m
+    b.ct[c + C_WALL] = st.dist[M - 1] - r_i
+    b.ct[c + C_MOVING] = INFINITY
+    b.ct[c + C_MOVING_INDEX] = -1
     for q in range(w.n_moving):
         gap = len2d(px - w.moving[5 * q], py - w.moving[5 * q + 1]) - w.moving[5 * q + 4] - r_i
-        if gap < contacts[c + C_MOVING]:
-            contacts[c + C_MOVING] = gap
-            contacts[c + C_MOVING_INDEX] = q
-    contacts[c + C_ROBOT] = INFINITY
-    contacts[c + C_ROBOT_INDEX] = -1
-    k: cython.Py_ssize_t = grid.near(pl.x, pl.y, px, py, i, near)
+        if gap < b.ct[c + C_MOVING]:
+            b.ct[c + C_MOVING] = gap
+            b.ct[c + C_MOVING_INDEX] = q
+    b.ct[c + C_ROBOT] = INFINITY
+    b.ct[c + C_ROBOT_INDEX] = -1
+    k: cython.Py_ssize_t = grid.near(px, py, i)
     for a in range(k):
-        jj = near[a]
+        jj = grid.found[a]
         centres = len2d(px - pl.x[jj], py - pl.y[jj])
-        gap = centres - r_i - 0.5 * robots[jj * R_COUNT + R_BODY]
-        if centres <= grid.cell and gap < contacts[c + C_ROBOT]:
-            contacts[c + C_ROBOT] = gap
-            contacts[c + C_ROBOT_INDEX] = jj
-
-
-_scratch: dict = {}
-
-
-@cython.cfunc
-@cython.exceptval(check=False)
-def _most_sensed(ss: cython.longlong[::1], n: cython.Py_ssize_t) -> cython.longlong:
-    """The most discs one robot senses; -1 if ``sensed_start`` decreases somewhere."""
-    most: cython.longlong = 0
-    i: cython.Py_ssize_t
-    for i in range(n):
-        if ss[i + 1] < ss[i]:
-            return -1
-        most = max(most, ss[i + 1] - ss[i])
-    return most
-
-
-def _view(key: str, a: object, kind: str, count: int, writable: bool) -> np.ndarray:
-    """:func:`_flat` of ``a``, checked once: the simulator hands the same arrays tick after tick."""
-    hit = _views.get(key)
-    if hit is not None and hit[0] is a and hit[1] == count:
-        return hit[2]
-    view = _flat(a, key, kind, count, writable)
-    _views[key] = (a, count, view)
-    return view
-
-
-_views: dict = {}
-
-
-def step(
-    x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix, ref_angle,
-    prev_rate_error, circles, edges, grid_nearest, grid_dist, grid_meta, moving, params, out, contacts, seen,
-    sensed, sensed_start, cap, n_polygons,
-) -> None:  # fmt: skip
-    """One tick of every robot, in place (see ``sim.Simulator``). ``seen`` (n, 2) are the positions the
-    tracker is given (with any noise); robot i alone sees the discs ``sensed[sensed_start[i]:
-    sensed_start[i + 1]]`` (rows of x, y, r)."""
-    xv = _view("x", x, "d", -1, True)
-    n: cython.Py_ssize_t = xv.shape[0]
-    plant = (x, y, psi, v, w, phi_r, phi_l)
-    hit = _scratch.get("plant")
-    if hit is None or any(a is not b for a, b in zip(hit[0], plant, strict=True)) or hit[1].x.shape[0] != n:
-        views = [_flat(a, name, "d", n, True) for a, name in zip(plant, _PLANT_NAMES, strict=True)]
-        _scratch["plant"] = (plant, Plant(*views))
-    pl: Plant = _scratch["plant"][1]
-    rb: cython.double[::1] = _view("robots", robots, "d", n * R_COUNT, False)
-    f: cython.double[::1] = _view("tracker_f", tracker_f, "d", n * F_COUNT, True)
-    iv: cython.longlong[::1] = _view("tracker_i", tracker_i, "i", n * I_COUNT, True)
-    segs: cython.double[::1] = _view("segments", segments, "d", n * cap * 8, True)
-    orig: cython.double[::1] = _view("original", original, "d", n * cap * 8, False)
-    sfx: cython.double[::1] = _view("suffix", suffix, "d", n * (cap + 1), False)
-    ra: cython.double[::1] = _view("ref_angle", ref_angle, "d", 2 * n, True)
-    pe: cython.double[::1] = _view("prev_rate_error", prev_rate_error, "d", 2 * n, True)
-    par: cython.double[::1] = _view("params", params, "d", P_COUNT, False)
-    o: cython.double[::1] = _view("out", out, "d", n * O_COUNT, True)
-    ct: cython.double[::1] = _view("contacts", contacts, "d", n * C_COUNT, True)
-    sn: cython.double[::1] = _view("seen", seen, "d", 2 * n, False)
-    ss: cython.longlong[::1] = _view("sensed_start", sensed_start, "i", n + 1, False)
-    sensed_v = _view("sensed", sensed, "d", -1, False)
-    if ss[n] * 3 > sensed_v.shape[0] or ss[0] != 0:
-        raise ValueError("step: sensed_start does not index sensed")
-    most_sensed: cython.longlong = _most_sensed(ss, n)
-    if most_sensed < 0:
-        raise ValueError("step: sensed_start must not decrease")
-    statics = (circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons)
-    hit = _scratch.get("world")
-    if hit is None or any(a is not b for a, b in zip(hit[0], statics, strict=True)):
-        built = World(
-            _flat(circles, "circles", "d", -1, False),
-            _flat(edges, "edges", "d", -1, False),
-            n_polygons,
-            _flat(grid_nearest, "grid_nearest", "d", -1, False),
-            _flat(grid_dist, "grid_dist", "d", -1, False),
-            _flat(grid_meta, "grid_meta", "d", 6, False),
-            np.zeros(0),
-            (0.0, 0.0, 0.0, 0.0),
-        )
-        _scratch["world"] = (statics, built)
-    world: World = _scratch["world"][1]
-    world.moving = _view("moving", moving, "d", -1, False)
-    world.n_moving = world.moving.shape[0] // 5
-    world.wx0, world.wy0, world.wx1, world.wy1 = (
-        par[P_WALL_X0],
-        par[P_WALL_Y0],
-        par[P_WALL_X1],
-        par[P_WALL_Y1],
-    )
-    # Scratch is kept from tick to tick while the sizes stay (allocating it costs more than a robot's tick).
-    sizes = (world.n_static, world.n_moving, n, most_sensed, world.n_circles)
-    if _scratch.get("sizes") != sizes:
-        _scratch["sizes"] = sizes
-        _scratch["statics"] = Statics(world.n_static, sensed_v)
-        _scratch["shield"] = ShieldScratch(world.n_moving, n, world.n_static + most_sensed, world.n_circles)
-        _scratch["fleet"] = Fleet(n)
-    st: Statics = _scratch["statics"]
-    st.sensed = sensed_v
-    scratch: ShieldScratch = _scratch["shield"]
-    _tick(
-        n,
-        pl,
-        rb,
-        f,
-        iv,
-        segs,
-        orig,
-        sfx,
-        ra,
-        pe,
-        par,
-        o,
-        ct,
-        sn,
-        ss,
-        world,
-        st,
-        scratch,
-        _scratch["fleet"],
-        cap,
-    )
+        gap = centres - r_i - 0.5 * b.rb[jj * R_COUNT + R_BODY]
+        if centres <= grid.cell and gap < b.ct[c + C_ROBOT]:
+            b.ct[c + C_ROBOT] = gap
+            b.ct[c + C_ROBOT_INDEX] = jj
 
 
 _PLANT_NAMES = ("x", "y", "heading", "speed", "yaw rate", "wheel right", "wheel left")
@@ -653,7 +549,7 @@ class Fleet:
     def __init__(self, n):
         self.rx, self.ry, self.rvx, self.rvy, self.rr = (np.zeros(n + 1) for _ in range(5))
         self.fleeing = np.zeros(n + 1, dtype=np.uint8)
-        self.grid = Grid()
+        self.grid = Grid(n + 1)
         self.nb = Neighbours(self.grid, self.rx, self.ry, self.rvx, self.rvy, self.rr, self.fleeing, False)
         self.fl = Follow()
         self.acc = Avoid()
@@ -662,23 +558,129 @@ class Fleet:
 
 
 @cython.cfunc
-@cython.inline
+@cython.exceptval(check=False)
+def _most_sensed(ss: cython.longlong[::1], n: cython.Py_ssize_t) -> cython.longlong:
+    """The most discs one robot senses; -1 if ``sensed_start`` decreases somewhere."""
+    most: cython.longlong = 0
+    i: cython.Py_ssize_t
+    for i in range(n):
+        if ss[i + 1] < ss[i]:
+            return -1
+        most = max(most, ss[i + 1] - ss[i])
+    return most
+
+
+@cython.cclass
+class Engine:
+    """The tick of one simulator, with what it keeps from tick to tick: the checked views of the
+    simulator's arrays (it hands the same ones every tick; any that changes is checked again), the
+    world, and scratch sized for the fleet."""
+
+    held: list
+    pl: Plant
+    b: Buffers
+    world_of: tuple
+    world: World
+    sizes: tuple
+    st: Statics
+    scratch: ShieldScratch
+    fleet: Fleet
+
+    def __init__(self):
+        self.held = []
+        self.b = Buffers()
+        self.world_of = ()
+        self.sizes = ()
+
+    def step(
+        self, x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix,
+        ref_angle, prev_rate_error, circles, edges, grid_nearest, grid_dist, grid_meta, moving, params, out,
+        contacts, seen, sensed, sensed_start, cap, n_polygons,
+    ) -> None:  # fmt: skip
+        """One tick of every robot, in place (see ``sim.Simulator``). ``seen`` (n, 2) are the positions
+        the tracker is given (with any noise); robot i alone sees the discs ``sensed[sensed_start[i]:
+        sensed_start[i + 1]]`` (rows of x, y, r)."""
+        held = [x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix]
+        held += [ref_angle, prev_rate_error, params, cap]
+        k: cython.Py_ssize_t
+        same: cython.bint = len(self.held) == len(held)
+        if same:
+            for k in range(len(held)):
+                if held[k] is not self.held[k]:
+                    same = False
+                    break
+        if not same:
+            self._hold(held)
+        n: cython.Py_ssize_t = self.pl.x.shape[0]
+        o: cython.double[::1] = _flat(out, "out", "d", n * O_COUNT, True)
+        ct: cython.double[::1] = _flat(contacts, "contacts", "d", n * C_COUNT, True)
+        sn: cython.double[::1] = _flat(seen, "seen", "d", 2 * n, False)
+        ss: cython.longlong[::1] = _flat(sensed_start, "sensed_start", "i", n + 1, False)
+        sensed_v: cython.double[::1] = _flat(sensed, "sensed", "d", -1, False)
+        if ss[n] * 3 > sensed_v.shape[0] or ss[0] != 0:
+            raise ValueError("step: sensed_start does not index sensed")
+        most_sensed: cython.longlong = _most_sensed(ss, n)
+        if most_sensed < 0:
+            raise ValueError("step: sensed_start must not decrease")
+        statics = (circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons)
+        if len(self.world_of) != 6 or any(a is not b for a, b in zip(self.world_of, statics, strict=True)):
+            self.world = World(
+                circles, edges, n_polygons, grid_nearest, grid_dist, grid_meta, np.zeros(0), (0,) * 4
+            )
+            self.world_of = statics
+        world: World = self.world
+        world.moving = _flat(moving, "moving", "d", -1, False)
+        world.n_moving = world.moving.shape[0] // 5
+        par: cython.double[::1] = self.b.par
+        world.wx0, world.wy0, world.wx1, world.wy1 = (
+            par[P_WALL_X0],
+            par[P_WALL_Y0],
+            par[P_WALL_X1],
+            par[P_WALL_Y1],
+        )
+        sizes = (world.n_static, world.n_moving, n, most_sensed, world.n_circles)
+        if sizes != self.sizes:
+            self.sizes = sizes
+            self.st = Statics(world.n_static, sensed_v)
+            self.scratch = ShieldScratch(world.n_moving, n, world.n_static + most_sensed, world.n_circles)
+            self.fleet = Fleet(n)
+        self.st.sensed = sensed_v
+        b: Buffers = self.b
+        b.out = o
+        b.ct = ct
+        b.seen = sn
+        b.ss = ss
+        _tick(b, n, self.pl, world, self.st, self.scratch, self.fleet, cap)
+
+    def _hold(self, held: list) -> None:
+        """Check the simulator's arrays and keep their views (``held``: as :meth:`step` lists them)."""
+        x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix = held[:13]
+        ref_angle, prev_rate_error, params, cap = held[13:]
+        n = _flat(x, "x", "d", -1, True).shape[0]
+        plant = (x, y, psi, v, w, phi_r, phi_l)
+        self.pl = Plant(*(_flat(a, name, "d", n, True) for a, name in zip(plant, _PLANT_NAMES, strict=True)))
+        self.b.rb = _flat(robots, "robots", "d", n * R_COUNT, False)
+        self.b.f = _flat(tracker_f, "tracker_f", "d", n * F_COUNT, True)
+        self.b.iv = _flat(tracker_i, "tracker_i", "i", n * I_COUNT, True)
+        self.b.segs = _flat(segments, "segments", "d", n * cap * 8, True)
+        self.b.orig = _flat(original, "original", "d", n * cap * 8, False)
+        self.b.sfx = _flat(suffix, "suffix", "d", n * (cap + 1), False)
+        self.b.ra = _flat(ref_angle, "ref_angle", "d", 2 * n, True)
+        self.b.pe = _flat(prev_rate_error, "prev_rate_error", "d", 2 * n, True)
+        self.b.par = _flat(params, "params", "d", P_COUNT, False)
+        self.held = list(held)
+
+
+def step(*args) -> None:
+    """One tick, as :meth:`Engine.step`, with an engine of its own (nothing kept between calls)."""
+    Engine().step(*args)
+
+
+@cython.cfunc
 def _tick(
+    b: Buffers,
     n: cython.Py_ssize_t,
     pl: Plant,
-    robots: cython.double[::1],
-    f: cython.double[::1],
-    iv: cython.longlong[::1],
-    segs: cython.double[::1],
-    orig: cython.double[::1],
-    suffix: cython.double[::1],
-    ref_angle: cython.double[::1],
-    prev_err: cython.double[::1],
-    par: cython.double[::1],
-    out: cython.double[::1],
-    contacts: cython.double[::1],
-    seen: cython.double[::1],
-    sensed_start: cython.longlong[::1],
     w: World,
     st: Statics,
     scratch: ShieldScratch,
@@ -697,19 +699,19 @@ def _tick(
     any_fleeing: cython.bint = False
     searching: cython.int = 0
     for i in range(n):
-        searching += iv[i * I_COUNT + I_STATUS] != ST_IDLE and f[i * F_COUNT + F_PLAN_SEARCHED] > 0.0
+        searching += b.iv[i * I_COUNT + I_STATUS] != ST_IDLE and b.f[i * F_COUNT + F_PLAN_SEARCHED] > 0.0
         rxv[i] = pl.x[i]
         ryv[i] = pl.y[i]
         rvxv[i] = pl.v[i] * cos(pl.psi[i])
         rvyv[i] = pl.v[i] * sin(pl.psi[i])
-        rrv[i] = 0.5 * robots[i * R_COUNT + R_BODY]
+        rrv[i] = 0.5 * b.rb[i * R_COUNT + R_BODY]
         rmax = max2(rmax, rrv[i])
-        fv[i] = iv[i * I_COUNT + I_SHIELDING] != 0 and iv[i * I_COUNT + I_STATUS] != ST_IDLE
+        fv[i] = b.iv[i * I_COUNT + I_SHIELDING] != 0 and b.iv[i * I_COUNT + I_STATUS] != ST_IDLE
         any_fleeing = any_fleeing or fv[i] != 0
     # The robots that searched last tick share the fleet's escape blocks.
     share: cython.int = FLEET_ESCAPE_BLOCKS // (searching if searching > 0 else 1)
     budget: EscapeBudget = EscapeBudget(FLEET_ESCAPE_BLOCKS, share if share > 0 else 1)
-    cell: cython.double = max2(max2(par[P_DODGE_RANGE], par[P_INFLUENCE] + 2.0 * rmax), 1e-3)
+    cell: cython.double = max2(max2(b.par[P_DODGE_RANGE], b.par[P_INFLUENCE] + 2.0 * rmax), 1e-3)
     grid: Grid = fleet.grid
     grid.build(rxv, ryv, n, cell)
     nb: Neighbours = fleet.nb
@@ -717,7 +719,7 @@ def _tick(
     fl: Follow = fleet.fl
     acc: Avoid = fleet.acc
     meet: Meeting = fleet.meet
-    dt: cython.double = par[P_DT]
+    dt: cython.double = b.par[P_DT]
     vr: cython.double
     vl: cython.double
     px: cython.double
@@ -731,54 +733,52 @@ def _tick(
         fo = i * F_COUNT
         vr = 0.0
         vl = 0.0
-        out[i * O_COUNT + O_RESIDUAL] = 0.0
+        b.out[i * O_COUNT + O_RESIDUAL] = 0.0
         nb.i = i
-        px = seen[2 * i]
-        py = seen[2 * i + 1]
-        st.sensed_from = sensed_start[i]
-        st.sensed_to = sensed_start[i + 1]
-        status = iv[i * I_COUNT + I_STATUS]
+        px = b.seen[2 * i]
+        py = b.seen[2 * i + 1]
+        st.sensed_from = b.ss[i]
+        st.sensed_to = b.ss[i + 1]
+        status = b.iv[i * I_COUNT + I_STATUS]
         if status in (ST_FOLLOWING, ST_AVOIDING):
-            vr, vl = drive(
-                i, fl, acc, meet, w, st, nb, pl, f, iv, segs, orig, suffix, robots, par, cap, px, py, out
-            )
+            vr, vl = drive(b, i, fl, acc, meet, w, st, nb, pl, cap, px, py)
         elif status in (ST_GOAL, ST_BLOCKED):
-            vr, vl = rest(i, meet, acc, w, st, nb, pl, iv, robots, par, px, py)
-        status = iv[i * I_COUNT + I_STATUS]
+            vr, vl = rest(b, i, meet, acc, w, st, nb, pl, px, py)
+        status = b.iv[i * I_COUNT + I_STATUS]
         if status == ST_IDLE:
-            iv[i * I_COUNT + I_SHIELDING] = 0
-        if par[P_SHIELD] != 0.0 and w.n_moving > 0 and status != ST_IDLE:
+            b.iv[i * I_COUNT + I_SHIELDING] = 0
+        if b.par[P_SHIELD] != 0.0 and w.n_moving > 0 and status != ST_IDLE:
             acted, vr, vl = shield_robot(
-                vr, vl, iv[i * I_COUNT + I_SHIELDING] != 0, f, fo, w, st, nb, par, robots, i * R_COUNT, px,
-                py, pl.psi[i], pl.w[i], status in (ST_GOAL, ST_BLOCKED), scratch, budget,
+                vr, vl, b.iv[i * I_COUNT + I_SHIELDING] != 0, b.f, fo, w, st, nb, b.par, b.rb, i * R_COUNT,
+                px, py, pl.psi[i], pl.w[i], status in (ST_GOAL, ST_BLOCKED), scratch, budget,
             )  # fmt: skip
-            iv[i * I_COUNT + I_SHIELDING] = acted
+            b.iv[i * I_COUNT + I_SHIELDING] = acted
             if not acted:
-                f[fo + F_PLAN_R : fo + F_PLAN_SEARCHED + 1] = 0.0
-            f[fo + F_SHIELD_R] = vr
-            f[fo + F_SHIELD_L] = vl
+                b.f[fo + F_PLAN_R : fo + F_PLAN_SEARCHED + 1] = 0.0
+            b.f[fo + F_SHIELD_R] = vr
+            b.f[fo + F_SHIELD_L] = vl
             # A driving robot the shield steers is avoiding; one at rest keeps its status.
             if acted and status == ST_FOLLOWING:
-                iv[i * I_COUNT + I_STATUS] = ST_AVOIDING
-            status = iv[i * I_COUNT + I_STATUS]
+                b.iv[i * I_COUNT + I_STATUS] = ST_AVOIDING
+            status = b.iv[i * I_COUNT + I_STATUS]
             if status in (ST_FOLLOWING, ST_AVOIDING):
-                f[fo + F_COMMANDED] = 0.5 * (vr + vl) * dt
-        out[i * O_COUNT + O_VR] = vr
-        out[i * O_COUNT + O_VL] = vl
+                b.f[fo + F_COMMANDED] = 0.5 * (vr + vl) * dt
+        b.out[i * O_COUNT + O_VR] = vr
+        b.out[i * O_COUNT + O_VL] = vl
         # The wheels and the plant (an external robot moves by itself: it is measured, not integrated).
-        if par[P_EXTERNAL] != 0.0:
-            out[i * O_COUNT + O_TAU_R] = 0.0
-            out[i * O_COUNT + O_TAU_L] = 0.0
-        elif par[P_KINEMATIC] != 0.0:
-            kinematic_step(pl, i, vr, vl, robots, i * R_COUNT, dt)
-            out[i * O_COUNT + O_TAU_R] = 0.0
-            out[i * O_COUNT + O_TAU_L] = 0.0
+        if b.par[P_EXTERNAL] != 0.0:
+            b.out[i * O_COUNT + O_TAU_R] = 0.0
+            b.out[i * O_COUNT + O_TAU_L] = 0.0
+        elif b.par[P_KINEMATIC] != 0.0:
+            kinematic_step(pl, i, vr, vl, b.rb, i * R_COUNT, dt)
+            b.out[i * O_COUNT + O_TAU_R] = 0.0
+            b.out[i * O_COUNT + O_TAU_L] = 0.0
         else:
-            tau_r, tau_l = pd(pl, i, vr, vl, robots, i * R_COUNT, par, ref_angle, prev_err)
-            dynamic_step(pl, i, tau_r, tau_l, robots, i * R_COUNT, par)
-            out[i * O_COUNT + O_TAU_R] = tau_r
-            out[i * O_COUNT + O_TAU_L] = tau_l
+            tau_r, tau_l = pd(pl, i, vr, vl, b.rb, i * R_COUNT, b.par, b.ra, b.pe)
+            dynamic_step(pl, i, tau_r, tau_l, b.rb, i * R_COUNT, b.par)
+            b.out[i * O_COUNT + O_TAU_R] = tau_r
+            b.out[i * O_COUNT + O_TAU_L] = tau_l
     # Contacts at the new positions.
     grid.build(pl.x, pl.y, n, cell)
     for i in range(n):
-        contacts_at(i, w, st, pl, grid, nb.near, robots, par, contacts)
+        contacts_at(b, i, w, st, pl, grid)
