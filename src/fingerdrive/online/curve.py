@@ -6,9 +6,7 @@ a robot's path is a block of such segments. ``arclength.py`` is the same rule in
 
 import cython
 
-if cython.compiled:
-    from cython.cimports.fingerdrive.online.libm import clamp, fabs, len2d, max2
-else:
+if not cython.compiled:  # compiled, curve.pxd cimports these
     from fingerdrive.online.libm import clamp, fabs, len2d, max2
 
 # The guard on |p'(t)| in the RK4 step (spec §5.2), m per unit t: no division by zero at a cusp

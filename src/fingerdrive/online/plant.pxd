@@ -1,5 +1,8 @@
 # The robot: the wheel PD with its speed governor, and the plant (Table I dynamics by RK4, or the
 # kinematic arc). Robot i's parameters are row i of the robot matrix (offset ro = i * R_COUNT).
+from fingerdrive.online.layout cimport *
+from fingerdrive.online.libm cimport clamp, cos, fabs, max2, min2, sin
+
 cdef class Plant:
     cdef public double[::1] x, y, psi, v, w, pr, pl
 

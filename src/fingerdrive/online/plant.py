@@ -6,41 +6,8 @@ robot i's state is item i of the :class:`Plant` arrays, its parameters row i of 
 
 import cython
 
-if cython.compiled:
-    from cython.cimports.fingerdrive.online.layout import (
-        P_DT,
-        P_FRICTION,
-        P_KD,
-        P_KP,
-        P_MAX_LAG,
-        P_PD_VELOCITY,
-        P_SUBSTEPS,
-        R_IY,
-        R_IZ,
-        R_MASS,
-        R_TRACK,
-        R_UMAX,
-        R_VMAX,
-        R_WHEEL,
-    )
-    from cython.cimports.fingerdrive.online.libm import clamp, cos, fabs, max2, min2, sin
-else:
-    from fingerdrive.online.layout import (
-        P_DT,
-        P_FRICTION,
-        P_KD,
-        P_KP,
-        P_MAX_LAG,
-        P_PD_VELOCITY,
-        P_SUBSTEPS,
-        R_IY,
-        R_IZ,
-        R_MASS,
-        R_TRACK,
-        R_UMAX,
-        R_VMAX,
-        R_WHEEL,
-    )
+if not cython.compiled:  # compiled, plant.pxd cimports these
+    from fingerdrive.online.layout import *
     from fingerdrive.online.libm import clamp, cos, fabs, max2, min2, sin
 
 # Below this turn in a tick, rad, the arc's sin(x)/x and (1 - cos x)/x are their series (exact when

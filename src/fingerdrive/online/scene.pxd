@@ -1,5 +1,6 @@
 # What one tick sees: the world's obstacles, scratch rows for one robot's static columns, the other
 # robots through a hash grid (scene.py).
+from libc.math cimport floor
 
 cdef class World:
     cdef public double[::1] circles      # rows of 3: x, y, r

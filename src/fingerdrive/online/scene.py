@@ -7,9 +7,7 @@ robots nearby, not with the fleet.
 import cython
 import numpy as np
 
-if cython.compiled:
-    from cython.cimports.libc.math import floor
-else:
+if not cython.compiled:  # compiled, scene.pxd cimports these
     from math import floor
 
 from fingerdrive.world import SECTORS as _SECTORS

@@ -1,4 +1,20 @@
 # The motor schemas (Sec. III.C): avoid-static, avoid-moving, dodge, yield; and the behaviours at rest.
+from fingerdrive.online.layout cimport *
+from fingerdrive.online.libm cimport (
+    INFINITY,
+    M_PI,
+    atan2,
+    clamp,
+    fabs,
+    floor,
+    isfinite,
+    len2d,
+    max2,
+    min2,
+    sqrt,
+    wrap_pi,
+)
+from fingerdrive.online.reference cimport centrifugal, eq8
 from fingerdrive.online.scene cimport Neighbours, Statics, World
 
 # The module's constants, as C globals (their values and meaning: schemas.py).

@@ -9,62 +9,8 @@ allocated once per tick by the driver and reset per robot.
 
 import cython
 
-if cython.compiled:
-    from cython.cimports.fingerdrive.online.layout import (
-        P_BLOCKED_STANDOFF,
-        P_CREEP,
-        P_DODGE_GAIN,
-        P_DODGE_MARGIN,
-        P_DODGE_RANGE,
-        P_DODGE_TAPER,
-        P_HEADING_TIME,
-        P_HORIZON,
-        P_INFLUENCE,
-        P_MAP_INFLUENCE,
-        P_MIN_TIME,
-        P_OBSTACLE_GAIN,
-        P_REPEL_ZONE,
-        P_WALL_INFLUENCE,
-        R_AMAX,
-        R_BODY,
-        R_TRACK,
-    )
-    from cython.cimports.fingerdrive.online.libm import (
-        INFINITY,
-        M_PI,
-        atan2,
-        clamp,
-        fabs,
-        floor,
-        isfinite,
-        len2d,
-        max2,
-        min2,
-        sqrt,
-        wrap_pi,
-    )
-    from cython.cimports.fingerdrive.online.reference import centrifugal, eq8
-    from cython.cimports.fingerdrive.online.scene import Neighbours, Statics, World
-else:
-    from fingerdrive.online.layout import (
-        P_BLOCKED_STANDOFF,
-        P_CREEP,
-        P_DODGE_GAIN,
-        P_DODGE_MARGIN,
-        P_DODGE_RANGE,
-        P_DODGE_TAPER,
-        P_HEADING_TIME,
-        P_HORIZON,
-        P_INFLUENCE,
-        P_MAP_INFLUENCE,
-        P_MIN_TIME,
-        P_OBSTACLE_GAIN,
-        P_REPEL_ZONE,
-        P_WALL_INFLUENCE,
-        R_AMAX,
-        R_BODY,
-        R_TRACK,
-    )
+if not cython.compiled:  # compiled, schemas.pxd cimports these
+    from fingerdrive.online.layout import *
     from fingerdrive.online.libm import (
         INFINITY,
         M_PI,

@@ -1,7 +1,22 @@
 # The shield: the last check of the wheel command against where the moving discs and the other robots
 # will be (fingerdrive.shield). The tick builds one ShieldScratch and one EscapeBudget a tick and calls
 # shield_robot for every robot that is not idle.
+from fingerdrive.online.layout cimport *
+from fingerdrive.online.libm cimport (
+    INFINITY,
+    cos,
+    fabs,
+    floor,
+    len2d,
+    lround,
+    max2,
+    min2,
+    sin,
+    sqrt,
+)
+from fingerdrive.online.plant cimport wheel_coupling
 from fingerdrive.online.scene cimport Neighbours, Statics, World
+from fingerdrive.online.schemas cimport column_surface, static_surfaces
 
 # shield.WheelRamp: the wheels' way from now to command, right (_r) and left (_l).
 cdef class Ramp:

@@ -12,64 +12,12 @@ within the horizon are left out, and the pairs are tried nearest first: that cha
 import cython
 import numpy as np
 
-if cython.compiled:
-    from cython.cimports.fingerdrive.online.layout import (
-        F_PLAN_R,
-        F_SHIELD_L,
-        F_SHIELD_R,
-        P_DODGE_MARGIN,
-        P_DODGE_RANGE,
-        P_DT,
-        P_HORIZON,
-        P_SHIELD_TURN,
-        P_TORQUE_RESPONSE,
-        R_ACCEL,
-        R_AMAX,
-        R_BODY,
-        R_TRACK,
-        R_UMAX,
-        R_VMAX,
-        R_WHEEL,
-    )
-    from cython.cimports.fingerdrive.online.libm import (
-        INFINITY,
-        cos,
-        fabs,
-        floor,
-        len2d,
-        lround,
-        max2,
-        min2,
-        sin,
-        sqrt,
-    )
-    from cython.cimports.fingerdrive.online.plant import wheel_coupling
-    from cython.cimports.fingerdrive.online.scene import Neighbours, Statics, World
-    from cython.cimports.fingerdrive.online.schemas import column_surface, static_surfaces
-else:
-    from fingerdrive.online.layout import (
-        F_PLAN_R,
-        F_SHIELD_L,
-        F_SHIELD_R,
-        P_DODGE_MARGIN,
-        P_DODGE_RANGE,
-        P_DT,
-        P_HORIZON,
-        P_SHIELD_TURN,
-        P_TORQUE_RESPONSE,
-        R_ACCEL,
-        R_AMAX,
-        R_BODY,
-        R_TRACK,
-        R_UMAX,
-        R_VMAX,
-        R_WHEEL,
-    )
+if not cython.compiled:  # compiled, shield.pxd cimports these
+    from fingerdrive.online.layout import *
     from fingerdrive.online.libm import INFINITY, cos, fabs, floor, len2d, lround, max2, min2, sin, sqrt
     from fingerdrive.online.plant import wheel_coupling
     from fingerdrive.online.scene import Neighbours, Statics, World
     from fingerdrive.online.schemas import column_surface, static_surfaces
-
 
 # Wheel speeds per wheel in the candidate grid, over [-V_max, V_max] (shield.GRID).
 SHIELD_GRID: cython.int = 9
