@@ -12,6 +12,8 @@ within the horizon are left out, and the pairs are tried nearest first: that cha
 import cython
 import numpy as np
 
+from fingerdrive import shield as _rules
+
 if not cython.compiled:  # compiled, shield.pxd cimports these
     from fingerdrive.online.layout import *
     from fingerdrive.online.libm import INFINITY, cos, fabs, floor, len2d, lround, max2, min2, sin, sqrt
@@ -19,12 +21,14 @@ if not cython.compiled:  # compiled, shield.pxd cimports these
     from fingerdrive.online.scene import Neighbours, Statics, World
     from fingerdrive.online.schemas import column_surface, static_surfaces
 
-# Wheel speeds per wheel in the candidate grid, over [-V_max, V_max] (shield.GRID).
-SHIELD_GRID: cython.int = 9
+# The shield's public knobs are fingerdrive.shield's (documented there): the wheel speeds per wheel in
+# the candidate grid, over [-V_max, V_max]; the prediction step, s; an escape's first pair held for one
+# of ESCAPE_SWITCH_STEPS steps, then the second; the escape search's blocks per robot and tick, and
+# over the fleet.
+SHIELD_GRID: cython.int = _rules.GRID
 # The candidates: the command, then the grid.
 N_CAND: cython.int = 1 + SHIELD_GRID * SHIELD_GRID
-# Prediction step, s (shield.STEP_S).
-SHIELD_STEP_S: cython.double = 0.05
+SHIELD_STEP_S: cython.double = _rules.STEP_S
 # Later predicted gaps count for this much more per second, m/s (shield._LATER_M_S).
 SHIELD_LATER_M_S: cython.double = 0.1
 # A gap that fell by less than this over the last step, m, is not closing (shield._CLOSING_M).
@@ -47,12 +51,9 @@ SHIELD_BACKING_M_S: cython.double = 1e-3
 # A robot the shield does not steer makes it act only on a predicted gap below this, m
 # (shield._ROBOT_CONTACT_M).
 SHIELD_ROBOT_CONTACT_M: cython.double = 0.0
-# An escape's first pair is held for one of these many steps, then the second (shield.ESCAPE_SWITCH_STEPS).
-SHIELD_SWITCH_STEPS = (2, 4, 6, 10, 16)
-# (First pair, switch time) blocks of the escape search per robot and tick (shield.ESCAPE_BLOCKS), and
-# over the fleet (shield.ESCAPE_FLEET_BLOCKS).
-SHIELD_ESCAPE_BLOCKS: cython.int = 16
-SHIELD_FLEET_BLOCKS: cython.int = 48
+SHIELD_SWITCH_STEPS = _rules.ESCAPE_SWITCH_STEPS
+SHIELD_ESCAPE_BLOCKS: cython.int = _rules.ESCAPE_BLOCKS
+SHIELD_FLEET_BLOCKS: cython.int = _rules.ESCAPE_FLEET_BLOCKS
 
 
 @cython.cclass

@@ -10,6 +10,8 @@ A following robot goes through the paper's steps, each a function below: :func:`
 import cython
 import numpy as np
 
+from fingerdrive.shield import ESCAPE_FLEET_BLOCKS
+
 if not cython.compiled:  # compiled, tick.pxd cimports these
     from fingerdrive.online.curve import advance, bz_d1, bz_d2, bz_eval, nearest_ahead, partial_length
     from fingerdrive.online.layout import *
@@ -53,8 +55,8 @@ MARGIN_BEYOND_RADIUS_M = cython.declare(cython.double, 0.1)
 S_MIN_M = cython.declare(cython.double, 1e-6)
 # A direction vector shorter than this keeps the last heading goal.
 DIRECTION_MIN = cython.declare(cython.double, 1e-6)
-# The shield's escape search shares this many blocks over the fleet each tick (shield.ESCAPE_FLEET_BLOCKS).
-FLEET_ESCAPE_BLOCKS = cython.declare(cython.int, 48)
+# The shield's escape search shares this many blocks over the fleet each tick.
+FLEET_ESCAPE_BLOCKS = cython.declare(cython.int, ESCAPE_FLEET_BLOCKS)
 
 
 def param_names() -> tuple:
