@@ -1,8 +1,8 @@
 """One 5 ms tick of the whole fleet: the tracker (eq. 5 advance, eq. 7 rewrite, the motor schemas,
 eqs. 8-10), the shield, the wheel PD with its speed governor, the plant and the contact checks.
 
-:func:`step` runs robot by robot, in place on the simulator's buffers (laid out in ``layout.pxd``).
-A following robot goes through the paper's steps, each a function below: :func:`advance_along`,
+:meth:`Engine.step` runs robot by robot, in place on the simulator's buffers (laid out in
+``layout.pxd``). A following robot goes through the paper's steps, each a function below: :func:`advance_along`,
 :func:`rewrite_through`, :func:`direction`, :func:`steer` (the schemas), :func:`reference_speeds` and
 :func:`update_status`. A robot at its goal or blocked steps out of a moving disc's way or backs off.
 """
@@ -57,13 +57,6 @@ S_MIN_M = cython.declare(cython.double, 1e-6)
 DIRECTION_MIN = cython.declare(cython.double, 1e-6)
 # The shield's escape search shares this many blocks over the fleet each tick.
 FLEET_ESCAPE_BLOCKS = cython.declare(cython.int, ESCAPE_FLEET_BLOCKS)
-
-
-def param_names() -> tuple:
-    """The names of the parameter vector, in order (``layout.pxd``)."""
-    from fingerdrive.online.layout import PARAM_NAMES
-
-    return PARAM_NAMES
 
 
 # ---- The paper's steps for one following robot -------------------------------------------------
@@ -671,11 +664,6 @@ class Engine:
         self.b.pe = _flat(prev_rate_error, "prev_rate_error", "d", 2 * n, True)
         self.b.par = _flat(params, "params", "d", P_COUNT, False)
         self.held = list(held)
-
-
-def step(*args) -> None:
-    """One tick, as :meth:`Engine.step`, with an engine of its own (nothing kept between calls)."""
-    Engine().step(*args)
 
 
 @cython.cfunc
