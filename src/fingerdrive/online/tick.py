@@ -2,9 +2,10 @@
 eqs. 8-10), the shield, the wheel PD with its speed governor, the plant and the contact checks.
 
 :meth:`Engine.step` runs robot by robot, in place on the simulator's buffers (laid out in
-``layout.pxd``). A following robot goes through the paper's steps, each a function below: :func:`advance_along`,
-:func:`rewrite_through`, :func:`direction`, :func:`steer` (the schemas), :func:`reference_speeds` and
-:func:`update_status`. A robot at its goal or blocked steps out of a moving disc's way or backs off.
+``layout.pxd``). A following robot goes through the paper's steps, each a function below:
+:func:`advance_along`, :func:`rewrite_through`, :func:`direction`, :func:`steer` (the schemas),
+:func:`reference_speeds` and :func:`update_status`. A robot at its goal or blocked steps out of a
+moving disc's way or backs off.
 """
 
 import cython
