@@ -1,10 +1,8 @@
 """online/curve: compiled and interpreted agree, and both match the NumPy rule in arclength/bezier and the
-C engine's segment_lengths."""
+interpreted segment_lengths."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 from types import ModuleType
 
 import numpy as np
@@ -12,19 +10,9 @@ import pytest
 
 from fingerdrive import arclength, bezier
 from fingerdrive.online import curve as compiled
+from online_interpreted import load
 
-_SRC = Path(compiled.__file__).with_name("curve.py")
-
-
-def _interpreted() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("_online_curve_interpreted", _SRC)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-interpreted = _interpreted()
+interpreted = load("curve")
 ENGINES = [compiled, interpreted]
 
 

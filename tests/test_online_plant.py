@@ -4,8 +4,6 @@ dynamics, kinematic arc, wheel PD with its speed governor) robot by robot."""
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-from pathlib import Path
 from types import ModuleType
 
 import numpy as np
@@ -15,20 +13,10 @@ from fingerdrive import dynamics
 from fingerdrive.online import layout
 from fingerdrive.online import plant as compiled
 from fingerdrive.robot import RobotArrays, preset
+from online_interpreted import load
 
-_SRC = Path(compiled.__file__).with_name("plant.py")
 N = 4
-
-
-def _interpreted() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("_online_plant_interpreted", _SRC)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-interpreted = _interpreted()
+interpreted = load("plant")
 ENGINES = [compiled, interpreted]
 FIELDS = ("x_m", "y_m", "heading_rad", "speed_m_s", "yaw_rate_rad_s", "wheel_right_rad", "wheel_left_rad")
 

@@ -3,47 +3,26 @@ with the NumPy schemas (motor_schemas.py) and world.World.static_surfaces where 
 
 import importlib
 import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-import fingerdrive.online
 from fingerdrive import motor_schemas as ms
 from fingerdrive.mapping import Workspace
 from fingerdrive.online import layout as lay
 from fingerdrive.world import Circle, Polygon, World
+from online_interpreted import interpreted as online_interpreted
 
-_SRC = Path(fingerdrive.online.__file__).parent
 _TOL = 1e-12
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"fingerdrive.online.{name}", _SRC / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def _engines():
     """(schemas, scene) compiled and interpreted: the interpreted schemas sees the interpreted scene and
-    reference (loaded by path while sys.modules names them, then sys.modules is put back)."""
+    reference."""
     compiled = importlib.import_module("fingerdrive.online.schemas")
     scene_c = importlib.import_module("fingerdrive.online.scene")
-    names = ("scene", "reference")
-    saved = {n: sys.modules.get(f"fingerdrive.online.{n}") for n in names}
-    try:
-        scene_i = _load("scene")
-        sys.modules["fingerdrive.online.scene"] = scene_i
-        sys.modules["fingerdrive.online.reference"] = _load("reference")
-        interpreted = _load("schemas")
-    finally:
-        for n, mod in saved.items():
-            if mod is None:
-                sys.modules.pop(f"fingerdrive.online.{n}", None)
-            else:
-                sys.modules[f"fingerdrive.online.{n}"] = mod
+    interpreted, deps = online_interpreted("schemas", "scene", "reference")
+    scene_i = deps["scene"]
     return {"compiled": (compiled, scene_c), "interpreted": (interpreted, scene_i)}
 
 

@@ -4,51 +4,30 @@ rest, one among other robots and one boxed in between circles and the edge (the 
 
 import importlib
 import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-import fingerdrive.online
 from fingerdrive import motor_schemas as ms
 from fingerdrive.mapping import Workspace
 from fingerdrive.online import layout
 from fingerdrive.robot import PRESETS, RobotArrays
 from fingerdrive.world import Circle, World
+from online_interpreted import interpreted as online_interpreted
 
-_SRC = Path(fingerdrive.online.__file__).parent
 _DT = 0.005
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"fingerdrive.online.{name}", _SRC / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
 def engines():
     """(shield, scene) compiled and interpreted: the interpreted shield sees the interpreted scene,
-    reference, schemas and plant (loaded by path while sys.modules names them, then put back)."""
+    reference, schemas and plant."""
     compiled = importlib.import_module("fingerdrive.online.shield")
     if not compiled.__file__.endswith((".so", ".pyd")):
         pytest.skip("fingerdrive.online.shield is not compiled")
     scene_c = importlib.import_module("fingerdrive.online.scene")
-    names = ("scene", "reference", "schemas", "plant")
-    saved = {n: sys.modules.get(f"fingerdrive.online.{n}") for n in names}
-    try:
-        for n in names:
-            sys.modules[f"fingerdrive.online.{n}"] = _load(n)
-        scene_i = sys.modules["fingerdrive.online.scene"]
-        interpreted = _load("shield")
-    finally:
-        for n, mod in saved.items():
-            if mod is None:
-                sys.modules.pop(f"fingerdrive.online.{n}", None)
-            else:
-                sys.modules[f"fingerdrive.online.{n}"] = mod
+    interpreted, deps = online_interpreted("shield", "scene", "reference", "schemas", "plant")
+    scene_i = deps["scene"]
     return {"compiled": (compiled, scene_c), "interpreted": (interpreted, scene_i)}
 
 
