@@ -22,8 +22,9 @@ from numpy.typing import NDArray
 
 from common import table
 from fingerdrive._check import FloatArray
+from fingerdrive.robot import RobotParams
 from fingerdrive.scenario import parse_scenario
-from fingerdrive.shield import GRID, candidate_wheels, wheel_accelerations, wheel_ramp
+from fingerdrive.shield import GRID
 from fingerdrive.sim import Simulator
 from fingerdrive.synthetic import random_scenario
 from fingerdrive.tracker import Status
@@ -39,21 +40,82 @@ ORACLE_STEP_S = 0.02
 ORACLE_SWITCH_S = (0.1, 0.2, 0.3, 0.5, 0.8)
 
 
+# The oracle's own model of the robot, a checking tool kept apart from the engine it checks: the
+# shield's wheel grid and its torque-bound wheel ramp (``fingerdrive.online.shield``, ``ramp_to``).
+
+
+def _candidate_wheels(params: RobotParams) -> FloatArray:
+    """``(GRID * GRID, 2)`` right and left rim speeds on a grid over ``[-V_max, V_max]`` per wheel, each
+    pair scaled down (keeping its curvature) to the centrifugal bound ``|v w| <= a_max``."""
+    levels = np.linspace(-1.0, 1.0, GRID)
+    right, left = np.meshgrid(levels, levels, indexing="ij")
+    pairs = np.stack([right.ravel(), left.ravel()], axis=-1) * params.max_wheel_speed_m_s
+    v = 0.5 * (pairs[:, 0] + pairs[:, 1])
+    w = (pairs[:, 0] - pairs[:, 1]) / params.track_m
+    lateral = np.abs(v * w)
+    amax = params.max_lateral_accel_m_s2
+    scale = np.where(lateral > amax, np.sqrt(amax / np.where(lateral > 0, lateral, 1.0)), 1.0)
+    out: FloatArray = pairs * scale[:, None]
+    return out
+
+
+def _wheel_accelerations(params: RobotParams) -> tuple[float, float]:
+    """``(A, B)``, m/s²: both wheels driven at ``U_max`` through the body (Table I), each gains ``A``
+    from its own drive and ``B`` times the other's direction from the other's."""
+    r, d, iy = params.wheel_radius_m, params.track_m, params.wheel_inertia_kg_m2
+    mass = params.mass_kg + 2.0 * iy / r**2
+    inertia = params.yaw_inertia_kg_m2 + iy * d**2 / (2.0 * r**2)
+    common, differential = 1.0 / (r**2 * mass), d**2 / (4.0 * r**2 * inertia)
+    scale = r * params.max_torque_n_m
+    return (common + differential) * scale, (common - differential) * scale
+
+
+@dataclasses.dataclass(frozen=True)
+class _WheelRamp:
+    """The wheels' way from ``now`` to ``command`` (``(..., 2)``): each gains ``accel`` in the direction
+    of its gap plus ``coupling`` in the other's until the first arrives (``t1``), which is then held;
+    the other goes on at ``accel - coupling² / accel`` until it arrives (``t2``)."""
+
+    now: FloatArray
+    command: FloatArray
+    first: FloatArray
+    t1: FloatArray
+    at_t1: FloatArray
+    hold: FloatArray
+    t2: FloatArray
+
+    @classmethod
+    def to(cls, now: FloatArray, command: FloatArray, accel: float, coupling: float) -> _WheelRamp:
+        sign = np.sign(command - now)
+        first = accel * sign + coupling * sign[..., ::-1]
+        arrive = np.abs(command - now) / np.where(sign != 0, np.abs(first), 1.0)
+        t1 = arrive.min(axis=-1, keepdims=True)
+        at_t1 = now + first * t1
+        hold = (accel - coupling * coupling / accel) * sign
+        rest = np.abs(command - at_t1) / np.where(sign != 0, np.abs(hold), 1.0)
+        return cls(now, command, first, t1, at_t1, hold, np.where(arrive <= t1, t1, t1 + rest))
+
+    def at(self, t_s: FloatArray | float) -> FloatArray:
+        """The rim speeds ``t_s`` (broadcast against ``(..., 1)``) into the ramp."""
+        out: FloatArray = np.where(
+            t_s < self.t1,
+            self.now + self.first * t_s,
+            np.where(t_s < self.t2, self.at_t1 + self.hold * (t_s - self.t1), self.command),
+        )
+        return out
+
+
 def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: int) -> bool:
     """Whether some manoeuvre keeps ``robot`` clear of every disc, robot, static obstacle and the edge
     from tick ``start`` to tick ``until``, with the discs' true motion and the other robots where they
     went (``state`` ``(ticks + 1, n, 5)``: every robot's x, y, heading, speed and yaw rate per tick).
 
-    The manoeuvres: every pair of wheel commands of the shield's grid (``shield.candidate_wheels``),
+    The manoeuvres: every pair of wheel commands of the shield's grid (:func:`_candidate_wheels`),
     the first held until one of ``ORACLE_SWITCH_S``, the second after, the wheels ramping as the
-    torque bound drives them (``shield.wheel_ramp``, ``torque``): the shield's model of the robot,
-    which is within 3 cm of the dynamics over 2 s (``tests/test_shield.py``)."""
+    torque bound drives them (:class:`_WheelRamp`): the shield's model of the robot, which is within
+    3 cm of the dynamics over 2 s (``tests/test_shield.py``)."""
     params = sim.robot_params[robot]
-    grid = candidate_wheels(
-        np.array([params.max_wheel_speed_m_s]),
-        np.array([params.track_m]),
-        np.array([params.max_lateral_accel_m_s2]),
-    )[0]
+    grid = _candidate_wheels(params)
     c = grid.shape[0]
     first = np.repeat(grid, c, axis=0)
     second = np.tile(grid, (c, 1))
@@ -66,9 +128,9 @@ def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: in
     step_s = ticks * sim.dt_s
     radius = params.radius_m
     others = np.arange(sim.n) != robot
-    accel, coupling = (np.full(first.shape[0], a) for a in wheel_accelerations(params, "torque"))
-    ramp = wheel_ramp(wheels, first, accel, coupling)
-    switched = wheel_ramp(ramp.at(switch[:, None]), second, accel, coupling)
+    accel, coupling = _wheel_accelerations(params)
+    ramp = _WheelRamp.to(wheels, first, accel, coupling)
+    switched = _WheelRamp.to(ramp.at(switch[:, None]), second, accel, coupling)
 
     def clear_of(points: FloatArray, centres: FloatArray, radii: FloatArray) -> NDArray[np.bool_]:
         gap = np.hypot(*(points[:, None, :] - centres[None]).transpose(2, 0, 1)) - radii[None] - radius
@@ -214,7 +276,7 @@ def run(seeds: int = SEEDS) -> str:
             f"{GRID**4 * len(ORACLE_SWITCH_S):,} two-phase manoeuvres (the shield's {GRID**2} wheel "
             f"pairs, then any of them from {', '.join(f'{t:g}' for t in ORACLE_SWITCH_S)} s) with the "
             "disc's true motion and the other robots where they went, the wheels ramping as the torque "
-            "bound drives them (`shield.wheel_ramp`). A contact it keeps clear of is one a better "
+            "bound drives them (the shield's torque-bound ramp). A contact it keeps clear of is one a better "
             "controller could have "
             "avoided; one it does not, no manoeuvre of that family avoids once the disc has turned.",
             f"Seeds 0-{seeds - 1}, the ones the shield was developed on:",

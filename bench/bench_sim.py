@@ -19,13 +19,13 @@ from fingerdrive.world import Circle, MovingObstacle, World
 DYNAMIC = DYNAMIC_TRACKING
 
 
-def one_robot(engine: str) -> Simulator:
+def one_robot() -> Simulator:
     """A Pioneer 2-DXE on a 40 m route with 20 static circles beside it, several within range."""
     rng = np.random.default_rng(20)
     xs = np.linspace(4.0, 38.0, 20)
     circles = [Circle((float(x), float(5.0 + rng.choice([-1, 1]) * rng.uniform(1.0, 2.0))), 0.3) for x in xs]
     world = World(Workspace(x_m=0.0, y_m=0.0, width_m=42.0, height_m=10.0), circles=circles)
-    sim = Simulator(world, tracker_params=DYNAMIC, engine=engine)  # type: ignore[arg-type]
+    sim = Simulator(world, tracker_params=DYNAMIC)
     sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.0, 0.0))
     sim.drive("r", [[1.0, 5.0], [10.0, 5.5], [20.0, 4.5], [30.0, 5.5], [40.0, 5.0]], tolerance_m=0.01)
     return sim
@@ -84,9 +84,9 @@ def pinned_tick_times(sim: Simulator, spots: list[tuple[float, float]], ticks: i
 
 def run() -> str:
     rows = []
-    for engine in ("online", "numpy"):
-        sim = one_robot(engine)
-        ticks = 4000 if engine == "online" else 600
+    for engine in ("online",):
+        sim = one_robot()
+        ticks = 4000
         t = tick_times(sim, ticks)
         rows.append(
             [
@@ -130,7 +130,7 @@ def run() -> str:
                 f"{t.max() * 1e3:.2f}",
             ]
         )
-    sim = one_robot("online")
+    sim = one_robot()
     stats = run_realtime(sim, 10.0)
     realtime = (
         f"One robot paced to the wall clock for 10 s (2,000 ticks): CPU share {100 * stats.cpu_share:.2f} % "

@@ -11,7 +11,7 @@ import numpy as np
 from baselines import PurePursuit, RegulatedPurePursuit
 from common import table
 from fingerdrive.bezier import sample
-from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, wheel_pd
+from fingerdrive.dynamics import ControllerParams, PlantState, drive_wheels
 from fingerdrive.mapping import Workspace
 from fingerdrive.robot import RobotArrays, preset
 from fingerdrive.sim import Simulator
@@ -81,10 +81,7 @@ def run_baseline(controller, pose, ticks: int, *, needs_speed: bool) -> tuple[np
         )
         busy += time.perf_counter() - t0
         half = 0.5 * ROBOT.track_m * w
-        tau_r, tau_l = wheel_pd(
-            plant, robots, ctl, ref_angle, prev_err, np.array([v + half]), np.array([v - half]), DT
-        )
-        dynamic_step(plant, tau_r, tau_l, DT, robots, ctl)
+        drive_wheels(plant, robots, ctl, ref_angle, prev_err, np.array([v + half]), np.array([v - half]), DT)
         xy.append((plant.x_m[0], plant.y_m[0]))
         speed.append(plant.speed_m_s[0])
         rate.append(plant.yaw_rate_rad_s[0])

@@ -307,7 +307,7 @@ def list_runs(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    engines = ("online", "numpy")
+    engines = ("online",)
 
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("--only", nargs="+", metavar="NAME", help="run names, prefixes or glob patterns")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fingerdrive._check import FloatArray
-from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, wheel_pd
+from fingerdrive.dynamics import ControllerParams, PlantState, drive_wheels
 from fingerdrive.mapping import Workspace
 from fingerdrive.plan import PlanParams, plan_route
 from fingerdrive.robot import RobotArrays, RobotParams
@@ -101,10 +101,7 @@ def lagged_run(
         result = follower.step()
         pending.append((float(result.v_right_ref_m_s[0]), float(result.v_left_ref_m_s[0])))
         vr, vl = pending.pop(0)
-        tau_r, tau_l = wheel_pd(
-            plant, robots, controller, ref_angle, prev_error, np.array([vr]), np.array([vl]), dt
-        )
-        dynamic_step(plant, tau_r, tau_l, dt, robots, controller)
+        drive_wheels(plant, robots, controller, ref_angle, prev_error, np.array([vr]), np.array([vl]), dt)
         poses.append(true_pose)
         status = Status(int(result.status[0]))
         if status in (Status.GOAL_REACHED, Status.BLOCKED):

@@ -5,12 +5,51 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fingerdrive.dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, pd_torques
+from fingerdrive.dynamics import ControllerParams, PlantState
 from fingerdrive.errors import ParameterError
-from fingerdrive.robot import RobotArrays, preset, with_track
+from fingerdrive.online import layout, plant
+from fingerdrive.robot import RobotArrays, RobotParams, preset, with_track
 
 ROBOT = preset("pioneer-2dxe")
 CTRL = ControllerParams()
+FIELDS = ("x_m", "y_m", "heading_rad", "speed_m_s", "yaw_rate_rad_s", "wheel_right_rad", "wheel_left_rad")
+
+
+def _params(c: ControllerParams, dt: float) -> np.ndarray:
+    par = np.zeros(layout.P_COUNT)
+    par[layout.P_DT] = dt
+    par[layout.P_KP] = c.kp_n_m_rad
+    par[layout.P_KD] = c.kd_n_m_s_rad
+    par[layout.P_MAX_LAG] = c.max_lag_rad
+    par[layout.P_PD_VELOCITY] = 0.0 if c.mode == "angle" else 1.0
+    par[layout.P_SUBSTEPS] = c.substeps
+    par[layout.P_FRICTION] = c.wheel_friction_n_m_s_rad
+    return par
+
+
+def _matrix(robot: RobotParams | RobotArrays) -> np.ndarray:
+    arrays = robot if isinstance(robot, RobotArrays) else RobotArrays.stack([robot])
+    return arrays.matrix().ravel()
+
+
+def _plant(s: PlantState) -> object:
+    for f in FIELDS:
+        setattr(s, f, np.ascontiguousarray(getattr(s, f), dtype=np.float64))
+    return plant.Plant(*(getattr(s, f) for f in FIELDS))
+
+
+def dynamic_step(s, tau_r, tau_l, dt, robot, params):
+    """The on-line engine's RK4 step of every robot of ``s`` (in place)."""
+    pl, m, par = _plant(s), _matrix(robot), _params(params, dt)
+    for i in range(s.n):
+        plant.py_dynamic_step(pl, i, float(tau_r[i]), float(tau_l[i]), m, i * layout.R_COUNT, par)
+
+
+def kinematic_step(s, vr, vl, dt, robot):
+    """The on-line engine's kinematic arc of every robot of ``s`` (in place)."""
+    pl, m = _plant(s), _matrix(robot)
+    for i in range(s.n):
+        plant.py_kinematic_step(pl, i, float(vr[i]), float(vl[i]), m, i * layout.R_COUNT, dt)
 
 
 def run(torque_r, torque_l, seconds, *, robot=ROBOT, params=CTRL, dt=0.005):
@@ -92,18 +131,18 @@ def test_per_robot_parameters_give_the_same_as_one_robot_each():
     st.sampled_from(["angle", "velocity"]),
 )
 def test_torques_never_exceed_the_bound(angle_err, rate_err, prev_err, umax_scale, mode):
-    params = ControllerParams(mode=mode)
-    tau = pd_torques(
-        np.array([angle_err]),
-        np.array([rate_err]),
-        np.zeros(1),
-        np.zeros(1),
-        np.array([prev_err]),
-        0.005,
-        params,
-        3.0,
-    )
-    assert abs(tau[0]) <= 3.0
+    params = ControllerParams(mode=mode, max_lag_rad=1e4)
+    robot = ROBOT.replace(max_torque_n_m=3.0)
+    s = PlantState.at_rest([[0.0, 0.0, 0.0]])
+    pl = _plant(s)
+    # The wheels at rest; the reference angle ahead by angle_err, the reference speed rate_err.
+    ref_angle = np.array([angle_err, -angle_err]) - rate_err * 0.005
+    prev = np.array([prev_err, -prev_err])
+    v = rate_err * robot.wheel_radius_m
+    tau = plant.py_pd(pl, 0, v, -v, _matrix(robot), 0, _params(params, 0.005), ref_angle, prev)
+    assert max(abs(tau[0]), abs(tau[1])) <= 3.0
+    if abs(angle_err) > 1.0 and mode == "angle":
+        assert max(abs(tau[0]), abs(tau[1])) == 3.0  # saturated
 
 
 def test_kinematic_step_is_the_exact_arc():

@@ -158,37 +158,6 @@ def test_avoid_statics_compiled_matches_interpreted(engines):
             assert a == b
 
 
-def test_avoid_statics_matches_numpy(engines):
-    """Without a grid, the summed vector and the strongest magnitude are motor_schemas.avoid's."""
-    par = _params(P_OBSTACLE_BRAKE=0.0)
-    surf, dist = _WORLD.static_surfaces(np.array(_POINTS))
-    influence = _WORLD.static_influence(
-        par[lay.P_INFLUENCE], par[lay.P_WALL_INFLUENCE], par[lay.P_MAP_INFLUENCE]
-    )
-    heading = np.tile([0.6, 0.8], (len(_POINTS), 1))
-    vec, strongest = ms.avoid(
-        np.array(_POINTS),
-        surf,
-        dist,
-        influence_m=influence,
-        margin_m=np.full(len(_POINTS), 0.32),
-        gain=par[lay.P_OBSTACLE_GAIN],
-        heading_unit=heading,
-        swirl_columns=_WORLD.static_is_object(),
-    )
-    for name in engines:
-        schemas, scene = engines[name]
-        w = _scene_world(scene, False)
-        st = scene.Statics(w.n_static, np.zeros(0))
-        for n, (px, py) in enumerate(_POINTS):
-            acc = schemas.Avoid()
-            schemas.avoid_statics(acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0)
-            assert acc.vx == pytest.approx(vec[n, 0], abs=1e-9)
-            assert acc.vy == pytest.approx(vec[n, 1], abs=1e-9)
-            assert acc.strongest == pytest.approx(strongest[n], abs=_TOL)
-            assert acc.stop == np.inf
-
-
 _AVOID_CASES = [
     # px, py, sx, sy, distance, S, margin, gain, has_unit, hux, huy, swirl, rhx, rhy, brake
     (0.0, 0.0, 0.5, 0.1, 0.51, 1.2, 0.32, 1.2, True, 1.0, 0.0, True, 1.0, 0.0, 1.0),
@@ -198,35 +167,6 @@ _AVOID_CASES = [
     (1.0, 1.0, 1.0, 1.0, 0.0, 1.2, 0.32, 1.2, False, 0.0, 0.0, False, 1.0, 0.0, 0.0),
     (0.0, 0.0, -0.4, 0.4, 0.6, 0.5, 0.32, 0.0, True, -1.0, 0.0, False, -1.0, 0.0, 2.0),
 ]
-
-
-def test_avoid_one(engines):
-    results = {}
-    for name, (schemas, _) in engines.items():
-        acc = schemas.Avoid()
-        out = []
-        for case in _AVOID_CASES:
-            schemas.avoid_one(acc, *case)
-            out.append((acc.vx, acc.vy, acc.strongest, acc.stop))
-        results[name] = out
-    assert results["compiled"] == results["interpreted"]
-    # One case at a time against motor_schemas.avoid (which neither brakes nor tells swirl from unit).
-    schemas = engines["compiled"][0]
-    for px, py, sx, sy, d, S, margin, gain, has_unit, hux, huy, swirl, *_ in _AVOID_CASES:
-        acc = schemas.Avoid()
-        schemas.avoid_one(acc, px, py, sx, sy, d, S, margin, gain, has_unit, hux, huy, swirl, 0.0, 0.0, 0.0)
-        vec, strongest = ms.avoid(
-            np.array([[px, py]]),
-            np.array([[[sx, sy]]]),
-            np.array([[d]]),
-            influence_m=S,
-            margin_m=np.array([margin]),
-            gain=gain,
-            heading_unit=np.array([[hux, huy]]) if has_unit else None,
-            swirl_columns=np.array([swirl]),
-        )
-        assert (acc.vx, acc.vy) == pytest.approx(tuple(vec[0]), abs=_TOL)
-        assert acc.strongest == pytest.approx(strongest[0], abs=_TOL)
 
 
 _DODGE_CASES = [
@@ -241,32 +181,6 @@ _DODGE_CASES = [
 ]
 
 
-@pytest.mark.parametrize("repel", [0.0, 1.0])
-def test_dodge_one(engines, repel):
-    par = _params(P_REPEL_ZONE=repel)
-    sp = ms.SchemaParams(dodge_mode="repel_zone" if repel else "sidestep")
-    for p, v, r, o, vo, ro, up in _DODGE_CASES:
-        got = [
-            schemas.dodge_one(0.1, -0.2, *p, *v, r, *o, *vo, ro, *up, par, 0.32)
-            for schemas, _ in engines.values()
-        ]
-        assert got[0] == got[1]
-        vec, soonest = ms.dodge(
-            np.array([p]),
-            np.array([v]),
-            np.array([r]),
-            np.array([[o]]),
-            np.array([[vo]]),
-            np.array([[ro]]),
-            np.array([up]),
-            sp,
-            np.array([0.32]),
-        )
-        t_star, vx, vy = got[0]
-        assert t_star == pytest.approx(soonest[0], abs=_TOL) if np.isfinite(soonest[0]) else t_star == np.inf
-        assert (vx - 0.1, vy + 0.2) == pytest.approx(tuple(vec[0]), abs=_TOL)
-
-
 _YIELD_CASES = [
     # robot p, heading, r; obstacle o, v, r; vmax
     ((0.0, 0.0), (1.0, 0.0), 0.22, (1.5, -1.5), (0.0, 1.0), 0.3, 0.6),  # crossing ahead: yield
@@ -276,28 +190,6 @@ _YIELD_CASES = [
     ((0.0, 0.0), (0.0, 1.0), 0.22, (-1.5, 1.2), (1.0, 0.0), 0.3, 0.6),
     ((0.0, 0.0), (1.0, 0.0), 0.22, (0.8, -0.9), (0.0, 1.5), 0.3, 0.6),  # near the floor
 ]
-
-
-def test_yield_one(engines):
-    par = _params()
-    sp = ms.SchemaParams()
-    yielded = 0
-    for p, h, r, o, vo, ro, vmax in _YIELD_CASES:
-        got = [schemas.yield_one(*p, *h, r, *o, *vo, ro, vmax, par) for schemas, _ in engines.values()]
-        assert got[0] == got[1]
-        limit, _ = ms.yield_speed(
-            np.array([p]),
-            np.array([h]),
-            np.array([r]),
-            np.array([[o]]),
-            np.array([[vo]]),
-            np.array([[ro]]),
-            np.array([vmax]),
-            sp,
-        )
-        assert got[0] == pytest.approx(limit[0], abs=_TOL) if np.isfinite(limit[0]) else got[0] == np.inf
-        yielded += np.isfinite(got[0])
-    assert yielded >= 2
 
 
 # A small fleet for the meeting, the dodge at rest and the back-off: robots as (x, y, vx, vy, r).

@@ -203,12 +203,10 @@ def test_escape_compiled_matches_interpreted(engines, monkeypatch, name):
         assert x[4] == y[4]
 
 
-def test_constants_match_numpy_shield():
+def test_constants_match_the_public_shield_names():
     from fingerdrive import shield as ref
 
     mod = importlib.import_module("fingerdrive.online.shield")
     assert ref.GRID == 9 and mod.SHIELD_SWITCH_STEPS == ref.ESCAPE_SWITCH_STEPS
-    assert (ref.STEP_S, ref._LATER_M_S, ref._TIE, ref._HOLD_GAP_M, ref._STATIC_FLOOR_M) == (
-        0.05, 0.1, 1e-9, 0.02, 0.025,
-    )  # fmt: skip
+    assert ref.STEP_S == 0.05
     assert (ref.ESCAPE_BLOCKS, ref.ESCAPE_FLEET_BLOCKS) == (16, 48)

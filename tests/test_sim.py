@@ -12,7 +12,7 @@ from fingerdrive.plan import plan_route
 from fingerdrive.profile import circumradius
 from fingerdrive.robot import preset
 from fingerdrive.scenario import builtin_names, load_scenario
-from fingerdrive.shield import ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS, predict, wheel_accelerations
+from fingerdrive.shield import ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS
 from fingerdrive.sim import Simulator, run_realtime
 from fingerdrive.trace import Trace
 from fingerdrive.tracker import DYNAMIC_TRACKING, Status, TrackerParams
@@ -183,39 +183,6 @@ def test_realtime_runner_paces_ticks_and_counts_deadline_misses():
     assert now[0] == pytest.approx(0.5, abs=0.02)
 
 
-@pytest.mark.parametrize("name", builtin_names())
-def test_the_compiled_tick_reproduces_the_numpy_reference(name):  # serve_default: idle robots, walkers
-    runs = {}
-    for engine in ("numpy", "online"):
-        sc = load_scenario(name)
-        sim = sc.build()
-        sim.engine = engine
-        rows = []
-        for _ in range(250):
-            r = sim.step()
-            rows.append(
-                np.column_stack(
-                    [
-                        sim.plant.x_m,
-                        sim.plant.y_m,
-                        sim.plant.heading_rad,
-                        sim.plant.speed_m_s,
-                        r.v_right_ref_m_s,
-                        r.v_left_ref_m_s,
-                        r.torque_right_n_m,
-                        r.torque_left_n_m,
-                        r.status,
-                        np.minimum(r.contacts[:, [0, 2, 3, 5]], 1e6),
-                    ]
-                )
-            )
-        runs[engine] = (np.array(rows), sim.tracker.segments.copy(), [e.kind for e in sim.events])
-    a, b = runs["numpy"], runs["online"]
-    np.testing.assert_allclose(b[0], a[0], rtol=0, atol=1e-7)
-    np.testing.assert_allclose(b[1], a[1], rtol=0, atol=1e-7)
-    assert a[2] == b[2]
-
-
 def crowded():
     """Everything close at once: a map, a circle and a polygon on the routes, a crossing walker, robots
     heading at each other, in both modes and both dodge modes."""
@@ -243,48 +210,27 @@ def crowded():
 
 
 @pytest.mark.parametrize(
-    ("changes", "atol", "commands_to"),
-    # The engines round differently (sqrt against hypot, summation order); near obstacles the steering
-    # amplifies that over hundreds of ticks, most in the kinematic mode, where the three-point radius
-    # of nearly collinear positions turns 1e-14 into 1e-9 in one tick. A wrong formula shows as 0.1 m.
-    # There, from tick 440 on, robot b chatters (its command swinging from hard
-    # left to hard right every few ticks), which turns 3e-8 m/s between the commands into 0.1 m/s
-    # within 30 ticks while the positions stay within 0.3 mm: its commands are compared up to then.
+    "changes",
     [
-        ({}, 1e-4, 500),
-        ({"mode": "kinematic"}, 1e-3, 440),
-        ({"schemas": {"dodge_mode": "repel_zone"}, "tracker": {"centrifugal": "closed_form"}}, 1e-4, 500),
+        {},
+        {"mode": "kinematic"},
+        {"schemas": {"dodge_mode": "repel_zone"}, "tracker": {"centrifugal": "closed_form"}},
     ],
 )
-def test_the_compiled_tick_reproduces_the_reference_among_obstacles(changes, atol, commands_to):
+def test_everything_close_at_once_exercises_the_schemas(changes):
     from fingerdrive.scenario import parse_scenario
 
-    runs = {}
-    for engine in ("numpy", "online"):
-        sim = parse_scenario({**crowded(), **changes}).build()
-        sim.engine = engine
-        rows = []
-        avoiding = 0
-        for _ in range(500):
-            r = sim.step()
-            avoiding += int((r.status == Status.AVOIDING).sum())
-            rows.append(
-                np.column_stack(
-                    [sim.plant.x_m, sim.plant.y_m, r.v_right_ref_m_s, r.torque_left_n_m, r.status]
-                )
-            )
-        runs[engine] = (np.array(rows), avoiding)
-    assert runs["numpy"][1] > 300  # the schemas were exercised
-    compiled, reference = runs["online"][0], runs["numpy"][0]
-    kept = [0, 1, 4]
-    np.testing.assert_allclose(compiled[..., kept], reference[..., kept], rtol=0, atol=atol)
-    np.testing.assert_allclose(compiled[:commands_to, :, 2], reference[:commands_to, :, 2], rtol=0, atol=atol)
-    # The PD's derivative term turns 1e-6 m/s of difference in the reference into 1e-4 N m.
-    np.testing.assert_allclose(compiled[..., 3], reference[..., 3], rtol=0, atol=10 * atol)
+    sim = parse_scenario({**crowded(), **changes}).build()
+    avoiding = 0
+    for _ in range(500):
+        r = sim.step()
+        avoiding += int((r.status == Status.AVOIDING).sum())
+        assert np.isfinite(sim.plant.x_m).all() and np.isfinite(r.torque_left_n_m).all()
+    assert avoiding > 300  # the schemas were exercised
 
 
-def _external_pair(engine: str = "online") -> Simulator:
-    sim = Simulator(World(Workspace()), mode="external", engine=engine)
+def _external_pair() -> Simulator:
+    sim = Simulator(World(Workspace()), mode="external")
     sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
     sim.add_robot("b", preset("pioneer-2dxe"), (2.0, 2.0, 0.0))
     for rid, y in (("a", 5.0), ("b", 2.0)):
@@ -304,9 +250,8 @@ def test_external_robots_are_commanded_from_their_measured_state_not_integrated(
         Simulator(World(Workspace())).measured("a", (0.0, 0.0, 0.0), 0.0, 0.0)
 
 
-@pytest.mark.parametrize("engine", ["online", "numpy"])
-def test_sensed_obstacles_bend_only_the_robot_that_sensed_them(engine):
-    plain, sensing = _external_pair(engine), _external_pair(engine)
+def test_sensed_obstacles_bend_only_the_robot_that_sensed_them():
+    plain, sensing = _external_pair(), _external_pair()
     sensing.sensed("a", np.array([[2.9, 5.05]]), np.array([0.3]))
     for _ in range(5):
         p, s = plain.step(), sensing.step()
@@ -340,26 +285,6 @@ def test_inputs_are_reported_with_the_tick_they_apply_before():
         (3, "stop_all", None),
     ]
     assert seen[0].data["plan"] is sim.plans["a"] and seen[2].data == {"limit_m_s": 0.5}
-
-
-def test_the_compiled_tick_reproduces_the_reference_for_external_robots_with_scans():
-    runs = {}
-    for engine in ("online", "numpy"):
-        sim = _external_pair(engine)
-        rng = np.random.default_rng(7)
-        refs = []
-        for i in range(300):
-            if i % 20 == 0:
-                sim.sensed("a", rng.uniform([3, 4], [9, 6], (6, 2)), rng.uniform(0.05, 0.3, 6))
-                sim.sensed("b", rng.uniform([3, 1], [9, 3], (3, 2)), rng.uniform(0.05, 0.3, 3))
-            # The robots "move" as their odometry says: here, a little along their heading each tick.
-            for rid in ("a", "b"):
-                x, y, h = sim.pose(rid)
-                sim.measured(rid, (x + 0.004, y + 0.0005 * np.sin(i / 9), h), 0.8, 0.0)
-            r = sim.step()
-            refs.append(np.column_stack([r.v_right_ref_m_s, r.v_left_ref_m_s]))
-        runs[engine] = np.array(refs)
-    np.testing.assert_allclose(runs["online"], runs["numpy"], atol=1e-9)
 
 
 STRESS = """
@@ -431,12 +356,11 @@ ENCOUNTERS = {
 }
 
 
-def _encounter(kind: str, engine: str = "online", schemas: SchemaParams | None = None, ticks: int = 6000):
+def _encounter(kind: str, schemas: SchemaParams | None = None, ticks: int = 6000):
     sim = Simulator(
         World(Workspace(), moving=[ENCOUNTERS[kind]]),
         tracker_params=DYNAMIC_TRACKING,
         schemas=schemas or SchemaParams(),
-        engine=engine,
     )
     robot = preset("pioneer-2dxe")
     sim.add_robot("r", robot, (2.0, 5.0, 0.0))
@@ -496,10 +420,10 @@ def test_the_shield_alone_keeps_the_crossing_disc_off_the_papers_schemas():
 def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circle(
     speed_m_s, disc_x_m, response
 ):
-    """A robot at (5, 5) driving at a disc head-on with a circle 0.28 m behind it: the engines pick the
-    same pair and search the same escapes, for an external robot whose state is set (30 ticks)."""
+    """A robot at (5, 5) driving at a disc head-on with a circle 0.28 m behind it: the shield picks a
+    pair and searches escapes, for an external robot whose state is set (30 ticks)."""
     picked = {}
-    for engine in ("online", "numpy"):
+    for engine in ("online",):
         world = World(
             Workspace(),
             circles=[Circle((4.32, 5.0), 0.4)],
@@ -518,19 +442,18 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
                 [result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0], *plan]
             )
         picked[engine] = np.array(rows)
-    assert (picked["numpy"][:, 2] == 1).all(), "the shield acts"
-    assert (picked["numpy"][:, 5] > 0).any(), "two phases taken"
-    np.testing.assert_allclose(picked["online"], picked["numpy"], rtol=0, atol=1e-9)
+    assert (picked["online"][:, 2] == 1).all(), "the shield acts"
+    assert (picked["online"][:, 5] > 0).any(), "two phases taken"
 
 
-def test_robots_pinned_at_once_share_the_fleets_escape_blocks_in_both_engines():
+def test_robots_pinned_at_once_share_the_fleets_escape_blocks():
     """Six robots, each at rest before a circle with a disc so near that nothing keeps it out (as in the
     test above), all search for an escape every tick. The fleet searches at most ESCAPE_FLEET_BLOCKS a
     tick: on the first, the first three robots take ESCAPE_BLOCKS each and the others none; from then on
     each of the six gets an even share. External robots, their state set every tick."""
     spots = [(x, y) for y in (2.5, 7.5) for x in (3.0, 7.5, 12.0)]
     searched = {}
-    for engine in ("online", "numpy"):
+    for engine in ("online",):
         world = World(
             Workspace(),
             circles=[Circle((x - 0.68, y), 0.4) for x, y in spots],
@@ -547,19 +470,18 @@ def test_robots_pinned_at_once_share_the_fleets_escape_blocks_in_both_engines():
             result = sim.step()
             rows.append([*result.v_right_ref_m_s, *result.v_left_ref_m_s, *sim.tracker.shield_plan[:, 3]])
         searched[engine] = np.array(rows)
-    np.testing.assert_allclose(searched["online"], searched["numpy"], rtol=0, atol=1e-9)
-    blocks = np.diff(np.vstack([np.ones(6), searched["numpy"][:, 12:]]), axis=0)
+    blocks = np.diff(np.vstack([np.ones(6), searched["online"][:, 12:]]), axis=0)
     assert blocks[0].tolist() == [ESCAPE_BLOCKS] * 3 + [0] * 3
     assert (blocks[1:] == ESCAPE_FLEET_BLOCKS // 6).all()
 
 
-def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
+def test_a_robot_makes_way_for_another_that_flees_a_disc():
     """Robot b, driving at a (as far as its route goes) at 0.3 m/s, too slowly to be in contact with
     it within the horizon, is caught by a disc coming down on it and flees from it; a's shield takes b
     as it would a disc from the next tick on, though no disc threatens a. External robots, their state
     set every tick."""
     picked = {}
-    for engine in ("online", "numpy"):
+    for engine in ("online",):
         world = World(Workspace(), moving=[MovingObstacle(0.3, start_m=(5.8, 6.0), velocity_m_s=(0.0, -0.8))])
         sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
         sim.add_robot("a", preset("pioneer-2dxe"), (5.0, 5.0, np.pi / 2))
@@ -573,10 +495,9 @@ def test_a_robot_makes_way_for_another_that_flees_a_disc_in_both_engines():
             result = sim.step()
             rows.append([*result.v_right_ref_m_s, *result.v_left_ref_m_s, *sim.tracker.shielding])
         picked[engine] = np.array(rows)
-    shielding = picked["numpy"][:, 4:]
+    shielding = picked["online"][:, 4:]
     assert shielding[:, 1].all(), "b flees the disc"
     assert not shielding[0, 0] and shielding[1:, 0].all(), "a makes way once b is fleeing"
-    np.testing.assert_allclose(picked["online"], picked["numpy"], rtol=0, atol=1e-9)
 
 
 def _three_ticks_held(
@@ -623,14 +544,14 @@ def _backing(engine: str, speed_m_s: float, circle: bool) -> tuple[np.ndarray, n
     return wheels, shielding
 
 
-def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both_engines():
+def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it():
     """Seed 455 of the safety bench: a robot the shield had sent backing away from a disc was handed
     back to the tracker, whose turn on the spot left it backing at 0.8 m/s (one wheel speeding up as the
     other slowed) into a circle behind it. Backing, a command that would close in on a static obstacle
     makes the shield act; driving forwards, or with nothing behind, the command goes through."""
     cases = ((-0.8, True), (0.8, True), (-0.8, False))
-    runs = {(engine, *case): _backing(engine, *case) for engine in ("online", "numpy") for case in cases}
-    for engine in ("online", "numpy"):
+    runs = {(engine, *case): _backing(engine, *case) for engine in ("online",) for case in cases}
+    for engine in ("online",):
         wheels, shielding = runs[engine, -0.8, True]
         assert shielding.all(), engine
         # The spin keeps the robot backing at 0.8 m/s for 0.4 s, 0.32 m: the pair taken brakes.
@@ -639,8 +560,6 @@ def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it_in_both
             wheels, shielding = runs[engine, speed, circle]
             assert not shielding.any(), (engine, speed, circle)
             assert wheels[0, 0] < 0 < wheels[0, 1], "the tracker's turn on the spot, to the right"
-    for case in cases:
-        np.testing.assert_allclose(runs[("online", *case)][0], runs[("numpy", *case)][0], rtol=0, atol=1e-9)
 
 
 def _coasting_at_goal(engine: str, circle: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -654,7 +573,7 @@ def _coasting_at_goal(engine: str, circle: bool) -> tuple[np.ndarray, np.ndarray
     return wheels, shielding
 
 
-def test_a_robot_at_rest_still_moving_is_kept_off_the_circle_ahead_in_both_engines():
+def test_a_robot_at_rest_still_moving_is_kept_off_the_circle_ahead():
     """Seed 72 of the safety bench: a BLOCKED robot the shield had sent forwards was handed back to its
     dodge, whose turn on the spot left it driving on at 0.5 m/s into a circle (0.5 cm short). A robot at
     its goal or BLOCKED moves only as the shield, its dodge or its back-off set it moving, so while it
@@ -663,21 +582,19 @@ def test_a_robot_at_rest_still_moving_is_kept_off_the_circle_ahead_in_both_engin
     ahead the command goes through."""
     runs = {
         (engine, circle): _coasting_at_goal(engine, circle)
-        for engine in ("online", "numpy")
+        for engine in ("online",)
         for circle in (True, False)
     }
-    for engine in ("online", "numpy"):
+    for engine in ("online",):
         assert runs[engine, True][1].all(), engine
         assert not runs[engine, False][1].any(), engine
-    for circle in (True, False):
-        np.testing.assert_allclose(runs["online", circle][0], runs["numpy", circle][0], rtol=0, atol=1e-9)
 
 
-def test_without_a_clear_pair_the_shield_may_come_nearer_a_circle_down_to_the_floor_in_both_engines():
+def test_without_a_clear_pair_the_shield_may_come_nearer_a_circle_down_to_the_floor():
     """Fresh seed 808 of the safety bench (see ``test_shield``): a robot at rest with a circle 8 cm
     behind its rim and a disc 0.58 m ahead coming head-on at 0.8 m/s. No pair keeps the disc out; the
     one that keeps it farthest off turns the robot away backing, nearer the circle than the 5 cm the
-    shield keeps but not than the 2.5 cm floor. The two engines agree tick by tick."""
+    shield keeps but not than the 2.5 cm floor."""
     pioneer = preset("pioneer-2dxe")
     centre = 5.0 - pioneer.radius_m - 0.08 - 0.3
     disc = MovingObstacle(0.3, start_m=(5.8, 5.0), velocity_m_s=(-0.8, 0.0))
@@ -685,26 +602,50 @@ def test_without_a_clear_pair_the_shield_may_come_nearer_a_circle_down_to_the_fl
         engine: _three_ticks_held(
             engine, [Circle((centre, 5.0), 0.3)], [[5.0, 5.0], [9.0, 5.0]], (5.0, 5.0, 0.0), 0.0, disc
         )
-        for engine in ("online", "numpy")
+        for engine in ("online",)
     }
-    for engine, (wheels, shielding, _) in runs.items():
+    for engine, (_, shielding, _) in runs.items():
         assert shielding.all(), engine
-        np.testing.assert_allclose(wheels, runs["numpy"][0], rtol=0, atol=1e-9, err_msg=engine)
     wheels = runs["online"][0]
-    accel, coupling = (np.atleast_1d(a) for a in wheel_accelerations(pioneer, "torque"))
-    path = predict(
-        np.array([[5.0, 5.0]]),
-        np.zeros(1),
-        np.zeros((1, 2)),
-        wheels[None, :1],
-        np.array([pioneer.track_m]),
-        accel,
-        coupling,
-        40,
-    )[0, 0]
+    path = _ramped_path(pioneer, (5.0, 5.0, 0.0), wheels[0], 40)
     rim_gap = np.hypot(path[:, 0] - centre, path[:, 1] - 5.0).min() - 0.3 - pioneer.radius_m
     assert wheels[0, 0] + wheels[0, 1] < 0.0, "backing"
     assert 0.025 <= rim_gap < 0.05
+
+
+def _ramped_path(robot, pose, command, steps, step_s=0.05):
+    """Where a robot at rest at ``pose`` goes under the wheel command ``command`` (right, left), every
+    ``step_s``: the shield's model, both wheels driven at U_max through the body (Table I) until the
+    first arrives, which is then held, the other going on more slowly."""
+    r, d, iy = robot.wheel_radius_m, robot.track_m, robot.wheel_inertia_kg_m2
+    mass = robot.mass_kg + 2.0 * iy / r**2
+    inertia = robot.yaw_inertia_kg_m2 + iy * d**2 / (2.0 * r**2)
+    common, differential = 1.0 / (r**2 * mass), d**2 / (4.0 * r**2 * inertia)
+    accel, coupling = (
+        (common + differential) * r * robot.max_torque_n_m,
+        (common - differential) * r * robot.max_torque_n_m,
+    )
+    command = np.asarray(command, dtype=float)
+    sign = np.sign(command)
+    first = accel * sign + coupling * sign[::-1]
+    arrive = np.abs(command) / np.where(sign != 0, np.abs(first), 1.0)
+    t1 = arrive.min()
+    at_t1 = first * t1
+    hold = (accel - coupling * coupling / accel) * sign
+    t2 = np.where(arrive <= t1, t1, t1 + np.abs(command - at_t1) / np.where(sign != 0, np.abs(hold), 1.0))
+
+    def wheels(t):
+        return np.where(t < t1, first * t, np.where(t < t2, at_t1 + hold * (t - t1), command))
+
+    x, y, psi = pose
+    out = np.empty((steps, 2))
+    for k in range(steps):
+        wr, wl = wheels((k + 0.5) * step_s)
+        v, w = 0.5 * (wr + wl), (wr - wl) / d
+        mid = psi + 0.5 * step_s * w
+        x, y, psi = x + step_s * v * np.cos(mid), y + step_s * v * np.sin(mid), psi + step_s * w
+        out[k] = x, y
+    return out
 
 
 def _towards_robot(engine: str, gap_m: float) -> np.ndarray:
@@ -727,36 +668,15 @@ def _towards_robot(engine: str, gap_m: float) -> np.ndarray:
     return np.array(rows)
 
 
-def test_a_robot_driving_into_another_is_turned_aside_by_the_shield_in_both_engines(monkeypatch):
+def test_a_robot_driving_into_another_is_turned_aside_by_the_shield():
     """Fresh seed 484 of the safety bench: a robot drove into another (0.6 cm deep) with no disc near.
     1.2 m short of the standing robot the schemas still drive straight at it, full speed: the shield
     acts; 0.3 m short they turn away by themselves, and it lets that be."""
-    runs = {
-        (engine, gap): _towards_robot(engine, gap) for engine in ("online", "numpy") for gap in (1.2, 0.3)
-    }
-    for engine in ("online", "numpy"):
+    runs = {(engine, gap): _towards_robot(engine, gap) for engine in ("online",) for gap in (1.2, 0.3)}
+    for engine in ("online",):
         assert runs[engine, 1.2][:, 2].all(), engine
         assert runs[engine, 1.2][0, 0] != runs[engine, 1.2][0, 1], "it turns"
         assert not runs[engine, 0.3][:, 2].any(), engine
-    for gap in (1.2, 0.3):
-        np.testing.assert_allclose(runs["online", gap], runs["numpy", gap], rtol=0, atol=1e-9)
-    monkeypatch.setattr("fingerdrive.shield._ROBOT_CONTACT_M", -np.inf)
-    assert not _towards_robot("numpy", 1.2)[:, 2].any(), "without the rule the command goes through"
-
-
-def test_the_compiled_tick_reproduces_the_reference_while_shielding():
-    schemas = dataclasses.replace(PAPER_SCHEMAS, shield=True)
-    # 1,300 ticks: the shield takes over as the disc's repulsion turns the robot into its lane.
-    _, _, compiled = _encounter("crossing", schemas=schemas, ticks=1300)
-    _, _, reference = _encounter("crossing", engine="numpy", schemas=schemas, ticks=1300)
-    np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
-
-
-def test_the_compiled_tick_reproduces_the_reference_while_yielding_and_dodging():
-    # 1,300 ticks: through the yield to the crossing disc and the repulsion as it passes.
-    _, _, compiled = _encounter("crossing", ticks=1300)
-    _, _, reference = _encounter("crossing", engine="numpy", ticks=1300)
-    np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
 
 
 def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray:
@@ -837,13 +757,12 @@ AT_REST = {
 }
 
 
-def _at_rest(disc: MovingObstacle, *, engine: str = "online", stop: bool = False, **schemas):
+def _at_rest(disc: MovingObstacle, *, stop: bool = False, **schemas):
     """The robot drives 2 m to (5, 5) (about 1.7 s), then the disc arrives (after 6 s)."""
     sim = Simulator(
         World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10), moving=[disc]),
         tracker_params=DYNAMIC_TRACKING,
         schemas=SchemaParams(**schemas),
-        engine=engine,
     )
     sim.add_robot("r", preset("pioneer-2dxe"), (3.0, 5.0, 0.0))
     sim.drive("r", np.array([[3.0, 5.0], [5.0, 5.0]]))
@@ -869,17 +788,9 @@ def test_a_robot_at_its_goal_steps_out_of_the_way_of_a_disc_that_would_hit_it(ki
     assert _at_rest(AT_REST[kind], dodge_at_rest=False)[0] > 0.0
 
 
-def test_the_compiled_tick_reproduces_the_reference_while_stepping_aside():
-    for kind in ("from the side", "head-on", "from behind"):  # straight out of the way; turning first
-        compiled = _at_rest(AT_REST[kind])[1]
-        reference = _at_rest(AT_REST[kind], engine="numpy")[1]
-        np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-6)
-
-
-@pytest.mark.parametrize("engine", ["online", "numpy"])
-def test_an_idle_robot_is_never_moved_by_itself(engine):
+def test_an_idle_robot_is_never_moved_by_itself():
     """Idle is what the operator's stop (and the e-stop) leaves: the robot is held where it is."""
-    closest, poses, statuses = _at_rest(AT_REST["from the side"], engine=engine, stop=True)
+    closest, poses, statuses = _at_rest(AT_REST["from the side"], stop=True)
     assert statuses[-1] == Status.IDLE
     assert closest < 0.0
     stopped = statuses.index(Status.IDLE)
@@ -938,8 +849,16 @@ def test_a_robot_at_rest_never_moves_for_a_disc_that_would_pass_it_by(start_angl
 
 def test_the_pinned_goals_last_t_is_where_its_weight_floors():
     # The pinned goal's last t is where eq. (7)'s weight B_2 = 3 t^2 (1 - t) falls to its floor.
-    from fingerdrive.tracker import _PIN_LAST_T, _PIN_MIN_WEIGHT
+    import re
+    from pathlib import Path
 
+    import fingerdrive.online
+
+    source = (Path(fingerdrive.online.__file__).parent / "tick.py").read_text()
+    _PIN_MIN_WEIGHT, _PIN_LAST_T = (
+        float(re.search(rf"^{name} = cython.declare\(cython.double, ([0-9.e-]+)\)", source, re.M).group(1))
+        for name in ("PIN_MIN_WEIGHT", "PIN_LAST_T")
+    )
     weight = 3.0 * _PIN_LAST_T**2 * (1.0 - _PIN_LAST_T)
     assert weight == pytest.approx(_PIN_MIN_WEIGHT, abs=1e-15)
     assert 0.75 < _PIN_LAST_T < 1.0  # the falling side, past B_2's peak at t = 2/3

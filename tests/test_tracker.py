@@ -5,42 +5,31 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from hypothesis.extra.numpy import arrays
 
-from fingerdrive.bezier import derivative, evaluate
+from fingerdrive.bezier import derivative
 from fingerdrive.errors import ParameterError, PathError
 from fingerdrive.mapping import Workspace
 from fingerdrive.motor_schemas import SchemaParams
 from fingerdrive.plan import PlanParams, plan_route
 from fingerdrive.robot import preset
 from fingerdrive.sim import Simulator
-from fingerdrive.tracker import DYNAMIC_TRACKING, Status, Tracker, TrackerParams, bernstein, rewrite_through
+from fingerdrive.tracker import DYNAMIC_TRACKING, Status, Tracker, TrackerParams
 from fingerdrive.world import Circle, World
 
 coords = st.floats(-20, 20, allow_nan=False)
 
 
-@given(
-    arrays(np.float64, (5, 4, 2), elements=coords),
-    arrays(np.float64, 5, elements=st.floats(0.0, 1.0)),
-    arrays(np.float64, (5, 2), elements=coords),
-)
-def test_eq7_makes_the_curve_pass_through_the_robot(segments, t, point):
-    out, moved = rewrite_through(segments, t, point)
-    assert np.abs(evaluate(out, np.arange(5), t) - point).max() <= 1e-9
-    # Exactly one control point moved per segment: the one with the largest Bernstein weight.
-    changed = (out != segments).any(axis=2)
-    assert (changed.sum(axis=1) <= 1).all()
-    w = bernstein(t)
-    assert (w[np.arange(5), moved] >= w.max(axis=1) - 1e-12).all()
-    assert (w[np.arange(5), moved] >= 0.375 - 1e-12).all()
-
-
-def test_the_quarters_pick_p0_p1_p2_p3():
-    seg = np.tile(np.array([[[0, 0], [1, 0], [2, 0], [3, 0]]], dtype=float), (5, 1, 1))
-    _, moved = rewrite_through(seg, np.array([0.0, 0.25, 0.5, 0.75, 1.0]), np.ones((5, 2)))
-    assert moved.tolist() == [0, 0, 1, 2, 3]
-    assert bernstein(np.linspace(0, 1, 7)).sum(axis=1) == pytest.approx(np.ones(7))
+@given(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(0.5, 6.0))
+def test_eq7_makes_the_curve_pass_through_the_robot(dx, dy, along):
+    # Wherever the robot is measured, one control point moves so that p(t) is the robot: the residual
+    # eq. (7) leaves is rounding.
+    sim = Simulator(World(Workspace()), mode="external")
+    sim.add_robot("r", preset("pioneer-2dxe"), (1.0, 5.0, 0.0))
+    sim.drive("r", np.array([[1.0, 5.0], [5.0, 5.5], [9.0, 5.0]]), tolerance_m=0.01)
+    for k in range(3):
+        sim.measured("r", (1.0 + along * k / 2 + dx, 5.0 + dy, 0.0), 0.5, 0.0)
+        result = sim.step()
+        assert result.residual_m[0] <= 1e-9
 
 
 def straight_world():
@@ -220,7 +209,7 @@ def _corners_past_a_circle(engine: str, catch_up: bool) -> tuple[Status, float, 
     return Status(int(sim.tracker.status[0])), sim.time_s, float(np.ptp(np.unwrap(headings)))
 
 
-@pytest.mark.parametrize("engine", ["online", "numpy"])
+@pytest.mark.parametrize("engine", ["online"])
 def test_a_robot_round_a_circle_between_corners_rejoins_its_route_without_a_loop(engine):
     status, time_s, swing_rad = _corners_past_a_circle(engine, catch_up=True)
     assert status == Status.GOAL_REACHED and time_s < 7.5
@@ -230,7 +219,7 @@ def test_a_robot_round_a_circle_between_corners_rejoins_its_route_without_a_loop
     assert swing_rad > 2 * math.pi and time_s > 9.0
 
 
-@pytest.mark.parametrize("engine", ["online", "numpy"])
+@pytest.mark.parametrize("engine", ["online"])
 @pytest.mark.parametrize(("offset_m", "reached"), [(0.2, True), (0.5, False)])
 def test_a_robot_past_its_goal_within_the_tolerance_has_reached_it(engine, offset_m, reached):
     # Measured moving along a line beside the route at 1 m/s: 0.2 m off, the goal is reached on the first
@@ -278,7 +267,7 @@ def _blocked_between_two_circles(engine, standoff_m, start_x_m=2.0, behind=None)
     return blocked, float(sim.clearances()[0, 0]), least, (float(sim.plant.x_m[0]), float(sim.plant.y_m[0]))
 
 
-@pytest.mark.parametrize("engine", ["online", "numpy"])
+@pytest.mark.parametrize("engine", ["online"])
 def test_a_blocked_robot_backs_off_from_what_blocked_it(engine):
     blocked, final, least, _ = _blocked_between_two_circles(engine, 0.4)
     assert blocked < 0.16  # it stopped at the safety margin, 0.1 m off
@@ -293,26 +282,3 @@ def test_a_blocked_robot_backs_off_from_what_blocked_it(engine):
     _, final, least, (x, y) = _blocked_between_two_circles(engine, 0.4, start_x_m=5.2, behind=behind)
     assert final < 0.39 and least > 0.0
     assert math.hypot(x - 4.75, y - 5.0) - 0.2 - 0.22 >= 0.1 - 0.02
-
-
-@pytest.mark.parametrize(("behind_is_robot", "brakes"), [(True, True), (False, False)])
-def test_a_blocked_robot_backs_off_only_as_far_as_it_can_stop_before_a_robot_behind(behind_is_robot, brakes):
-    """A circle 0.1 m ahead of the rim and, 0.11 m behind it, another robot (at fresh seed 422 two
-    robots side by side backed off into each other) or a disc (the shield's to watch, not the
-    back-off's). The compiled engine's rule is checked by that seed (tests/test_sim.py)."""
-    tracker = Tracker(1, DYNAMIC_TRACKING)
-    speed = tracker._back_off(
-        np.zeros((1, 2)),
-        np.zeros(1),
-        np.array([0.22]),
-        np.array([1.6]),
-        np.array([[[0.32, 0.0]]]),
-        np.array([[0.32]]),
-        np.array([1.2]),
-        np.array([[[-0.55, 0.0]]]),
-        np.array([[0.22]]),
-        np.array([behind_is_robot]),
-    )[0]
-    # Room before the other's margin (r + 0.1): 0.33 - 0.32 m, at the obstacle braking of 1 m/s^2.
-    expected = math.sqrt(2.0 * 1.0 * 0.01) if brakes else DYNAMIC_TRACKING.creep_speed_m_s
-    assert speed == pytest.approx(expected)

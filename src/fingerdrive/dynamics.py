@@ -8,8 +8,11 @@ axle (Table I gives no offset) and rolling without slip:
     (M + 2 I_y / R²) v̇ = (τ_r + τ_l) / R,        (I_z + I_y D² / (2 R²)) ω̇ = (D / 2) (τ_r − τ_l) / R
 
 with optional viscous friction at each wheel. The controller runs at the tick (5 ms at 200 Hz) and
-holds its torques while the plant is integrated with RK4 over fixed substeps (1 ms by default).
-:func:`kinematic_step` is the idealised model of the paper's Figure 9: wheel speeds applied directly.
+holds its torques while the plant is integrated with RK4 over fixed substeps (1 ms by default); the
+``kinematic`` mode is the idealised model of the paper's Figure 9: wheel speeds applied directly.
+
+The model itself is written once, in the on-line engine (:mod:`fingerdrive.online.plant`); this module
+holds its parameters and state, and :func:`drive_wheels` runs it for a fleet outside the simulator.
 """
 
 from __future__ import annotations
@@ -22,17 +25,13 @@ import numpy as np
 from . import _check
 from ._check import FloatArray
 from .errors import ParameterError
-from .robot import Robots
+from .robot import RobotArrays, Robots
 
 __all__ = [
     "ControllerParams",
     "PDMode",
     "PlantState",
-    "dynamic_step",
-    "kinematic_step",
-    "pd_torques",
-    "speed_governor",
-    "wheel_coupling",
+    "drive_wheels",
 ]
 
 PDMode = Literal["angle", "velocity"]
@@ -121,81 +120,9 @@ class PlantState:
             setattr(self, name, getattr(self, name)[keep])
 
 
-def pd_torques(
-    ref_angle_rad: FloatArray,
-    ref_rate_rad_s: FloatArray,
-    angle_rad: FloatArray,
-    rate_rad_s: FloatArray,
-    prev_rate_error_rad_s: FloatArray,
-    dt_s: float,
-    params: ControllerParams,
-    max_torque_n_m: object,
-) -> FloatArray:
-    """Wheel torques ``sat(Kp e + Kd ė)``, N m, each within ``±U_max`` (spec §9.3).
-
-    ``angle`` mode: ``e`` is the angle error, ``ė`` the speed error. ``velocity`` mode: ``e`` is the
-    speed error, ``ė`` its change since the previous tick.
-    """
-    rate_error = ref_rate_rad_s - rate_rad_s
-    if params.mode == "angle":
-        raw = params.kp_n_m_rad * (ref_angle_rad - angle_rad) + params.kd_n_m_s_rad * rate_error
-    else:
-        raw = (
-            params.kp_n_m_rad * rate_error + params.kd_n_m_s_rad * (rate_error - prev_rate_error_rad_s) / dt_s
-        )
-    umax = np.asarray(max_torque_n_m, dtype=np.float64)
-    out: FloatArray = np.clip(raw, -umax, umax)
-    return out
-
-
-def _body_inertia(robot: Robots) -> tuple[FloatArray, FloatArray]:
-    """The mass and yaw inertia the wheel torques drive, the wheels' own included: kg, kg m²."""
-    r = np.asarray(robot.wheel_radius_m)
-    wheel = np.asarray(robot.wheel_inertia_kg_m2)
-    mass = robot.mass_kg + 2.0 * wheel / r**2
-    inertia = robot.yaw_inertia_kg_m2 + wheel * np.asarray(robot.track_m) ** 2 / (2.0 * r**2)
-    return mass, inertia
-
-
-def wheel_coupling(robot: Robots) -> tuple[FloatArray, FloatArray]:
-    """``(a, b)`` of the wheel accelerations ``φ̈_r = a τ_r + b τ_l``, ``φ̈_l = b τ_r + a τ_l``,
-    rad/s² per N m."""
-    r, d = np.asarray(robot.wheel_radius_m), np.asarray(robot.track_m)
-    mass, inertia = _body_inertia(robot)
-    common, differential = 1.0 / (r**2 * mass), d**2 / (4.0 * r**2 * inertia)
-    return np.asarray(common + differential), np.asarray(common - differential)
-
-
-def speed_governor(
-    torque_n_m: FloatArray,
-    rate_rad_s: FloatArray,
-    max_rate_rad_s: object,
-    robot: Robots,
-    max_torque_n_m: object,
-) -> FloatArray:
-    """Torques ``(n, 2)`` (right, left) changed so that a wheel at ``±max_rate_rad_s`` (``V_max / R``)
-    does not speed up further, as a motor at its no-load speed: its torque is lowered to the one that
-    cancels what the other wheel's torque does to it through the body. Within a tick it can still gain
-    the acceleration of the other wheel's change, about 0.03 m/s on the Pioneer (spec §9.3 has no such
-    limit; without it the PD overshoots V_max by several per cent)."""
-    a, b = wheel_coupling(robot)
-    ratio = np.broadcast_to(b / a, torque_n_m.shape[:1])[:, None]
-    other = torque_n_m[:, ::-1]
-    hold = -ratio * other  # the torque that keeps this wheel's speed
-    limit = np.asarray(max_rate_rad_s, dtype=np.float64)
-    umax = np.asarray(max_torque_n_m, dtype=np.float64)
-    fast = rate_rad_s >= limit
-    slow = rate_rad_s <= -limit
-    out = np.where(
-        fast, np.minimum(torque_n_m, hold), np.where(slow, np.maximum(torque_n_m, hold), torque_n_m)
-    )
-    result: FloatArray = np.clip(out, -umax, umax)
-    return result
-
-
-def wheel_pd(
+def drive_wheels(
     plant: PlantState,
-    robot: Robots,
+    robots: RobotArrays,
     controller: ControllerParams,
     ref_angle_rad: FloatArray,
     prev_rate_error_rad_s: FloatArray,
@@ -203,101 +130,44 @@ def wheel_pd(
     v_left_m_s: FloatArray,
     dt_s: float,
 ) -> tuple[FloatArray, FloatArray]:
-    """One tick of the wheel controllers: torques ``(τ_r, τ_l)``, N m, that drive the rim speeds to the
-    references. ``ref_angle_rad`` and ``prev_rate_error_rad_s`` (``(n, 2)``, right and left) are the
-    controllers' state and are updated in place."""
-    r = np.asarray(robot.wheel_radius_m)
-    ref_rate = np.column_stack([v_right_m_s, v_left_m_s]) / np.reshape(r, (-1, 1))
-    angle = np.column_stack([plant.wheel_right_rad, plant.wheel_left_rad])
-    v_r, v_l = plant.wheel_speeds_m_s(robot)
-    rate = np.column_stack([v_r, v_l]) / np.reshape(r, (-1, 1))
-    # The reference angle integrates the reference speed; anti-windup drags it within max_lag.
-    lag = controller.max_lag_rad
-    ref_angle_rad[:] = np.clip(ref_angle_rad + ref_rate * dt_s, angle - lag, angle + lag)
-    umax = np.reshape(np.asarray(robot.max_torque_n_m, dtype=np.float64), (-1, 1))
-    tau = pd_torques(ref_angle_rad, ref_rate, angle, rate, prev_rate_error_rad_s, dt_s, controller, umax)
-    tau = speed_governor(
-        tau, rate, np.reshape(np.asarray(robot.max_wheel_speed_m_s) / r, (-1, 1)), robot, umax
+    """One tick of every robot of ``plant`` (updated in place) towards the rim speeds, m/s, by the
+    on-line engine's wheel PD and plant (:func:`fingerdrive.online.plant.drive_wheels`): the torques
+    ``(τ_r, τ_l)``, N m. ``ref_angle_rad`` and ``prev_rate_error_rad_s`` (``(n, 2)`` C-contiguous
+    float64, right and left) are the controllers' state and are updated in place."""
+    from .online import plant as online_plant
+    from .online.layout import PARAM_NAMES
+
+    values = {
+        "dt_s": dt_s,
+        "kp_n_m_rad": controller.kp_n_m_rad,
+        "kd_n_m_s_rad": controller.kd_n_m_s_rad,
+        "max_lag_rad": controller.max_lag_rad,
+        "pd_velocity": float(controller.mode == "velocity"),
+        "substeps": controller.substeps,
+        "wheel_friction_n_m_s_rad": controller.wheel_friction_n_m_s_rad,
+    }
+    par = np.array([float(values.get(k, 0.0)) for k in PARAM_NAMES])
+    n = plant.n
+    for name in plant.__dataclass_fields__:
+        setattr(plant, name, np.ascontiguousarray(getattr(plant, name), dtype=np.float64))
+    pl = online_plant.Plant(  # type: ignore[no-untyped-call]
+        plant.x_m,
+        plant.y_m,
+        plant.heading_rad,
+        plant.speed_m_s,
+        plant.yaw_rate_rad_s,
+        plant.wheel_right_rad,
+        plant.wheel_left_rad,
     )
-    prev_rate_error_rad_s[:] = ref_rate - rate
-    return tau[:, 0].copy(), tau[:, 1].copy()
-
-
-def _derivatives(
-    state: FloatArray, tau_r: FloatArray, tau_l: FloatArray, robot: Robots, friction: float
-) -> FloatArray:
-    """d/dt of the rows ``(x, y, ψ, v, ω, φ_r, φ_l)`` of ``state``, shape ``(7, n)``."""
-    _, _, psi, v, w, _, _ = state
-    r, half_track = robot.wheel_radius_m, 0.5 * robot.track_m
-    rate_r = (v + w * half_track) / r
-    rate_l = (v - w * half_track) / r
-    tr = tau_r - friction * rate_r
-    tl = tau_l - friction * rate_l
-    mass, inertia = _body_inertia(robot)
-    return np.stack(
-        [
-            v * np.cos(psi),
-            v * np.sin(psi),
-            w,
-            (tr + tl) / (r * mass),
-            half_track * (tr - tl) / (r * inertia),
-            rate_r,
-            rate_l,
-        ]
+    tau = np.empty(2 * n)
+    online_plant.drive_wheels(
+        pl,
+        np.ascontiguousarray(v_right_m_s, dtype=np.float64).reshape(n),
+        np.ascontiguousarray(v_left_m_s, dtype=np.float64).reshape(n),
+        robots.matrix().reshape(-1),
+        par,
+        ref_angle_rad.reshape(-1),
+        prev_rate_error_rad_s.reshape(-1),
+        tau,
     )
-
-
-def _pack(s: PlantState) -> FloatArray:
-    return np.stack(
-        [s.x_m, s.y_m, s.heading_rad, s.speed_m_s, s.yaw_rate_rad_s, s.wheel_right_rad, s.wheel_left_rad]
-    )
-
-
-def _unpack(y: FloatArray, s: PlantState) -> None:
-    s.x_m, s.y_m, s.heading_rad, s.speed_m_s, s.yaw_rate_rad_s, s.wheel_right_rad, s.wheel_left_rad = (
-        y[i].copy() for i in range(7)
-    )
-
-
-def dynamic_step(
-    state: PlantState,
-    torque_right_n_m: FloatArray,
-    torque_left_n_m: FloatArray,
-    dt_s: float,
-    robot: Robots,
-    params: ControllerParams,
-) -> None:
-    """Advance ``state`` by ``dt_s`` under torques held constant, RK4 with ``params.substeps`` substeps."""
-    y = _pack(state)
-    h = dt_s / params.substeps
-    fr = params.wheel_friction_n_m_s_rad
-    for _ in range(params.substeps):
-        k1 = _derivatives(y, torque_right_n_m, torque_left_n_m, robot, fr)
-        k2 = _derivatives(y + 0.5 * h * k1, torque_right_n_m, torque_left_n_m, robot, fr)
-        k3 = _derivatives(y + 0.5 * h * k2, torque_right_n_m, torque_left_n_m, robot, fr)
-        k4 = _derivatives(y + h * k3, torque_right_n_m, torque_left_n_m, robot, fr)
-        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    _unpack(y, state)
-
-
-def kinematic_step(
-    state: PlantState, v_right_m_s: FloatArray, v_left_m_s: FloatArray, dt_s: float, robot: Robots
-) -> None:
-    """Apply wheel speeds directly for ``dt_s`` (the paper's Figure 9): the exact arc of a unicycle."""
-    v = 0.5 * (v_right_m_s + v_left_m_s)
-    w = (v_right_m_s - v_left_m_s) / robot.track_m
-    dpsi = w * dt_s
-    # sin(x)/x written to stay exact for straight runs (dpsi = 0).
-    small = np.abs(dpsi) < 1e-9
-    safe = np.where(small, 1.0, dpsi)
-    sinc = np.where(small, 1.0 - dpsi**2 / 6.0, np.sin(safe) / safe)
-    cosc = np.where(small, dpsi / 2.0, (1.0 - np.cos(safe)) / safe)
-    psi = state.heading_rad
-    dist = v * dt_s
-    state.x_m = state.x_m + dist * (np.cos(psi) * sinc - np.sin(psi) * cosc)
-    state.y_m = state.y_m + dist * (np.sin(psi) * sinc + np.cos(psi) * cosc)
-    state.heading_rad = psi + dpsi
-    state.speed_m_s = np.asarray(v, dtype=np.float64).copy()
-    state.yaw_rate_rad_s = np.asarray(w, dtype=np.float64).copy()
-    state.wheel_right_rad = state.wheel_right_rad + v_right_m_s * dt_s / robot.wheel_radius_m
-    state.wheel_left_rad = state.wheel_left_rad + v_left_m_s * dt_s / robot.wheel_radius_m
+    return tau[0::2].copy(), tau[1::2].copy()

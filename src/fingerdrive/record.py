@@ -795,7 +795,6 @@ def replay(path: str | Path) -> ReplayReport:
     ]
     scenario = dataclasses.replace(scenario, robots=robots, mode=meta.get("mode", scenario.mode))
     sim = scenario.build()
-    sim.engine = meta.get("engine", "compiled")  # type: ignore[assignment]
     inputs = sorted(json_messages(path, "/fingerdrive/input"), key=lambda n: int(n["tick"]))
     next_input = 0
     worst_pos = worst_heading = 0.0

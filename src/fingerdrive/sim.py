@@ -2,8 +2,8 @@
 
 Each tick the tracker turns every robot's route and surroundings into reference wheel speeds; then
 either the wheel PD drives the Table I dynamics (``dynamic``, the paper's Figure 10) or the speeds are
-applied directly (``kinematic``, Figure 9). Robots, obstacles and the tracker all live in arrays, so a
-tick is the same few dozen vectorised operations for any fleet size. Time is ``tick * dt_s``; the only
+applied directly (``kinematic``, Figure 9). Robots, obstacles and the tracker all live in arrays; the
+tick itself is one call of the on-line engine (:mod:`fingerdrive.online`). Time is ``tick * dt_s``; the only
 randomness (optional position noise) comes from the seeded generator, so a seed gives a bit-identical run.
 
 :class:`Simulator` runs as fast as it can (tests, batch work); :func:`run_realtime` paces it against the
@@ -25,19 +25,19 @@ from numpy.typing import NDArray
 
 from . import _check
 from ._check import FloatArray
-from .dynamics import ControllerParams, PlantState, dynamic_step, kinematic_step, wheel_pd
+from .dynamics import ControllerParams, PlantState
 from .errors import ParameterError, PathError
-from .motor_schemas import FAR_M, SchemaParams
+from .motor_schemas import SchemaParams
 from .online.layout import PARAM_NAMES
 from .plan import Plan, PlanParams, plan_route
 from .robot import RobotArrays, RobotParams
 from .tracker import Status, Tracker, TrackerParams
-from .world import Circle, MovingObstacle, World, disc_surfaces
+from .world import Circle, MovingObstacle, World
 
 __all__ = ["Event", "Input", "Mode", "RealtimeStats", "Simulator", "pace", "run_realtime"]
 
 Mode = Literal["dynamic", "kinematic", "external"]
-Engine = Literal["online", "numpy"]
+Engine = Literal["online"]
 
 
 @dataclass(frozen=True)
@@ -102,9 +102,8 @@ class Simulator:
         tracker, schemas, controller, planning: Parameters of each stage.
         seed: Seed of the generator behind ``position_noise_m``.
         position_noise_m: Standard deviation of Gaussian noise on the positions the tracker sees, m.
-        engine: ``online`` (:mod:`fingerdrive.online`, the tick written once in Cython's pure-Python
-            mode, the default) or ``numpy``, the vectorised stages of tracker, motor_schemas, world and
-            dynamics.
+        engine: ``online``, the only one: :mod:`fingerdrive.online`, the tick written once in
+            Cython's pure-Python mode (kept so recordings name it).
     """
 
     world: World
@@ -119,7 +118,7 @@ class Simulator:
 
     def __post_init__(self) -> None:
         _check.one_of("mode", self.mode, ("dynamic", "kinematic", "external"))
-        _check.one_of("engine", self.engine, ("online", "numpy"))
+        _check.one_of("engine", self.engine, ("online",))
         _check.non_negative("position_noise_m", self.position_noise_m, "m")
         self.rng = np.random.default_rng(self.seed)
         self.tick_count = 0
@@ -337,22 +336,6 @@ class Simulator:
         self.tracker.stop()
         self._event(None, "stop", "all robots")
 
-    def _moving_discs(self, pos: FloatArray, vel: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Moving obstacles and the other robots as each robot sees them: ``(n, Q + n, ...)``."""
-        n = self.n
-        mo_p, mo_v, mo_r = self.world.moving_state(self.time_s)
-        q = mo_p.shape[0]
-        discs_p = np.empty((n, q + n, 2))
-        discs_v = np.empty((n, q + n, 2))
-        discs_r = np.empty((n, q + n))
-        discs_p[:, :q], discs_v[:, :q], discs_r[:, :q] = mo_p[None], mo_v[None], mo_r[None]
-        discs_p[:, q:], discs_v[:, q:], discs_r[:, q:] = pos[None], vel[None], self.robots.radius_m[None]
-        eye = np.arange(n)
-        discs_p[eye, q + eye] = FAR_M
-        discs_v[eye, q + eye] = 0.0
-        discs_r[eye, q + eye] = 0.0
-        return discs_p, discs_v, discs_r
-
     def step(self) -> StepResult:
         """Advance one tick."""
         plant = self.plant
@@ -361,11 +344,7 @@ class Simulator:
             pos + self.rng.normal(0.0, self.position_noise_m, pos.shape) if self.position_noise_m > 0 else pos
         )
         before = self.tracker.status.copy()
-        if self.engine == "online":
-            vr, vl, tau_r, tau_l, residual, contacts = self._step_online(seen)
-        else:
-            vr, vl, tau_r, tau_l, residual = self._step_numpy(pos, seen)
-            contacts = self.clearances()
+        vr, vl, tau_r, tau_l, residual, contacts = self._step_online(seen)
         self.tick_count += 1
         status = self.tracker.status.copy()
         events: list[Event] = []
@@ -375,53 +354,6 @@ class Simulator:
                 events.append(self._event(int(i), s.name.lower()))
         events += self._contact_events(contacts)
         return StepResult(self.tick_count, vr, vl, tau_r, tau_l, status, residual, contacts, events)
-
-    def _step_numpy(self, pos: FloatArray, seen: FloatArray) -> tuple[FloatArray, ...]:
-        """The reference engine: the vectorised stages of tracker, motor_schemas, world and dynamics."""
-        dt = self.dt_s
-        plant = self.plant
-        heading = plant.heading_rad
-        vel = plant.speed_m_s[:, None] * np.column_stack([np.cos(heading), np.sin(heading)])
-        surface, dist = self.world.static_surfaces(seen)
-        influence = self.world.static_influence(
-            self.schemas.influence_m, self.schemas.wall_influence_m, self.schemas.map_influence_m
-        )
-        swirl = self.world.static_is_object()
-        if self._sensed:
-            surface, dist, influence, swirl = self._with_sensed(seen, surface, dist, influence, swirl)
-        discs_p, discs_v, discs_r = self._moving_discs(pos, vel)
-        is_robot = np.arange(discs_r.shape[1]) >= discs_r.shape[1] - self.n
-        ws = self.world.workspace
-        result = self.tracker.tick(
-            seen,
-            heading,
-            vel,
-            self.robots,
-            static_surface_m=surface,
-            static_distance_m=dist,
-            static_influence_m=influence,
-            static_swirl=swirl,
-            moving_m=discs_p,
-            moving_velocity_m_s=discs_v,
-            moving_radius_m=discs_r,
-            moving_is_robot=is_robot,
-            yaw_rate_rad_s=plant.yaw_rate_rad_s,
-            workspace_bounds_m=np.concatenate([ws.lower, ws.lower + ws.size]),
-            static_circles_m=self.world.kernel_arrays().circles,
-        )
-        vr, vl = result.v_right_m_s, result.v_left_m_s
-        if self.mode == "external":
-            tau_r = tau_l = np.zeros(self.n)
-        elif self.mode == "kinematic":
-            kinematic_step(plant, vr, vl, dt, self.robots)
-            tau_r = np.zeros(self.n)
-            tau_l = np.zeros(self.n)
-        else:
-            tau_r, tau_l = wheel_pd(
-                plant, self.robots, self.controller, self.ref_angle_rad, self.prev_rate_error, vr, vl, dt
-            )
-            dynamic_step(plant, tau_r, tau_l, dt, self.robots, self.controller)
-        return vr, vl, tau_r, tau_l, result.residual_m
 
     def _step_online(self, seen: FloatArray) -> tuple[FloatArray, ...]:
         """The tick in one call of the on-line engine (:mod:`fingerdrive.online`)."""
@@ -468,31 +400,6 @@ class Simulator:
             w.n_polygons,
         )
         return out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4], contacts
-
-    def _with_sensed(
-        self,
-        seen: FloatArray,
-        surface: FloatArray,
-        dist: FloatArray,
-        influence: FloatArray,
-        swirl: NDArray[np.bool_],
-    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
-        """The static surfaces with each robot's sensed discs as further columns (static objects: the
-        schemas' avoidance and swirl, no dodging); a robot with fewer discs gets far-away padding."""
-        table, start = self._sensed_table()
-        n, m = self.n, int(np.diff(start).max(initial=0))
-        c = np.full((n, m, 2), FAR_M)
-        r = np.zeros((n, m))
-        for i in range(n):
-            k = start[i + 1] - start[i]
-            c[i, :k], r[i, :k] = table[start[i] : start[i + 1], :2], table[start[i] : start[i + 1], 2]
-        disc_s, disc_d = disc_surfaces(seen, c, r)
-        return (
-            np.concatenate([surface, disc_s], axis=1),
-            np.concatenate([dist, disc_d], axis=1),
-            np.concatenate([influence, np.full(m, self.schemas.influence_m)]),
-            np.concatenate([swirl, np.ones(m, dtype=bool)]),
-        )
 
     def _sensed_table(self) -> tuple[FloatArray, NDArray[np.int64]]:
         """The sensed discs of all robots as one ``(S, 3)`` table, robot ``i``'s at rows

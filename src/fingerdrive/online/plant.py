@@ -1,7 +1,8 @@
 """The robot below the tracker: the wheel PD with its speed governor (spec §9.3) and the plant, the
 Table I dynamics integrated by RK4 or the kinematic arc of the paper's Figure 9. One robot at a time:
 robot i's state is item i of the :class:`Plant` arrays, its parameters row i of the robot matrix
-(offset ``ro = i * R_COUNT``). ``dynamics.py`` is the same model in NumPy, vectorised over the fleet.
+(offset ``ro = i * R_COUNT``). :func:`drive_wheels` runs the PD and the dynamics for a whole Plant from
+Python (the ROS 2 simbot, the benches); ``dynamics.py`` keeps the parameters and the state.
 """
 
 import cython
@@ -11,7 +12,7 @@ if not cython.compiled:  # compiled, plant.pxd cimports these
     from fingerdrive.online.libm import clamp, cos, fabs, max2, min2, sin
 
 # Below this turn in a tick, rad, the arc's sin(x)/x and (1 - cos x)/x are their series (exact when
-# straight; dynamics.kinematic_step uses the same bound).
+# straight).
 _STRAIGHT_RAD = cython.declare(cython.double, 1e-9)
 
 
@@ -33,8 +34,7 @@ class Plant:
 @cython.cfunc
 @cython.exceptval(check=False)
 def body_inertia(robots: cython.double[::1], ro: cython.Py_ssize_t) -> tuple[cython.double, cython.double]:
-    """(mass kg, yaw inertia kg m^2) the wheel torques drive, the wheels' own included
-    (dynamics._body_inertia)."""
+    """(mass kg, yaw inertia kg m^2) the wheel torques drive, the wheels' own included."""
     r: cython.double = robots[ro + R_WHEEL]
     mass: cython.double = robots[ro + R_MASS] + 2.0 * robots[ro + R_IY] / (r * r)
     inertia: cython.double = robots[ro + R_IZ] + robots[ro + R_IY] * robots[ro + R_TRACK] * robots[
@@ -47,7 +47,7 @@ def body_inertia(robots: cython.double[::1], ro: cython.Py_ssize_t) -> tuple[cyt
 @cython.exceptval(check=False)
 def wheel_coupling(robots: cython.double[::1], ro: cython.Py_ssize_t) -> tuple[cython.double, cython.double]:
     """(a, b) of the wheel accelerations phi''_r = a tau_r + b tau_l, phi''_l = b tau_r + a tau_l,
-    rad/s^2 per N m (dynamics.wheel_coupling)."""
+    rad/s^2 per N m."""
     r: cython.double = robots[ro + R_WHEEL]
     mass: cython.double
     inertia: cython.double
@@ -73,9 +73,9 @@ def derivatives(
 ) -> tuple[
     cython.double, cython.double, cython.double, cython.double, cython.double, cython.double, cython.double
 ]:
-    """d/dt of (x, y, psi, v, w, phi_r, phi_l) under the wheel torques less viscous friction (Table I;
-    dynamics._derivatives), for wheels of radius ``r`` ``2 half`` apart driving ``mass`` and ``inertia``
-    (:func:`body_inertia`). Only psi, v and w of the state enter."""
+    """d/dt of (x, y, psi, v, w, phi_r, phi_l) under the wheel torques less viscous friction (Table I),
+    for wheels of radius ``r`` ``2 half`` apart driving ``mass`` and ``inertia`` (:func:`body_inertia`).
+    Only psi, v and w of the state enter."""
     rate_r: cython.double = (v + w * half) / r
     rate_l: cython.double = (v - w * half) / r
     tr: cython.double = tr_in - friction * rate_r
@@ -102,9 +102,9 @@ def dynamic_step(
     ro: cython.Py_ssize_t,
     par: cython.double[::1],
 ) -> cython.void:
-    """Robot i over one tick dt under torques held constant: classic RK4 with P_SUBSTEPS substeps
-    (dynamics.dynamic_step). The state is seven scalars; the stages' intermediate states need only
-    psi, v and w, the only ones the derivatives read."""
+    """Robot i over one tick dt under torques held constant: classic RK4 with P_SUBSTEPS substeps. The
+    state is seven scalars; the stages' intermediate states need only psi, v and w, the only ones the
+    derivatives read."""
     x: cython.double = pl.x[i]
     y: cython.double = pl.y[i]
     psi: cython.double = pl.psi[i]
@@ -207,7 +207,7 @@ def kinematic_step(
     dt: cython.double,
 ) -> cython.void:
     """Robot i with the wheel speeds applied directly for dt (the paper's Figure 9): the exact arc of a
-    unicycle (dynamics.kinematic_step)."""
+    unicycle."""
     v: cython.double = 0.5 * (vr + vl)
     w: cython.double = (vr - vl) / robots[ro + R_TRACK]
     dpsi: cython.double = w * dt
@@ -238,7 +238,7 @@ def _wheel_torque(
     par: cython.double[::1],
     umax: cython.double,
 ) -> cython.double:
-    """One wheel's PD torque sat(Kp e + Kd e'), N m (dynamics.pd_torques); first the reference angle,
+    """One wheel's PD torque sat(Kp e + Kd e'), N m; first the reference angle,
     ref_angle[j], integrates the reference rate and is dragged within P_MAX_LAG of the wheel
     (anti-windup). P_PD_VELOCITY = 0 (angle mode): e the angle error, e' the rate error; else e the
     rate error, e' its change since the last tick."""
@@ -259,7 +259,7 @@ def _wheel_torque(
 def _governed(
     tau: cython.double, hold: cython.double, rate: cython.double, limit: cython.double, umax: cython.double
 ) -> cython.double:
-    """The speed governor on one wheel (dynamics.speed_governor): at +-limit rad/s its torque is brought
+    """The speed governor on one wheel: at +-limit rad/s its torque is brought
     to ``hold``, the one that cancels what the other wheel's torque does to it through the body, as a
     motor at its no-load speed."""
     t: cython.double = tau
@@ -284,7 +284,7 @@ def pd(
     prev_err: cython.double[::1],
 ) -> tuple[cython.double, cython.double]:
     """(tau_r, tau_l), N m: the PD on both wheels of robot i towards the rim speeds vr, vl, then the
-    speed governor (dynamics.wheel_pd). The controller state, ref_angle and prev_err at 2 i (right) and
+    speed governor. The controller state, ref_angle and prev_err at 2 i (right) and
     2 i + 1 (left), is updated in place."""
     r: cython.double = robots[ro + R_WHEEL]
     half: cython.double = 0.5 * robots[ro + R_TRACK] * pl.w[i]
@@ -355,3 +355,29 @@ def py_pd(
 ) -> tuple:
     """(tau_r, tau_l); ref_angle and prev_err updated in place."""
     return pd(pl, i, vr, vl, robots, ro, par, ref_angle, prev_err)
+
+
+def drive_wheels(
+    pl: Plant,
+    vr: cython.double[::1],
+    vl: cython.double[::1],
+    robots: cython.double[::1],
+    par: cython.double[::1],
+    ref_angle: cython.double[::1],
+    prev_err: cython.double[::1],
+    tau: cython.double[::1],
+) -> None:
+    """One tick dt of every robot of ``pl`` towards the rim speeds ``vr[i]``, ``vl[i]``, m/s: the wheel PD
+    (:func:`pd`), then the Table I dynamics under its torques (:func:`dynamic_step`), as the engine's
+    ``dynamic`` mode does. ``tau[2 i]``, ``tau[2 i + 1]`` get robot i's torques, N m; the controller
+    state ``ref_angle`` and ``prev_err`` (pair at 2 i) is updated in place."""
+    i: cython.Py_ssize_t
+    ro: cython.Py_ssize_t
+    tau_r: cython.double
+    tau_l: cython.double
+    for i in range(pl.x.shape[0]):
+        ro = i * R_COUNT
+        tau_r, tau_l = pd(pl, i, vr[i], vl[i], robots, ro, par, ref_angle, prev_err)
+        tau[2 * i] = tau_r
+        tau[2 * i + 1] = tau_l
+        dynamic_step(pl, i, tau_r, tau_l, robots, ro, par)

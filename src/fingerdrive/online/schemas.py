@@ -33,21 +33,20 @@ from fingerdrive.world import SECTORS as _SECTORS
 # The map's sectors per grid cell (world.SECTORS).
 SECTORS: cython.Py_ssize_t = _SECTORS
 
-# Inside the safety margin the avoid magnitude is this many times the gain (motor_schemas has it).
+# Inside the safety margin the avoid magnitude is this many times the gain.
 INSIDE_MARGIN_FACTOR: cython.double = 1e3
-# A disc whose path passes nearer than this (m) to the robot is head-on: dodge to the path's side
-# (motor_schemas has it).
+# A disc whose path passes nearer than this (m) to the robot is head-on: dodge to the path's side.
 HEAD_ON_M: cython.double = 0.05
-# Yield only to a disc crossing the heading at more than asin(0.5) = 30 degrees (motor_schemas has it).
+# Yield only to a disc crossing the heading at more than asin(0.5) = 30 degrees.
 CROSSING_SIN: cython.double = 0.5
-# The least yield speed, m/s: a yielding robot creeps (motor_schemas has it).
+# The least yield speed, m/s: a yielding robot creeps.
 YIELD_FLOOR_M_S: cython.double = 0.01
-# Bisections of the yield speed between 0 and vmax (motor_schemas has it).
+# Bisections of the yield speed between 0 and vmax.
 YIELD_BISECTIONS: cython.int = 24
 # At rest, a way out within this angle of the heading (or of its reverse) is driven straight, no turn
-# (tracker has it, as math.radians(60.0); here M_PI / 3.0 as the C engine had it).
+# (M_PI / 3.0, as the C engine had it).
 REST_STRAIGHT_RAD: cython.double = M_PI / 3.0
-# A blocked robot backs off from what lies within acos(0.5) = 60 degrees of its heading (tracker has it).
+# A blocked robot backs off from what lies within acos(0.5) = 60 degrees of its heading.
 BACK_OFF_COS: cython.double = 0.5
 
 
@@ -307,7 +306,7 @@ def avoid_one(
     rhy: cython.double,
     brake: cython.double,
 ) -> cython.void:
-    """Avoid one surface (motor_schemas.avoid): away from it, growing linearly from 0 at the influence
+    """Avoid one surface: away from it, growing linearly from 0 at the influence
     range S to the gain at the margin and INSIDE_MARGIN_FACTOR times it within; swirled round an object
     lying ahead of the path direction (hux, huy); and the speed from which braking at ``brake`` stops
     short of the margin, driving along (rhx, rhy) towards it."""
@@ -475,7 +474,7 @@ def dodge_one(
     par: cython.double[::1],
     margin: cython.double,
 ) -> tuple[cython.double, cython.double, cython.double]:
-    """Dodge one moving disc (motor_schemas.dodge): active if its closest approach t* lies within the
+    """Dodge one moving disc: active if its closest approach t* lies within the
     horizon and nearer than the zone (plus the taper it fades over), urgent as t* nears min_time; aside
     off the disc's path (to the path direction's side if head-on), or (repel_zone) away from where the
     robot will be at t*. (t* or INFINITY if inactive, vx, vy with the push added)."""
@@ -574,7 +573,7 @@ def in_velocity_obstacle(
     s0: cython.double,
 ) -> cython.bint:
     """Whether driving at v along (hx, hy) meets the zone of a disc at offset (rx, ry) moving at
-    (vox, voy) within 1 / s0 seconds (motor_schemas._in_velocity_obstacle; a = |r|^2 - zone^2)."""
+    (vox, voy) within 1 / s0 seconds (a = |r|^2 - zone^2)."""
     wx: cython.double = v * hx - vox
     wy: cython.double = v * hy - voy
     wr: cython.double = wx * rx + wy * ry
@@ -598,7 +597,7 @@ def yield_one(
     vmax: cython.double,
     par: cython.double[::1],
 ) -> cython.double:
-    """motor_schemas.yield_speed for one disc: for a disc in range crossing the heading, outside its zone,
+    """Yield to one disc (beyond the paper): for a disc in range crossing the heading, outside its zone,
     that full speed would meet within the horizon and standing still would not, the fastest speed (by
     bisection) that lets it pass first; INFINITY if it is not yielded to."""
     rx: cython.double = ox - px
@@ -638,7 +637,7 @@ def moving_surface(
     ox: cython.double, oy: cython.double, r_o: cython.double, px: cython.double, py: cython.double
 ) -> tuple[cython.double, cython.double, cython.double]:
     """The distance from (px, py) to a moving disc (centre o, radius r_o) and its nearest surface point,
-    the centre if the two coincide (tracker._moving_surfaces)."""
+    the centre if the two coincide."""
     ax: cython.double = px - ox
     ay: cython.double = py - oy
     dc: cython.double = len2d(ax, ay)
@@ -749,7 +748,7 @@ def dodge_at_rest(
     dt: cython.double,
     meet: Meeting,
 ) -> tuple[cython.double, cython.double]:
-    """A robot at rest steps out of a moving disc's way (tracker.Tracker._dodge_at_rest): the dodge of the
+    """A robot at rest steps out of a moving disc's way: the dodge of the
     world's moving discs (robots are not dodged at rest) plus the push off whatever is near, driven
     forwards or backwards (no turn beyond 90 degrees), straight if within REST_STRAIGHT_RAD, at vmax
     braked for what lies in the direction of travel. (vr, vl), unchanged if there is nothing to do.
@@ -836,7 +835,7 @@ def back_off(
     brake: cython.double,
     behind: Avoid,
 ) -> cython.double:
-    """How fast a blocked robot backs away from the obstacles ahead of it (tracker.Tracker._back_off):
+    """How fast a blocked robot backs away from the obstacles ahead of it:
     within 60 degrees of its heading and nearer than blocked_standoff_m to its rim, at the creep speed
     braked for the statics and the other robots behind it; 0 if nothing is near ahead. ``behind`` is
     scratch."""

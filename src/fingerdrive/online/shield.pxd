@@ -18,7 +18,7 @@ from fingerdrive.online.plant cimport wheel_coupling
 from fingerdrive.online.scene cimport Neighbours, Statics, World
 from fingerdrive.online.schemas cimport column_surface, static_surfaces
 
-# shield.WheelRamp: the wheels' way from now to command, right (_r) and left (_l).
+# The wheels' way from now to command, right (_r) and left (_l).
 cdef class Ramp:
     cdef public double now_r, now_l, command_r, command_l, first_r, first_l, t1, at_t1_r, at_t1_l
     cdef public double hold_r, hold_l, t2_r, t2_l

@@ -29,27 +29,27 @@ SHIELD_GRID: cython.int = _rules.GRID
 # The candidates: the command, then the grid.
 N_CAND: cython.int = 1 + SHIELD_GRID * SHIELD_GRID
 SHIELD_STEP_S: cython.double = _rules.STEP_S
-# Later predicted gaps count for this much more per second, m/s (shield._LATER_M_S).
+# Later predicted gaps count for this much more per second, m/s.
 SHIELD_LATER_M_S: cython.double = 0.1
-# A gap that fell by less than this over the last step, m, is not closing (shield._CLOSING_M).
+# A gap that fell by less than this over the last step, m, is not closing.
 SHIELD_CLOSING_M: cython.double = 1e-9
 # A pair may not bring the rim nearer than this to a static obstacle or the edge, nor nearer than it
-# already is, m (shield._STATIC_CLEARANCE_M).
+# already is, m.
 SHIELD_STATIC_CLEARANCE_M: cython.double = 0.05
 # Where no pair keeps the discs out, the pair that keeps them farthest off may come this near, m
-# (shield._STATIC_FLOOR_M).
+# .
 SHIELD_STATIC_FLOOR_M: cython.double = 0.025
-# Moving away from last tick's choice costs this much of the distance from the command (shield._HOLD);
-# without a clear pair, the gap given up for a change, m per unit (shield._HOLD_GAP_M).
+# Moving away from last tick's choice costs this much of the distance from the command;
+# without a clear pair, the gap given up for a change, m per unit.
 SHIELD_HOLD: cython.double = 1.0
 SHIELD_HOLD_GAP_M: cython.double = 0.02
-# Scores closer than this are a tie (shield._TIE).
+# Scores closer than this are a tie.
 SHIELD_TIE: cython.double = 1e-9
 # A robot backing (or, at rest, moving) faster than this, m/s, is one the shield set going
-# (shield._BACKING_M_S).
+# .
 SHIELD_BACKING_M_S: cython.double = 1e-3
 # A robot the shield does not steer makes it act only on a predicted gap below this, m
-# (shield._ROBOT_CONTACT_M).
+# .
 SHIELD_ROBOT_CONTACT_M: cython.double = 0.0
 SHIELD_SWITCH_STEPS = _rules.ESCAPE_SWITCH_STEPS
 SHIELD_ESCAPE_BLOCKS: cython.int = _rules.ESCAPE_BLOCKS
@@ -58,8 +58,8 @@ SHIELD_FLEET_BLOCKS: cython.int = _rules.ESCAPE_FLEET_BLOCKS
 
 @cython.cclass
 class Ramp:
-    """shield.WheelRamp: each wheel gains ``first`` until the first arrives at ``t1``, then ``hold`` until
-    it arrives at ``t2``, then keeps its command."""
+    """The wheels' way from now to command: each wheel gains ``first`` until the first arrives at
+    ``t1``, then ``hold`` until it arrives at ``t2``, then keeps its command."""
 
     def __init__(self):
         self.now_r = self.now_l = self.command_r = self.command_l = 0.0
@@ -138,7 +138,7 @@ def ramp_to(
     accel: cython.double,
     coupling: cython.double,
 ) -> cython.void:
-    """shield.wheel_ramp into ``m``: each wheel gains ``accel`` towards its command plus ``coupling`` times
+    """The wheel ramp into ``m``: each wheel gains ``accel`` towards its command plus ``coupling`` times
     the other's direction until the first arrives; that one is held, the other goes on at
     ``accel - coupling^2 / accel``."""
     sign_r: cython.double = sign_of(cr - now_r)
@@ -173,7 +173,7 @@ def ramp_to(
 @cython.cfunc
 @cython.exceptval(check=False)
 def ramp_at(m: Ramp, j: cython.int, t: cython.double) -> cython.double:
-    """shield.WheelRamp.at: the rim speed of wheel j (0 right, 1 left), t into the ramp."""
+    """The rim speed of wheel j (0 right, 1 left), t into the ramp."""
     if j == 0:
         if t < m.t1:
             return m.now_r + m.first_r * t
@@ -192,7 +192,7 @@ def ramp_at(m: Ramp, j: cython.int, t: cython.double) -> cython.double:
 def shield_centrifugal(
     right: cython.double, left: cython.double, track: cython.double, amax: cython.double
 ) -> tuple[cython.double, cython.double]:
-    """shield._centrifugal for one pair: scaled down, keeping its curvature, to |v w| <= amax."""
+    """A wheel pair scaled down, keeping its curvature, to |v w| <= amax."""
     v: cython.double = 0.5 * (right + left)
     om: cython.double = (right - left) / track
     lateral: cython.double = fabs(v * om)
@@ -246,10 +246,10 @@ def shield_path2(
     judge: cython.bint,
     give_up: cython.double,
 ) -> tuple[cython.double, cython.double, cython.double]:
-    """shield.predict and shield._disc_gaps for one command, (cr, cl) for the first switch_k steps and
+    """The prediction of one command, (cr, cl) for the first switch_k steps and
     (br, bl) after (switch_k >= steps: one command): (the least gap + later credit over the first upto
     discs, intrusion, near_floor). With judge, intrusion is how far the path comes nearer than allowed
-    to a static column or the edge at worst (shield._intrusion) and near_floor the same down to
+    to a static column or the edge at worst and near_floor the same down to
     SHIELD_STATIC_FLOOR_M, on the grid of SHIELD_TIE; without, both 0. A path whose least gap falls
     below give_up stops there (the least gap only falls), with intrusion and near_floor infinite."""
     x: cython.double = sh.px
@@ -399,7 +399,7 @@ def shield_escape(
     dt: cython.double,
     budget: EscapeBudget,
 ) -> tuple[cython.bint, cython.double, cython.double]:
-    """shield._escape: where no single pair keeps the discs out, a two-phase manoeuvre that does, its
+    """Where no single pair keeps the discs out, a two-phase manoeuvre that does, its
     first pair held for one of SHIELD_SWITCH_STEPS, then the second (candidates sc.cand in the order
     sc.order). Last tick's, while it stays good; else the search goes on through SHIELD_ESCAPE_BLOCKS
     more (first pair, switch) blocks, in the order of the first pairs (nearest the command first), then
@@ -544,7 +544,7 @@ def shield_one(
     budget: EscapeBudget,
     sc: ShieldScratch,
 ) -> tuple[cython.bint, cython.double, cython.double]:
-    """shield.shield: replaces (vr, vl), which would let a disc into the collision zone, by the nearest
+    """The shield: replaces (vr, vl), which would let a disc into the collision zone, by the nearest
     wheel pair of the grid that keeps the discs out; returns (True, vr, vl). The pairs are tried nearest
     first, so the usual case, a clear pair next to the command, costs a few predictions, not 82."""
     cand: cython.double[::1] = sc.cand
@@ -582,7 +582,7 @@ def shield_one(
             er = cand[2 * c] - f[fo + F_SHIELD_R]
             el = cand[2 * c + 1] - f[fo + F_SHIELD_L]
             change[c] = (er * er + el * el) / vmax2
-        # On a grid of SHIELD_TIE: mirror-image pairs that differ only by rounding tie (shield._tie).
+        # On a grid of SHIELD_TIE: mirror-image pairs that differ only by rounding tie.
         key[c] = floor(((dr * dr + dl * dl) / vmax2 + SHIELD_HOLD * change[c]) / SHIELD_TIE + 0.5)
         # Insertion by (key, index): ties go to the first in the grid's order, as numpy's argmin.
         at = c
@@ -607,7 +607,7 @@ def shield_one(
     best_any: cython.int
     taken: cython.bint
     if best < 0:
-        # Every pair was predicted: of those that close in least on a static obstacle (shield.shield),
+        # Every pair was predicted: of those that close in least on a static obstacle,
         # the nearest clear one; without one, of those that close in least down to the floor, the one
         # that keeps the discs farthest off.
         least_intrusion = INFINITY
@@ -724,7 +724,7 @@ def shield_robot(
 ) -> tuple[cython.bint, cython.double, cython.double]:
     """Robot nb.i's command (vr, vl) through the shield: (acted, vr, vl). Discs that cannot come within
     the margin over the horizon, whatever the robot does, are left out (they change no choice;
-    shield.shield considers them all), and the static columns are gathered only once the command is
+    the rule considers them all), and the static columns are gathered only once the command is
     found wanting. Last tick's pair is f[fo + F_SHIELD_R], f[fo + F_SHIELD_L] when has_previous; the
     escape's plan is f[fo + F_PLAN_R ...]."""
     i: cython.Py_ssize_t = nb.i
@@ -749,7 +749,7 @@ def shield_robot(
     r_o: cython.double
     apart: cython.double
     for q in range(w.n_moving):
-        # Widened by as far as the disc moves in shield_turn_s (shield.shield).
+        # Widened by as far as the disc moves in shield_turn_s.
         mo = 5 * q
         disc_speed = len2d(w.moving[mo + 2], w.moving[mo + 3])
         r_o = w.moving[mo + 4] + par[P_SHIELD_TURN] * disc_speed
@@ -763,13 +763,13 @@ def shield_robot(
             discs[o + 3] = w.moving[mo + 3]
             discs[o + 4] = r_o
     # Robots the shield steers (fleeing a disc) do not keep clear: like the world's discs they make it
-    # act (shield.shield). The others keep clear by their schemas and make it act only on a predicted
+    # act. The others keep clear by their schemas and make it act only on a predicted
     # contact. Only the shield drives backwards, and it also watches the static obstacles until the
-    # robot is no longer backing, or, at its goal or BLOCKED, no longer moving (shield._BACKING_M_S).
+    # robot is no longer backing, or, at its goal or BLOCKED, no longer moving.
     backing: cython.bint = speed < -SHIELD_BACKING_M_S or (at_rest and fabs(speed) > SHIELD_BACKING_M_S)
     k: cython.Py_ssize_t = nb.grid.near(px, py, i)
     nd = shield_add_robots(discs, nd, nb, k, True, px, py, radius, range_m, horizon, reach, margin)
-    # shield.wheel_accelerations
+    # The wheel accelerations (torque: through the body; ramp: max_accel_m_s2 each)
     accel: cython.double = robots[ro + R_ACCEL]
     coupling: cython.double = 0.0
     if par[P_TORQUE_RESPONSE] != 0.0:
@@ -821,7 +821,7 @@ def shield_robot(
         return False, vr, vl
     sh.n_discs = n_all
     sh.viable = margin
-    # The static columns as shield._intrusion takes them: the obstacles, the edge, the sensed discs; the
+    # The static columns as the shield takes them: the obstacles, the edge, the sensed discs; the
     # circles first, judged by their exact distance. A column the robot cannot come nearer than allowed
     # to, moving at most reach over the horizon, changes no choice and is left out.
     static_surfaces(w, par, px, py, st)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._check import FloatArray
-from ..dynamics import ControllerParams, PlantState, dynamic_step, wheel_pd
+from ..dynamics import ControllerParams, PlantState, drive_wheels
 from ..robot import RobotArrays, RobotParams
 from ..world import World
 from .convert import odometry, stamp, wheel_speeds
@@ -129,7 +129,7 @@ class SimBot:
             vr = vl = 0.0
         else:
             vr, vl = wheel_speeds(self.cmd, self.robot.track_m)
-        tau_r, tau_l = wheel_pd(
+        drive_wheels(
             self.plant,
             self.robots,
             self.controller,
@@ -139,7 +139,6 @@ class SimBot:
             np.array([vl]),
             self.dt_s,
         )
-        dynamic_step(self.plant, tau_r, tau_l, self.dt_s, self.robots, self.controller)
         self.ticks += 1
         wall = time.time()
         if self.ticks % self._odom_every == 0:
