@@ -158,6 +158,56 @@ def test_avoid_statics_compiled_matches_interpreted(engines):
             assert a == b
 
 
+def _arkin(px, py, sx, sy, d, S, margin, gain, hux=None, huy=None, swirl=False):
+    """Arkin's avoid for one surface, written out from the rule: away from the surface (out through it
+    if inside, d < 0), 0 beyond S, growing linearly to the gain at the margin, 1e3 times the gain
+    within; plus, for an object ahead of the heading unit, a swirl round it on the robot's side (left
+    on a tie) of min(magnitude, gain) times how far ahead it lies. (vx, vy, magnitude)."""
+    a = np.array([px - sx, py - sy])
+    n = np.hypot(*a)
+    u = a / n if n > 0 else np.zeros(2)
+    if d < 0:
+        u = -u
+    mag = 0.0 if d > S else (gain * (S - d) / (S - margin) if d > margin else 1e3 * gain)
+    v = mag * u
+    if hux is not None and swirl:
+        ahead = -(u[0] * hux + u[1] * huy)
+        side = 1.0 if u[0] * huy - u[1] * hux > 0 else -1.0
+        v = v + min(mag, gain) * min(max(ahead, 0.0), 1.0) * side * np.array([-u[1], u[0]])
+    return float(v[0]), float(v[1]), mag
+
+
+def test_avoid_statics_follows_the_rule_over_every_column(engines):
+    """Without a grid, the summed vector and the strongest magnitude are Arkin's avoid over
+    world.World.static_surfaces' columns, swirled round the objects (not the walls)."""
+    par = _params(P_OBSTACLE_BRAKE=0.0)
+    surf, dist = _WORLD.static_surfaces(np.array(_POINTS))
+    influence = _WORLD.static_influence(
+        par[lay.P_INFLUENCE], par[lay.P_WALL_INFLUENCE], par[lay.P_MAP_INFLUENCE]
+    )
+    is_object = _WORLD.static_is_object()
+    acted = 0
+    for n, (px, py) in enumerate(_POINTS):
+        parts = [
+            _arkin(px, py, *surf[n, m], dist[n, m], influence[m], 0.32, par[lay.P_OBSTACLE_GAIN], 0.6, 0.8,
+                   bool(is_object[m]))
+            for m in range(len(influence))
+        ]  # fmt: skip
+        expected = (sum(p[0] for p in parts), sum(p[1] for p in parts), max(p[2] for p in parts))
+        acted += expected[2] > 0
+        for name in engines:
+            schemas, scene = engines[name]
+            w = _scene_world(scene, False)
+            st = scene.Statics(w.n_static, np.zeros(0))
+            acc = schemas.Avoid()
+            schemas.avoid_statics(acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0)
+            assert acc.vx == pytest.approx(expected[0], abs=1e-9)
+            assert acc.vy == pytest.approx(expected[1], abs=1e-9)
+            assert acc.strongest == pytest.approx(expected[2], abs=_TOL)
+            assert acc.stop == np.inf
+    assert acted >= 3
+
+
 _AVOID_CASES = [
     # px, py, sx, sy, distance, S, margin, gain, has_unit, hux, huy, swirl, rhx, rhy, brake
     (0.0, 0.0, 0.5, 0.1, 0.51, 1.2, 0.32, 1.2, True, 1.0, 0.0, True, 1.0, 0.0, 1.0),
@@ -167,6 +217,26 @@ _AVOID_CASES = [
     (1.0, 1.0, 1.0, 1.0, 0.0, 1.2, 0.32, 1.2, False, 0.0, 0.0, False, 1.0, 0.0, 0.0),
     (0.0, 0.0, -0.4, 0.4, 0.6, 0.5, 0.32, 0.0, True, -1.0, 0.0, False, -1.0, 0.0, 2.0),
 ]
+
+
+def test_avoid_one(engines):
+    results = {}
+    for name, (schemas, _) in engines.items():
+        acc = schemas.Avoid()
+        out = []
+        for case in _AVOID_CASES:
+            schemas.avoid_one(acc, *case)
+            out.append((acc.vx, acc.vy, acc.strongest, acc.stop))
+        results[name] = out
+    assert results["compiled"] == results["interpreted"]
+    # One case at a time against the rule (without braking; swirl only with a unit).
+    schemas = engines["compiled"][0]
+    for px, py, sx, sy, d, S, margin, gain, has_unit, hux, huy, swirl, *_ in _AVOID_CASES:
+        acc = schemas.Avoid()
+        schemas.avoid_one(acc, px, py, sx, sy, d, S, margin, gain, has_unit, hux, huy, swirl, 0.0, 0.0, 0.0)
+        vx, vy, mag = _arkin(px, py, sx, sy, d, S, margin, gain, *((hux, huy) if has_unit else ()), swirl)
+        assert (acc.vx, acc.vy) == pytest.approx((vx, vy), abs=_TOL)
+        assert acc.strongest == pytest.approx(mag, abs=_TOL)
 
 
 _DODGE_CASES = [
@@ -181,6 +251,53 @@ _DODGE_CASES = [
 ]
 
 
+def _closest(p, v, o, vo):
+    """The time of closest approach of two discs on their velocities, and the distance then."""
+    r, w = np.subtract(o, p), np.subtract(vo, v)
+    t = -float(r @ w) / float(w @ w) if w @ w > 1e-9 else 0.0
+    return t, float(np.hypot(*(r + w * t)))
+
+
+@pytest.mark.parametrize("repel", [0.0, 1.0])
+def test_dodge_one(engines, repel):
+    """The dodge is active where the closest approach lies ahead within the horizon, in range and
+    nearer than the zone plus the taper; its push is gain x urgency x fade, sideways off the disc's
+    path (sidestep) or away from where the robot will be then (repel_zone), added to (vx, vy)."""
+    par = _params(P_REPEL_ZONE=repel)
+    active = 0
+    for p, v, r, o, vo, ro, up in _DODGE_CASES:
+        got = [
+            schemas.dodge_one(0.1, -0.2, *p, *v, r, *o, *vo, ro, *up, par, 0.32)
+            for schemas, _ in engines.values()
+        ]
+        assert got[0] == got[1]
+        t_star, vx, vy = got[0]
+        push = np.array([vx - 0.1, vy + 0.2])
+        t, d_star = _closest(p, v, o, vo)
+        zone = r + ro + par[lay.P_DODGE_MARGIN]
+        taper = par[lay.P_DODGE_TAPER]
+        horizon, min_time = par[lay.P_HORIZON], par[lay.P_MIN_TIME]
+        if not (
+            0 < t <= horizon
+            and d_star <= zone + taper
+            and np.hypot(*np.subtract(o, p)) <= par[lay.P_DODGE_RANGE]
+        ):
+            assert t_star == np.inf and push.tolist() == [0.0, 0.0]
+            continue
+        active += 1
+        assert t_star == pytest.approx(t, abs=_TOL)
+        fade = 1.0 if d_star <= zone else (zone + taper - d_star) / taper
+        urgency = 1.0 if t < min_time else (horizon - t) / (horizon - min_time)
+        if repel:
+            away = -np.asarray(v) * t
+            assert push @ away >= 0.0
+            continue
+        assert np.hypot(*push) == pytest.approx(par[lay.P_DODGE_GAIN] * urgency * fade, abs=1e-9)
+        b = np.asarray(vo) if np.hypot(*vo) > 1e-6 else np.subtract(vo, v)
+        assert abs(push @ b) <= 1e-9, "perpendicular to the disc's path"
+    assert active >= 3
+
+
 _YIELD_CASES = [
     # robot p, heading, r; obstacle o, v, r; vmax
     ((0.0, 0.0), (1.0, 0.0), 0.22, (1.5, -1.5), (0.0, 1.0), 0.3, 0.6),  # crossing ahead: yield
@@ -190,6 +307,41 @@ _YIELD_CASES = [
     ((0.0, 0.0), (0.0, 1.0), 0.22, (-1.5, 1.2), (1.0, 0.0), 0.3, 0.6),
     ((0.0, 0.0), (1.0, 0.0), 0.22, (0.8, -0.9), (0.0, 1.5), 0.3, 0.6),  # near the floor
 ]
+
+
+def _closest_within_horizon(speed, p, h, o, vo, horizon_s=2.0):
+    t = np.linspace(0.0, horizon_s, 20001)[:, None]
+    gap = np.asarray(o) + np.asarray(vo) * t - (np.asarray(p) + np.asarray(h) * speed * t)
+    return float(np.hypot(*gap.T).min())
+
+
+def test_yield_one(engines):
+    """A yielded-to disc would enter the zone within the horizon at V_max; the limit is the fastest
+    speed that keeps it out (to bisection accuracy) or the 0.01 m/s crawl; the others are not yielded
+    to (INFINITY)."""
+    par = _params()
+    yielded = 0
+    for p, h, r, o, vo, ro, vmax in _YIELD_CASES:
+        got = [schemas.yield_one(*p, *h, r, *o, *vo, ro, vmax, par) for schemas, _ in engines.values()]
+        assert got[0] == got[1]
+        limit = got[0]
+        zone = r + ro + par[lay.P_DODGE_MARGIN]
+        if not np.isfinite(limit):
+            continue
+        yielded += 1
+        assert _closest_within_horizon(vmax, p, h, o, vo) < zone
+        assert 0.01 <= limit < vmax
+        if limit > 0.01:
+            assert _closest_within_horizon(limit, p, h, o, vo) >= zone - 1e-3
+            assert _closest_within_horizon(min(limit + 1e-3, vmax), p, h, o, vo) < zone + 1e-3
+        else:
+            assert _closest_within_horizon(0.0, p, h, o, vo) >= zone - 1e-6
+    assert yielded >= 2
+    # Head-on and inside the zone are not yielded to.
+    schemas = engines["compiled"][0]
+    for k in (2, 3):
+        p, h, r, o, vo, ro, vmax = _YIELD_CASES[k]
+        assert schemas.yield_one(*p, *h, r, *o, *vo, ro, vmax, par) == np.inf
 
 
 # A small fleet for the meeting, the dodge at rest and the back-off: robots as (x, y, vx, vy, r).

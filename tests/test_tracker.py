@@ -282,3 +282,37 @@ def test_a_blocked_robot_backs_off_from_what_blocked_it(engine):
     _, final, least, (x, y) = _blocked_between_two_circles(engine, 0.4, start_x_m=5.2, behind=behind)
     assert final < 0.39 and least > 0.0
     assert math.hypot(x - 4.75, y - 5.0) - 0.2 - 0.22 >= 0.1 - 0.02
+
+
+@pytest.mark.parametrize(("behind_is_robot", "brakes"), [(True, True), (False, False)])
+def test_a_blocked_robot_backs_off_only_as_far_as_it_can_stop_before_a_robot_behind(behind_is_robot, brakes):
+    """A circle 0.1 m ahead of the rim and, 0.11 m behind it, another robot (at fresh seed 422 two
+    robots side by side backed off into each other) or a disc (the shield's to watch, not the
+    back-off's). The compiled engine's rule is checked by that seed (tests/test_sim.py)."""
+    from fingerdrive.online import layout as lay
+    from fingerdrive.online import scene, schemas
+
+    t = DYNAMIC_TRACKING
+    par = np.zeros(lay.P_COUNT)
+    par[lay.P_INFLUENCE] = 1.2
+    par[lay.P_CREEP] = t.creep_speed_m_s
+    par[lay.P_BLOCKED_STANDOFF] = t.blocked_standoff_m
+    # The robot at (3, 2) heading +x; the circle's surface 0.32 m ahead of its centre.
+    k = World(Workspace(x_m=0.0, y_m=0.0, width_m=6.0, height_m=4.0), circles=[Circle((3.52, 2.0), 0.2)])
+    k = k.kernel_arrays()
+    other = [2.45, 2.0, 0.0, 0.0, 0.22]
+    rows = np.array([[3.0, 2.0, 0.0, 0.0, 0.22]] + ([other] if behind_is_robot else []))
+    moving = np.zeros((0, 5)) if behind_is_robot else np.array([other])
+    w = scene.World(
+        k.circles, k.edges, k.n_polygons, k.grid_nearest, k.grid_distance, k.grid_meta, moving, (0, 0, 6, 4)
+    )
+    st = scene.Statics(w.n_static, np.zeros(0))
+    x, y, vx, vy, r = (np.ascontiguousarray(rows[:, c]) for c in range(5))
+    grid = scene.Grid()
+    grid.build(x, y, len(x), 3.0)
+    nb = scene.Neighbours(grid, x, y, vx, vy, r, np.zeros(len(x), dtype=np.uint8), False)
+    nb.i = 0
+    speed = schemas.back_off(w, st, nb, par, 3.0, 2.0, 1.0, 0.0, 0.22, 1.6, 0.32, 1.0, schemas.Avoid())
+    # Room before the other's margin (r + 0.1): 0.33 - 0.32 m, at the obstacle braking of 1 m/s^2.
+    expected = math.sqrt(2.0 * 1.0 * 0.01) if brakes else DYNAMIC_TRACKING.creep_speed_m_s
+    assert speed == pytest.approx(expected)
