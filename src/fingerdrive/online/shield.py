@@ -886,3 +886,58 @@ def run_shield_robot(
         vr, vl, has_previous, f, fo, w, st, nb, par, robots, ro, px, py, psi, yaw_rate, at_rest, scratch,
         budget,
     )  # fmt: skip
+
+
+# Python entry points to the functions above, for the tests (the engine calls the cfuncs directly).
+
+
+def py_ramp_at(now_r, now_l, cr, cl, accel, coupling, times) -> list:
+    """Test entry point: :func:`ramp_to`, then :func:`ramp_at` at each of ``times``."""
+    m: Ramp = Ramp()
+    ramp_to(m, now_r, now_l, cr, cl, accel, coupling)
+    return [(ramp_at(m, 0, t), ramp_at(m, 1, t)) for t in times]
+
+
+def py_predict(sh: Shield, cr, cl, switch_k, br, bl) -> list:
+    """Test entry point: the positions after each step of :func:`shield_path2`'s path (its integration)."""
+    m: Ramp = Ramp()
+    x: cython.double = sh.px
+    y: cython.double = sh.py
+    psi: cython.double = sh.psi
+    k0: cython.int = 0
+    k: cython.int
+    t_end: cython.double
+    t_mid: cython.double
+    wr: cython.double
+    wl: cython.double
+    v: cython.double
+    om: cython.double
+    mid: cython.double
+    out = []
+    ramp_to(m, sh.wheel_r, sh.wheel_l, cr, cl, sh.accel, sh.coupling)
+    for k in range(sh.steps):
+        if k == switch_k:
+            t_end = k * SHIELD_STEP_S
+            ramp_to(m, ramp_at(m, 0, t_end), ramp_at(m, 1, t_end), br, bl, sh.accel, sh.coupling)
+            k0 = k
+        t_mid = (k - k0 + 0.5) * SHIELD_STEP_S
+        wr = ramp_at(m, 0, t_mid)
+        wl = ramp_at(m, 1, t_mid)
+        v = 0.5 * (wr + wl)
+        om = (wr - wl) / sh.track
+        mid = psi + 0.5 * SHIELD_STEP_S * om
+        x = x + SHIELD_STEP_S * v * cos(mid)
+        y = y + SHIELD_STEP_S * v * sin(mid)
+        psi = psi + SHIELD_STEP_S * om
+        out.append((x, y))
+    return out
+
+
+def py_shield_path2(sh: Shield, cr, cl, switch_k, br, bl, upto, judge) -> tuple:
+    """Test entry point: :func:`shield_path2` without give-up: (gap, intrusion, near_floor)."""
+    return shield_path2(sh, cr, cl, switch_k, br, bl, upto, judge, -INFINITY)
+
+
+def py_shield_one(sh: Shield, vr, vl, vmax, amax, margin, has_previous, f, fo, dt, budget, sc) -> tuple:
+    """Test entry point: :func:`shield_one`: (acted, vr, vl)."""
+    return shield_one(sh, vr, vl, vmax, amax, margin, has_previous, f, fo, dt, budget, sc)
