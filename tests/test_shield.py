@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from fingerdrive.dynamics import ControllerParams, PlantState, drive_wheels
 from fingerdrive.online import layout
 from fingerdrive.online import shield as sh_mod
 from fingerdrive.online.plant import py_wheel_coupling
@@ -27,28 +28,22 @@ DT = 0.005
 STEPS = 40  # the 2 s horizon
 
 
-def _arr(n):
-    return np.zeros(max(n, 1))
-
-
 def make_shield(
     discs=(), statics=(), circles=None, bounds=(-100.0, -100.0, 100.0, 100.0), wheels=(0.0, 0.0), heading=0.0,
     viable=-math.inf,
 ):  # fmt: skip
-    """A Shield for a robot at the origin: ``discs`` rows ``(x, y, vx, vy, r)``, ``statics`` columns
-    ``(surface_x, surface_y, distance)``, the first of them the ``circles`` ``(x, y, r)``, the static
-    clearance kept as the tick keeps it (the least of the present distance and the rim + clearance)."""
+    """A ShieldScratch whose Shield is a robot at the origin: ``discs`` rows ``(x, y, vx, vy, r)``,
+    ``statics`` columns ``(surface_x, surface_y, distance)``, the first of them the ``circles``
+    ``(x, y, r)``, the static clearance kept as the tick keeps it (the least of the present distance
+    and the rim + clearance). The scratch's Shields share its arrays, as in the engine."""
     discs = [tuple(d) for d in discs]
     statics = [tuple(s) for s in statics]
     circles = [] if circles is None else [tuple(c) for c in circles]
-    d = _arr(5 * len(discs))
-    d[: 5 * len(discs)] = np.array(discs, dtype=float).reshape(-1)
-    unit, dist, allowed, circ = (
-        _arr(2 * len(statics)),
-        _arr(len(statics)),
-        _arr(len(statics)),
-        _arr(4 * len(circles)),
+    sc = sh_mod.ShieldScratch(len(discs), 0, len(statics), len(circles))
+    d, unit, dist, allowed, circ = (
+        np.asarray(a) for a in (sc.discs, sc.unit, sc.dist, sc.allowed, sc.circles)
     )
+    d[: 5 * len(discs)] = np.array(discs, dtype=float).reshape(-1)
     kept = 0
     for m, (sx, sy, distance) in enumerate(statics):
         allow = min(distance, RADIUS + _STATIC_CLEARANCE_M)
@@ -61,7 +56,7 @@ def make_shield(
         dist[kept] = distance
         allowed[kept] = allow
         kept += 1
-    s = sh_mod.Shield(d, unit, dist, allowed, circ)
+    s = sc.sh
     s.px = s.py = 0.0
     s.psi = heading
     s.wheel_r, s.wheel_l = wheels
@@ -75,7 +70,7 @@ def make_shield(
     clear = RADIUS + _STATIC_CLEARANCE_M
     s.edge_left, s.edge_bottom = min(-bounds[0], clear), min(-bounds[1], clear)
     s.edge_right, s.edge_top = min(bounds[2], clear), min(bounds[3], clear)
-    return s
+    return sc
 
 
 def one(command, **kwargs):
@@ -99,15 +94,15 @@ def shield_of(
     rows += [row for row in fleeing if math.hypot(row[0], row[1]) <= range_m]
     nd = len(rows)
     rows += [row for row in robots if math.hypot(row[0], row[1]) <= range_m]
-    s = make_shield(rows, statics, circles, bounds, wheels, heading)
+    sc = make_shield(rows, statics, circles, bounds, wheels, heading)
+    s = sc.sh
     threat = nd > 0 and sh_mod.py_shield_path2(s, *command, STEPS, *command, nd, False)[0] < MARGIN
     if not threat and len(rows) > nd:
-        others = make_shield(rows[nd:], (), None, bounds, wheels, heading)
+        others = make_shield(rows[nd:], (), None, bounds, wheels, heading).sh
         threat = sh_mod.py_shield_path2(others, *command, STEPS, *command, len(rows) - nd, False)[0] < 0.0
     if not threat:
         return tuple(command), False, tuple(plan)
     s.viable = MARGIN
-    sc = sh_mod.ShieldScratch(len(rows), 0, len(statics), len(circles or ()))
     f = np.zeros(layout.F_COUNT)
     if previous is not None:
         f[layout.F_SHIELD_R], f[layout.F_SHIELD_L] = previous
@@ -121,16 +116,16 @@ def shield_of(
 
 def candidate_wheels(vmax=VMAX, track=TRACK, lateral=LATERAL):
     """The grid of wheel pairs the shield tries (after the command), as :func:`shield_one` builds it."""
-    s = make_shield()
+    sc = make_shield()
+    s = sc.sh
     s.track = track
-    sc = sh_mod.ShieldScratch(0, 0, 0, 0)
     f = np.zeros(layout.F_COUNT)
     sh_mod.py_shield_one(s, 0.0, 0.0, vmax, lateral, MARGIN, False, f, 0, DT, sh_mod.EscapeBudget(0, 0), sc)
     return np.asarray(sc.cand)[2:].reshape(GRID * GRID, 2).copy()
 
 
 def path_of(command, wheels=(0.0, 0.0), heading=0.0, steps=STEPS, switch_steps=None, second=None):
-    s = make_shield(wheels=wheels, heading=heading)
+    s = make_shield(wheels=wheels, heading=heading).sh
     s.steps = steps
     second = command if second is None else second
     return np.array(sh_mod.py_predict(s, *command, steps if switch_steps is None else switch_steps, *second))
@@ -139,13 +134,13 @@ def path_of(command, wheels=(0.0, 0.0), heading=0.0, steps=STEPS, switch_steps=N
 def least_gap(command, disc, wheels=(0.0, 0.0), viable_m=None):
     """The least gap + later term the shield sees along the path of ``command`` (with ``viable_m``, as
     it judges the pairs it may take)."""
-    s = make_shield([disc], wheels=wheels, viable=-math.inf if viable_m is None else viable_m)
+    s = make_shield([disc], wheels=wheels, viable=-math.inf if viable_m is None else viable_m).sh
     return sh_mod.py_shield_path2(s, *command, STEPS, *command, 1, False)[0]
 
 
 def intrusion_of(command, statics, circles=None, wheels=(0.0, 0.0), near_floor=False):
     """How far the path of ``command`` comes nearer than allowed to the statics, m (to the floor)."""
-    s = make_shield((), statics, circles, wheels=wheels)
+    s = make_shield((), statics, circles, wheels=wheels).sh
     return sh_mod.py_shield_path2(s, *command, STEPS, *command, 0, True)[2 if near_floor else 1] * _TIE
 
 
@@ -188,6 +183,48 @@ def test_the_pioneers_wheels_ramp_as_fast_as_its_torque_bound_drives_them_throug
         pytest.approx((0.01 * (a - b * b / a), 0.0))
     ]
     assert robots[layout.R_ACCEL] == 2.0, "ramp: max_accel_m_s2 on its own"
+
+
+def test_the_torque_ramp_predicts_where_the_simulated_pioneer_goes():
+    """Twelve robots driven by the simulator's PD (Table I), each settled at one wheel pair and then
+    given another for 2 s: the coupled torque ramp predicts their paths within 3 cm; the ramp at
+    max_accel_m_s2 for each wheel on its own is off by decimetres."""
+    n = 12
+    rng = np.random.default_rng(7)
+    robots = RobotArrays.stack([PRESETS["pioneer-2dxe"]] * n)
+    row = robots.matrix().reshape(n, -1)[0]
+    start = rng.uniform(-0.8, 0.8, (n, 2)) * VMAX
+    command = candidate_wheels()[rng.integers(0, GRID * GRID, n)]
+    plant = PlantState.at_rest(np.zeros((n, 3)))
+    controller = ControllerParams()
+    ref, prev = np.zeros((n, 2)), np.zeros((n, 2))
+
+    def drive(wheels, ticks):
+        out = []
+        for _ in range(ticks):
+            drive_wheels(plant, robots, controller, ref, prev, wheels[:, 0].copy(), wheels[:, 1].copy(), DT)
+            out.append(plant.positions_m())
+        return np.array(out)
+
+    drive(start, 400)
+    position, heading = plant.positions_m(), plant.heading_rad.copy()
+    wheels = np.column_stack(plant.wheel_speeds_m_s(robots))
+    driven = drive(command, 400)[9::10]
+    scale = row[layout.R_WHEEL] * row[layout.R_UMAX]
+    torque = tuple(scale * x for x in py_wheel_coupling(row, 0))
+
+    def error(accel, coupling):
+        worst = 0.0
+        for i in range(n):
+            s = make_shield(wheels=tuple(wheels[i]), heading=heading[i]).sh
+            s.px, s.py = position[i]
+            s.track, s.accel, s.coupling = row[layout.R_TRACK], accel, coupling
+            path = np.array(sh_mod.py_predict(s, *command[i], STEPS, *command[i]))
+            worst = max(worst, float(np.hypot(*(path - driven[:, i]).T).max()))
+        return worst
+
+    assert error(*torque) < 0.03
+    assert error(row[layout.R_ACCEL], 0.0) > 0.3
 
 
 @given(
@@ -368,7 +405,7 @@ def escape_gap(first, switch_steps, second, disc=_HEAD_ON, clearance_m=_STATIC_C
     """The least gap + later term of the two-phase manoeuvre to ``disc``, and its static intrusion
     (nearer than ``clearance_m``: the clearance or the floor)."""
     assert clearance_m in (_STATIC_CLEARANCE_M, _STATIC_FLOOR_M)
-    s = make_shield([disc], [_BEHIND_COLUMN], [_BEHIND])
+    s = make_shield([disc], [_BEHIND_COLUMN], [_BEHIND]).sh
     gap, intrusion, near_floor = sh_mod.py_shield_path2(s, *first, switch_steps, *second, 1, True)
     return float(gap), (intrusion if clearance_m == _STATIC_CLEARANCE_M else near_floor) * _TIE
 
@@ -389,6 +426,36 @@ def escape_is_clear(first, switch_steps, second):
     """Whether the two-phase manoeuvre keeps the head-on disc out and closes in on no static obstacle."""
     gap, intrusion = escape_gap(first, switch_steps, second)
     return gap >= MARGIN and intrusion == 0.0
+
+
+def test_a_robot_that_no_single_pair_gets_clear_turns_then_drives_out():
+    """Backed against a circle with a disc coming head-on, no wheel pair held throughout keeps the disc
+    out (seed 55 of the safety bench, where the robot spun on the spot until it was hit): the shield
+    turns the robot, then drives it out of the disc's lane, and keeps to that plan."""
+    singles = candidate_wheels()
+    assert not any(escape_is_clear(c, 40, c) for c in singles), "no single pair escapes"
+    # The search goes a few blocks a tick (the robot, as if it stood still meanwhile); until it finds a
+    # good one it takes the manoeuvre that keeps the disc farthest off, and goes on searching.
+    plan, previous, farthest = (0.0, 0.0, 0.0, 0.0), None, []
+    for _ in range(5):
+        out, acted, plan = against_the_circle(_HEAD_ON, previous, plan)
+        assert acted
+        previous = out
+        if plan[2] > 0 and plan[3] == 0:
+            break
+        if plan[2] > 0:
+            farthest.append(escape_gap(out, switch_steps_of(plan), plan[:2])[0])
+    assert farthest, "a manoeuvre taken while the search goes on"
+    assert farthest == sorted(farthest), "each one taken keeps the disc farther off"
+    switch_steps = switch_steps_of(plan)
+    assert switch_steps in ESCAPE_SWITCH_STEPS
+    assert escape_is_clear(out, switch_steps, plan[:2])
+    assert not np.allclose(out, plan[:2]), "two phases"
+    # Next tick (from the same state, as if it had not moved yet) it keeps to the plan.
+    again, acted, kept = against_the_circle(_HEAD_ON, out, plan)
+    assert acted
+    np.testing.assert_array_equal(again, out)
+    np.testing.assert_allclose(kept, [plan[0], plan[1], plan[2] - DT, 0.0])
 
 
 def test_without_a_way_out_the_search_goes_round_a_few_blocks_a_tick():
