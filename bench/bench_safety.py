@@ -1,7 +1,7 @@
 """Safety over many random scenarios (issue 7 §6): several robots among static circles and blind moving
 discs (``synthetic.random_scenario``), in the 200 Hz dynamic simulation: does a robot ever leave the
 workspace or enter a static obstacle, and how often does a moving disc touch a robot (by what the robot
-was doing)? Run as shipped and without the shield (``SchemaParams.shield``), the same seeds.
+was doing)? Run as shipped and without the shield (``ShieldParams.enabled``), the same seeds.
 
 Each contact is then put to an oracle (``_escape``): knowing the disc's true motion, could the robot
 have kept clear from the moment the disc last turned (at most ``ORACLE_LEAD_S`` before the contact)?
@@ -24,12 +24,14 @@ from common import table
 from fingerdrive._check import FloatArray
 from fingerdrive.robot import RobotParams
 from fingerdrive.scenario import parse_scenario
-from fingerdrive.shield import GRID
+from fingerdrive.shield import ShieldParams
 from fingerdrive.sim import Simulator
 from fingerdrive.synthetic import random_scenario
 from fingerdrive.tracker import Status
 
 SEEDS = 100
+#: The shield's wheel speeds per wheel, which the oracle's grid takes too.
+GRID = ShieldParams().grid
 #: The oracle starts at the disc's last change of velocity, but no earlier than this before the contact,
 #: and must keep clear until ``ORACLE_AFTER_S`` after it, s.
 ORACLE_LEAD_S = 2.0
@@ -157,7 +159,10 @@ def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: in
 
 def _run(seed: int, shield: bool = True) -> dict[str, Any]:
     scenario = parse_scenario(random_scenario(seed))
-    scenario = dataclasses.replace(scenario, schemas=dataclasses.replace(scenario.schemas, shield=shield))
+    tracker = dataclasses.replace(
+        scenario.tracker, shield=dataclasses.replace(scenario.tracker.shield, enabled=shield)
+    )
+    scenario = dataclasses.replace(scenario, tracker=tracker)
     sim = scenario.build()
     ticks = int(scenario.duration_s / sim.dt_s)
     # The plant's x, y, heading, speed and yaw rate, and the discs' velocities, at every tick (0: the
@@ -269,7 +274,7 @@ def run(seeds: int = SEEDS) -> str:
             "## Safety over random scenarios",
             "Seeds of `synthetic.random_scenario` (3 robots, 4-8 static circles, 1-3 blind discs looping at "
             "0.2-0.8 m/s, routes that may cross circles), 40 s each at 200 Hz, compiled engine; as shipped "
-            "and, on the same seeds, without the shield (`SchemaParams(shield=False)`). Robots end BLOCKED "
+            "and, on the same seeds, without the shield (`ShieldParams(enabled=False)`). Robots end BLOCKED "
             "where a waypoint lies inside or behind a circle; the others were still driving.",
             "Each disc contact is put to an oracle (`_escape`): from the disc's last turn (at most "
             f"{ORACLE_LEAD_S:g} s before the contact) to {ORACLE_AFTER_S:g} s after it, a search over "

@@ -11,7 +11,7 @@ import numpy as np
 from common import table
 from fingerdrive.mapping import Workspace
 from fingerdrive.robot import preset
-from fingerdrive.shield import ESCAPE_FLEET_BLOCKS
+from fingerdrive.shield import ShieldParams
 from fingerdrive.sim import Simulator, run_realtime
 from fingerdrive.tracker import DYNAMIC_TRACKING
 from fingerdrive.world import Circle, MovingObstacle, World
@@ -151,7 +151,8 @@ def run() -> str:
             "Robots the shield has pinned, online engine: each at rest before a circle with a disc "
             "coming at it that no manoeuvre keeps out, so each searches for an escape every tick (50 ticks "
             "after 5). "
-            f"The fleet searches at most {ESCAPE_FLEET_BLOCKS} (first pair, switch time) blocks a tick, "
+            f"The fleet searches at most {ShieldParams().escape_fleet_blocks} (first pair, switch time) "
+            "blocks a tick, "
             "shared evenly by the robots that searched the tick before; the rest of each robot's shield "
             "(its 82 single pairs, judged in full) grows with their number.",
             table(["robots", "searching", "median ms", "p99 ms", "max ms"], pinned_rows),

@@ -35,12 +35,12 @@ LONG_SCENARIO_TICKS = 6000
 LONG_SCENARIOS = ("ros2_default", "serve_default")
 #: The safety-bench seeds the tests run (``tests/test_sim.py``, ``tests/test_shield.py``) and 0-9.
 SAFETY_SEEDS = (*range(10), 14, 17, 55, 249, 256, 264, 292, 303, 422, 455, 484, 808, 1080)
-#: The variants the tests run with the shield changed: ``(seed, label, SchemaParams changes)``.
+#: The variants the tests run with the shield changed: ``(seed, label, ShieldParams changes)``.
 SAFETY_VARIANTS: tuple[tuple[int, str, dict[str, Any]], ...] = (
-    (2, "noshield", {"shield": False}),
-    (3, "noshield", {"shield": False}),
-    (256, "noturn", {"shield_turn_s": 0.0}),
-    (303, "noturn", {"shield_turn_s": 0.0}),
+    (2, "noshield", {"enabled": False}),
+    (3, "noshield", {"enabled": False}),
+    (256, "noturn", {"turn_s": 0.0}),
+    (303, "noturn", {"turn_s": 0.0}),
 )
 #: The small set (``tests/data/golden_tick.npz``): every shipped scenario and these seeds, this long.
 SMALL_SEEDS = (55, 422, 808)
@@ -115,14 +115,17 @@ def drive_scenario(scenario: Scenario, engine: str | None, ticks: int) -> Trace:
     return recorder.trace()
 
 
-def safety_scenario(seed: int, **schemas: Any) -> Scenario:
+def safety_scenario(seed: int, **shield: Any) -> Scenario:
     scenario = parse_scenario(random_scenario(seed))
-    return dataclasses.replace(scenario, schemas=dataclasses.replace(scenario.schemas, **schemas))
+    tracker = scenario.tracker
+    return dataclasses.replace(
+        scenario, tracker=dataclasses.replace(tracker, shield=dataclasses.replace(tracker.shield, **shield))
+    )
 
 
-def drive_safety(seed: int, engine: str | None, ticks: int, **schemas: Any) -> Trace:
+def drive_safety(seed: int, engine: str | None, ticks: int, **shield: Any) -> Trace:
     """As ``bench/bench_safety.py`` and ``tests/test_sim.py`` run a seed: build, then step."""
-    sim = _set_engine(safety_scenario(seed, **schemas).build(), engine)
+    sim = _set_engine(safety_scenario(seed, **shield).build(), engine)
     recorder = Recorder()
     for _ in range(ticks):
         sim.step()
@@ -155,14 +158,14 @@ def safety_runs(
 ) -> list[Run]:
     """``synthetic.random_scenario(seed)`` for its duration (40 s), at most ``max_ticks``."""
     runs = []
-    for seed, label, schemas in [(s, "", {}) for s in seeds] + list(variants):
-        scenario = safety_scenario(seed, **schemas)
+    for seed, label, shield in [(s, "", {}) for s in seeds] + list(variants):
+        scenario = safety_scenario(seed, **shield)
         ticks = int(scenario.duration_s / scenario.tracker.dt_s)
         if max_ticks is not None:
             ticks = min(ticks, max_ticks)
 
-        def drive(engine: str | None, n: int, seed: int = seed, schemas: dict[str, Any] = schemas) -> Trace:
-            return drive_safety(seed, engine, n, **schemas)
+        def drive(engine: str | None, n: int, seed: int = seed, shield: dict[str, Any] = shield) -> Trace:
+            return drive_safety(seed, engine, n, **shield)
 
         runs.append(Run(f"safety/{seed}{'-' + label if label else ''}", drive, ticks))
     return runs

@@ -137,8 +137,8 @@ def test_repel_zone_mode_pushes_away_from_the_predicted_zone():
         ({"min_time_s": 3.0}, "min_time_s"),
         ({"dodge_mode": "flee"}, "dodge_mode"),
         ({"path_gain": -1.0}, "path_gain"),
-        # A scenario's "false" would otherwise switch the shield on.
-        ({"shield": "false"}, "shield"),
+        # A scenario's "false" would otherwise switch the rule on.
+        ({"yield_to_crossing": "false"}, "yield_to_crossing"),
         ({"swirl": 0}, "swirl"),
         ({"dodge_at_rest": None}, "dodge_at_rest"),
     ],

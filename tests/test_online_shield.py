@@ -12,6 +12,7 @@ from fingerdrive import motor_schemas as ms
 from fingerdrive.mapping import Workspace
 from fingerdrive.online import layout
 from fingerdrive.robot import PRESETS, RobotArrays
+from fingerdrive.shield import ShieldParams
 from fingerdrive.world import Circle, World
 from online_interpreted import interpreted as online_interpreted
 
@@ -34,6 +35,9 @@ def engines():
 def _params(torque: bool) -> np.ndarray:
     sp = ms.SchemaParams()
     par = np.zeros(layout.P_COUNT)
+    shield = ShieldParams(wheel_response="torque" if torque else "ramp")
+    for name, v in shield.engine_values().items():
+        par[layout.PARAM_NAMES.index(name)] = v
     values = {
         "P_DT": _DT,
         "P_INFLUENCE": sp.influence_m,
@@ -42,9 +46,6 @@ def _params(torque: bool) -> np.ndarray:
         "P_DODGE_RANGE": sp.dodge_range_m,
         "P_HORIZON": sp.horizon_s,
         "P_DODGE_MARGIN": sp.dodge_margin_m,
-        "P_SHIELD": 1.0,
-        "P_SHIELD_TURN": sp.shield_turn_s,
-        "P_TORQUE_RESPONSE": 1.0 if torque else 0.0,
         "P_WALL_X1": 6.0,
         "P_WALL_Y1": 4.0,
     }
@@ -92,7 +93,7 @@ def _run(engine, case: dict, ticks: int):
         grid.build(rx, ry, n, max(par[layout.P_DODGE_RANGE], 1e-3))
         nb = scene.Neighbours(grid, rx, ry, rvx, rvy, rr, fleeing, bool(fleeing.any()))
         nb.i = 0
-        scratch = shield.ShieldScratch(w.n_moving, n, w.n_static + st.sensed_to, w.n_circles)
+        scratch = shield.ShieldScratch(w.n_moving, n, w.n_static + st.sensed_to, w.n_circles, par)
         searching = int(f[layout.F_PLAN_SEARCHED] > 0.0)
         share = 48 // max(searching, 1)
         budget = shield.EscapeBudget(48, max(share, 1))
@@ -203,10 +204,11 @@ def test_escape_compiled_matches_interpreted(engines, monkeypatch, name):
         assert x[4] == y[4]
 
 
-def test_constants_match_the_public_shield_names():
-    from fingerdrive import shield as ref
-
+def test_every_shield_knob_has_its_place_in_the_parameter_vector():
+    """ShieldParams fills exactly the engine's shield_* parameters, and no knob is left behind as a
+    module constant of the engine."""
+    names = {n for n in layout.PARAM_NAMES if n.startswith("shield_")}
+    assert set(ShieldParams().engine_values()) == names
     mod = importlib.import_module("fingerdrive.online.shield")
-    assert ref.GRID == 9 and mod.SHIELD_SWITCH_STEPS == ref.ESCAPE_SWITCH_STEPS
-    assert ref.STEP_S == 0.05
-    assert (ref.ESCAPE_BLOCKS, ref.ESCAPE_FLEET_BLOCKS) == (16, 48)
+    knobs = ("GRID", "STEP_S", "LATER", "CLEARANCE", "FLOOR", "HOLD", "SWITCH", "BLOCKS")
+    assert not [a for a in dir(mod) if a.startswith("SHIELD_") and any(k in a for k in knobs)]

@@ -74,6 +74,8 @@ def bad(change):
         (lambda d: d.update(duration_s=0), "duration_s"),
         (lambda d: d.update(tracker={"dt_s": -1}), "dt_s"),
         (lambda d: d.update(tracker={"warp": 1}), "unknown field"),
+        (lambda d: d.update(tracker={"shield": {"grid": 8}}), "scenario.tracker.shield: grid must be odd"),
+        (lambda d: d.update(tracker={"shield": {"warp": 1}}), "unknown field"),
         (lambda d: d["robots"][0].update(preset="roomba"), "unknown robot preset"),
         (lambda d: d["robots"][0].update(overrides={"max_torque_n_m": -3}), "max_torque_n_m"),
         (lambda d: d.update(map="nope.yaml"), "exactly one of workspace or map"),
@@ -85,6 +87,13 @@ def test_bad_scenarios_get_a_clear_error(change, match):
     doc = bad(change)
     with pytest.raises(FormatError, match=match):
         parse_scenario(doc).build()
+
+
+def test_a_scenario_sets_the_shields_knobs_under_the_tracker():
+    doc = copy.deepcopy(BASE)
+    doc["tracker"] = {"shield": {"turn_s": 0.0, "escape_switch_steps": [2, 8]}}
+    shield = parse_scenario(doc).tracker.shield
+    assert (shield.turn_s, shield.escape_switch_steps, shield.grid) == (0.0, (2, 8), 9)
 
 
 def test_an_unknown_scenario_name_lists_the_shipped_ones():

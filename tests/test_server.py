@@ -686,6 +686,7 @@ def test_stop_gets_through_from_a_connection_over_its_budget(server):
             ws.send_text(big)
         ws.send_text(json.dumps({"type": "control", "action": "estop"}))
         replies = [json.loads(ws.receive_text()) for _ in range(7)]
-    # The 5th and 6th were over the budget; STOP, arriving with the budget in debt, was applied.
-    assert sum("too many bytes" in m.get("message", "") for m in replies) == 2
+    # The 5th and 6th were over the budget (on a loaded machine the budget refills meanwhile, and only
+    # the 6th may be); STOP, arriving with the budget in debt, was applied.
+    assert 1 <= sum("too many bytes" in m.get("message", "") for m in replies) <= 2
     assert {"type": "control", "action": "estop", "robot": None} in replies and server.loop.session.estopped

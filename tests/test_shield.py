@@ -14,10 +14,18 @@ from fingerdrive.online import layout
 from fingerdrive.online import shield as sh_mod
 from fingerdrive.online.plant import py_wheel_coupling
 from fingerdrive.robot import PRESETS, RobotArrays
-from fingerdrive.shield import ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS, ESCAPE_SWITCH_STEPS, GRID, STEP_S
+from fingerdrive.shield import ShieldParams
 
-# online.shield's SHIELD_STATIC_CLEARANCE_M, SHIELD_STATIC_FLOOR_M and SHIELD_TIE (C globals there).
-_STATIC_CLEARANCE_M, _STATIC_FLOOR_M, _TIE = 0.05, 0.025, 1e-9
+# The shield's knobs as shipped, and the engine's parameter vector with them.
+SHIELD = ShieldParams()
+GRID, STEP_S, ESCAPE_SWITCH_STEPS = SHIELD.grid, SHIELD.step_s, SHIELD.escape_switch_steps
+ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS = SHIELD.escape_blocks, SHIELD.escape_fleet_blocks
+_STATIC_CLEARANCE_M, _STATIC_FLOOR_M = SHIELD.static_clearance_m, SHIELD.static_floor_m
+PAR = np.zeros(layout.P_COUNT)
+for _name, _value in SHIELD.engine_values().items():
+    PAR[layout.PARAM_NAMES.index(_name)] = _value
+# Scores closer than this are a tie (online.shield's SHIELD_TIE).
+_TIE = 1e-9
 
 # The Pioneer 2-DXE (Table I): radius, V_max, track, a_max lateral, tangential. The shield's logic is
 # tested with the wheels ramping on their own at ACCEL (``ramp``: no coupling).
@@ -39,7 +47,7 @@ def make_shield(
     discs = [tuple(d) for d in discs]
     statics = [tuple(s) for s in statics]
     circles = [] if circles is None else [tuple(c) for c in circles]
-    sc = sh_mod.ShieldScratch(len(discs), 0, len(statics), len(circles))
+    sc = sh_mod.ShieldScratch(len(discs), 0, len(statics), len(circles), PAR)
     d, unit, dist, allowed, circ = (
         np.asarray(a) for a in (sc.discs, sc.unit, sc.dist, sc.allowed, sc.circles)
     )

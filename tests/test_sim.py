@@ -12,7 +12,7 @@ from fingerdrive.plan import plan_route
 from fingerdrive.profile import circumradius
 from fingerdrive.robot import preset
 from fingerdrive.scenario import builtin_names, load_scenario
-from fingerdrive.shield import ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS
+from fingerdrive.shield import ShieldParams
 from fingerdrive.sim import Simulator, run_realtime
 from fingerdrive.trace import Trace
 from fingerdrive.tracker import DYNAMIC_TRACKING, Status, TrackerParams
@@ -238,6 +238,20 @@ def _external_pair() -> Simulator:
     return sim
 
 
+def test_a_step_result_keeps_its_values_when_the_next_tick_runs():
+    """The engine writes into buffers kept from tick to tick; a StepResult holds copies of them."""
+    sim = _external_pair()
+    first = sim.step()
+    kept = [a.copy() for a in (first.v_right_ref_m_s, first.v_left_ref_m_s, first.residual_m, first.contacts)]
+    sim.measured("a", (3.0, 5.5, 0.4), 0.5, 0.2)
+    second = sim.step()
+    assert not np.array_equal(second.v_right_ref_m_s, kept[0]), "the second tick differs"
+    for now, then in zip(
+        (first.v_right_ref_m_s, first.v_left_ref_m_s, first.residual_m, first.contacts), kept, strict=True
+    ):
+        np.testing.assert_array_equal(now, then)
+
+
 def test_external_robots_are_commanded_from_their_measured_state_not_integrated():
     sim = _external_pair()
     for _ in range(20):
@@ -356,10 +370,10 @@ ENCOUNTERS = {
 }
 
 
-def _encounter(kind: str, schemas: SchemaParams | None = None, ticks: int = 6000):
+def _encounter(kind: str, schemas: SchemaParams | None = None, ticks: int = 6000, tracker=DYNAMIC_TRACKING):
     sim = Simulator(
         World(Workspace(), moving=[ENCOUNTERS[kind]]),
-        tracker_params=DYNAMIC_TRACKING,
+        tracker_params=tracker,
         schemas=schemas or SchemaParams(),
     )
     robot = preset("pioneer-2dxe")
@@ -384,18 +398,19 @@ def test_moving_obstacles_that_once_hit_the_robot_are_let_past_or_dodged(kind):
     assert closest >= 0.09  # the dodge margin (0.1 m), to within the PD's lag
 
 
-PAPER_SCHEMAS = SchemaParams(yield_to_crossing=False, dodge_taper_m=0.0, shield=False)
+PAPER_SCHEMAS = SchemaParams(yield_to_crossing=False, dodge_taper_m=0.0)
+NO_SHIELD = dataclasses.replace(DYNAMIC_TRACKING, shield=ShieldParams(enabled=False))
 
 
 def test_without_the_yield_the_crossing_encounter_is_a_collision():
     """The encounter is a real test: with the paper's schemas alone, the disc's repulsion turns the robot
     into the disc's own lane and it is run into."""
-    _, closest, _ = _encounter("crossing", schemas=PAPER_SCHEMAS)
+    _, closest, _ = _encounter("crossing", schemas=PAPER_SCHEMAS, tracker=NO_SHIELD)
     assert closest < 0.0
 
 
 def test_the_shield_alone_keeps_the_crossing_disc_off_the_papers_schemas():
-    status, closest, _ = _encounter("crossing", schemas=dataclasses.replace(PAPER_SCHEMAS, shield=True))
+    status, closest, _ = _encounter("crossing", schemas=PAPER_SCHEMAS)
     assert status == Status.GOAL_REACHED
     assert closest >= 0.09
 
@@ -429,7 +444,7 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
             circles=[Circle((4.32, 5.0), 0.4)],
             moving=[MovingObstacle(0.3, start_m=(disc_x_m, 5.0), velocity_m_s=(-0.8, 0.0))],
         )
-        tracking = dataclasses.replace(DYNAMIC_TRACKING, wheel_response=response)
+        tracking = dataclasses.replace(DYNAMIC_TRACKING, shield=ShieldParams(wheel_response=response))
         sim = Simulator(world, mode="external", tracker_params=tracking, engine=engine)
         sim.add_robot("r", preset("pioneer-2dxe"), (5.0, 5.0, 0.0))
         sim.drive("r", np.array([[5.0, 5.0], [9.0, 5.0]]), tolerance_m=0.01)
@@ -446,11 +461,12 @@ def test_the_compiled_shield_chooses_as_the_reference_between_a_disc_and_a_circl
     assert (picked["online"][:, 5] > 0).any(), "two phases taken"
 
 
-def test_robots_pinned_at_once_share_the_fleets_escape_blocks():
+@pytest.mark.parametrize("shield", [ShieldParams(), ShieldParams(escape_blocks=5, escape_fleet_blocks=12)])
+def test_robots_pinned_at_once_share_the_fleets_escape_blocks(shield):
     """Six robots, each at rest before a circle with a disc so near that nothing keeps it out (as in the
-    test above), all search for an escape every tick. The fleet searches at most ESCAPE_FLEET_BLOCKS a
-    tick: on the first, the first three robots take ESCAPE_BLOCKS each and the others none; from then on
-    each of the six gets an even share. External robots, their state set every tick."""
+    test above), all search for an escape every tick. The fleet searches at most escape_fleet_blocks a
+    tick: on the first, the first robots take escape_blocks each until the fleet's are gone; from then
+    on each of the six gets an even share. External robots, their state set every tick."""
     spots = [(x, y) for y in (2.5, 7.5) for x in (3.0, 7.5, 12.0)]
     searched = {}
     for engine in ("online",):
@@ -459,7 +475,8 @@ def test_robots_pinned_at_once_share_the_fleets_escape_blocks():
             circles=[Circle((x - 0.68, y), 0.4) for x, y in spots],
             moving=[MovingObstacle(0.3, start_m=(x + 0.65, y), velocity_m_s=(-0.8, 0.0)) for x, y in spots],
         )
-        sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+        tracking = dataclasses.replace(DYNAMIC_TRACKING, shield=shield)
+        sim = Simulator(world, mode="external", tracker_params=tracking, engine=engine)
         for k, (x, y) in enumerate(spots):
             sim.add_robot(f"r{k}", preset("pioneer-2dxe"), (x, y, 0.0))
             sim.drive(f"r{k}", np.array([[x, y], [x, y + 2.0]]), tolerance_m=0.01)
@@ -471,8 +488,12 @@ def test_robots_pinned_at_once_share_the_fleets_escape_blocks():
             rows.append([*result.v_right_ref_m_s, *result.v_left_ref_m_s, *sim.tracker.shield_plan[:, 3]])
         searched[engine] = np.array(rows)
     blocks = np.diff(np.vstack([np.ones(6), searched["online"][:, 12:]]), axis=0)
-    assert blocks[0].tolist() == [ESCAPE_BLOCKS] * 3 + [0] * 3
-    assert (blocks[1:] == ESCAPE_FLEET_BLOCKS // 6).all()
+    first = [
+        min(shield.escape_blocks, max(shield.escape_fleet_blocks - k * shield.escape_blocks, 0))
+        for k in range(6)
+    ]
+    assert blocks[0].tolist() == first
+    assert (blocks[1:] == min(shield.escape_fleet_blocks // 6, shield.escape_blocks)).all()
 
 
 def test_a_robot_makes_way_for_another_that_flees_a_disc():
@@ -715,7 +736,7 @@ def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray
 # spun on the spot until hit (20 cm); it now takes the manoeuvre that keeps the disc farthest off.
 # Seeds 17, 256 and 303: a disc turned at its waypoint onto a robot beside its lane just beyond the
 # margin (driving at 256 and 303; at 17 BLOCKED between two circles), and from the turn no manoeuvre
-# kept clear; a disc is now kept out by as far again as it moves in SchemaParams.shield_turn_s.
+# kept clear; a disc is now kept out by as far again as it moves in ShieldParams.turn_s.
 # Seed 1080 (fresh): two slow discs closed on a robot from ahead and behind, and it crept towards the
 # one ahead, each pair clear by the credit for later gaps, until none was; a pair that ends the horizon
 # closing on a disc inside the margin is now not clear.
@@ -738,12 +759,12 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
 @pytest.mark.parametrize("seed", [2, 3])
 def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
     """The short safety runs can fail: in seed 3 a disc catches a driving robot, in seed 2 one at rest."""
-    assert _random_run(seed, shield=False)[2] < 0.0
+    assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
 @pytest.mark.parametrize("seed", [256, 303])
 def test_without_the_turn_time_a_disc_turning_at_its_waypoint_catches_a_robot_beside_its_lane(seed):
-    assert _random_run(seed, shield_turn_s=0.0)[2] < 0.0
+    assert _random_run(seed, tracker={"shield": ShieldParams(turn_s=0.0)})[2] < 0.0
 
 
 # Discs aimed at a robot standing at its goal (5, 5), facing +x: across its heading (it drives straight
@@ -757,11 +778,11 @@ AT_REST = {
 }
 
 
-def _at_rest(disc: MovingObstacle, *, stop: bool = False, **schemas):
+def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKING, **schemas):
     """The robot drives 2 m to (5, 5) (about 1.7 s), then the disc arrives (after 6 s)."""
     sim = Simulator(
         World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10), moving=[disc]),
-        tracker_params=DYNAMIC_TRACKING,
+        tracker_params=tracker,
         schemas=SchemaParams(**schemas),
     )
     sim.add_robot("r", preset("pioneer-2dxe"), (3.0, 5.0, 0.0))
@@ -784,7 +805,7 @@ def test_a_robot_at_its_goal_steps_out_of_the_way_of_a_disc_that_would_hit_it(ki
     assert statuses[-1] == Status.GOAL_REACHED  # a reflex: the route stays done
     assert np.abs(poses[-200:] - poses[-1]).max() < 1e-3, "it stops again once the disc has passed"
     # The disc is aimed: standing still, the robot is hit; the shield alone keeps it off.
-    assert _at_rest(AT_REST[kind], dodge_at_rest=False, shield=False)[0] < 0.0
+    assert _at_rest(AT_REST[kind], dodge_at_rest=False, tracker=NO_SHIELD)[0] < 0.0
     assert _at_rest(AT_REST[kind], dodge_at_rest=False)[0] > 0.0
 
 

@@ -12,6 +12,7 @@ from fingerdrive.mapping import Workspace
 from fingerdrive.motor_schemas import SchemaParams
 from fingerdrive.plan import PlanParams, plan_route
 from fingerdrive.robot import preset
+from fingerdrive.shield import ShieldParams
 from fingerdrive.sim import Simulator
 from fingerdrive.tracker import DYNAMIC_TRACKING, Status, Tracker, TrackerParams
 from fingerdrive.world import Circle, World
@@ -154,7 +155,19 @@ def test_bad_tracker_input():
     with pytest.raises(ParameterError, match="pin_goal"):
         TrackerParams(pin_goal="no")  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="wheel_response"):
-        TrackerParams(wheel_response="instant")  # type: ignore[arg-type]
+        ShieldParams(wheel_response="instant")  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="shield"):
+        TrackerParams(shield=True)  # type: ignore[arg-type]
+    # A scenario's "false" would otherwise switch the shield on.
+    for bad in (
+        {"enabled": "false"},
+        {"grid": 8},
+        {"static_floor_m": 0.06},
+        {"escape_switch_steps": (4, 2)},
+        {"escape_switch_steps": ()},
+    ):
+        with pytest.raises(ParameterError):
+            ShieldParams(**bad)  # type: ignore[arg-type]
 
 
 def test_routes_of_different_lengths_share_the_fleet_arrays():

@@ -61,18 +61,6 @@ class SchemaParams:
             moving disc that would hit it, then stops again (``online.schemas.dodge_at_rest``). Idle robots,
             which the operator stopped, never move by themselves. ``False``: robots at rest stand
             still whatever comes (``docs/decisions/0001-shield-a-last-check-of-each-command.md``).
-        shield: Beyond the paper: the last check of every robot's wheel command that is not idle
-            (:mod:`fingerdrive.shield`): a command that would let a moving disc (not a robot) into the
-            collision zone within ``horizon_s`` is replaced by the nearest one that keeps every disc and
-            robot out of it; so is one predicted to end in contact with another robot, and one that
-            would close in on a static obstacle while the robot backs (only the shield drives
-            backwards). ``False``: the schemas' command goes to the wheels as
-            it is.
-        shield_turn_s: The shield keeps a moving disc (not a robot) out of a zone widened by as far
-            as the disc moves in this time, s: a blind disc turns without warning, and a robot at
-            the margin beside its lane has no escape once it turns onto it
-            (``docs/decisions/0005-shield-turn-allowance-for-blind-discs.md``). 0: the collision zone
-            alone.
     """
 
     path_gain: float = 1.0
@@ -91,11 +79,9 @@ class SchemaParams:
     dodge_taper_m: float = 0.3
     yield_to_crossing: bool = True
     dodge_at_rest: bool = True
-    shield: bool = True
-    shield_turn_s: float = 0.15
 
     def __post_init__(self) -> None:
-        for flag in ("swirl", "yield_to_crossing", "dodge_at_rest", "shield"):
+        for flag in ("swirl", "yield_to_crossing", "dodge_at_rest"):
             _check.boolean(flag, getattr(self, flag))
         _check.positive("path_gain", self.path_gain)
         _check.non_negative("obstacle_gain", self.obstacle_gain)
@@ -120,7 +106,6 @@ class SchemaParams:
         _check.non_negative("dodge_margin_m", self.dodge_margin_m, "m")
         _check.one_of("dodge_mode", self.dodge_mode, _DODGE_MODES)
         _check.non_negative("dodge_taper_m", self.dodge_taper_m, "m")
-        _check.non_negative("shield_turn_s", self.shield_turn_s, "s")
 
     def margin_for(self, robot_radius_m: object) -> FloatArray:
         """The safety margin ``s`` for robots of these radii, m."""

@@ -163,7 +163,11 @@ def _params(cls: type[Any], doc: Any, where: str) -> Any:
     if doc is None:
         return cls()
     known = {f.name for f in dataclasses.fields(cls)}
-    fields_doc = _object(doc, where, set(), known)
+    fields_doc = dict(_object(doc, where, set(), known))
+    for f in dataclasses.fields(cls):  # nested parameter objects (TrackerParams.shield)
+        nested: Any = f.default_factory
+        if f.name in fields_doc and isinstance(nested, type) and dataclasses.is_dataclass(nested):
+            fields_doc[f.name] = _params(nested, fields_doc[f.name], f"{where}.{f.name}")
     try:
         return cls(**fields_doc)
     except (FingerdriveError, TypeError) as exc:

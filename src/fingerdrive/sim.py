@@ -36,6 +36,11 @@ from .world import Circle, MovingObstacle, World
 
 __all__ = ["Event", "Input", "Mode", "RealtimeStats", "Simulator", "pace", "run_realtime"]
 
+#: The contact columns that are gaps (static, edge, disc, robot; the others are indices).
+_CONTACT_GAPS = np.array([0, 2, 3, 5])
+#: The moving discs of a world without any, as the engine reads them (empty: nothing to write).
+_NO_DISCS = np.zeros((0, 5))
+
 Mode = Literal["dynamic", "kinematic", "external"]
 Engine = Literal["online"]
 
@@ -123,6 +128,8 @@ class Simulator:
         self.rng = np.random.default_rng(self.seed)
         self.tick_count = 0
         self._engine: Any = None  # the online engine's state between ticks
+        # The engine's output, contact and seen-position buffers, kept while the fleet's size is.
+        self._buffers: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.ids: list[str] = []
         self.robot_params: list[RobotParams] = []
         self._base_params: list[RobotParams] = []
@@ -338,33 +345,38 @@ class Simulator:
 
     def step(self) -> StepResult:
         """Advance one tick."""
-        plant = self.plant
-        pos = plant.positions_m()
-        seen = (
-            pos + self.rng.normal(0.0, self.position_noise_m, pos.shape) if self.position_noise_m > 0 else pos
-        )
         before = self.tracker.status.copy()
-        vr, vl, tau_r, tau_l, residual, contacts = self._step_online(seen)
+        vr, vl, tau_r, tau_l, residual, contacts = self._step_online()
         self.tick_count += 1
         status = self.tracker.status.copy()
         events: list[Event] = []
-        for i in np.flatnonzero(status != before):
-            s = Status(int(status[i]))
-            if s in (Status.GOAL_REACHED, Status.BLOCKED):
-                events.append(self._event(int(i), s.name.lower()))
+        changed = status != before
+        if changed.any():
+            for i in np.flatnonzero(changed):
+                s = Status(int(status[i]))
+                if s in (Status.GOAL_REACHED, Status.BLOCKED):
+                    events.append(self._event(int(i), s.name.lower()))
         events += self._contact_events(contacts)
         return StepResult(self.tick_count, vr, vl, tau_r, tau_l, status, residual, contacts, events)
 
-    def _step_online(self, seen: FloatArray) -> tuple[FloatArray, ...]:
-        """The tick in one call of the on-line engine (:mod:`fingerdrive.online`)."""
+    def _step_online(self) -> tuple[FloatArray, ...]:
+        """The tick in one call of the on-line engine (:mod:`fingerdrive.online`). The engine reads and
+        writes buffers kept from tick to tick (it checks an array again only when it is a new one);
+        what is returned is copied out of them."""
         n = self.n
         tr = self.tracker
+        p = self.plant
         w = self.world.kernel_arrays()
         mo_p, mo_v, mo_r = self.world.moving_state(self.time_s)
-        moving = np.column_stack([mo_p, mo_v, mo_r]) if mo_r.size else np.zeros((0, 5))
-        out = np.empty((n, 5))
-        contacts = np.empty((n, 7))
-        p = self.plant
+        moving = np.column_stack([mo_p, mo_v, mo_r]) if mo_r.size else _NO_DISCS
+        if self._buffers is None or self._buffers[0].shape[0] != n:
+            self._buffers = (np.empty((n, 5)), np.empty((n, 7)), np.empty((n, 2)))
+        out, contacts, seen = self._buffers
+        # The positions the tracker is given (with any noise).
+        seen[:, 0] = p.x_m
+        seen[:, 1] = p.y_m
+        if self.position_noise_m > 0:
+            seen += self.rng.normal(0.0, self.position_noise_m, seen.shape)
         if self._engine is None:
             from .online.tick import Engine
 
@@ -394,12 +406,13 @@ class Simulator:
             self._params_vector(),
             out,
             contacts,
-            np.ascontiguousarray(seen),
+            seen,
             *self._sensed_table(),
             tr.capacity_segments,
             w.n_polygons,
         )
-        return out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4], contacts
+        o = out.T.copy()
+        return o[0], o[1], o[2], o[3], o[4], contacts.copy()
 
     def _sensed_table(self) -> tuple[FloatArray, NDArray[np.int64]]:
         """The sensed discs of all robots as one ``(S, 3)`` table, robot ``i``'s at rows
@@ -455,12 +468,10 @@ class Simulator:
                 "pin_goal": t.pin_goal,
                 "catch_up": t.catch_up,
                 "blocked_standoff_m": t.blocked_standoff_m,
-                "torque_response": t.wheel_response == "torque",
                 "yield_to_crossing": sc.yield_to_crossing,
                 "dodge_taper_m": sc.dodge_taper_m,
                 "dodge_at_rest": sc.dodge_at_rest,
-                "shield": sc.shield,
-                "shield_turn_s": sc.shield_turn_s,
+                **t.shield.engine_values(),
                 "wall_x0_m": ws.x_m,
                 "wall_y0_m": ws.y_m,
                 "wall_x1_m": ws.x_m + ws.width_m,
@@ -509,12 +520,14 @@ class Simulator:
 
     def _contact_events(self, contacts: FloatArray) -> list[Event]:
         """Collision and workspace events, reported when a robot's contact of that kind begins."""
-        touching = contacts[:, [0, 2, 3, 5]] < 0
+        touching = contacts[:, _CONTACT_GAPS] < 0
         if self._touching.shape != touching.shape:
             self._touching = np.zeros_like(touching)
         new = touching & ~self._touching
         self._touching = touching
         events: list[Event] = []
+        if not new.any():
+            return events
         for i, kind in zip(*np.nonzero(new), strict=True):
             c = contacts[i]
             if kind == 0:

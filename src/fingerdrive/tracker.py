@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -32,10 +32,10 @@ from . import _check
 from ._check import FloatArray
 from .arclength import S_MIN_M, segment_lengths
 from .bezier import derivative
-from .errors import PathError
+from .errors import ParameterError, PathError
 from .motor_schemas import SchemaParams
 from .profile import CentrifugalMode
-from .shield import WheelResponse
+from .shield import ShieldParams
 
 __all__ = [
     "DYNAMIC_TRACKING",
@@ -106,10 +106,8 @@ class TrackerParams:
             margin, 0.1 m off the obstacle that blocked it, where it has no room to step out of a
             disc's way, and a robot blocked while turning hard may coast on into the obstacle
             (``docs/decisions/0009-blocked-robots-back-off.md``).
-        wheel_response: How the shield predicts the wheels' answer to a command
-            (:func:`fingerdrive.shield.wheel_accelerations`): ``torque``, as fast as ``U_max`` drives
-            them through the body, as the simulator's PD does; ``ramp``, each at the robot's
-            ``max_accel_m_s2``, for a robot whose own controller ramps its wheels.
+        shield: The shield's knobs (:class:`fingerdrive.shield.ShieldParams`): the last check of each
+            wheel command against where the moving discs and the other robots will be.
     """
 
     dt_s: float = 0.005
@@ -127,7 +125,7 @@ class TrackerParams:
     blocked_after_s: float = 3.0
     blocked_progress_m: float = 0.05
     blocked_standoff_m: float = 0.4
-    wheel_response: WheelResponse = "torque"
+    shield: ShieldParams = field(default_factory=ShieldParams)
 
     def __post_init__(self) -> None:
         _check.in_range("dt_s", self.dt_s, 1e-5, 1.0, "s")
@@ -150,7 +148,8 @@ class TrackerParams:
         _check.positive("blocked_after_s", self.blocked_after_s, "s")
         _check.non_negative("blocked_progress_m", self.blocked_progress_m, "m")
         _check.in_range("blocked_standoff_m", self.blocked_standoff_m, 0.0, 10.0, "m")
-        _check.one_of("wheel_response", self.wheel_response, ("torque", "ramp"))
+        if not isinstance(self.shield, ShieldParams):
+            raise ParameterError(f"shield must be a ShieldParams, got {self.shield!r}")
 
 
 #: The tracker settings of the shipped dynamic scenarios: eq. (8)'s heading error turned in 50 ms and the
@@ -161,7 +160,9 @@ DYNAMIC_TRACKING = TrackerParams(centrifugal="closed_form", heading_time_s=0.05)
 #: The same for real robots (the ROS 2 bridge and the on-robot follower): a ``BLOCKED`` robot stays
 #: where it stopped. Behind a real robot there may be what neither its map nor its scan shows. Its
 #: wheels are taken to ramp at ``max_accel_m_s2``: a real base's own controller limits them.
-REAL_ROBOT_TRACKING = replace(DYNAMIC_TRACKING, blocked_standoff_m=0.0, wheel_response="ramp")
+REAL_ROBOT_TRACKING = replace(
+    DYNAMIC_TRACKING, blocked_standoff_m=0.0, shield=ShieldParams(wheel_response="ramp")
+)
 
 
 #: Columns of ``Tracker.state_f`` and ``Tracker.state_i``; the compiled tick uses the same order.

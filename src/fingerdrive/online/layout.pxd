@@ -1,7 +1,8 @@
 # The one place the tick's buffers are laid out: the parameter vector, the robot matrix, the tracker's
 # state columns, the statuses and the outputs. Compiled modules cimport these enums; interpreted,
 # fingerdrive.online.layout reads this file. A comment after a parameter names its TrackerParams,
-# SchemaParams or controller field (the name the Python side fills it from).
+# SchemaParams, ShieldParams (shield_*: ShieldParams.engine_values) or controller field (the name the
+# Python side fills it from).
 
 cdef enum:  # Param
     P_DT  # dt_s
@@ -45,11 +46,26 @@ cdef enum:  # Param
     P_YIELD  # yield_to_crossing
     P_DODGE_TAPER  # dodge_taper_m
     P_DODGE_AT_REST  # dodge_at_rest
-    P_SHIELD  # shield
+    P_SHIELD  # shield_enabled
     P_CATCH_UP  # catch_up
     P_BLOCKED_STANDOFF  # blocked_standoff_m
-    P_TORQUE_RESPONSE  # torque_response
+    P_TORQUE_RESPONSE  # shield_torque_response
     P_SHIELD_TURN  # shield_turn_s
+    P_SHIELD_STEP  # shield_step_s
+    P_SHIELD_GRID  # shield_grid
+    P_SHIELD_LATER  # shield_later_credit_m_s
+    P_SHIELD_CLEARANCE  # shield_static_clearance_m
+    P_SHIELD_FLOOR  # shield_static_floor_m
+    P_SHIELD_HOLD  # shield_hold
+    P_SHIELD_HOLD_GAP  # shield_hold_gap_m
+    P_SHIELD_BLOCKS  # shield_escape_blocks
+    P_SHIELD_FLEET_BLOCKS  # shield_escape_fleet_blocks
+    P_SHIELD_SWITCHES  # shield_escape_switches
+    P_SHIELD_SWITCH_0  # shield_escape_switch_0
+    P_SHIELD_SWITCH_1  # shield_escape_switch_1
+    P_SHIELD_SWITCH_2  # shield_escape_switch_2
+    P_SHIELD_SWITCH_3  # shield_escape_switch_3
+    P_SHIELD_SWITCH_4  # shield_escape_switch_4
     P_COUNT
 
 # One row of the robot matrix (RobotArrays.matrix: the RobotParams fields in order; radius = body / 2).

@@ -39,6 +39,7 @@ cdef class Shield:
     cdef public Py_ssize_t n_circles
     cdef public double wx0, wy0, wx1, wy1
     cdef public double edge_left, edge_bottom, edge_right, edge_top
+    cdef public double step_s, later_m_s, clearance_m, floor_m
     cdef public Ramp ramp
 
 # Scratch for shield_robot, built once per tick: disc rows (the world's and every robot's), static columns,
@@ -47,7 +48,8 @@ cdef class ShieldScratch:
     cdef public double[::1] discs, unit, dist, allowed, circles
     cdef public double[::1] cand, gaps, key, intrusion, near_floor, change
     cdef public int[::1] order, switch_steps
-    cdef public int n_switch_steps
+    cdef public int n_switch_steps, grid, n_cand, escape_blocks
+    cdef public double hold, hold_gap_m
     cdef public Shield sh, prefix, others
 
 # The escape search's blocks over the fleet this tick: those left, and each robot's share.
@@ -85,7 +87,5 @@ cdef (bint, double, double) shield_robot(double vr, double vl, bint has_previous
                                          Py_ssize_t ro, double px, double py, double psi, double yaw_rate,
                                          bint at_rest, ShieldScratch scratch, EscapeBudget budget) noexcept
 
-# The module's constants (their values and meaning in shield.py).
-cdef int SHIELD_GRID, N_CAND, SHIELD_ESCAPE_BLOCKS, SHIELD_FLEET_BLOCKS
-cdef double SHIELD_STEP_S, SHIELD_LATER_M_S, SHIELD_CLOSING_M, SHIELD_STATIC_CLEARANCE_M, SHIELD_STATIC_FLOOR_M
-cdef double SHIELD_HOLD, SHIELD_HOLD_GAP_M, SHIELD_TIE, SHIELD_BACKING_M_S, SHIELD_ROBOT_CONTACT_M
+# The module's numerics (their values and meaning in shield.py; the knobs are in the parameter vector).
+cdef double SHIELD_CLOSING_M, SHIELD_TIE, SHIELD_BACKING_M_S, SHIELD_ROBOT_CONTACT_M

@@ -12,8 +12,6 @@ within the horizon are left out, and the pairs are tried nearest first: that cha
 import cython
 import numpy as np
 
-from fingerdrive import shield as _rules
-
 if not cython.compiled:  # compiled, shield.pxd cimports these
     from fingerdrive.online.layout import *
     from fingerdrive.online.libm import INFINITY, cos, fabs, floor, len2d, lround, max2, min2, sin, sqrt
@@ -21,39 +19,17 @@ if not cython.compiled:  # compiled, shield.pxd cimports these
     from fingerdrive.online.scene import Neighbours, Statics, World
     from fingerdrive.online.schemas import column_surface, static_surfaces
 
-# The shield's public knobs are fingerdrive.shield's (documented there): the wheel speeds per wheel in
-# the candidate grid, over [-V_max, V_max]; the prediction step, s; an escape's first pair held for one
-# of ESCAPE_SWITCH_STEPS steps, then the second; the escape search's blocks per robot and tick, and
-# over the fleet.
-SHIELD_GRID: cython.int = _rules.GRID
-# The candidates: the command, then the grid.
-N_CAND: cython.int = 1 + SHIELD_GRID * SHIELD_GRID
-SHIELD_STEP_S: cython.double = _rules.STEP_S
-# Later predicted gaps count for this much more per second, m/s.
-SHIELD_LATER_M_S: cython.double = 0.1
+# The shield's knobs are fingerdrive.shield.ShieldParams's (documented there), in the parameter vector
+# (P_SHIELD_*); the tick's ShieldScratch and its Shields take them from there. What follows are the
+# numerics, not knobs.
 # A gap that fell by less than this over the last step, m, is not closing.
 SHIELD_CLOSING_M: cython.double = 1e-9
-# A pair may not bring the rim nearer than this to a static obstacle or the edge, nor nearer than it
-# already is, m.
-SHIELD_STATIC_CLEARANCE_M: cython.double = 0.05
-# Where no pair keeps the discs out, the pair that keeps them farthest off may come this near, m
-# .
-SHIELD_STATIC_FLOOR_M: cython.double = 0.025
-# Moving away from last tick's choice costs this much of the distance from the command;
-# without a clear pair, the gap given up for a change, m per unit.
-SHIELD_HOLD: cython.double = 1.0
-SHIELD_HOLD_GAP_M: cython.double = 0.02
 # Scores closer than this are a tie.
 SHIELD_TIE: cython.double = 1e-9
-# A robot backing (or, at rest, moving) faster than this, m/s, is one the shield set going
-# .
+# A robot backing (or, at rest, moving) faster than this, m/s, is one the shield set going.
 SHIELD_BACKING_M_S: cython.double = 1e-3
-# A robot the shield does not steer makes it act only on a predicted gap below this, m
-# .
+# A robot the shield does not steer makes it act only on a predicted gap below this, m.
 SHIELD_ROBOT_CONTACT_M: cython.double = 0.0
-SHIELD_SWITCH_STEPS = _rules.ESCAPE_SWITCH_STEPS
-SHIELD_ESCAPE_BLOCKS: cython.int = _rules.ESCAPE_BLOCKS
-SHIELD_FLEET_BLOCKS: cython.int = _rules.ESCAPE_FLEET_BLOCKS
 
 
 @cython.cclass
@@ -71,7 +47,11 @@ class Ramp:
 class Shield:
     """One robot's prediction: pose, wheels, the discs and static columns it is judged against."""
 
-    def __init__(self, discs, unit, dist, allowed, circles):
+    def __init__(self, discs, unit, dist, allowed, circles, par):
+        self.step_s = par[P_SHIELD_STEP]
+        self.later_m_s = par[P_SHIELD_LATER]
+        self.clearance_m = par[P_SHIELD_CLEARANCE]
+        self.floor_m = par[P_SHIELD_FLOOR]
         self.discs = discs
         self.unit = unit
         self.dist = dist
@@ -92,24 +72,31 @@ class ShieldScratch:
     """Scratch for :func:`shield_robot`, built once per tick: room for the world's discs and every
     robot's, ``columns`` static columns (the most any robot has) and ``n_circles`` circles."""
 
-    def __init__(self, n_moving, n, columns, n_circles):
+    def __init__(self, n_moving, n, columns, n_circles, par):
+        self.grid = cython.cast(cython.int, par[P_SHIELD_GRID])
+        self.n_cand = 1 + self.grid * self.grid
+        self.hold = par[P_SHIELD_HOLD]
+        self.hold_gap_m = par[P_SHIELD_HOLD_GAP]
+        self.escape_blocks = cython.cast(cython.int, par[P_SHIELD_BLOCKS])
+        self.n_switch_steps = cython.cast(cython.int, par[P_SHIELD_SWITCHES])
+        self.switch_steps = np.array(
+            [int(par[P_SHIELD_SWITCH_0 + k]) for k in range(self.n_switch_steps)], dtype=np.intc
+        )
         self.discs = np.zeros(5 * (n_moving + n) + 4)
         self.unit = np.zeros(2 * columns + 1)
         self.dist = np.zeros(columns + 1)
         self.allowed = np.zeros(columns + 1)
         self.circles = np.zeros(4 * n_circles + 4)
-        self.cand = np.zeros(2 * N_CAND)
-        self.gaps = np.zeros(N_CAND)
-        self.key = np.zeros(N_CAND)
-        self.intrusion = np.zeros(N_CAND)
-        self.near_floor = np.zeros(N_CAND)
-        self.change = np.zeros(N_CAND)
-        self.order = np.zeros(N_CAND, dtype=np.intc)
-        self.switch_steps = np.array(SHIELD_SWITCH_STEPS, dtype=np.intc)
-        self.n_switch_steps = len(SHIELD_SWITCH_STEPS)
-        self.sh = Shield(self.discs, self.unit, self.dist, self.allowed, self.circles)
-        self.prefix = Shield(self.discs, self.unit, self.dist, self.allowed, self.circles)
-        self.others = Shield(self.discs, self.unit, self.dist, self.allowed, self.circles)
+        self.cand = np.zeros(2 * self.n_cand)
+        self.gaps = np.zeros(self.n_cand)
+        self.key = np.zeros(self.n_cand)
+        self.intrusion = np.zeros(self.n_cand)
+        self.near_floor = np.zeros(self.n_cand)
+        self.change = np.zeros(self.n_cand)
+        self.order = np.zeros(self.n_cand, dtype=np.intc)
+        self.sh = Shield(self.discs, self.unit, self.dist, self.allowed, self.circles, par)
+        self.prefix = Shield(self.discs, self.unit, self.dist, self.allowed, self.circles, par)
+        self.others = Shield(self.discs, self.unit, self.dist, self.allowed, self.circles, par)
 
 
 @cython.cclass
@@ -231,6 +218,10 @@ def shield_copy(dst: Shield, src: Shield) -> cython.void:
     dst.edge_bottom = src.edge_bottom
     dst.edge_right = src.edge_right
     dst.edge_top = src.edge_top
+    dst.step_s = src.step_s
+    dst.later_m_s = src.later_m_s
+    dst.clearance_m = src.clearance_m
+    dst.floor_m = src.floor_m
 
 
 @cython.cfunc
@@ -250,7 +241,7 @@ def shield_path2(
     (br, bl) after (switch_k >= steps: one command): (the least gap + later credit over the first upto
     discs, intrusion, near_floor). With judge, intrusion is how far the path comes nearer than allowed
     to a static column or the edge at worst and near_floor the same down to
-    SHIELD_STATIC_FLOOR_M, on the grid of SHIELD_TIE; without, both 0. A path whose least gap falls
+    sh.floor_m, on the grid of SHIELD_TIE; without, both 0. A path whose least gap falls
     below give_up stops there (the least gap only falls), with intrusion and near_floor infinite."""
     x: cython.double = sh.px
     y: cython.double = sh.py
@@ -262,7 +253,9 @@ def shield_path2(
     least: cython.double = INFINITY
     worst: cython.double = 0.0
     worst_floor: cython.double = 0.0
-    floor_m: cython.double = sh.radius + SHIELD_STATIC_FLOOR_M
+    floor_m: cython.double = sh.radius + sh.floor_m
+    step: cython.double = sh.step_s
+    later: cython.double = sh.later_m_s
     k0: cython.int = 0
     k: cython.int
     q: cython.Py_ssize_t
@@ -291,32 +284,32 @@ def shield_path2(
     for k in range(sh.steps):
         if k == switch_k:
             # The wheels where the first ramp left them, ramping on to the second command.
-            t_end = k * SHIELD_STEP_S
+            t_end = k * step
             a_r = ramp_at(ramp, 0, t_end)
             a_l = ramp_at(ramp, 1, t_end)
             ramp_to(ramp, a_r, a_l, br, bl, sh.accel, sh.coupling)
             k0 = k
-        t_mid = (k - k0 + 0.5) * SHIELD_STEP_S
+        t_mid = (k - k0 + 0.5) * step
         wr = ramp_at(ramp, 0, t_mid)
         wl = ramp_at(ramp, 1, t_mid)
         v = 0.5 * (wr + wl)
         om = (wr - wl) / sh.track
-        mid = psi + 0.5 * SHIELD_STEP_S * om
+        mid = psi + 0.5 * step * om
         prev_x = x
         prev_y = y
-        x = x + SHIELD_STEP_S * v * cos(mid)
-        y = y + SHIELD_STEP_S * v * sin(mid)
-        psi = psi + SHIELD_STEP_S * om
-        t = (k + 1.0) * SHIELD_STEP_S
+        x = x + step * v * cos(mid)
+        y = y + step * v * sin(mid)
+        psi = psi + step * om
+        t = (k + 1.0) * step
         for q in range(upto):
             o = sh.discs_from + 5 * q
             dx = x - (sh.discs[o] + sh.discs[o + 2] * t)
             dy = y - (sh.discs[o + 1] + sh.discs[o + 3] * t)
             gap = sqrt(dx * dx + dy * dy) - sh.radius - sh.discs[o + 4]
-            least = min2(least, gap + SHIELD_LATER_M_S * t)
+            least = min2(least, gap + later * t)
             if k == sh.steps - 1 and k > 0 and gap < sh.viable:
-                ex = prev_x - (sh.discs[o] + sh.discs[o + 2] * (t - SHIELD_STEP_S))
-                ey = prev_y - (sh.discs[o + 1] + sh.discs[o + 3] * (t - SHIELD_STEP_S))
+                ex = prev_x - (sh.discs[o] + sh.discs[o + 2] * (t - step))
+                ey = prev_y - (sh.discs[o + 1] + sh.discs[o + 3] * (t - step))
                 if gap < sqrt(ex * ex + ey * ey) - sh.radius - sh.discs[o + 4] - SHIELD_CLOSING_M:
                     least = min2(least, gap)
         # The least gap only falls: a path that has come below give_up is done with.
@@ -400,12 +393,12 @@ def shield_escape(
     budget: EscapeBudget,
 ) -> tuple[cython.bint, cython.double, cython.double]:
     """Where no single pair keeps the discs out, a two-phase manoeuvre that does, its
-    first pair held for one of SHIELD_SWITCH_STEPS, then the second (candidates sc.cand in the order
-    sc.order). Last tick's, while it stays good; else the search goes on through SHIELD_ESCAPE_BLOCKS
+    first pair held for one of sc.switch_steps, then the second (candidates sc.cand in the order
+    sc.order). Last tick's, while it stays good; else the search goes on through sc.escape_blocks
     more (first pair, switch) blocks, in the order of the first pairs (nearest the command first), then
     of the switch times, each with every second pair in the same order. Without a good one, the
     manoeuvre that keeps the discs farthest off: last tick's, or one of this tick's blocks that keeps
-    them SHIELD_HOLD_GAP_M farther off, if it keeps them that much farther off than the best single
+    them sc.hold_gap_m farther off, if it keeps them that much farther off than the best single
     pair (fallback_gap, on the grid of SHIELD_TIE). Returns (taken, vr, vl), the rest of the manoeuvre
     in the plan (second pair, time left on the first, 1 + the blocks searched: 0, no search under way);
     the blocks come out of budget."""
@@ -418,7 +411,7 @@ def shield_escape(
     while n_switch < sc.n_switch_steps and switch_steps[n_switch] < sh.steps:
         n_switch += 1
     intrusion: cython.double
-    hold: cython.double = SHIELD_HOLD_GAP_M / SHIELD_TIE
+    hold: cython.double = sc.hold_gap_m / SHIELD_TIE
     # What a manoeuvre must keep the discs beyond to be taken, on the grid of SHIELD_TIE.
     beat: cython.double = fallback_gap + hold
     # Last tick's manoeuvre where it keeps the discs farthest off so far (its second pair stays in plan).
@@ -428,7 +421,7 @@ def shield_escape(
     tied: cython.double
     _unused: cython.double
     if has_previous and f[po + 2] > 0.0:
-        k = cython.cast(cython.int, lround(f[po + 2] / SHIELD_STEP_S))
+        k = cython.cast(cython.int, lround(f[po + 2] / sh.step_s))
         if k > 0:
             gap, intrusion, _unused = shield_path2(
                 sh, f[fo + F_SHIELD_R], f[fo + F_SHIELD_L], k, f[po], f[po + 1], sh.n_discs, True, -INFINITY
@@ -447,7 +440,7 @@ def shield_escape(
     start: cython.int = cython.cast(cython.int, f[po + 3]) - 1
     if start < 0 or start >= blocks:
         start = 0
-    allowance: cython.int = SHIELD_ESCAPE_BLOCKS
+    allowance: cython.int = sc.escape_blocks
     allowance = budget.share if budget.share < allowance else allowance
     allowance = budget.left if budget.left < allowance else allowance
     budget.left -= allowance
@@ -498,7 +491,7 @@ def shield_escape(
             if gap >= margin:
                 vr, vl = shield_take(
                     f, fo, cand[first], cand[first + 1], cand[second], cand[second + 1],
-                    switch_steps[s] * SHIELD_STEP_S - dt,
+                    switch_steps[s] * sh.step_s - dt,
                 )  # fmt: skip
                 f[po + 3] = 0.0
                 return True, vr, vl
@@ -514,7 +507,7 @@ def shield_escape(
         second = 2 * order[found_b]
         vr, vl = shield_take(
             f, fo, cand[first], cand[first + 1], cand[second], cand[second + 1],
-            switch_steps[found_s] * SHIELD_STEP_S - dt,
+            switch_steps[found_s] * sh.step_s - dt,
         )  # fmt: skip
         return True, vr, vl
     if keep:
@@ -555,6 +548,8 @@ def shield_one(
     change: cython.double[::1] = sc.change
     order: cython.int[::1] = sc.order
     po: cython.Py_ssize_t = fo + F_PLAN_R
+    grid: cython.int = sc.grid
+    n_cand: cython.int = sc.n_cand
     a: cython.int
     b: cython.int
     c: cython.int
@@ -567,14 +562,14 @@ def shield_one(
     el: cython.double
     cand[0] = vr
     cand[1] = vl
-    for a in range(SHIELD_GRID):
-        for b in range(SHIELD_GRID):
-            o = 2 * (1 + a * SHIELD_GRID + b)
-            cand[o] = (-1.0 + a * (2.0 / (SHIELD_GRID - 1))) * vmax
-            cand[o + 1] = (-1.0 + b * (2.0 / (SHIELD_GRID - 1))) * vmax
+    for a in range(grid):
+        for b in range(grid):
+            o = 2 * (1 + a * grid + b)
+            cand[o] = (-1.0 + a * (2.0 / (grid - 1))) * vmax
+            cand[o + 1] = (-1.0 + b * (2.0 / (grid - 1))) * vmax
             cand[o], cand[o + 1] = shield_centrifugal(cand[o], cand[o + 1], sh.track, amax)
     vmax2: cython.double = vmax * vmax
-    for c in range(N_CAND):
+    for c in range(n_cand):
         dr = cand[2 * c] - vr
         dl = cand[2 * c + 1] - vl
         change[c] = 0.0
@@ -583,7 +578,7 @@ def shield_one(
             el = cand[2 * c + 1] - f[fo + F_SHIELD_L]
             change[c] = (er * er + el * el) / vmax2
         # On a grid of SHIELD_TIE: mirror-image pairs that differ only by rounding tie.
-        key[c] = floor(((dr * dr + dl * dl) / vmax2 + SHIELD_HOLD * change[c]) / SHIELD_TIE + 0.5)
+        key[c] = floor(((dr * dr + dl * dl) / vmax2 + sc.hold * change[c]) / SHIELD_TIE + 0.5)
         # Insertion by (key, index): ties go to the first in the grid's order, as numpy's argmin.
         at = c
         while at > 0 and key[order[at - 1]] > key[c]:
@@ -592,7 +587,7 @@ def shield_one(
         order[at] = c
     best: cython.int = -1
     k = 0
-    while k < N_CAND and best < 0:
+    while k < n_cand and best < 0:
         c = order[k]
         gaps[c], intrusion[c], near_floor[c] = shield_path(sh, cand[2 * c], cand[2 * c + 1], sh.n_discs, True)
         if intrusion[c] == 0.0 and gaps[c] >= margin:
@@ -616,22 +611,22 @@ def shield_one(
         best_gap = -INFINITY
         best_clear = -1
         best_any = -1
-        for c in range(N_CAND):
+        for c in range(n_cand):
             least_intrusion = min2(least_intrusion, intrusion[c])
             least_near_floor = min2(least_near_floor, near_floor[c])
-        for c in range(N_CAND):
+        for c in range(n_cand):
             if intrusion[c] <= least_intrusion and gaps[c] >= margin and key[c] < best_key:
                 best_key = key[c]
                 best_clear = c
             if near_floor[c] > least_near_floor:
                 continue
-            kept_off = floor((gaps[c] - SHIELD_HOLD_GAP_M * change[c]) / SHIELD_TIE + 0.5)
+            kept_off = floor((gaps[c] - sc.hold_gap_m * change[c]) / SHIELD_TIE + 0.5)
             if kept_off > best_gap:
                 best_gap = kept_off
                 best_any = c
         if best_clear < 0:
             taken, vr, vl = shield_escape(
-                sh, vr, vl, sc, N_CAND, least_intrusion, margin, floor(gaps[best_any] / SHIELD_TIE + 0.5),
+                sh, vr, vl, sc, n_cand, least_intrusion, margin, floor(gaps[best_any] / SHIELD_TIE + 0.5),
                 has_previous, f, fo, dt, budget,
             )  # fmt: skip
             if taken:
@@ -734,9 +729,9 @@ def shield_robot(
     range_m: cython.double = par[P_DODGE_RANGE]
     speed: cython.double = nb.rvx[i] * cos(psi) + nb.rvy[i] * sin(psi)
     spin: cython.double = 0.5 * robots[ro + R_TRACK] * yaw_rate
-    steps: cython.int = cython.cast(cython.int, lround(par[P_HORIZON] / SHIELD_STEP_S))
+    steps: cython.int = cython.cast(cython.int, lround(par[P_HORIZON] / par[P_SHIELD_STEP]))
     steps = 1 if steps < 1 else steps
-    horizon: cython.double = steps * SHIELD_STEP_S
+    horizon: cython.double = steps * par[P_SHIELD_STEP]
     vmax: cython.double = robots[ro + R_VMAX]
     reach: cython.double = (
         max2(max2(vmax, max2(fabs(vr), fabs(vl))), max2(fabs(speed + spin), fabs(speed - spin))) * horizon
@@ -841,7 +836,7 @@ def shield_robot(
     flip: cython.double
     for m in range(columns):
         d, sx, sy = column_surface(st, px, py, m, M)
-        allowed = min2(d, radius + SHIELD_STATIC_CLEARANCE_M)
+        allowed = min2(d, radius + par[P_SHIELD_CLEARANCE])
         if m < exact:
             o = 3 * m
             if len2d(px - w.circles[o], py - w.circles[o + 1]) - w.circles[o + 2] - reach > allowed + 1e-9:
@@ -865,10 +860,10 @@ def shield_robot(
         kept += 1
     sh.n_statics = kept
     sh.n_circles = kept_circles
-    sh.edge_left = min2(px - w.wx0, radius + SHIELD_STATIC_CLEARANCE_M)
-    sh.edge_bottom = min2(py - w.wy0, radius + SHIELD_STATIC_CLEARANCE_M)
-    sh.edge_right = min2(w.wx1 - px, radius + SHIELD_STATIC_CLEARANCE_M)
-    sh.edge_top = min2(w.wy1 - py, radius + SHIELD_STATIC_CLEARANCE_M)
+    sh.edge_left = min2(px - w.wx0, radius + par[P_SHIELD_CLEARANCE])
+    sh.edge_bottom = min2(py - w.wy0, radius + par[P_SHIELD_CLEARANCE])
+    sh.edge_right = min2(w.wx1 - px, radius + par[P_SHIELD_CLEARANCE])
+    sh.edge_top = min2(w.wy1 - py, radius + par[P_SHIELD_CLEARANCE])
     if not threat:
         _unused, intrusion, _unused = shield_path(sh, vr, vl, 0, True)
         if intrusion == 0.0:
@@ -917,18 +912,18 @@ def py_predict(sh: Shield, cr, cl, switch_k, br, bl) -> list:
     ramp_to(m, sh.wheel_r, sh.wheel_l, cr, cl, sh.accel, sh.coupling)
     for k in range(sh.steps):
         if k == switch_k:
-            t_end = k * SHIELD_STEP_S
+            t_end = k * sh.step_s
             ramp_to(m, ramp_at(m, 0, t_end), ramp_at(m, 1, t_end), br, bl, sh.accel, sh.coupling)
             k0 = k
-        t_mid = (k - k0 + 0.5) * SHIELD_STEP_S
+        t_mid = (k - k0 + 0.5) * sh.step_s
         wr = ramp_at(m, 0, t_mid)
         wl = ramp_at(m, 1, t_mid)
         v = 0.5 * (wr + wl)
         om = (wr - wl) / sh.track
-        mid = psi + 0.5 * SHIELD_STEP_S * om
-        x = x + SHIELD_STEP_S * v * cos(mid)
-        y = y + SHIELD_STEP_S * v * sin(mid)
-        psi = psi + SHIELD_STEP_S * om
+        mid = psi + 0.5 * sh.step_s * om
+        x = x + sh.step_s * v * cos(mid)
+        y = y + sh.step_s * v * sin(mid)
+        psi = psi + sh.step_s * om
         out.append((x, y))
     return out
 

@@ -11,8 +11,6 @@ moving disc's way or backs off.
 import cython
 import numpy as np
 
-from fingerdrive.shield import ESCAPE_FLEET_BLOCKS
-
 if not cython.compiled:  # compiled, tick.pxd cimports these
     from fingerdrive.online.curve import advance, bz_d1, bz_d2, bz_eval, nearest_ahead, partial_length
     from fingerdrive.online.layout import *
@@ -56,8 +54,6 @@ MARGIN_BEYOND_RADIUS_M = cython.declare(cython.double, 0.1)
 S_MIN_M = cython.declare(cython.double, 1e-6)
 # A direction vector shorter than this keeps the last heading goal.
 DIRECTION_MIN = cython.declare(cython.double, 1e-6)
-# The shield's escape search shares this many blocks over the fleet each tick.
-FLEET_ESCAPE_BLOCKS = cython.declare(cython.int, ESCAPE_FLEET_BLOCKS)
 
 
 # ---- The paper's steps for one following robot -------------------------------------------------
@@ -575,9 +571,9 @@ class Engine:
     held: list
     pl: Plant
     b: Buffers
-    world_of: tuple
     world: World
     sizes: tuple
+    most_sensed: cython.longlong
     st: Statics
     scratch: ShieldScratch
     fleet: Fleet
@@ -585,8 +581,8 @@ class Engine:
     def __init__(self):
         self.held = []
         self.b = Buffers()
-        self.world_of = ()
         self.sizes = ()
+        self.most_sensed = 0
 
     def step(
         self, x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix,
@@ -595,9 +591,11 @@ class Engine:
     ) -> None:  # fmt: skip
         """One tick of every robot, in place (see ``sim.Simulator``). ``seen`` (n, 2) are the positions
         the tracker is given (with any noise); robot i alone sees the discs ``sensed[sensed_start[i]:
-        sensed_start[i + 1]]`` (rows of x, y, r)."""
+        sensed_start[i + 1]]`` (rows of x, y, r). Arrays handed again (the same objects) are not checked
+        again; ``moving`` is read anew every tick."""
         held = [x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix]
-        held += [ref_angle, prev_rate_error, params, cap]
+        held += [ref_angle, prev_rate_error, params, cap, out, contacts, seen, sensed, sensed_start]
+        held += [circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons]
         k: cython.Py_ssize_t
         same: cython.bint = len(self.held) == len(held)
         if same:
@@ -607,63 +605,59 @@ class Engine:
                     break
         if not same:
             self._hold(held)
-        n: cython.Py_ssize_t = self.pl.x.shape[0]
-        o: cython.double[::1] = _flat(out, "out", "d", n * O_COUNT, True)
-        ct: cython.double[::1] = _flat(contacts, "contacts", "d", n * C_COUNT, True)
-        sn: cython.double[::1] = _flat(seen, "seen", "d", 2 * n, False)
-        ss: cython.longlong[::1] = _flat(sensed_start, "sensed_start", "i", n + 1, False)
-        sensed_v: cython.double[::1] = _flat(sensed, "sensed", "d", -1, False)
-        if ss[n] * 3 > sensed_v.shape[0] or ss[0] != 0:
-            raise ValueError("step: sensed_start does not index sensed")
-        most_sensed: cython.longlong = _most_sensed(ss, n)
-        if most_sensed < 0:
-            raise ValueError("step: sensed_start must not decrease")
-        statics = (circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons)
-        if len(self.world_of) != 6 or any(a is not b for a, b in zip(self.world_of, statics, strict=True)):
-            self.world = World(
-                circles, edges, n_polygons, grid_nearest, grid_dist, grid_meta, np.zeros(0), (0,) * 4
-            )
-            self.world_of = statics
         world: World = self.world
         world.moving = _flat(moving, "moving", "d", -1, False)
         world.n_moving = world.moving.shape[0] // 5
-        par: cython.double[::1] = self.b.par
-        world.wx0, world.wy0, world.wx1, world.wy1 = (
+        n: cython.Py_ssize_t = self.pl.x.shape[0]
+        sizes = (world.n_static, world.n_moving, n, self.most_sensed, world.n_circles)
+        if sizes != self.sizes:
+            self.sizes = sizes
+            self.st = Statics(world.n_static, self.held[20])  # sensed, checked in _hold
+            self.scratch = ShieldScratch(
+                world.n_moving, n, world.n_static + self.most_sensed, world.n_circles, self.b.par
+            )
+            self.fleet = Fleet(n)
+        _tick(self.b, n, self.pl, world, self.st, self.scratch, self.fleet, cap)
+
+    def _hold(self, held: list) -> None:
+        """Check the simulator's arrays and keep their views (``held``: as :meth:`step` lists them)."""
+        self.sizes = ()  # the scratch is built anew for new parameters
+        x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix = held[:13]
+        ref_angle, prev_rate_error, params, cap, out, contacts, seen, sensed, sensed_start = held[13:22]
+        circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons = held[22:]
+        n = _flat(x, "x", "d", -1, True).shape[0]
+        plant = (x, y, psi, v, w, phi_r, phi_l)
+        self.pl = Plant(*(_flat(a, name, "d", n, True) for a, name in zip(plant, _PLANT_NAMES, strict=True)))
+        b: Buffers = self.b
+        b.rb = _flat(robots, "robots", "d", n * R_COUNT, False)
+        b.f = _flat(tracker_f, "tracker_f", "d", n * F_COUNT, True)
+        b.iv = _flat(tracker_i, "tracker_i", "i", n * I_COUNT, True)
+        b.segs = _flat(segments, "segments", "d", n * cap * 8, True)
+        b.orig = _flat(original, "original", "d", n * cap * 8, False)
+        b.sfx = _flat(suffix, "suffix", "d", n * (cap + 1), False)
+        b.ra = _flat(ref_angle, "ref_angle", "d", 2 * n, True)
+        b.pe = _flat(prev_rate_error, "prev_rate_error", "d", 2 * n, True)
+        b.par = _flat(params, "params", "d", P_COUNT, False)
+        b.out = _flat(out, "out", "d", n * O_COUNT, True)
+        b.ct = _flat(contacts, "contacts", "d", n * C_COUNT, True)
+        b.seen = _flat(seen, "seen", "d", 2 * n, False)
+        b.ss = _flat(sensed_start, "sensed_start", "i", n + 1, False)
+        sensed_v: cython.double[::1] = _flat(sensed, "sensed", "d", -1, False)
+        if b.ss[n] * 3 > sensed_v.shape[0] or b.ss[0] != 0:
+            raise ValueError("step: sensed_start does not index sensed")
+        self.most_sensed = _most_sensed(b.ss, n)
+        if self.most_sensed < 0:
+            raise ValueError("step: sensed_start must not decrease")
+        self.world = World(
+            circles, edges, n_polygons, grid_nearest, grid_dist, grid_meta, np.zeros(0), (0,) * 4
+        )
+        par: cython.double[::1] = b.par
+        self.world.wx0, self.world.wy0, self.world.wx1, self.world.wy1 = (
             par[P_WALL_X0],
             par[P_WALL_Y0],
             par[P_WALL_X1],
             par[P_WALL_Y1],
         )
-        sizes = (world.n_static, world.n_moving, n, most_sensed, world.n_circles)
-        if sizes != self.sizes:
-            self.sizes = sizes
-            self.st = Statics(world.n_static, sensed_v)
-            self.scratch = ShieldScratch(world.n_moving, n, world.n_static + most_sensed, world.n_circles)
-            self.fleet = Fleet(n)
-        self.st.sensed = sensed_v
-        b: Buffers = self.b
-        b.out = o
-        b.ct = ct
-        b.seen = sn
-        b.ss = ss
-        _tick(b, n, self.pl, world, self.st, self.scratch, self.fleet, cap)
-
-    def _hold(self, held: list) -> None:
-        """Check the simulator's arrays and keep their views (``held``: as :meth:`step` lists them)."""
-        x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix = held[:13]
-        ref_angle, prev_rate_error, params, cap = held[13:]
-        n = _flat(x, "x", "d", -1, True).shape[0]
-        plant = (x, y, psi, v, w, phi_r, phi_l)
-        self.pl = Plant(*(_flat(a, name, "d", n, True) for a, name in zip(plant, _PLANT_NAMES, strict=True)))
-        self.b.rb = _flat(robots, "robots", "d", n * R_COUNT, False)
-        self.b.f = _flat(tracker_f, "tracker_f", "d", n * F_COUNT, True)
-        self.b.iv = _flat(tracker_i, "tracker_i", "i", n * I_COUNT, True)
-        self.b.segs = _flat(segments, "segments", "d", n * cap * 8, True)
-        self.b.orig = _flat(original, "original", "d", n * cap * 8, False)
-        self.b.sfx = _flat(suffix, "suffix", "d", n * (cap + 1), False)
-        self.b.ra = _flat(ref_angle, "ref_angle", "d", 2 * n, True)
-        self.b.pe = _flat(prev_rate_error, "prev_rate_error", "d", 2 * n, True)
-        self.b.par = _flat(params, "params", "d", P_COUNT, False)
         self.held = list(held)
 
 
@@ -700,8 +694,9 @@ def _tick(
         fv[i] = b.iv[i * I_COUNT + I_SHIELDING] != 0 and b.iv[i * I_COUNT + I_STATUS] != ST_IDLE
         any_fleeing = any_fleeing or fv[i] != 0
     # The robots that searched last tick share the fleet's escape blocks.
-    share: cython.int = FLEET_ESCAPE_BLOCKS // (searching if searching > 0 else 1)
-    budget: EscapeBudget = EscapeBudget(FLEET_ESCAPE_BLOCKS, share if share > 0 else 1)
+    fleet_blocks: cython.int = cython.cast(cython.int, b.par[P_SHIELD_FLEET_BLOCKS])
+    share: cython.int = fleet_blocks // (searching if searching > 0 else 1)
+    budget: EscapeBudget = EscapeBudget(fleet_blocks, share if share > 0 else 1)
     cell: cython.double = max2(max2(b.par[P_DODGE_RANGE], b.par[P_INFLUENCE] + 2.0 * rmax), 1e-3)
     grid: Grid = fleet.grid
     grid.build(rxv, ryv, n, cell)
