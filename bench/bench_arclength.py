@@ -8,9 +8,9 @@ import time
 import numpy as np
 
 from common import table, time_calls
-from fingerdrive.arclength import S_MIN_M, advance, cumulative_lengths, partial_length, rk4_step
-from fingerdrive.plan import plan_route
-from fingerdrive.robot import preset
+from fingerdrive.planning.arclength import S_MIN_M, advance, cumulative_lengths, partial_length, rk4_step
+from fingerdrive.planning.plan import plan_route
+from fingerdrive.world.robot import preset
 
 DS_M = 0.008  # 1.6 m/s at 200 Hz
 

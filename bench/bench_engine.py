@@ -33,7 +33,7 @@ WORKER = """
 import json, sys, time
 sys.path.insert(0, sys.argv[1])
 from bench_sim import fleet, one_robot
-from fingerdrive.sim import Simulator
+from fingerdrive.sim.fleet import Simulator
 engine = Simulator.__dataclass_fields__["engine"].default
 sims = {1: one_robot(engine)}
 for n in map(int, sys.argv[2:]):

@@ -47,7 +47,7 @@ ROBOTS = ("r1", "r2", "r3")
 LANE_M = {"r1": 2.0, "r2": 5.0, "r3": 8.0}  # serve_default's robots start at x = 1.5 m on these lanes
 SHUTTLE_M = (5.0, 7.5)  # each robot drives to and fro between these x, clear of the obstacles
 HELLO = json.dumps({"type": "hello", "version": 1})
-MAX_MESSAGE_BYTES = 256 * 1024  # fingerdrive.protocol.MAX_MESSAGE_BYTES, the same on both sides
+MAX_MESSAGE_BYTES = 256 * 1024  # fingerdrive.server.protocol.MAX_MESSAGE_BYTES, the same on both sides
 TARGET_P99_S = 0.050
 TARGET_STATES_PER_S = 30.0
 MOVING_M_S = 0.05  # a robot is moving when a wheel turns faster than this

@@ -17,8 +17,8 @@ import numpy as np
 
 from common import table
 from fingerdrive.errors import FingerdriveError
-from fingerdrive.protocol import ProtocolError, StrokeAssembly, StrokeMessage, decode
-from fingerdrive.scenario import load_scenario
+from fingerdrive.io.scenario import load_scenario
+from fingerdrive.server.protocol import ProtocolError, StrokeAssembly, StrokeMessage, decode
 from fingerdrive.server.session import Session
 
 SECONDS = 600.0

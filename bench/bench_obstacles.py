@@ -9,12 +9,12 @@ import math
 import numpy as np
 
 from common import table
-from fingerdrive.mapping import Workspace
-from fingerdrive.plan import Plan, plan_route
-from fingerdrive.robot import preset
-from fingerdrive.sim import Simulator
-from fingerdrive.tracker import DYNAMIC_TRACKING, Status
-from fingerdrive.world import Circle, MovingObstacle, World
+from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.plan import Plan, plan_route
+from fingerdrive.sim.fleet import Simulator
+from fingerdrive.world.obstacles import Circle, MovingObstacle, World
+from fingerdrive.world.robot import preset
 
 ROBOT = preset("pioneer-2dxe")
 START = (2.0, 5.0, 0.0)

@@ -22,7 +22,7 @@ from playwright.sync_api import sync_playwright
 
 from common import table
 from fingerdrive.cli import _with_robots
-from fingerdrive.scenario import load_scenario
+from fingerdrive.io.scenario import load_scenario
 from fingerdrive.server.app import Server, Tokens, uvicorn_config
 from fingerdrive.server.session import Session
 

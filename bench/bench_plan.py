@@ -6,9 +6,9 @@ import numpy as np
 
 from common import table, time_calls
 from fingerdrive import synthetic
-from fingerdrive.mapping import Mapping, Workspace
-from fingerdrive.plan import plan_stroke
-from fingerdrive.robot import preset
+from fingerdrive.planning.mapping import Mapping, Workspace
+from fingerdrive.planning.plan import plan_stroke
+from fingerdrive.world.robot import preset
 
 
 def run() -> str:

@@ -9,9 +9,9 @@ import time
 import numpy as np
 
 from common import table, time_calls
-from fingerdrive.plan import plan_route
-from fingerdrive.profile import speed_profile
-from fingerdrive.robot import preset
+from fingerdrive.planning.plan import plan_route
+from fingerdrive.planning.profile import speed_profile
+from fingerdrive.world.robot import preset
 
 VMAX, TRACK, ALAT, ACC = 1.6, 0.4, 3.0, 2.0
 SPACING_M = 0.05

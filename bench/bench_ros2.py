@@ -18,15 +18,15 @@ import time
 import numpy as np
 
 from common import time_calls
-from fingerdrive.mapping import Workspace
-from fingerdrive.robot import preset
+from fingerdrive.io.scenario import load_scenario
+from fingerdrive.online.tracker import REAL_ROBOT_TRACKING, Status
+from fingerdrive.planning.mapping import Workspace
 from fingerdrive.ros2 import msgs
 from fingerdrive.ros2.bridge import RobotConfig, Ros2Fleet
 from fingerdrive.ros2.convert import OdomSample, odom_sample, twist
 from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node
-from fingerdrive.scenario import load_scenario
-from fingerdrive.tracker import REAL_ROBOT_TRACKING, Status
-from fingerdrive.world import Circle, World
+from fingerdrive.world.obstacles import Circle, World
+from fingerdrive.world.robot import preset
 from lag_loop import lagged_run
 
 os.environ["ROS_DOMAIN_ID"] = str(200 + os.getpid() % 30)

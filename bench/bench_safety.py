@@ -22,12 +22,12 @@ from numpy.typing import NDArray
 
 from common import table
 from fingerdrive._check import FloatArray
-from fingerdrive.robot import RobotParams
-from fingerdrive.scenario import parse_scenario
-from fingerdrive.shield import ShieldParams
-from fingerdrive.sim import Simulator
+from fingerdrive.io.scenario import parse_scenario
+from fingerdrive.online.shield_params import ShieldParams
+from fingerdrive.online.tracker import Status
+from fingerdrive.sim.fleet import Simulator
 from fingerdrive.synthetic import random_scenario
-from fingerdrive.tracker import Status
+from fingerdrive.world.robot import RobotParams
 
 SEEDS = 100
 #: The shield's wheel speeds per wheel, which the oracle's grid takes too.

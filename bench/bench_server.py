@@ -16,9 +16,9 @@ import uvicorn
 import websockets
 
 from common import table
-from fingerdrive.protocol import PROTOCOL_VERSION, Control
-from fingerdrive.scenario import load_scenario
+from fingerdrive.io.scenario import load_scenario
 from fingerdrive.server.app import Server, Tokens, uvicorn_config
+from fingerdrive.server.protocol import PROTOCOL_VERSION, Control
 from fingerdrive.server.session import Session
 
 # Every client's first message (the server refuses anything else before it).
@@ -97,7 +97,7 @@ async def _stream(port: int, clients: int, seconds: float) -> list[float]:
 def stroke_to_motion(n_samples: int, repeats: int = 15) -> list[float]:
     """In-process: a finished stroke of ``n_samples`` to the first tick that commands r1's wheels."""
     from fingerdrive import synthetic
-    from fingerdrive.protocol import StrokeMessage
+    from fingerdrive.server.protocol import StrokeMessage
 
     rng = np.random.default_rng(n_samples)
     out = []

@@ -9,12 +9,13 @@ import time
 import numpy as np
 
 from common import table
-from fingerdrive.mapping import Workspace
-from fingerdrive.robot import preset
-from fingerdrive.shield import ShieldParams
-from fingerdrive.sim import Simulator, run_realtime
-from fingerdrive.tracker import DYNAMIC_TRACKING
-from fingerdrive.world import Circle, MovingObstacle, World
+from fingerdrive.online.shield_params import ShieldParams
+from fingerdrive.online.tracker import DYNAMIC_TRACKING
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.sim.fleet import Simulator
+from fingerdrive.sim.realtime import run_realtime
+from fingerdrive.world.obstacles import Circle, MovingObstacle, World
+from fingerdrive.world.robot import preset
 
 DYNAMIC = DYNAMIC_TRACKING
 

@@ -10,14 +10,14 @@ import numpy as np
 
 from baselines import PurePursuit, RegulatedPurePursuit
 from common import table
-from fingerdrive.bezier import sample
-from fingerdrive.dynamics import ControllerParams, PlantState, drive_wheels
-from fingerdrive.mapping import Workspace
-from fingerdrive.robot import RobotArrays, preset
-from fingerdrive.sim import Simulator
+from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status
+from fingerdrive.planning.bezier import sample
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.sim.fleet import Simulator
 from fingerdrive.synthetic import route_suite
-from fingerdrive.tracker import DYNAMIC_TRACKING, Status
-from fingerdrive.world import World
+from fingerdrive.world.dynamics import ControllerParams, PlantState, drive_wheels
+from fingerdrive.world.obstacles import World
+from fingerdrive.world.robot import RobotArrays, preset
 
 ROBOT = preset("pioneer-2dxe")
 DT = 0.005

@@ -10,8 +10,8 @@ import numpy as np
 
 from common import table, time_calls, time_interleaved
 from fingerdrive import synthetic
-from fingerdrive.stroke import PAPER_PAD
-from fingerdrive.waypoints import StreamingExtractor, segment_distances, significant_points
+from fingerdrive.planning.stroke import PAPER_PAD
+from fingerdrive.planning.waypoints import StreamingExtractor, segment_distances, significant_points
 
 SIZES = (100, 1_000, 10_000, 100_000)
 STROKES = ((0.0002, 240.0), (0.001, 60.0))  # (jitter, pad units = m on the paper's 6 cm pad; rate, Hz)

@@ -46,9 +46,9 @@ if str(ROOT / "bench") not in sys.path:
 import bench_obstacles  # noqa: E402
 import bench_tracking  # noqa: E402
 import golden_runs as gr  # noqa: E402
-from fingerdrive.mapping import Workspace  # noqa: E402
+from fingerdrive.planning.mapping import Workspace  # noqa: E402
 from fingerdrive.synthetic import route_suite  # noqa: E402
-from fingerdrive.world import World  # noqa: E402
+from fingerdrive.world.obstacles import World  # noqa: E402
 
 TRACKING_ROUTES = 20  # bench_tracking.run's defaults
 TRACKING_SEED = 11

@@ -15,15 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from fingerdrive._check import FloatArray
-from fingerdrive.dynamics import ControllerParams, PlantState, drive_wheels
-from fingerdrive.mapping import Workspace
-from fingerdrive.plan import PlanParams, plan_route
-from fingerdrive.robot import RobotArrays, RobotParams
+from fingerdrive.online.tracker import Status, TrackerParams
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.plan import PlanParams, plan_route
 from fingerdrive.ros2.convert import extrapolate, scan_obstacles
 from fingerdrive.ros2.simbot import scan_message, simulated_scan
-from fingerdrive.sim import Simulator
-from fingerdrive.tracker import Status, TrackerParams
-from fingerdrive.world import World
+from fingerdrive.sim.fleet import Simulator
+from fingerdrive.world.dynamics import ControllerParams, PlantState, drive_wheels
+from fingerdrive.world.obstacles import World
+from fingerdrive.world.robot import RobotArrays, RobotParams
 
 __all__ = ["LaggedRun", "lagged_run"]
 

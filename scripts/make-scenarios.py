@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from fingerdrive import synthetic
-from fingerdrive.mapping import Mapping, Workspace
-from fingerdrive.plan import PlanParams, plan_stroke
-from fingerdrive.robot import preset
-from fingerdrive.scenario import parse_scenario
+from fingerdrive.io.scenario import parse_scenario
+from fingerdrive.planning.mapping import Mapping, Workspace
+from fingerdrive.planning.plan import PlanParams, plan_stroke
+from fingerdrive.world.robot import preset
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "src" / "fingerdrive" / "data" / "scenarios"
@@ -54,14 +54,14 @@ def on_path(
     doc: dict, pose: tuple[float, float, float], fractions: list[float], robot: str
 ) -> list[list[float]]:
     """Points at the given fractions of arc length along the path planned for ``doc``."""
-    from fingerdrive.formats import parse_stroke
+    from fingerdrive.io.formats import parse_stroke
 
     stroke = parse_stroke(doc).stroke
     plan = plan_stroke(
         stroke, Mapping(workspace=WS, pad_aspect=1.5), preset(robot), PlanParams(), start_pose=pose
     )
     prof = plan.profile
-    from fingerdrive.bezier import evaluate
+    from fingerdrive.planning.bezier import evaluate
 
     out = []
     for f in fractions:

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from fingerdrive.scenario import Scenario, builtin_names, load_scenario, parse_scenario
-from fingerdrive.sim import Simulator
+from fingerdrive.io.scenario import Scenario, builtin_names, load_scenario, parse_scenario
+from fingerdrive.sim.fleet import Simulator
 from fingerdrive.synthetic import random_scenario
 
 #: Shipped scenarios that last an hour run this many ticks (30 s).

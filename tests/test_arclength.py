@@ -4,7 +4,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from fingerdrive.arclength import (
+from fingerdrive.errors import PathError
+from fingerdrive.planning.arclength import (
     advance,
     cumulative_lengths,
     nearest_ahead,
@@ -13,8 +14,7 @@ from fingerdrive.arclength import (
     rk4_step,
     segment_lengths,
 )
-from fingerdrive.bezier import control_points, curvature, derivative, evaluate
-from fingerdrive.errors import PathError
+from fingerdrive.planning.bezier import control_points, curvature, derivative, evaluate
 
 waypoint_sets = arrays(np.float64, st.tuples(st.integers(2, 10), st.just(2)), elements=st.floats(-20, 20))
 
@@ -173,7 +173,7 @@ def test_nearest_ahead_finds_the_foot_of_the_perpendicular_just_ahead(w, t0, off
 
 @given(arrays(np.float64, st.tuples(st.integers(1, 12), st.just(4), st.just(2)), elements=st.floats(-20, 20)))
 def test_the_compiled_segment_lengths_reproduce_the_numpy_rule(segments):
-    from fingerdrive.arclength import segment_lengths_reference
+    from fingerdrive.planning.arclength import segment_lengths_reference
 
     np.testing.assert_allclose(
         segment_lengths(segments), segment_lengths_reference(segments), rtol=1e-12, atol=1e-12

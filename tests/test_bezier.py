@@ -6,7 +6,8 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from fingerdrive.bezier import (
+from fingerdrive.errors import ParameterError, PathError
+from fingerdrive.planning.bezier import (
     control_points,
     curvature,
     derivative,
@@ -15,7 +16,6 @@ from fingerdrive.bezier import (
     sample,
     sample_parameters,
 )
-from fingerdrive.errors import ParameterError, PathError
 
 waypoint_sets = arrays(np.float64, st.tuples(st.integers(2, 12), st.just(2)), elements=st.floats(-20, 20))
 headings = st.none() | st.floats(-math.pi, math.pi)

@@ -22,10 +22,10 @@ if not os.path.exists(CHROMIUM):
 
 from playwright.sync_api import sync_playwright  # noqa: E402
 
-from fingerdrive.scenario import load_scenario  # noqa: E402
+from fingerdrive.io.scenario import load_scenario  # noqa: E402
+from fingerdrive.online.tracker import Status  # noqa: E402
 from fingerdrive.server.app import Server, Tokens  # noqa: E402
 from fingerdrive.server.session import Session  # noqa: E402
-from fingerdrive.tracker import Status  # noqa: E402
 
 ARTEFACTS = Path(
     os.environ.get("FINGERDRIVE_ARTEFACTS", Path(__file__).parents[1] / "test-artifacts" / "browser")

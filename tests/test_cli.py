@@ -8,7 +8,7 @@ import pytest
 
 from fingerdrive.cli import main
 from fingerdrive.errors import FormatError
-from fingerdrive.formats import parse_stroke, schema
+from fingerdrive.io.formats import parse_stroke, schema
 
 EXAMPLE = Path(__file__).parents[1] / "examples" / "stroke_s_bend.json"
 
@@ -105,7 +105,7 @@ def test_parse_stroke_reads_workspace_and_pose():
 
 def test_core_does_not_import_heavy_edges():
     code = (
-        "import fingerdrive.plan, fingerdrive.formats, fingerdrive.cli, fingerdrive.sim, fingerdrive.record, sys; "
+        "import fingerdrive.planning.plan, fingerdrive.io.formats, fingerdrive.cli, fingerdrive.sim.fleet, fingerdrive.io.record, sys; "
         "print(sorted(m for m in sys.modules if m.split('.')[0] in "
         "{'matplotlib','starlette','cyclonedds','mcap','foxglove','google'}))"
     )
@@ -164,8 +164,8 @@ def test_figures_9_to_11_are_drawn_from_scenario_runs(tmp_path):
     import dataclasses
 
     from fingerdrive import figures
-    from fingerdrive.scenario import load_scenario
-    from fingerdrive.trace import Trace
+    from fingerdrive.io.scenario import load_scenario
+    from fingerdrive.io.trace import Trace
 
     for name, draw in (
         ("fig9_kinematic", figures.figure9),

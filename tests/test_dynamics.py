@@ -5,10 +5,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fingerdrive.dynamics import ControllerParams, PlantState
 from fingerdrive.errors import ParameterError
 from fingerdrive.online import layout, plant
-from fingerdrive.robot import RobotArrays, RobotParams, preset, with_track
+from fingerdrive.world.dynamics import ControllerParams, PlantState
+from fingerdrive.world.robot import RobotArrays, RobotParams, preset, with_track
 
 ROBOT = preset("pioneer-2dxe")
 CTRL = ControllerParams()

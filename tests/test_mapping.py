@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from fingerdrive.errors import ParameterError
-from fingerdrive.mapping import Mapping, Workspace
+from fingerdrive.planning.mapping import Mapping, Workspace
 
 WS = Workspace(x_m=-2.0, y_m=1.0, width_m=20.0, height_m=8.0)
 fractions = arrays(np.float64, st.tuples(st.integers(1, 30), st.just(2)), elements=st.floats(0, 1))

@@ -4,9 +4,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from fingerdrive.errors import ParameterError
-from fingerdrive.motor_schemas import SchemaParams
 from fingerdrive.online import layout as lay
 from fingerdrive.online import schemas as online
+from fingerdrive.online.schema_params import SchemaParams
 
 P = SchemaParams()
 

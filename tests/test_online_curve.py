@@ -8,8 +8,8 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from fingerdrive import arclength, bezier
 from fingerdrive.online import curve as compiled
+from fingerdrive.planning import arclength, bezier
 from online_interpreted import load
 
 interpreted = load("curve")

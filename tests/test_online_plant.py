@@ -9,10 +9,10 @@ from types import ModuleType
 import numpy as np
 import pytest
 
-from fingerdrive import dynamics
 from fingerdrive.online import layout
 from fingerdrive.online import plant as compiled
-from fingerdrive.robot import RobotArrays, preset
+from fingerdrive.world import dynamics
+from fingerdrive.world.robot import RobotArrays, preset
 from online_interpreted import load
 
 N = 4

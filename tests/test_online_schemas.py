@@ -7,10 +7,10 @@ import importlib.util
 import numpy as np
 import pytest
 
-from fingerdrive import motor_schemas as ms
-from fingerdrive.mapping import Workspace
 from fingerdrive.online import layout as lay
-from fingerdrive.world import Circle, Polygon, World
+from fingerdrive.online import schema_params as ms
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.world.obstacles import Circle, Polygon, World
 from online_interpreted import interpreted as online_interpreted
 
 _TOL = 1e-12

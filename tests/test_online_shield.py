@@ -8,12 +8,12 @@ import importlib.util
 import numpy as np
 import pytest
 
-from fingerdrive import motor_schemas as ms
-from fingerdrive.mapping import Workspace
 from fingerdrive.online import layout
-from fingerdrive.robot import PRESETS, RobotArrays
-from fingerdrive.shield import ShieldParams
-from fingerdrive.world import Circle, World
+from fingerdrive.online import schema_params as ms
+from fingerdrive.online.shield_params import ShieldParams
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.world.obstacles import Circle, World
+from fingerdrive.world.robot import PRESETS, RobotArrays
 from online_interpreted import interpreted as online_interpreted
 
 _DT = 0.005

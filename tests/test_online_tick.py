@@ -10,9 +10,9 @@ import sys
 
 import numpy as np
 
+from fingerdrive.io.scenario import load_scenario, parse_scenario
 from fingerdrive.online import layout
-from fingerdrive.scenario import load_scenario, parse_scenario
-from fingerdrive.sim import Simulator
+from fingerdrive.sim.fleet import Simulator
 from fingerdrive.synthetic import random_scenario
 
 

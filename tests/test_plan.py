@@ -5,14 +5,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fingerdrive.bezier import derivative, evaluate
 from fingerdrive.errors import StrokeError
-from fingerdrive.mapping import Mapping, Workspace
-from fingerdrive.plan import ROBOT_START, PlanParams, plan_route, plan_stroke
-from fingerdrive.robot import preset
-from fingerdrive.stroke import PAPER_PAD, Stroke
+from fingerdrive.planning.bezier import derivative, evaluate
+from fingerdrive.planning.mapping import Mapping, Workspace
+from fingerdrive.planning.plan import ROBOT_START, PlanParams, plan_route, plan_stroke
+from fingerdrive.planning.stroke import PAPER_PAD, Stroke
+from fingerdrive.planning.waypoints import segment_distances
 from fingerdrive.synthetic import SHAPES, finger_stroke
-from fingerdrive.waypoints import segment_distances
+from fingerdrive.world.robot import preset
 
 ROBOT = preset("pioneer-2dxe")
 MAPPING = Mapping(workspace=Workspace(), pad_aspect=1.5)

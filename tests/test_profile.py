@@ -4,9 +4,9 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from fingerdrive.bezier import control_points, curvature
 from fingerdrive.errors import ParameterError
-from fingerdrive.profile import centrifugal_limit, circumradius, eq8_wheel_speeds, speed_profile
+from fingerdrive.planning.bezier import control_points, curvature
+from fingerdrive.planning.profile import centrifugal_limit, circumradius, eq8_wheel_speeds, speed_profile
 
 
 def test_eq8_and_centrifugal_match_the_spec_table(golden):

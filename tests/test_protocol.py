@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fingerdrive.protocol import (
+from fingerdrive.server.protocol import (
     MAX_MESSAGE_BYTES,
     MAX_OPEN_STROKES,
     MAX_SAMPLES,

@@ -13,8 +13,7 @@ from mcap.writer import Writer
 
 from fingerdrive.cli import main
 from fingerdrive.errors import FormatError
-from fingerdrive.protocol import decode
-from fingerdrive.record import (
+from fingerdrive.io.record import (
     Recorder,
     json_messages,
     read_messages,
@@ -22,7 +21,8 @@ from fingerdrive.record import (
     replay,
     scenario_metadata,
 )
-from fingerdrive.scenario import load_scenario, resolve
+from fingerdrive.io.scenario import load_scenario, resolve
+from fingerdrive.server.protocol import decode
 from fingerdrive.server.session import Session
 
 SCENARIO = {

@@ -1,7 +1,7 @@
 import pytest
 
 from fingerdrive.errors import ParameterError, UnknownPresetError
-from fingerdrive.robot import RobotParams, preset, preset_names
+from fingerdrive.world.robot import RobotParams, preset, preset_names
 
 
 def test_pioneer_preset_is_table_i():

@@ -6,14 +6,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from fingerdrive.errors import FormatError, ParameterError
-from fingerdrive.mapping import Workspace
-from fingerdrive.plan import plan_route
-from fingerdrive.robot import preset
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.plan import plan_route
 from fingerdrive.ros2 import convert, msgs
 from fingerdrive.ros2.bridge import load_config, parse_robot_list, route_message
 from fingerdrive.ros2.dds import loopback_config, ros_topic
 from fingerdrive.ros2.simbot import simulated_scan
-from fingerdrive.world import Circle, World
+from fingerdrive.world.obstacles import Circle, World
+from fingerdrive.world.robot import preset
 
 angles = st.floats(-math.pi + 1e-9, math.pi, allow_nan=False)
 finite = st.floats(-1e4, 1e4, allow_nan=False)

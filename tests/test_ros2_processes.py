@@ -22,12 +22,12 @@ from cyclonedds.util import duration
 from mcap.reader import make_reader
 from websockets.sync.client import connect
 
-from fingerdrive.record import json_messages, read_messages, read_metadata
+from fingerdrive.io.record import json_messages, read_messages, read_metadata
+from fingerdrive.online.tracker import TrackerParams
 from fingerdrive.ros2 import msgs
 from fingerdrive.ros2.convert import odom_sample, odometry, poses_from_path
 from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node, loopback_config
 from fingerdrive.ros2.link import ODOM_TIMEOUT_S, RobotLink
-from fingerdrive.tracker import TrackerParams
 
 pytestmark = pytest.mark.slow
 

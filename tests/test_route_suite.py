@@ -4,13 +4,13 @@ to its goal in the dynamic simulation, close to the planned path, within the whe
 import numpy as np
 import pytest
 
-from fingerdrive.bezier import sample
-from fingerdrive.mapping import Workspace
-from fingerdrive.robot import preset
-from fingerdrive.sim import Simulator
+from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status
+from fingerdrive.planning.bezier import sample
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.sim.fleet import Simulator
 from fingerdrive.synthetic import route_suite
-from fingerdrive.tracker import DYNAMIC_TRACKING, Status
-from fingerdrive.world import World
+from fingerdrive.world.obstacles import World
+from fingerdrive.world.robot import preset
 
 ROBOT = preset("pioneer-2dxe")
 

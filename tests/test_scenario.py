@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from referencing import Registry, Resource
 
 from fingerdrive.errors import FormatError
-from fingerdrive.formats import schema
-from fingerdrive.scenario import builtin_names, load_scenario, parse_scenario, resolve
+from fingerdrive.io.formats import schema
+from fingerdrive.io.scenario import builtin_names, load_scenario, parse_scenario, resolve
 
 
 def validator():

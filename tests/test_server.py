@@ -10,11 +10,11 @@ from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
 from fingerdrive.errors import ParameterError
-from fingerdrive.protocol import MAX_MESSAGE_BYTES
-from fingerdrive.scenario import load_scenario
+from fingerdrive.io.scenario import load_scenario
+from fingerdrive.online.tracker import Status
 from fingerdrive.server.app import Server, Tokens, create_app
+from fingerdrive.server.protocol import MAX_MESSAGE_BYTES
 from fingerdrive.server.session import Session, _crosses
-from fingerdrive.tracker import Status
 
 
 @pytest.fixture
@@ -192,7 +192,7 @@ def test_a_map_scenario_sends_its_occupied_cells_as_runs():
 
 
 def test_strokes_are_planned_on_a_snapshot_and_started_separately():
-    from fingerdrive.protocol import Control, ProtocolError, decode
+    from fingerdrive.server.protocol import Control, ProtocolError, decode
 
     session = Session(load_scenario("serve_default"))
     msg = decode(json.dumps(stroke()))
@@ -306,7 +306,7 @@ def test_token_checks_compare_both_tokens_in_constant_time(monkeypatch):
 
 
 def test_the_undo_history_is_bounded():
-    from fingerdrive.protocol import decode
+    from fingerdrive.server.protocol import decode
     from fingerdrive.server.session import UNDO_DEPTH
 
     session = Session(load_scenario("serve_default"))
@@ -317,14 +317,14 @@ def test_the_undo_history_is_bounded():
 
 
 def test_the_event_history_is_bounded_and_a_recording_still_gets_every_event(tmp_path):
-    from fingerdrive.protocol import decode
-    from fingerdrive.record import json_messages
+    from fingerdrive.io.record import json_messages
+    from fingerdrive.server.protocol import decode
     from fingerdrive.server.session import EVENT_HISTORY
 
     recorders = []
 
     def factory(sim):
-        from fingerdrive.record import Recorder
+        from fingerdrive.io.record import Recorder
 
         recorders.append(Recorder(tmp_path / "run.mcap", metadata={}).attach(sim))
         return recorders[-1]

@@ -8,11 +8,11 @@ import time
 import pytest
 
 from fingerdrive.errors import FingerdriveError, ParameterError
-from fingerdrive.protocol import Control, StrokeMessage
-from fingerdrive.scenario import load_scenario
+from fingerdrive.io.scenario import load_scenario
+from fingerdrive.online.tracker import Status
 from fingerdrive.server.loop import LoopProcess, LoopStoppedError
+from fingerdrive.server.protocol import Control, StrokeMessage
 from fingerdrive.server.session import Session
-from fingerdrive.tracker import Status
 
 pytestmark = pytest.mark.slow
 

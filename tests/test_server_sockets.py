@@ -20,12 +20,12 @@ import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
-from fingerdrive.protocol import MAX_MESSAGE_BYTES
-from fingerdrive.record import json_messages, replay
-from fingerdrive.scenario import load_scenario
+from fingerdrive.io.record import json_messages, replay
+from fingerdrive.io.scenario import load_scenario
+from fingerdrive.online.tracker import Status
 from fingerdrive.server.app import TRANSPORT_MAX_BYTES, Server, Tokens
+from fingerdrive.server.protocol import MAX_MESSAGE_BYTES
 from fingerdrive.server.session import Session
-from fingerdrive.tracker import Status
 
 pytestmark = pytest.mark.slow
 

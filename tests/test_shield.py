@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fingerdrive.dynamics import ControllerParams, PlantState, drive_wheels
 from fingerdrive.online import layout
 from fingerdrive.online import shield as sh_mod
 from fingerdrive.online.plant import py_wheel_coupling
-from fingerdrive.robot import PRESETS, RobotArrays
-from fingerdrive.shield import ShieldParams
+from fingerdrive.online.shield_params import ShieldParams
+from fingerdrive.world.dynamics import ControllerParams, PlantState, drive_wheels
+from fingerdrive.world.robot import PRESETS, RobotArrays
 
 # The shield's knobs as shipped, and the engine's parameter vector with them.
 SHIELD = ShieldParams()

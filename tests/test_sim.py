@@ -6,17 +6,18 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from fingerdrive.errors import ParameterError
-from fingerdrive.mapping import Workspace
-from fingerdrive.motor_schemas import SchemaParams
-from fingerdrive.plan import plan_route
-from fingerdrive.profile import circumradius
-from fingerdrive.robot import preset
-from fingerdrive.scenario import builtin_names, load_scenario
-from fingerdrive.shield import ShieldParams
-from fingerdrive.sim import Simulator, run_realtime
-from fingerdrive.trace import Trace
-from fingerdrive.tracker import DYNAMIC_TRACKING, Status, TrackerParams
-from fingerdrive.world import Circle, MovingObstacle, World
+from fingerdrive.io.scenario import builtin_names, load_scenario
+from fingerdrive.io.trace import Trace
+from fingerdrive.online.schema_params import SchemaParams
+from fingerdrive.online.shield_params import ShieldParams
+from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status, TrackerParams
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.plan import plan_route
+from fingerdrive.planning.profile import circumradius
+from fingerdrive.sim.fleet import Simulator
+from fingerdrive.sim.realtime import run_realtime
+from fingerdrive.world.obstacles import Circle, MovingObstacle, World
+from fingerdrive.world.robot import preset
 
 
 def run(scenario):
@@ -186,7 +187,7 @@ def test_realtime_runner_paces_ticks_and_counts_deadline_misses():
 def crowded():
     """Everything close at once: a map, a circle and a polygon on the routes, a crossing walker, robots
     heading at each other, in both modes and both dodge modes."""
-    from fingerdrive.scenario import resolve
+    from fingerdrive.io.scenario import resolve
 
     doc = {
         "map": str(resolve("warehouse_map").parent.parent / "maps" / "warehouse.yaml"),
@@ -218,7 +219,7 @@ def crowded():
     ],
 )
 def test_everything_close_at_once_exercises_the_schemas(changes):
-    from fingerdrive.scenario import parse_scenario
+    from fingerdrive.io.scenario import parse_scenario
 
     sim = parse_scenario({**crowded(), **changes}).build()
     avoiding = 0
@@ -304,10 +305,10 @@ def test_inputs_are_reported_with_the_tick_they_apply_before():
 STRESS = """
 import threading
 import numpy as np
-from fingerdrive.mapping import Workspace
-from fingerdrive.robot import preset
-from fingerdrive.sim import Simulator
-from fingerdrive.world import World
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.world.robot import preset
+from fingerdrive.sim.fleet import Simulator
+from fingerdrive.world.obstacles import World
 
 # Few robots: the neighbour grid is then small enough for the object allocator's pools.
 sim = Simulator(World(Workspace(width_m=60.0, height_m=60.0)))
@@ -702,7 +703,7 @@ def test_a_robot_driving_into_another_is_turned_aside_by_the_shield():
 
 def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray:
     """The least gaps of a ``synthetic.random_scenario`` run: static, workspace, moving disc, robot."""
-    from fingerdrive.scenario import parse_scenario
+    from fingerdrive.io.scenario import parse_scenario
     from fingerdrive.synthetic import random_scenario
 
     scenario = parse_scenario(random_scenario(seed))

@@ -2,7 +2,15 @@ import numpy as np
 import pytest
 
 from fingerdrive.errors import ParameterError, StrokeError
-from fingerdrive.stroke import PAPER_PAD, Gesture, GestureParams, Pad, Stroke, classify, distinct_indices
+from fingerdrive.planning.stroke import (
+    PAPER_PAD,
+    Gesture,
+    GestureParams,
+    Pad,
+    Stroke,
+    classify,
+    distinct_indices,
+)
 
 
 def test_pad_fractions_flip_y_down_and_clip():

@@ -6,16 +6,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fingerdrive.bezier import derivative
 from fingerdrive.errors import ParameterError, PathError
-from fingerdrive.mapping import Workspace
-from fingerdrive.motor_schemas import SchemaParams
-from fingerdrive.plan import PlanParams, plan_route
-from fingerdrive.robot import preset
-from fingerdrive.shield import ShieldParams
-from fingerdrive.sim import Simulator
-from fingerdrive.tracker import DYNAMIC_TRACKING, Status, Tracker, TrackerParams
-from fingerdrive.world import Circle, World
+from fingerdrive.online.schema_params import SchemaParams
+from fingerdrive.online.shield_params import ShieldParams
+from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status, Tracker, TrackerParams
+from fingerdrive.planning.bezier import derivative
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.plan import PlanParams, plan_route
+from fingerdrive.sim.fleet import Simulator
+from fingerdrive.world.obstacles import Circle, World
+from fingerdrive.world.robot import preset
 
 coords = st.floats(-20, 20, allow_nan=False)
 
@@ -188,7 +188,7 @@ def test_routes_of_different_lengths_share_the_fleet_arrays():
 
 
 def test_schema_gains_steer_the_robot_away_from_an_obstacle_on_its_path():
-    from fingerdrive.world import Circle
+    from fingerdrive.world.obstacles import Circle
 
     world = straight_world()
     world.add_circle(Circle((8.0, 5.0), 0.5))

@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from fingerdrive.errors import ParameterError, PathError
-from fingerdrive.waypoints import (
+from fingerdrive.planning.waypoints import (
     StreamingExtractor,
     douglas_peucker,
     kcosine_corners,

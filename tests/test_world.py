@@ -6,8 +6,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from fingerdrive.errors import FormatError, ParameterError
-from fingerdrive.mapping import Workspace
-from fingerdrive.world import (
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.world.obstacles import (
     SECTORS,
     Circle,
     MovingObstacle,

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ParameterError, PathError
+from fingerdrive.errors import ParameterError, PathError
 
 FloatArray = NDArray[np.float64]
 

@@ -15,16 +15,16 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from . import __version__
-from .errors import FingerdriveError, FormatError
-from .server.scheduling import LOOP_PRIORITIES
+from fingerdrive import __version__
+from fingerdrive.errors import FingerdriveError, FormatError
+from fingerdrive.server.scheduling import LOOP_PRIORITIES
 
 if TYPE_CHECKING:
-    from .record import Recorder
-    from .ros2.bridge import Ros2Fleet
-    from .scenario import Scenario
-    from .server.session import Session
-    from .sim import Simulator, StepResult
+    from fingerdrive.io.record import Recorder
+    from fingerdrive.io.scenario import Scenario
+    from fingerdrive.ros2.bridge import Ros2Fleet
+    from fingerdrive.server.session import Session
+    from fingerdrive.sim.fleet import Simulator, StepResult
 
 __all__ = ["main"]
 
@@ -38,10 +38,10 @@ def _workspace_arg(text: str) -> tuple[float, float, float, float]:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    from .formats import load_json, parse_stroke, plan_to_json
-    from .mapping import Mapping, Workspace
-    from .plan import PlanParams, plan_stroke
-    from .robot import preset
+    from fingerdrive.io.formats import load_json, parse_stroke, plan_to_json
+    from fingerdrive.planning.mapping import Mapping, Workspace
+    from fingerdrive.planning.plan import PlanParams, plan_stroke
+    from fingerdrive.world.robot import preset
 
     robot = preset(args.preset)
     doc = parse_stroke(load_json(args.stroke))
@@ -84,9 +84,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario, resolve
-    from .sim import run_realtime
-    from .trace import Trace
+    from fingerdrive.io.scenario import load_scenario, resolve
+    from fingerdrive.io.trace import Trace
+    from fingerdrive.sim.realtime import run_realtime
 
     if args.out is None and args.record is None:
         raise FingerdriveError("say where the run goes: --out RUN.json, --record RUN.mcap, or both")
@@ -147,7 +147,7 @@ def _recorder(
     if path is None:
         return None
     try:
-        from .record import Recorder, scenario_metadata
+        from fingerdrive.io.record import Recorder, scenario_metadata
     except ImportError as exc:
         raise FingerdriveError(
             f"--record needs the record extra (pip install 'fingerdrive[record]'): {exc}"
@@ -167,7 +167,7 @@ def _recorder_for_session(path: str, scenario: Scenario, source: Path | None, si
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .record import replay
+    from fingerdrive.io.record import replay
 
     report = replay(args.recording)
     verdict = "reproduces" if report.reproduces else "does NOT reproduce"
@@ -185,7 +185,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_recover(args: argparse.Namespace) -> int:
-    from .record import recover
+    from fingerdrive.io.record import recover
 
     source = Path(args.recording)
     stem = source.name.removesuffix(".mcap")
@@ -213,8 +213,8 @@ def _cmd_recover(args: argparse.Namespace) -> int:
 def _serve_session(args: argparse.Namespace) -> Session:
     """The session ``fingerdrive serve`` supervises, built in the loop's process: the ROS 2 link and
     the recording are made there, where they are used."""
-    from .scenario import load_scenario, resolve
-    from .server.session import Session
+    from fingerdrive.io.scenario import load_scenario, resolve
+    from fingerdrive.server.session import Session
 
     ros2 = args.ros2 is not None or args.ros2_config is not None
     scenario = load_scenario(args.scenario or ("ros2_default" if ros2 else "serve_default"))
@@ -243,8 +243,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     try:
         import uvicorn
 
-        from .server.app import Server, describe, uvicorn_config
-        from .server.loop import LoopProcess
+        from fingerdrive.server.app import Server, describe, uvicorn_config
+        from fingerdrive.server.loop import LoopProcess
     except ImportError as exc:
         raise FingerdriveError(
             f"serve needs the server extra (pip install 'fingerdrive[server]'): {exc}"
@@ -289,7 +289,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
 def _ros2_fleet(args: argparse.Namespace) -> Ros2Fleet:
     try:
-        from .ros2.bridge import Ros2Fleet, load_config, parse_robot_list
+        from fingerdrive.ros2.bridge import Ros2Fleet, load_config, parse_robot_list
     except ImportError as exc:
         raise FingerdriveError(
             f"--ros2 needs the ros2 extra (pip install 'fingerdrive[ros2]'): {exc}"
@@ -316,7 +316,7 @@ def _run_node(step: Callable[[], None], dt_s: float, shutdown: Callable[[], None
     """``step`` every ``dt_s`` until SIGINT or SIGTERM, then ``shutdown`` (which stops the robot)."""
     import signal
 
-    from .sim import pace
+    from fingerdrive.sim.realtime import pace
 
     stopping = []
 
@@ -338,13 +338,13 @@ def _run_node(step: Callable[[], None], dt_s: float, shutdown: Callable[[], None
 
 
 def _cmd_simbot(args: argparse.Namespace) -> int:
-    from .robot import preset
-    from .ros2.dds import Node
-    from .ros2.simbot import SimBot
+    from fingerdrive.ros2.dds import Node
+    from fingerdrive.ros2.simbot import SimBot
+    from fingerdrive.world.robot import preset
 
     world = None
     if args.scenario is not None:
-        from .scenario import load_scenario
+        from fingerdrive.io.scenario import load_scenario
 
         world = load_scenario(args.scenario).world
     bot = SimBot(
@@ -362,13 +362,13 @@ def _cmd_simbot(args: argparse.Namespace) -> int:
 
 
 def _cmd_follow(args: argparse.Namespace) -> int:
-    from .robot import preset
-    from .ros2.dds import Node
-    from .ros2.follower import Follower
+    from fingerdrive.ros2.dds import Node
+    from fingerdrive.ros2.follower import Follower
+    from fingerdrive.world.robot import preset
 
     kwargs: dict[str, Any] = {}
     if args.scenario is not None:
-        from .scenario import load_scenario
+        from fingerdrive.io.scenario import load_scenario
 
         kwargs["world"] = load_scenario(args.scenario).world
     if args.extract_tolerance_m is not None:
@@ -409,8 +409,8 @@ def _with_robots(scenario: Scenario, n: int) -> Scenario:
     """The scenario with ``n`` idle Pioneer robots in a column on the left of the workspace."""
     import dataclasses
 
-    from .robot import preset
-    from .scenario import RobotSpec
+    from fingerdrive.io.scenario import RobotSpec
+    from fingerdrive.world.robot import preset
 
     if n < 1:
         raise FingerdriveError(f"--robots must be at least 1, got {n}")
@@ -425,11 +425,11 @@ def _with_robots(scenario: Scenario, n: int) -> Scenario:
 
 def _cmd_figures(args: argparse.Namespace) -> int:
     try:
-        from .figures import write_all
+        from fingerdrive.figures import write_all
     except ImportError as exc:
         raise FingerdriveError(f"figures need matplotlib (pip install 'fingerdrive[plots]'): {exc}") from None
     if args.from_recording is not None:
-        from .figures import figure_from_recording
+        from fingerdrive.figures import figure_from_recording
 
         print(figure_from_recording(Path(args.from_recording), Path(args.out), args.robot))
         return 0

@@ -14,14 +14,14 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .bezier import sample
-from .mapping import Mapping, Workspace
-from .scenario import load_scenario
-from .sim import Simulator
-from .stroke import distinct_indices
-from .synthetic import finger_stroke
-from .trace import Trace
-from .waypoints import kcosine_corners, significant_points
+from fingerdrive.io.scenario import load_scenario
+from fingerdrive.io.trace import Trace
+from fingerdrive.planning.bezier import sample
+from fingerdrive.planning.mapping import Mapping, Workspace
+from fingerdrive.planning.stroke import distinct_indices
+from fingerdrive.planning.waypoints import kcosine_corners, significant_points
+from fingerdrive.sim.fleet import Simulator
+from fingerdrive.synthetic import finger_stroke
 
 __all__ = ["figure4", "figure9", "figure10", "figure11", "figure_from_recording", "run_scenario", "write_all"]
 
@@ -246,8 +246,8 @@ def figure11(out_dir: Path, run: tuple[Simulator, Trace] | None = None) -> Path:
 def figure_from_recording(recording: Path, out_dir: Path, robot: str | None = None) -> Path:
     """Figure 10b from a recording (``--record RUN.mcap``): a robot's actual wheel speeds against time,
     its references dotted, and its path."""
-    from .errors import FormatError
-    from .record import json_messages
+    from fingerdrive.errors import FormatError
+    from fingerdrive.io.record import json_messages
 
     time_s: list[float] = []
     wheel: list[tuple[float, float]] = []

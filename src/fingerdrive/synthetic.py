@@ -11,14 +11,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import _check
-from ._check import FloatArray
-from .mapping import Workspace
-from .stroke import PAPER_PAD, Pad, Stroke
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.stroke import PAPER_PAD, Pad, Stroke
 
 if TYPE_CHECKING:
-    from .plan import Plan
-    from .robot import RobotParams
+    from fingerdrive.planning.plan import Plan
+    from fingerdrive.world.robot import RobotParams
 
 __all__ = ["SHAPES", "finger_stroke", "random_scenario", "route_suite", "scribble", "scribble_route"]
 
@@ -135,7 +135,7 @@ def route_suite(
     so that no leg is shorter than a robot's turning needs; the robot starts on the first waypoint
     facing up to 60° away from the first leg, and the path leaves along that heading.
     """
-    from .plan import plan_route
+    from fingerdrive.planning.plan import plan_route
 
     _check.positive_int("n", n)
     ws = workspace or Workspace()

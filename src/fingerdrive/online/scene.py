@@ -10,7 +10,7 @@ import numpy as np
 if not cython.compiled:  # compiled, scene.pxd cimports these
     from math import floor
 
-from fingerdrive.world import SECTORS as _SECTORS
+from fingerdrive.world.obstacles import SECTORS as _SECTORS
 
 SECTORS = cython.declare(cython.Py_ssize_t, _SECTORS)
 _MASK = cython.declare(cython.ulonglong, 0xFFFFFFFFFFFFFFFF)

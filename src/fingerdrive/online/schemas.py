@@ -28,7 +28,7 @@ if not cython.compiled:  # compiled, schemas.pxd cimports these
     from fingerdrive.online.reference import centrifugal, eq8
     from fingerdrive.online.scene import Neighbours, Statics, World
 
-from fingerdrive.world import SECTORS as _SECTORS
+from fingerdrive.world.obstacles import SECTORS as _SECTORS
 
 # The map's sectors per grid cell (world.SECTORS).
 SECTORS: cython.Py_ssize_t = _SECTORS

@@ -1,5 +1,5 @@
 # The shield: the last check of the wheel command against where the moving discs and the other robots
-# will be (fingerdrive.shield). The tick builds one ShieldScratch and one EscapeBudget a tick and calls
+# will be (fingerdrive.online.shield_params). The tick builds one ShieldScratch and one EscapeBudget a tick and calls
 # shield_robot for every robot that is not idle.
 from fingerdrive.online.layout cimport *
 from fingerdrive.online.libm cimport (

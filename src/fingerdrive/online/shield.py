@@ -1,5 +1,5 @@
 """The shield: the last check of each tick's wheel command against where the moving discs and the other
-robots will be (``fingerdrive.shield`` is the rule, written for many robots at once; this is one robot).
+robots will be, one robot at a time (the rule and its knobs: ``fingerdrive.online.shield_params``).
 
 The robot is predicted over the dodge horizon as a differential drive whose wheels ramp to the command
 (:func:`ramp_to`), each disc on its present velocity. A command that lets a disc into the collision
@@ -19,8 +19,9 @@ if not cython.compiled:  # compiled, shield.pxd cimports these
     from fingerdrive.online.scene import Neighbours, Statics, World
     from fingerdrive.online.schemas import column_surface, static_surfaces
 
-# The shield's knobs are fingerdrive.shield.ShieldParams's (documented there), in the parameter vector
-# (P_SHIELD_*); the tick's ShieldScratch and its Shields take them from there. What follows are the
+# The shield's knobs are ShieldParams's (fingerdrive.online.shield_params, documented there), in the
+# parameter vector (P_SHIELD_*); the tick's ShieldScratch and its Shields take them from there. What
+# follows are the
 # numerics, not knobs.
 # A gap that fell by less than this over the last step, m, is not closing.
 SHIELD_CLOSING_M: cython.double = 1e-9

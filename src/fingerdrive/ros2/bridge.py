@@ -24,16 +24,16 @@ from typing import Any
 
 import numpy as np
 
-from ..bezier import derivative
-from ..errors import FormatError
-from ..plan import Plan
-from ..robot import RobotParams, preset
-from ..scenario import Scenario
-from ..sim import Simulator, StepResult
-from ..tracker import REAL_ROBOT_TRACKING, Status
-from .convert import path_from_poses
-from .dds import Node
-from .link import RobotLink
+from fingerdrive.errors import FormatError
+from fingerdrive.io.scenario import Scenario
+from fingerdrive.online.tracker import REAL_ROBOT_TRACKING, Status
+from fingerdrive.planning.bezier import derivative
+from fingerdrive.planning.plan import Plan
+from fingerdrive.ros2.convert import path_from_poses
+from fingerdrive.ros2.dds import Node
+from fingerdrive.ros2.link import RobotLink
+from fingerdrive.sim.fleet import Simulator, StepResult
+from fingerdrive.world.robot import RobotParams, preset
 
 __all__ = ["RobotConfig", "Ros2Fleet", "load_config", "parse_robot_list"]
 

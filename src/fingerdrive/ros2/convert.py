@@ -9,10 +9,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._check import FloatArray
-from ..bezier import derivative, evaluate, sample_parameters
-from ..errors import FormatError
-from .msgs import (
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import FormatError
+from fingerdrive.planning.bezier import derivative, evaluate, sample_parameters
+from fingerdrive.ros2.msgs import (
     Header,
     LaserScan,
     Odometry,

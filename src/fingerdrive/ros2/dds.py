@@ -18,7 +18,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from ..errors import ParameterError
+from fingerdrive.errors import ParameterError
 
 __all__ = [
     "COMMAND_QOS",

@@ -21,18 +21,18 @@ import math
 import time
 from dataclasses import dataclass, field
 
-from .. import _check
-from ..errors import FingerdriveError
-from ..mapping import Workspace
-from ..plan import PlanParams, plan_route
-from ..record import Recorder
-from ..robot import RobotParams
-from ..sim import Event, Simulator
-from ..tracker import REAL_ROBOT_TRACKING, Status, TrackerParams
-from ..world import World
-from .convert import poses_from_path
-from .dds import Node
-from .link import RobotLink, RouteSample
+from fingerdrive import _check
+from fingerdrive.errors import FingerdriveError
+from fingerdrive.io.record import Recorder
+from fingerdrive.online.tracker import REAL_ROBOT_TRACKING, Status, TrackerParams
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.plan import PlanParams, plan_route
+from fingerdrive.ros2.convert import poses_from_path
+from fingerdrive.ros2.dds import Node
+from fingerdrive.ros2.link import RobotLink, RouteSample
+from fingerdrive.sim.fleet import Event, Simulator
+from fingerdrive.world.obstacles import World
+from fingerdrive.world.robot import RobotParams
 
 __all__ = ["COLLINEAR_M", "Follower"]
 

@@ -13,11 +13,19 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._check import FloatArray
-from ..errors import FormatError
-from .convert import OdomSample, compose, extrapolate, odom_sample, path_from_segments, scan_obstacles, twist
-from .dds import COMMAND_QOS, ROUTE_QOS, SENSOR_QOS, Node
-from .msgs import LaserScan, Odometry, Path, Twist
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import FormatError
+from fingerdrive.ros2.convert import (
+    OdomSample,
+    compose,
+    extrapolate,
+    odom_sample,
+    path_from_segments,
+    scan_obstacles,
+    twist,
+)
+from fingerdrive.ros2.dds import COMMAND_QOS, ROUTE_QOS, SENSOR_QOS, Node
+from fingerdrive.ros2.msgs import LaserScan, Odometry, Path, Twist
 
 __all__ = ["ODOM_TIMEOUT_S", "QosRefusal", "RobotLink", "RouteSample", "Watchdog"]
 

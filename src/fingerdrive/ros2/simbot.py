@@ -11,14 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._check import FloatArray
-from ..dynamics import ControllerParams, PlantState, drive_wheels
-from ..robot import RobotArrays, RobotParams
-from ..world import World
-from .convert import odometry, stamp, wheel_speeds
-from .dds import COMMAND_QOS, SENSOR_QOS, Node
-from .link import Watchdog
-from .msgs import Header, LaserScan, Odometry, Twist
+from fingerdrive._check import FloatArray
+from fingerdrive.ros2.convert import odometry, stamp, wheel_speeds
+from fingerdrive.ros2.dds import COMMAND_QOS, SENSOR_QOS, Node
+from fingerdrive.ros2.link import Watchdog
+from fingerdrive.ros2.msgs import Header, LaserScan, Odometry, Twist
+from fingerdrive.world.dynamics import ControllerParams, PlantState, drive_wheels
+from fingerdrive.world.obstacles import World
+from fingerdrive.world.robot import RobotArrays, RobotParams
 
 __all__ = ["CMD_TIMEOUT_S", "SimBot", "scan_message", "simulated_scan"]
 

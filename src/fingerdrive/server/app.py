@@ -43,9 +43,10 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from .. import _check
-from ..errors import FingerdriveError
-from ..protocol import (
+from fingerdrive import _check
+from fingerdrive.errors import FingerdriveError
+from fingerdrive.server.loop import LocalLoop, LoopProcess, LoopStoppedError, Published
+from fingerdrive.server.protocol import (
     CONTROL_MAX_BYTES,
     PROTOCOL_VERSION,
     Ack,
@@ -62,9 +63,8 @@ from ..protocol import (
     decode,
     encode,
 )
-from .loop import LocalLoop, LoopProcess, LoopStoppedError, Published
-from .scheduling import LOOP_PRIORITIES, LoopPriority
-from .session import Session
+from fingerdrive.server.scheduling import LOOP_PRIORITIES, LoopPriority
+from fingerdrive.server.session import Session
 
 __all__ = ["TRANSPORT_MAX_BYTES", "Server", "Tokens", "create_app", "uvicorn_config"]
 

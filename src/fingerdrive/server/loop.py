@@ -34,10 +34,10 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from typing import Any, TypeVar
 
-from ..errors import FingerdriveError, ParameterError
-from ..protocol import Control, encode
-from .scheduling import RT_PRIORITY_REQUESTS, LoopPriority, prioritise
-from .session import EVENT_HISTORY, Session, headline
+from fingerdrive.errors import FingerdriveError, ParameterError
+from fingerdrive.server.protocol import Control, encode
+from fingerdrive.server.scheduling import RT_PRIORITY_REQUESTS, LoopPriority, prioritise
+from fingerdrive.server.session import EVENT_HISTORY, Session, headline
 
 __all__ = ["CALL_TIMEOUT_S", "LocalLoop", "LoopProcess", "LoopStoppedError", "Published"]
 

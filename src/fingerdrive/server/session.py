@@ -17,11 +17,13 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from ..bezier import sample, sample_parameters
-from ..errors import FingerdriveError
-from ..mapping import Mapping, Workspace
-from ..plan import Plan, PlanParams, plan_route
-from ..protocol import (
+from fingerdrive.errors import FingerdriveError
+from fingerdrive.io.scenario import Scenario
+from fingerdrive.planning.bezier import sample, sample_parameters
+from fingerdrive.planning.mapping import Mapping, Workspace
+from fingerdrive.planning.plan import Plan, PlanParams, plan_route
+from fingerdrive.planning.stroke import Pad, Stroke
+from fingerdrive.server.protocol import (
     AddObstacle,
     Control,
     ProtocolError,
@@ -30,14 +32,12 @@ from ..protocol import (
     SetParams,
     StrokeMessage,
 )
-from ..robot import RobotParams
-from ..scenario import Scenario
-from ..sim import Event, Simulator, StepResult
-from ..stroke import Pad, Stroke
-from ..world import Circle, MovingObstacle, OccupancyGrid
+from fingerdrive.sim.fleet import Event, Simulator, StepResult
+from fingerdrive.world.obstacles import Circle, MovingObstacle, OccupancyGrid
+from fingerdrive.world.robot import RobotParams
 
 if TYPE_CHECKING:
-    from ..record import Recorder
+    from fingerdrive.io.record import Recorder
 
 __all__ = ["FORMATION_SPACING_M", "Session", "formation_offsets_m"]
 

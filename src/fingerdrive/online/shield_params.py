@@ -63,8 +63,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from . import _check
-from .errors import ParameterError
+from fingerdrive import _check
+from fingerdrive.errors import ParameterError
 
 __all__ = ["ShieldParams", "WheelResponse"]
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
-from ._check import FloatArray
-from .bezier import derivative, evaluate, power_coefficients, second_derivative
-from .errors import PathError
-from .online.curve import segment_lengths as _compiled_lengths
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import PathError
+from fingerdrive.online.curve import segment_lengths as _compiled_lengths
+from fingerdrive.planning.bezier import derivative, evaluate, power_coefficients, second_derivative
 
 __all__ = [
     "S_MIN_M",

@@ -6,16 +6,14 @@ applied directly (``kinematic``, Figure 9). Robots, obstacles and the tracker al
 tick itself is one call of the on-line engine (:mod:`fingerdrive.online`). Time is ``tick * dt_s``; the only
 randomness (optional position noise) comes from the seeded generator, so a seed gives a bit-identical run.
 
-:class:`Simulator` runs as fast as it can (tests, batch work); :func:`run_realtime` paces it against the
-wall clock with a fixed-step accumulator and counts deadline misses.
+:class:`Simulator` runs as fast as it can (tests, batch work); :mod:`fingerdrive.sim.realtime` paces it
+against the wall clock.
 """
 
 from __future__ import annotations
 
 import collections
 import dataclasses
-import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -23,18 +21,18 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
-from ._check import FloatArray
-from .dynamics import ControllerParams, PlantState
-from .errors import ParameterError, PathError
-from .motor_schemas import SchemaParams
-from .online.layout import PARAM_NAMES
-from .plan import Plan, PlanParams, plan_route
-from .robot import RobotArrays, RobotParams
-from .tracker import Status, Tracker, TrackerParams
-from .world import Circle, MovingObstacle, World
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import ParameterError, PathError
+from fingerdrive.online.layout import PARAM_NAMES
+from fingerdrive.online.schema_params import SchemaParams
+from fingerdrive.online.tracker import Status, Tracker, TrackerParams
+from fingerdrive.planning.plan import Plan, PlanParams, plan_route
+from fingerdrive.world.dynamics import ControllerParams, PlantState
+from fingerdrive.world.obstacles import Circle, MovingObstacle, World
+from fingerdrive.world.robot import RobotArrays, RobotParams
 
-__all__ = ["Event", "Input", "Mode", "RealtimeStats", "Simulator", "pace", "run_realtime"]
+__all__ = ["Event", "Input", "Mode", "Simulator", "StepResult"]
 
 #: The contact columns that are gaps (static, edge, disc, robot; the others are indices).
 _CONTACT_GAPS = np.array([0, 2, 3, 5])
@@ -378,7 +376,7 @@ class Simulator:
         if self.position_noise_m > 0:
             seen += self.rng.normal(0.0, self.position_noise_m, seen.shape)
         if self._engine is None:
-            from .online.tick import Engine
+            from fingerdrive.online.tick import Engine
 
             self._engine = Engine()  # type: ignore[no-untyped-call]
         self._engine.step(
@@ -549,85 +547,3 @@ class Simulator:
             result = self.step()
             if on_step is not None:
                 on_step(self, result)
-
-
-@dataclass(frozen=True)
-class RealtimeStats:
-    """How a real-time run kept up: ticks run, ticks that ended after their deadline, the worst lateness."""
-
-    ticks: int
-    deadline_misses: int
-    worst_late_s: float
-    busy_s: float
-    wall_s: float
-
-    @property
-    def cpu_share(self) -> float:
-        """Fraction of the wall-clock time spent computing ticks."""
-        return self.busy_s / self.wall_s if self.wall_s > 0 else math.nan
-
-
-def pace(
-    step: Callable[[], object],
-    dt_s: float,
-    ticks: int | None = None,
-    *,
-    should_stop: Callable[[], bool] = lambda: False,
-    clock: Callable[[], float] = time.perf_counter,
-    sleep: Callable[[float], None] = time.sleep,
-    max_catch_up_ticks: int = 20,
-) -> RealtimeStats:
-    """Call ``step`` every ``dt_s`` of wall-clock time (``ticks`` times, or until ``should_stop()``):
-    call ``i`` is due at ``start + i dt`` and missed if it ends after ``start + (i + 1) dt``. A loop that
-    falls more than ``max_catch_up_ticks`` behind drops the backlog (counted as misses) instead of
-    racing to catch up."""
-    origin = start = clock()
-    misses = 0
-    worst = 0.0
-    busy = 0.0
-    i = 0
-    while (ticks is None or i < ticks) and not should_stop():
-        due = start + i * dt_s
-        now = clock()
-        if now < due:
-            sleep(due - now)
-        t0 = clock()
-        step()
-        t1 = clock()
-        busy += t1 - t0
-        late = t1 - (start + (i + 1) * dt_s)
-        if late > 0:
-            misses += 1
-            worst = max(worst, late)
-        i += 1
-        behind = int((t1 - start) / dt_s) - i
-        if behind > max_catch_up_ticks:
-            misses += behind
-            start += behind * dt_s
-    return RealtimeStats(i, misses, worst, busy, clock() - origin)
-
-
-def run_realtime(
-    sim: Simulator,
-    duration_s: float,
-    *,
-    on_step: Callable[[Simulator, StepResult], None] | None = None,
-    clock: Callable[[], float] = time.perf_counter,
-    sleep: Callable[[float], None] = time.sleep,
-    max_catch_up_ticks: int = 20,
-) -> RealtimeStats:
-    """Run ``sim`` for ``duration_s`` paced to the wall clock (see :func:`pace`)."""
-
-    def tick() -> None:
-        result = sim.step()
-        if on_step is not None:
-            on_step(sim, result)
-
-    return pace(
-        tick,
-        sim.dt_s,
-        round(duration_s / sim.dt_s),
-        clock=clock,
-        sleep=sleep,
-        max_catch_up_ticks=max_catch_up_ticks,
-    )

@@ -22,10 +22,10 @@ from typing import Literal
 
 import numpy as np
 
-from . import _check
-from ._check import FloatArray
-from .errors import ParameterError
-from .robot import RobotArrays, Robots
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import ParameterError
+from fingerdrive.world.robot import RobotArrays, Robots
 
 __all__ = [
     "ControllerParams",
@@ -134,8 +134,8 @@ def drive_wheels(
     on-line engine's wheel PD and plant (:func:`fingerdrive.online.plant.drive_wheels`): the torques
     ``(τ_r, τ_l)``, N m. ``ref_angle_rad`` and ``prev_rate_error_rad_s`` (``(n, 2)`` C-contiguous
     float64, right and left) are the controllers' state and are updated in place."""
-    from .online import plant as online_plant
-    from .online.layout import PARAM_NAMES
+    from fingerdrive.online import plant as online_plant
+    from fingerdrive.online.layout import PARAM_NAMES
 
     values = {
         "dt_s": dt_s,

@@ -1,5 +1,5 @@
 /*
- * The linear-tolerance ("sleeve") test of fingerdrive.waypoints, compiled.
+ * The linear-tolerance ("sleeve") test of fingerdrive.planning.waypoints, compiled.
  *
  * The test is sequential by nature: each decision depends on the last waypoint (the anchor), so
  * vectorising over points does not help and a Python loop costs ~1 us per point. Here one point

@@ -21,10 +21,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
-from ._check import FloatArray
-from .arclength import partial_length, segment_lengths
-from .bezier import curvature
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.planning.arclength import partial_length, segment_lengths
+from fingerdrive.planning.bezier import curvature
 
 __all__ = [
     "CentrifugalMode",

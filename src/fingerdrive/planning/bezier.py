@@ -17,9 +17,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
-from ._check import FloatArray
-from .errors import PathError
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import PathError
 
 __all__ = [
     "HandleMethod",

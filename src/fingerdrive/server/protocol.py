@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FingerdriveError
+from fingerdrive.errors import FingerdriveError
 
 __all__ = [
     "CONTROL_MAX_BYTES",

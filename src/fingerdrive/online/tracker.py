@@ -10,8 +10,8 @@ Per robot and per 5 ms tick the on-line engine (:mod:`fingerdrive.online.tick`):
 3. takes the direction vector ``p'(t)`` (eq. 6), summed with the avoid and dodge schemas;
 4. turns the heading error to that direction into the wheel pair of eq. (8), scaled by the centrifugal
    bound of eqs. (9)–(10) (and, beyond the paper, slowed to stop at the goal);
-5. beyond the paper, the shield (:mod:`fingerdrive.shield`) checks that wheel pair against where the
-   moving discs will be, and replaces it if it would let one in.
+5. beyond the paper, the shield (:mod:`fingerdrive.online.shield_params`) checks that wheel pair
+   against where the moving discs will be, and replaces it if it would let one in.
 
 :class:`Tracker` keeps every per-robot quantity in one array (struct of arrays) that the engine reads
 and writes in place. Routes arrive rarely and are copied in by :meth:`Tracker.assign`. Outcomes are
@@ -28,14 +28,14 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
-from ._check import FloatArray
-from .arclength import S_MIN_M, segment_lengths
-from .bezier import derivative
-from .errors import ParameterError, PathError
-from .motor_schemas import SchemaParams
-from .profile import CentrifugalMode
-from .shield import ShieldParams
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import ParameterError, PathError
+from fingerdrive.online.schema_params import SchemaParams
+from fingerdrive.online.shield_params import ShieldParams
+from fingerdrive.planning.arclength import S_MIN_M, segment_lengths
+from fingerdrive.planning.bezier import derivative
+from fingerdrive.planning.profile import CentrifugalMode
 
 __all__ = [
     "DYNAMIC_TRACKING",
@@ -106,8 +106,8 @@ class TrackerParams:
             margin, 0.1 m off the obstacle that blocked it, where it has no room to step out of a
             disc's way, and a robot blocked while turning hard may coast on into the obstacle
             (``docs/decisions/0009-blocked-robots-back-off.md``).
-        shield: The shield's knobs (:class:`fingerdrive.shield.ShieldParams`): the last check of each
-            wheel command against where the moving discs and the other robots will be.
+        shield: The shield's knobs (:class:`~fingerdrive.online.shield_params.ShieldParams`): the last
+            check of each wheel command against where the moving discs and the other robots will be.
     """
 
     dt_s: float = 0.005

@@ -23,9 +23,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check, _sleeve
-from ._check import FloatArray
-from .errors import PathError
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import PathError
+from fingerdrive.planning import _sleeve
 
 __all__ = [
     "SleeveMode",
@@ -241,7 +242,7 @@ def kcosine_corners(
 
     Args:
         points: ``(N, 2)`` route points, m. Consecutive repeats are not removed here: pass distinct
-            points (:func:`fingerdrive.stroke.distinct_indices`).
+            points (:func:`fingerdrive.planning.stroke.distinct_indices`).
         k: Test interval in samples (``mode="fixed"``).
         threshold: ``i`` is a corner only where ``C(i) > threshold``; ``cos(pi - a)`` keeps turns of at
             least ``a`` rad (-0.85 keeps turns of about 32 degrees or more).

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
-from ._check import FloatArray
-from .errors import StrokeError
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import StrokeError
 
 __all__ = [
     "Gesture",

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FormatError, ParameterError, StrokeError
-from .mapping import Workspace
-from .plan import Plan
-from .stroke import Pad, Stroke
+from fingerdrive.errors import FormatError, ParameterError, StrokeError
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.plan import Plan
+from fingerdrive.planning.stroke import Pad, Stroke
 
 __all__ = ["FORMAT_VERSION", "StrokeFile", "load_json", "parse_stroke", "plan_to_json", "schema"]
 
@@ -36,7 +36,7 @@ class StrokeFile:
 
 def schema(name: str) -> dict[str, Any]:
     """The JSON Schema ``name`` (``stroke`` or ``plan``) shipped with the package."""
-    text = resources.files("fingerdrive").joinpath("schemas", f"{name}.schema.json").read_text("utf-8")
+    text = resources.files("fingerdrive").joinpath("io", "schemas", f"{name}.schema.json").read_text("utf-8")
     loaded: dict[str, Any] = json.loads(text)
     return loaded
 
@@ -132,7 +132,7 @@ def _rows(a: np.ndarray) -> list[Any]:
 
 def plan_to_json(plan: Plan, *, robot: str, mapping: str) -> dict[str, Any]:
     """The plan document (``docs/formats.md`` § Plan)."""
-    from . import __version__
+    from fingerdrive import __version__
 
     prof = plan.profile
     return {

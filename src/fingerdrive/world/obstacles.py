@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
-from ._check import FloatArray
-from .errors import FormatError, ParameterError
-from .mapping import Workspace
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import FormatError, ParameterError
+from fingerdrive.planning.mapping import Workspace
 
 #: Directions in which an occupancy grid reports its nearest obstacle (see :meth:`OccupancyGrid.nearest`).
 SECTORS = 8

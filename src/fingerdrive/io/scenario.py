@@ -1,8 +1,8 @@
 """Scenario files: a world, robots with their routes, and how long to run (``docs/formats.md``).
 
 :func:`load_scenario` decodes and checks a scenario document once, naming the field at fault;
-:meth:`Scenario.build` turns it into a ready :class:`~fingerdrive.sim.Simulator` with every route planned.
-Routes are strokes (the stroke format, drawn on a pad and mapped onto the workspace) or waypoints in
+:meth:`Scenario.build` turns it into a ready :class:`~fingerdrive.sim.fleet.Simulator` with every route
+planned. Routes are strokes (the stroke format, drawn on a pad and mapped onto the workspace) or waypoints in
 metres. Routes may start later than time 0 (``start_s``); :meth:`Scenario.run` starts them on time.
 """
 
@@ -17,17 +17,17 @@ from typing import Any
 
 import numpy as np
 
-from .dynamics import ControllerParams
-from .errors import FingerdriveError, FormatError
-from .formats import _number, _object, load_json, parse_stroke, parse_workspace
-from .mapping import Mapping, Workspace
-from .motor_schemas import SchemaParams
-from .plan import PlanParams
-from .robot import RobotParams, preset, with_track
-from .sim import Simulator, StepResult
-from .stroke import Stroke
-from .tracker import TrackerParams
-from .world import Circle, MovingObstacle, Polygon, World, load_map
+from fingerdrive.errors import FingerdriveError, FormatError
+from fingerdrive.io.formats import _number, _object, load_json, parse_stroke, parse_workspace
+from fingerdrive.online.schema_params import SchemaParams
+from fingerdrive.online.tracker import TrackerParams
+from fingerdrive.planning.mapping import Mapping, Workspace
+from fingerdrive.planning.plan import PlanParams
+from fingerdrive.planning.stroke import Stroke
+from fingerdrive.sim.fleet import Simulator, StepResult
+from fingerdrive.world.dynamics import ControllerParams
+from fingerdrive.world.obstacles import Circle, MovingObstacle, Polygon, World, load_map
+from fingerdrive.world.robot import RobotParams, preset, with_track
 
 __all__ = ["RobotSpec", "Scenario", "builtin_names", "load_scenario", "parse_scenario", "resolve"]
 
@@ -128,7 +128,7 @@ class Scenario:
         return self.planning.tolerance_pad_fraction * mapping.metres_per_pad_width
 
     def start_route(self, sim: Simulator, spec: RobotSpec) -> None:
-        from .plan import plan_route
+        from fingerdrive.planning.plan import plan_route
 
         points, extract = self.route_points(spec)
         try:

@@ -14,16 +14,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _check
-from ._check import FloatArray
-from .arclength import segment_lengths
-from .bezier import COINCIDENT_M, HandleMethod, control_points
-from .errors import StrokeError
-from .mapping import Mapping
-from .profile import SpeedProfile, speed_profile
-from .robot import RobotParams
-from .stroke import Stroke, distinct_indices
-from .waypoints import SleeveMode, significant_points
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import StrokeError
+from fingerdrive.planning.arclength import segment_lengths
+from fingerdrive.planning.bezier import COINCIDENT_M, HandleMethod, control_points
+from fingerdrive.planning.mapping import Mapping
+from fingerdrive.planning.profile import SpeedProfile, speed_profile
+from fingerdrive.planning.stroke import Stroke, distinct_indices
+from fingerdrive.planning.waypoints import SleeveMode, significant_points
+from fingerdrive.world.robot import RobotParams
 
 __all__ = ["ROBOT_START", "Plan", "PlanParams", "plan_route", "plan_stroke"]
 

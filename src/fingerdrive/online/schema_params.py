@@ -13,9 +13,9 @@ from typing import Literal
 
 import numpy as np
 
-from . import _check
-from ._check import FloatArray
-from .errors import ParameterError
+from fingerdrive import _check
+from fingerdrive._check import FloatArray
+from fingerdrive.errors import ParameterError
 
 __all__ = ["DodgeMode", "SchemaParams"]
 

@@ -39,13 +39,13 @@ from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 
-from . import __version__
-from .errors import FormatError
+from fingerdrive import __version__
+from fingerdrive.errors import FormatError
 
 if TYPE_CHECKING:
-    from .plan import Plan
-    from .scenario import Scenario
-    from .sim import Event, Input, Simulator, StepResult
+    from fingerdrive.io.scenario import Scenario
+    from fingerdrive.planning.plan import Plan
+    from fingerdrive.sim.fleet import Event, Input, Simulator, StepResult
 
 __all__ = [
     "RECORD_VERSION",
@@ -323,7 +323,7 @@ def scene_update(sim: Simulator, time_ns: int) -> Any:
     robot with a route its mapped stroke, waypoints, original (grey) and modified (orange) paths."""
     import foxglove.messages as fm
 
-    from .bezier import sample
+    from fingerdrive.planning.bezier import sample
 
     stamp = fm.Timestamp(sec=time_ns // 1_000_000_000, nsec=time_ns % 1_000_000_000)
 
@@ -685,7 +685,7 @@ class ReplayReport:
 
 
 def _plan_from_data(data: dict[str, Any], sim: Simulator, robot: str) -> Plan:
-    from .plan import Plan
+    from fingerdrive.planning.plan import Plan
 
     waypoints = np.array(data["waypoints_m"], dtype=np.float64).reshape(-1, 2)
     return Plan(
@@ -710,7 +710,7 @@ def _pair(v: Any) -> tuple[float, float] | None:
 
 
 def _apply(sim: Simulator, note: dict[str, Any]) -> None:
-    from .world import Circle, MovingObstacle
+    from fingerdrive.world.obstacles import Circle, MovingObstacle
 
     kind, robot, data = note["kind"], note["robot"], note["data"]
     if kind == "follow":
@@ -779,8 +779,8 @@ def replay(path: str | Path) -> ReplayReport:
     Raises:
         FormatError: the recording holds no scenario (e.g. it drove external robots).
     """
-    from .robot import preset
-    from .scenario import RobotSpec, parse_scenario
+    from fingerdrive.io.scenario import RobotSpec, parse_scenario
+    from fingerdrive.world.robot import preset
 
     meta = read_metadata(path)
     if "scenario" not in meta or meta.get("mode") == "external":

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from ._check import FloatArray
-from .sim import Simulator, StepResult
-from .tracker import Status
+from fingerdrive._check import FloatArray
+from fingerdrive.online.tracker import Status
+from fingerdrive.sim.fleet import Simulator, StepResult
 
 __all__ = ["Trace"]
 
@@ -141,7 +141,7 @@ class Trace:
 
     def to_json(self, sim: Simulator, *, scenario: str = "") -> dict[str, Any]:
         """The run document (``docs/formats.md`` § Run)."""
-        from . import __version__
+        from fingerdrive import __version__
 
         def rows(values: list[np.ndarray]) -> list[Any]:
             out: list[Any] = np.array(values).tolist()
