@@ -37,10 +37,10 @@ LONG_SCENARIOS = ("ros2_default", "serve_default")
 SAFETY_SEEDS = (*range(10), 14, 17, 55, 249, 256, 264, 292, 303, 422, 455, 484, 808, 1080)
 #: The variants the tests run with the shield changed: ``(seed, label, ShieldParams changes)``.
 SAFETY_VARIANTS: tuple[tuple[int, str, dict[str, Any]], ...] = (
-    (2, "noshield", {"enabled": False}),
     (3, "noshield", {"enabled": False}),
-    (256, "noturn", {"turn_s": 0.0}),
+    (6, "noshield", {"enabled": False}),
     (303, "noturn", {"turn_s": 0.0}),
+    (1080, "noturn", {"turn_s": 0.0}),
 )
 #: The small set (``tests/data/golden_tick.npz``): every shipped scenario and these seeds, this long.
 SMALL_SEEDS = (55, 422, 808)

@@ -149,6 +149,59 @@ def test_nearest_ahead_does_not_jump_to_where_a_segment_comes_back():
     assert project(hairpin, near_end)[1][0] > 0.99
 
 
+def test_nearest_ahead_does_not_overshoot_on_a_long_unevenly_parametrised_segment():
+    """Issue 24's first item: on a nearly straight 6.9 m segment whose handles differ, three unguarded
+    Newton steps from t = 0.061 ran to t = 1, 6.5 m ahead of a robot 0.48 m along it; eq. 7 then moved
+    the control point onto the robot and the waypoint was skipped. The nearest point is at t = 0.138."""
+    seg = np.array([[[0.0, 0.0], [0.46, -0.105], [6.332, -0.387], [6.919, 0.0]]])
+    robot = np.array([[0.475, -0.038]])
+    t = nearest_ahead(seg, np.array([0.0609]), robot)[0]
+    dense = np.linspace(0.0609, 1.0, 20001)
+    foot = dense[np.argmin(np.hypot(*(evaluate(seg, np.zeros(dense.size, dtype=np.intp), dense) - robot).T))]
+    assert abs(t - foot) < (1.0 - 0.0609) / 20000 and t == pytest.approx(0.1384, abs=1e-3)
+
+
+@given(
+    st.floats(3.0, 7.0),
+    st.floats(-1.2, 1.2),
+    st.floats(-1.2, 1.2),
+    st.floats(0.05, 0.34),
+    st.floats(0.05, 0.34),
+    st.floats(0.0, 0.2),
+    st.floats(0.0, 0.05),
+    st.floats(-0.6, 0.6),
+    st.floats(-0.6, 0.6),
+)
+def test_nearest_ahead_is_the_first_local_minimum_of_the_distance_ahead(L, a0, a1, h0, h1, t0, ahead, dx, dy):
+    """On planned-like segments (handles up to a third of the chord, up to 70 degrees off it) and a robot
+    near the curve just ahead of t, the result is the first local minimum of the distance on [t, 1]."""
+    seg = np.array(
+        [
+            [
+                [0.0, 0.0],
+                [h0 * L * np.cos(a0), h0 * L * np.sin(a0)],
+                [L - h1 * L * np.cos(a1), h1 * L * np.sin(a1)],
+                [L, 0.0],
+            ]
+        ]
+    )
+    k = np.zeros(1, dtype=np.intp)
+    robot = evaluate(seg, k, np.array([min(t0 + ahead, 1.0)])) + np.array([[dx, dy]])
+    got = nearest_ahead(seg, np.array([t0]), robot)[0]
+    dense = np.linspace(t0, 1.0, 4001)
+    d = np.hypot(*(evaluate(seg, np.zeros(dense.size, dtype=np.intp), dense) - robot).T)
+    rising = np.flatnonzero(np.diff(d) > 0)
+    first = dense[rising[0]] if rising.size else 1.0
+    # Within two dense steps of it, or as near as it in distance (a flat minimum).
+    near = abs(got - first) <= 2 * (1.0 - t0) / 4000
+    as_near = (
+        np.hypot(*(evaluate(seg, k, np.array([got])) - robot)[0])
+        <= d[min(rising[0] if rising.size else -1, d.size - 1)] + 1e-9
+    )
+    assert t0 <= got <= 1.0
+    assert near or as_near
+
+
 @given(waypoint_sets, st.floats(0.05, 0.95), st.floats(-0.02, 0.02), st.floats(0.0, 0.02))
 def test_nearest_ahead_finds_the_foot_of_the_perpendicular_just_ahead(w, t0, offset_m, behind_m):
     try:

@@ -1,6 +1,7 @@
-"""The on-line tick against its golden runs: ``tests/data/golden_tick.npz``, recorded with the C tick
-(``_tick.c``) before it goes, holds every tick of the shipped scenarios and three safety-bench seeds
-(the first 1200 ticks: plant x, y, heading and tracker statuses). The default engine must reproduce
+"""The on-line tick against its golden runs: ``tests/data/golden_tick.npz`` holds every tick of the
+shipped scenarios and three safety-bench seeds (the first 1200 ticks: plant x, y, heading and tracker
+statuses). First recorded with the C tick (``_tick.c``) before it went, re-recorded with the online
+engine where a rule changed on purpose (``docs/decisions/0024``). The default engine must reproduce
 them. Rerecord only on purpose: ``python bench/golden.py record tests/data/golden_tick.npz --set
 small`` (and say why in the commit); ``bench/golden.py check`` runs the much larger full set."""
 
@@ -22,7 +23,7 @@ def golden():
 
 def test_the_golden_file_holds_the_small_set(golden):
     traces, meta = golden
-    assert meta["engine"] == "compiled"
+    assert meta["engine"] == "online"
     assert set(traces) == set(RUNS)
     for name, run in RUNS.items():
         assert traces[name].ticks == run.ticks == gr.SMALL_TICKS, name

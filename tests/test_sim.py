@@ -253,6 +253,48 @@ def test_a_step_result_keeps_its_values_when_the_next_tick_runs():
         np.testing.assert_array_equal(now, then)
 
 
+def test_a_waypoint_the_robot_cannot_get_to_is_skipped_and_it_goes_on_to_its_goal():
+    """Issue 24, item 2 (corpus run circles-0146, an "M"): wedged between a circle and the wall short of
+    its first waypoint, the robot stopped BLOCKED for good at 15 s, 8.9 m from a free goal. It gives up a
+    waypoint it has made no progress towards for ``blocked_after_s`` and goes on: at its goal at 33 s."""
+    circles = [Circle((0.8299, 5.3133), 0.329), Circle((3.6088, 4.8876), 0.468)]
+    sim = Simulator(World(Workspace(), circles=circles), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("r", preset("pioneer-2dxe"), (2.426, 0.681, 1.653))
+    route = np.array([[2.426, 0.681], [0.918, 7.379], [5.031, 4.312], [6.155, 9.216], [9.074, 3.083]])
+    sim.drive("r", route, tolerance_m=0.01)
+    statuses = []
+    for _ in range(int(45.0 / sim.dt_s)):
+        result = sim.step()
+        statuses.append(int(result.status[0]))
+        if result.status[0] == Status.GOAL_REACHED:
+            break
+    assert Status.BLOCKED not in statuses
+    assert result.status[0] == Status.GOAL_REACHED
+    assert (result.contacts[:, [0, 2]] >= 0).all()
+
+
+def test_a_robot_blocked_by_another_at_its_goal_resumes_when_that_one_leaves():
+    """Issue 24, item 2: a robot BLOCKED by another never resumed after the other had left. Robot b
+    stands on a's goal; a is BLOCKED short of it, then b drives off, and a goes on to its goal."""
+    sim = Simulator(World(Workspace()), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.add_robot("b", preset("pioneer-2dxe"), (8.0, 5.0, 0.0))
+    sim.drive("a", np.array([[2.0, 5.0], [8.0, 5.0]]), tolerance_m=0.01)
+    statuses = []
+    for _ in range(int(20.0 / sim.dt_s)):
+        statuses.append(sim.step().status[0])
+        if statuses[-1] == Status.BLOCKED:
+            break
+    assert statuses[-1] == Status.BLOCKED, "a cannot reach a goal another robot stands on"
+    sim.drive("b", np.array([[8.0, 5.0], [8.0, 1.5]]), tolerance_m=0.01)
+    for _ in range(int(20.0 / sim.dt_s)):
+        result = sim.step()
+        if result.status[0] == Status.GOAL_REACHED:
+            break
+    assert result.status[0] == Status.GOAL_REACHED
+    assert np.hypot(*(np.array(sim.pose("a")[:2]) - (8.0, 5.0))) <= DYNAMIC_TRACKING.goal_tolerance_m
+
+
 def test_external_robots_are_commanded_from_their_measured_state_not_integrated():
     sim = _external_pair()
     for _ in range(20):
@@ -757,13 +799,13 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     assert closest[3] > 0.0, "two robots touched"
 
 
-@pytest.mark.parametrize("seed", [2, 3])
+@pytest.mark.parametrize("seed", [3, 6])
 def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
-    """The short safety runs can fail: in seed 3 a disc catches a driving robot, in seed 2 one at rest."""
+    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 3 and 6."""
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
-@pytest.mark.parametrize("seed", [256, 303])
+@pytest.mark.parametrize("seed", [303, 1080])
 def test_without_the_turn_time_a_disc_turning_at_its_waypoint_catches_a_robot_beside_its_lane(seed):
     assert _random_run(seed, tracker={"shield": ShieldParams(turn_s=0.0)})[2] < 0.0
 

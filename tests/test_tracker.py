@@ -254,8 +254,8 @@ def test_a_robot_past_its_goal_within_the_tolerance_has_reached_it(engine, offse
 
 
 def _blocked_between_two_circles(engine, standoff_m, start_x_m=2.0, behind=None):
-    """A route through a 0.1 m gap between two circles at x = 6: the robot stops at the safety margin,
-    BLOCKED, turning hard. Its least gap to anything static when it was blocked, at the end and over
+    """A route to a goal in a 0.1 m gap between two circles at x = 6: the robot stops at the safety
+    margin, BLOCKED, turning hard. Its least gap to anything static when it was blocked, at the end and over
     the run, and where it ends."""
     circles = [Circle((6.0, 4.45), 0.5), Circle((6.0, 5.55), 0.5), *([behind] if behind else [])]
     sim = Simulator(
@@ -265,7 +265,7 @@ def _blocked_between_two_circles(engine, standoff_m, start_x_m=2.0, behind=None)
     )
     robot = preset("pioneer-2dxe")
     sim.add_robot("r", robot, (start_x_m, 5.0, 0.0))
-    route = np.array([[start_x_m, 5.0], [0.5 * (start_x_m + 6.0), 5.0], [6.0, 5.0], [10.0, 5.0]])
+    route = np.array([[start_x_m, 5.0], [0.5 * (start_x_m + 6.0), 5.0], [6.0, 5.0]])
     sim.follow(
         "r", plan_route(route, robot, tolerance_m=0.01, start_pose=(start_x_m, 5.0, 0.0), extract=False)
     )

@@ -4,6 +4,8 @@ from fingerdrive.online.libm cimport clamp, fabs, len2d, max2
 cdef double S_MIN_M  # arclength.S_MIN_M: the guard on |p'(t)|, m per unit t
 cdef double GL_X[5]  # 5-point Gauss-Legendre nodes on [0, 1]
 cdef double GL_W[5]  # and weights
+cdef int NEAREST_SAMPLES  # nearest_ahead brackets the nearest point on this many steps of t
+cdef int NEAREST_NEWTON  # and refines it by this many guarded Newton steps
 cdef (double, double) bz_eval(double[::1] s, Py_ssize_t o, double t) noexcept
 cdef (double, double) bz_d1(double[::1] s, Py_ssize_t o, double t) noexcept
 cdef (double, double) bz_d2(double[::1] s, Py_ssize_t o, double t) noexcept
@@ -14,4 +16,5 @@ cdef double corrected_step(double[::1] s, Py_ssize_t o, double t, double ds) noe
 # (at_end, k, t): segment k of the robot's block at offset o, moved ds metres on.
 cdef (bint, long long, double) advance(double[::1] segs, Py_ssize_t o, long long k, double t, double ds,
                                        long long last) noexcept
+cdef double _dist2(double[::1] s, Py_ssize_t o, double t, double px, double py) noexcept
 cdef double nearest_ahead(double[::1] s, Py_ssize_t o, double t, double px, double py) noexcept

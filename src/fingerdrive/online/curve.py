@@ -15,6 +15,8 @@ S_MIN_M = 1e-6
 # Five-point Gauss-Legendre on [0, 1] (arclength._GL_X, _GL_W): exact for degree 9 on each sub-interval.
 GL_X = [0.04691007703066802, 0.23076534494715845, 0.5, 0.7692346550528415, 0.9530899229693319]
 GL_W = [0.11846344252809454, 0.2393143352496832, 0.28444444444444444, 0.2393143352496832, 0.11846344252809454]
+NEAREST_SAMPLES = 16
+NEAREST_NEWTON = 6
 
 
 @cython.cfunc
@@ -174,13 +176,40 @@ def advance(
 
 @cython.cfunc
 @cython.exceptval(check=False)
+def _dist2(
+    s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double, px: cython.double, py: cython.double
+) -> cython.double:
+    bx: cython.double
+    by: cython.double
+    bx, by = bz_eval(s, o, t)
+    return (bx - px) * (bx - px) + (by - py) * (by - py)
+
+
+@cython.cfunc
+@cython.exceptval(check=False)
 def nearest_ahead(
     s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double, px: cython.double, py: cython.double
 ) -> cython.double:
-    """The parameter of the segment's point nearest (px, py), followed forward from t: three Newton steps
-    on g(t) = (p(t) - P) . p'(t), kept in [t, 1]; where g' <= 0 (P beyond the centre of curvature) it
-    does not move (arclength.nearest_ahead)."""
+    """The parameter of the segment's point nearest (px, py) ahead of t: the first local minimum of the
+    distance on [t, 1] (t itself where the distance grows from there). It is bracketed on NEAREST_SAMPLES
+    even steps of t, then refined in its bracket by Newton steps on g(t) = (p(t) - P) . p'(t) = d(d^2/2)/dt,
+    each kept inside the bracket (bisection where a step would leave it, or where g' <= 0). Unguarded
+    Newton from t could jump to a later pass of the curve, or to its end (arclength.nearest_ahead)."""
     start: cython.double = t
+    h: cython.double = (1.0 - start) / NEAREST_SAMPLES
+    if h <= 0.0:
+        return start
+    j: cython.int = 0
+    here: cython.double = _dist2(s, o, start, px, py)
+    nxt: cython.double = _dist2(s, o, start + h, px, py)
+    while j < NEAREST_SAMPLES and nxt < here:
+        j += 1
+        here = nxt
+        if j < NEAREST_SAMPLES:
+            nxt = _dist2(s, o, start + (j + 1) * h, px, py)
+    lo: cython.double = start + (j - 1) * h if j > 0 else start
+    hi: cython.double = start + (j + 1) * h if j < NEAREST_SAMPLES else 1.0
+    t = start + j * h
     _i: cython.int
     bx: cython.double
     by: cython.double
@@ -192,7 +221,8 @@ def nearest_ahead(
     ry: cython.double
     g: cython.double
     gp: cython.double
-    for _i in range(3):
+    step: cython.double
+    for _i in range(NEAREST_NEWTON):
         bx, by = bz_eval(s, o, t)
         d1x, d1y = bz_d1(s, o, t)
         d2x, d2y = bz_d2(s, o, t)
@@ -200,9 +230,20 @@ def nearest_ahead(
         ry = by - py
         g = rx * d1x + ry * d1y
         gp = d1x * d1x + d1y * d1y + rx * d2x + ry * d2y
-        if gp > 0:
-            t = clamp(t - g / gp, start, 1.0)
-    return t
+        # The minimum lies where g changes from - to +: shrink the bracket to that side of t.
+        if g > 0:
+            hi = t
+        elif g < 0:
+            lo = t
+        else:
+            break
+        step = t - g / gp if gp > 0 else 0.5 * (lo + hi)
+        if not lo <= step <= hi:
+            step = 0.5 * (lo + hi)
+        if step == t:
+            break
+        t = step
+    return clamp(t, start, 1.0)
 
 
 def _buffer(obj: object, what: str, count: cython.Py_ssize_t, writable: cython.bint) -> memoryview:

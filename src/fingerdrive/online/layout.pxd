@@ -109,6 +109,7 @@ cdef enum:  # IntColumn
     I_WINDOW_TICKS
     I_WINDOW_K
     I_SHIELDING
+    I_BLOCKED_BY_MOVING
     I_COUNT
 
 # tracker.Status.

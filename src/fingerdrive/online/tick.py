@@ -314,9 +314,12 @@ def update_status(
     px: cython.double,
     py: cython.double,
 ) -> cython.longlong:
-    """Step 5: GOAL_REACHED within the goal tolerance, BLOCKED when avoiding has made too little progress
+    """Step 5: GOAL_REACHED within the goal tolerance; where avoiding has made too little progress
     towards the next waypoint for ``blocked_after_s`` (waiting for a crossing obstacle is not being
-    blocked) or the path ended away from the goal, else AVOIDING or FOLLOWING."""
+    blocked), that waypoint is skipped and the robot goes on to the next (:func:`skip_waypoint`), or,
+    the waypoint being the goal, BLOCKED; BLOCKED too where the path ended away from the goal; else
+    AVOIDING or FOLLOWING. A robot BLOCKED by something that moves (a disc or a robot nearer than any
+    static obstacle) is marked so, and resumes once it has gone (:func:`way_cleared`)."""
     dt: cython.double = b.par[P_DT]
     goal: cython.Py_ssize_t = so + 8 * fl.last + 6
     to_goal: cython.double = len2d(px - b.orig[goal], py - b.orig[goal + 1])
@@ -331,18 +334,68 @@ def update_status(
     seg_end: cython.Py_ssize_t = so + 8 * fl.k + 6
     to_next: cython.double = len2d(px - b.orig[seg_end], py - b.orig[seg_end + 1])
     gained: cython.double = INFINITY if fl.k != b.iv[io + I_WINDOW_K] else b.f[fo + F_WINDOW_START] - to_next
-    blocked: cython.bint = (ended and not reached) or (
-        fl.avoiding and window_full and gained < b.par[P_BLOCKED_PROGRESS]
-    )
+    stuck: cython.bint = fl.avoiding and window_full and gained < b.par[P_BLOCKED_PROGRESS]
     if window_full or fl.yielding:
         b.f[fo + F_WINDOW_START] = to_next
         b.iv[io + I_WINDOW_K] = fl.k
         b.iv[io + I_WINDOW_TICKS] = 0
     if reached:
         return ST_GOAL
-    if blocked:
+    if stuck and not ended and fl.k < fl.last:
+        skip_waypoint(b, fo, io, so, fl.k + 1, px, py)
+        return ST_AVOIDING
+    c: cython.Py_ssize_t = (io // I_COUNT) * C_COUNT
+    if stuck or (ended and not reached):
+        b.iv[io + I_BLOCKED_BY_MOVING] = min2(b.ct[c + C_MOVING], b.ct[c + C_ROBOT]) < b.ct[c + C_STATIC]
         return ST_BLOCKED
     return ST_AVOIDING if fl.avoiding else ST_FOLLOWING
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
+def skip_waypoint(
+    b: Buffers,
+    fo: cython.Py_ssize_t,
+    io: cython.Py_ssize_t,
+    so: cython.Py_ssize_t,
+    k: cython.longlong,
+    px: cython.double,
+    py: cython.double,
+) -> cython.void:
+    """Go on to segment k from its start (the waypoint before it is given up): eq. 7 then bends the
+    segment through the robot, and progress is measured towards its end anew."""
+    seg_end: cython.Py_ssize_t = so + 8 * k + 6
+    b.iv[io + I_K] = k
+    b.f[fo + F_T] = 0.0
+    b.iv[io + I_WINDOW_K] = k
+    b.iv[io + I_WINDOW_TICKS] = 0
+    b.f[fo + F_WINDOW_START] = len2d(px - b.orig[seg_end], py - b.orig[seg_end + 1])
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
+def way_cleared(
+    b: Buffers, i: cython.Py_ssize_t, so: cython.Py_ssize_t, px: cython.double, py: cython.double
+) -> cython.bint:
+    """Whether robot i, BLOCKED by something that moves, may go on: no disc and no other robot within
+    the schemas' sphere of influence any more (by last tick's contacts). It resumes AVOIDING, with its
+    progress measured anew."""
+    io: cython.Py_ssize_t = i * I_COUNT
+    c: cython.Py_ssize_t = i * C_COUNT
+    if b.iv[io + I_BLOCKED_BY_MOVING] == 0:
+        return False
+    if min2(b.ct[c + C_MOVING], b.ct[c + C_ROBOT]) <= b.par[P_INFLUENCE]:
+        return False
+    k: cython.longlong = b.iv[io + I_K]
+    seg_end: cython.Py_ssize_t = so + 8 * k + 6
+    b.iv[io + I_BLOCKED_BY_MOVING] = 0
+    b.iv[io + I_WINDOW_K] = k
+    b.iv[io + I_WINDOW_TICKS] = 0
+    b.f[i * F_COUNT + F_WINDOW_START] = len2d(px - b.orig[seg_end], py - b.orig[seg_end + 1])
+    b.iv[io + I_STATUS] = ST_AVOIDING
+    return True
 
 
 # ---- The tick ------------------------------------------------------------------------------------
@@ -726,6 +779,8 @@ def _tick(
         st.sensed_from = b.ss[i]
         st.sensed_to = b.ss[i + 1]
         status = b.iv[i * I_COUNT + I_STATUS]
+        if status == ST_BLOCKED and way_cleared(b, i, i * cap * 8, px, py):
+            status = ST_AVOIDING
         if status in (ST_FOLLOWING, ST_AVOIDING):
             vr, vl = drive(b, i, fl, acc, meet, w, st, nb, pl, cap, px, py)
         elif status in (ST_GOAL, ST_BLOCKED):

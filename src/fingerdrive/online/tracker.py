@@ -183,7 +183,7 @@ F_COLUMNS = (
     "shield_switch_s",
     "shield_searched",
 )
-I_COLUMNS = ("k", "n_segments", "status", "window_ticks", "window_k", "shielding")
+I_COLUMNS = ("k", "n_segments", "status", "window_ticks", "window_k", "shielding", "blocked_by_moving")
 
 
 class Tracker:

@@ -199,22 +199,24 @@ def advance(
 
 
 def nearest_ahead(segments: FloatArray, t: FloatArray, points: FloatArray) -> FloatArray:
-    """The parameter of the point of each segment ``(n, 4, 2)`` nearest each point ``(n, 2)``, followed
-    forward from ``t``: Newton on ``g(t) = (p(t) - P) · p'(t)`` started at ``t`` and kept in ``[t, 1]``.
+    """The parameter of the point of each segment ``(n, 4, 2)`` nearest each point ``(n, 2)`` ahead of
+    ``t``: the first local minimum of the distance on ``[t, 1]``, bracketed on even steps of the
+    parameter and refined by guarded Newton steps (the on-line engine's rule,
+    :func:`fingerdrive.online.curve.nearest_ahead`, which the tracker's ``catch_up`` uses).
 
-    Started where the last tick left it, so it follows the nearest point as it moves and cannot jump
-    to a far part of a segment that comes back near the point (as ``project``'s table could). Where
-    ``g' <= 0`` (the point beyond the centre of curvature) it does not move.
+    Started where the last tick left it, it follows the nearest point as it moves and cannot jump to a
+    far part of a segment that comes back near the point (as ``project``'s table could), nor overshoot
+    to the segment's end as unguarded Newton steps can on a long, unevenly parametrised segment.
     """
-    rows = np.arange(segments.shape[0])
-    start = t
-    for _ in range(_NEWTON_STEPS):
-        r = evaluate(segments, rows, t) - points
-        d1 = derivative(segments, rows, t)
-        g = (r * d1).sum(axis=1)
-        gp = (d1 * d1).sum(axis=1) + (r * second_derivative(segments, rows, t)).sum(axis=1)
-        t = np.clip(t - np.where(gp > 0, g / np.where(gp > 0, gp, 1.0), 0.0), start, 1.0)
-    return t
+    from fingerdrive.online.curve import py_nearest_ahead
+
+    segs = np.ascontiguousarray(segments, dtype=np.float64).reshape(-1, 8)
+    ts = np.asarray(t, dtype=np.float64)
+    pts = np.asarray(points, dtype=np.float64)
+    rows = range(len(segs))
+    return np.array(
+        [py_nearest_ahead(segs[i], 0, float(ts[i]), float(pts[i, 0]), float(pts[i, 1])) for i in rows]
+    )
 
 
 def project(
