@@ -1,7 +1,7 @@
 """Run the benchmarks and write bench/RESULTS.md: ``python bench/run.py [SECTION ...]``.
 
 Sections: plan, arclength, profile, waypoints, sim, engine, tracking, obstacles, safety,
-server, ros2, load, estop, fuzz, page. Nothing here is collected by the tests. Running some sections
+server, ros2, load, estop, fuzz, page, corpus. Nothing here is collected by the tests. Running some sections
 replaces only those in RESULTS.md and keeps the others, each with the date and machine it was
 run on (the file stays entirely generated).
 """
@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import bench_arclength
+import bench_corpus
 import bench_engine
 import bench_estop
 import bench_fuzz
@@ -48,6 +49,7 @@ SECTIONS = {
     "estop": bench_estop.run,
     "fuzz": bench_fuzz.run,
     "page": bench_page.run,
+    "corpus": bench_corpus.run,
 }
 PEERS = (
     "fingerdrive",
