@@ -8,8 +8,9 @@ status or summary.
     python bench/bench_corpus.py --scenario DIR/disc-0137.json         # judge a saved run again
 
 A seed is one run; its kind is ``seed % 6`` (``KINDS``) unless ``--kind`` names one. ``--save DIR``
-writes each failing run as a scenario file (``fingerdrive simulate DIR/NAME.json`` replays it) beside
-its verdict (``NAME.verdict.json``).
+writes each run with a serious or a spec §10 failure as a scenario file (``fingerdrive simulate
+DIR/NAME.json`` replays it) beside its verdict (``NAME.verdict.json``). The judge's checks and
+thresholds: ``fingerdrive.judge``.
 """
 
 from __future__ import annotations
@@ -297,7 +298,7 @@ def one(job: tuple[str, int, str | None]) -> tuple[Verdict, dict[str, Any] | Non
     doc = build(kind, seed)
     verdict = judged(scenario_of(doc), doc["name"], kind)
     verdict.route = json.loads(doc["description"])["route"]
-    return verdict, (doc if save and (verdict.failures) else None)
+    return verdict, (doc if save and (verdict.serious or not verdict.passes_s10) else None)
 
 
 def parse_seeds(text: str) -> range:

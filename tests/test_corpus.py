@@ -298,6 +298,15 @@ def test_the_curve_must_pass_through_the_robot():
     assert _judge(_trace(_clean(), curve_offset=1e-12)).failures == {}
     v = _judge(_trace(_clean(), curve_offset=1e-6))
     assert v.failures["s10_curve"] == pytest.approx(1e-6, rel=1e-3)
+    # A segment bent hard by eq. (7) (free-kin-0121, tick 1752), through the robot at t = 0.8253,
+    # where the distance has another local minimum 9.6 mm off at t = 0.896: still passes.
+    trace = _trace(_clean())
+    bent = np.array([[0.7135, -2.4416], [0.7622, -1.6429], [-0.3055, 0.5763], [0.0848, -0.1219]])
+    t = 0.8252984598673931
+    w = np.array([(1 - t) ** 3, 3 * t * (1 - t) ** 2, 3 * t**2 * (1 - t), t**3])
+    at = w @ bent
+    trace.curve[:, 0] = bent[None] + (trace.poses[:-1, 0, :2] - at)[:, None, :]
+    assert "s10_curve" not in _judge(trace).failures
 
 
 def test_a_late_arrival_is_caught_without_obstacles_only():

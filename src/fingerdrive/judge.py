@@ -280,28 +280,34 @@ def _reachable(start: FloatArray, goal: FloatArray, radius: float, g: Geometry) 
 
 def _curve_residual(curve: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Distance from each ``p`` (T, 2) to its cubic ``curve`` (T, 4, 2) and the nearest parameter:
-    the best of 33 samples, then Newton on the squared distance."""
-    t = np.linspace(0.0, 1.0, 33)
+    Newton on the squared distance from each of 33 evenly spaced starts (a curve bent hard by eq. (7)
+    has several local minima), the best kept."""
+    c0, c1, c2, c3 = (curve[:, None, i] for i in range(4))
 
     def bez(tt: FloatArray, order: int) -> FloatArray:
-        tt = tt[..., None]
-        u = 1.0 - tt
-        c0, c1, c2, c3 = (curve[:, None, i] if tt.ndim == 3 else curve[:, i] for i in range(4))
+        t3 = tt[..., None]
+        u = 1.0 - t3
         if order == 0:
-            return u**3 * c0 + 3 * tt * u**2 * c1 + 3 * tt**2 * u * c2 + tt**3 * c3
-        if order == 1:
-            return 3 * u**2 * (c1 - c0) + 6 * u * tt * (c2 - c1) + 3 * tt**2 * (c3 - c2)
-        return 6 * u * (c2 - 2 * c1 + c0) + 6 * tt * (c3 - 2 * c2 + c1)
+            out: FloatArray = u**3 * c0 + 3 * t3 * u**2 * c1 + 3 * t3**2 * u * c2 + t3**3 * c3
+        elif order == 1:
+            out = 3 * u**2 * (c1 - c0) + 6 * u * t3 * (c2 - c1) + 3 * t3**2 * (c3 - c2)
+        else:
+            out = 6 * u * (c2 - 2 * c1 + c0) + 6 * t3 * (c3 - 2 * c2 + c1)
+        return out
 
-    grid = np.broadcast_to(t, (curve.shape[0], t.size))
-    d = bez(grid, 0) - p[:, None]
-    tt = t[(d * d).sum(-1).argmin(axis=1)]
-    for _ in range(8):
-        e, d1, d2 = bez(tt, 0) - p, bez(tt, 1), bez(tt, 2)
+    tt = np.broadcast_to(np.linspace(0.0, 1.0, 33), (curve.shape[0], 33)).copy()
+    q = p[:, None, :]
+    for _ in range(12):
+        e, d1, d2 = bez(tt, 0) - q, bez(tt, 1), bez(tt, 2)
         g1 = (e * d1).sum(-1)
         g2 = (d1 * d1).sum(-1) + (e * d2).sum(-1)
-        tt = np.clip(tt - g1 / np.where(np.abs(g2) > 1e-300, g2, 1e-300), 0.0, 1.0)
-    return np.hypot(*(bez(tt, 0) - p).T), tt
+        # Where the distance is not locally convex, a small step downhill instead of Newton's.
+        step = np.where(g2 > 1e-300, g1 / np.where(g2 > 1e-300, g2, 1.0), np.sign(g1) * 0.01)
+        tt = np.clip(tt - np.clip(step, -0.1, 0.1), 0.0, 1.0)
+    dist = np.hypot(*(bez(tt, 0) - q).transpose(2, 0, 1))
+    best = dist.argmin(axis=1)
+    rows = np.arange(curve.shape[0])
+    return dist[rows, best], tt[rows, best]
 
 
 def judge(
