@@ -432,7 +432,7 @@ def run(dev: str = "0:250", fresh: str = "10000:10250") -> str:
         "0.3 m disc crossing at 0.8 m/s on time, 2-3 robots with crossing routes, routes along, through "
         "and round the shelves of `warehouse_map`. Judged from the poses by `bench_corpus.judge`: "
         "serious = collision or exit, a waypoint missed by > 0.3 m with no obstacle within 1.2 m, a "
-        "reachable goal not reached (> 0.1 m at the end), a loop (≥ 5 rad more turning than the plan), "
+        "reachable goal not reached (> 0.3 m at the end), a loop (≥ 5 rad more turning than the plan), "
         "chatter (≥ 6 sign flips of a wheel reference in 1 s). Spec §10 at its own tolerance: waypoints "
         "0.05 m kinematic / 0.15 m dynamic, wheels and v|ω| from the poses within 2 %, curve residual "
         "≤ 1e-9 m (not in the pinned goal's last 2 %), no contact.",

@@ -237,6 +237,13 @@ def test_an_overshoot_leaves_a_residual_and_a_stop_short_misses_the_goal():
     v = _judge(_trace(over))
     assert v.failures["residual"] == pytest.approx(0.02, abs=1e-6)
     assert not v.serious
+    # Stopping 0.15 m past it: a residual, not a goal missed; it arrives 5 cm before its end.
+    past = np.vstack([_clean(), _line((13.0, 5.0), (13.15, 5.0))[1:]])
+    v = _judge(_trace(past))
+    assert v.failures["residual"] == pytest.approx(0.15, abs=1e-6) and not v.serious
+    assert v.metrics["arrival_ratio"] == pytest.approx(
+        11.8 / PLAN.profile.duration_s, rel=0.01
+    )  # within 5 cm of its end
     short = _line((1.0, 5.0), (12.0, 5.0))
     v = _judge(_trace(short))
     assert v.failures["goal_not_reached"] == pytest.approx(1.0, abs=1e-6)

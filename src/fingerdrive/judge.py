@@ -50,8 +50,9 @@ WAYPOINT_TOL_M = {"kinematic": 0.05, "dynamic": 0.15}
 #: (spec §11, S = 1.2 m) of it; a moving one, within 2 s of the robot's closest approach.
 NEAR_M = 1.2
 NEAR_S = 2.0
-#: A goal is reached when the run ends this close to it, m; beyond 5 mm it is a residual (issue 24).
-REACHED_M = 0.1
+#: A goal is reached when the run ends this close to it, m: as a waypoint is passed (the tracker's own
+#: ``goal_tolerance_m`` between GOAL_REACHED and BLOCKED). Beyond 5 mm it is a residual (issue 24).
+REACHED_M = 0.3
 RESIDUAL_M = 0.005
 #: Extra turning beyond the plan's that makes a loop, rad; sign flips of a wheel reference in 1 s that
 #: make chatter (issue 24). A reference within 0.01 m/s of zero has no sign.
@@ -66,7 +67,8 @@ CURVE_RESIDUAL_M = 1e-9
 PIN_T = 0.98
 #: An arrival later than this times the plan's duration, with no obstacle, fails (issue 24).
 LATE_RATIO = 2.0
-#: Arrival: the robot stays within this of the goal from then on, m.
+#: Arrival: from then on the robot stays within this of where it ends, measured as distance to the
+#: goal (``final + ARRIVED_M``), m; a goal not reached has no arrival.
 ARRIVED_M = 0.05
 
 
@@ -378,10 +380,10 @@ def judge(
             if not blocked_by_robot and _reachable(xy[0], goal, r, g):
                 worst("goal_not_reached", final)
         elif final > RESIDUAL_M:
-            worst("residual", final)  # it came within 0.1 m: the goal is reachable
-        away = np.flatnonzero(np.hypot(*(xy - goal).T) > ARRIVED_M)
+            worst("residual", final)  # it came within 0.3 m: the goal is reachable
+        away = np.flatnonzero(np.hypot(*(xy - goal).T) > final + ARRIVED_M)
         arrived = (away[-1] + 1) * DT_S if away.size else 0.0
-        ratio = arrived / rr.duration_s if final <= ARRIVED_M else math.inf
+        ratio = arrived / rr.duration_s if final <= REACHED_M else math.inf
         arrival.append(ratio)
         if free and ratio > LATE_RATIO:
             worst("late", ratio)
