@@ -224,6 +224,9 @@ def build(kind: str, seed: int) -> dict[str, Any]:
         except FingerdriveError:
             continue
         doc["description"] = json.dumps({"kind": kind, "seed": seed, "route": label})
+        _, plans = _planned(doc)
+        # As long as the bench runs it, so that ``fingerdrive simulate`` replays the same span.
+        doc["duration_s"] = round(2.0 * max(p.profile.duration_s for p in plans.values()) + 15.0, 3)
         return doc
     raise RuntimeError(f"{name}: no scenario could be built in 50 tries")
 
@@ -243,12 +246,12 @@ def _grid() -> OccupancyGrid:
 
 def run_scenario(scenario: Scenario) -> tuple[Trace, dict[str, Any]]:
     """Run until every robot has been at rest at its goal for 1 s, or every robot has stopped for 3 s
-    (with no disc left in the workspace), or twice the longest plan's duration and 15 s more."""
+    (with no disc left in the workspace), or for the scenario's duration (``build``: twice the
+    longest plan's and 15 s more)."""
     sim = scenario.build()
     n = sim.n
     plans = dict(sim.plans)
-    limit = 2.0 * max(p.profile.duration_s for p in plans.values()) + 15.0
-    ticks = round(limit / DT_S)
+    ticks = round(scenario.duration_s / DT_S)
     poses = np.empty((ticks + 1, n, 3))
     refs = np.empty((ticks, n, 2))
     status = np.empty((ticks, n), dtype=np.int64)
