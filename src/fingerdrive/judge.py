@@ -282,8 +282,9 @@ def _reachable(start: FloatArray, goal: FloatArray, radius: float, g: Geometry) 
 
 def _curve_residual(curve: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Distance from each ``p`` (T, 2) to its cubic ``curve`` (T, 4, 2) and the nearest parameter:
-    Newton on the squared distance from each of 33 evenly spaced starts (a curve bent hard by eq. (7)
-    has several local minima), the best kept."""
+    Newton on the squared distance from the nearest of 33 evenly spaced samples and, where that does
+    not reach the curve, from all 33 (a curve bent hard by eq. (7) has several local minima), the
+    best kept."""
     c0, c1, c2, c3 = (curve[:, None, i] for i in range(4))
 
     def bez(tt: FloatArray, order: int) -> FloatArray:
@@ -297,19 +298,30 @@ def _curve_residual(curve: FloatArray, p: FloatArray) -> tuple[FloatArray, Float
             out = 6 * u * (c2 - 2 * c1 + c0) + 6 * t3 * (c3 - 2 * c2 + c1)
         return out
 
-    tt = np.broadcast_to(np.linspace(0.0, 1.0, 33), (curve.shape[0], 33)).copy()
+    def newton(tt: FloatArray, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        for _ in range(12):
+            e, d1, d2 = bez(tt, 0) - q, bez(tt, 1), bez(tt, 2)
+            g1 = (e * d1).sum(-1)
+            g2 = (d1 * d1).sum(-1) + (e * d2).sum(-1)
+            # Where the distance is not locally convex, a small step downhill instead of Newton's.
+            step = np.where(g2 > 1e-300, g1 / np.where(g2 > 1e-300, g2, 1.0), np.sign(g1) * 0.01)
+            tt = np.clip(tt - np.clip(step, -0.1, 0.1), 0.0, 1.0)
+        return np.hypot(*(bez(tt, 0) - q).transpose(2, 0, 1)), tt
+
+    # First from the nearest of 33 samples; where that leaves more than the tolerance, from all 33.
+    grid = np.linspace(0.0, 1.0, 33)
     q = p[:, None, :]
-    for _ in range(12):
-        e, d1, d2 = bez(tt, 0) - q, bez(tt, 1), bez(tt, 2)
-        g1 = (e * d1).sum(-1)
-        g2 = (d1 * d1).sum(-1) + (e * d2).sum(-1)
-        # Where the distance is not locally convex, a small step downhill instead of Newton's.
-        step = np.where(g2 > 1e-300, g1 / np.where(g2 > 1e-300, g2, 1.0), np.sign(g1) * 0.01)
-        tt = np.clip(tt - np.clip(step, -0.1, 0.1), 0.0, 1.0)
-    dist = np.hypot(*(bez(tt, 0) - q).transpose(2, 0, 1))
-    best = dist.argmin(axis=1)
-    rows = np.arange(curve.shape[0])
-    return dist[rows, best], tt[rows, best]
+    d = bez(np.broadcast_to(grid, (curve.shape[0], 33)), 0) - q
+    dist, tt = newton(grid[(d * d).sum(-1).argmin(axis=1)][:, None], q)
+    dist, tt = dist[:, 0], tt[:, 0]
+    again = np.flatnonzero(dist > 1e-12)
+    if again.size:
+        c0, c1, c2, c3 = (curve[again, None, i] for i in range(4))  # what bez reads from now on
+        d_all, t_all = newton(np.broadcast_to(grid, (again.size, 33)).copy(), q[again])
+        best = d_all.argmin(axis=1)
+        rows = np.arange(again.size)
+        dist[again], tt[again] = d_all[rows, best], t_all[rows, best]
+    return dist, tt
 
 
 def judge(
@@ -433,13 +445,14 @@ def judge(
             if counted.any() and res[counted].max() > CURVE_RESIDUAL_M:
                 worst("s10_curve", float(res[counted].max()))
         # Cross-track error and the detour round each circle.
+        chords = np.vstack([rr.path[::4], rr.path[-1:]])  # 2 cm chords: < 0.5 mm off a 0.1 m bend
         if free:
-            cross.append(float(_dist_to_polyline(xy[::2], rr.path).max()))
+            cross.append(float(_dist_to_polyline(xy[::2], chords).max()))
         if g.circles.shape[0]:
-            off = _dist_to_polyline(xy, rr.path)
+            off = _dist_to_polyline(xy[::2], chords)
             for cx, cy, cr in g.circles:
-                need = max(0.0, cr + r - float(_dist_to_polyline(np.array([[cx, cy]]), rr.path)[0]))
-                close = np.hypot(xy[:, 0] - cx, xy[:, 1] - cy) < cr + r + 1.5
+                need = max(0.0, cr + r - float(_dist_to_polyline(np.array([[cx, cy]]), chords)[0]))
+                close = np.hypot(xy[::2, 0] - cx, xy[::2, 1] - cy) < cr + r + 1.5
                 if close.any():
                     excess.append(float(off[close].max()) - need)
     if "collision" in fail:
