@@ -31,12 +31,13 @@ from typing import Any
 import numpy as np
 
 from common import table
-from fingerdrive.bezier import sample
 from fingerdrive.errors import FingerdriveError
+from fingerdrive.io.scenario import Scenario, parse_scenario
 from fingerdrive.judge import OTHER, S10, SERIOUS, Trace, Verdict, geometry, judge, robot_runs
-from fingerdrive.mapping import Workspace
-from fingerdrive.scenario import Scenario, parse_scenario
-from fingerdrive.stroke import Stroke
+from fingerdrive.online.tracker import I_COLUMNS, Status
+from fingerdrive.planning.bezier import sample
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.planning.stroke import Stroke
 from fingerdrive.synthetic import (
     TEMPLATES,
     Variation,
@@ -46,8 +47,7 @@ from fingerdrive.synthetic import (
     shelf_route,
     wall_stroke,
 )
-from fingerdrive.tracker import I_COLUMNS, Status
-from fingerdrive.world import OccupancyGrid, World, load_map
+from fingerdrive.world.obstacles import OccupancyGrid, World, load_map
 
 KINDS = ("free-dyn", "free-kin", "circles", "disc", "robots", "warehouse")
 #: Kinds with nothing in the way but the workspace's edge.

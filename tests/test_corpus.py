@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from fingerdrive.judge import Geometry, RobotRun, Trace, judge
-from fingerdrive.mapping import Mapping, Workspace
-from fingerdrive.plan import plan_route, plan_stroke
-from fingerdrive.robot import preset
+from fingerdrive.online.tracker import Status
+from fingerdrive.planning.mapping import Mapping, Workspace
+from fingerdrive.planning.plan import plan_route, plan_stroke
 from fingerdrive.synthetic import (
     TEMPLATES,
     Variation,
@@ -22,8 +22,8 @@ from fingerdrive.synthetic import (
     shelves,
     wall_stroke,
 )
-from fingerdrive.tracker import Status
-from fingerdrive.world import OccupancyGrid
+from fingerdrive.world.obstacles import OccupancyGrid
+from fingerdrive.world.robot import preset
 
 ROBOT = preset("pioneer-2dxe")
 WS = Workspace()
@@ -98,7 +98,7 @@ def test_obstacles_are_put_on_the_path_and_the_disc_is_on_time():
     )
     circles = circles_on_path(rng, plan, count=2)
     assert len(circles) == 2
-    from fingerdrive.bezier import sample
+    from fingerdrive.planning.bezier import sample
 
     path = sample(plan.segments_m, 400)
     for c in circles:

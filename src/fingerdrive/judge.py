@@ -17,14 +17,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from ._check import FloatArray
-from .bezier import sample
-from .mapping import Workspace
-from .tracker import Status
+from fingerdrive._check import FloatArray
+from fingerdrive.online.tracker import Status
+from fingerdrive.planning.bezier import sample
+from fingerdrive.planning.mapping import Workspace
 
 if TYPE_CHECKING:
-    from .plan import Plan
-    from .scenario import Scenario
+    from fingerdrive.io.scenario import Scenario
+    from fingerdrive.planning.plan import Plan
 
 __all__ = [
     "OTHER",

@@ -30,8 +30,8 @@ from fingerdrive.planning.stroke import PAPER_PAD, Pad, Stroke
 
 if TYPE_CHECKING:
     from fingerdrive.planning.plan import Plan
-    from fingerdrive.world.robot import RobotParams
     from fingerdrive.world.obstacles import Circle, MovingObstacle, OccupancyGrid
+    from fingerdrive.world.robot import RobotParams
 
 __all__ = [
     "SHAPES",
