@@ -596,6 +596,41 @@ def test_keyboard_labels_and_contrast(live, browser):
     page.wait_for_function("!state.paused")
 
 
+def test_the_help_dialog_keeps_focus_inside_and_gives_it_back_to_its_opener(live, browser):
+    """Tab and Shift+Tab cycle inside the help, the page behind it is inert, Escape closes it and focus
+    returns to the control that had it: the Pause button (the help opened by ?) or the help button."""
+    server, base = live
+    page = open_view(browser, f"{base}/?token=op-token", "desktop")
+    focused = "document.activeElement && document.activeElement.id"
+    inside = "document.getElementById('help').contains(document.activeElement)"
+    for opener, key in (("pause", "Shift+?"), ("help-btn", "Enter")):
+        page.focus(f"#{opener}")
+        page.keyboard.press(key)
+        page.locator("#help").wait_for(state="visible")
+        assert page.evaluate("document.getElementById('help').matches(':modal')")
+        # The page behind is inert: not even a script can move focus there.
+        page.evaluate("document.getElementById('estop').focus()")
+        assert page.evaluate(inside), page.evaluate(focused)
+        for press in ["Tab"] * 4 + ["Shift+Tab"] * 4:
+            page.keyboard.press(press)
+            assert page.evaluate(inside), (press, page.evaluate(focused))
+        page.keyboard.press("Escape")
+        page.locator("#help").wait_for(state="hidden")
+        assert page.evaluate(focused) == opener
+        assert page.locator("#help-btn").get_attribute("aria-expanded") == "false"
+    # Space is STOP, also while the help is open; other shortcuts wait until it is closed.
+    page.keyboard.press("Shift+?")
+    page.locator("#help").wait_for(state="visible")
+    page.keyboard.press("p")
+    page.wait_for_timeout(300)
+    assert not page.evaluate("state.paused")
+    page.keyboard.press("Space")
+    page.wait_for_function("state.estop")
+    page.mouse.click(5, 5)  # beside the card: closes the help
+    page.locator("#help").wait_for(state="hidden")
+    assert server.loop.latest()["estop"]
+
+
 # The contrast ratio (WCAG 2.x) of every visible text against the first opaque background behind it:
 # [[ratio, text], ...] for the five lowest.
 CONTRAST_JS = """(() => {

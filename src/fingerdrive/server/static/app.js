@@ -881,24 +881,49 @@ function nudge(id, dir) {
   dir > 0 ? s.stepUp() : s.stepDown();
   s.dispatchEvent(new Event("input")); s.dispatchEvent(new Event("change"));
 }
+// The help is a modal <dialog>: the page behind it is inert, Tab and Shift+Tab cycle through its
+// controls, Escape closes it and focus goes back to the control that opened it.
+const help = el("help");
+let helpOpener = null;
 function openHelp(open) {
-  el("help").hidden = !open;
-  el("help-btn").setAttribute("aria-expanded", String(open));
-  (open ? el("help-close") : el("help-btn")).focus();
+  if (open === help.open) return;
+  if (!open) { help.close(); return; }
+  const at = document.activeElement;
+  helpOpener = at && at !== document.body && !help.contains(at) ? at : el("help-btn");
+  help.showModal();
+  el("help-btn").setAttribute("aria-expanded", "true");
+  el("help-close").focus();
 }
+help.addEventListener("close", () => {  // by Escape, the Close button, a click beside the card or `?`
+  el("help-btn").setAttribute("aria-expanded", "false");
+  const back = helpOpener && helpOpener.isConnected ? helpOpener : el("help-btn");
+  helpOpener = null;
+  back.focus();
+});
+help.addEventListener("keydown", (e) => {
+  if (e.key !== "Tab") return;
+  e.preventDefault();
+  const stops = [...help.querySelectorAll("button, [href], input, summary, [tabindex]:not([tabindex='-1'])")]
+    .filter((b) => !b.disabled && b.getClientRects().length);
+  if (!stops.length) return;
+  const i = stops.indexOf(document.activeElement), n = stops.length;
+  stops[i < 0 ? (e.shiftKey ? n - 1 : 0) : (i + (e.shiftKey ? n - 1 : 1)) % n].focus();
+});
 bind("help-btn", () => openHelp(true));
 bind("help-close", () => openHelp(false));
-el("help").addEventListener("click", (e) => { if (e.target === el("help")) openHelp(false); });
+help.addEventListener("click", (e) => { if (e.target === help) openHelp(false); });
 window.addEventListener("keydown", (e) => {
   const k = e.key, mod = e.ctrlKey || e.metaKey;
   if (e.code === "Space") { e.preventDefault(); estop(); return; }
-  if (k === "Escape") { if (!el("help").hidden) openHelp(false); else if (tool) setTool(null); else { selected.clear(); selectionChanged(); } return; }
+  if (k === "Escape") { if (help.open) openHelp(false); else if (tool) setTool(null); else { selected.clear(); selectionChanged(); } return; }
+  // The page behind the help is inert: only STOP and the help's own keys work while it is open.
+  if (help.open && k !== "?" && k.toLowerCase() !== "h") return;
   if (mod && (k === "z" || k === "Z")) { e.preventDefault(); e.shiftKey ? redo() : undo(); return; }
   if (mod && (k === "y" || k === "Y")) { e.preventDefault(); redo(); return; }
   if (mod || e.altKey) return;
   if (e.target instanceof HTMLInputElement && k.startsWith("Arrow")) return;
   const lower = k.toLowerCase();
-  if (k === "?" || lower === "h") { openHelp(el("help").hidden); return; }
+  if (k === "?" || lower === "h") { openHelp(!help.open); return; }
   if (lower === "c") { clearTraces(); return; }
   if (lower === "d") { const d = el("diag"); d.open = !d.open; return; }
   if (/^[1-9]$/.test(k) && world) {
