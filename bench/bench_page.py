@@ -163,14 +163,11 @@ def _frame_rate(browser) -> tuple[float, float, float, int, float, float]:
     _server, uv, url = _start(_with_robots(load_scenario("serve_default"), 20))
     try:
         page = _open(browser, url, DESKTOP)
-        for k in range(0, 20, 8):  # the server queues 16 messages a connection: send them in batches
-            page.evaluate(
-                """(k) => world.robots.slice(k, k + 8).forEach((r, i) => { const y = byId.get(r.id).pose[1];
-                   send({type: 'route', robot: r.id, waypoints_m: [[5, y + (i % 2 ? 0.3 : -0.3)], [13.5, y]],
-                         preview: false}); })""",
-                k,
-            )
-            page.wait_for_timeout(500)
+        page.evaluate(  # every robot's route at once
+            """() => world.robots.forEach((r, i) => { const y = byId.get(r.id).pose[1];
+               send({type: 'route', robot: r.id, waypoints_m: [[5, y + (i % 2 ? 0.3 : -0.3)], [13.5, y]],
+                     preview: false}); })"""
+        )
         page.wait_for_function("planned.size >= 20", timeout=20_000)
         page.evaluate("world.robots.slice(0, 3).forEach((r) => selected.add(r.id))")
         cdp = page.context.new_cdp_session(page)

@@ -3,12 +3,14 @@ import dataclasses
 import json
 import re
 import threading
+import time
 
 import numpy as np
 import pytest
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
+from fingerdrive.cli import _with_robots
 from fingerdrive.errors import ParameterError
 from fingerdrive.io.scenario import load_scenario
 from fingerdrive.online.tracker import Status
@@ -690,3 +692,83 @@ def test_stop_gets_through_from_a_connection_over_its_budget(server):
     # the 6th may be); STOP, arriving with the budget in debt, was applied.
     assert 1 <= sum("too many bytes" in m.get("message", "") for m in replies) <= 2
     assert {"type": "control", "action": "estop", "robot": None} in replies and server.loop.session.estopped
+
+
+@contextlib.contextmanager
+def planning_held(server):
+    """The planning thread, once it takes a message, holds it until the block ends: ``started`` is set
+    when it has one."""
+    started, hold = threading.Event(), threading.Event()
+    work = server._work
+
+    def held(*args):
+        started.set()
+        hold.wait(10.0)
+        return work(*args)
+
+    server._work = held
+    try:
+        yield started
+    finally:
+        hold.set()
+
+
+def _arrived(server, n):
+    """Whether ``n`` messages for the planning thread have arrived (on the server's event loop) and are
+    waiting in the one client's queue or were refused, within 10 s."""
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        if server.clients and len(next(iter(server.clients)).work) + server.counters.rate_limited >= n:
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_twenty_routes_for_twenty_robots_at_once_are_all_planned():
+    """Every robot can be sent a route at once: with the planning thread busy with the first, the 19
+    other routes of 20 robots all wait (none is refused as busy), and each is planned and driven."""
+    server = Server(Session(_with_robots(load_scenario("serve_default"), 20)), Tokens(operator="op"))
+    s = server.loop.session
+
+    def route(i):
+        y = float(s.sim.plant.y_m[i])
+        return {
+            "type": "route",
+            "robot": s.robot_ids[i],
+            "waypoints_m": [[5.0, y + (0.3 if i % 2 else -0.3)], [13.5, y]],
+        }
+
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        with planning_held(server) as started:
+            ws.send_text(json.dumps(route(0)))
+            assert started.wait(10)
+            for i in range(1, 20):
+                ws.send_text(json.dumps(route(i)))
+            assert _arrived(server, 19)
+        replies = [json.loads(ws.receive_text()) for _ in range(20)]
+        assert [m["type"] for m in replies] == ["plan"] * 20, [m.get("message") for m in replies]
+        assert sorted(m["robot"] for m in replies) == sorted(s.robot_ids)
+        assert all(st == Status.FOLLOWING for st in s.sim.tracker.status)
+    assert server.counters.rate_limited == 0
+
+
+def test_a_link_can_queue_sixteen_messages_and_one_per_robot_and_stop_still_comes_first(server):
+    """The queue stays bounded: with the planning thread busy with one preview, of 22 more from a link
+    of a world of 3 robots, 16 + 3 wait and 3 are refused as busy; STOP, sent after them, is applied
+    at once."""
+    s = server.loop.session
+    preview = {"type": "route", "robot": "r1", "waypoints_m": [[4.0, 2.5], [8.0, 2.0]], "preview": True}
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        with planning_held(server) as started:
+            ws.send_text(json.dumps({**preview, "id": 1}))
+            assert started.wait(10)
+            for i in range(2, 24):
+                ws.send_text(json.dumps({**preview, "id": i}))
+            ws.send_text(json.dumps({"type": "control", "action": "estop"}))
+            replies = [json.loads(ws.receive_text()) for _ in range(4)]
+            assert s.estopped and len(next(iter(server.clients)).work) == 19
+    assert sum("busy" in m.get("message", "") for m in replies) == 3
+    assert replies[-1] == {"type": "control", "action": "estop", "robot": None}
+    assert server.counters.rate_limited == 3

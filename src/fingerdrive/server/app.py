@@ -84,7 +84,8 @@ URGENT_DEPTH = 256
 WS_QUEUE = 4
 #: The planning thread's nice value: below the event loop that answers STOP and sends states.
 PLANNER_NICE = 10
-#: Messages of one connection waiting to be decoded or planned, at most; one more is refused (busy).
+#: Messages of one connection waiting to be decoded or planned, at most, besides one for each robot of
+#: the world (so that an operator can send every robot a route at once); one more is refused (busy).
 WORK_DEPTH = 16
 # States sent and not yet acknowledged, at most, to a client that acknowledges: two, so a page one
 # network round trip of up to 66 ms away still gets the full 30 Hz.
@@ -175,12 +176,13 @@ class Client:
     page does) is sent a new one only while fewer than ``MAX_UNACKED`` are unacknowledged.
 
     Its messages that take time (strokes, and anything longer than a control) wait in ``work``, at most
-    ``WORK_DEPTH``, for the planning thread, one at a time; ``strokes`` joins the pieces of its strokes
-    there."""
+    ``work_depth`` (``WORK_DEPTH`` and one for each of the world's ``robots``), for the planning thread,
+    one at a time; ``strokes`` joins the pieces of its strokes there."""
 
-    def __init__(self, ws: WebSocket, role: str) -> None:
+    def __init__(self, ws: WebSocket, role: str, robots: int = 0) -> None:
         self.ws = ws
         self.role = role
+        self.work_depth = WORK_DEPTH + robots
         self.greeted = False
         self.latest_state: str | None = None
         self.latest_tick = 0
@@ -338,7 +340,7 @@ class Server:
         except LoopStoppedError as exc:
             await ws.close(code=1011, reason=str(exc)[:120])
             return
-        client = Client(ws, role)
+        client = Client(ws, role, robots=len(welcome["world"]["robots"]))
         self.clients.add(client)
         self._count_clients()
         await ws.send_text(encode("welcome", version=PROTOCOL_VERSION, role=role, **welcome))
@@ -442,7 +444,7 @@ class Server:
         return encode("error", message="this link is read-only: commands need the operator link")
 
     def _queue(self, client: Client, item: str | ClientMessage) -> str | None:
-        if len(client.work) >= WORK_DEPTH:
+        if len(client.work) >= client.work_depth:
             self.counters.rate_limited += 1
             return encode(
                 "error",
