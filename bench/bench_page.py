@@ -155,9 +155,10 @@ def _edit_to_plan(page) -> list[float]:
     return out
 
 
-def _frame_rate(browser) -> tuple[float, float, float, int, float, float]:
+def _frame_rate(browser) -> tuple[float, float, float, float, int, float, float]:
     """20 robots, every one driving a route across the workspace, a desktop page at 4x CPU throttling:
-    frames per second over FRAME_WINDOW_S, the 95th percentile and the longest frame interval, ms,
+    frames per second over FRAME_WINDOW_S, the median, the 95th percentile and the longest frame
+    interval, ms,
     the intervals longer than 1.5 frames at 60 Hz, the page's script time per frame, ms, and its share
     of the window, %."""
     _server, uv, url = _start(_with_robots(load_scenario("serve_default"), 20))
@@ -185,6 +186,7 @@ def _frame_rate(browser) -> tuple[float, float, float, int, float, float]:
     fps = (len(t) - 1) / ((t[-1] - t[0]) / 1000.0)
     return (
         float(fps),
+        float(np.median(dt)),
         float(np.percentile(dt, 95)),
         float(dt.max()),
         int((dt > 1.5 * 1000 / 60).sum()),
@@ -225,7 +227,7 @@ def run() -> str:
                 edit = _edit_to_plan(page)
             finally:
                 uv.should_exit = True
-            fps, p95, worst, long_frames, js_frame, js_share = _frame_rate(browser)
+            fps, median, p95, worst, long_frames, js_frame, js_share = _frame_rate(browser)
         finally:
             browser.close()
     latency = table(
@@ -245,10 +247,11 @@ def run() -> str:
         ],
     )
     frames = table(
-        ["page, desktop (1440 × 900), 20 robots driving, CPU 4× throttled", "frames/s", "p95 interval ms",
-         "longest ms", "intervals > 25 ms", "script ms/frame", "script share", "target"],
-        [[f"requestAnimationFrame over {FRAME_WINDOW_S:g} s", f"{fps:.1f}", f"{p95:.1f}", f"{worst:.1f}",
-          str(long_frames), f"{js_frame:.1f}", f"{js_share:.0f} %", f"{TARGET_FPS:.0f} frames/s"]],
+        ["page, desktop (1440 × 900), 20 robots driving, CPU 4× throttled", "frames/s", "median interval ms",
+         "p95 interval ms", "longest ms", "intervals > 25 ms", "script ms/frame", "script share", "target"],
+        [[f"requestAnimationFrame over {FRAME_WINDOW_S:g} s", f"{fps:.1f}", f"{median:.1f}", f"{p95:.1f}",
+          f"{worst:.1f}", str(long_frames), f"{js_frame:.1f}", f"{js_share:.0f} %",
+          f"{TARGET_FPS:.0f} frames/s"]],
     )  # fmt: skip
     return (
         "## The page in Chromium\n\n"

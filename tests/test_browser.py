@@ -212,7 +212,9 @@ def test_the_occupancy_map_is_the_background(live, browser):
     shelf = canvas_px(page, 3.25, 3.7)  # off the 1 m grid lines
     aisle = canvas_px(page, 4.0, 3.7)
     dark = page.evaluate(
-        """([a, b]) => { const c = document.getElementById('layer-bg').getContext('2d'); const d = window.devicePixelRatio || 1;
+        """([a, b]) => { const bg = document.getElementById('layer-bg'), copy = document.createElement('canvas');
+        copy.width = bg.width; copy.height = bg.height; const c = copy.getContext('2d'); c.drawImage(bg, 0, 0);
+        const d = window.devicePixelRatio || 1;
         const px = (p) => c.getImageData(Math.round(p[0] * d), Math.round(p[1] * d), 1, 1).data[0]; return [px(a), px(b)]; }""",
         [shelf, aisle],
     )
@@ -366,7 +368,7 @@ def test_the_canvas_keeps_its_box_while_robots_are_selected_and_deselected(live,
     # The wheel-speed plot is drawn at the device's pixel density, its title outside the plot.
     dpr = VIEWPORTS[view]["device_scale_factor"]
     w, h, cw, ch = page.evaluate(
-        "[wheelsCanvas.width, wheelsCanvas.height, wheelsCanvas.clientWidth, wheelsCanvas.clientHeight]"
+        "(() => { const b = wheelsCanvas.getBoundingClientRect(); return [wheelsCanvas.width, wheelsCanvas.height, b.width, b.height]; })()"
     )
     assert (w, h) == (round(cw * dpr), round(ch * dpr)) and ch >= 40
     assert "r1" in page.locator("#plot-title").text_content()

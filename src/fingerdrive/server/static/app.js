@@ -3,14 +3,49 @@
 
 const token = new URLSearchParams(location.search).get("token") || "";
 const el = (id) => document.getElementById(id);
+// The surface the fingers draw on (a transparent element over the layers, the box of them all).
 const canvas = el("world");
-const ctx = canvas.getContext("2d");
-// Three layers: what does not move (redrawn when the world or the size changes), the paths and traces
-// (when a state or plan comes), and on top, every frame, the robots, walkers and whatever the finger does.
-const bgCanvas = el("layer-bg"), pathsCanvas = el("layer-paths");
-const pctx = pathsCanvas.getContext("2d");
-const wheelsCanvas = el("wheels");
-const wctx = wheelsCanvas.getContext("2d");
+const ink = el("layer-ink"), ctx = ink.getContext("2d");
+// The layers, bottom to top. Whatever a frame changes on the page, each 2d canvas on it is handed to
+// the compositor again, at the cost of a copy of all its pixels on the page's thread; a vector drawing
+// (SVG) is rasterised off that thread, and only where it changed; an element moved by its transform
+// is not drawn again at all. So:
+//   layer-bg     the workspace, grid, map, obstacles and scale bar, drawn on a canvas off the page
+//                when the world or the size changes, and shown as a still bitmap ("bitmaprenderer"),
+//                which costs nothing in a frame;
+//   layer-trace  the traces (SVG, shown at their opacity by the compositor), a piece added per robot
+//                as the states come;
+//   layer-plan   the planned paths and their waypoints (SVG; on a plan, a selection, an edit);
+//   layer-paths  the on-line paths and the waypoint handles (SVG, as the states come, 10 Hz at most);
+//   bots         the robots and walkers, an element each, moved by its transform in every frame;
+//   layer-ink    strokes, previews and edits being made: the one 2d canvas on the page, shown only
+//                while a finger draws or an edit waits for its plan.
+const canShow = typeof OffscreenCanvas === "function" && "transferToImageBitmap" in OffscreenCanvas.prototype;
+function stillLayer(el) {
+  const shown = canShow && el.getContext("bitmaprenderer");
+  if (!shown) return { el, ctx: el.getContext("2d"), resize(w, h) { el.width = w; el.height = h; }, show() {} };
+  const off = new OffscreenCanvas(1, 1);
+  return {
+    el, ctx: off.getContext("2d"),
+    resize(w, h) { off.width = el.width = w; off.height = el.height = h; },
+    // The drawing starts blank again after each show.
+    show() { shown.transferFromImageBitmap(off.transferToImageBitmap()); },
+  };
+}
+const bgLayer = stillLayer(el("layer-bg"));
+const wheelsCanvas = el("wheels"), wheelsLayer = stillLayer(wheelsCanvas);
+const wctx = wheelsLayer.ctx;
+const traceSvg = el("layer-trace");
+const [plannedSvg, dotsSvg, modifiedSvg, handlesSvg, endsSvg] = ["planned", "dots", "modified", "handles", "ends"].map((id) => el(`svg-${id}`));
+// The boxes of the world canvas and of the plot, CSS px, as the layout last gave them: read here, never
+// in a frame (reading a box after the page changed makes the browser lay the page out again at once).
+const boxes = new Map();
+const resized = new ResizeObserver((entries) => {
+  for (const e of entries) boxes.set(e.target, [e.contentRect.width, e.contentRect.height]);
+  plotDirty = true;
+});
+resized.observe(canvas);
+resized.observe(wheelsCanvas);
 
 const STATUS = ["idle", "following", "avoiding", "blocked", "goal reached"];
 // Robot bodies by status; walkers, paths and the speed ramp each have a hue of their own (see legend).
@@ -20,6 +55,11 @@ const C = {
   waypoint: "#5b6470", modified: "#c026d3", trace: "rgba(31, 111, 209, 0.45)", blocked: "#f5a000",
   select: "#111111", ink: "#1f2328",
 };
+// C.trace is drawn opaque at layer-trace's opacity (style.css), so that the pieces of a trace that
+// overlap where they join do not darken.
+// Points per piece of a trace on layer-trace: a piece goes when its last point has, so a trace shows
+// at most this many points more than its last minute.
+const TRACE_PIECE = 40;
 // Viridis: slow (dark violet) to fast (yellow); readable for colour-blind eyes, and no hue of a status.
 const VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
 const TAP_PX = 12, TAP_MS = 350, PREVIEW_MS = 120, PLOT_S = 10;
@@ -62,7 +102,7 @@ const stopped = () => estopOn || !!(state && state.estop);
 // orientation is the opposite of the workspace's, so a wide world fills a phone held upright ----
 const SURFACE_PX_PER_M = 100;  // strokes go to the server on this virtual surface, the workspace unturned
 function frame() {
-  const W = canvas.clientWidth, H = canvas.clientHeight, w = world.workspace;
+  const [W, H] = boxOf(canvas), w = world.workspace;
   const rot = (H > W) !== (w.height_m > w.width_m);
   const [ew, eh] = rot ? [w.height_m, w.width_m] : [w.width_m, w.height_m];
   const pad = 6;  // the workspace edge stays clear of the canvas edge
@@ -143,8 +183,14 @@ function say(text, kind) {
   m.title = text;
 }
 
+function boxOf(e) {
+  if (!boxes.has(e)) boxes.set(e, [e.clientWidth, e.clientHeight]);  // until the observer says
+  return boxes.get(e);
+}
+function setText(id, text) { const e = el(id); if (e.textContent !== text) e.textContent = text; }
+
 function receive(m) {
-  if (m.type === "state") pathsStale = true; else if (m.type !== "preview") pathsDirty = true;
+  if (m.type !== "state" && m.type !== "preview") layersDirty = true;
   switch (m.type) {
     case "welcome":
       role = m.role; world = m.world; worldVersion++;
@@ -238,15 +284,17 @@ function onState(m) {
   // fresh states rather than a queue of old ones (docs/protocol.md, ack).
   send({ type: "ack", tick: m.tick });
   for (const r of m.robots) {
-    if (!traces.has(r.id)) traces.set(r.id, []);
+    if (!traces.has(r.id)) traces.set(r.id, Object.assign([], { gone: 0, drawn: 0 }));
+    // `gone`: points dropped from the front so far; `drawn`: points on the trace layer, counted from
+    // the first point ever (so that both survive the shifts).
     const t = traces.get(r.id), last = t[t.length - 1];
-    if (!last || Math.hypot(last[0] - r.pose[0], last[1] - r.pose[1]) > 0.03) t.push([r.pose[0], r.pose[1], m.time_s]);
-    while (t.length > TRACE_POINTS || (t.length && t[0][2] < m.time_s - TRACE_S)) t.shift();
-    if (r.path_m) modified.set(r.id, r.path_m);
-    if (r.status !== 1 && r.status !== 2) modified.delete(r.id);
+    if (!last || Math.hypot(last[0] - r.pose[0], last[1] - r.pose[1]) > 0.03) { t.push([r.pose[0], r.pose[1], m.time_s]); pathsStale = true; }
+    while (t.length > TRACE_POINTS || (t.length && t[0][2] < m.time_s - TRACE_S)) { t.shift(); t.gone++; }
+    if (r.path_m) { modified.set(r.id, r.path_m); pathsStale = true; }
+    if ((r.status !== 1 && r.status !== 2) && modified.delete(r.id)) pathsStale = true;
     // A route ends when its robot stops driving at its goal or is halted: its plan goes.
     const was = lastStatus.get(r.id);
-    if ((r.status === 0 || r.status === 4) && (was === 1 || was === 2 || was === 3)) planned.delete(r.id);
+    if ((r.status === 0 || r.status === 4) && (was === 1 || was === 2 || was === 3) && planned.delete(r.id)) layersDirty = true;
     lastStatus.set(r.id, r.status);
     if (!wheelHistory.has(r.id)) wheelHistory.set(r.id, []);
     const h = wheelHistory.get(r.id);
@@ -267,11 +315,14 @@ function onState(m) {
   if (metrics.lifts.length > 200) metrics.lifts.shift();
   if (m.estop !== estopOn) setStopped(m.estop);
   setPaused(m.paused);
-  el("diag-rate").textContent = `${m.tick_rate_hz.toFixed(0)} Hz`;
-  el("diag-missed").textContent = String(m.deadline_misses);
-  el("diag-clients").textContent = String(m.clients);
+  if (el("diag").open) {
+    setText("diag-rate", `${m.tick_rate_hz.toFixed(0)} Hz`);
+    setText("diag-missed", String(m.deadline_misses));
+    setText("diag-clients", String(m.clients));
+    if (fpsFrames.length) setText("diag-fps", `${fpsFrames.length} frames/s`);
+  }
   showSelected();
-  plotDirty = true;
+  plotStale = true;
 }
 
 // The pose to draw: between the last two states, by the time since the newer one came, so that robots
@@ -330,40 +381,24 @@ function label(c, text, u, v, colour, font) {
   c.lineWidth = 3.5; c.strokeStyle = "rgba(255, 255, 255, 0.92)"; c.strokeText(text, u, v);
   c.fillStyle = colour || C.ink; c.fillText(text, u, v);
 }
-// A robot's name, rendered once (text is the dearest thing a frame draws).
-const sprites = new Map();
-function sprite(text) {
-  const dpr = window.devicePixelRatio || 1, key = `${text}@${dpr}`;
-  let c = sprites.get(key);
-  if (!c) {
-    const font = "700 12px system-ui, 'DejaVu Sans', sans-serif";
-    c = document.createElement("canvas");
-    const x = c.getContext("2d");
-    x.font = font;
-    c.width = Math.ceil((x.measureText(text).width + 10) * dpr); c.height = Math.ceil(20 * dpr);
-    x.scale(dpr, dpr); label(x, text, 4, 15, C.ink, font);
-    sprites.set(key, c);
-  }
-  return { c };
-}
 function pill(text, u, v, bg, fg, c = ctx) {
   c.font = "700 11px system-ui, 'DejaVu Sans', sans-serif";
   const w = c.measureText(text).width + 10;
   c.fillStyle = bg; c.beginPath(); c.roundRect(u, v - 9, w, 17, 8); c.fill();
   c.fillStyle = fg; c.fillText(text, u + 5, v + 4);
-  if (c === ctx) drawn.push([u - 1, v - 10, w + 2, 19]);
 }
 
 // What does not move (the workspace, grid, map, static obstacles, scale bar) is drawn once per world
-// and canvas size into a layer of its own.
-let bgKey = "";
-function background(f, dpr) {
-  const key = `${canvas.width}x${canvas.height}@${dpr}:${worldVersion}`;
-  if (key === bgKey) return;
-  bgKey = key;
-  const c = bgCanvas.getContext("2d");
+// and canvas size, off the page.
+let groundKey = "";
+function ground(f, dpr) {
+  const key = `${ink.width}x${ink.height}@${dpr}:${worldVersion}`;
+  if (key === groundKey) return;
+  groundKey = key;
+  const c = bgLayer.ctx;
+  c.setTransform(1, 0, 0, 1, 0, 0);
+  c.clearRect(0, 0, ink.width, ink.height);
   c.setTransform(dpr, 0, 0, dpr, 0, 0);
-  c.clearRect(0, 0, f.W, f.H);
   const w = world.workspace, x1 = w.x_m + w.width_m, y1 = w.y_m + w.height_m;
   const wsBox = box(f, w.x_m, w.y_m, x1, y1);
   c.fillStyle = "#fff"; c.fillRect(...wsBox);
@@ -389,81 +424,180 @@ function background(f, dpr) {
   c.strokeStyle = C.ink; c.lineWidth = 4; c.lineCap = "butt"; c.beginPath(); c.moveTo(bx, by); c.lineTo(bx + f.s, by); c.stroke();
   c.lineWidth = 2; c.beginPath(); c.moveTo(bx, by - 6); c.lineTo(bx, by + 3); c.moveTo(bx + f.s, by - 6); c.lineTo(bx + f.s, by + 3); c.stroke();
   c.textAlign = "center"; label(c, "1 m", bx + f.s / 2, by - 9, C.ink); c.textAlign = "start";
+  bgLayer.show();
 }
 
-// The paths layer is redrawn at once for what the operator did (a plan, a selection, an edit), and at
-// most every PATHS_MS for what the states bring (traces, on-line paths): history need not be smooth.
+// The layers under the robots are drawn again at once for what the operator did (a plan, a selection,
+// an edit: `layersDirty`), and the traces and on-line paths at most every PATHS_MS for what the states
+// bring (`pathsStale`): history need not be smooth.
 const PATHS_MS = 100;
-let plotDirty = true, pathsDirty = true, pathsStale = false, pathsAt = 0, fpsFrames = [];
-let drawn = [], fullClear = true;   // the top layer's rectangles drawn in the last frame, CSS px
+// The wheel-speed plot, likewise: at once for a selection, every PLOT_MS at most for the states.
+const PLOT_MS = 100;
+let plotStale = false, plotAt = 0;
+let plotDirty = true, layersDirty = true, pathsStale = false, pathsAt = 0, fpsFrames = [];
+let traceKey = "";
 function draw(now) {
   requestAnimationFrame(draw);
   if (metrics.recordFrames) metrics.frames.push(now);
   fpsFrames.push(now); while (fpsFrames.length && fpsFrames[0] < now - 1000) fpsFrames.shift();
-  const dpr = window.devicePixelRatio || 1;
-  const pw = Math.round(canvas.clientWidth * dpr), ph = Math.round(canvas.clientHeight * dpr);
-  if (canvas.width !== pw || canvas.height !== ph) {
-    for (const c of [canvas, bgCanvas, pathsCanvas]) { c.width = pw; c.height = ph; }
-    pathsDirty = true; fullClear = true;
+  const dpr = window.devicePixelRatio || 1, [cw, ch] = boxOf(canvas);
+  const pw = Math.round(cw * dpr), ph = Math.round(ch * dpr);
+  if (ink.width !== pw || ink.height !== ph) {
+    ink.width = pw; ink.height = ph;
+    bgLayer.resize(pw, ph);
+    layersDirty = true; traceKey = "";
   }
-  // The top layer is cleared where it was drawn (robots and walkers are small), or whole while a
-  // finger draws or edits.
-  const full = fullClear || strokes.size > 0 || sentEdits.size > 0;
-  ctx.setTransform(1, 0, 0, 1, 0, 0);
-  if (full) ctx.clearRect(0, 0, pw, ph);
-  else for (const [x, y, w, h] of drawn) ctx.clearRect(Math.floor(x * dpr), Math.floor(y * dpr), Math.ceil(w * dpr) + 2, Math.ceil(h * dpr) + 2);
-  drawn = []; fullClear = strokes.size > 0 || sentEdits.size > 0;
+  const inking = strokes.size > 0 || sentEdits.size > 0;
+  if (ink.hidden !== !inking) ink.hidden = !inking;
   if (world && pw && ph) {
     const f = frame();
-    background(f, dpr);
-    if (pathsDirty || (pathsStale && now - pathsAt > PATHS_MS)) { drawPaths(f, dpr); pathsDirty = pathsStale = false; pathsAt = now; }
-    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    drawDynamic(f);
+    ground(f, dpr);
+    if (layersDirty) drawPlanned(f);
+    if (layersDirty || (pathsStale && now - pathsAt > PATHS_MS)) { drawTraces(f); drawPaths(f); layersDirty = pathsStale = false; pathsAt = now; }
+    const a = alpha();
+    placeBots(f, a);
+    if (inking) {
+      ctx.setTransform(1, 0, 0, 1, 0, 0);
+      ctx.clearRect(0, 0, pw, ph);
+      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+      drawInk(f);
+    }
   }
-  if (plotDirty) { drawWheels(); plotDirty = false; }
+  if (plotDirty || (plotStale && now - plotAt > PLOT_MS)) { drawWheels(); plotDirty = plotStale = false; plotAt = now; }
 }
 
-function drawPaths(f, dpr) {
-  pctx.setTransform(1, 0, 0, 1, 0, 0);
-  pctx.clearRect(0, 0, pathsCanvas.width, pathsCanvas.height);
-  pctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-  for (const t of traces.values()) polyline(pctx, f, t, C.trace, 2.5);
-  for (const [id, p] of planned) {
-    if (sentEdits.has(id) || editOf(id)) continue;
-    polyline(pctx, f, p.path_m, C.planned, 5); dots(f, p.waypoints_m, C.waypoint, 3, null, pctx);
-  }
-  for (const path of modified.values()) polyline(pctx, f, path, C.modified, 2.5);
-  for (const id of selected) drawHandles(pctx, f, id);
-  if (state && state.paused) {
-    const [u, v] = toPx(f, f.w.x_m, f.w.y_m + f.w.height_m);
-    pill("PAUSED: P or the play button resumes", (f.rot ? f.ox : u) + 8, (f.rot ? f.oy : v) + 16, "#6b4200", "#fff", pctx);
-  }
+// ---- the vector layers: a path's outline as SVG path data, in CSS px ----
+const xy = (f, p) => { const [u, v] = toPx(f, p[0], p[1]); return `${u.toFixed(1)} ${v.toFixed(1)}`; };
+function linesD(f, lines) {
+  let d = "";
+  for (const pts of lines) if (pts && pts.length > 1) pts.forEach((p, i) => { d += (i ? "L" : "M") + xy(f, p); });
+  return d;
 }
+function circlesD(f, pts, r) {
+  let d = "";
+  for (const q of pts) { const [u, v] = toPx(f, q[0], q[1]); d += `M${(u - r).toFixed(1)} ${v.toFixed(1)}a${r} ${r} 0 1 0 ${2 * r} 0a${r} ${r} 0 1 0 ${-2 * r} 0`; }
+  return d;
+}
+function squaresD(f, pts, r) {
+  let d = "";
+  for (const q of pts) { const [u, v] = toPx(f, q[0], q[1]); d += `M${(u - r).toFixed(1)} ${(v - r).toFixed(1)}h${2 * r}v${2 * r}h${-2 * r}z`; }
+  return d;
+}
+function setD(p, d) { if (p.getAttribute("d") !== d) p.setAttribute("d", d); }
 
-function drawDynamic(f) {
-  const a = alpha();
-  if (state) {
-    const mv = shownMoving(a), prevMv = prevState && prevState.moving_m;
-    mv.forEach((p, i) => {
-      const [u, v] = toPx(f, p[0], p[1]), rad = (world.moving_radii_m[i] || 0.3) * f.s;
-      drawn.push([u - rad - 2, v - rad - 2, 2 * rad + 4, 2 * rad + 4]);
-      ctx.beginPath(); ctx.arc(u, v, rad, 0, 2 * Math.PI); ctx.fillStyle = C.walker; ctx.fill();
-      ctx.lineWidth = 1.5; ctx.strokeStyle = "#7a1010"; ctx.stroke();
-      const q = state.moving_m[i], o = prevMv && prevMv[i];  // its heading, as a white chevron
-      if (o && Math.hypot(q[0] - o[0], q[1] - o[1]) > 1e-4) {
-        const [qu, qv] = toPx(f, q[0], q[1]), [ou, ov] = toPx(f, o[0], o[1]), ang = Math.atan2(qv - ov, qu - ou), k = rad * 0.55;
-        ctx.beginPath(); ctx.moveTo(u + Math.cos(ang) * k, v + Math.sin(ang) * k);
-        ctx.lineTo(u + Math.cos(ang + 2.4) * k, v + Math.sin(ang + 2.4) * k); ctx.lineTo(u + Math.cos(ang - 2.4) * k, v + Math.sin(ang - 2.4) * k);
-        ctx.closePath(); ctx.fillStyle = "#fff"; ctx.fill();
+// layer-plan: the planned paths with their waypoints.
+function drawPlanned(f) {
+  const shown = [...planned].filter(([id]) => !sentEdits.has(id) && !editOf(id)).map(([, p]) => p);
+  setD(plannedSvg, linesD(f, shown.map((p) => p.path_m)));
+  setD(dotsSvg, circlesD(f, shown.flatMap((p) => p.waypoints_m), 3));
+}
+// layer-trace: each robot's trace in pieces of TRACE_PIECE points; the newest piece grows by the points
+// that came, a piece goes when all its points have, and all are drawn again when the view changes or
+// the traces were cleared.
+function drawTraces(f) {
+  const key = `${ink.width}x${ink.height}:${f.s}:${f.ox}:${f.oy}:${f.rot}`;
+  const whole = key !== traceKey;
+  if (whole) { traceSvg.replaceChildren(); traceKey = key; }
+  for (const t of traces.values()) {
+    if (whole || !t.pieces) t.pieces = [];
+    let i = whole ? 0 : Math.max(0, t.drawn - t.gone);  // the first point not drawn yet
+    while (i < t.length) {
+      let c = t.pieces[t.pieces.length - 1];
+      if (!c || c.n >= TRACE_PIECE) {  // a new piece, from the last point drawn so that it joins
+        c = { p: document.createElementNS("http://www.w3.org/2000/svg", "path"), d: "", n: 0, end: 0 };
+        traceSvg.appendChild(c.p); t.pieces.push(c);
+        const j = Math.max(0, i - 1);
+        c.d = "M" + xy(f, t[j]); c.n = 1; if (j === i) i++;
       }
-    });
+      for (; i < t.length && c.n < TRACE_PIECE; i++, c.n++) c.d += "L" + xy(f, t[i]);
+      c.end = t.gone + i;
+      c.p.setAttribute("d", c.d);
+    }
+    t.drawn = t.gone + t.length;
+    while (t.pieces.length && t.pieces[0].end <= t.gone) t.pieces.shift().p.remove();
   }
-  // Editing: the handles of the selected robots' routes, and a route being edited with its preview.
-  for (const g of strokes.values()) if (g.edit) drawEdit(f, g.robot, g.waypoints, g.preview);
-  for (const [id, e] of sentEdits) drawEdit(f, id, e.waypoints, e.preview);
+}
+// layer-paths: the on-line paths, the handles of the selected robots' routes, the pause note.
+function drawPaths(f) {
+  setD(modifiedSvg, linesD(f, modified.values()));
+  const round = [], ends = [];
+  for (const id of selected) {
+    const p = planned.get(id);
+    if (!operator() || stopped() || !p || editOf(id) || sentEdits.has(id)) continue;
+    const n = p.waypoints_m.length;
+    round.push(...p.waypoints_m.slice(segmentOf(id) + 1, n - 1));
+    ends.push(p.waypoints_m[n - 1]);
+  }
+  setD(handlesSvg, circlesD(f, round, 7));
+  setD(endsSvg, squaresD(f, ends, 7));
+  const note = el("paused-note"), paused = !!(state && state.paused);
+  if (note.hidden !== !paused) note.hidden = !paused;
+  if (paused) {
+    const [u, v] = toPx(f, f.w.x_m, f.w.y_m + f.w.height_m);
+    note.style.transform = `translate(${((f.rot ? f.ox : u) + 8).toFixed(0)}px, ${((f.rot ? f.oy : v) + 7).toFixed(0)}px)`;
+  }
+}
+
+// ---- the robots and walkers: an element each, moved by its transform (which the compositor applies
+// without drawing anything again); its look changes by its class, only when its status does ----
+const bots = el("bots");
+const botEls = new Map();   // robot id -> {box, body, shown: {x, y, a, cls, size}}
+let walkerEls = [];
+function botEl(id) {
+  let b = botEls.get(id);
+  if (!b) {
+    const box = document.createElement("div");
+    box.className = "bot";
+    box.innerHTML = `<i class="aim"></i><i class="hazard"></i><i class="body"></i><i class="ring"></i><b class="name"></b><b class="tag">BLOCKED</b>`;
+    box.querySelector(".name").textContent = id;
+    bots.appendChild(box);
+    b = { box, body: box.querySelector(".body"), shown: {} };
+    botEls.set(id, b);
+  }
+  return b;
+}
+// Set a style property only when its value changed (a write marks the element for the next frame).
+function put(e, memo, key, prop, value) { if (memo[key] !== value) { memo[key] = value; e.style.setProperty(prop, value); } }
+function placeBots(f, a) {
   const aimed = new Set();
   for (const s of strokes.values()) if (!s.edit && !s.tool && s.drawing) for (const id of targets(s)) aimed.add(id);
-  if (state) for (const r of state.robots) drawRobot(f, r, shownPose(r.id, a), aimed.has(r.id));
+  const robots = state ? state.robots : [];
+  for (const r of robots) {
+    const b = botEl(r.id), m = b.shown, pose = shownPose(r.id, a), inf = info(r.id);
+    const [u, v] = toPx(f, pose[0], pose[1]), [hu, hv] = toPx(f, pose[0] + Math.cos(pose[2]), pose[1] + Math.sin(pose[2]));
+    put(b.box, m, "r", "--r", `${(inf.radius_m * f.s).toFixed(2)}px`);
+    put(b.box, m, "xy", "transform", `translate(${u.toFixed(1)}px, ${v.toFixed(1)}px)`);
+    put(b.body, m, "a", "transform", `rotate(${Math.atan2(hv - v, hu - u).toFixed(3)}rad)`);
+    const cls = `bot s${r.status}${selected.has(r.id) ? " sel" : ""}${aimed.has(r.id) ? " aimed" : ""}`;
+    if (m.cls !== cls) { m.cls = cls; b.box.className = cls; }
+  }
+  if (botEls.size > robots.length) for (const [id, b] of botEls) if (!byId.has(id)) { b.box.remove(); botEls.delete(id); }
+  const mv = state ? shownMoving(a) : [], prevMv = prevState && prevState.moving_m;
+  while (walkerEls.length < mv.length) {
+    const w = document.createElement("div");
+    w.className = "walker"; w.innerHTML = `<i class="disc"></i><i class="chevron"></i>`;
+    bots.appendChild(w); walkerEls.push({ box: w, chevron: w.querySelector(".chevron"), shown: {} });
+  }
+  while (walkerEls.length > mv.length) walkerEls.pop().box.remove();
+  mv.forEach((p, i) => {
+    const w = walkerEls[i], m = w.shown, [u, v] = toPx(f, p[0], p[1]);
+    put(w.box, m, "r", "--r", `${((world.moving_radii_m[i] || 0.3) * f.s).toFixed(2)}px`);
+    put(w.box, m, "xy", "transform", `translate(${u.toFixed(1)}px, ${v.toFixed(1)}px)`);
+    const q = state.moving_m[i], o = prevMv && prevMv[i];  // its heading, as a white chevron
+    const going = !!o && Math.hypot(q[0] - o[0], q[1] - o[1]) > 1e-4;
+    put(w.chevron, m, "on", "display", going ? "" : "none");
+    if (going) {
+      const [qu, qv] = toPx(f, q[0], q[1]), [ou, ov] = toPx(f, o[0], o[1]);
+      put(w.chevron, m, "a", "transform", `rotate(${Math.atan2(qv - ov, qu - ou).toFixed(2)}rad)`);
+    }
+  });
+}
+
+// ---- what the finger does, on layer-ink ----
+function drawInk(f) {
+  // Editing: a route being edited with its preview.
+  for (const g of strokes.values()) if (g.edit) drawEdit(f, g.robot, g.waypoints, g.preview);
+  for (const [id, e] of sentEdits) drawEdit(f, id, e.waypoints, e.preview);
   for (const s of strokes.values()) {
     if (s.edit || !s.drawing || !operator()) continue;
     ctx.beginPath(); ctx.strokeStyle = "rgba(31, 35, 40, 0.55)"; ctx.lineWidth = 2.5; ctx.lineCap = "round"; ctx.lineJoin = "round";
@@ -482,45 +616,6 @@ function drawDynamic(f) {
 }
 const vmaxOf = (id) => { const i = id && world.robots.find((q) => q.id === id); return i ? i.max_wheel_speed_m_s : 1.6; };
 
-function drawRobot(f, r, pose, aimed) {
-  const inf = info(r.id);
-  const [u, v] = toPx(f, pose[0], pose[1]), rad = inf.radius_m * f.s;
-  const sp = sprite(r.id), dpr = window.devicePixelRatio || 1, lw = sp.c.width / dpr, m = rad + 14;
-  drawn.push([u - m, Math.min(v - m, v - rad - 19), Math.max(2 * m, rad + lw + m), 2 * m + 6]);
-  if (aimed) {  // this robot is what the stroke being drawn is for
-    ctx.beginPath(); ctx.arc(u, v, rad + 9, 0, 2 * Math.PI); ctx.fillStyle = "rgba(11, 61, 145, 0.18)"; ctx.fill();
-    ctx.lineWidth = 2.5; ctx.strokeStyle = "#0b3d91"; ctx.setLineDash([5, 3]); ctx.stroke(); ctx.setLineDash([]);
-  }
-  if (r.status === 3) {  // blocked: an amber hazard ring that pulses, and a tag
-    const pulse = 0.5 + 0.5 * Math.sin(performance.now() / 180);
-    ctx.beginPath(); ctx.arc(u, v, rad + 5 + 4 * pulse, 0, 2 * Math.PI); ctx.lineWidth = 3; ctx.strokeStyle = `rgba(245, 160, 0, ${0.5 + 0.5 * pulse})`; ctx.stroke();
-  }
-  ctx.beginPath(); ctx.arc(u, v, rad, 0, 2 * Math.PI);
-  ctx.fillStyle = STATUS_FILL[r.status] || STATUS_FILL[1]; ctx.fill();
-  ctx.lineWidth = r.status === 3 ? 3.5 : 1.5; ctx.strokeStyle = r.status === 3 ? C.blocked : "#0d1117"; ctx.stroke();
-  if (selected.has(r.id)) {
-    ctx.beginPath(); ctx.arc(u, v, rad + 4, 0, 2 * Math.PI); ctx.lineWidth = 3; ctx.strokeStyle = C.select; ctx.stroke();
-    ctx.beginPath(); ctx.arc(u, v, rad + 6.5, 0, 2 * Math.PI); ctx.lineWidth = 1.5; ctx.strokeStyle = "#fff"; ctx.stroke();
-  }
-  const [hu, hv] = toPx(f, pose[0] + Math.cos(pose[2]) * inf.radius_m, pose[1] + Math.sin(pose[2]) * inf.radius_m);
-  ctx.beginPath(); ctx.moveTo(u, v); ctx.lineTo(hu, hv); ctx.strokeStyle = r.status === 3 ? C.blocked : "#fff"; ctx.lineWidth = 2.5; ctx.lineCap = "round"; ctx.stroke();
-  ctx.drawImage(sp.c, u + rad, v - rad - 18, lw, sp.c.height / dpr);
-  if (r.status === 3) pill("BLOCKED", u + rad + 4, v + rad + 8, C.blocked, "#111");
-}
-
-function drawHandles(c, f, id) {
-  if (!operator() || stopped() || editOf(id) || sentEdits.has(id)) return;
-  const p = planned.get(id);
-  if (!p) return;
-  const first = segmentOf(id) + 1, r = 7;
-  p.waypoints_m.forEach((q, i) => {
-    if (i < first) return;
-    const [u, v] = toPx(f, q[0], q[1]);
-    c.beginPath();
-    if (i === p.waypoints_m.length - 1) c.rect(u - r, v - r, 2 * r, 2 * r); else c.arc(u, v, r, 0, 2 * Math.PI);
-    c.fillStyle = "#fff"; c.fill(); c.lineWidth = 2.5; c.strokeStyle = "#0b3d91"; c.stroke();
-  });
-}
 function drawEdit(f, id, waypoints, preview) {
   const pose = shownPose(id);
   polyline(ctx, f, [[pose[0], pose[1]], ...waypoints], "rgba(11, 61, 145, 0.7)", 1.5, [6, 4]);
@@ -528,16 +623,37 @@ function drawEdit(f, id, waypoints, preview) {
   dots(f, waypoints, "#fff", 6, "#0b3d91");
 }
 
+// The plot's frame, axes and their labels, drawn once per size and speed limit (text is dear to draw).
+let axes = null, axesKey = "";
+function plotAxes(pw, ph, dpr, vmax, y, L, R) {
+  const key = `${pw}x${ph}@${dpr}:${vmax}`;
+  if (key === axesKey) return axes;
+  axesKey = key;
+  axes = axes || document.createElement("canvas");
+  axes.width = pw; axes.height = ph;
+  const c = axes.getContext("2d"), cw = pw / dpr, ch = ph / dpr;
+  c.setTransform(dpr, 0, 0, dpr, 0, 0);
+  c.font = "11px system-ui, 'DejaVu Sans', sans-serif";
+  c.strokeStyle = "#d0d7de"; c.lineWidth = 1; c.strokeRect(L + 0.5, 0.5, cw - L - R - 1, ch - 1);
+  c.beginPath(); c.moveTo(L, y(0)); c.lineTo(cw - R, y(0)); c.stroke();
+  c.setLineDash([4, 3]); c.strokeStyle = "#8c959f";
+  c.beginPath(); c.moveTo(L, y(vmax)); c.lineTo(cw - R, y(vmax)); c.moveTo(L, y(-vmax)); c.lineTo(cw - R, y(-vmax)); c.stroke();
+  c.setLineDash([]);
+  c.fillStyle = "#57606a"; c.textAlign = "right"; c.textBaseline = "middle";
+  c.fillText(`+${vmax}`, L - 4, y(vmax)); c.fillText("0", L - 4, y(0)); c.fillText(`−${vmax}`, L - 4, y(-vmax));
+  c.textAlign = "start"; c.textBaseline = "alphabetic";
+  return axes;
+}
 function drawWheels() {
-  const dpr = window.devicePixelRatio || 1, cw = wheelsCanvas.clientWidth, ch = wheelsCanvas.clientHeight;
+  const dpr = window.devicePixelRatio || 1, [cw, ch] = boxOf(wheelsCanvas);
   if (!cw || !ch) return;
   const pw = Math.round(cw * dpr), ph = Math.round(ch * dpr);
-  if (wheelsCanvas.width !== pw || wheelsCanvas.height !== ph) { wheelsCanvas.width = pw; wheelsCanvas.height = ph; }
+  if (wheelsCanvas.width !== pw || wheelsCanvas.height !== ph) wheelsLayer.resize(pw, ph);
   wctx.setTransform(dpr, 0, 0, dpr, 0, 0);
   wctx.clearRect(0, 0, cw, ch);
   const id = [...selected][0];
   const title = id ? `Wheels of ${id}, m/s` : "Wheel speeds, m/s";
-  if (el("plot-title").textContent !== title) el("plot-title").textContent = title;
+  setText("plot-title", title);
   wctx.font = "11px system-ui, 'DejaVu Sans', sans-serif";
   const h = id && wheelHistory.get(id);
   if (!world || !h || h.length < 2) {
@@ -545,27 +661,24 @@ function drawWheels() {
     wctx.fillText(id ? "waiting for data…" : "Select a robot to see its wheel speeds.", 6, ch / 2);
     wctx.textBaseline = "alphabetic";
     wctx.strokeStyle = "#d0d7de"; wctx.strokeRect(0.5, 0.5, cw - 1, ch - 1);
+    wheelsLayer.show();
     return;
   }
   const vmax = vmaxOf(id), t1 = h[h.length - 1][0], L = 34, R = 4, T = 6, B = 6;
   const y = (v) => T + (1 - (v + vmax) / (2 * vmax)) * (ch - T - B), x = (t) => L + (1 - (t1 - t) / PLOT_S) * (cw - L - R);
-  wctx.strokeStyle = "#d0d7de"; wctx.lineWidth = 1; wctx.strokeRect(L + 0.5, 0.5, cw - L - R - 1, ch - 1);
-  wctx.beginPath(); wctx.moveTo(L, y(0)); wctx.lineTo(cw - R, y(0)); wctx.stroke();
-  wctx.setLineDash([4, 3]); wctx.strokeStyle = "#8c959f";
-  wctx.beginPath(); wctx.moveTo(L, y(vmax)); wctx.lineTo(cw - R, y(vmax)); wctx.moveTo(L, y(-vmax)); wctx.lineTo(cw - R, y(-vmax)); wctx.stroke();
-  wctx.setLineDash([]);
-  wctx.fillStyle = "#57606a"; wctx.textAlign = "right"; wctx.textBaseline = "middle";
-  wctx.fillText(`+${vmax}`, L - 4, y(vmax)); wctx.fillText("0", L - 4, y(0)); wctx.fillText(`−${vmax}`, L - 4, y(-vmax));
-  wctx.textAlign = "start"; wctx.textBaseline = "alphabetic";
+  wctx.setTransform(1, 0, 0, 1, 0, 0);
+  wctx.drawImage(plotAxes(pw, ph, dpr, vmax, y, L, R), 0, 0);
+  wctx.setTransform(dpr, 0, 0, dpr, 0, 0);
   wctx.save(); wctx.beginPath(); wctx.rect(L, 0, cw - L - R, ch); wctx.clip();
   [["#1f6fd1", 1], ["#b35900", 2]].forEach(([c, k]) => {
     wctx.strokeStyle = c; wctx.lineWidth = 1.75; wctx.lineJoin = "round"; wctx.beginPath();
     h.forEach((p, i) => (i ? wctx.lineTo(x(p[0]), y(p[k])) : wctx.moveTo(x(p[0]), y(p[k])))); wctx.stroke();
   });
   wctx.restore();
+  wheelsLayer.show();
 }
 
-function selectionChanged() { showSelected(); updateHistoryButtons(); plotDirty = pathsDirty = true; }
+function selectionChanged() { showSelected(); updateHistoryButtons(); plotDirty = layersDirty = true; }
 function showSelected() {
   const ids = [...selected];
   let text = "No robot selected: tap one.";
@@ -577,7 +690,6 @@ function showSelected() {
   const b = el("blocked");
   const btext = blocked.length ? `⚠ ${blocked.join(", ")} BLOCKED: give ${blocked.length > 1 ? "them" : "it"} a new route` : "";
   if (b.textContent !== btext) { b.textContent = btext; b.hidden = !btext; }
-  if (fpsFrames.length) el("diag-fps").textContent = `${fpsFrames.length} frames/s`;
 }
 
 // ---- route editing ----
@@ -638,7 +750,7 @@ function sendRoute(robot, waypoints, preview, id) {
 function commitEdit(robot, waypoints, preview) {
   const id = nextStrokeId++;
   sentEdits.set(robot, { waypoints, preview, id, at: performance.now() });
-  setTimeout(() => { const e = sentEdits.get(robot); if (e && e.id === id) { sentEdits.delete(robot); pathsDirty = true; } }, 3000);
+  setTimeout(() => { const e = sentEdits.get(robot); if (e && e.id === id) { sentEdits.delete(robot); layersDirty = true; } }, 3000);
   sendRoute(robot, waypoints, false, id);
 }
 function deleteWaypoint(robot, index) {
@@ -712,7 +824,7 @@ function sample(e) { const b = canvas.getBoundingClientRect(); return [e.clientX
 
 canvas.addEventListener("pointerdown", (e) => {
   if (!world) return;
-  pathsDirty = true;
+  layersDirty = true;
   e.preventDefault();
   // Capture fails for a pointer already lifted (a late event): the stroke is still drawn.
   try { canvas.setPointerCapture(e.pointerId); } catch (err) { /* not capturable */ }
@@ -762,7 +874,7 @@ function finish(e, cancelled) {
   const s = strokes.get(e.pointerId);
   if (!s) return;
   strokes.delete(e.pointerId);
-  pathsDirty = true;
+  layersDirty = true;
   if (s.edit) {
     clearTimeout(s.timer);
     if (cancelled || s.done) return;
@@ -861,7 +973,7 @@ bind("release", release);
 bind("pause", togglePause);
 bind("undo", undo);
 bind("redo", redo);
-const clearTraces = () => { traces.clear(); pathsDirty = true; say("traces cleared"); };
+const clearTraces = () => { traces.clear(); traceKey = ""; layersDirty = true; say("traces cleared"); };
 bind("clear-trace", clearTraces);
 for (const id of ["add-static", "add-moving", "remove"]) bind(id, () => setTool(id));
 function setTolerance(v) { const t = el("tolerance"); if (t) { t.value = v; showSlider("tolerance"); } }
