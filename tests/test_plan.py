@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from fingerdrive.errors import StrokeError
-from fingerdrive.planning.bezier import derivative, evaluate
+from fingerdrive.planning.bezier import derivative, evaluate, sample
 from fingerdrive.planning.mapping import Mapping, Workspace
 from fingerdrive.planning.plan import ROBOT_START, PlanParams, plan_route, plan_stroke
 from fingerdrive.planning.stroke import PAPER_PAD, Stroke
@@ -139,3 +139,24 @@ def test_a_million_samples_plan_with_bounded_memory():
     tracemalloc.stop()
     assert np.isfinite(plan.segments_m).all() and len(plan.waypoints_m) > 100
     assert peak < 400 * 2**20, f"peak {peak / 2**20:.0f} MiB"  # the input alone is 16 MiB
+
+
+def test_a_route_drawn_along_a_wall_is_planned_inside_the_workspace():
+    """Issue 24, item 3: a triangle drawn with its base along the bottom wall gave a curve that bulged
+    through the wall (and the robot looped along it). Planned ``within`` the workspace, every control
+    point, and so the whole curve, keeps the robot's radius and the wall clearance off the edge, and the
+    handles keep their directions (the headings at the waypoints)."""
+    robot = preset("pioneer-2dxe")
+    ws = Workspace()
+    triangle = np.array([[3.0, 3.0], [0.6, 0.45], [5.5, 0.3], [3.0, 3.0], [2.0, 4.0]])
+    loose = plan_route(triangle, robot, tolerance_m=0.01, extract=False)
+    fitted = plan_route(triangle, robot, tolerance_m=0.01, extract=False, within=ws)
+    inset = 0.5 * robot.body_length_m + PlanParams().wall_clearance_m
+    assert loose.segments_m[..., 1].min() < inset - 0.1, "the loose curve bulges past the inset"
+    curve = sample(fitted.segments_m, 200)
+    assert curve[:, 1].min() >= inset - 1e-9 and curve[:, 0].min() >= inset - 1e-9
+    handles = fitted.segments_m[:, 1] - fitted.segments_m[:, 0]
+    loose_handles = loose.segments_m[:, 1] - loose.segments_m[:, 0]
+    moved = np.linalg.norm(fitted.segments_m[:, 0] - loose.segments_m[:, 0], axis=1) < 1e-12
+    cross = handles[:, 0] * loose_handles[:, 1] - handles[:, 1] * loose_handles[:, 0]
+    assert np.allclose(cross[moved], 0.0, atol=1e-12), "directions kept where the waypoint stayed"

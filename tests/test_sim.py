@@ -239,6 +239,19 @@ def _external_pair() -> Simulator:
     return sim
 
 
+def test_the_contacts_of_a_tick_are_judged_where_the_discs_are_at_its_end():
+    """Issue 24, item 9: a step's gaps to the moving discs were taken at the discs' positions before
+    the tick, 4 mm off at 0.8 m/s. They are where the discs are when the tick ends, as the simulator's
+    own clearances after the step."""
+    disc = MovingObstacle(0.3, start_m=(9.0, 5.0), velocity_m_s=(-0.8, 0.0))
+    sim = Simulator(World(Workspace(), moving=[disc]), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("r", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.drive("r", np.array([[2.0, 5.0], [6.0, 5.0]]), tolerance_m=0.01)
+    for _ in range(200):
+        result = sim.step()
+        assert result.contacts[0, 3] == pytest.approx(sim.clearances()[0, 3], abs=1e-9)
+
+
 def test_a_step_result_keeps_its_values_when_the_next_tick_runs():
     """The engine writes into buffers kept from tick to tick; a StepResult holds copies of them."""
     sim = _external_pair()

@@ -531,8 +531,8 @@ def contacts_at(
     pl: Plant,
     grid: Grid,
 ) -> cython.void:
-    """The nearest static obstacle, wall, moving disc and robot at robot i's new position (the robots
-    only within the grid's cell)."""
+    """The nearest static obstacle, wall, moving disc and robot at robot i's new position, a tick on
+    (the discs carried on by their velocity over the tick; the robots only within the grid's cell)."""
     px: cython.double = pl.x[i]
     py: cython.double = pl.y[i]
     r_i: cython.double = 0.5 * b.rb[i * R_COUNT + R_BODY]
@@ -554,8 +554,16 @@ def contacts_at(
     b.ct[c + C_WALL] = st.dist[M - 1] - r_i
     b.ct[c + C_MOVING] = INFINITY
     b.ct[c + C_MOVING_INDEX] = -1
+    dt: cython.double = b.par[P_DT]
     for q in range(w.n_moving):
-        gap = len2d(px - w.moving[5 * q], py - w.moving[5 * q + 1]) - w.moving[5 * q + 4] - r_i
+        gap = (
+            len2d(
+                px - (w.moving[5 * q] + dt * w.moving[5 * q + 2]),
+                py - (w.moving[5 * q + 1] + dt * w.moving[5 * q + 3]),
+            )
+            - w.moving[5 * q + 4]
+            - r_i
+        )
         if gap < b.ct[c + C_MOVING]:
             b.ct[c + C_MOVING] = gap
             b.ct[c + C_MOVING_INDEX] = q

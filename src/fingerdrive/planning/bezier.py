@@ -154,6 +154,31 @@ def control_points(
     return seg
 
 
+def fit_inside(
+    segments: FloatArray, box: tuple[float, float, float, float], floor: float = 0.1
+) -> FloatArray:
+    """``segments`` with each handle shortened, along its own direction, until its control point lies
+    in ``box`` = ``(x0, y0, x1, y1)``, m: by the convex hull property the curve then stays in the box
+    wherever its waypoints do. Directions are kept (so the headings and G1 joints are), lengths only
+    shortened; a handle from a waypoint on or beyond the box's edge that points out keeps ``floor`` of
+    its length (the robot starting there). A new array."""
+    x0, y0, x1, y1 = box
+    seg = np.array(segments, dtype=np.float64, copy=True)
+    for anchor, handle in ((0, 1), (3, 2)):
+        a = seg[:, anchor]
+        h = seg[:, handle] - a
+        scale = np.ones(seg.shape[0])
+        for axis, (lo, hi) in enumerate(((x0, x1), (y0, y1))):
+            d = h[:, axis]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.where(d > 0, (hi - a[:, axis]) / d, np.where(d < 0, (lo - a[:, axis]) / d, np.inf))
+            scale = np.minimum(scale, room)
+        # A waypoint on or beyond the box's edge with its handle pointing out keeps ``floor`` of it.
+        scale = np.where(scale > 0.0, np.minimum(scale, 1.0), floor)
+        seg[:, handle] = a + scale[:, None] * h
+    return seg
+
+
 def power_coefficients(segments: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Coefficients of eq. (2), ``p(t) = a t^3 + b t^2 + c t + p0``, each ``(K, 2)``."""
     p0, p1, p2, p3 = segments[:, 0], segments[:, 1], segments[:, 2], segments[:, 3]

@@ -18,8 +18,8 @@ from fingerdrive import _check
 from fingerdrive._check import FloatArray
 from fingerdrive.errors import StrokeError
 from fingerdrive.planning.arclength import segment_lengths
-from fingerdrive.planning.bezier import COINCIDENT_M, HandleMethod, control_points
-from fingerdrive.planning.mapping import Mapping
+from fingerdrive.planning.bezier import COINCIDENT_M, HandleMethod, control_points, fit_inside
+from fingerdrive.planning.mapping import Mapping, Workspace
 from fingerdrive.planning.profile import SpeedProfile, speed_profile
 from fingerdrive.planning.stroke import Stroke, distinct_indices
 from fingerdrive.planning.waypoints import SleeveMode, significant_points
@@ -45,6 +45,8 @@ class PlanParams:
             prepended as its first waypoint; a nearer start is moved onto the robot (spec §2.2), m.
         end_heading_rad: Heading required at the end of the route, rad, or ``None``.
         profile_spacing_m: Arc length between speed-profile samples, m.
+        wall_clearance_m: Planned within a workspace, the path keeps this far in beyond the robot's
+            radius, m (see ``plan_route``'s ``within``).
     """
 
     tolerance_m: float | None = None
@@ -55,6 +57,7 @@ class PlanParams:
     join_radius_m: float = 0.3
     end_heading_rad: float | None = None
     profile_spacing_m: float = 0.05
+    wall_clearance_m: float = 0.05
 
     def __post_init__(self) -> None:
         if self.tolerance_m is not None:
@@ -62,6 +65,7 @@ class PlanParams:
         _check.in_range("tolerance_pad_fraction", self.tolerance_pad_fraction, 1e-6, 1.0)
         _check.non_negative("join_radius_m", self.join_radius_m, "m")
         _check.positive("profile_spacing_m", self.profile_spacing_m, "m")
+        _check.in_range("wall_clearance_m", self.wall_clearance_m, 0.0, 10.0, "m")
         if self.end_heading_rad is not None:
             _check.finite("end_heading_rad", self.end_heading_rad, "rad")
 
@@ -125,8 +129,10 @@ def plan_stroke(
     params: PlanParams | None = None,
     *,
     start_pose: tuple[float, float, float] | None = None,
+    within: Workspace | None = None,
 ) -> Plan:
-    """Plan the route a finger drew on ``stroke.pad``, mapped into ``mapping.workspace``."""
+    """Plan the route a finger drew on ``stroke.pad``, mapped into ``mapping.workspace`` (and kept
+    inside ``within``: see :func:`plan_route`)."""
     p = params or PlanParams()
     points = mapping.to_workspace(stroke.pad_fractions())
     tol = (
@@ -134,7 +140,7 @@ def plan_stroke(
         if p.tolerance_m is not None
         else p.tolerance_pad_fraction * mapping.metres_per_pad_width
     )
-    return plan_route(points, robot, p, tolerance_m=tol, start_pose=start_pose)
+    return plan_route(points, robot, p, tolerance_m=tol, start_pose=start_pose, within=within)
 
 
 def plan_route(
@@ -145,6 +151,7 @@ def plan_route(
     tolerance_m: float | None = None,
     start_pose: tuple[float, float, float] | None = None,
     extract: bool = True,
+    within: Workspace | None = None,
 ) -> Plan:
     """Plan a route given as workspace points, m.
 
@@ -155,6 +162,10 @@ def plan_route(
         start_pose: ``(x_m, y_m, heading_rad)`` of the robot that will drive it, or ``None``.
         extract: ``False``: the points are the waypoints already (no significant-point extraction;
             repeated points are still dropped).
+        within: The workspace the path must stay in, or ``None``. The waypoints (but the robot's own
+            position) are moved in to the robot's radius plus ``PlanParams.wall_clearance_m`` from
+            its edge, and the handles shortened until the curve's control points are that far in
+            (:func:`bezier.fit_inside`): a curve drawn along a wall no longer bulges through it.
 
     Defined results: repeated samples are ignored; a route whose samples all coincide is a
     go-to-point command when a start pose is given. A start heading opposite to the route gives a
@@ -193,6 +204,21 @@ def plan_route(
         )
     indices = distinct[significant_points(pts[distinct], tol, mode=p.sleeve_mode)] if extract else distinct
     waypoints = pts[indices]
+    box = None
+    if within is not None:
+        inset = 0.5 * robot.body_length_m + p.wall_clearance_m
+        box = (
+            within.x_m + inset,
+            within.y_m + inset,
+            within.x_m + within.width_m - inset,
+            within.y_m + within.height_m - inset,
+        )
+        if box[0] < box[2] and box[1] < box[3]:
+            waypoints = np.column_stack(
+                [np.clip(waypoints[:, 0], box[0], box[2]), np.clip(waypoints[:, 1], box[1], box[3])]
+            )
+        else:
+            box = None
     if pose is not None:
         robot_xy = np.array(pose[:2])
         if math.dist(waypoints[0], robot_xy) > p.join_radius_m:
@@ -217,6 +243,8 @@ def plan_route(
         method=p.handle_method,
         alpha=p.alpha,
     )
+    if box is not None:
+        segments = fit_inside(segments, box)
     lengths = segment_lengths(segments)
     return Plan(
         mapped_stroke_m=pts,

@@ -298,6 +298,7 @@ class Session:
                     planning,
                     tolerance_m=view.tolerance_m,
                     start_pose=view.poses[rid],
+                    within=view.workspace,
                 )
             except FingerdriveError as exc:
                 raise ProtocolError(f"route for {rid}: {exc}") from None
@@ -356,6 +357,7 @@ class Session:
                 tolerance_m=view.tolerance_m,
                 start_pose=view.poses[msg.robot],
                 extract=False,
+                within=view.workspace,
             )
         except FingerdriveError as exc:
             raise ProtocolError(f"route for {msg.robot}: {exc}") from None
