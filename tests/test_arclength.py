@@ -224,15 +224,6 @@ def test_nearest_ahead_finds_the_foot_of_the_perpendicular_just_ahead(w, t0, off
     assert abs(nearest_ahead(seg[:1], np.array([t0]), point)[0] - t0) < 1e-9
 
 
-@given(arrays(np.float64, st.tuples(st.integers(1, 12), st.just(4), st.just(2)), elements=st.floats(-20, 20)))
-def test_the_compiled_segment_lengths_reproduce_the_numpy_rule(segments):
-    from fingerdrive.planning.arclength import segment_lengths_reference
-
-    np.testing.assert_allclose(
-        segment_lengths(segments), segment_lengths_reference(segments), rtol=1e-12, atol=1e-12
-    )
-
-
 def test_segment_lengths_refuses_a_wrong_shape():
     from fingerdrive.errors import PathError
 

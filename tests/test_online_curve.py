@@ -50,17 +50,26 @@ def test_bezier_matches_numpy(segments: np.ndarray) -> None:
                 np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
 
 
-def test_partial_length_matches_numpy(segments: np.ndarray) -> None:
+def _simpson_length(segments: np.ndarray, k: int, a: float, b: float, n: int = 4000) -> float:
+    """|p'| integrated by Simpson's rule on n intervals: a check independent of the engine's rule."""
+    t = np.linspace(a, b, n + 1)
+    d = bezier.derivative(segments, np.full(t.size, k), t)
+    speed = np.hypot(d[:, 0], d[:, 1])
+    return float(
+        (b - a) / (3 * n) * (speed[0] + speed[-1] + 4 * speed[1:-1:2].sum() + 2 * speed[2:-1:2].sum())
+    )
+
+
+def test_partial_length_compiled_and_interpreted_agree_and_measure_the_length(segments: np.ndarray) -> None:
     flat = segments.ravel()
     for k in range(segments.shape[0]):
         for a, b, sub in ((0.0, 1.0, 8), (0.2, 0.7, 4), (0.31, 0.32, 1), (0.9, 1.0, 8)):
             got = [m.py_partial_length(flat, 8 * k, a, b, sub) for m in ENGINES]
             assert got[0] == got[1]
-            want = arclength.partial_length(segments, k, a, b, subintervals=sub)
-            assert got[0] == pytest.approx(float(want), rel=1e-12, abs=1e-15)
+            assert got[0] == pytest.approx(_simpson_length(segments, k, a, b), rel=1e-4, abs=1e-12)
 
 
-def test_segment_lengths_match_interpreted_and_numpy(segments: np.ndarray) -> None:
+def test_segment_lengths_match_interpreted_and_simpson(segments: np.ndarray) -> None:
     # A near-cusp segment makes the refinement run several doublings.
     segs = np.concatenate([segments, [[[0.0, 0.0], [1.0, 1.0], [0.0, 1.0], [1.0, 0.0]]]])
     outs = []
@@ -68,7 +77,8 @@ def test_segment_lengths_match_interpreted_and_numpy(segments: np.ndarray) -> No
         outs.append(np.empty(segs.shape[0]))
         m.segment_lengths(segs, outs[-1], 1e-10, 8, 1024)
     np.testing.assert_array_equal(outs[0], outs[1])
-    np.testing.assert_allclose(outs[0], arclength.segment_lengths_reference(segs), rtol=1e-12)
+    want = [_simpson_length(segs, k, 0.0, 1.0, 200_000) for k in range(segs.shape[0])]
+    np.testing.assert_allclose(outs[0], want, rtol=1e-9)
 
 
 @pytest.mark.parametrize("engine", ENGINES, ids=["compiled", "interpreted"])
@@ -92,20 +102,19 @@ def test_segment_lengths_rejects_bad_buffers(engine: ModuleType, segments: np.nd
         engine.segment_lengths([1.0] * 8, out, 1e-10, 8, 1024)
 
 
-def test_rk4_and_corrected_step_match_numpy(segments: np.ndarray) -> None:
+def test_rk4_and_corrected_step_agree_and_the_corrected_step_travels_ds(segments: np.ndarray) -> None:
     flat = segments.ravel()
     for k in range(segments.shape[0]):
         for t, ds in ((0.0, 0.015), (0.4, 0.05), (0.7, 0.2)):
             got = [m.py_rk4_step(flat, 8 * k, t, ds) for m in ENGINES]
             assert got[0] == got[1]
-            assert got[0] == pytest.approx(float(arclength.rk4_step(segments, k, t, ds)), rel=1e-12)
             got = [m.py_corrected_step(flat, 8 * k, t, ds) for m in ENGINES]
             assert got[0] == got[1]
-            want = arclength._corrected_step(segments, np.array([k]), np.array([t]), np.array([ds]))
-            assert got[0] == pytest.approx(float(want[0]), rel=1e-12, abs=1e-14)
+            if got[0] < 1.0:
+                assert _simpson_length(segments, k, t, got[0]) == pytest.approx(ds, rel=1e-4)
 
 
-def test_advance_matches_numpy(segments: np.ndarray) -> None:
+def test_advance_agrees_and_travels_ds(segments: np.ndarray) -> None:
     # A second robot's block behind the first: offsets index into one shared array.
     both = np.concatenate([segments[::-1], segments])
     flat = both.ravel()
@@ -122,10 +131,18 @@ def test_advance_matches_numpy(segments: np.ndarray) -> None:
     ):
         got = [m.py_advance(flat, o, k, t, ds, last) for m in ENGINES]
         assert got[0] == got[1]
-        kk, tt, at_end = arclength.advance(segments, k, t, ds, last)
-        assert bool(got[0][0]) == bool(at_end[0])
-        assert got[0][1] == int(kk[0])
-        assert got[0][2] == pytest.approx(float(tt[0]), rel=1e-12, abs=1e-14)
+        at_end, kk, tt = got[0]
+        lengths = arclength.segment_lengths(segments)
+        travelled = (
+            _simpson_length(segments, k, t, 1.0)
+            + lengths[k + 1 : kk].sum()
+            + _simpson_length(segments, kk, 0.0, tt)
+            if kk > k
+            else _simpson_length(segments, k, t, tt)
+        )
+        left = lengths[k:].sum() - _simpson_length(segments, k, 0.0, t)
+        assert travelled == pytest.approx(max(min(ds, left), 0.0), rel=1e-6, abs=1e-9)
+        assert bool(at_end) == (ds >= left)
 
 
 def test_nearest_ahead_compiled_and_interpreted_agree(segments: np.ndarray) -> None:

@@ -12,7 +12,7 @@ if not cython.compiled:  # compiled, curve.pxd cimports these
 # The guard on |p'(t)| in the RK4 step (spec §5.2), m per unit t: no division by zero at a cusp
 # (arclength.S_MIN_M). It and GL_X, GL_W are C globals, typed in curve.pxd (cimport them).
 S_MIN_M = 1e-6
-# Five-point Gauss-Legendre on [0, 1] (arclength._GL_X, _GL_W): exact for degree 9 on each sub-interval.
+# Five-point Gauss-Legendre on [0, 1]: exact for degree 9 on each sub-interval.
 GL_X = [0.04691007703066802, 0.23076534494715845, 0.5, 0.7692346550528415, 0.9530899229693319]
 GL_W = [0.11846344252809454, 0.2393143352496832, 0.28444444444444444, 0.2393143352496832, 0.11846344252809454]
 NEAREST_SAMPLES = 16

@@ -87,3 +87,39 @@ def centrifugal(
         if settled:
             break
     return vr, vl
+
+
+# Python entry points to the functions above (planning.profile's array forms and the tests).
+
+
+def py_eq8(rate: cython.double, vmax: cython.double, track: cython.double) -> tuple:
+    return eq8(rate, vmax, track)
+
+
+def py_circumradius(
+    ax: cython.double,
+    ay: cython.double,
+    cx: cython.double,
+    cy: cython.double,
+    ex: cython.double,
+    ey: cython.double,
+) -> float:
+    return circumradius(ax, ay, cx, cy, ex, ey)
+
+
+def py_centrifugal(
+    vr: cython.double,
+    vl: cython.double,
+    prev_x: cython.double,
+    prev_y: cython.double,
+    px: cython.double,
+    py: cython.double,
+    dir_x: cython.double,
+    dir_y: cython.double,
+    dt: cython.double,
+    amax: cython.double,
+    closed_form: cython.bint,
+    rate: cython.double,
+    vmax: cython.double,
+) -> tuple:
+    return centrifugal(vr, vl, prev_x, prev_y, px, py, dir_x, dir_y, dt, amax, closed_form, rate, vmax)

@@ -16,7 +16,7 @@ from fingerdrive import _check
 from fingerdrive._check import FloatArray
 from fingerdrive.errors import PathError
 from fingerdrive.online.curve import segment_lengths as _compiled_lengths
-from fingerdrive.planning.bezier import derivative, evaluate, power_coefficients, second_derivative
+from fingerdrive.planning.bezier import derivative, evaluate, second_derivative
 
 __all__ = [
     "S_MIN_M",
@@ -35,47 +35,38 @@ IntArray = NDArray[np.intp]
 #: cusp. With the heading handles of ``bezier`` the speed is positive everywhere on real routes.
 S_MIN_M = 1e-6
 
-# Five-point Gauss–Legendre on [0, 1], composite over sub-intervals: exact for polynomials of degree 9
-# on each. |p'| is the root of a quartic; segment_lengths refines until two estimates agree to 1e-10,
-# which the tests check against a 200,000-interval Simpson rule at 1e-9 on hypothesis-found worst cases.
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(5)
-_GL_X = 0.5 * (_GL_X + 1.0)
-_GL_W = 0.5 * _GL_W
+# Composite five-point Gauss–Legendre (online.curve): |p'| is the root of a quartic; segment_lengths
+# refines until two estimates agree to 1e-10, which the tests check against a 200,000-interval Simpson
+# rule at 1e-9 on hypothesis-found worst cases.
 _SUBINTERVALS = 8
 _MAX_SUBINTERVALS = 1024
 _LENGTH_RTOL = 1e-10
-_NEWTON_STEPS = 3
 
 
-def _speed(segments: FloatArray, k: object, t: object) -> FloatArray:
-    d = derivative(segments, k, t)
-    out: FloatArray = np.hypot(d[..., 0], d[..., 1])
-    return out
+def _flat(segments: FloatArray) -> FloatArray:
+    return np.ascontiguousarray(segments, dtype=np.float64).reshape(-1)
 
 
 def partial_length(
     segments: FloatArray, k: object, t0: object, t1: object, *, subintervals: int = _SUBINTERVALS
 ) -> FloatArray:
-    """Arc length of segment ``k`` from ``t0`` to ``t1``, m (composite 5-point Gauss–Legendre).
+    """Arc length of segment ``k`` from ``t0`` to ``t1``, m (composite 5-point Gauss–Legendre), element by
+    element: the on-line engine's rule (:func:`fingerdrive.online.curve.partial_length`).
 
     ``subintervals`` (default 8) suits whole segments; short pieces, such as the steps between
     speed-profile samples, are exact enough with 1.
     """
-    kk = np.asarray(k, dtype=np.intp)
-    a = np.asarray(t0, dtype=np.float64)
-    b = np.asarray(t1, dtype=np.float64)
-    kk, a, b = np.broadcast_arrays(kk, a, b)
-    h = (b - a) / subintervals
-    offsets = (np.arange(subintervals)[:, None] + _GL_X[None, :]).ravel()
-    nodes = a[..., None] + h[..., None] * offsets
-    # p'(t) = 3 A t² + 2 B t + C with eq. (2)'s coefficients, gathered once per piece, not per node.
-    ca, cb, cc, _ = power_coefficients(segments)
-    A, B, C = 3.0 * ca[kk][..., None, :], 2.0 * cb[kk][..., None, :], cc[kk][..., None, :]
-    tn = nodes[..., None]
-    d = (A * tn + B) * tn + C
-    speed = np.hypot(d[..., 0], d[..., 1])
-    out: FloatArray = (speed @ np.tile(_GL_W, subintervals)) * h
-    return out
+    from fingerdrive.online.curve import py_partial_length
+
+    flat = _flat(segments)
+    kk, a, b = np.broadcast_arrays(
+        np.asarray(k, dtype=np.intp), np.asarray(t0, dtype=np.float64), np.asarray(t1, dtype=np.float64)
+    )
+    rows = zip(kk.flat, a.flat, b.flat, strict=True)
+    out = np.array(
+        [py_partial_length(flat, 8 * int(q), float(x), float(y), subintervals) for q, x, y in rows]
+    )
+    return out.reshape(kk.shape)
 
 
 def segment_lengths(segments: FloatArray) -> FloatArray:
@@ -84,8 +75,7 @@ def segment_lengths(segments: FloatArray) -> FloatArray:
     Sub-intervals double on the segments where two successive estimates differ by more than 1e-10
     relative: a dip of the speed towards zero puts a singularity of ``|p'|`` near the real axis
     and slows any fixed rule, and only those segments pay for the refinement. The loop is compiled
-    (``fingerdrive.online.curve.segment_lengths``; :func:`segment_lengths_reference` is the same rule
-    in NumPy).
+    (``fingerdrive.online.curve.segment_lengths``).
     """
     segs = np.ascontiguousarray(segments, dtype=np.float64)
     if segs.ndim != 3 or segs.shape[1:] != (4, 2):
@@ -95,67 +85,39 @@ def segment_lengths(segments: FloatArray) -> FloatArray:
     return out
 
 
-def segment_lengths_reference(segments: FloatArray) -> FloatArray:
-    """:func:`segment_lengths` with NumPy, all segments refined together (the tests compare both)."""
-    k = np.arange(segments.shape[0])
-    zeros, ones = np.zeros(k.size), np.ones(k.size)
-    n = _SUBINTERVALS
-    length = partial_length(segments, k, zeros, ones, subintervals=n)
-    todo = k
-    while todo.size and n < _MAX_SUBINTERVALS:
-        n *= 2
-        finer = partial_length(segments, todo, zeros[todo], ones[todo], subintervals=n)
-        settled = np.abs(finer - length[todo]) <= _LENGTH_RTOL * finer
-        length[todo] = finer
-        todo = todo[~settled]
-    return length
-
-
 def cumulative_lengths(segments: FloatArray) -> FloatArray:
     """Arc length at the start of each segment and at the end, m, ``(K + 1,)``; the last is the total."""
     return np.concatenate([[0.0], np.cumsum(segment_lengths(segments))])
 
 
 def rk4_step(segments: FloatArray, k: object, t: object, ds: object) -> FloatArray:
-    """One RK4 step of ``dt/ds = 1 / max(|p'(t)|, S_MIN_M)`` over distance ``ds`` (eq. 5).
+    """One RK4 step of ``dt/ds = 1 / max(|p'(t)|, S_MIN_M)`` over distance ``ds`` (eq. 5), element by
+    element: the on-line engine's rule (:func:`fingerdrive.online.curve.rk4_step`).
 
     The paper prints the first and last stages; the middle ones are the standard half steps. The
     step may leave ``[0, 1]``: the cubic is a polynomial, and :func:`advance` handles segment ends.
     """
-    tt = np.asarray(t, dtype=np.float64)
-    h = np.asarray(ds, dtype=np.float64)
+    from fingerdrive.online.curve import py_rk4_step
 
-    def f(x: FloatArray) -> FloatArray:
-        out: FloatArray = 1.0 / np.maximum(_speed(segments, k, x), S_MIN_M)
-        return out
-
-    f1 = f(tt)
-    f2 = f(tt + 0.5 * h * f1)
-    f3 = f(tt + 0.5 * h * f2)
-    f4 = f(tt + h * f3)
-    out: FloatArray = tt + h * (f1 + 2.0 * f2 + 2.0 * f3 + f4) / 6.0
-    return out
-
-
-def _corrected_step(segments: FloatArray, k: IntArray, t: FloatArray, ds: FloatArray) -> FloatArray:
-    """The RK4 step of eq. (5), then Newton on the quadrature length ``L(t, t') = ds``.
-
-    RK4 alone is fourth order only where ``1/|p'|`` is smooth; where the speed dips (a sharp
-    reversal) a 15 mm step can miss by several per cent. Two Newton steps on the measured length
-    remove that error. The caller has checked that the step ends inside the segment.
-    """
-    t_next = np.clip(rk4_step(segments, k, t, ds), t, 1.0)
-    for _ in range(_NEWTON_STEPS):
-        measured = partial_length(segments, k, t, t_next, subintervals=4)
-        speed = np.maximum(_speed(segments, k, t_next), S_MIN_M)
-        t_next = np.clip(t_next + (ds - measured) / speed, t, 1.0)
-    return t_next
+    flat = _flat(segments)
+    kk, tt, h = np.broadcast_arrays(
+        np.asarray(k, dtype=np.intp), np.asarray(t, dtype=np.float64), np.asarray(ds, dtype=np.float64)
+    )
+    out = np.array(
+        [
+            py_rk4_step(flat, 8 * int(q), float(x), float(d))
+            for q, x, d in zip(kk.flat, tt.flat, h.flat, strict=True)
+        ]
+    )
+    return out.reshape(kk.shape)
 
 
 def advance(
     segments: FloatArray, k: object, t: object, ds: object, last: object
 ) -> tuple[IntArray, FloatArray, NDArray[np.bool_]]:
-    """Advance each ``(k, t)`` by a distance ``ds >= 0`` m along the path, crossing segment ends.
+    """Advance each ``(k, t)`` by a distance ``ds >= 0`` m along the path, crossing segment ends: the
+    on-line engine's rule (:func:`fingerdrive.online.curve.advance`: the RK4 step of eq. 5, then Newton
+    on the quadrature length), robot by robot.
 
     Args:
         segments: ``(S, 4, 2)`` control points; several robots' paths may share one array.
@@ -169,32 +131,16 @@ def advance(
         a step longer than it carries the distance left over into the next segment exactly, so short
         segments are crossed in one call.
     """
+    from fingerdrive.online.curve import py_advance
+
+    flat = _flat(segments)
     kk = np.array(k, dtype=np.intp, ndmin=1)
     tt = np.array(t, dtype=np.float64, ndmin=1)
-    left = np.maximum(np.array(ds, dtype=np.float64, ndmin=1), 0.0)
+    left = np.broadcast_to(np.maximum(np.array(ds, dtype=np.float64, ndmin=1), 0.0), kk.shape)
     lst = np.broadcast_to(np.asarray(last, dtype=np.intp), kk.shape)
     at_end = np.zeros(kk.shape, dtype=bool)
-    active = left > 0
-    # Each pass either finishes a robot inside a segment or moves it to the next one, so the number of
-    # passes is bounded by the number of segments crossed in this call (one or two at robot speeds).
-    while active.any():
-        idx = np.flatnonzero(active)
-        remaining = partial_length(segments, kk[idx], tt[idx], np.ones(idx.size))
-        inside = left[idx] < remaining
-        done = idx[inside]
-        tt[done] = _corrected_step(segments, kk[done], tt[done], left[done])
-        active[done] = False
-        cross = idx[~inside]
-        left[cross] -= remaining[~inside]
-        final = kk[cross] >= lst[cross]
-        ends = cross[final]
-        tt[ends] = 1.0
-        at_end[ends] = True
-        active[ends] = False
-        moving = cross[~final]
-        kk[moving] += 1
-        tt[moving] = 0.0
-        active[moving] = left[moving] > 0
+    for i in range(kk.size):
+        at_end[i], kk[i], tt[i] = py_advance(flat, 0, int(kk[i]), float(tt[i]), float(left[i]), int(lst[i]))
     return kk, tt, at_end
 
 

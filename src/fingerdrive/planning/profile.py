@@ -38,54 +38,45 @@ __all__ = [
 CentrifugalMode = Literal["three_point", "closed_form"]
 _CENTRIFUGAL_MODES: tuple[str, ...] = ("three_point", "closed_form")
 
-# Collinear points (twice the triangle area below this, m²) have no finite circumradius (spec §8.2).
-_COLLINEAR_M2 = 1e-12
-# Fixed-point iteration of spec §8.3: it contracts by ~0.15 per step, so 20 steps are far more than
-# enough; stop when V_f moves by less than 1e-4 m/s or satisfies the bound within 1e-6 m/s.
-_FIXED_POINT_STEPS = 20
 # Sub-intervals per profile step on which the curvature bound is looked up.
 _GUARD_POINTS = 8
-_FIXED_POINT_TOL_M_S = 1e-4
-_BOUND_SLACK_M_S = 1e-6
 
 
 def eq8_wheel_speeds(
     turn_rate_rad_s: object, max_wheel_speed_m_s: object, track_m: object
 ) -> tuple[FloatArray, FloatArray]:
     """Eq. (8): the wheel pair ``(V_r, V_l)``, m/s, that turns at the commanded rate with the outer wheel
-    at ``V_max``.
+    at ``V_max``, element by element (the on-line engine's rule, :func:`fingerdrive.online.reference.eq8`).
 
     ``turn_rate_rad_s`` is ``theta / Δt``, positive to the left. The ratio of the pair fixes the
     curvature ``turn_rate / V_max``; as the rate grows the inner wheel slows, stops and reverses,
     tending to ``-V_max`` (a spin in place).
     """
-    rate = np.asarray(turn_rate_rad_s, dtype=np.float64)
-    vmax = np.asarray(max_wheel_speed_m_s, dtype=np.float64)
-    half = 0.5 * np.asarray(track_m, dtype=np.float64) * rate
-    inner_left = vmax * (vmax - half) / (vmax + np.abs(half))
-    inner_right = vmax * (vmax + half) / (vmax + np.abs(half))
-    v_right = np.where(rate > 0, vmax, np.where(rate < 0, inner_right, vmax))
-    v_left = np.where(rate > 0, inner_left, vmax)
-    return np.asarray(v_right, dtype=np.float64), np.asarray(v_left, dtype=np.float64)
+    from fingerdrive.online.reference import py_eq8
+
+    rate, vmax, track = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64) for a in (turn_rate_rad_s, max_wheel_speed_m_s, track_m))
+    )
+    pairs = [
+        py_eq8(float(r), float(v), float(b)) for r, v, b in zip(rate.flat, vmax.flat, track.flat, strict=True)
+    ]
+    out = np.array(pairs, dtype=np.float64).reshape(*rate.shape, 2)
+    return out[..., 0], out[..., 1]
 
 
 def circumradius(p_prev: FloatArray, p_now: FloatArray, p_next: FloatArray) -> FloatArray:
-    """Eq. (10): ``R = |u v w / (2 E)|`` of three points ``(..., 2)``, m; ``inf`` when collinear.
+    """Eq. (10): ``R = |u v w / (2 E)|`` of three points ``(..., 2)``, m; ``inf`` when collinear
+    (:func:`fingerdrive.online.reference.circumradius`, element by element).
 
     ``E = |ad + cf + eb - bc - de - fa|`` is the shoelace sum, twice the triangle's area, so this is
     the circumradius ``u v w / (4 A)``.
     """
-    a, b = p_prev[..., 0], p_prev[..., 1]
-    c, d = p_now[..., 0], p_now[..., 1]
-    e, f = p_next[..., 0], p_next[..., 1]
-    area2 = np.abs(a * d + c * f + e * b - b * c - d * e - f * a)
-    u = np.hypot(c - a, d - b)
-    v = np.hypot(e - c, f - d)
-    w = np.hypot(e - a, f - b)
-    out: FloatArray = np.where(
-        area2 > _COLLINEAR_M2, u * v * w / (2.0 * np.maximum(area2, _COLLINEAR_M2)), np.inf
-    )
-    return out
+    from fingerdrive.online.reference import py_circumradius
+
+    a, b, c = np.broadcast_arrays(*(np.asarray(p, dtype=np.float64) for p in (p_prev, p_now, p_next)))
+    rows = zip(a.reshape(-1, 2), b.reshape(-1, 2), c.reshape(-1, 2), strict=True)
+    out = np.array([py_circumradius(*p, *q, *r) for p, q, r in rows], dtype=np.float64)
+    return out.reshape(a.shape[:-1])
 
 
 def centrifugal_limit(
@@ -101,7 +92,8 @@ def centrifugal_limit(
     turn_rate_rad_s: object = None,
     max_wheel_speed_m_s: object = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """Scale each wheel pair so the centrifugal acceleration stays within ``a_max`` (eqs. 9–10).
+    """Scale each wheel pair so the centrifugal acceleration stays within ``a_max`` (eqs. 9–10), the
+    on-line engine's rule (:func:`fingerdrive.online.reference.centrifugal`) element by element.
 
     ``three_point`` (the paper's): iterate ``p_next = p_now + V_f dt û``, ``R`` = circumradius,
     ``V_f <- sqrt(R a_max)`` (spec §8.3). ``closed_form``: since eq. (8) fixes the curvature at
@@ -109,31 +101,35 @@ def centrifugal_limit(
     (needs ``turn_rate_rad_s`` and ``max_wheel_speed_m_s``). Scaling both wheels by one factor keeps
     the curvature. Returns the scaled ``(V_r, V_l)``, m/s.
     """
-    vr = np.array(v_right, dtype=np.float64)
-    vl = np.array(v_left, dtype=np.float64)
-    amax = np.asarray(max_lateral_accel_m_s2, dtype=np.float64)
-    vf = 0.5 * (vr + vl)
-    if mode == "closed_form":
-        rate = np.abs(np.asarray(turn_rate_rad_s, dtype=np.float64))
-        vmax = np.asarray(max_wheel_speed_m_s, dtype=np.float64)
-        bound = np.sqrt(amax * vmax / np.maximum(rate, 1e-300))
-        scale = np.where(vf > bound, bound / np.where(vf > 0, vf, 1.0), 1.0)
-        return vr * scale, vl * scale
+    from fingerdrive.online.reference import py_centrifugal
+
     _check.one_of("mode", mode, _CENTRIFUGAL_MODES)
-    active = np.ones(vf.shape, dtype=bool)
-    for _ in range(_FIXED_POINT_STEPS):
-        p_next = p_now + (vf * dt_s)[..., None] * direction
-        bound = np.sqrt(circumradius(p_prev, p_now, p_next) * amax)
-        over = active & (vf > bound + _BOUND_SLACK_M_S)
-        if not over.any():
-            break
-        new_vf = np.where(over, bound, vf)
-        scale = np.where(over, new_vf / np.where(vf > 0, vf, 1.0), 1.0)
-        vr *= scale
-        vl *= scale
-        active = over & (np.abs(vf - new_vf) >= _FIXED_POINT_TOL_M_S)
-        vf = new_vf
-    return vr, vl
+    closed = mode == "closed_form"
+    vr, vl = np.broadcast_arrays(np.asarray(v_right, dtype=np.float64), np.asarray(v_left, dtype=np.float64))
+    shape = vr.shape
+    n = vr.size
+    amax = np.broadcast_to(np.asarray(max_lateral_accel_m_s2, dtype=np.float64), shape).reshape(-1)
+    rate = np.broadcast_to(
+        np.asarray(0.0 if turn_rate_rad_s is None else turn_rate_rad_s, dtype=np.float64), shape
+    )
+    vmax = np.broadcast_to(
+        np.asarray(0.0 if max_wheel_speed_m_s is None else max_wheel_speed_m_s, dtype=np.float64), shape
+    )
+    if closed:
+        prev = now = dirs = np.zeros((n, 2))
+    else:
+        prev = np.broadcast_to(np.asarray(p_prev, dtype=np.float64), (*shape, 2)).reshape(-1, 2)
+        now = np.broadcast_to(np.asarray(p_now, dtype=np.float64), (*shape, 2)).reshape(-1, 2)
+        dirs = np.broadcast_to(np.asarray(direction, dtype=np.float64), (*shape, 2)).reshape(-1, 2)
+    out = np.empty((n, 2))
+    r_flat, l_flat, rate_flat, vmax_flat = vr.reshape(-1), vl.reshape(-1), rate.reshape(-1), vmax.reshape(-1)
+    for i in range(n):
+        out[i] = py_centrifugal(
+            float(r_flat[i]), float(l_flat[i]), float(prev[i, 0]), float(prev[i, 1]), float(now[i, 0]),
+            float(now[i, 1]), float(dirs[i, 0]), float(dirs[i, 1]), float(dt_s), float(amax[i]), closed,
+            float(rate_flat[i]), float(vmax_flat[i]),
+        )  # fmt: skip
+    return out[:, 0].reshape(shape), out[:, 1].reshape(shape)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
