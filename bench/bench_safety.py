@@ -29,7 +29,8 @@ from fingerdrive.sim.fleet import Simulator
 from fingerdrive.synthetic import random_scenario
 from fingerdrive.world.robot import RobotParams
 
-SEEDS = 100
+#: Seeds per table (six tables); ``FINGERDRIVE_SAFETY_SEEDS`` sets fewer for a shorter run.
+SEEDS = int(os.environ.get("FINGERDRIVE_SAFETY_SEEDS", "100"))
 #: The shield's wheel speeds per wheel, which the oracle's grid takes too.
 GRID = ShieldParams().grid
 #: The oracle starts at the disc's last change of velocity, but no earlier than this before the contact,

@@ -1,7 +1,7 @@
 # Following the path: Bezier evaluation, arc length, the eq. (5) advance and the nearest point ahead.
 # A segment is 8 doubles (P0..P3) at offset o of a flat array.
 from fingerdrive.online.libm cimport clamp, fabs, len2d, max2
-cdef double S_MIN_M  # arclength.S_MIN_M: the guard on |p'(t)|, m per unit t
+cdef double S_MIN_M  # the guard on |p'(t)|, m per unit t (arclength.S_MIN_M reads it)
 cdef double GL_X[5]  # 5-point Gauss-Legendre nodes on [0, 1]
 cdef double GL_W[5]  # and weights
 cdef int NEAREST_SAMPLES  # nearest_ahead brackets the nearest point on this many steps of t

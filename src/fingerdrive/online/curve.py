@@ -10,7 +10,7 @@ if not cython.compiled:  # compiled, curve.pxd cimports these
     from fingerdrive.online.libm import clamp, fabs, len2d, max2
 
 # The guard on |p'(t)| in the RK4 step (spec §5.2), m per unit t: no division by zero at a cusp
-# (arclength.S_MIN_M). It and GL_X, GL_W are C globals, typed in curve.pxd (cimport them).
+# (arclength.S_MIN_M reads it: py_s_min_m). It and GL_X, GL_W are C globals, typed in curve.pxd.
 S_MIN_M = 1e-6
 # Five-point Gauss-Legendre on [0, 1]: exact for degree 9 on each sub-interval.
 GL_X = [0.04691007703066802, 0.23076534494715845, 0.5, 0.7692346550528415, 0.9530899229693319]
@@ -293,6 +293,11 @@ def segment_lengths(
 
 
 # Python entry points to the functions above, for the tests (the engine calls the cfuncs directly).
+
+
+def py_s_min_m() -> float:
+    """S_MIN_M, for Python (planning.arclength names it)."""
+    return S_MIN_M
 
 
 def py_bz(s: cython.double[::1], o: cython.Py_ssize_t, t: cython.double) -> tuple:

@@ -51,7 +51,7 @@ GOAL_CRAWL_M_S = cython.declare(cython.double, 0.05)
 # The default safety margin (safety_margin_m < 0): the robot's radius and this much more, m.
 MARGIN_BEYOND_RADIUS_M = cython.declare(cython.double, 0.1)
 # A segment handle shorter than this (m) gives no direction to restore the joint along.
-S_MIN_M = cython.declare(cython.double, 1e-6)
+HANDLE_MIN_M = cython.declare(cython.double, 1e-6)
 # A direction vector shorter than this keeps the last heading goal.
 DIRECTION_MIN = cython.declare(cython.double, 1e-6)
 
@@ -178,7 +178,7 @@ def rewrite_through(
         ox = b.segs[s + 6] - b.segs[s + 4]
         oy = b.segs[s + 7] - b.segs[s + 5]
         on = len2d(ox, oy)
-        if on > S_MIN_M:
+        if on > HANDLE_MIN_M:
             b.segs[nx] = b.segs[s + 6]
             b.segs[nx + 1] = b.segs[s + 7]
             b.segs[nx + 2] = b.segs[s + 6] + handle * ox / on
@@ -200,7 +200,7 @@ def direction(
     dy: cython.double
     dx, dy = bz_d1(b.segs, s, fl.t)
     sp: cython.double = len2d(dx, dy)
-    if sp < S_MIN_M:
+    if sp < HANDLE_MIN_M:
         dx, dy = bz_d2(b.segs, s, fl.t)
         sp = len2d(dx, dy)
     fl.upx = dx / sp if sp > 0 else dx

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from fingerdrive import _check
 from fingerdrive._check import FloatArray
 from fingerdrive.errors import PathError
+from fingerdrive.online.curve import py_s_min_m as _s_min_m
 from fingerdrive.online.curve import segment_lengths as _compiled_lengths
 from fingerdrive.planning.bezier import derivative, evaluate, second_derivative
 
@@ -32,8 +33,9 @@ __all__ = [
 IntArray = NDArray[np.intp]
 
 #: Guard on ``|p'(t)|``, m per unit t, for the RK4 step (spec §5.2): avoids dividing by zero at a
-#: cusp. With the heading handles of ``bezier`` the speed is positive everywhere on real routes.
-S_MIN_M = 1e-6
+#: cusp. With the heading handles of ``bezier`` the speed is positive everywhere on real routes. The
+#: engine's (``online.curve.S_MIN_M``), written there once.
+S_MIN_M: float = _s_min_m()
 
 # Composite five-point Gauss–Legendre (online.curve): |p'| is the root of a quartic; segment_lengths
 # refines until two estimates agree to 1e-10, which the tests check against a 200,000-interval Simpson
