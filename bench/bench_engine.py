@@ -30,12 +30,25 @@ BLOCK = {1: 500, 1000: 25, 10000: 3}
 
 # The worker: builds the fleets with its environment's default engine, then steps one on request.
 WORKER = """
-import json, sys, time
+import json, sys, time, types
 sys.path.insert(0, sys.argv[1])
+try:
+    import fingerdrive.sim.fleet
+except ImportError:  # a build from before the package layout (0023): today's names for its modules
+    import fingerdrive.mapping, fingerdrive.robot, fingerdrive.sim, fingerdrive.tracker, fingerdrive.world
+    shield = types.ModuleType("fingerdrive.online.shield_params")
+    shield.ShieldParams = lambda: types.SimpleNamespace(escape_fleet_blocks=48)
+    sys.modules.update({
+        "fingerdrive.sim.fleet": fingerdrive.sim, "fingerdrive.sim.realtime": fingerdrive.sim,
+        "fingerdrive.online.tracker": fingerdrive.tracker,
+        "fingerdrive.planning.mapping": fingerdrive.mapping,
+        "fingerdrive.world.obstacles": fingerdrive.world, "fingerdrive.world.robot": fingerdrive.robot,
+        "fingerdrive.online.shield_params": shield,
+    })
 from bench_sim import fleet, one_robot
 from fingerdrive.sim.fleet import Simulator
 engine = Simulator.__dataclass_fields__["engine"].default
-sims = {1: one_robot(engine)}
+sims = {1: one_robot()}
 for n in map(int, sys.argv[2:]):
     sims[n] = fleet(n)
 for s in sims.values():
