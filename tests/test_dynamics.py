@@ -16,15 +16,7 @@ FIELDS = ("x_m", "y_m", "heading_rad", "speed_m_s", "yaw_rate_rad_s", "wheel_rig
 
 
 def _params(c: ControllerParams, dt: float) -> np.ndarray:
-    par = np.zeros(layout.P_COUNT)
-    par[layout.P_DT] = dt
-    par[layout.P_KP] = c.kp_n_m_rad
-    par[layout.P_KD] = c.kd_n_m_s_rad
-    par[layout.P_MAX_LAG] = c.max_lag_rad
-    par[layout.P_PD_VELOCITY] = 0.0 if c.mode == "angle" else 1.0
-    par[layout.P_SUBSTEPS] = c.substeps
-    par[layout.P_FRICTION] = c.wheel_friction_n_m_s_rad
-    return par
+    return layout.param_vector({**c.engine_values(), "dt_s": dt})
 
 
 def _matrix(robot: RobotParams | RobotArrays) -> np.ndarray:

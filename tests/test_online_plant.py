@@ -54,15 +54,7 @@ def _arrays(p: object) -> list[np.ndarray]:
 
 
 def _params(c: dynamics.ControllerParams, dt: float) -> np.ndarray:
-    par = np.zeros(layout.P_COUNT)
-    par[layout.P_DT] = dt
-    par[layout.P_KP] = c.kp_n_m_rad
-    par[layout.P_KD] = c.kd_n_m_s_rad
-    par[layout.P_MAX_LAG] = c.max_lag_rad
-    par[layout.P_PD_VELOCITY] = 0.0 if c.mode == "angle" else 1.0
-    par[layout.P_SUBSTEPS] = c.substeps
-    par[layout.P_FRICTION] = c.wheel_friction_n_m_s_rad
-    return par
+    return layout.param_vector({**c.engine_values(), "dt_s": dt})
 
 
 def test_compiled_is_compiled() -> None:

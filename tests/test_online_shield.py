@@ -34,10 +34,7 @@ def engines():
 
 def _params(torque: bool) -> np.ndarray:
     sp = ms.SchemaParams()
-    par = np.zeros(layout.P_COUNT)
-    shield = ShieldParams(wheel_response="torque" if torque else "ramp")
-    for name, v in shield.engine_values().items():
-        par[layout.PARAM_NAMES.index(name)] = v
+    par = layout.param_vector(ShieldParams(wheel_response="torque" if torque else "ramp").engine_values())
     values = {
         "P_DT": _DT,
         "P_INFLUENCE": sp.influence_m,

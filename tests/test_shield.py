@@ -21,9 +21,7 @@ SHIELD = ShieldParams()
 GRID, STEP_S, ESCAPE_SWITCH_STEPS = SHIELD.grid, SHIELD.step_s, SHIELD.escape_switch_steps
 ESCAPE_BLOCKS, ESCAPE_FLEET_BLOCKS = SHIELD.escape_blocks, SHIELD.escape_fleet_blocks
 _STATIC_CLEARANCE_M, _STATIC_FLOOR_M = SHIELD.static_clearance_m, SHIELD.static_floor_m
-PAR = np.zeros(layout.P_COUNT)
-for _name, _value in SHIELD.engine_values().items():
-    PAR[layout.PARAM_NAMES.index(_name)] = _value
+PAR = layout.param_vector(SHIELD.engine_values())
 # Scores closer than this are a tie (online.shield's SHIELD_TIE).
 _TIE = 1e-9
 

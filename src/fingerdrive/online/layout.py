@@ -7,7 +7,10 @@ interpreted) by reading that file, and the parameter names in vector order (:dat
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from pathlib import Path
+
+import numpy as np
 
 _PXD = Path(__file__).with_name("layout.pxd")
 
@@ -34,6 +37,17 @@ def _read(text: str) -> tuple[dict[str, dict[str, int]], tuple[str, ...]]:
 ENUMS, PARAM_NAMES = _read(_PXD.read_text())
 globals().update({name: value for members in ENUMS.values() for name, value in members.items()})
 __all__ = [name for members in ENUMS.values() for name in members]
+
+
+def param_vector(values: Mapping[str, float], *, complete: bool = False) -> np.ndarray:
+    """The engine's parameter vector from ``values`` by name (:data:`PARAM_NAMES`); the others 0, or,
+    with ``complete``, every name must be given. An unknown name is a ``KeyError``."""
+    unknown = set(values) - set(PARAM_NAMES)
+    if unknown:
+        raise KeyError(f"not engine parameters: {sorted(unknown)}")
+    if complete:
+        return np.array([float(values[k]) for k in PARAM_NAMES])
+    return np.array([float(values.get(k, 0.0)) for k in PARAM_NAMES])
 
 
 def columns(enum: str) -> tuple[str, ...]:

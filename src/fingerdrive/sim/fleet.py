@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from fingerdrive import _check
 from fingerdrive._check import FloatArray
 from fingerdrive.errors import ParameterError, PathError
-from fingerdrive.online.layout import PARAM_NAMES
+from fingerdrive.online.layout import param_vector
 from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.tracker import Status, Tracker, TrackerParams
 from fingerdrive.planning.plan import Plan, PlanParams, plan_route
@@ -456,12 +456,7 @@ class Simulator:
                 "min_time_s": sc.min_time_s,
                 "dodge_margin_m": sc.dodge_margin_m,
                 "repel_zone": sc.dodge_mode == "repel_zone",
-                "kp_n_m_rad": c.kp_n_m_rad,
-                "kd_n_m_s_rad": c.kd_n_m_s_rad,
-                "max_lag_rad": c.max_lag_rad,
-                "pd_velocity": c.mode == "velocity",
-                "substeps": c.substeps,
-                "wheel_friction_n_m_s_rad": c.wheel_friction_n_m_s_rad,
+                **c.engine_values(),
                 "kinematic": self.mode == "kinematic",
                 "external": self.mode == "external",
                 "pin_goal": t.pin_goal,
@@ -476,7 +471,7 @@ class Simulator:
                 "wall_x1_m": ws.x_m + ws.width_m,
                 "wall_y1_m": ws.y_m + ws.height_m,
             }
-            self._params = np.array([float(values[k]) for k in PARAM_NAMES])
+            self._params = param_vector(values, complete=True)
         return self._params
 
     def clearances(self) -> FloatArray:

@@ -71,6 +71,17 @@ class ControllerParams:
         _check.positive_int("substeps", self.substeps)
         _check.non_negative("wheel_friction_n_m_s_rad", self.wheel_friction_n_m_s_rad, "N m s/rad")
 
+    def engine_values(self) -> dict[str, float]:
+        """The on-line engine's parameters for these settings, by their names in ``online/layout.pxd``."""
+        return {
+            "kp_n_m_rad": self.kp_n_m_rad,
+            "kd_n_m_s_rad": self.kd_n_m_s_rad,
+            "max_lag_rad": self.max_lag_rad,
+            "pd_velocity": float(self.mode == "velocity"),
+            "substeps": float(self.substeps),
+            "wheel_friction_n_m_s_rad": self.wheel_friction_n_m_s_rad,
+        }
+
 
 @dataclass(eq=False)
 class PlantState:
@@ -135,18 +146,9 @@ def drive_wheels(
     ``(τ_r, τ_l)``, N m. ``ref_angle_rad`` and ``prev_rate_error_rad_s`` (``(n, 2)`` C-contiguous
     float64, right and left) are the controllers' state and are updated in place."""
     from fingerdrive.online import plant as online_plant
-    from fingerdrive.online.layout import PARAM_NAMES
+    from fingerdrive.online.layout import param_vector
 
-    values = {
-        "dt_s": dt_s,
-        "kp_n_m_rad": controller.kp_n_m_rad,
-        "kd_n_m_s_rad": controller.kd_n_m_s_rad,
-        "max_lag_rad": controller.max_lag_rad,
-        "pd_velocity": float(controller.mode == "velocity"),
-        "substeps": controller.substeps,
-        "wheel_friction_n_m_s_rad": controller.wheel_friction_n_m_s_rad,
-    }
-    par = np.array([float(values.get(k, 0.0)) for k in PARAM_NAMES])
+    par = param_vector({**controller.engine_values(), "dt_s": dt_s})
     n = plant.n
     for name in plant.__dataclass_fields__:
         setattr(plant, name, np.ascontiguousarray(getattr(plant, name), dtype=np.float64))
