@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from common import table
 from fingerdrive._check import FloatArray
 from fingerdrive.io.scenario import parse_scenario
+from fingerdrive.online.schemas import clearance_at
 from fingerdrive.online.shield_params import ShieldParams
 from fingerdrive.online.tracker import Status
 from fingerdrive.sim.fleet import Simulator
@@ -149,7 +150,7 @@ def _escape(sim: Simulator, state: FloatArray, robot: int, start: int, until: in
         mid = psi + 0.5 * step_s * w
         x, y, psi = x + step_s * v * np.cos(mid), y + step_s * v * np.sin(mid), psi + step_s * w
         points = np.column_stack([x, y])
-        ok &= sim.world.static_clearance(points) >= radius
+        ok &= clearance_at(sim.world, points) >= radius
         discs, _, disc_r = sim.world.moving_state(k * sim.dt_s)
         ok &= clear_of(points, discs, disc_r)
         ok &= clear_of(points, state[k, others, :2], sim.robots.radius_m[others])

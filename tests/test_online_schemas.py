@@ -1,8 +1,9 @@
-"""The on-line motor schemas (fingerdrive.online.schemas): compiled and interpreted agree, and both agree
-with the NumPy schemas (motor_schemas.py) and world.World.static_surfaces where the two compute the same."""
+"""The on-line motor schemas (fingerdrive.online.schemas): compiled and interpreted agree, the static
+columns are the geometry, and the schemas follow their rules."""
 
 import importlib
 import importlib.util
+import math
 
 import numpy as np
 import pytest
@@ -119,19 +120,32 @@ def test_static_surfaces_compiled_matches_interpreted(engines, grid):
             np.testing.assert_array_equal(x, y)
 
 
-def test_static_surfaces_matches_world(engines):
+def _box_distance(px: float, py: float) -> float:
+    """Signed distance to the square [4, 5] x [1, 2] (the box's distance function, < 0 inside)."""
+    qx, qy = abs(px - 4.5) - 0.5, abs(py - 1.5) - 0.5
+    return math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
+
+
+def test_static_surfaces_are_the_geometry(engines):
+    """Each column is the exact distance to its obstacle: the circle's, the square's (its distance
+    function, negative inside), the workspace edge's; each surface point lies on its obstacle at that
+    distance. The circle and the square are objects swirled round, with the obstacles' influence; the
+    edge is not, with the wall's."""
     par = _params()
-    surf, dist = _WORLD.static_surfaces(np.array(_POINTS))
-    influence = _WORLD.static_influence(
-        par[lay.P_INFLUENCE], par[lay.P_WALL_INFLUENCE], par[lay.P_MAP_INFLUENCE]
-    )
-    is_object = _WORLD.static_is_object()
     for name in engines:
-        for n, (s, d, inf, obj) in enumerate(_surfaces(engines[name], False, par)):
-            np.testing.assert_allclose(s.reshape(-1, 2), surf[n], atol=_TOL)
-            np.testing.assert_allclose(d, dist[n], atol=_TOL)
-            np.testing.assert_array_equal(inf, influence)
-            np.testing.assert_array_equal(obj.astype(bool), is_object)
+        for (px, py), (s, d, inf, obj) in zip(_POINTS, _surfaces(engines[name], False, par), strict=True):
+            expected = [
+                math.hypot(px - 2.0, py - 2.0) - 0.5,
+                _box_distance(px, py),
+                min(px, py, 6.0 - px, 4.0 - py),
+            ]
+            np.testing.assert_allclose(d, expected, atol=1e-12)
+            assert math.hypot(s[0] - 2.0, s[1] - 2.0) == pytest.approx(0.5, abs=1e-12)
+            assert _box_distance(s[2], s[3]) == pytest.approx(0.0, abs=1e-12)
+            for k in range(3):
+                assert math.dist((px, py), s[2 * k : 2 * k + 2]) == pytest.approx(abs(expected[k]), abs=1e-12)
+            np.testing.assert_array_equal(inf, [par[lay.P_INFLUENCE]] * 2 + [par[lay.P_WALL_INFLUENCE]])
+            np.testing.assert_array_equal(obj, [1, 1, 0])
 
 
 def _avoid_statics(engine, par, px, py, margin, swirl, sensed=None):
@@ -179,18 +193,15 @@ def _arkin(px, py, sx, sy, d, S, margin, gain, hux=None, huy=None, swirl=False):
 
 def test_avoid_statics_follows_the_rule_over_every_column(engines):
     """Without a grid, the summed vector and the strongest magnitude are Arkin's avoid over
-    world.World.static_surfaces' columns, swirled round the objects (not the walls)."""
+    the engine's static columns, swirled round the objects (not the walls)."""
     par = _params(P_OBSTACLE_BRAKE=0.0)
-    surf, dist = _WORLD.static_surfaces(np.array(_POINTS))
-    influence = _WORLD.static_influence(
-        par[lay.P_INFLUENCE], par[lay.P_WALL_INFLUENCE], par[lay.P_MAP_INFLUENCE]
-    )
-    is_object = _WORLD.static_is_object()
+    columns = _surfaces(engines["compiled"], False, par)
     acted = 0
     for n, (px, py) in enumerate(_POINTS):
         parts = [
-            _arkin(px, py, *surf[n, m], dist[n, m], influence[m], 0.32, par[lay.P_OBSTACLE_GAIN], 0.6, 0.8,
-                   bool(is_object[m]))
+            _arkin(px, py, *surf[2 * m : 2 * m + 2], dist[m], influence[m], 0.32, par[lay.P_OBSTACLE_GAIN], 0.6,
+                   0.8, bool(is_object[m]))
+            for surf, dist, influence, is_object in [columns[n]]
             for m in range(len(influence))
         ]  # fmt: skip
         expected = (sum(p[0] for p in parts), sum(p[1] for p in parts), max(p[2] for p in parts))

@@ -1,5 +1,5 @@
 """The on-line shield (fingerdrive.online.shield): compiled and interpreted agree exactly, tick after tick
-(the escape's plan carried in the tracker's float state), on a robot heading at a moving disc, one at
+(the shield's own state carried from tick to tick), on a robot heading at a moving disc, one at
 rest, one among other robots and one boxed in between circles and the edge (the two-phase escape)."""
 
 import importlib
@@ -52,8 +52,8 @@ def _params(torque: bool) -> np.ndarray:
 
 
 def _run(engine, case: dict, ticks: int):
-    """Robot 0 through the shield for ``ticks`` ticks, the discs moving on, the float state carried as
-    the tick carries it: [(acted, vr, vl, the robot's float state, escape blocks left)] per tick."""
+    """Robot 0 through the shield stage for ``ticks`` ticks, the discs moving on, its state carried:
+    [(acted, vr, vl, the shield's state, escape blocks left)] per tick."""
     shield, scene = engine
     world = World(
         workspace=Workspace(x_m=0.0, y_m=0.0, width_m=6.0, height_m=4.0),
@@ -70,8 +70,7 @@ def _run(engine, case: dict, ticks: int):
     rr = np.full(n, 0.5 * PRESETS["pioneer-2dxe"].body_length_m)
     fleeing = np.array(case.get("fleeing", [0] * n), dtype=np.uint8)
     sensed = np.array(case.get("sensed", []), dtype=float)
-    f = np.zeros(n * layout.F_COUNT)
-    has_previous = False
+    state = np.zeros(n * layout.S_COUNT)
     out = []
     for _ in range(ticks):
         w = scene.World(
@@ -91,20 +90,19 @@ def _run(engine, case: dict, ticks: int):
         nb = scene.Neighbours(grid, rx, ry, rvx, rvy, rr, fleeing, bool(fleeing.any()))
         nb.i = 0
         scratch = shield.ShieldScratch(w.n_moving, n, w.n_static + st.sensed_to, w.n_circles, par)
-        searching = int(f[layout.F_PLAN_SEARCHED] > 0.0)
+        searching = int(state[layout.S_PLAN_SEARCHED] > 0.0)
         share = 48 // max(searching, 1)
         budget = shield.EscapeBudget(48, max(share, 1))
         x, y, psi, _, yaw = bots[0]
-        acted, vr, vl = shield.run_shield_robot(
-            case["command"][0], case["command"][1], has_previous, f, 0, w, st, nb, par, robots, 0, x, y, psi, yaw,
+        acted, vr, vl = shield.run_shield_stage(
+            case["command"][0], case["command"][1], state, 0, w, st, nb, par, robots, 0, x, y, psi, yaw,
             case.get("at_rest", False), scratch, budget,
         )  # fmt: skip
-        has_previous = bool(acted)
-        if not acted:
-            f[layout.F_PLAN_R : layout.F_PLAN_SEARCHED + 1] = 0.0
-        f[layout.F_SHIELD_R] = vr
-        f[layout.F_SHIELD_L] = vl
-        out.append((bool(acted), vr, vl, f[: layout.F_COUNT].copy(), budget.left))
+        assert state[layout.S_ACTED] == float(acted) and (state[layout.S_LAST_R], state[layout.S_LAST_L]) == (
+            vr,
+            vl,
+        )
+        out.append((bool(acted), vr, vl, state[: layout.S_COUNT].copy(), budget.left))
         moving = moving.copy()
         moving[:, 0:2] += _DT * moving[:, 2:4]
     return out

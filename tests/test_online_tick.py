@@ -11,7 +11,7 @@ import sys
 import numpy as np
 
 from fingerdrive.io.scenario import load_scenario, parse_scenario
-from fingerdrive.online import layout
+from fingerdrive.online import layout, tracker
 from fingerdrive.sim.fleet import Simulator
 from fingerdrive.synthetic import random_scenario
 
@@ -24,7 +24,15 @@ def _state(sim: Simulator) -> np.ndarray:
     p = sim.plant
     parts = [p.x_m, p.y_m, p.heading_rad, p.speed_m_s, p.yaw_rate_rad_s, p.wheel_right_rad, p.wheel_left_rad]
     t = sim.tracker
-    return np.concatenate([*parts, t.state_f.ravel(), t.state_i.ravel().astype(float), t.segments.ravel()])
+    return np.concatenate(
+        [
+            *parts,
+            t.state_f.ravel(),
+            t.state_i.ravel().astype(float),
+            t.shield_state.ravel(),
+            t.segments.ravel(),
+        ]
+    )
 
 
 def _run(name: str, engine: str, ticks: int) -> np.ndarray:
@@ -63,3 +71,9 @@ def test_the_buffer_layout_is_read_from_one_file():
     assert layout.PARAM_NAMES[layout.P_DT] == "dt_s"
     assert layout.columns("Status") == ("ST_IDLE", "ST_FOLLOWING", "ST_AVOIDING", "ST_BLOCKED", "ST_GOAL")
     assert len(layout.columns("FloatColumn")) == layout.F_COUNT
+    # The state columns are named there too, and the tracker's views are those columns.
+    assert layout.names("FloatColumn") == tracker.F_COLUMNS and len(tracker.S_COLUMNS) == layout.S_COUNT
+    t = tracker.Tracker(2)
+    t.shield_state[1, layout.S_PLAN_SEARCHED] = 3.0
+    t.state_f[1, layout.F_WINDOW_START] = 2.0
+    assert t.shield_plan[1, 3] == 3.0 and t.window_start_m[1] == 2.0

@@ -109,15 +109,15 @@ def shield_of(
     if not threat:
         return tuple(command), False, tuple(plan)
     s.viable = MARGIN
-    f = np.zeros(layout.F_COUNT)
+    state = np.zeros(layout.S_COUNT)
     if previous is not None:
-        f[layout.F_SHIELD_R], f[layout.F_SHIELD_L] = previous
-    f[layout.F_PLAN_R : layout.F_PLAN_R + 4] = plan
+        state[layout.S_LAST_R], state[layout.S_LAST_L] = previous
+    state[layout.S_PLAN_R : layout.S_PLAN_R + 4] = plan
     budget = sh_mod.EscapeBudget(ESCAPE_FLEET_BLOCKS, ESCAPE_FLEET_BLOCKS)
     acted, vr, vl = sh_mod.py_shield_one(
-        s, command[0], command[1], VMAX, LATERAL, MARGIN, previous is not None, f, 0, DT, budget, sc
+        s, command[0], command[1], VMAX, LATERAL, MARGIN, previous is not None, state, 0, DT, budget, sc
     )
-    return (vr, vl), bool(acted), tuple(f[layout.F_PLAN_R : layout.F_PLAN_R + 4])
+    return (vr, vl), bool(acted), tuple(state[layout.S_PLAN_R : layout.S_PLAN_R + 4])
 
 
 def candidate_wheels(vmax=VMAX, track=TRACK, lateral=LATERAL):
@@ -125,8 +125,10 @@ def candidate_wheels(vmax=VMAX, track=TRACK, lateral=LATERAL):
     sc = make_shield()
     s = sc.sh
     s.track = track
-    f = np.zeros(layout.F_COUNT)
-    sh_mod.py_shield_one(s, 0.0, 0.0, vmax, lateral, MARGIN, False, f, 0, DT, sh_mod.EscapeBudget(0, 0), sc)
+    state = np.zeros(layout.S_COUNT)
+    sh_mod.py_shield_one(
+        s, 0.0, 0.0, vmax, lateral, MARGIN, False, state, 0, DT, sh_mod.EscapeBudget(0, 0), sc
+    )
     return np.asarray(sc.cand)[2:].reshape(GRID * GRID, 2).copy()
 
 

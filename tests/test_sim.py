@@ -1,4 +1,5 @@
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -241,15 +242,17 @@ def _external_pair() -> Simulator:
 
 def test_the_contacts_of_a_tick_are_judged_where_the_discs_are_at_its_end():
     """Issue 24, item 9: a step's gaps to the moving discs were taken at the discs' positions before
-    the tick, 4 mm off at 0.8 m/s. They are where the discs are when the tick ends, as the simulator's
-    own clearances after the step."""
+    the tick, 4 mm off at 0.8 m/s. They are where the discs are when the tick ends."""
     disc = MovingObstacle(0.3, start_m=(9.0, 5.0), velocity_m_s=(-0.8, 0.0))
     sim = Simulator(World(Workspace(), moving=[disc]), tracker_params=DYNAMIC_TRACKING)
     sim.add_robot("r", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
     sim.drive("r", np.array([[2.0, 5.0], [6.0, 5.0]]), tolerance_m=0.01)
     for _ in range(200):
         result = sim.step()
-        assert result.contacts[0, 3] == pytest.approx(sim.clearances()[0, 3], abs=1e-9)
+        (disc_xy,), _, (disc_r,) = sim.world.moving_state(sim.time_s)
+        gap = math.dist(disc_xy, (sim.plant.x_m[0], sim.plant.y_m[0])) - disc_r - sim.robots.radius_m[0]
+        assert result.contacts[0, 3] == pytest.approx(gap, abs=1e-9)
+        assert result.contacts[0, 3] != pytest.approx(gap + 0.8 * sim.dt_s, abs=1e-4)
 
 
 def test_a_step_result_keeps_its_values_when_the_next_tick_runs():
@@ -439,8 +442,7 @@ def _encounter(kind: str, schemas: SchemaParams | None = None, ticks: int = 6000
     closest = np.inf
     poses = []
     for _ in range(ticks):
-        sim.step()
-        closest = min(closest, float(sim.clearances()[0, 3]))
+        closest = min(closest, float(sim.step().contacts[0, 3]))
         poses.append((sim.plant.x_m[0], sim.plant.y_m[0]))
         if sim.tracker.status[0] >= Status.BLOCKED:
             break

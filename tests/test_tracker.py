@@ -271,13 +271,12 @@ def _blocked_between_two_circles(engine, standoff_m, start_x_m=2.0, behind=None)
     )
     blocked, least = None, math.inf
     for _ in range(round(10.0 / sim.dt_s)):
-        sim.step()
-        gap = float(sim.clearances()[0, 0])
+        gap = float(sim.step().contacts[0, 0])
         least = min(least, gap)
         if blocked is None and sim.tracker.status[0] == Status.BLOCKED:
             blocked = gap
     assert sim.tracker.status[0] == Status.BLOCKED
-    return blocked, float(sim.clearances()[0, 0]), least, (float(sim.plant.x_m[0]), float(sim.plant.y_m[0]))
+    return blocked, gap, least, (float(sim.plant.x_m[0]), float(sim.plant.y_m[0]))
 
 
 @pytest.mark.parametrize("engine", ["online"])

@@ -6,6 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from fingerdrive.errors import FormatError, ParameterError
+from fingerdrive.online.schemas import clearance_at, surfaces_at
 from fingerdrive.planning.mapping import Workspace
 from fingerdrive.world.obstacles import (
     SECTORS,
@@ -23,7 +24,7 @@ WS = Workspace(x_m=0.0, y_m=0.0, width_m=10.0, height_m=8.0)
 
 def test_circle_surface_and_signed_distance():
     w = World(WS, circles=[Circle((5.0, 4.0), 1.0)])
-    s, d = w.static_surfaces(np.array([[8.0, 4.0], [5.5, 4.0]]))
+    s, d = surfaces_at(w, np.array([[8.0, 4.0], [5.5, 4.0]]))
     assert d[:, 0].tolist() == pytest.approx([2.0, -0.5])
     assert s[0, 0].tolist() == pytest.approx([6.0, 4.0])
 
@@ -32,17 +33,17 @@ def test_polygon_distance_is_negative_inside_and_exact_outside():
     square = Polygon(((2.0, 2.0), (4.0, 2.0), (4.0, 4.0), (2.0, 4.0)))
     w = World(WS, polygons=[square])
     pts = np.array([[3.0, 3.0], [5.0, 3.0], [5.0, 5.0], [3.0, 1.5]])
-    s, d = w.static_surfaces(pts)
+    s, d = surfaces_at(w, pts)
     assert d[:, 0].tolist() == pytest.approx([-1.0, 1.0, math.sqrt(2), 0.5])
     assert s[2, 0].tolist() == pytest.approx([4.0, 4.0])
 
 
 def test_the_workspace_edge_is_the_last_column():
     w = World(WS)
-    s, d = w.static_surfaces(np.array([[1.0, 5.0], [9.5, 0.2]]))
+    s, d = surfaces_at(w, np.array([[1.0, 5.0], [9.5, 0.2]]))
     assert d[:, -1].tolist() == pytest.approx([1.0, 0.2])
     assert s[1, -1].tolist() == pytest.approx([9.5, 0.0])
-    assert w.static_clearance(np.array([[-1.0, 4.0]]))[0] == pytest.approx(-1.0)
+    assert clearance_at(w, np.array([[-1.0, 4.0]]))[0] == pytest.approx(-1.0)
 
 
 @given(st.floats(0.0, 100.0))
@@ -135,8 +136,10 @@ def test_grid_nearest_obstacle_per_sector_matches_brute_force():
     # Query at cell centres so that the one-cell resolution does not enter the comparison.
     q_rows, q_cols, _ = grid._cells(pts)
     q = grid.cell_centers(q_rows, q_cols)
-    surface, dist = grid.nearest(q)
-    assert surface.shape == (50, SECTORS, 2)
+    # The engine's map columns (after no circles or polygons): one per sector, then the edge.
+    surface, dist = surfaces_at(World(grid.workspace, grid=grid), q)
+    assert surface.shape == (50, SECTORS + 1, 2)
+    dist = dist[:, :SECTORS]
     for i in range(len(q)):
         if occ[q_rows[i], q_cols[i]]:
             assert (dist[i] < 0).all()
@@ -152,7 +155,7 @@ def test_grid_nearest_obstacle_per_sector_matches_brute_force():
             if in_k.size:
                 assert dist[i, k] == pytest.approx(in_k.min() - 0.05, abs=1e-9)
             else:
-                assert dist[i, k] == np.inf or dist[i, k] > 1.0 - 0.05
+                assert dist[i, k] == np.inf or dist[i, k] >= 1.0 - 0.05 - 1e-9
 
 
 @pytest.mark.parametrize(
@@ -184,9 +187,9 @@ def test_missing_map_file(tmp_path):
         load_map(tmp_path / "nope.yaml")
 
 
-def test_hundreds_of_obstacles_are_one_array_query():
+def test_hundreds_of_obstacles_give_a_column_each():
     rng = np.random.default_rng(0)
     circles = [Circle(tuple(c), 0.1) for c in rng.uniform(1, 7, (300, 2))]
     w = World(WS, circles=circles)
-    s, d = w.static_surfaces(rng.uniform(0, 8, (40, 2)))
+    s, d = surfaces_at(w, rng.uniform(0, 8, (40, 2)))
     assert s.shape == (40, 301, 2) and d.shape == (40, 301)

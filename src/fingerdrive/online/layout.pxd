@@ -1,8 +1,8 @@
 # The one place the tick's buffers are laid out: the parameter vector, the robot matrix, the tracker's
-# state columns, the statuses and the outputs. Compiled modules cimport these enums; interpreted,
-# fingerdrive.online.layout reads this file. A comment after a parameter names its TrackerParams,
-# SchemaParams, ShieldParams (shield_*: ShieldParams.engine_values) or controller field (the name the
-# Python side fills it from).
+# and the shield's state columns, the statuses and the outputs. Compiled modules cimport these enums;
+# interpreted, fingerdrive.online.layout reads this file. A comment after a member names it on the
+# Python side: a parameter's TrackerParams, SchemaParams, ShieldParams (shield_*:
+# ShieldParams.engine_values) or controller field, a state column's name in the Tracker.
 
 cdef enum:  # Param
     P_DT  # dt_s
@@ -82,35 +82,41 @@ cdef enum:  # RobotColumn
     R_ACCEL
     R_COUNT
 
-# The tracker's float state columns (Tracker.state_f).
+# The tracker's float state columns (Tracker.state_f), with their names there.
 cdef enum:  # FloatColumn
-    F_T
-    F_PREV_X
-    F_PREV_Y
-    F_PREV_UX
-    F_PREV_UY
-    F_HEADING_GOAL
-    F_PROGRESS
-    F_WINDOW_START
-    F_COMMANDED
-    F_SHIELD_R
-    F_SHIELD_L
-    F_PLAN_R
-    F_PLAN_L
-    F_PLAN_S
-    F_PLAN_SEARCHED
+    F_T  # t
+    F_PREV_X  # prev_x_m
+    F_PREV_Y  # prev_y_m
+    F_PREV_UX  # prev_ux
+    F_PREV_UY  # prev_uy
+    F_HEADING_GOAL  # heading_goal_rad
+    F_PROGRESS  # progress_m
+    F_WINDOW_START  # window_start_m
+    F_COMMANDED  # commanded_m
     F_COUNT
 
-# The tracker's integer state columns (Tracker.state_i).
+# The tracker's integer state columns (Tracker.state_i), with their names there.
 cdef enum:  # IntColumn
-    I_K
-    I_NSEG
-    I_STATUS
-    I_WINDOW_TICKS
-    I_WINDOW_K
-    I_SHIELDING
-    I_BLOCKED_BY_MOVING
+    I_K  # k
+    I_NSEG  # n_segments
+    I_STATUS  # status
+    I_WINDOW_TICKS  # window_ticks
+    I_WINDOW_K  # window_k
+    I_BLOCKED_BY_MOVING  # blocked_by_moving
     I_COUNT
+
+# The shield's own state (Tracker.shield_state), with its names there: whether it replaced the
+# command last tick and the pair it sent, and the escape under way or searched for (its second pair,
+# the time left on its first, the blocks searched).
+cdef enum:  # ShieldColumn
+    S_ACTED  # acted
+    S_LAST_R  # last_right_m_s
+    S_LAST_L  # last_left_m_s
+    S_PLAN_R  # next_right_m_s
+    S_PLAN_L  # next_left_m_s
+    S_PLAN_S  # switch_s
+    S_PLAN_SEARCHED  # searched
+    S_COUNT
 
 # tracker.Status.
 cdef enum:  # Status

@@ -1,7 +1,8 @@
 """The layout of the tick's buffers, written once in ``layout.pxd``.
 
 Compiled modules cimport its enums. This module gives the same names to Python (and to the engine run
-interpreted) by reading that file, and the parameter names in vector order (:data:`PARAM_NAMES`).
+interpreted) by reading that file, and the Python names of the members (:func:`names`; the parameter
+vector's in order: :data:`PARAM_NAMES`).
 """
 
 from __future__ import annotations
@@ -15,26 +16,30 @@ import numpy as np
 _PXD = Path(__file__).with_name("layout.pxd")
 
 
-def _read(text: str) -> tuple[dict[str, dict[str, int]], tuple[str, ...]]:
+def _read(text: str) -> tuple[dict[str, dict[str, int]], dict[str, tuple[str, ...]]]:
     enums: dict[str, dict[str, int]] = {}
-    params: list[str] = []
+    named: dict[str, list[str]] = {}
     current: dict[str, int] | None = None
+    enum = ""
     for line in text.splitlines():
         head = re.match(r"cdef enum:\s*#\s*(\w+)", line)
         if head:
-            current = enums.setdefault(head.group(1), {})
+            enum = head.group(1)
+            current = enums.setdefault(enum, {})
+            named[enum] = []
             continue
         member = re.match(r"    ([A-Z][A-Z0-9_]*)\s*(?:#\s*(\w+))?\s*$", line)
         if member and current is not None:
             current[member.group(1)] = len(current)
-            if member.group(2) and member.group(1).startswith("P_"):
-                params.append(member.group(2))
+            if member.group(2):
+                named[enum].append(member.group(2))
         elif line.strip() and not line.startswith("#"):
             current = None
-    return enums, tuple(params)
+    return enums, {k: tuple(v) for k, v in named.items() if v}
 
 
-ENUMS, PARAM_NAMES = _read(_PXD.read_text())
+ENUMS, _NAMES = _read(_PXD.read_text())
+PARAM_NAMES = _NAMES["Param"]
 globals().update({name: value for members in ENUMS.values() for name, value in members.items()})
 __all__ = [name for members in ENUMS.values() for name in members]
 
@@ -48,6 +53,11 @@ def param_vector(values: Mapping[str, float], *, complete: bool = False) -> np.n
     if complete:
         return np.array([float(values[k]) for k in PARAM_NAMES])
     return np.array([float(values.get(k, 0.0)) for k in PARAM_NAMES])
+
+
+def names(enum: str) -> tuple[str, ...]:
+    """The Python names of one enum's members in order (every member but ``*_COUNT`` has one)."""
+    return _NAMES[enum]
 
 
 def columns(enum: str) -> tuple[str, ...]:

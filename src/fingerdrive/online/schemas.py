@@ -8,6 +8,7 @@ allocated once per tick by the driver and reset per robot.
 """
 
 import cython
+import numpy as np
 
 if not cython.compiled:  # compiled, schemas.pxd cimports these
     from fingerdrive.online.layout import *
@@ -143,7 +144,7 @@ def static_surfaces(
     """Each static column's nearest surface point, signed distance (< 0 inside), influence range and
     whether it is an object (swirled about) at (px, py): the circles, the polygons (nearest edge foot,
     inside by ray crossings), the map's sectors of the cell round the point and the workspace edge
-    (world.World.static_surfaces)."""
+    (over many points, for the world's own queries: :func:`surfaces_at`)."""
     surf: cython.double[::1] = st.surf
     dist: cython.double[::1] = st.dist
     influence: cython.double[::1] = st.influence
@@ -893,3 +894,38 @@ def back_off(
             )
         speed = min2(speed, behind.stop)
     return speed
+
+
+# The static columns as the tick sees them, for the world's own queries (a robot's placement, a goal's
+# clearance, the benches' checks): the same rule, point by point.
+
+
+def surfaces_at(world, points_m) -> tuple:
+    """The static columns of ``world`` (a ``world.obstacles.World``) at each point ``(N, 2)``, as
+    :func:`static_surfaces` finds them: the nearest surface point ``(N, M, 2)`` and the signed distance
+    ``(N, M)``, m (< 0 inside). The columns are the circles, the polygons, the map's sectors and, last,
+    the workspace edge."""
+    pts = np.ascontiguousarray(points_m, dtype=np.float64).reshape(-1, 2)
+    k = world.kernel_arrays()
+    ws = world.workspace
+    bounds = (ws.x_m, ws.y_m, ws.x_m + ws.width_m, ws.y_m + ws.height_m)
+    w: World = World(
+        k.circles, k.edges, k.n_polygons, k.grid_nearest, k.grid_distance, k.grid_meta, np.zeros(0), bounds
+    )
+    st: Statics = Statics(w.n_static, np.zeros(0))
+    par: cython.double[::1] = np.zeros(P_COUNT)
+    n: cython.Py_ssize_t = pts.shape[0]
+    surf = np.empty((n, w.n_static, 2))
+    dist = np.empty((n, w.n_static))
+    i: cython.Py_ssize_t
+    for i in range(n):
+        static_surfaces(w, par, pts[i, 0], pts[i, 1], st)
+        surf[i] = np.asarray(st.surf).reshape(-1, 2)
+        dist[i] = st.dist
+    return surf, dist
+
+
+def clearance_at(world, points_m) -> np.ndarray:
+    """The signed distance from each point ``(N, 2)`` to the nearest static obstacle or the workspace
+    edge of ``world``, m (:func:`surfaces_at`)."""
+    return surfaces_at(world, points_m)[1].min(axis=1)

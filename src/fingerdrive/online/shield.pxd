@@ -41,6 +41,8 @@ cdef class Shield:
     cdef public double edge_left, edge_bottom, edge_right, edge_top
     cdef public double step_s, later_m_s, clearance_m, floor_m
     cdef public Ramp ramp
+    cdef public bint tracing        # record the path's positions in trace (the tests)
+    cdef public double[::1] trace
 
 # Scratch for shield_robot, built once per tick: disc rows (the world's and every robot's), static columns,
 # circles, the candidate pairs and their scores, and the Shields.
@@ -66,26 +68,32 @@ cdef void shield_copy(Shield dst, Shield src) noexcept
 cdef (double, double, double) shield_path2(Shield sh, double cr, double cl, int switch_k, double br, double bl,
                                            Py_ssize_t upto, bint judge, double give_up) noexcept
 cdef (double, double, double) shield_path(Shield sh, double cr, double cl, Py_ssize_t upto, bint judge) noexcept
-cdef (double, double) shield_take(double[::1] f, Py_ssize_t fo, double first_r, double first_l, double second_r,
+cdef (double, double) shield_take(double[::1] state, Py_ssize_t si, double first_r, double first_l, double second_r,
                                   double second_l, double left) noexcept
 # (taken, vr, vl).
 cdef (bint, double, double) shield_escape(Shield sh, double vr, double vl, ShieldScratch sc, int n_cand,
                                           double least_intrusion, double margin, double fallback_gap,
-                                          bint has_previous, double[::1] f, Py_ssize_t fo, double dt,
+                                          bint has_previous, double[::1] state, Py_ssize_t si, double dt,
                                           EscapeBudget budget) noexcept
 cdef (bint, double, double) shield_one(Shield sh, double vr, double vl, double vmax, double amax, double margin,
-                                       bint has_previous, double[::1] f, Py_ssize_t fo, double dt,
+                                       bint has_previous, double[::1] state, Py_ssize_t si, double dt,
                                        EscapeBudget budget, ShieldScratch sc) noexcept
 cdef Py_ssize_t shield_add_robots(double[::1] discs, Py_ssize_t nd, Neighbours nb, Py_ssize_t k, bint fleeing,
                                   double px, double py, double radius, double range_m, double horizon,
                                   double reach, double margin) noexcept
 # (acted, vr, vl): robot nb.i's command through the shield. previous (last tick's pair) is
-# f[fo + F_SHIELD_R], f[fo + F_SHIELD_L] when has_previous; plan is f[fo + F_PLAN_R .. F_PLAN_SEARCHED],
+# state[si + S_LAST_R], state[si + S_LAST_L] when has_previous; plan is state[si + S_PLAN_R .. S_PLAN_SEARCHED],
 # written in place.
-cdef (bint, double, double) shield_robot(double vr, double vl, bint has_previous, double[::1] f, Py_ssize_t fo,
+cdef (bint, double, double) shield_robot(double vr, double vl, bint has_previous, double[::1] state, Py_ssize_t si,
                                          World w, Statics st, Neighbours nb, double[::1] par, double[::1] robots,
                                          Py_ssize_t ro, double px, double py, double psi, double yaw_rate,
                                          bint at_rest, ShieldScratch scratch, EscapeBudget budget) noexcept
+# (acted, vr, vl): the shield as one stage, with its own state state[si : si + S_COUNT].
+cdef (bint, double, double) shield_stage(double vr, double vl, double[::1] state, Py_ssize_t si, World w,
+                                         Statics st, Neighbours nb, double[::1] par, double[::1] robots,
+                                         Py_ssize_t ro, double px, double py, double psi, double yaw_rate,
+                                         bint at_rest, ShieldScratch scratch, EscapeBudget budget) noexcept
+cdef void shield_forget(double[::1] state, Py_ssize_t si) noexcept
 
 # The module's numerics (their values and meaning in shield.py; the knobs are in the parameter vector).
 cdef double SHIELD_CLOSING_M, SHIELD_TIE, SHIELD_BACKING_M_S, SHIELD_ROBOT_CONTACT_M

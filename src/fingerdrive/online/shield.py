@@ -66,6 +66,8 @@ class Shield:
         self.discs_from = self.n_discs = self.n_statics = self.n_circles = 0
         self.wx0 = self.wy0 = self.wx1 = self.wy1 = 0.0
         self.edge_left = self.edge_bottom = self.edge_right = self.edge_top = 0.0
+        self.tracing = False
+        self.trace = np.zeros(0)
 
 
 @cython.cclass
@@ -290,6 +292,7 @@ def shield_path2(
             a_l = ramp_at(ramp, 1, t_end)
             ramp_to(ramp, a_r, a_l, br, bl, sh.accel, sh.coupling)
             k0 = k
+        # The pose a step on, the wheels as the ramp has them at the step's middle (midpoint rule).
         t_mid = (k - k0 + 0.5) * step
         wr = ramp_at(ramp, 0, t_mid)
         wl = ramp_at(ramp, 1, t_mid)
@@ -301,6 +304,9 @@ def shield_path2(
         x = x + step * v * cos(mid)
         y = y + step * v * sin(mid)
         psi = psi + step * om
+        if sh.tracing:
+            sh.trace[2 * k] = x
+            sh.trace[2 * k + 1] = y
         t = (k + 1.0) * step
         for q in range(upto):
             o = sh.discs_from + 5 * q
@@ -360,8 +366,8 @@ def shield_path(
 @cython.cfunc
 @cython.exceptval(check=False)
 def shield_take(
-    f: cython.double[::1],
-    fo: cython.Py_ssize_t,
+    state: cython.double[::1],
+    si: cython.Py_ssize_t,
     first_r: cython.double,
     first_l: cython.double,
     second_r: cython.double,
@@ -369,10 +375,10 @@ def shield_take(
     left: cython.double,
 ) -> tuple[cython.double, cython.double]:
     """An escape taken: its second pair and the time left on the first to the plan; the first pair."""
-    po: cython.Py_ssize_t = fo + F_PLAN_R
-    f[po] = second_r
-    f[po + 1] = second_l
-    f[po + 2] = left
+    po: cython.Py_ssize_t = si + S_PLAN_R
+    state[po] = second_r
+    state[po + 1] = second_l
+    state[po + 2] = left
     return first_r, first_l
 
 
@@ -388,8 +394,8 @@ def shield_escape(
     margin: cython.double,
     fallback_gap: cython.double,
     has_previous: cython.bint,
-    f: cython.double[::1],
-    fo: cython.Py_ssize_t,
+    state: cython.double[::1],
+    si: cython.Py_ssize_t,
     dt: cython.double,
     budget: EscapeBudget,
 ) -> tuple[cython.bint, cython.double, cython.double]:
@@ -407,7 +413,7 @@ def shield_escape(
     order: cython.int[::1] = sc.order
     switch_steps: cython.int[::1] = sc.switch_steps
     prefix: Shield = sc.prefix
-    po: cython.Py_ssize_t = fo + F_PLAN_R
+    po: cython.Py_ssize_t = si + S_PLAN_R
     n_switch: cython.int = 0
     while n_switch < sc.n_switch_steps and switch_steps[n_switch] < sh.steps:
         n_switch += 1
@@ -421,24 +427,25 @@ def shield_escape(
     gap: cython.double
     tied: cython.double
     _unused: cython.double
-    if has_previous and f[po + 2] > 0.0:
-        k = cython.cast(cython.int, lround(f[po + 2] / sh.step_s))
+    if has_previous and state[po + 2] > 0.0:
+        k = cython.cast(cython.int, lround(state[po + 2] / sh.step_s))
         if k > 0:
             gap, intrusion, _unused = shield_path2(
-                sh, f[fo + F_SHIELD_R], f[fo + F_SHIELD_L], k, f[po], f[po + 1], sh.n_discs, True, -INFINITY
-            )
+                sh, state[si + S_LAST_R], state[si + S_LAST_L], k, state[po], state[po + 1], sh.n_discs, True,
+                -INFINITY,
+            )  # fmt: skip
             if intrusion <= least_intrusion:
                 if gap >= margin:
-                    vr = f[fo + F_SHIELD_R]
-                    vl = f[fo + F_SHIELD_L]
-                    f[po + 2] -= dt
+                    vr = state[si + S_LAST_R]
+                    vl = state[si + S_LAST_L]
+                    state[po + 2] -= dt
                     return True, vr, vl
                 tied = floor(gap / SHIELD_TIE + 0.5)
                 if tied > beat:
                     keep = True
                     beat = tied + hold
     blocks: cython.int = n_cand * n_switch
-    start: cython.int = cython.cast(cython.int, f[po + 3]) - 1
+    start: cython.int = cython.cast(cython.int, state[po + 3]) - 1
     if start < 0 or start >= blocks:
         start = 0
     allowance: cython.int = sc.escape_blocks
@@ -491,10 +498,10 @@ def shield_escape(
                 continue
             if gap >= margin:
                 vr, vl = shield_take(
-                    f, fo, cand[first], cand[first + 1], cand[second], cand[second + 1],
+                    state, si, cand[first], cand[first + 1], cand[second], cand[second + 1],
                     switch_steps[s] * sh.step_s - dt,
                 )  # fmt: skip
-                f[po + 3] = 0.0
+                state[po + 3] = 0.0
                 return True, vr, vl
             tied = floor(gap / SHIELD_TIE + 0.5)
             if tied > found and tied > beat:
@@ -502,23 +509,23 @@ def shield_escape(
                 found_a = a
                 found_s = s
                 found_b = b
-    f[po + 3] = 1.0 + to
+    state[po + 3] = 1.0 + to
     if found_a >= 0:
         first = 2 * order[found_a]
         second = 2 * order[found_b]
         vr, vl = shield_take(
-            f, fo, cand[first], cand[first + 1], cand[second], cand[second + 1],
+            state, si, cand[first], cand[first + 1], cand[second], cand[second + 1],
             switch_steps[found_s] * sh.step_s - dt,
         )  # fmt: skip
         return True, vr, vl
     if keep:
-        vr = f[fo + F_SHIELD_R]
-        vl = f[fo + F_SHIELD_L]
-        f[po + 2] -= dt
+        vr = state[si + S_LAST_R]
+        vl = state[si + S_LAST_L]
+        state[po + 2] -= dt
         return True, vr, vl
-    f[po] = 0.0
-    f[po + 1] = 0.0
-    f[po + 2] = 0.0
+    state[po] = 0.0
+    state[po + 1] = 0.0
+    state[po + 2] = 0.0
     return False, vr, vl
 
 
@@ -532,8 +539,8 @@ def shield_one(
     amax: cython.double,
     margin: cython.double,
     has_previous: cython.bint,
-    f: cython.double[::1],
-    fo: cython.Py_ssize_t,
+    state: cython.double[::1],
+    si: cython.Py_ssize_t,
     dt: cython.double,
     budget: EscapeBudget,
     sc: ShieldScratch,
@@ -548,7 +555,7 @@ def shield_one(
     near_floor: cython.double[::1] = sc.near_floor
     change: cython.double[::1] = sc.change
     order: cython.int[::1] = sc.order
-    po: cython.Py_ssize_t = fo + F_PLAN_R
+    po: cython.Py_ssize_t = si + S_PLAN_R
     grid: cython.int = sc.grid
     n_cand: cython.int = sc.n_cand
     a: cython.int
@@ -575,8 +582,8 @@ def shield_one(
         dl = cand[2 * c + 1] - vl
         change[c] = 0.0
         if has_previous:
-            er = cand[2 * c] - f[fo + F_SHIELD_R]
-            el = cand[2 * c + 1] - f[fo + F_SHIELD_L]
+            er = cand[2 * c] - state[si + S_LAST_R]
+            el = cand[2 * c + 1] - state[si + S_LAST_L]
             change[c] = (er * er + el * el) / vmax2
         # On a grid of SHIELD_TIE: mirror-image pairs that differ only by rounding tie.
         key[c] = floor(((dr * dr + dl * dl) / vmax2 + sc.hold * change[c]) / SHIELD_TIE + 0.5)
@@ -628,21 +635,21 @@ def shield_one(
         if best_clear < 0:
             taken, vr, vl = shield_escape(
                 sh, vr, vl, sc, n_cand, least_intrusion, margin, floor(gaps[best_any] / SHIELD_TIE + 0.5),
-                has_previous, f, fo, dt, budget,
+                has_previous, state, si, dt, budget,
             )  # fmt: skip
             if taken:
                 return True, vr, vl
         if best_clear >= 0:
-            f[po] = 0.0
-            f[po + 1] = 0.0
-            f[po + 2] = 0.0
-            f[po + 3] = 0.0
+            state[po] = 0.0
+            state[po + 1] = 0.0
+            state[po + 2] = 0.0
+            state[po + 3] = 0.0
         best = best_clear if best_clear >= 0 else best_any
     else:
-        f[po] = 0.0
-        f[po + 1] = 0.0
-        f[po + 2] = 0.0
-        f[po + 3] = 0.0
+        state[po] = 0.0
+        state[po + 1] = 0.0
+        state[po + 2] = 0.0
+        state[po + 3] = 0.0
     if best >= 0:
         vr = cand[2 * best]
         vl = cand[2 * best + 1]
@@ -702,8 +709,8 @@ def shield_robot(
     vr: cython.double,
     vl: cython.double,
     has_previous: cython.bint,
-    f: cython.double[::1],
-    fo: cython.Py_ssize_t,
+    state: cython.double[::1],
+    si: cython.Py_ssize_t,
     w: World,
     st: Statics,
     nb: Neighbours,
@@ -721,8 +728,8 @@ def shield_robot(
     """Robot nb.i's command (vr, vl) through the shield: (acted, vr, vl). Discs that cannot come within
     the margin over the horizon, whatever the robot does, are left out (they change no choice;
     the rule considers them all), and the static columns are gathered only once the command is
-    found wanting. Last tick's pair is f[fo + F_SHIELD_R], f[fo + F_SHIELD_L] when has_previous; the
-    escape's plan is f[fo + F_PLAN_R ...]."""
+    found wanting. Last tick's pair is state[si + S_LAST_R], state[si + S_LAST_L] when has_previous; the
+    escape's plan is state[si + S_PLAN_R ...]."""
     i: cython.Py_ssize_t = nb.i
     discs: cython.double[::1] = scratch.discs
     margin: cython.double = par[P_DODGE_MARGIN]
@@ -870,18 +877,64 @@ def shield_robot(
         if intrusion == 0.0:
             return False, vr, vl
     return shield_one(
-        sh, vr, vl, vmax, robots[ro + R_AMAX], margin, has_previous, f, fo, par[P_DT], budget, scratch
+        sh, vr, vl, vmax, robots[ro + R_AMAX], margin, has_previous, state, si, par[P_DT], budget, scratch
     )
 
 
-def run_shield_robot(
-    vr, vl, has_previous, f, fo, w, st, nb, par, robots, ro, px, py, psi, yaw_rate, at_rest, scratch, budget
-):
-    """:func:`shield_robot` callable from Python (the tests): (acted, vr, vl)."""
-    return shield_robot(
-        vr, vl, has_previous, f, fo, w, st, nb, par, robots, ro, px, py, psi, yaw_rate, at_rest, scratch,
-        budget,
+@cython.cfunc
+@cython.exceptval(check=False)
+def shield_stage(
+    vr: cython.double,
+    vl: cython.double,
+    state: cython.double[::1],
+    si: cython.Py_ssize_t,
+    w: World,
+    st: Statics,
+    nb: Neighbours,
+    par: cython.double[::1],
+    robots: cython.double[::1],
+    ro: cython.Py_ssize_t,
+    px: cython.double,
+    py: cython.double,
+    psi: cython.double,
+    yaw_rate: cython.double,
+    at_rest: cython.bint,
+    scratch: ShieldScratch,
+    budget: EscapeBudget,
+) -> tuple[cython.bint, cython.double, cython.double]:
+    """The shield as one stage of the tick: robot nb.i's command in, the command out (acted, vr, vl).
+    Its state is its own, state[si : si + S_COUNT]: whether it acted last tick and the pair it sent, and
+    the escape under way, which lasts only while it acts."""
+    acted: cython.bint
+    acted, vr, vl = shield_robot(
+        vr, vl, state[si + S_ACTED] != 0.0, state, si, w, st, nb, par, robots, ro, px, py, psi, yaw_rate,
+        at_rest, scratch, budget,
     )  # fmt: skip
+    state[si + S_ACTED] = 1.0 if acted else 0.0
+    if not acted:
+        state[si + S_PLAN_R] = 0.0
+        state[si + S_PLAN_L] = 0.0
+        state[si + S_PLAN_S] = 0.0
+        state[si + S_PLAN_SEARCHED] = 0.0
+    state[si + S_LAST_R] = vr
+    state[si + S_LAST_L] = vl
+    return acted, vr, vl
+
+
+@cython.cfunc
+@cython.exceptval(check=False)
+def shield_forget(state: cython.double[::1], si: cython.Py_ssize_t) -> cython.void:
+    """An idle robot: the shield did not act (the pair it sent and any escape are kept, and unused)."""
+    state[si + S_ACTED] = 0.0
+
+
+def run_shield_stage(
+    vr, vl, state, si, w, st, nb, par, robots, ro, px, py, psi, yaw_rate, at_rest, scratch, budget
+):
+    """:func:`shield_stage` callable from Python (the tests): (acted, vr, vl)."""
+    return shield_stage(
+        vr, vl, state, si, w, st, nb, par, robots, ro, px, py, psi, yaw_rate, at_rest, scratch, budget
+    )
 
 
 # Python entry points to the functions above, for the tests (the engine calls the cfuncs directly).
@@ -895,38 +948,12 @@ def py_ramp_at(now_r, now_l, cr, cl, accel, coupling, times) -> list:
 
 
 def py_predict(sh: Shield, cr, cl, switch_k, br, bl) -> list:
-    """Test entry point: the positions after each step of :func:`shield_path2`'s path (its integration)."""
-    m: Ramp = Ramp()
-    x: cython.double = sh.px
-    y: cython.double = sh.py
-    psi: cython.double = sh.psi
-    k0: cython.int = 0
-    k: cython.int
-    t_end: cython.double
-    t_mid: cython.double
-    wr: cython.double
-    wl: cython.double
-    v: cython.double
-    om: cython.double
-    mid: cython.double
-    out = []
-    ramp_to(m, sh.wheel_r, sh.wheel_l, cr, cl, sh.accel, sh.coupling)
-    for k in range(sh.steps):
-        if k == switch_k:
-            t_end = k * sh.step_s
-            ramp_to(m, ramp_at(m, 0, t_end), ramp_at(m, 1, t_end), br, bl, sh.accel, sh.coupling)
-            k0 = k
-        t_mid = (k - k0 + 0.5) * sh.step_s
-        wr = ramp_at(m, 0, t_mid)
-        wl = ramp_at(m, 1, t_mid)
-        v = 0.5 * (wr + wl)
-        om = (wr - wl) / sh.track
-        mid = psi + 0.5 * sh.step_s * om
-        x = x + sh.step_s * v * cos(mid)
-        y = y + sh.step_s * v * sin(mid)
-        psi = psi + sh.step_s * om
-        out.append((x, y))
-    return out
+    """Test entry point: the positions after each step of :func:`shield_path2`'s path."""
+    sh.trace = np.zeros(2 * sh.steps)
+    sh.tracing = True
+    shield_path2(sh, cr, cl, switch_k, br, bl, 0, False, -INFINITY)
+    sh.tracing = False
+    return [(sh.trace[2 * k], sh.trace[2 * k + 1]) for k in range(sh.steps)]
 
 
 def py_shield_path2(sh: Shield, cr, cl, switch_k, br, bl, upto, judge) -> tuple:
@@ -934,6 +961,6 @@ def py_shield_path2(sh: Shield, cr, cl, switch_k, br, bl, upto, judge) -> tuple:
     return shield_path2(sh, cr, cl, switch_k, br, bl, upto, judge, -INFINITY)
 
 
-def py_shield_one(sh: Shield, vr, vl, vmax, amax, margin, has_previous, f, fo, dt, budget, sc) -> tuple:
+def py_shield_one(sh: Shield, vr, vl, vmax, amax, margin, has_previous, state, si, dt, budget, sc) -> tuple:
     """Test entry point: :func:`shield_one`: (acted, vr, vl)."""
-    return shield_one(sh, vr, vl, vmax, amax, margin, has_previous, f, fo, dt, budget, sc)
+    return shield_one(sh, vr, vl, vmax, amax, margin, has_previous, state, si, dt, budget, sc)

@@ -19,4 +19,4 @@ from fingerdrive.online.reference cimport centrifugal, eq8
 from fingerdrive.online.scene cimport Grid, Neighbours, Statics, World
 from fingerdrive.online.schemas cimport Avoid, Meeting, back_off, dodge_at_rest, meet_all
 from fingerdrive.online.schemas cimport avoid_statics, static_surfaces
-from fingerdrive.online.shield cimport EscapeBudget, ShieldScratch, shield_robot
+from fingerdrive.online.shield cimport EscapeBudget, ShieldScratch, shield_forget, shield_stage

@@ -39,7 +39,7 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         meet_all,
         static_surfaces,
     )
-    from fingerdrive.online.shield import EscapeBudget, ShieldScratch, shield_robot
+    from fingerdrive.online.shield import EscapeBudget, ShieldScratch, shield_forget, shield_stage
 
 
 # The least Bernstein weight eq. (7) divides by when the goal is pinned (B_2 -> 0 as t -> 1), and where
@@ -83,6 +83,7 @@ class Buffers:
 
     f: cython.double[::1]  # tracker state, F_COUNT per robot
     iv: cython.longlong[::1]  # tracker state, I_COUNT per robot
+    sh: cython.double[::1]  # the shield's state, S_COUNT per robot
     segs: cython.double[::1]  # each robot's path as modified on-line, cap segments of 8
     orig: cython.double[::1]  # the paths as planned
     sfx: cython.double[::1]  # the planned length beyond each segment, cap + 1 per robot
@@ -646,16 +647,16 @@ class Engine:
         self.most_sensed = 0
 
     def step(
-        self, x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix,
-        ref_angle, prev_rate_error, circles, edges, grid_nearest, grid_dist, grid_meta, moving, params, out,
-        contacts, seen, sensed, sensed_start, cap, n_polygons,
+        self, x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, shield_state, segments, original,
+        suffix, ref_angle, prev_rate_error, circles, edges, grid_nearest, grid_dist, grid_meta, moving,
+        params, out, contacts, seen, sensed, sensed_start, cap, n_polygons,
     ) -> None:  # fmt: skip
         """One tick of every robot, in place (see ``sim.Simulator``). ``seen`` (n, 2) are the positions
         the tracker is given (with any noise); robot i alone sees the discs ``sensed[sensed_start[i]:
         sensed_start[i + 1]]`` (rows of x, y, r). Arrays handed again (the same objects) are not checked
         again; ``moving`` is read anew every tick."""
-        held = [x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix]
-        held += [ref_angle, prev_rate_error, params, cap, out, contacts, seen, sensed, sensed_start]
+        held = [x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, shield_state, segments, original]
+        held += [suffix, ref_angle, prev_rate_error, params, cap, out, contacts, seen, sensed, sensed_start]
         held += [circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons]
         k: cython.Py_ssize_t
         same: cython.bint = len(self.held) == len(held)
@@ -673,7 +674,7 @@ class Engine:
         sizes = (world.n_static, world.n_moving, n, self.most_sensed, world.n_circles)
         if sizes != self.sizes:
             self.sizes = sizes
-            self.st = Statics(world.n_static, self.held[20])  # sensed, checked in _hold
+            self.st = Statics(world.n_static, self.held[21])  # sensed, checked in _hold
             self.scratch = ShieldScratch(
                 world.n_moving, n, world.n_static + self.most_sensed, world.n_circles, self.b.par
             )
@@ -683,9 +684,10 @@ class Engine:
     def _hold(self, held: list) -> None:
         """Check the simulator's arrays and keep their views (``held``: as :meth:`step` lists them)."""
         self.sizes = ()  # the scratch is built anew for new parameters
-        x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, segments, original, suffix = held[:13]
-        ref_angle, prev_rate_error, params, cap, out, contacts, seen, sensed, sensed_start = held[13:22]
-        circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons = held[22:]
+        x, y, psi, v, w, phi_r, phi_l, robots, tracker_f, tracker_i, shield_state = held[:11]
+        segments, original, suffix = held[11:14]
+        ref_angle, prev_rate_error, params, cap, out, contacts, seen, sensed, sensed_start = held[14:23]
+        circles, edges, grid_nearest, grid_dist, grid_meta, n_polygons = held[23:]
         n = _flat(x, "x", "d", -1, True).shape[0]
         plant = (x, y, psi, v, w, phi_r, phi_l)
         self.pl = Plant(*(_flat(a, name, "d", n, True) for a, name in zip(plant, _PLANT_NAMES, strict=True)))
@@ -693,6 +695,7 @@ class Engine:
         b.rb = _flat(robots, "robots", "d", n * R_COUNT, False)
         b.f = _flat(tracker_f, "tracker_f", "d", n * F_COUNT, True)
         b.iv = _flat(tracker_i, "tracker_i", "i", n * I_COUNT, True)
+        b.sh = _flat(shield_state, "shield_state", "d", n * S_COUNT, True)
         b.segs = _flat(segments, "segments", "d", n * cap * 8, True)
         b.orig = _flat(original, "original", "d", n * cap * 8, False)
         b.sfx = _flat(suffix, "suffix", "d", n * (cap + 1), False)
@@ -745,14 +748,14 @@ def _tick(
     any_fleeing: cython.bint = False
     searching: cython.int = 0
     for i in range(n):
-        searching += b.iv[i * I_COUNT + I_STATUS] != ST_IDLE and b.f[i * F_COUNT + F_PLAN_SEARCHED] > 0.0
+        searching += b.iv[i * I_COUNT + I_STATUS] != ST_IDLE and b.sh[i * S_COUNT + S_PLAN_SEARCHED] > 0.0
         rxv[i] = pl.x[i]
         ryv[i] = pl.y[i]
         rvxv[i] = pl.v[i] * cos(pl.psi[i])
         rvyv[i] = pl.v[i] * sin(pl.psi[i])
         rrv[i] = 0.5 * b.rb[i * R_COUNT + R_BODY]
         rmax = max2(rmax, rrv[i])
-        fv[i] = b.iv[i * I_COUNT + I_SHIELDING] != 0 and b.iv[i * I_COUNT + I_STATUS] != ST_IDLE
+        fv[i] = b.sh[i * S_COUNT + S_ACTED] != 0.0 and b.iv[i * I_COUNT + I_STATUS] != ST_IDLE
         any_fleeing = any_fleeing or fv[i] != 0
     # The robots that searched last tick share the fleet's escape blocks.
     fleet_blocks: cython.int = cython.cast(cython.int, b.par[P_SHIELD_FLEET_BLOCKS])
@@ -795,17 +798,12 @@ def _tick(
             vr, vl = rest(b, i, meet, acc, w, st, nb, pl, px, py)
         status = b.iv[i * I_COUNT + I_STATUS]
         if status == ST_IDLE:
-            b.iv[i * I_COUNT + I_SHIELDING] = 0
+            shield_forget(b.sh, i * S_COUNT)
         if b.par[P_SHIELD] != 0.0 and w.n_moving > 0 and status != ST_IDLE:
-            acted, vr, vl = shield_robot(
-                vr, vl, b.iv[i * I_COUNT + I_SHIELDING] != 0, b.f, fo, w, st, nb, b.par, b.rb, i * R_COUNT,
-                px, py, pl.psi[i], pl.w[i], status in (ST_GOAL, ST_BLOCKED), scratch, budget,
+            acted, vr, vl = shield_stage(
+                vr, vl, b.sh, i * S_COUNT, w, st, nb, b.par, b.rb, i * R_COUNT, px, py, pl.psi[i], pl.w[i],
+                status in (ST_GOAL, ST_BLOCKED), scratch, budget,
             )  # fmt: skip
-            b.iv[i * I_COUNT + I_SHIELDING] = acted
-            if not acted:
-                b.f[fo + F_PLAN_R : fo + F_PLAN_SEARCHED + 1] = 0.0
-            b.f[fo + F_SHIELD_R] = vr
-            b.f[fo + F_SHIELD_L] = vl
             # A driving robot the shield steers is avoiding; one at rest keeps its status.
             if acted and status == ST_FOLLOWING:
                 b.iv[i * I_COUNT + I_STATUS] = ST_AVOIDING

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from fingerdrive import _check
 from fingerdrive._check import FloatArray
 from fingerdrive.errors import ParameterError, PathError
+from fingerdrive.online import layout
 from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.shield_params import ShieldParams
 from fingerdrive.planning.arclength import S_MIN_M, segment_lengths
@@ -165,25 +166,11 @@ REAL_ROBOT_TRACKING = replace(
 )
 
 
-#: Columns of ``Tracker.state_f`` and ``Tracker.state_i``; the compiled tick uses the same order.
-F_COLUMNS = (
-    "t",
-    "prev_x_m",
-    "prev_y_m",
-    "prev_ux",
-    "prev_uy",
-    "heading_goal_rad",
-    "progress_m",
-    "window_start_m",
-    "commanded_m",
-    "shield_right_m_s",
-    "shield_left_m_s",
-    "shield_next_right_m_s",
-    "shield_next_left_m_s",
-    "shield_switch_s",
-    "shield_searched",
-)
-I_COLUMNS = ("k", "n_segments", "status", "window_ticks", "window_k", "shielding", "blocked_by_moving")
+#: Columns of ``Tracker.state_f``, ``Tracker.state_i`` and ``Tracker.shield_state``, by their names in
+#: ``layout.pxd`` (the engine's order).
+F_COLUMNS = layout.names("FloatColumn")
+I_COLUMNS = layout.names("IntColumn")
+S_COLUMNS = layout.names("ShieldColumn")
 
 
 class Tracker:
@@ -203,10 +190,12 @@ class Tracker:
         self.segments = np.zeros((0, 1, 4, 2))
         self.original = np.zeros((0, 1, 4, 2))
         self.suffix_m = np.zeros((0, 2))
-        # Every per-robot scalar lives in one of two row-per-robot matrices (the compiled tick reads
-        # them as they are); the named attributes below are column views.
+        # Every per-robot scalar lives in a row-per-robot matrix (the compiled tick reads them as they
+        # are): the tracker's floats and integers, and the shield's state; the named attributes below
+        # are column views.
         self.state_f = np.zeros((0, len(F_COLUMNS)))
         self.state_i = np.zeros((0, len(I_COLUMNS)), dtype=np.int64)
+        self.shield_state = np.zeros((0, len(S_COLUMNS)))
         self.grow(n)
 
     @property
@@ -244,21 +233,21 @@ class Tracker:
 
     @property
     def shield_m_s(self) -> FloatArray:
-        """The wheel pair the shield chose last tick, where ``shielding``, ``(n, 2)`` view, m/s."""
-        i = F_COLUMNS.index("shield_right_m_s")
-        return self.state_f[:, i : i + 2]
+        """The wheel pair the shield sent last tick, ``(n, 2)`` view, m/s."""
+        i = S_COLUMNS.index("last_right_m_s")
+        return self.shield_state[:, i : i + 2]
 
     @property
     def shield_plan(self) -> FloatArray:
-        """The escape under way or searched for (``shield.shield``'s ``plan``), ``(n, 4)`` view: second
-        pair, m/s, the time left on the first, s, and the blocks searched."""
-        i = F_COLUMNS.index("shield_next_right_m_s")
-        return self.state_f[:, i : i + 4]
+        """The escape under way or searched for, ``(n, 4)`` view: its second pair, m/s, the time left on
+        its first, s, and the blocks searched."""
+        i = S_COLUMNS.index("next_right_m_s")
+        return self.shield_state[:, i : i + 4]
 
     @property
-    def shielding(self) -> NDArray[np.int64]:
+    def shielding(self) -> FloatArray:
         """1 where the shield replaced the command last tick."""
-        return self.state_i[:, I_COLUMNS.index("shielding")]
+        return self.shield_state[:, S_COLUMNS.index("acted")]
 
     @property
     def k(self) -> NDArray[np.int64]:
@@ -289,11 +278,12 @@ class Tracker:
         self.suffix_m = np.pad(self.suffix_m, (*rows, (0, 0)))
         self.state_f = np.pad(self.state_f, (*rows, (0, 0)))
         self.state_i = np.pad(self.state_i, (*rows, (0, 0)))  # zero: Status.IDLE
+        self.shield_state = np.pad(self.shield_state, (*rows, (0, 0)))
         self.n += extra
 
     def remove(self, keep: NDArray[np.bool_]) -> None:
         """Keep only the robots where ``keep`` is true."""
-        for name in ("segments", "original", "suffix_m", "state_f", "state_i"):
+        for name in ("segments", "original", "suffix_m", "state_f", "state_i", "shield_state"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
         self.n = int(np.count_nonzero(keep))
 

@@ -79,8 +79,13 @@ class Input:
 
 @dataclass(frozen=True, eq=False)
 class StepResult:
-    """The commands and measurements of one tick, one entry per robot (``contacts``: see
-    :meth:`Simulator.clearances`)."""
+    """The commands and measurements of one tick, one entry per robot.
+
+    ``contacts`` ``(n, 7)``, at the robots' new positions (the engine's ``contacts_at``): the gap to the
+    nearest static obstacle and its index, the gap to the workspace edge, to the nearest moving obstacle
+    and its index, to the nearest robot and its index (gaps between surfaces, m; < 0 is a contact;
+    index -1 when there is none). Other robots count within :meth:`Simulator.neighbour_range_m` of the
+    centre."""
 
     tick: int
     v_right_ref_m_s: FloatArray
@@ -194,7 +199,9 @@ class Simulator:
             raise ParameterError(f"robot id {robot_id!r} is already in use")
         x, y, psi = (_check.finite(n, v) for n, v in zip(("x_m", "y_m", "heading_rad"), pose, strict=True))
         xy = np.array([[x, y]])
-        clearance = float(self.world.static_clearance(xy)[0])
+        from fingerdrive.online.schemas import clearance_at
+
+        clearance = float(clearance_at(self.world, xy)[0])
         if clearance < params.radius_m:
             raise ParameterError(
                 f"robot {robot_id!r} at ({x:.3f}, {y:.3f}) m overlaps an obstacle or the workspace edge "
@@ -319,7 +326,9 @@ class Simulator:
             plan.segment_lengths_m,
         )
         goal = plan.waypoints_m[-1:]
-        clearance = float(self.world.static_clearance(goal)[0])
+        from fingerdrive.online.schemas import clearance_at
+
+        clearance = float(clearance_at(self.world, goal)[0])
         self._event(i, "route", f"{plan.segments_m.shape[0]} segments, {plan.length_m:.2f} m")
         if clearance < self.robot_params[i].radius_m:
             self._event(
@@ -391,6 +400,7 @@ class Simulator:
             self._robot_matrix,
             tr.state_f,
             tr.state_i,
+            tr.shield_state,
             tr.segments,
             tr.original,
             tr.suffix_m,
@@ -473,38 +483,6 @@ class Simulator:
             }
             self._params = param_vector(values, complete=True)
         return self._params
-
-    def clearances(self) -> FloatArray:
-        """Per robot, ``(n, 7)``: the gap to the nearest static obstacle and its index, the gap to the
-        workspace edge, to the nearest moving obstacle and its index, to the nearest robot and its index
-        (gaps between surfaces, m; < 0 is a contact; index -1 when there is none). Other robots count
-        within :meth:`neighbour_range_m` of the centre."""
-        n = self.n
-        out = np.full((n, 7), np.inf)
-        out[:, [1, 4, 6]] = -1
-        if n == 0:
-            return out
-        pos = self.plant.positions_m()
-        radius = self.robots.radius_m
-        _, dist = self.world.static_surfaces(pos)
-        if dist.shape[1] > 1:
-            out[:, 1] = dist[:, :-1].argmin(axis=1)
-            out[:, 0] = dist[:, :-1].min(axis=1) - radius
-        out[:, 2] = dist[:, -1] - radius
-        mo_p, _, mo_r = self.world.moving_state(self.time_s)
-        if mo_r.size:
-            gap = np.hypot(*(pos[:, None, :] - mo_p[None]).transpose(2, 0, 1)) - mo_r[None] - radius[:, None]
-            out[:, 4] = gap.argmin(axis=1)
-            out[:, 3] = gap.min(axis=1)
-        if n > 1:
-            centres = np.hypot(*(pos[:, None, :] - pos[None]).transpose(2, 0, 1))
-            gap = np.where(
-                centres <= self.neighbour_range_m(), centres - radius[:, None] - radius[None], np.inf
-            )
-            np.fill_diagonal(gap, np.inf)
-            out[:, 6] = gap.argmin(axis=1)
-            out[:, 5] = gap.min(axis=1)
-        return out
 
     def neighbour_range_m(self) -> float:
         """How far, centre to centre, a robot looks for other robots: beyond it neither avoid nor dodge

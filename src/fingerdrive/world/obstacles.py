@@ -1,7 +1,8 @@
 """The robots' world: a workspace rectangle, static obstacles (circles, polygons, an occupancy grid) and
-moving obstacles, with the geometric queries the motor schemas and the simulator need.
+moving obstacles, packed as the on-line engine reads them (:meth:`World.kernel_arrays`). The distances
+to them are the engine's (``fingerdrive.online.schemas.surfaces_at``), written once there.
 
-All queries are vectorised over query points. An occupancy grid is the ROS ``map_server`` format as SLAM
+An occupancy grid is the ROS ``map_server`` format as SLAM
 tools save it (a YAML file naming a PGM image; see :func:`load_map`): its extent becomes the workspace
 and its occupied cells static obstacles.
 """
@@ -20,7 +21,8 @@ from fingerdrive._check import FloatArray
 from fingerdrive.errors import FormatError, ParameterError
 from fingerdrive.planning.mapping import Workspace
 
-#: Directions in which an occupancy grid reports its nearest obstacle (see :meth:`OccupancyGrid.nearest`).
+#: Directions in which an occupancy grid keeps its nearest obstacle per cell, like a range sensor's beams
+#: (a robot between two walls feels both): the engine's map columns.
 SECTORS = 8
 
 __all__ = [
@@ -30,7 +32,6 @@ __all__ = [
     "OccupancyGrid",
     "Polygon",
     "World",
-    "disc_surfaces",
     "load_map",
     "read_pgm",
 ]
@@ -120,18 +121,6 @@ class MovingObstacle:
             i = (i + 1) % legs.size
         direction = (loop[i + 1] - loop[i]) / legs[i]
         return loop[i] + direction * (s - ends[i]), direction * speed
-
-
-def disc_surfaces(
-    points_m: FloatArray, centres_m: FloatArray, radii_m: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """For each point ``(N, 2)``, the nearest surface point ``(N, M, 2)`` of each disc and the signed
-    distance to it ``(N, M)``, m; ``centres_m`` ``(N or 1, M, 2)`` and ``radii_m`` ``(N or 1, M)``."""
-    d = points_m[:, None, :] - centres_m
-    norm = np.hypot(d[..., 0], d[..., 1])
-    unit = np.where((norm > 0)[..., None], d / np.where(norm > 0, norm, 1.0)[..., None], [1.0, 0.0])
-    surface: FloatArray = centres_m + unit * radii_m[..., None]
-    return surface, norm - radii_m
 
 
 def read_pgm(path: Path) -> NDArray[np.uint16]:
@@ -234,24 +223,6 @@ class OccupancyGrid:
         row, col, inside = self._cells(points)
         out: NDArray[np.bool_] = ~inside | self.occupied[row, col]
         return out
-
-    def nearest(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """In each of :data:`SECTORS` directions around every point ``(N, 2)``, the nearest occupied
-        cell's boundary point ``(N, SECTORS, 2)``, m, and the signed distance to it ``(N, SECTORS)``, m
-        (< 0 inside a cell; ``inf`` where nothing is within ``max_range_m``). Resolution: one cell.
-
-        One point per direction, like the beams of a range sensor, so that a robot between two walls
-        feels both, not whichever is nearer."""
-        row, col, _ = self._cells(points)
-        centre = self._nearest[row, col]
-        dist_c = self._distance[row, col]
-        d = points[:, None, :] - centre
-        norm = np.hypot(d[..., 0], d[..., 1])
-        half = 0.5 * self.resolution_m
-        unit = d / np.where(norm > 0, norm, 1.0)[..., None]
-        surface = np.where(np.isfinite(dist_c)[..., None], centre + unit * half, points[:, None, :])
-        signed = np.where(np.isfinite(dist_c), norm - half, np.inf)
-        return surface, signed
 
     def _nearest_field(self) -> tuple[FloatArray, FloatArray]:
         """For every cell and direction sector, the centre of the nearest occupied cell on an
@@ -369,7 +340,7 @@ def load_map(
 
 @dataclass(frozen=True, eq=False)
 class KernelArrays:
-    """Static obstacles packed for ``_tick.c``: circles ``(C, 3)`` as ``x, y, r``; polygon edges
+    """Static obstacles packed for the on-line engine: circles ``(C, 3)`` as ``x, y, r``; polygon edges
     ``(E, 5)`` as ``ax, ay, bx, by, polygon``; the grid's per-sector fields and ``rows, cols,
     resolution, origin x, origin y, present``."""
 
@@ -450,89 +421,6 @@ class World:
 
     def remove_moving(self, index: int) -> None:
         del self.moving[index]
-
-    @property
-    def n_static(self) -> int:
-        """Columns of :meth:`static_surfaces`: circles, polygons, the grid, the wall."""
-        return len(self.circles) + len(self.polygons) + (SECTORS if self.grid is not None else 0) + 1
-
-    def static_influence(
-        self, influence_m: float, wall_influence_m: float, map_influence_m: float
-    ) -> FloatArray:
-        """The sphere of influence of each column of :meth:`static_surfaces`, m."""
-        out = np.full(self.n_static, influence_m)
-        if self.grid is not None:
-            out[-1 - SECTORS : -1] = map_influence_m
-        out[-1] = wall_influence_m
-        return out
-
-    def static_is_object(self) -> NDArray[np.bool_]:
-        """Which columns of :meth:`static_surfaces` are objects one can go round (circles, polygons),
-        not walls or map cells."""
-        out = np.zeros(self.n_static, dtype=bool)
-        out[: len(self.circles) + len(self.polygons)] = True
-        return out
-
-    def static_surfaces(self, points_m: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """For each point ``(N, 2)``, the nearest surface point ``(N, M, 2)`` of every static obstacle
-        and the signed distance to it ``(N, M)``, m (< 0 inside). The last column is the workspace
-        boundary, at a positive distance while the point is inside the workspace."""
-        n = points_m.shape[0]
-        cols_s: list[FloatArray] = []
-        cols_d: list[FloatArray] = []
-        if self.circles:
-            s, d = disc_surfaces(points_m, self._c_center[None], self._c_radius[None])
-            cols_s.append(s)
-            cols_d.append(d)
-        if self.polygons:
-            s, d = self._polygon_surfaces(points_m)
-            cols_s.append(s)
-            cols_d.append(d)
-        if self.grid is not None:
-            s, d = self.grid.nearest(points_m)
-            cols_s.append(s)
-            cols_d.append(d)
-        ws = self.workspace
-        lo = np.array([ws.x_m, ws.y_m])
-        hi = lo + np.array([ws.width_m, ws.height_m])
-        gaps = np.concatenate([points_m - lo, hi - points_m], axis=1)  # left, bottom, right, top
-        side = gaps.argmin(axis=1)
-        wall = points_m.copy()
-        rows = np.arange(n)
-        wall[rows, side % 2] = np.where(side < 2, lo[side % 2], hi[side % 2])
-        cols_s.append(wall[:, None, :])
-        cols_d.append(gaps[rows, side][:, None])
-        return np.concatenate(cols_s, axis=1), np.concatenate(cols_d, axis=1)
-
-    def _polygon_surfaces(self, points_m: FloatArray) -> tuple[FloatArray, FloatArray]:
-        a, b = self._e_start[None], self._e_end[None]
-        p = points_m[:, None, :]
-        ab = b - a
-        lam = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
-        foot = a + lam[..., None] * ab
-        dist = np.hypot(*(p - foot).transpose(2, 0, 1))
-        # Even-odd rule per polygon: edges crossing the horizontal ray to the right of the point.
-        ay, by = a[..., 1], b[..., 1]
-        straddle = (ay > p[..., 1]) != (by > p[..., 1])
-        x_cross = a[..., 0] + (p[..., 1] - ay) * ab[..., 0] / np.where(by != ay, by - ay, 1.0)
-        crossing = straddle & (p[..., 0] < x_cross)
-        n_poly = len(self.polygons)
-        n = points_m.shape[0]
-        surface = np.zeros((n, n_poly, 2))
-        distance = np.zeros((n, n_poly))
-        for i in range(n_poly):
-            cols = np.flatnonzero(self._e_owner == i)
-            best = dist[:, cols].argmin(axis=1)
-            surface[:, i] = foot[np.arange(n), cols[best]]
-            inside = crossing[:, cols].sum(axis=1) % 2 == 1
-            distance[:, i] = np.where(inside, -1.0, 1.0) * dist[np.arange(n), cols[best]]
-        return surface, distance
-
-    def static_clearance(self, points_m: FloatArray) -> FloatArray:
-        """Signed distance from each point to the nearest static obstacle or the boundary, m."""
-        _, d = self.static_surfaces(points_m)
-        out: FloatArray = d.min(axis=1)
-        return out
 
     def moving_state(self, time_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Positions ``(Q, 2)``, m, velocities ``(Q, 2)``, m/s, and radii ``(Q,)``, m, at ``time_s``."""
