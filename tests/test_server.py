@@ -1,6 +1,7 @@
 import contextlib
 import dataclasses
 import json
+import math
 import re
 import threading
 import time
@@ -772,3 +773,30 @@ def test_a_link_can_queue_sixteen_messages_and_one_per_robot_and_stop_still_come
     assert sum("busy" in m.get("message", "") for m in replies) == 3
     assert replies[-1] == {"type": "control", "action": "estop", "robot": None}
     assert server.counters.rate_limited == 3
+
+
+def test_a_stroke_through_a_static_obstacle_is_planned_round_it_and_a_blocked_stretch_is_marked(server):
+    """Issue 24, items 3 and 10: the page's routes are planned round the static obstacles (fetched once
+    per change of them), and a stretch that cannot be gone round comes with the plan, for the preview
+    to mark."""
+    with client(server) as c, joined(c, "op") as ws:
+        ws.receive_text()
+        ws.send_text(json.dumps({"type": "add_obstacle", "center_m": [5.0, 2.2], "radius_m": 0.3}))
+        ws.receive_text()
+        ws.send_text(json.dumps(stroke(preview=True)))
+        preview = json.loads(ws.receive_text())
+        assert preview["crossings_m"] == []
+        path = np.array(preview["path_m"])
+        assert (np.hypot(*(path - [5.0, 2.2]).T) > 0.3 + 0.22 + 0.05).all()
+        version = server._statics[0]
+        ws.send_text(json.dumps(stroke()))
+        plan = json.loads(ws.receive_text())
+        assert plan["waypoints_m"] == preview["waypoints_m"] and server._statics[0] == version
+        # A circle over the goal: nothing goes round it, and the plan says where.
+        ws.send_text(json.dumps({"type": "add_obstacle", "center_m": [8.0, 2.4], "radius_m": 0.5}))
+        ws.receive_text()
+        ws.send_text(json.dumps(stroke(preview=True)))
+        preview = json.loads(ws.receive_text())
+        assert server._statics[0] == version + 1
+        assert len(preview["crossings_m"]) == 1
+        assert math.dist(preview["crossings_m"][0][-1], (8.0, 2.4)) < 0.5

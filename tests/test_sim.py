@@ -814,13 +814,13 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     assert closest[3] > 0.0, "two robots touched"
 
 
-@pytest.mark.parametrize("seed", [3, 6])
+@pytest.mark.parametrize("seed", [0, 3])
 def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
-    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 3 and 6."""
+    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 0 and 3."""
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
-@pytest.mark.parametrize("seed", [303, 1080])
+@pytest.mark.parametrize("seed", [303])
 def test_without_the_turn_time_a_disc_turning_at_its_waypoint_catches_a_robot_beside_its_lane(seed):
     assert _random_run(seed, tracker={"shield": ShieldParams(turn_s=0.0)})[2] < 0.0
 

@@ -328,3 +328,50 @@ def test_a_blocked_robot_backs_off_only_as_far_as_it_can_stop_before_a_robot_beh
     # Room before the other's margin (r + 0.1): 0.33 - 0.32 m, at the obstacle braking of 1 m/s^2.
     expected = math.sqrt(2.0 * 1.0 * 0.01) if brakes else DYNAMIC_TRACKING.creep_speed_m_s
     assert speed == pytest.approx(expected)
+
+
+def _run_route(route, mode: str = "dynamic"):
+    """``route`` driven at full speed from its first point facing +x: the poses and each tick's speed
+    and turn rate."""
+    sim = Simulator(straight_world(), tracker_params=DYNAMIC_TRACKING, mode=mode)
+    robot = preset("pioneer-2dxe")
+    sim.add_robot("r", robot, (*route[0], 0.0))
+    poses, rates = [], []
+    drive(sim, "r", np.array(route, dtype=float), every=lambda s, r: (
+        poses.append((s.plant.x_m[0], s.plant.y_m[0])),
+        rates.append((s.plant.speed_m_s[0], s.plant.yaw_rate_rad_s[0])),
+    ))  # fmt: skip
+    return sim, robot, np.array(poses), np.array(rates)
+
+
+def test_a_dynamic_robot_slows_before_a_check_marks_corner_and_passes_its_waypoint():
+    """Issue 24, item 5: the speed was bounded only by the bend the robot was in, so it came into a
+    hairpin at full speed and ran wide of the waypoint (0.14 m here at 51f9f9a, 0.16-0.28 m on drawn
+    routes). The bends ahead bound it now: 0.07 m."""
+    sim, _, poses, _ = _run_route([[2.0, 6.0], [3.0, 5.0], [8.0, 9.0]])
+    assert sim.tracker.status[0] == Status.GOAL_REACHED
+    assert np.hypot(*(poses - [3.0, 5.0]).T).min() <= 0.10
+
+
+def test_the_robot_itself_keeps_the_centrifugal_bound_not_only_its_command():
+    """Issue 24, item 6: the reference kept v|w| <= a_max, but the wheels lag it, and the robot's own
+    v|w| reached 3.2 m/s^2 against 3.0 at a 137 degree turn after 5 m at full speed (51f9f9a). Bounded
+    with the robot's speed and turn rate too, it stays within 2 % (spec §10)."""
+    a = math.radians(180 - 137)
+    sim, robot, _, rates = _run_route(
+        [[2.0, 5.0], [7.0, 5.0], [7.0 - 3.0 * math.cos(a), 5.0 + 3.0 * math.sin(a)]]
+    )
+    assert sim.tracker.status[0] == Status.GOAL_REACHED
+    assert np.abs(rates[:, 0] * rates[:, 1]).max() <= 1.02 * robot.max_lateral_accel_m_s2
+
+
+@pytest.mark.parametrize("mode", ["dynamic", "kinematic"])
+def test_a_robot_stops_within_5_mm_of_its_goal(mode):
+    """Issue 24, item 4: the goal counted as reached 2 cm off (1.7 and 2.0 cm here at 51f9f9a), and a
+    dynamic robot rolled on. Now it counts within 2 mm, the last centimetres are slow and aimed at the
+    goal, and the wheels are held where they stop."""
+    sim, _, _, _ = _run_route([[2.0, 5.0], [5.0, 6.0], [8.0, 4.5]], mode)
+    for _ in range(200):  # and it stays there
+        sim.step()
+    assert sim.tracker.status[0] == Status.GOAL_REACHED
+    assert math.dist((sim.plant.x_m[0], sim.plant.y_m[0]), (8.0, 4.5)) <= 0.005

@@ -139,7 +139,7 @@ class Scenario:
                 tolerance_m=self.tolerance_for(spec),
                 start_pose=sim.pose(spec.id),
                 extract=extract,
-                within=sim.world.workspace,
+                world=sim.world,
             )
         except FingerdriveError as exc:
             raise FormatError(f"scenario robot {spec.id!r}: route: {exc}") from None

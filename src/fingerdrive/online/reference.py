@@ -1,5 +1,6 @@
 """The reference wheel speeds (Sec. III.D, spec §8): eq. (8) from the heading error's turn rate, scaled
-to the centrifugal bound of eqs. (9)-(10)."""
+to the centrifugal bound of eqs. (9)-(10); beyond the paper, that bound kept by the robot itself
+(:func:`held_by_robot`)."""
 
 import cython
 
@@ -89,6 +90,35 @@ def centrifugal(
     return vr, vl
 
 
+@cython.cfunc
+@cython.exceptval(check=False)
+def held_by_robot(
+    vr: cython.double,
+    vl: cython.double,
+    v_now: cython.double,
+    w_now: cython.double,
+    track: cython.double,
+    amax: cython.double,
+) -> tuple[cython.double, cython.double]:
+    """The pair held to v |w| <= amax with the robot's own speed and turn rate as well as the pair's.
+
+    A dynamic robot's wheels lag the command (the PD, the torque bound). A command that turns harder
+    while the robot is still fast, or speeds up while it still turns, keeps the bound itself while
+    taking the robot past it. So the turn rate is held to amax / max(|v|, |v_now|), then the speed to
+    amax / max(|w|, |w_now|): along the way from now to the command, the robot's speed and turn rate
+    each stay within the larger of the two ends.
+    """
+    v: cython.double = 0.5 * (vr + vl)
+    w: cython.double = (vr - vl) / track
+    fast: cython.double = max2(fabs(v), fabs(v_now))
+    if fabs(w) * fast > amax:
+        w = (amax / fast) * (1.0 if w > 0 else -1.0)
+    turn: cython.double = max2(fabs(w), fabs(w_now))
+    if fabs(v) * turn > amax:
+        v = (amax / turn) * (1.0 if v > 0 else -1.0)
+    return v + 0.5 * track * w, v - 0.5 * track * w
+
+
 # Python entry points to the functions above (planning.profile's array forms and the tests).
 
 
@@ -123,3 +153,14 @@ def py_centrifugal(
     vmax: cython.double,
 ) -> tuple:
     return centrifugal(vr, vl, prev_x, prev_y, px, py, dir_x, dir_y, dt, amax, closed_form, rate, vmax)
+
+
+def py_held_by_robot(
+    vr: cython.double,
+    vl: cython.double,
+    v_now: cython.double,
+    w_now: cython.double,
+    track: cython.double,
+    amax: cython.double,
+) -> tuple:
+    return held_by_robot(vr, vl, v_now, w_now, track, amax)

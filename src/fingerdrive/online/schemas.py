@@ -900,20 +900,26 @@ def back_off(
 # clearance, the benches' checks): the same rule, point by point.
 
 
-def surfaces_at(world, points_m) -> tuple:
-    """The static columns of ``world`` (a ``world.obstacles.World``) at each point ``(N, 2)``, as
-    :func:`static_surfaces` finds them: the nearest surface point ``(N, M, 2)`` and the signed distance
-    ``(N, M)``, m (< 0 inside). The columns are the circles, the polygons, the map's sectors and, last,
-    the workspace edge."""
-    pts = np.ascontiguousarray(points_m, dtype=np.float64).reshape(-1, 2)
+def _scene_of(world) -> tuple:
+    """The tick's view of ``world``'s static obstacles, with scratch rows and a parameter vector."""
     k = world.kernel_arrays()
     ws = world.workspace
     bounds = (ws.x_m, ws.y_m, ws.x_m + ws.width_m, ws.y_m + ws.height_m)
     w: World = World(
         k.circles, k.edges, k.n_polygons, k.grid_nearest, k.grid_distance, k.grid_meta, np.zeros(0), bounds
     )
-    st: Statics = Statics(w.n_static, np.zeros(0))
-    par: cython.double[::1] = np.zeros(P_COUNT)
+    return w, Statics(w.n_static, np.zeros(0)), np.zeros(P_COUNT)
+
+
+def surfaces_at(world, points_m) -> tuple:
+    """The static columns of ``world`` (a ``world.obstacles.World``) at each point ``(N, 2)``, as
+    :func:`static_surfaces` finds them: the nearest surface point ``(N, M, 2)`` and the signed distance
+    ``(N, M)``, m (< 0 inside). The columns are the circles, the polygons, the map's sectors and, last,
+    the workspace edge."""
+    pts = np.ascontiguousarray(points_m, dtype=np.float64).reshape(-1, 2)
+    w: World
+    st: Statics
+    w, st, par = _scene_of(world)
     n: cython.Py_ssize_t = pts.shape[0]
     surf = np.empty((n, w.n_static, 2))
     dist = np.empty((n, w.n_static))
@@ -927,5 +933,24 @@ def surfaces_at(world, points_m) -> tuple:
 
 def clearance_at(world, points_m) -> np.ndarray:
     """The signed distance from each point ``(N, 2)`` to the nearest static obstacle or the workspace
-    edge of ``world``, m (:func:`surfaces_at`)."""
-    return surfaces_at(world, points_m)[1].min(axis=1)
+    edge of ``world``, m: the least of :func:`surfaces_at`'s columns."""
+    pts_a = np.ascontiguousarray(points_m, dtype=np.float64).reshape(-1, 2)
+    pts: cython.double[:, ::1] = pts_a
+    w: World
+    st: Statics
+    w, st, par_a = _scene_of(world)
+    par: cython.double[::1] = par_a
+    n: cython.Py_ssize_t = pts_a.shape[0]
+    out_a = np.empty(n)
+    out: cython.double[::1] = out_a
+    dist: cython.double[::1] = st.dist
+    i: cython.Py_ssize_t
+    m: cython.Py_ssize_t
+    d: cython.double
+    for i in range(n):
+        static_surfaces(w, par, pts[i, 0], pts[i, 1], st)
+        d = INFINITY
+        for m in range(w.n_static):
+            d = min2(d, dist[m])
+        out[i] = d
+    return out_a

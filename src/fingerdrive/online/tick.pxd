@@ -1,11 +1,12 @@
 # What tick.py uses of the other stages (compiled; interpreted, tick.py imports the same names).
-from fingerdrive.online.curve cimport advance, bz_d1, bz_d2, bz_eval, nearest_ahead, partial_length
+from fingerdrive.online.curve cimport advance, bz_d1, bz_d2, bz_eval, bz_speed, nearest_ahead, partial_length
 from fingerdrive.online.layout cimport *
 from fingerdrive.online.libm cimport (
     INFINITY,
     atan2,
     clamp,
     cos,
+    fabs,
     isfinite,
     len2d,
     max2,
@@ -15,7 +16,7 @@ from fingerdrive.online.libm cimport (
     wrap_pi,
 )
 from fingerdrive.online.plant cimport Plant, dynamic_step, kinematic_step, pd
-from fingerdrive.online.reference cimport centrifugal, eq8
+from fingerdrive.online.reference cimport centrifugal, eq8, held_by_robot
 from fingerdrive.online.scene cimport Grid, Neighbours, Statics, World
 from fingerdrive.online.schemas cimport Avoid, Meeting, back_off, dodge_at_rest, meet_all
 from fingerdrive.online.schemas cimport avoid_statics, static_surfaces

@@ -12,13 +12,22 @@ import cython
 import numpy as np
 
 if not cython.compiled:  # compiled, tick.pxd cimports these
-    from fingerdrive.online.curve import advance, bz_d1, bz_d2, bz_eval, nearest_ahead, partial_length
+    from fingerdrive.online.curve import (
+        advance,
+        bz_d1,
+        bz_d2,
+        bz_eval,
+        bz_speed,
+        nearest_ahead,
+        partial_length,
+    )
     from fingerdrive.online.layout import *
     from fingerdrive.online.libm import (
         INFINITY,
         atan2,
         clamp,
         cos,
+        fabs,
         isfinite,
         len2d,
         max2,
@@ -28,7 +37,7 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         wrap_pi,
     )
     from fingerdrive.online.plant import Plant, dynamic_step, kinematic_step, pd
-    from fingerdrive.online.reference import centrifugal, eq8
+    from fingerdrive.online.reference import centrifugal, eq8, held_by_robot
     from fingerdrive.online.scene import Grid, Neighbours, Statics, World
     from fingerdrive.online.schemas import (
         Avoid,
@@ -48,12 +57,23 @@ PIN_MIN_WEIGHT = cython.declare(cython.double, 0.05)
 PIN_LAST_T = cython.declare(cython.double, 0.9827428545280977)
 # The slowest the goal slow-down commands, m/s: the last millimetres take a fraction of a second.
 GOAL_CRAWL_M_S = cython.declare(cython.double, 0.05)
+# Within this of the goal (m) the robot aims at it (reference_speeds), and within the second its turn
+# rate tapers to nothing.
+GOAL_STRAIGHT_M = cython.declare(cython.double, 0.05)
+GOAL_STEADY_M = cython.declare(cython.double, 0.01)
+# The goal slow-down: at most the distance left over this time (m/s per m), so that the last
+# centimetres are slow enough to aim.
+GOAL_APPROACH_S = cython.declare(cython.double, 0.1)
 # The default safety margin (safety_margin_m < 0): the robot's radius and this much more, m.
 MARGIN_BEYOND_RADIUS_M = cython.declare(cython.double, 0.1)
 # A segment handle shorter than this (m) gives no direction to restore the joint along.
 HANDLE_MIN_M = cython.declare(cython.double, 1e-6)
 # A direction vector shorter than this keeps the last heading goal.
 DIRECTION_MIN = cython.declare(cython.double, 1e-6)
+# The look ahead for bends (bend_limit): this many points along the stopping distance and this much
+# beyond it, m.
+LOOK_STEPS = cython.declare(cython.int, 12)
+LOOK_BEYOND_M = cython.declare(cython.double, 0.3)
 
 
 # ---- The paper's steps for one following robot -------------------------------------------------
@@ -266,6 +286,60 @@ def steer(
 @cython.cfunc
 @cython.inline
 @cython.exceptval(check=False)
+def bend_limit(
+    b: Buffers,
+    fl: Follow,
+    so: cython.Py_ssize_t,
+    ro: cython.Py_ssize_t,
+    vmax: cython.double,
+) -> cython.double:
+    """Beyond the paper: the fastest the robot may go now and still slow, at its tangential bound, to
+    what each bend ahead allows (the centrifugal bound of eqs. 9-10 and the outer wheel's V_max at the
+    bend's curvature), looked at in LOOK_STEPS points along its stopping distance and LOOK_BEYOND_M
+    more of the path as modified on-line. What the planned speed profile does for the whole route, done
+    on the path the robot will drive next."""
+    decel: cython.double = b.rb[ro + R_ACCEL]
+    amax: cython.double = b.rb[ro + R_AMAX]
+    half_track: cython.double = 0.5 * b.rb[ro + R_TRACK]
+    reach: cython.double = vmax * vmax / (2.0 * decel) + LOOK_BEYOND_M
+    ds: cython.double = reach / LOOK_STEPS
+    k: cython.longlong = fl.k
+    t: cython.double = fl.t
+    o: cython.Py_ssize_t = so + 8 * k
+    limit: cython.double = INFINITY
+    along: cython.double = 0.0
+    _step: cython.int
+    dx: cython.double
+    dy: cython.double
+    ex: cython.double
+    ey: cython.double
+    sp: cython.double
+    kappa: cython.double
+    bend: cython.double
+    for _step in range(LOOK_STEPS):
+        sp = bz_speed(b.segs, o, t)
+        t += ds / max2(sp, HANDLE_MIN_M)
+        if t > 1.0:
+            if k >= fl.last:
+                break
+            k += 1
+            o += 8
+            t = 0.0
+        along += ds
+        dx, dy = bz_d1(b.segs, o, t)
+        ex, ey = bz_d2(b.segs, o, t)
+        sp = len2d(dx, dy)
+        if sp < HANDLE_MIN_M:
+            continue
+        kappa = fabs(dx * ey - dy * ex) / (sp * sp * sp)
+        bend = min2(sqrt(amax / max2(kappa, 1e-12)), vmax / (1.0 + half_track * kappa))
+        limit = min2(limit, sqrt(bend * bend + 2.0 * decel * along))
+    return limit
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
 def reference_speeds(
     b: Buffers,
     fl: Follow,
@@ -276,30 +350,52 @@ def reference_speeds(
     px: cython.double,
     py: cython.double,
     psi: cython.double,
+    v_now: cython.double,
+    w_now: cython.double,
 ) -> tuple[cython.double, cython.double]:
     """Step 4: eq. (8) from the heading error, the centrifugal bound of eqs. (9)-(10), and (beyond the
-    paper) the speed that stops at the goal."""
+    paper) the speed that stops at the goal and, on a robot with dynamics, the speed it can slow down
+    from before the bends ahead (``bend_limit``) and the centrifugal bound kept by the robot as well as
+    by the command (``held_by_robot``)."""
     dt: cython.double = b.par[P_DT]
     theta: cython.double = wrap_pi(fl.psi_d - psi)
     rate: cython.double = theta / (b.par[P_HEADING_TIME] if b.par[P_HEADING_TIME] > 0 else dt)
+    left: cython.double = INFINITY
+    if b.par[P_GOAL_DECEL] > 0:
+        left = partial_length(b.segs, so + 8 * fl.k, fl.t, 1.0, 8) + b.sfx[sfo + fl.k + 1]
+        # The last few centimetres aim at the goal itself, ever more gently: eq. (7) bends what is left
+        # of the path ever harder through a robot a few millimetres off it, and following that bend
+        # only takes the robot round the goal.
+        if left < GOAL_STRAIGHT_M:
+            goal: cython.Py_ssize_t = so + 8 * fl.last + 6
+            aim: cython.double = wrap_pi(atan2(b.segs[goal + 1] - py, b.segs[goal] - px) - psi)
+            if cos(aim) > 0.0:
+                theta = aim
+            rate = theta / (b.par[P_HEADING_TIME] if b.par[P_HEADING_TIME] > 0 else dt)
+            rate *= min2(max2(left, 0.0) / GOAL_STEADY_M, 1.0)
     vr: cython.double
     vl: cython.double
-    vr, vl = eq8(rate, fl.limit, b.rb[ro + R_TRACK])
+    limit: cython.double = fl.limit
+    if b.par[P_KINEMATIC] == 0.0:
+        limit = min2(limit, bend_limit(b, fl, so, ro, limit))
+    vr, vl = eq8(rate, limit, b.rb[ro + R_TRACK])
     vr, vl = centrifugal(
         vr, vl, b.f[fo + F_PREV_X], b.f[fo + F_PREV_Y], px, py, cos(fl.psi_d), sin(fl.psi_d), dt,
-        b.rb[ro + R_AMAX], b.par[P_CLOSED_FORM] != 0.0, rate, fl.limit,
+        b.rb[ro + R_AMAX], b.par[P_CLOSED_FORM] != 0.0, rate, limit,
     )  # fmt: skip
-    left: cython.double
     cap_speed: cython.double
     vf: cython.double
     scale: cython.double
     if b.par[P_GOAL_DECEL] > 0:
-        left = partial_length(b.segs, so + 8 * fl.k, fl.t, 1.0, 8) + b.sfx[sfo + fl.k + 1]
-        cap_speed = max2(sqrt(2.0 * b.par[P_GOAL_DECEL] * max2(left, 0.0)), GOAL_CRAWL_M_S)
+        cap_speed = max2(
+            min2(sqrt(2.0 * b.par[P_GOAL_DECEL] * max2(left, 0.0)), left / GOAL_APPROACH_S), GOAL_CRAWL_M_S
+        )
         vf = 0.5 * (vr + vl)
         scale = cap_speed / (vf if vf > 0 else 1.0) if vf > cap_speed else 1.0
         vr *= scale
         vl *= scale
+    if b.par[P_KINEMATIC] == 0.0:
+        vr, vl = held_by_robot(vr, vl, v_now, w_now, b.rb[ro + R_TRACK], b.rb[ro + R_AMAX])
     return vr, vl
 
 
@@ -462,11 +558,15 @@ def drive(
     )
     vr: cython.double
     vl: cython.double
-    vr, vl = reference_speeds(b, fl, fo, so, i * (cap + 1), ro, px, py, pl.psi[i])
+    vr, vl = reference_speeds(b, fl, fo, so, i * (cap + 1), ro, px, py, pl.psi[i], pl.v[i], pl.w[i])
     status: cython.longlong = update_status(b, fl, fo, io, so, px, py)
     if status >= ST_BLOCKED:
         vr = 0.0
         vl = 0.0
+    if status == ST_GOAL:
+        # Arrived: the wheels are held where they are, not brought on to where the reference had run.
+        b.ra[2 * i] = pl.pr[i]
+        b.ra[2 * i + 1] = pl.pl[i]
     b.iv[io + I_STATUS] = status
     b.f[fo + F_PREV_X] = px
     b.f[fo + F_PREV_Y] = py

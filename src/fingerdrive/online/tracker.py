@@ -118,7 +118,7 @@ class TrackerParams:
     pin_goal: bool = True
     catch_up: bool = True
     ds_source: DsSource = "displacement"
-    goal_radius_m: float = 0.02
+    goal_radius_m: float = 0.002
     goal_decel_m_s2: float | None = 2.0
     goal_tolerance_m: float = 0.3
     obstacle_brake_m_s2: float | None = 1.0

@@ -17,18 +17,24 @@ from numpy.typing import NDArray
 from fingerdrive import _check
 from fingerdrive._check import FloatArray
 from fingerdrive.errors import StrokeError
+from fingerdrive.planning import detour
 from fingerdrive.planning.arclength import segment_lengths
 from fingerdrive.planning.bezier import COINCIDENT_M, HandleMethod, control_points, fit_inside
 from fingerdrive.planning.mapping import Mapping, Workspace
 from fingerdrive.planning.profile import SpeedProfile, speed_profile
 from fingerdrive.planning.stroke import Stroke, distinct_indices
 from fingerdrive.planning.waypoints import SleeveMode, significant_points
+from fingerdrive.world.obstacles import World
 from fingerdrive.world.robot import RobotParams
 
-__all__ = ["ROBOT_START", "Plan", "PlanParams", "plan_route", "plan_stroke"]
+__all__ = ["DETOUR", "ROBOT_START", "Plan", "PlanParams", "plan_route", "plan_stroke"]
 
 #: Sample index recorded for a waypoint that is the robot's own start position, not a stroke sample.
 ROBOT_START = -1
+#: Sample index recorded for a waypoint of a way round an obstacle (``detour``), not a stroke sample.
+DETOUR = -2
+#: Rounds of detours: each plans the path through the new waypoints and looks again.
+DETOUR_ROUNDS = 3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -47,6 +53,13 @@ class PlanParams:
         profile_spacing_m: Arc length between speed-profile samples, m.
         wall_clearance_m: Planned within a workspace, the path keeps this far in beyond the robot's
             radius, m (see ``plan_route``'s ``within``).
+        obstacle_clearance_m: Planned in a world, a stretch of path nearer a static obstacle than the
+            robot's radius plus this is replaced by a way round it (``detour``), m.
+        detour_comfort_m: A way round keeps this far beyond the robot's radius where there is room, m
+            (at least ``obstacle_clearance_m``).
+        detour_lead_m: A way round leaves the path this much earlier, and rejoins it this much later,
+            than where it comes nearer than ``detour_comfort_m``, so that it bends gently, m.
+        detour_resolution_m: The cell size of the grid the ways round are searched in, m.
     """
 
     tolerance_m: float | None = None
@@ -58,6 +71,10 @@ class PlanParams:
     end_heading_rad: float | None = None
     profile_spacing_m: float = 0.05
     wall_clearance_m: float = 0.05
+    obstacle_clearance_m: float = 0.1
+    detour_comfort_m: float = 0.3
+    detour_lead_m: float = 1.2
+    detour_resolution_m: float = 0.05
 
     def __post_init__(self) -> None:
         if self.tolerance_m is not None:
@@ -66,6 +83,10 @@ class PlanParams:
         _check.non_negative("join_radius_m", self.join_radius_m, "m")
         _check.positive("profile_spacing_m", self.profile_spacing_m, "m")
         _check.in_range("wall_clearance_m", self.wall_clearance_m, 0.0, 10.0, "m")
+        _check.in_range("obstacle_clearance_m", self.obstacle_clearance_m, 0.0, 10.0, "m")
+        _check.in_range("detour_comfort_m", self.detour_comfort_m, self.obstacle_clearance_m, 10.0, "m")
+        _check.in_range("detour_resolution_m", self.detour_resolution_m, 0.005, 1.0, "m")
+        _check.in_range("detour_lead_m", self.detour_lead_m, 0.0, 10.0, "m")
         if self.end_heading_rad is not None:
             _check.finite("end_heading_rad", self.end_heading_rad, "rad")
 
@@ -89,6 +110,10 @@ class Plan:
         start_heading_rad: Heading the path leaves with, rad.
         robot: The robot it was planned for (its limits shape :attr:`profile`).
         profile_spacing_m: Arc length between the profile's samples, m.
+        detours: How many ways round static obstacles replaced stretches of the path.
+        crossings_m: Stretches of the path that still come nearer a static obstacle than the robot's
+            radius (no way round was found), each ``(M, 2)`` points along the path, m: the robot will
+            stop there, BLOCKED, or skip them (a preview marks them).
     """
 
     mapped_stroke_m: FloatArray
@@ -100,6 +125,8 @@ class Plan:
     start_heading_rad: float
     robot: RobotParams
     profile_spacing_m: float
+    detours: int = 0
+    crossings_m: tuple[FloatArray, ...] = ()
 
     @property
     def length_m(self) -> float:
@@ -152,6 +179,7 @@ def plan_route(
     start_pose: tuple[float, float, float] | None = None,
     extract: bool = True,
     within: Workspace | None = None,
+    world: World | None = None,
 ) -> Plan:
     """Plan a route given as workspace points, m.
 
@@ -166,6 +194,10 @@ def plan_route(
             position) are moved in to the robot's radius plus ``PlanParams.wall_clearance_m`` from
             its edge, and the handles shortened until the curve's control points are that far in
             (:func:`bezier.fit_inside`): a curve drawn along a wall no longer bulges through it.
+        world: The world the path is for, or ``None``: planned within its workspace, and where the path
+            comes nearer a static obstacle than the robot's radius plus
+            ``PlanParams.obstacle_clearance_m``, that stretch goes round it (:mod:`detour`); what no way
+            round was found for is in :attr:`Plan.crossings_m`.
 
     Defined results: repeated samples are ignored; a route whose samples all coincide is a
     go-to-point command when a start pose is given. A start heading opposite to the route gives a
@@ -177,6 +209,8 @@ def plan_route(
         ParameterError: a non-positive tolerance or bad start pose.
     """
     p = params or PlanParams()
+    if world is not None and within is None:
+        within = world.workspace
     tol = tolerance_m if tolerance_m is not None else p.tolerance_m
     if tol is None:
         raise StrokeError("plan_route needs a tolerance: pass tolerance_m or set PlanParams.tolerance_m")
@@ -236,15 +270,13 @@ def plan_route(
 
     chord = waypoints[1] - waypoints[0]
     heading = float(pose[2]) if pose is not None else math.atan2(chord[1], chord[0])
-    segments = control_points(
-        waypoints,
-        start_heading_rad=heading,
-        end_heading_rad=p.end_heading_rad,
-        method=p.handle_method,
-        alpha=p.alpha,
-    )
-    if box is not None:
-        segments = fit_inside(segments, box)
+    segments = _curve(waypoints, heading, p, box)
+    detours = 0
+    crossings: tuple[FloatArray, ...] = ()
+    if world is not None and (world.circles or world.polygons or world.grid is not None):
+        waypoints, indices, segments, detours, crossings = _round_obstacles(
+            waypoints, indices, segments, heading, p, box, world, robot, tol
+        )
     lengths = segment_lengths(segments)
     return Plan(
         mapped_stroke_m=pts,
@@ -256,4 +288,93 @@ def plan_route(
         start_heading_rad=heading,
         robot=robot,
         profile_spacing_m=p.profile_spacing_m,
+        detours=detours,
+        crossings_m=crossings,
     )
+
+
+def _curve(
+    waypoints: FloatArray, heading: float, p: PlanParams, box: tuple[float, float, float, float] | None
+) -> FloatArray:
+    segments = control_points(
+        waypoints,
+        start_heading_rad=heading,
+        end_heading_rad=p.end_heading_rad,
+        method=p.handle_method,
+        alpha=p.alpha,
+    )
+    return fit_inside(segments, box) if box is not None else segments
+
+
+def _round_obstacles(
+    waypoints: FloatArray,
+    indices: NDArray[np.intp],
+    segments: FloatArray,
+    heading: float,
+    p: PlanParams,
+    box: tuple[float, float, float, float] | None,
+    world: World,
+    robot: RobotParams,
+    tolerance_m: float,
+) -> tuple[FloatArray, NDArray[np.intp], FloatArray, int, tuple[FloatArray, ...]]:
+    """The path with each stretch nearer a static obstacle than the robot's radius plus the clearance
+    replaced by a way round it (:func:`detour.find_way`), thinned into waypoints; planned again and
+    looked at again, :data:`DETOUR_ROUNDS` times at most, the thinning finer each round. Returns the
+    waypoints, their sample indices (:data:`DETOUR` for the new ones), the path, how many ways round
+    it took, and the stretches that still cross an obstacle."""
+    from fingerdrive.online.schemas import clearance_at  # the engine's distances, written once there
+
+    radius = 0.5 * robot.body_length_m
+    need = radius + p.obstacle_clearance_m
+    comfort = radius + p.detour_comfort_m
+    spacing = 0.5 * p.detour_resolution_m
+    thinning = min(tolerance_m, 2.0 * p.detour_resolution_m)
+    space = None
+    detours = 0
+    for _ in range(DETOUR_ROUNDS):
+        pts, seg_of = detour.path_samples(segments, spacing)
+        runs = detour.blocked_runs(clearance_at(world, pts), need, comfort)
+        if not runs:
+            break
+        space = space or detour.free_space(world, p.detour_resolution_m)
+        new_w: list[FloatArray] = [waypoints[0]]
+        new_i: list[int] = [int(indices[0])]
+        j = 1  # the next planned waypoint to keep
+        lead = int(p.detour_lead_m / spacing)
+        done = 0  # the way round starts no earlier than where the last one ended
+        for a, b in runs:
+            a = max(a - lead, done + 1)
+            b = min(b + lead, pts.shape[0] - 2)
+            way = detour.find_way(space, pts[a - 1], pts[b + 1], need, comfort)
+            if way is None:
+                continue
+            done = b + 1
+            # The waypoints up to the start of the entry's segment stay; those up to the end of the
+            # exit's segment give way to the way round.
+            while j <= seg_of[a - 1]:
+                new_w.append(waypoints[j])
+                new_i.append(int(indices[j]))
+                j += 1
+            j = max(j, int(seg_of[b + 1]) + 1)
+            for q in detour.thin(way, thinning):
+                new_w.append(q)
+                new_i.append(DETOUR)
+            detours += 1
+        if len(new_w) == 1:
+            break
+        new_w.extend(waypoints[j:])
+        new_i.extend(int(i) for i in indices[j:])
+        w = np.array(new_w)
+        keep = np.concatenate([[True], np.hypot(*np.diff(w, axis=0).T) > max(COINCIDENT_M, 0.5 * spacing)])
+        if not keep[-1]:  # the goal stays where it was put: the point before it goes instead
+            before = np.flatnonzero(keep[:-1])[-1]
+            keep[before] = before == 0
+            keep[-1] = True
+        waypoints, indices = w[keep], np.array(new_i, dtype=np.intp)[keep]
+        segments = _curve(waypoints, heading, p, box)
+        thinning *= 0.5
+    pts, _ = detour.path_samples(segments, spacing)
+    inside = clearance_at(world, pts) < radius
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(np.int8), [0]])))
+    crossings = tuple(pts[a:b] for a, b in zip(edges[::2], edges[1::2], strict=True))
+    return waypoints, indices, segments, detours, crossings

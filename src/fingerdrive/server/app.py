@@ -21,6 +21,7 @@ import asyncio
 import collections
 import concurrent.futures
 import contextlib
+import dataclasses
 import hmac
 import logging
 import os
@@ -64,7 +65,8 @@ from fingerdrive.server.protocol import (
     encode,
 )
 from fingerdrive.server.scheduling import LOOP_PRIORITIES, LoopPriority
-from fingerdrive.server.session import Session
+from fingerdrive.server.session import Session, Snapshot
+from fingerdrive.world.obstacles import World
 
 __all__ = ["TRANSPORT_MAX_BYTES", "Server", "Tokens", "create_app", "uvicorn_config"]
 
@@ -279,6 +281,8 @@ class Server:
         self.planner = concurrent.futures.ThreadPoolExecutor(
             1, thread_name_prefix="fingerdrive-planner", initializer=_background
         )
+        #: The static obstacles as the planning thread last fetched them: (version, world).
+        self._statics: tuple[int, World] | None = None
 
     @property
     def ticks(self) -> int:
@@ -499,7 +503,7 @@ class Server:
                 return _Outcome()
             # Planning a long stroke takes milliseconds: here, on what the session was, not where the
             # session lives.
-            view = self.loop.call(Session.snapshot)
+            view = self._with_statics(self.loop.call(Session.snapshot))
             if stroke.preview:
                 preview = Session.preview(stroke, view)
                 return _Outcome(reply=encode("preview", stroke=stroke.stroke_id, **preview))
@@ -509,10 +513,18 @@ class Server:
         except FingerdriveError as exc:
             return _Outcome.failed(exc, msg.stroke_id)
 
+    def _with_statics(self, view: Snapshot) -> Snapshot:
+        """In the planning thread: ``view`` with the static obstacles, fetched from the session only
+        when they have changed (a map's distances are megabytes; the ways round them are cached with
+        the copy)."""
+        if self._statics is None or self._statics[0] != view.statics_version:
+            self._statics = (view.statics_version, self.loop.call(Session.static_world))
+        return dataclasses.replace(view, world=self._statics[1])
+
     def _route(self, msg: RouteMessage) -> _Outcome:
         """In the planning thread: an edited route, previewed or started."""
         try:
-            view = self.loop.call(Session.snapshot)
+            view = self._with_statics(self.loop.call(Session.snapshot))
             plan = Session.plan_route(msg, view)
             if msg.preview:
                 preview = Session.plan_message(msg.robot, plan)

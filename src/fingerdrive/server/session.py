@@ -33,7 +33,7 @@ from fingerdrive.server.protocol import (
     StrokeMessage,
 )
 from fingerdrive.sim.fleet import Event, Simulator, StepResult
-from fingerdrive.world.obstacles import Circle, MovingObstacle, OccupancyGrid
+from fingerdrive.world.obstacles import Circle, MovingObstacle, OccupancyGrid, World
 from fingerdrive.world.robot import RobotParams
 
 if TYPE_CHECKING:
@@ -91,6 +91,7 @@ def _path_fields(plan: Plan) -> dict[str, Any]:
         "waypoints_m": np.round(plan.waypoints_m, 4).tolist(),
         "path_m": path,
         "speed_m_s": np.round(prof.speed_m_s[idx], 3).tolist(),
+        "crossings_m": [np.round(c[:: max(len(c) // 32, 1)], 3).tolist() for c in plan.crossings_m],
     }
 
 
@@ -198,6 +199,11 @@ class Snapshot:
     planning: PlanParams
     tolerance_m: float
     estopped: bool
+    #: Which static obstacles there are: it changes whenever one is added or removed.
+    statics_version: int = 0
+    #: The static obstacles, for planning round them (``Session.static_world``); ``None``: only the
+    #: workspace.
+    world: World | None = None
 
     def robot_at(self, point_m: tuple[float, float], slack_m: float = 0.3) -> str | None:
         """The robot whose body (plus ``slack_m``) contains ``point_m``, the nearest if several."""
@@ -240,6 +246,8 @@ class Session:
     clients: int = 0
     #: Whether the scenario's scripted routes have started (they start with the first watcher).
     routes_started: bool = field(init=False, default=False)
+    #: Counts the changes to the static obstacles (``Snapshot.statics_version``).
+    statics_version: int = field(init=False, default=0)
 
     def __post_init__(self) -> None:
         self.sim = (
@@ -255,7 +263,8 @@ class Session:
         return list(self.sim.ids)
 
     def snapshot(self) -> Snapshot:
-        """What planning reads, copied, so that plans can be made while the world moves on."""
+        """What planning reads, copied, so that plans can be made while the world moves on (the static
+        obstacles are fetched apart, once per ``statics_version``: :meth:`static_world`)."""
         sim = self.sim
         return Snapshot(
             ids=tuple(sim.ids),
@@ -265,7 +274,14 @@ class Session:
             planning=sim.planning,
             tolerance_m=self.tolerance_m,
             estopped=self.estopped,
+            statics_version=self.statics_version,
         )
+
+    def static_world(self) -> World:
+        """The static obstacles and the workspace, for planning elsewhere (the server's planning thread
+        keeps one copy per ``statics_version``)."""
+        w = self.sim.world
+        return World(w.workspace, circles=list(w.circles), polygons=list(w.polygons), grid=w.grid)
 
     @staticmethod
     def plan_stroke(msg: StrokeMessage, view: Snapshot) -> list[tuple[str, Plan]]:
@@ -299,6 +315,7 @@ class Session:
                     tolerance_m=view.tolerance_m,
                     start_pose=view.poses[rid],
                     within=view.workspace,
+                    world=view.world,
                 )
             except FingerdriveError as exc:
                 raise ProtocolError(f"route for {rid}: {exc}") from None
@@ -358,6 +375,7 @@ class Session:
                 start_pose=view.poses[msg.robot],
                 extract=False,
                 within=view.workspace,
+                world=view.world,
             )
         except FingerdriveError as exc:
             raise ProtocolError(f"route for {msg.robot}: {exc}") from None
@@ -406,6 +424,7 @@ class Session:
             raise ProtocolError(f"obstacle centre {list(msg.center_m)} is outside the workspace")
         if msg.velocity_m_s is None:
             self.sim.add_circle(Circle(msg.center_m, msg.radius_m))
+            self.statics_version += 1
         else:
             # Walkers shuttle across the workspace rather than leave it.
             ws = self.sim.world.workspace
@@ -428,6 +447,7 @@ class Session:
         if msg.index >= len(items):
             raise ProtocolError(f"there is no {msg.kind} obstacle {msg.index}")
         (self.sim.remove_circle if msg.kind == "static" else self.sim.remove_moving)(msg.index)
+        self.statics_version += msg.kind == "static"
         return self.world_message()
 
     def welcome(self) -> dict[str, Any]:

@@ -308,7 +308,7 @@ class Simulator:
             self.planning,
             tolerance_m=tolerance_m if tolerance_m is not None else self.planning.tolerance_m or 0.375,
             start_pose=self.pose(robot_id),
-            within=self.world.workspace,
+            world=self.world,
         )
         self.follow(robot_id, plan)
         return plan

@@ -374,6 +374,9 @@ class World:
 
     def _refresh(self) -> None:
         self._kernel: KernelArrays | None = None
+        #: What other modules derive from the static obstacles (a planner's free space), by their key;
+        #: emptied whenever a static obstacle is added or removed.
+        self.derived: dict[object, object] = {}
         self._c_center = np.array([c.center_m for c in self.circles], dtype=np.float64).reshape(-1, 2)
         self._c_radius = np.array([c.radius_m for c in self.circles], dtype=np.float64)
         edges = [(p.array, np.roll(p.array, -1, axis=0)) for p in self.polygons]

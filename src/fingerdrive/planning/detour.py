@@ -1,0 +1,213 @@
+"""Detours round known static obstacles (beyond the paper).
+
+The paper's robot meets its obstacles on-line, through the motor schemas. A route drawn through an
+obstacle that is already known (a circle, a polygon, a map's occupied cells) then leads the robot into
+the schemas' local minimum in front of it: the path pulls it in while the obstacle pushes it out. It
+loops there until the waypoint is given up, or takes the narrow side between the obstacle and a wall.
+
+So where a planned path comes nearer a static obstacle than the robot's radius plus a clearance, that
+stretch is replaced by a short way round, found in a grid of the free space. The search is A* (Hart,
+Nilsson & Raphael 1968) over 8-connected cells that leave the robot that clearance. Each step costs its
+length, plus a penalty for coming nearer than a comfortable distance, as a ROS costmap's inflation
+does. The way found is thinned into waypoints by a linear tolerance (``waypoints.significant_points``),
+and the path is planned through them again. The clearances are the on-line engine's own
+(``online.schemas.clearance_at``).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fingerdrive._check import FloatArray
+from fingerdrive.planning.bezier import evaluate
+from fingerdrive.planning.waypoints import significant_points
+from fingerdrive.world.obstacles import World
+
+__all__ = ["FreeSpace", "blocked_runs", "find_way", "free_space", "path_samples"]
+
+#: Cells searched round the way's two ends, beyond the box they span, m: the window A* searches in.
+WINDOW_M = 3.0
+#: A way's ends may move this far to the nearest cell that leaves the clearance, m.
+SNAP_M = 0.3
+#: What a step nearer than the comfortable distance costs beyond its length, per metre of the shortfall
+#: over the comfortable distance's excess over the clearance.
+PENALTY = 2.0
+
+
+@dataclass(frozen=True, eq=False)
+class FreeSpace:
+    """The clearance of a world's static obstacles and edge on a grid of cell centres: row ``r``,
+    column ``c`` at ``(x0_m + c * resolution_m, y0_m + r * resolution_m)``, m."""
+
+    x0_m: float
+    y0_m: float
+    resolution_m: float
+    clearance_m: FloatArray
+
+    def cell(self, xy: FloatArray) -> tuple[int, int]:
+        rows, cols = self.clearance_m.shape
+        c = min(max(round((float(xy[0]) - self.x0_m) / self.resolution_m), 0), cols - 1)
+        r = min(max(round((float(xy[1]) - self.y0_m) / self.resolution_m), 0), rows - 1)
+        return r, c
+
+    def centre(self, r: int, c: int) -> FloatArray:
+        return np.array([self.x0_m + c * self.resolution_m, self.y0_m + r * self.resolution_m])
+
+
+def free_space(world: World, resolution_m: float = 0.05) -> FreeSpace:
+    """The free space of ``world``'s static obstacles (kept with the world until an obstacle changes)."""
+    from fingerdrive.online.schemas import clearance_at  # the engine's distances, written once there
+
+    key = ("free_space", resolution_m)
+    cached = world.derived.get(key)
+    if isinstance(cached, FreeSpace):
+        return cached
+    derived = world.derived  # a world changed meanwhile (another thread) keeps its own
+    ws = world.workspace
+    cols = max(int(ws.width_m / resolution_m), 1)
+    rows = max(int(ws.height_m / resolution_m), 1)
+    x0 = ws.x_m + 0.5 * (ws.width_m - (cols - 1) * resolution_m)
+    y0 = ws.y_m + 0.5 * (ws.height_m - (rows - 1) * resolution_m)
+    gx, gy = np.meshgrid(x0 + resolution_m * np.arange(cols), y0 + resolution_m * np.arange(rows))
+    clearance = clearance_at(world, np.column_stack([gx.ravel(), gy.ravel()])).reshape(rows, cols)
+    space = FreeSpace(x0, y0, resolution_m, clearance)
+    derived[key] = space
+    return space
+
+
+def path_samples(segments: FloatArray, spacing_m: float) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Points along ``segments`` ``(K, 4, 2)`` about ``spacing_m`` apart (at least 8 a segment), and the
+    segment of each."""
+    chord = np.hypot(*np.diff(segments, axis=1).transpose(2, 0, 1)).sum(axis=1)
+    counts = np.maximum(8, np.ceil(chord / spacing_m).astype(np.intp))
+    k = np.repeat(np.arange(segments.shape[0]), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    t = (np.arange(k.size) - np.repeat(first, counts)) / np.repeat(counts, counts)
+    k = np.append(k, segments.shape[0] - 1)
+    t = np.append(t, 1.0)
+    return evaluate(segments, k, t), k
+
+
+def blocked_runs(clearance_m: FloatArray, need_m: float, comfort_m: float) -> list[tuple[int, int]]:
+    """The runs ``(first, last)`` of samples nearer an obstacle than ``comfort_m`` that come nearer
+    than ``need_m`` somewhere, with a sample on either side (a run at the start or the end of the path
+    is left out: the robot is where it is, the goal where it was put). A way round then leaves and
+    rejoins the path where it is comfortably clear."""
+    near = clearance_m < comfort_m
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(np.int8), [0]])))
+    runs = [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    inner = [(a, b) for a, b in runs if a > 0 and b < near.size - 1]
+    return [(a, b) for a, b in inner if bool((clearance_m[a : b + 1] < need_m).any())]
+
+
+def _snap(space: FreeSpace, xy: FloatArray, need_m: float) -> tuple[int, int] | None:
+    """The free cell nearest ``xy`` within :data:`SNAP_M`."""
+    r, c = space.cell(xy)
+    reach = max(int(SNAP_M / space.resolution_m), 1)
+    rows, cols = space.clearance_m.shape
+    r0, r1, c0, c1 = max(r - reach, 0), min(r + reach + 1, rows), max(c - reach, 0), min(c + reach + 1, cols)
+    window = space.clearance_m[r0:r1, c0:c1] >= need_m
+    if not window.any():
+        return None
+    rr, cc = np.nonzero(window)
+    best = int(np.argmin((rr + r0 - r) ** 2 + (cc + c0 - c) ** 2))
+    return int(rr[best] + r0), int(cc[best] + c0)
+
+
+def find_way(
+    space: FreeSpace, start_xy: FloatArray, goal_xy: FloatArray, need_m: float, comfort_m: float
+) -> FloatArray | None:
+    """The cheapest way ``(N, 2)`` from ``start_xy`` to ``goal_xy`` through cells whose clearance is at
+    least ``need_m``, each step costing its length times ``1 + PENALTY * shortfall``, the shortfall
+    being how far the clearance falls below ``comfort_m`` as a fraction of ``comfort_m - need_m``; or
+    ``None`` if there is none within the search window. Its first and last points are the two ends."""
+    start = _snap(space, start_xy, need_m)
+    goal = _snap(space, goal_xy, need_m)
+    if start is None or goal is None:
+        return None
+    res = space.resolution_m
+    pad = int(WINDOW_M / res)
+    rows, cols = space.clearance_m.shape
+    r0 = max(min(start[0], goal[0]) - pad, 0)
+    r1 = min(max(start[0], goal[0]) + pad + 1, rows)
+    c0 = max(min(start[1], goal[1]) - pad, 0)
+    c1 = min(max(start[1], goal[1]) + pad + 1, cols)
+    clear = space.clearance_m[r0:r1, c0:c1]
+    h, w = clear.shape
+    span = max(comfort_m - need_m, 1e-9)
+    weight = np.where(clear >= need_m, 1.0 + PENALTY * np.clip((comfort_m - clear) / span, 0.0, 1.0), np.inf)
+    cost = weight.ravel().tolist()
+    s = (start[0] - r0) * w + (start[1] - c0)
+    g = (goal[0] - r0) * w + (goal[1] - c0)
+    gr, gc = divmod(g, w)
+    steps = [(-1, -1, math.sqrt(2.0)), (-1, 0, 1.0), (-1, 1, math.sqrt(2.0)), (0, -1, 1.0), (0, 1, 1.0),
+             (1, -1, math.sqrt(2.0)), (1, 0, 1.0), (1, 1, math.sqrt(2.0))]  # fmt: skip
+    best = [math.inf] * (h * w)
+    came = [-1] * (h * w)
+    best[s] = 0.0
+    frontier = [(0.0, s)]
+    while frontier:
+        _, u = heapq.heappop(frontier)
+        if u == g:
+            break
+        ur, uc = divmod(u, w)
+        bu = best[u]
+        for dr, dc, length in steps:
+            vr, vc = ur + dr, uc + dc
+            if not (0 <= vr < h and 0 <= vc < w):
+                continue
+            v = vr * w + vc
+            step = 0.5 * (cost[u] + cost[v]) * length
+            if step == math.inf or bu + step >= best[v]:
+                continue
+            best[v] = bu + step
+            came[v] = u
+            # Octile distance: admissible, each step costing at least its length.
+            dy, dx = abs(gr - vr), abs(gc - vc)
+            heapq.heappush(frontier, (best[v] + max(dx, dy) + (math.sqrt(2.0) - 1.0) * min(dx, dy), v))
+    if best[g] == math.inf:
+        return None
+    cells = [g]
+    while cells[-1] != s:
+        cells.append(came[cells[-1]])
+    rc = np.array([divmod(c, w) for c in reversed(cells)], dtype=np.float64)
+    way = np.column_stack([space.x0_m + (rc[:, 1] + c0) * res, space.y0_m + (rc[:, 0] + r0) * res])
+    way[0], way[-1] = start_xy, goal_xy
+    return shortcut(space, way, need_m)
+
+
+def clear_line(space: FreeSpace, a: FloatArray, b: FloatArray, need_m: float) -> bool:
+    """Whether the straight line from ``a`` to ``b`` keeps ``need_m`` clear, looked up in the grid
+    every half cell (a cell's clearance less half its diagonal: the least anywhere in it)."""
+    n = max(math.ceil(float(np.hypot(*(b - a))) / (0.5 * space.resolution_m)), 1)
+    pts = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+    rows, cols = space.clearance_m.shape
+    c = np.clip(np.rint((pts[:, 0] - space.x0_m) / space.resolution_m).astype(np.intp), 0, cols - 1)
+    r = np.clip(np.rint((pts[:, 1] - space.y0_m) / space.resolution_m).astype(np.intp), 0, rows - 1)
+    return bool((space.clearance_m[r, c] - 0.71 * space.resolution_m >= need_m).all())
+
+
+def shortcut(space: FreeSpace, way: FloatArray, need_m: float) -> FloatArray:
+    """The way with its corners cut wherever a straight line keeps ``need_m`` clear: from each point
+    kept, straight to the farthest point of the way it can see (the string pulling of grid planners)."""
+    kept = [0]
+    i = 0
+    last = way.shape[0] - 1
+    while i < last:
+        j = last
+        while j > i + 1 and not clear_line(space, way[i], way[j], need_m):
+            j -= 1
+        kept.append(j)
+        i = j
+    out: FloatArray = way[kept]
+    return out
+
+
+def thin(way: FloatArray, tolerance_m: float) -> FloatArray:
+    """The way's significant points at ``tolerance_m`` (its two ends included)."""
+    return way[significant_points(way, tolerance_m)]
