@@ -727,12 +727,18 @@ def _ramped_path(robot, pose, command, steps, step_s=0.05):
     return out
 
 
-def _towards_robot(engine: str, gap_m: float) -> np.ndarray:
+def _towards_robot(engine: str, gap_m: float, avoidance: str = "dodge") -> np.ndarray:
     """Robot a at (5, 5) on a route along +x, measured at 0.6 m/s, with robot b standing on the route
     ``gap_m`` ahead; a still disc far off, so that the shield runs. a's wheel commands and shielding
     flags over three ticks."""
     world = World(Workspace(), moving=[MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))])
-    sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+    sim = Simulator(
+        world,
+        mode="external",
+        tracker_params=DYNAMIC_TRACKING,
+        schemas=SchemaParams(robot_avoidance=avoidance),
+        engine=engine,
+    )
     pioneer = preset("pioneer-2dxe")
     b = (5.0 + 2.0 * pioneer.radius_m + gap_m, 5.0, 0.0)
     sim.add_robot("a", pioneer, (5.0, 5.0, 0.0))
@@ -749,13 +755,17 @@ def _towards_robot(engine: str, gap_m: float) -> np.ndarray:
 
 def test_a_robot_driving_into_another_is_turned_aside_by_the_shield():
     """Fresh seed 484 of the safety bench: a robot drove into another (0.6 cm deep) with no disc near.
-    1.2 m short of the standing robot the schemas still drive straight at it, full speed: the shield
-    acts; 0.3 m short they turn away by themselves, and it lets that be."""
+    Dodging robots as discs, 1.2 m short of the standing robot the schemas still drive straight at it,
+    full speed: the shield acts; 0.3 m short they turn away by themselves, and it lets that be. By ORCA
+    (the default) the robot slows for it by itself at 1.2 m already (and goes round it: tests/
+    test_online_orca.py), and the shield lets that be."""
     runs = {(engine, gap): _towards_robot(engine, gap) for engine in ("online",) for gap in (1.2, 0.3)}
     for engine in ("online",):
         assert runs[engine, 1.2][:, 2].all(), engine
         assert runs[engine, 1.2][0, 0] != runs[engine, 1.2][0, 1], "it turns"
         assert not runs[engine, 0.3][:, 2].any(), engine
+    orca = _towards_robot("online", 1.2, "orca")
+    assert not orca[:, 2].any() and (orca[:, :2] < 0.6).all()
 
 
 def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray:
@@ -822,7 +832,10 @@ def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
 
 @pytest.mark.parametrize("seed", [303])
 def test_without_the_turn_time_a_disc_turning_at_its_waypoint_catches_a_robot_beside_its_lane(seed):
-    assert _random_run(seed, tracker={"shield": ShieldParams(turn_s=0.0)})[2] < 0.0
+    # The robots dodging each other as discs, as when the allowance was found (with ORCA they no
+    # longer pass where the disc turns).
+    shield = {"shield": ShieldParams(turn_s=0.0)}
+    assert _random_run(seed, tracker=shield, robot_avoidance="dodge")[2] < 0.0
 
 
 # Discs aimed at a robot standing at its goal (5, 5), facing +x: across its heading (it drives straight

@@ -17,10 +17,12 @@ from fingerdrive import _check
 from fingerdrive._check import FloatArray
 from fingerdrive.errors import ParameterError
 
-__all__ = ["DodgeMode", "SchemaParams"]
+__all__ = ["DodgeMode", "RobotAvoidance", "SchemaParams"]
 
 DodgeMode = Literal["sidestep", "repel_zone"]
 _DODGE_MODES: tuple[str, ...] = ("sidestep", "repel_zone")
+RobotAvoidance = Literal["orca", "dodge"]
+_ROBOT_AVOIDANCE: tuple[str, ...] = ("orca", "dodge")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,6 +59,10 @@ class SchemaParams:
             paper's schemas alone, under which the repulsion of a disc approaching from the side can
             turn the robot along the disc's own lane
             (``docs/decisions/0012-obstacles-yield-no-brake-taper.md``).
+        robot_avoidance: How a driving robot meets other robots: ``orca`` (beyond the paper): each
+            takes half of the avoiding, by optimal reciprocal collision avoidance, its velocity the
+            nearest to the schemas' that keeps the two apart for ``horizon_s`` (``online.orca``);
+            ``dodge``: as it meets moving discs, each dodging the other on its own.
         dodge_at_rest: Beyond the paper: a robot at its goal or ``BLOCKED`` steps out of the way of a
             moving disc that would hit it, then stops again (``online.schemas.dodge_at_rest``). Idle robots,
             which the operator stopped, never move by themselves. ``False``: robots at rest stand
@@ -79,6 +85,7 @@ class SchemaParams:
     dodge_taper_m: float = 0.3
     yield_to_crossing: bool = True
     dodge_at_rest: bool = True
+    robot_avoidance: RobotAvoidance = "orca"
 
     def __post_init__(self) -> None:
         for flag in ("swirl", "yield_to_crossing", "dodge_at_rest"):
@@ -105,6 +112,7 @@ class SchemaParams:
             )
         _check.non_negative("dodge_margin_m", self.dodge_margin_m, "m")
         _check.one_of("dodge_mode", self.dodge_mode, _DODGE_MODES)
+        _check.one_of("robot_avoidance", self.robot_avoidance, _ROBOT_AVOIDANCE)
         _check.non_negative("dodge_taper_m", self.dodge_taper_m, "m")
 
     def margin_for(self, robot_radius_m: object) -> FloatArray:

@@ -661,10 +661,13 @@ def meet_disc(
     """One moving disc: yielded to (then neither dodged nor pushed away from, as it passes in front), or
     avoided and dodged; braking only if it does not come towards the robot. A robot at rest is not pushed
     away from a disc that comes at it (that push is along the disc's own path), and does not dodge other
-    robots: they see it at rest and keep clear."""
+    robots: they see it at rest and keep clear. With ORCA (P_ORCA), a driving robot neither yields to nor
+    dodges another robot: online.orca takes its share of their avoiding."""
     par: cython.double[::1] = m.par
     y: cython.double
-    if m.yields:
+    # With ORCA a driving robot meets the other robots through online.orca, not by yielding or dodging.
+    orca: cython.bint = is_robot and par[P_ORCA] != 0.0 and not m.at_rest
+    if m.yields and not orca:
         y = yield_one(m.px, m.py, m.hx, m.hy, m.radius, ox, oy, vox, voy, r_o, m.vmax, par)
         if isfinite(y):
             m.yield_limit = min2(m.yield_limit, y)
@@ -696,7 +699,7 @@ def meet_disc(
     t_star: cython.double
     dvx: cython.double
     dvy: cython.double
-    if not (m.at_rest and is_robot):
+    if not (m.at_rest and is_robot) and not orca:
         t_star, dvx, dvy = dodge_one(
             m.dvx, m.dvy, m.px, m.py, m.vx, m.vy, m.radius, ox, oy, vox, voy, r_o, m.upx, m.upy, par, m.margin
         )

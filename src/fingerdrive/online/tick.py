@@ -36,6 +36,7 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         sqrt,
         wrap_pi,
     )
+    from fingerdrive.online.orca import Lines, add_robot, share_of, solve
     from fingerdrive.online.plant import Plant, dynamic_step, kinematic_step, pd
     from fingerdrive.online.reference import centrifugal, eq8, held_by_robot
     from fingerdrive.online.scene import Grid, Neighbours, Statics, World
@@ -74,6 +75,8 @@ DIRECTION_MIN = cython.declare(cython.double, 1e-6)
 # beyond it, m.
 LOOK_STEPS = cython.declare(cython.int, 12)
 LOOK_BEYOND_M = cython.declare(cython.double, 0.3)
+# ORCA changed the velocity the schemas preferred by more than this, m/s: the robot is avoiding.
+ORCA_CHANGED_M_S = cython.declare(cython.double, 1e-3)
 
 
 # ---- The paper's steps for one following robot -------------------------------------------------
@@ -94,6 +97,7 @@ class Follow:
     limit: cython.double
     avoiding: cython.bint
     yielding: cython.bint
+    lines: Lines  # the ORCA half-planes of the robots it meets (scratch)
 
 
 @cython.cclass
@@ -281,6 +285,58 @@ def steer(
     fl.limit = min2(limit, meet.yield_limit)
     fl.yielding = isfinite(meet.yield_limit)
     fl.avoiding = acc.strongest > 0 or isfinite(meet.soonest) or fl.yielding
+    if b.par[P_ORCA] != 0.0:
+        fl.avoiding = among_robots(b, fl, nb, ro, px, py, vx, vy) or fl.avoiding
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
+def among_robots(
+    b: Buffers,
+    fl: Follow,
+    nb: Neighbours,
+    ro: cython.Py_ssize_t,
+    px: cython.double,
+    py: cython.double,
+    vx: cython.double,
+    vy: cython.double,
+) -> cython.bint:
+    """Step 3 among other robots (beyond the paper; ``online.orca``): the velocity the schemas prefer
+    (their heading at the speed limit) changed as little as keeps every robot within range apart for the
+    horizon, each taking half the avoiding (all of it from one standing still); its direction is the
+    heading to steer to and its length the speed limit. Whether any robot was near enough to matter."""
+    lines: Lines = fl.lines
+    lines.count = 0
+    i: cython.Py_ssize_t = nb.i
+    k: cython.Py_ssize_t = nb.grid.near(px, py, i)
+    a: cython.Py_ssize_t
+    jj: cython.Py_ssize_t
+    rx: cython.double
+    ry: cython.double
+    reach: cython.double = b.par[P_DODGE_RANGE]
+    r_i: cython.double = 0.5 * b.rb[ro + R_BODY]
+    for a in range(k):
+        jj = nb.grid.found[a]
+        rx = nb.rx[jj] - px
+        ry = nb.ry[jj] - py
+        if rx * rx + ry * ry > reach * reach:
+            continue
+        add_robot(
+            lines, rx, ry, vx - nb.rvx[jj], vy - nb.rvy[jj], r_i + nb.rr[jj] + b.par[P_DODGE_MARGIN],
+            b.par[P_HORIZON], b.par[P_DT], vx, vy, share_of(len2d(nb.rvx[jj], nb.rvy[jj])),
+        )  # fmt: skip
+    if lines.count == 0:
+        return False
+    prefer_x: cython.double = fl.limit * cos(fl.psi_d)
+    prefer_y: cython.double = fl.limit * sin(fl.psi_d)
+    solve(lines, fl.limit, prefer_x, prefer_y)
+    speed: cython.double = len2d(lines.vx, lines.vy)
+    changed: cython.bint = len2d(lines.vx - prefer_x, lines.vy - prefer_y) > ORCA_CHANGED_M_S
+    if speed > DIRECTION_MIN:
+        fl.psi_d = atan2(lines.vy, lines.vx)
+    fl.limit = min2(fl.limit, speed)
+    return changed
 
 
 @cython.cfunc
@@ -706,6 +762,7 @@ class Fleet:
         self.grid = Grid(n + 1)
         self.nb = Neighbours(self.grid, self.rx, self.ry, self.rvx, self.rvy, self.rr, self.fleeing, False)
         self.fl = Follow()
+        self.fl.lines = Lines(n + 1)
         self.acc = Avoid()
         self.meet = Meeting()
         self.meet.acc = self.acc

@@ -475,6 +475,7 @@ class Simulator:
                 "yield_to_crossing": sc.yield_to_crossing,
                 "dodge_taper_m": sc.dodge_taper_m,
                 "dodge_at_rest": sc.dodge_at_rest,
+                "orca": sc.robot_avoidance == "orca",
                 **t.shield.engine_values(),
                 "wall_x0_m": ws.x_m,
                 "wall_y0_m": ws.y_m,

@@ -1,0 +1,162 @@
+"""Robots meeting robots by ORCA (fingerdrive.online.orca): the half-plane of each pair, the nearest
+allowed velocity, the least violation where nothing is allowed, compiled and interpreted alike; and two
+robots driving at each other pass without chatter where dodging each other made them collide
+(issue 24, item 2)."""
+
+import importlib
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fingerdrive.online.schema_params import SchemaParams
+from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status
+from fingerdrive.planning.mapping import Workspace
+from fingerdrive.sim.fleet import Simulator
+from fingerdrive.world.obstacles import World
+from fingerdrive.world.robot import preset
+from online_interpreted import interpreted
+
+COMPILED = importlib.import_module("fingerdrive.online.orca")
+INTERPRETED, _ = interpreted("orca")
+
+
+def _allowed(lines, vx, vy, slack=1e-9):
+    """Whether (vx, vy) lies on the left of (or on) every line."""
+    return all(
+        lines.dx[k] * (vy - lines.py[k]) - lines.dy[k] * (vx - lines.px[k]) >= -slack
+        for k in range(lines.count)
+    )
+
+
+@pytest.mark.parametrize("orca", [COMPILED, INTERPRETED], ids=["compiled", "interpreted"])
+def test_head_on_each_takes_half_and_both_keep_right(orca):
+    a, b = orca.Lines(2), orca.Lines(2)
+    # 3 m apart, each at 1 m/s towards the other; radii and margin 0.6 m, horizon 2 s.
+    orca.add_robot(a, 3.0, 0.0, 2.0, 0.0, 0.6, 2.0, 0.005, 1.0, 0.0, 0.5)
+    orca.add_robot(b, -3.0, 0.0, -2.0, 0.0, 0.6, 2.0, 0.005, -1.0, 0.0, 0.5)
+    orca.solve(a, 1.6, 1.0, 0.0)
+    orca.solve(b, 1.6, -1.0, 0.0)
+    assert (a.vx, a.vy) == pytest.approx((-b.vx, -b.vy), abs=1e-12)  # reciprocal
+    assert a.vy < 0 < b.vy  # each to its own right
+    # Together they leave the truncated cone: at the new velocities the gap stays above 0.6 m for 2 s.
+    wx, wy = a.vx - b.vx, a.vy - b.vy
+    t = np.linspace(0.0, 2.0, 201)
+    assert np.hypot(3.0 - wx * t, 0.0 - wy * t).min() >= 0.6 - 1e-6
+    # A robot standing still leaves all of it to the other: twice the change.
+    c = orca.Lines(1)
+    orca.add_robot(c, 3.0, 0.0, 1.0, 0.0, 0.6, 2.0, 0.005, 1.0, 0.0, orca.share_of(0.0))
+    orca.solve(c, 1.6, 1.0, 0.0)
+    assert orca.share_of(0.0) == 1.0 and orca.share_of(0.5) == 0.5
+    assert np.hypot(3.0 - c.vx * t, 0.0 - c.vy * t).min() >= 0.6 - 1e-6
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.floats(-4, 4), st.floats(-4, 4), st.floats(-2, 2), st.floats(-2, 2)),
+        min_size=1,
+        max_size=6,
+    ),
+    st.floats(-1.6, 1.6),
+    st.floats(-1.6, 1.6),
+)
+def test_the_velocity_is_allowed_by_every_robot_and_the_speed_bound_when_it_can_be(others, px, py):
+    for orca in (COMPILED, INTERPRETED):
+        lines = orca.Lines(len(others))
+        for rx, ry, wx, wy in others:
+            if math.hypot(rx, ry) > 0.7:
+                orca.add_robot(lines, rx, ry, wx, wy, 0.6, 2.0, 0.005, 0.3, 0.1, 0.5)
+        orca.solve(lines, 1.6, px, py)
+        assert math.hypot(lines.vx, lines.vy) <= 1.6 + 1e-9
+        # Feasible where the preferred velocity itself is allowed: then it is the answer.
+        if _allowed(lines, px, py) and math.hypot(px, py) <= 1.6:
+            assert (lines.vx, lines.vy) == pytest.approx((px, py), abs=1e-9)
+    c, i = COMPILED.Lines(len(others)), INTERPRETED.Lines(len(others))
+    for lines, orca in ((c, COMPILED), (i, INTERPRETED)):
+        for rx, ry, wx, wy in others:
+            if math.hypot(rx, ry) > 0.7:
+                orca.add_robot(lines, rx, ry, wx, wy, 0.6, 2.0, 0.005, 0.3, 0.1, 0.5)
+        orca.solve(lines, 1.6, px, py)
+    assert (c.vx, c.vy) == (i.vx, i.vy)
+
+
+def test_where_nothing_is_allowed_the_worst_violation_is_least():
+    # Overlapping three robots on three sides: no velocity within the bound gets it out of all three.
+    lines = COMPILED.Lines(3)
+    for ang in (0.0, 2.1, 4.2):
+        rx, ry = 0.5 * math.cos(ang), 0.5 * math.sin(ang)
+        COMPILED.add_robot(lines, rx, ry, -rx, -ry, 0.6, 2.0, 0.005, 0.0, 0.0, 0.5)
+    COMPILED.solve(lines, 1.6, 1.0, 0.0)
+    worst = max(
+        lines.dx[k] * (lines.py[k] - lines.vy) - lines.dy[k] * (lines.px[k] - lines.vx) for k in range(3)
+    )
+    assert worst > 0.0 and math.hypot(lines.vx, lines.vy) <= 1.6 + 1e-9
+    for vx, vy in np.random.default_rng(1).uniform(-1.6, 1.6, (300, 2)):
+        if math.hypot(vx, vy) <= 1.6:
+            other = max(lines.dx[k] * (lines.py[k] - vy) - lines.dy[k] * (lines.px[k] - vx) for k in range(3))
+            assert other >= worst - 1e-6
+
+
+def _head_on(avoidance: str):
+    sim = Simulator(
+        World(Workspace()), tracker_params=DYNAMIC_TRACKING, schemas=SchemaParams(robot_avoidance=avoidance)
+    )
+    robot = preset("pioneer-2dxe")
+    sim.add_robot("a", robot, (2.0, 5.0, 0.0))
+    sim.add_robot("b", robot, (12.0, 5.0, math.pi))
+    sim.drive("a", np.array([[2.0, 5.0], [12.0, 5.0]]), tolerance_m=0.05)
+    sim.drive("b", np.array([[12.0, 5.0], [2.0, 5.0]]), tolerance_m=0.05)
+    least, refs = math.inf, []
+    for _ in range(round(30.0 / sim.dt_s)):
+        result = sim.step()
+        least = min(least, float(result.contacts[:, 5].min()))
+        refs.append(np.concatenate([result.v_right_ref_m_s, result.v_left_ref_m_s]))
+        if (result.status >= Status.BLOCKED).all():
+            break
+    refs = np.array(refs)
+    flips = 0
+    for wheel in refs.T:  # sign flips of a wheel reference within any second
+        sign = np.sign(np.where(np.abs(wheel) > 0.05, wheel, 0.0))
+        ticks = np.flatnonzero(sign)
+        at = ticks[1:][np.diff(sign[ticks]) != 0]
+        flips = max(flips, max((int(((at >= t) & (at < t + 200)).sum()) for t in at), default=0))
+    return result.status, least, flips, len(refs) * sim.dt_s
+
+
+def test_two_robots_driving_at_each_other_pass_without_chatter():
+    """Issue 24, item 2: two robots head-on crept at each other, their wheels flipping every tick, and
+    one stayed BLOCKED. Each taking half by ORCA they pass, right of each other, in 8 s."""
+    status, least, flips, seconds = _head_on("orca")
+    assert (status == Status.GOAL_REACHED).all()
+    assert least > 0.1 and flips < 6 and seconds < 10.0
+    # Each dodging the other as a disc, they met: a contact, chatter, and both BLOCKED.
+    status, least, flips, _ = _head_on("dodge")
+    assert least < 0.0 or flips >= 6 or (status != Status.GOAL_REACHED).any()
+
+
+def test_a_robot_goes_round_one_standing_on_its_route():
+    """A robot standing still gets no share of the avoiding: the driving one slows, goes round it and on
+    to its goal, farther from it than when it dodged it as a disc."""
+    gaps = {}
+    for avoidance in ("orca", "dodge"):
+        sim = Simulator(
+            World(Workspace()),
+            tracker_params=DYNAMIC_TRACKING,
+            schemas=SchemaParams(robot_avoidance=avoidance),
+        )
+        robot = preset("pioneer-2dxe")
+        sim.add_robot("a", robot, (2.0, 5.0, 0.0))
+        sim.add_robot("b", robot, (6.0, 5.0, 0.0))
+        sim.drive("a", np.array([[2.0, 5.0], [10.0, 5.0]]), tolerance_m=0.05)
+        least = math.inf
+        for _ in range(round(20.0 / sim.dt_s)):
+            result = sim.step()
+            least = min(least, float(result.contacts[0, 5]))
+            if result.status[0] >= Status.BLOCKED:
+                break
+        assert result.status[0] == Status.GOAL_REACHED, avoidance
+        gaps[avoidance] = least
+    assert gaps["orca"] > 0.4 > gaps["dodge"]
