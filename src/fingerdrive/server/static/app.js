@@ -8,16 +8,18 @@ const canvas = el("world");
 const ink = el("layer-ink"), ctx = ink.getContext("2d");
 // The layers, bottom to top. Whatever a frame changes on the page, each 2d canvas on it is handed to
 // the compositor again, at the cost of a copy of all its pixels on the page's thread; a vector drawing
-// (SVG) is rasterised off that thread, and only where it changed; an element moved by its transform
-// is not drawn again at all. So:
+// (SVG) is rasterised off that thread, and only where it changed; a canvas handed to a worker is drawn
+// and handed to the compositor by the worker, off that thread too. So:
 //   layer-bg     the workspace, grid, map, obstacles and scale bar, drawn on a canvas off the page
 //                when the world or the size changes, and shown as a still bitmap ("bitmaprenderer"),
 //                which costs nothing in a frame;
-//   layer-trace  the traces (SVG, shown at their opacity by the compositor), a piece added per robot
-//                as the states come;
+//   layer-trace  the traces (SVG, shown at their opacity by the compositor), a piece grown per robot
+//                as the states come, 4 Hz at most;
 //   layer-plan   the planned paths and their waypoints (SVG; on a plan, a selection, an edit);
 //   layer-paths  the on-line paths and the waypoint handles (SVG, as the states come, 10 Hz at most);
-//   bots         the robots and walkers, an element each, moved by its transform in every frame;
+//   layer-bots   the robots and walkers, drawn in every frame in which one moves by a worker
+//                (painter.js) on a canvas the page handed to it: no work on the page's thread
+//                between states (the wheel-speed plot likewise, 10 Hz at most);
 //   layer-ink    strokes, previews and edits being made: the one 2d canvas on the page, shown only
 //                while a finger draws or an edit waits for its plan.
 const canShow = typeof OffscreenCanvas === "function" && "transferToImageBitmap" in OffscreenCanvas.prototype;
@@ -33,8 +35,7 @@ function stillLayer(el) {
   };
 }
 const bgLayer = stillLayer(el("layer-bg"));
-const wheelsCanvas = el("wheels"), wheelsLayer = stillLayer(wheelsCanvas);
-const wctx = wheelsLayer.ctx;
+const wheelsCanvas = el("wheels");
 const traceSvg = el("layer-trace");
 const [plannedSvg, dotsSvg, modifiedSvg, handlesSvg, endsSvg] = ["planned", "dots", "modified", "handles", "ends"].map((id) => el(`svg-${id}`));
 // The boxes of the world canvas and of the plot, CSS px, as the layout last gave them: read here, never
@@ -42,7 +43,6 @@ const [plannedSvg, dotsSvg, modifiedSvg, handlesSvg, endsSvg] = ["planned", "dot
 const boxes = new Map();
 const resized = new ResizeObserver((entries) => {
   for (const e of entries) boxes.set(e.target, [e.contentRect.width, e.contentRect.height]);
-  plotDirty = true;
 });
 resized.observe(canvas);
 resized.observe(wheelsCanvas);
@@ -75,7 +75,7 @@ const MAX_SAMPLES = 15000;     // per stroke, as the server accepts (protocol.MA
 
 let ws = null, role = null, world = null, state = null, retry = 500;
 let prevState = null, stateAt = 0, prevAt = 0;
-let byId = new Map(), prevById = new Map();
+let byId = new Map();
 let estopOn = false;
 const selected = new Set();
 const traces = new Map();      // robot id -> [[x, y, t_s], ...]
@@ -87,6 +87,7 @@ const sentEdits = new Map();   // robot id -> {waypoints, preview, id, at}: an e
 const history = new Map();     // robot id -> {routes: [plan, ...], idx}: undo and redo, per robot
 const replaying = new Map();   // robot id -> route id: a route re-sent by undo/redo, whose plan is not new
 const lastStatus = new Map();
+const lastSegment = new Map();
 const acted = [];              // robots in the order they were given routes (for undo without selection)
 let nextStrokeId = 1;
 let tool = null;               // null | "add-static" | "add-moving" | "remove"
@@ -242,7 +243,9 @@ function setStopped(on) {
   if (b) { b.classList.toggle("on", on); b.setAttribute("aria-pressed", String(on)); b.querySelector(".estop-key").textContent = on ? "stopped" : "Space"; }
   if (was && !on && messageKind === "stop") say("");
 }
+let shownPaused = null;  // as the pause button and the note last showed it
 function setPaused(on) {
+  shownPaused = on;
   const b = el("pause");
   if (!b || b.dataset.paused === String(on)) return;
   b.dataset.paused = String(on);
@@ -277,9 +280,10 @@ function pushHistory(robot, plan) {
 }
 
 function onState(m) {
-  prevState = state; prevAt = stateAt; prevById = byId;
+  prevState = state; prevAt = stateAt;
   state = m; stateAt = performance.now();
   byId = new Map(m.robots.map((r) => [r.id, r]));
+  glideStates(m);
   // The server sends the next state once this one is taken in: a page that falls behind gets fewer,
   // fresh states rather than a queue of old ones (docs/protocol.md, ack).
   send({ type: "ack", tick: m.tick });
@@ -288,17 +292,19 @@ function onState(m) {
     // `gone`: points dropped from the front so far; `drawn`: points on the trace layer, counted from
     // the first point ever (so that both survive the shifts).
     const t = traces.get(r.id), last = t[t.length - 1];
-    if (!last || Math.hypot(last[0] - r.pose[0], last[1] - r.pose[1]) > 0.03) { t.push([r.pose[0], r.pose[1], m.time_s]); pathsStale = true; }
+    if (!last || Math.hypot(last[0] - r.pose[0], last[1] - r.pose[1]) > 0.03) { t.push([r.pose[0], r.pose[1], m.time_s]); tracesStale = true; }
     while (t.length > TRACE_POINTS || (t.length && t[0][2] < m.time_s - TRACE_S)) { t.shift(); t.gone++; }
     if (r.path_m) { modified.set(r.id, r.path_m); pathsStale = true; }
     if ((r.status !== 1 && r.status !== 2) && modified.delete(r.id)) pathsStale = true;
+    // The handles of a selected robot's route are those ahead of the segment it drives.
+    if (r.segment !== lastSegment.get(r.id)) { lastSegment.set(r.id, r.segment); if (selected.has(r.id)) pathsStale = true; }
     // A route ends when its robot stops driving at its goal or is halted: its plan goes.
     const was = lastStatus.get(r.id);
     if ((r.status === 0 || r.status === 4) && (was === 1 || was === 2 || was === 3) && planned.delete(r.id)) layersDirty = true;
     lastStatus.set(r.id, r.status);
-    if (!wheelHistory.has(r.id)) wheelHistory.set(r.id, []);
-    const h = wheelHistory.get(r.id);
-    h.push([m.time_s, r.wheels_m_s[0], r.wheels_m_s[1]]);
+    if (!wheelHistory.has(r.id)) wheelHistory.set(r.id, Object.assign([], { count: 0 }));
+    const h = wheelHistory.get(r.id);  // `count`: the samples ever pushed (the painter is sent the new)
+    h.push([m.time_s, r.wheels_m_s[0], r.wheels_m_s[1]]); h.count++;
     while (h.length && h[0][0] < m.time_s - PLOT_S) h.shift();
   }
   // Lift to motion, for the benchmark: the first state in which a robot of a lifted stroke has moved.
@@ -314,7 +320,7 @@ function onState(m) {
   }
   if (metrics.lifts.length > 200) metrics.lifts.shift();
   if (m.estop !== estopOn) setStopped(m.estop);
-  setPaused(m.paused);
+  if (m.paused !== shownPaused) { setPaused(m.paused); pathsStale = true; }
   if (el("diag").open) {
     setText("diag-rate", `${m.tick_rate_hz.toFixed(0)} Hz`);
     setText("diag-missed", String(m.deadline_misses));
@@ -322,29 +328,14 @@ function onState(m) {
     if (fpsFrames.length) setText("diag-fps", `${fpsFrames.length} frames/s`);
   }
   showSelected();
-  plotStale = true;
 }
 
-// The pose to draw: between the last two states, by the time since the newer one came, so that robots
-// glide at the display's frame rate rather than step at the state rate.
-function alpha() {
-  const span = stateAt - prevAt;
-  if (!prevState || span <= 0 || span > 300) return 1;
-  return clamp((performance.now() - stateAt) / span, 0, 1);
-}
 function lerpAngle(a, b, t) { let d = b - a; d = Math.atan2(Math.sin(d), Math.cos(d)); return a + d * t; }
-function shownPose(id, a = alpha()) {
-  const cur = byId.get(id);
-  if (!cur) return [0, 0, 0];
-  const prev = prevById.get(id);
-  if (!prev || a >= 1) return cur.pose;
-  const p = prev.pose, q = cur.pose;
-  return [p[0] + (q[0] - p[0]) * a, p[1] + (q[1] - p[1]) * a, lerpAngle(p[2], q[2], a)];
-}
-function shownMoving(a) {
-  const cur = state.moving_m, prev = prevState && prevState.moving_m;
-  if (!prev || prev.length !== cur.length || a >= 1) return cur;
-  return cur.map((q, i) => [prev[i][0] + (q[0] - prev[i][0]) * a, prev[i][1] + (q[1] - prev[i][1]) * a]);
+// The pose shown: robots glide between the last two states at the display's frame rate rather than
+// step at the state rate (glideStates).
+function shownPose(id) {
+  const g = glides.get(id);
+  return g ? glideAt(g, performance.now()) : [0, 0, 0];
 }
 
 // ---- drawing ----
@@ -428,13 +419,12 @@ function ground(f, dpr) {
 }
 
 // The layers under the robots are drawn again at once for what the operator did (a plan, a selection,
-// an edit: `layersDirty`), and the traces and on-line paths at most every PATHS_MS for what the states
-// bring (`pathsStale`): history need not be smooth.
-const PATHS_MS = 100;
-// The wheel-speed plot, likewise: at once for a selection, every PLOT_MS at most for the states.
-const PLOT_MS = 100;
-let plotStale = false, plotAt = 0;
-let plotDirty = true, layersDirty = true, pathsStale = false, pathsAt = 0, fpsFrames = [];
+// an edit: `layersDirty`); for what the states bring, the on-line paths and handles at most every
+// PATHS_MS (`pathsStale`) and the traces every TRACE_MS (`tracesStale`: history need not be smooth),
+// not both in one frame, so that no frame takes the time of all.
+const PATHS_MS = 100, TRACE_MS = 250;
+let tracesStale = false, tracesAt = 0;
+let layersDirty = true, pathsStale = false, pathsAt = 0, fpsFrames = [];
 let traceKey = "";
 function draw(now) {
   requestAnimationFrame(draw);
@@ -452,10 +442,12 @@ function draw(now) {
   if (world && pw && ph) {
     const f = frame();
     ground(f, dpr);
-    if (layersDirty) drawPlanned(f);
-    if (layersDirty || (pathsStale && now - pathsAt > PATHS_MS)) { drawTraces(f); drawPaths(f); layersDirty = pathsStale = false; pathsAt = now; }
-    const a = alpha();
-    placeBots(f, a);
+    if (layersDirty) {
+      drawPlanned(f); drawTraces(f); drawPaths(f);
+      layersDirty = pathsStale = tracesStale = false; pathsAt = tracesAt = now;
+    } else if (pathsStale && now - pathsAt > PATHS_MS) { drawPaths(f); pathsStale = false; pathsAt = now; }
+    else if (tracesStale && now - tracesAt > TRACE_MS) { drawTraces(f); tracesStale = false; tracesAt = now; }
+    paint(f, dpr, pw, ph, now);
     if (inking) {
       ctx.setTransform(1, 0, 0, 1, 0, 0);
       ctx.clearRect(0, 0, pw, ph);
@@ -463,7 +455,6 @@ function draw(now) {
       drawInk(f);
     }
   }
-  if (plotDirty || (plotStale && now - plotAt > PLOT_MS)) { drawWheels(); plotDirty = plotStale = false; plotAt = now; }
 }
 
 // ---- the vector layers: a path's outline as SVG path data, in CSS px ----
@@ -538,59 +529,87 @@ function drawPaths(f) {
   }
 }
 
-// ---- the robots and walkers: an element each, moved by its transform (which the compositor applies
-// without drawing anything again); its look changes by its class, only when its status does ----
-const bots = el("bots");
-const botEls = new Map();   // robot id -> {box, body, shown: {x, y, a, cls, size}}
-let walkerEls = [];
-function botEl(id) {
-  let b = botEls.get(id);
-  if (!b) {
-    const box = document.createElement("div");
-    box.className = "bot";
-    box.innerHTML = `<i class="aim"></i><i class="hazard"></i><i class="body"></i><i class="ring"></i><b class="name"></b><b class="tag">BLOCKED</b>`;
-    box.querySelector(".name").textContent = id;
-    bots.appendChild(box);
-    b = { box, body: box.querySelector(".body"), shown: {} };
-    botEls.set(id, b);
+// ---- the robots and walkers (layer-bots) and the wheel-speed plot: canvases a worker draws on
+// (painter.js), or this page where a browser cannot hand a canvas to a worker. A state gives each
+// robot and walker a glide, from where it is shown to the state's pose over the time between the
+// last two states; the painter draws the glides at the display's frame rate, and is sent them only
+// when a state, the selection, a stroke's targets or the view change ----
+const botsCanvas = el("layer-bots");
+const painter = (() => {
+  const can = typeof botsCanvas.transferControlToOffscreen === "function" && typeof Worker === "function";
+  if (can) {
+    try {
+      const w = new Worker("static/painter.js");
+      const off = botsCanvas.transferControlToOffscreen(), plot = wheelsCanvas.transferControlToOffscreen();
+      w.postMessage({ canvas: off, plotCanvas: plot }, [off, plot]);
+      return { post: (m, move) => w.postMessage(m, move || []), frame() {} };
+    } catch (err) { /* drawn by this page */ }
   }
-  return b;
+  const p = makePainter(botsCanvas.getContext("2d"), wheelsCanvas.getContext("2d"), performance.timeOrigin);
+  return { post: (m) => p.update(m), frame: (t) => p.frame(t) };
+})();
+const BOT = 12, WALKER = 8;  // numbers per robot, per walker, in a `bots` message (painter.js)
+const glides = new Map();  // robot id -> glide {from: [x, y, heading], to, t0 (performance.now()), ms}
+let walkerGlides = [], botsStale = false, botsKey = "", viewKey = "", idsKey = "", plotView = "", plotted = null;
+// The next glide from where `g` shows a thing at t to pose (the heading unwrapped, so that it turns
+// the short way); the running one if its goal is the same.
+function nextGlide(g, pose, t, ms) {
+  const cur = g ? glideAt(g, t) : pose;
+  const to = pose.length > 2 ? [pose[0], pose[1], lerpAngle(cur[2], pose[2], 1)] : [pose[0], pose[1]];
+  if (g && to.every((x, i) => x === g.to[i])) return g;
+  return { from: cur, to, t0: t, ms: g ? ms : 0 };
 }
-// Set a style property only when its value changed (a write marks the element for the next frame).
-function put(e, memo, key, prop, value) { if (memo[key] !== value) { memo[key] = value; e.style.setProperty(prop, value); } }
-function placeBots(f, a) {
+function glideStates(m) {
+  const span = stateAt - prevAt, ms = prevState && span > 0 && span <= 300 ? span : 0;
+  for (const r of m.robots) glides.set(r.id, nextGlide(glides.get(r.id), r.pose, stateAt, ms));
+  if (glides.size > m.robots.length) for (const id of glides.keys()) if (!byId.has(id)) glides.delete(id);
+  walkerGlides = m.moving_m.map((q, i) => nextGlide(walkerGlides[i], q, stateAt, ms));
+  botsStale = true;
+}
+// What the painter is sent in this frame, in one message: the view, the robots and walkers when they
+// changed, the plot's box and samples.
+function paint(f, dpr, pw, ph, now) {
+  const m = {}, move = [];
+  const view = `${pw}x${ph}@${dpr}:${f.s}:${f.ox}:${f.oy}:${f.rot}:${worldVersion}`;
+  if (view !== viewKey) { viewKey = view; m.view = { f, dpr, pw, ph }; }
   const aimed = new Set();
   for (const s of strokes.values()) if (!s.edit && !s.tool && s.drawing) for (const id of targets(s)) aimed.add(id);
-  const robots = state ? state.robots : [];
-  for (const r of robots) {
-    const b = botEl(r.id), m = b.shown, pose = shownPose(r.id, a), inf = info(r.id);
-    const [u, v] = toPx(f, pose[0], pose[1]), [hu, hv] = toPx(f, pose[0] + Math.cos(pose[2]), pose[1] + Math.sin(pose[2]));
-    put(b.box, m, "r", "--r", `${(inf.radius_m * f.s).toFixed(2)}px`);
-    put(b.box, m, "xy", "transform", `translate(${u.toFixed(1)}px, ${v.toFixed(1)}px)`);
-    put(b.body, m, "a", "transform", `rotate(${Math.atan2(hv - v, hu - u).toFixed(3)}rad)`);
-    const cls = `bot s${r.status}${selected.has(r.id) ? " sel" : ""}${aimed.has(r.id) ? " aimed" : ""}`;
-    if (m.cls !== cls) { m.cls = cls; b.box.className = cls; }
-  }
-  if (botEls.size > robots.length) for (const [id, b] of botEls) if (!byId.has(id)) { b.box.remove(); botEls.delete(id); }
-  const mv = state ? shownMoving(a) : [], prevMv = prevState && prevState.moving_m;
-  while (walkerEls.length < mv.length) {
-    const w = document.createElement("div");
-    w.className = "walker"; w.innerHTML = `<i class="disc"></i><i class="chevron"></i>`;
-    bots.appendChild(w); walkerEls.push({ box: w, chevron: w.querySelector(".chevron"), shown: {} });
-  }
-  while (walkerEls.length > mv.length) walkerEls.pop().box.remove();
-  mv.forEach((p, i) => {
-    const w = walkerEls[i], m = w.shown, [u, v] = toPx(f, p[0], p[1]);
-    put(w.box, m, "r", "--r", `${((world.moving_radii_m[i] || 0.3) * f.s).toFixed(2)}px`);
-    put(w.box, m, "xy", "transform", `translate(${u.toFixed(1)}px, ${v.toFixed(1)}px)`);
-    const q = state.moving_m[i], o = prevMv && prevMv[i];  // its heading, as a white chevron
-    const going = !!o && Math.hypot(q[0] - o[0], q[1] - o[1]) > 1e-4;
-    put(w.chevron, m, "on", "display", going ? "" : "none");
-    if (going) {
-      const [qu, qv] = toPx(f, q[0], q[1]), [ou, ov] = toPx(f, o[0], o[1]);
-      put(w.chevron, m, "a", "transform", `rotate(${Math.atan2(qv - ov, qu - ou).toFixed(2)}rad)`);
+  const key = `${[...selected].join(",")}|${[...aimed].join(",")}`;
+  if (state && (botsStale || key !== botsKey || m.view)) {
+    botsStale = false; botsKey = key;
+    const robots = state.robots, mv = state.moving_m, prevMv = prevState && prevState.moving_m, T = performance.timeOrigin;
+    const ids = robots.map((r) => r.id), k = ids.join(",");
+    if (k !== idsKey) { idsKey = k; m.ids = ids; }
+    const b = new Float64Array(robots.length * BOT + mv.length * WALKER);
+    let o = 0;
+    for (const r of robots) {
+      const g = glides.get(r.id);
+      b.set(g.from, o); b.set(g.to, o + 3);
+      b[o + 6] = g.t0 + T; b[o + 7] = g.ms; b[o + 8] = r.status; b[o + 9] = +selected.has(r.id); b[o + 10] = +aimed.has(r.id); b[o + 11] = info(r.id).radius_m;
+      o += BOT;
     }
-  });
+    mv.forEach((q, i) => {
+      const g = walkerGlides[i], p = prevMv && prevMv[i], going = !!p && Math.hypot(q[0] - p[0], q[1] - p[1]) > 1e-4;  // its heading, as a chevron
+      b.set(g.from, o); b.set(g.to, o + 2);
+      b[o + 4] = g.t0 + T; b[o + 5] = g.ms; b[o + 6] = world.moving_radii_m[i] || 0.3; b[o + 7] = going ? Math.atan2(q[1] - p[1], q[0] - p[0]) : NaN;
+      o += WALKER;
+    });
+    m.bots = b; move.push(b.buffer);
+  }
+  // The plot: its box when it changes; the selected robot's samples, all when it is another robot.
+  const [cw, ch] = boxOf(wheelsCanvas), pv = `${cw}x${ch}@${dpr}`;
+  if (pv !== plotView) { plotView = pv; m.plotView = { cw, ch, dpr }; }
+  const id = [...selected][0] || null, h = id && wheelHistory.get(id);
+  if (!plotted || id !== plotted.id || h !== plotted.h) {
+    plotted = { id, h, n: h ? h.count : 0 };
+    m.plot = { id, vmax: vmaxOf(id), samples: h ? h.slice() : [], reset: true };
+    setText("plot-title", id ? `Wheels of ${id}, m/s` : "Wheel speeds, m/s");
+  } else if (h && h.count > plotted.n) {
+    m.plot = { id, samples: h.slice(h.length - (h.count - plotted.n)) };
+    plotted.n = h.count;
+  }
+  for (const _ in m) { painter.post(m, move); break; }
+  painter.frame(now);
 }
 
 // ---- what the finger does, on layer-ink ----
@@ -623,73 +642,19 @@ function drawEdit(f, id, waypoints, preview) {
   dots(f, waypoints, "#fff", 6, "#0b3d91");
 }
 
-// The plot's frame, axes and their labels, drawn once per size and speed limit (text is dear to draw).
-let axes = null, axesKey = "";
-function plotAxes(pw, ph, dpr, vmax, y, L, R) {
-  const key = `${pw}x${ph}@${dpr}:${vmax}`;
-  if (key === axesKey) return axes;
-  axesKey = key;
-  axes = axes || document.createElement("canvas");
-  axes.width = pw; axes.height = ph;
-  const c = axes.getContext("2d"), cw = pw / dpr, ch = ph / dpr;
-  c.setTransform(dpr, 0, 0, dpr, 0, 0);
-  c.font = "11px system-ui, 'DejaVu Sans', sans-serif";
-  c.strokeStyle = "#d0d7de"; c.lineWidth = 1; c.strokeRect(L + 0.5, 0.5, cw - L - R - 1, ch - 1);
-  c.beginPath(); c.moveTo(L, y(0)); c.lineTo(cw - R, y(0)); c.stroke();
-  c.setLineDash([4, 3]); c.strokeStyle = "#8c959f";
-  c.beginPath(); c.moveTo(L, y(vmax)); c.lineTo(cw - R, y(vmax)); c.moveTo(L, y(-vmax)); c.lineTo(cw - R, y(-vmax)); c.stroke();
-  c.setLineDash([]);
-  c.fillStyle = "#57606a"; c.textAlign = "right"; c.textBaseline = "middle";
-  c.fillText(`+${vmax}`, L - 4, y(vmax)); c.fillText("0", L - 4, y(0)); c.fillText(`−${vmax}`, L - 4, y(-vmax));
-  c.textAlign = "start"; c.textBaseline = "alphabetic";
-  return axes;
-}
-function drawWheels() {
-  const dpr = window.devicePixelRatio || 1, [cw, ch] = boxOf(wheelsCanvas);
-  if (!cw || !ch) return;
-  const pw = Math.round(cw * dpr), ph = Math.round(ch * dpr);
-  if (wheelsCanvas.width !== pw || wheelsCanvas.height !== ph) wheelsLayer.resize(pw, ph);
-  wctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-  wctx.clearRect(0, 0, cw, ch);
-  const id = [...selected][0];
-  const title = id ? `Wheels of ${id}, m/s` : "Wheel speeds, m/s";
-  setText("plot-title", title);
-  wctx.font = "11px system-ui, 'DejaVu Sans', sans-serif";
-  const h = id && wheelHistory.get(id);
-  if (!world || !h || h.length < 2) {
-    wctx.fillStyle = "#57606a"; wctx.textBaseline = "middle";
-    wctx.fillText(id ? "waiting for data…" : "Select a robot to see its wheel speeds.", 6, ch / 2);
-    wctx.textBaseline = "alphabetic";
-    wctx.strokeStyle = "#d0d7de"; wctx.strokeRect(0.5, 0.5, cw - 1, ch - 1);
-    wheelsLayer.show();
-    return;
-  }
-  const vmax = vmaxOf(id), t1 = h[h.length - 1][0], L = 34, R = 4, T = 6, B = 6;
-  const y = (v) => T + (1 - (v + vmax) / (2 * vmax)) * (ch - T - B), x = (t) => L + (1 - (t1 - t) / PLOT_S) * (cw - L - R);
-  wctx.setTransform(1, 0, 0, 1, 0, 0);
-  wctx.drawImage(plotAxes(pw, ph, dpr, vmax, y, L, R), 0, 0);
-  wctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-  wctx.save(); wctx.beginPath(); wctx.rect(L, 0, cw - L - R, ch); wctx.clip();
-  [["#1f6fd1", 1], ["#b35900", 2]].forEach(([c, k]) => {
-    wctx.strokeStyle = c; wctx.lineWidth = 1.75; wctx.lineJoin = "round"; wctx.beginPath();
-    h.forEach((p, i) => (i ? wctx.lineTo(x(p[0]), y(p[k])) : wctx.moveTo(x(p[0]), y(p[k])))); wctx.stroke();
-  });
-  wctx.restore();
-  wheelsLayer.show();
-}
-
-function selectionChanged() { showSelected(); updateHistoryButtons(); plotDirty = layersDirty = true; }
+function selectionChanged() { showSelected(); updateHistoryButtons(); layersDirty = true; }
+// The panel's lines as last written (compared here: reading the page's text back costs more).
+const shownTexts = {}, selectedEl = el("selected"), blockedEl = el("blocked");
 function showSelected() {
   const ids = [...selected];
   let text = "No robot selected: tap one.";
   if (ids.length && state) {
     text = ids.map((id) => { const r = byId.get(id); return r ? `${id}: ${STATUS[r.status]}` : id; }).join(" · ");
   }
-  if (el("selected").textContent !== text) el("selected").textContent = text;
+  if (shownTexts.selected !== text) { shownTexts.selected = text; selectedEl.textContent = text; }
   const blocked = state ? state.robots.filter((r) => r.status === 3).map((r) => r.id) : [];
-  const b = el("blocked");
   const btext = blocked.length ? `⚠ ${blocked.join(", ")} BLOCKED: give ${blocked.length > 1 ? "them" : "it"} a new route` : "";
-  if (b.textContent !== btext) { b.textContent = btext; b.hidden = !btext; }
+  if (shownTexts.blocked !== btext) { shownTexts.blocked = btext; blockedEl.textContent = btext; blockedEl.hidden = !btext; }
 }
 
 // ---- route editing ----
@@ -1053,7 +1018,6 @@ window.addEventListener("keydown", (e) => {
   else if (k === "[" || k === "]") nudge("tolerance", k === "]" ? 1 : -1);
   else if (k === "-" || k === "+" || k === "=") nudge("speed", k === "-" ? -1 : 1);
 });
-window.addEventListener("resize", () => { plotDirty = true; });
 
 connect();
 requestAnimationFrame(draw);
