@@ -1,8 +1,10 @@
 """The page in headless Chromium (Debian's), driven with genuine touch (CDP ``Input.dispatchTouchEvent``):
-finger lift to the robot moving, the page's frame rate with 20 robots under 4x CPU throttling, and an
-edited route's lift to its ``plan``. Every time is the page's own ``performance.now()``, recorded by the
-page (``metrics`` in ``app.js``): the ``pointerup`` of the lift, the first ``state`` in which a robot of
-the stroke has moved, the ``plan`` of an edit, the ``requestAnimationFrame`` timestamps.
+finger lift to the robot moving, the frame rates with 20 robots under 4x CPU throttling, and an edited
+route's lift to its ``plan``. Every time but the display's is the page's own ``performance.now()``,
+recorded by the page (``metrics`` in ``app.js``): the ``pointerup`` of the lift, the first ``state`` in
+which a robot of the stroke has moved, the ``plan`` of an edit, the page thread's
+``requestAnimationFrame`` timestamps and the frames the painter (a worker) drew. The frames the display
+showed are its compositor's, ``Display::DrawAndSwap`` in a CDP trace of the ``viz`` category.
 
     cd bench && ../.venv/bin/python -c "import bench_page; print(bench_page.run())"
 """
@@ -10,6 +12,7 @@ the stroke has moved, the ``plan`` of an edit, the ``requestAnimationFrame`` tim
 from __future__ import annotations
 
 import functools
+import json
 import os
 import shutil
 import socket
@@ -155,12 +158,45 @@ def _edit_to_plan(page) -> list[float]:
     return out
 
 
-def _frame_rate(browser) -> tuple[float, float, float, float, int, float, float]:
-    """20 robots, every one driving a route across the workspace, a desktop page at 4x CPU throttling:
-    frames per second over FRAME_WINDOW_S, the median, the 95th percentile and the longest frame
-    interval, ms,
-    the intervals longer than 1.5 frames at 60 Hz, the page's script time per frame, ms, and its share
-    of the window, %."""
+def _rates(t) -> dict[str, float]:
+    """Frame times (ms): frames per second, the median, 95th percentile and longest interval, ms, and
+    the intervals longer than 1.5 frames at 60 Hz."""
+    t = np.sort(np.asarray(t, float))
+    if len(t) < 2:
+        return {}
+    dt = np.diff(t)
+    return {
+        "fps": (len(t) - 1) / ((t[-1] - t[0]) / 1000.0),
+        "median": float(np.median(dt)),
+        "p95": float(np.percentile(dt, 95)),
+        "max": float(dt.max()),
+        "long": int((dt > 1.5 * 1000 / 60).sum()),
+    }
+
+
+def _trace_events(cdp, page) -> list[dict]:
+    done = []
+    cdp.on("Tracing.tracingComplete", lambda e: done.append(e))
+    cdp.send("Tracing.end")
+    while not done:
+        page.wait_for_timeout(50)
+    chunks = []
+    while True:
+        r = cdp.send("IO.read", {"handle": done[0]["stream"], "size": 1 << 20})
+        chunks.append(r["data"])
+        if r.get("eof"):
+            break
+    cdp.send("IO.close", {"handle": done[0]["stream"]})
+    events = json.loads("".join(chunks))
+    return events["traceEvents"] if isinstance(events, dict) else events
+
+
+def _frame_rate(browser) -> dict[str, dict[str, float]]:
+    """20 robots, every one driving a route across the workspace, a desktop page at 4x CPU throttling,
+    over FRAME_WINDOW_S: the rates (``_rates``) of the page thread's requestAnimationFrame (``raf``,
+    with its script time per frame, ms, and share of the window, %), of the frames the painter drew
+    (``painted``; none for a page that draws no frames in a worker) and of the frames the display
+    showed (``shown``: the display compositor's DrawAndSwap)."""
     _server, uv, url = _start(_with_robots(load_scenario("serve_default"), 20))
     try:
         page = _open(browser, url, DESKTOP)
@@ -175,24 +211,30 @@ def _frame_rate(browser) -> tuple[float, float, float, float, int, float, float]
         cdp.send("Emulation.setCPUThrottlingRate", {"rate": CPU_THROTTLE})
         page.wait_for_timeout(1000)
         page.evaluate(WRAP_DRAW)
-        page.evaluate("metrics.frames = []; metrics.recordFrames = true; window.JS_MS = 0")
+        cdp.send(
+            "Tracing.start",
+            {"traceConfig": {"includedCategories": ["viz"], "excludedCategories": ["*"]},
+             "transferMode": "ReturnAsStream"},
+        )  # fmt: skip
+        page.evaluate(
+            "metrics.frames = []; metrics.recordFrames = true; window.JS_MS = 0;"
+            " if (typeof recordShown === 'function') recordShown(true)"
+        )
         page.wait_for_timeout(int(FRAME_WINDOW_S * 1000))
-        frames, js_ms = page.evaluate("metrics.recordFrames = false, [metrics.frames, JS_MS]")
+        frames, js_ms, painting = page.evaluate(
+            "metrics.recordFrames = false, [metrics.frames, JS_MS, typeof recordShown === 'function']"
+        )
+        if painting:
+            page.evaluate("recordShown(false)")
+        events = _trace_events(cdp, page)
         cdp.send("Emulation.setCPUThrottlingRate", {"rate": 1})
+        painted = page.wait_for_function("metrics.shown", timeout=10_000).json_value() if painting else []
     finally:
         uv.should_exit = True
-    t = np.array(frames)
-    dt = np.diff(t)
-    fps = (len(t) - 1) / ((t[-1] - t[0]) / 1000.0)
-    return (
-        float(fps),
-        float(np.median(dt)),
-        float(np.percentile(dt, 95)),
-        float(dt.max()),
-        int((dt > 1.5 * 1000 / 60).sum()),
-        js_ms / len(t),
-        js_ms / FRAME_WINDOW_S / 10.0,
-    )
+    shown = [e["ts"] / 1000.0 for e in events if e.get("name") == "Display::DrawAndSwap" and e["ph"] == "X"]
+    raf = _rates(frames)
+    raf.update(script=js_ms / len(frames), share=js_ms / FRAME_WINDOW_S / 10.0)
+    return {"raf": raf, "painted": _rates(painted), "shown": _rates(shown)}
 
 
 # The page's own script time: the frame's drawing and every message handled, ms in total.
@@ -215,6 +257,15 @@ def _row(name, ms, target):
     ]
 
 
+def _rate_row(name: str, r: dict[str, float], target: str) -> list[str]:
+    if not r:
+        return [name] + ["–"] * 9
+    met = "–" if target == "–" else "yes" if r["fps"] >= TARGET_FPS * 0.95 else "**no**"
+    script = [f"{r['script']:.1f}", f"{r['share']:.0f} %"] if "script" in r else ["–", "–"]
+    return [name, f"{r['fps']:.1f}", f"{r['median']:.1f}", f"{r['p95']:.1f}", f"{r['max']:.1f}",
+            str(r["long"]), *script, target, met]  # fmt: skip
+
+
 def run() -> str:
     load = " / ".join(f"{x:.1f}" for x in os.getloadavg())
     with sync_playwright() as p:
@@ -227,7 +278,7 @@ def run() -> str:
                 edit = _edit_to_plan(page)
             finally:
                 uv.should_exit = True
-            fps, median, p95, worst, long_frames, js_frame, js_share = _frame_rate(browser)
+            rates = _frame_rate(browser)
         finally:
             browser.close()
     latency = table(
@@ -248,20 +299,21 @@ def run() -> str:
     )
     frames = table(
         ["page, desktop (1440 × 900), 20 robots driving, CPU 4× throttled", "frames/s", "median interval ms",
-         "p95 interval ms", "longest ms", "intervals > 25 ms", "script ms/frame", "script share", "target"],
-        [[f"requestAnimationFrame over {FRAME_WINDOW_S:g} s", f"{fps:.1f}", f"{median:.1f}", f"{p95:.1f}",
-          f"{worst:.1f}", str(long_frames), f"{js_frame:.1f}", f"{js_share:.0f} %",
-          f"{TARGET_FPS:.0f} frames/s"]],
+         "p95 interval ms", "longest ms", "intervals > 25 ms", "script ms/frame", "script share", "target",
+         "met"],
+        [_rate_row(f"shown: frames the display drew (compositor DrawAndSwap), {FRAME_WINDOW_S:g} s",
+                   rates["shown"], f"≥ {TARGET_FPS:.0f} frames/s"),
+         _rate_row("painted: frames the worker drew the workspace in", rates["painted"], "–"),
+         _rate_row("page thread: requestAnimationFrame (input, state, messages)", rates["raf"], "–")],
     )  # fmt: skip
     return (
         "## The page in Chromium\n\n"
         "Headless Chromium (Debian's), genuine touch through CDP; the server in this process, its 200 Hz "
         "loop in a process of its own; times from the page's `performance.now()`. A lift's time "
-        f"includes waiting for the next state (30 Hz). Load average at the start {load}.\n\n"
-        + latency
-        + "\n\n"
-        + frames
-        + "\n"
+        f"includes waiting for the next state (30 Hz). The frame rate's target is for the frames the "
+        "display shows; the page's thread (requestAnimationFrame) takes the input, the states and the "
+        "messages to the worker that draws the workspace, and needs not run at the display's rate. "
+        f"Load average at the start {load}.\n\n" + latency + "\n\n" + frames + "\n"
     )
 
 

@@ -2,6 +2,7 @@
 Input.dispatchTouchEvent), a mouse and a pen; the server runs in a thread of the test on 127.0.0.1,
 its 200 Hz loop in a process of its own, as ``fingerdrive serve`` runs them."""
 
+import base64
 import functools
 import itertools
 import json
@@ -113,6 +114,19 @@ def wait_moving(server, robot, timeout=5.0):
     return False
 
 
+def screen_px(page, points):
+    """The colours [r, g, b, a] the screen shows at viewport points: a screenshot, decoded by the page
+    (the workspace is drawn by a worker, on a canvas the page cannot read back)."""
+    png = base64.b64encode(page.screenshot()).decode()
+    return page.evaluate(
+        """async ([png, points]) => { const img = new Image(); img.src = 'data:image/png;base64,' + png;
+        await img.decode(); const c = document.createElement('canvas'); c.width = img.width; c.height = img.height;
+        const x = c.getContext('2d'); x.drawImage(img, 0, 0); const d = window.devicePixelRatio || 1;
+        return points.map(([u, v]) => [...x.getImageData(Math.round(u * d), Math.round(v * d), 1, 1).data]); }""",
+        [png, points],
+    )
+
+
 def shot(page, name):
     ARTEFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTEFACTS / f"{name}.png"))
@@ -209,17 +223,43 @@ def test_the_occupancy_map_is_the_background(live, browser):
     page = open_page(browser, f"{base}/?token=op-token")
     page.wait_for_timeout(300)
     # A shelf cell (x 3.0-3.5 m, y 2-5.5 m) is painted dark; the aisle beside it is not.
-    shelf = canvas_px(page, 3.25, 3.7)  # off the 1 m grid lines
-    aisle = canvas_px(page, 4.0, 3.7)
-    dark = page.evaluate(
-        """([a, b]) => { const bg = document.getElementById('layer-bg'), copy = document.createElement('canvas');
-        copy.width = bg.width; copy.height = bg.height; const c = copy.getContext('2d'); c.drawImage(bg, 0, 0);
-        const d = window.devicePixelRatio || 1;
-        const px = (p) => c.getImageData(Math.round(p[0] * d), Math.round(p[1] * d), 1, 1).data[0]; return [px(a), px(b)]; }""",
-        [shelf, aisle],
-    )
+    shelf = robot_px(page, 3.25, 3.7)  # off the 1 m grid lines
+    aisle = robot_px(page, 4.0, 3.7)
+    dark = [rgba[0] for rgba in screen_px(page, [shelf, aisle])]
     shot(page, "desktop_warehouse_map")
     assert dark[0] < 100 < dark[1], dark
+
+
+@pytest.mark.parametrize("painter", ["worker", "page"])
+def test_the_workspace_shows_the_robots_a_plan_and_a_trace(live, browser, painter):
+    """Drawn by the worker on the canvas the page handed it, or, where a browser cannot hand a canvas
+    to a worker, by the page with the same painter: what the screen shows."""
+    server, base = live
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    if painter == "page":
+        context.add_init_script("delete HTMLCanvasElement.prototype.transferControlToOffscreen")
+    page = context.new_page()
+    page.goto(f"{base}/?token=op-token")
+    page.wait_for_function("state !== null && role === 'operator'")
+    assert page.evaluate("painter.worker") == (painter == "worker")
+    page.wait_for_timeout(300)
+    white, body = screen_px(page, [robot_px(page, 3.5, 2.5), robot_px(page, 1.4, 2.0)])
+    assert white[:3] == [255, 255, 255] and body[:3] == [0x6B, 0x77, 0x85], (white, body)  # r1, idle
+    start, end = robot_px(page, 1.5, 2.0), robot_px(page, 4.0, 2.0)
+    page.mouse.move(*start)
+    page.mouse.down()
+    for x, y in line(start, end, 6)[1:]:
+        page.mouse.move(x, y)
+    page.mouse.up()
+    page.wait_for_function("planned.has('r1')")
+    page.wait_for_timeout(200)
+    (ahead,) = screen_px(page, [robot_px(page, 3.5, 2.0)])
+    assert ahead[:3] != [255, 255, 255], ahead  # the planned path (or the on-line one)
+    page.wait_for_function("byId.get('r1').status === 4", timeout=10_000)  # goal reached: the plan goes
+    page.wait_for_timeout(600)
+    (trace,) = screen_px(page, [robot_px(page, 2.75, 2.0)])
+    assert trace[2] > trace[0] + 40 and trace[0] < 230, trace  # the trace's blue, where the plan was
+    shot(page, f"desktop_trace_drawn_by_the_{painter}")
 
 
 def test_a_minute_long_pen_stroke_previews_and_drives_in_small_messages(live, browser):

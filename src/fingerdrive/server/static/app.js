@@ -6,38 +6,15 @@ const el = (id) => document.getElementById(id);
 // The surface the fingers draw on (a transparent element over the layers, the box of them all).
 const canvas = el("world");
 const ink = el("layer-ink"), ctx = ink.getContext("2d");
-// The layers, bottom to top. Whatever a frame changes on the page, each 2d canvas on it is handed to
-// the compositor again, at the cost of a copy of all its pixels on the page's thread; a vector drawing
-// (SVG) is rasterised off that thread, and only where it changed; a canvas handed to a worker is drawn
-// and handed to the compositor by the worker, off that thread too. So:
-//   layer-bg     the workspace, grid, map, obstacles and scale bar, drawn on a canvas off the page
-//                when the world or the size changes, and shown as a still bitmap ("bitmaprenderer"),
-//                which costs nothing in a frame;
-//   layer-trace  the traces (SVG, shown at their opacity by the compositor), a piece grown per robot
-//                as the states come, 4 Hz at most;
-//   layer-plan   the planned paths and their waypoints (SVG; on a plan, a selection, an edit);
-//   layer-paths  the on-line paths and the waypoint handles (SVG, as the states come, 10 Hz at most);
-//   layer-bots   the robots and walkers, drawn in every frame in which one moves by a worker
-//                (painter.js) on a canvas the page handed to it: no work on the page's thread
-//                between states (the wheel-speed plot likewise, 10 Hz at most);
-//   layer-ink    strokes, previews and edits being made: the one 2d canvas on the page, shown only
-//                while a finger draws or an edit waits for its plan.
-const canShow = typeof OffscreenCanvas === "function" && "transferToImageBitmap" in OffscreenCanvas.prototype;
-function stillLayer(el) {
-  const shown = canShow && el.getContext("bitmaprenderer");
-  if (!shown) return { el, ctx: el.getContext("2d"), resize(w, h) { el.width = w; el.height = h; }, show() {} };
-  const off = new OffscreenCanvas(1, 1);
-  return {
-    el, ctx: off.getContext("2d"),
-    resize(w, h) { off.width = el.width = w; off.height = el.height = h; },
-    // The drawing starts blank again after each show.
-    show() { shown.transferFromImageBitmap(off.transferToImageBitmap()); },
-  };
-}
-const bgLayer = stillLayer(el("layer-bg"));
+// Two canvases under the finger's surface:
+//   layer-world  the workspace and all on it (ground, traces, plans, on-line paths, handles, robots
+//                and walkers): one opaque canvas, drawn by a worker (painter.js) that the page hands
+//                it to; the page's thread only tells the worker what changed (a state, a plan, a
+//                selection), and the display compositor draws one layer for the workspace;
+//   layer-ink    strokes, previews and edits being made: the page's own 2d canvas, shown only while
+//                a finger draws or an edit waits for its plan.
+// The paused note is an element over layer-world.
 const wheelsCanvas = el("wheels");
-const traceSvg = el("layer-trace");
-const [plannedSvg, dotsSvg, modifiedSvg, handlesSvg, endsSvg] = ["planned", "dots", "modified", "handles", "ends"].map((id) => el(`svg-${id}`));
 // The boxes of the world canvas and of the plot, CSS px, as the layout last gave them: read here, never
 // in a frame (reading a box after the page changed makes the browser lay the page out again at once).
 const boxes = new Map();
@@ -55,15 +32,10 @@ const C = {
   waypoint: "#5b6470", modified: "#c026d3", trace: "rgba(31, 111, 209, 0.45)", blocked: "#f5a000",
   select: "#111111", ink: "#1f2328",
 };
-// C.trace is drawn opaque at layer-trace's opacity (style.css), so that the pieces of a trace that
-// overlap where they join do not darken.
-// Points per piece of a trace on layer-trace: a piece goes when its last point has, so a trace shows
-// at most this many points more than its last minute.
-const TRACE_PIECE = 40;
+// C.trace: the traces' ink at the opacity painter.js draws them at (for the legend).
 // Viridis: slow (dark violet) to fast (yellow); readable for colour-blind eyes, and no hue of a status.
 const VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
 const TAP_PX = 12, TAP_MS = 350, PREVIEW_MS = 120, PLOT_S = 10;
-const TRACE_S = 60, TRACE_POINTS = 900;          // a trace keeps the last minute, at most 900 points
 const LONG_PRESS_MS = 550, DOUBLE_TAP_MS = 400;
 // A drag is a robot's own route when it starts on the robot's body plus a fingertip (~4 mm of touch
 // screen; a mouse or pen point is exact).
@@ -78,9 +50,8 @@ let prevState = null, stateAt = 0, prevAt = 0;
 let byId = new Map();
 let estopOn = false;
 const selected = new Set();
-const traces = new Map();      // robot id -> [[x, y, t_s], ...]
 const planned = new Map();     // robot id -> {path_m, waypoints_m, speed_m_s}
-const modified = new Map();    // robot id -> path_m
+const forget = [];             // robots whose on-line paths the painter is to drop
 const wheelHistory = new Map(); // robot id -> [[t, vr, vl], ...]
 const strokes = new Map();     // pointerId -> gesture: a stroke {id, samples, ...} or an edit {edit: true, ...}
 const sentEdits = new Map();   // robot id -> {waypoints, preview, id, at}: an edit sent, until its plan comes
@@ -143,10 +114,6 @@ function sendStroke(s, robots, preview) {
   } while (s.sent < s.samples.length);
 }
 function surfaceSize() { return [world.workspace.width_m * SURFACE_PX_PER_M, world.workspace.height_m * SURFACE_PX_PER_M]; }
-function box(f, xa, ya, xb, yb) {  // the screen rectangle of a workspace rectangle
-  const [u0, v0] = toPx(f, xa, ya), [u1, v1] = toPx(f, xb, yb);
-  return [Math.min(u0, u1), Math.min(v0, v1), Math.abs(u1 - u0), Math.abs(v1 - v0)];
-}
 const info = (id) => world.robots.find((q) => q.id === id);
 const clamp = (x, a, b) => Math.max(a, Math.min(b, x));
 
@@ -173,7 +140,7 @@ function connect() {
     setConn(e.code === 4401 ? "refused: wrong or missing token" : e.code === 4403 ? "refused: origin" : "disconnected", "bad");
     if (e.code !== 4401 && e.code !== 4403) { setTimeout(connect, retry); retry = Math.min(retry * 2, 8000); }
   };
-  ws.onmessage = (e) => receive(JSON.parse(e.data));
+  ws.onmessage = (e) => receive(JSON.parse(e.data), e.data);
 }
 function send(msg) { if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(msg)); }
 function setConn(text, cls) { const c = el("conn"); c.textContent = text; c.className = "conn " + cls; }
@@ -190,7 +157,7 @@ function boxOf(e) {
 }
 function setText(id, text) { const e = el(id); if (e.textContent !== text) e.textContent = text; }
 
-function receive(m) {
+function receive(m, text) {
   if (m.type !== "state" && m.type !== "preview") layersDirty = true;
   switch (m.type) {
     case "welcome":
@@ -201,7 +168,7 @@ function receive(m) {
       for (const p of m.plans || []) { planned.set(p.robot, p); pushHistory(p.robot, p); }
       break;
     case "world": world = m; worldVersion++; break;
-    case "state": onState(m); break;
+    case "state": onState(m, text); break;
     case "plan": onPlan(m); break;
     case "preview":
       for (const s of strokes.values()) if (s.id === m.stroke) { s.preview = m; s.waiting = false; }
@@ -210,7 +177,7 @@ function receive(m) {
       if (m.action === "estop") { setStopped(true); planned.clear(); sentEdits.clear(); for (const s of strokes.values()) s.preview = null; }
       if (m.action === "release") setStopped(false);
       if (m.action === "pause" || m.action === "resume") setPaused(m.action === "pause");
-      if (m.action === "undo" && m.robot) { planned.delete(m.robot); modified.delete(m.robot); }
+      if (m.action === "undo" && m.robot) { planned.delete(m.robot); forget.push(m.robot); }
       break;
     case "settings": setTolerance(m.tolerance_m); break;
     case "event": onEvent(m); break;
@@ -256,7 +223,7 @@ function setPaused(on) {
 }
 
 function onEvent(m) {
-  if (m.kind === "goal_reached") { planned.delete(m.robot); modified.delete(m.robot); say(`${m.robot}: goal reached`, "ok"); }
+  if (m.kind === "goal_reached") { planned.delete(m.robot); forget.push(m.robot); say(`${m.robot}: goal reached`, "ok"); }
   else if (m.kind === "blocked") say(`${m.robot} is blocked ${m.detail || ""}`.trim(), "warn");
   else if (m.kind === "collision") say(`${m.robot}: collision ${m.detail || ""}`.trim(), "err");
 }
@@ -279,7 +246,7 @@ function pushHistory(robot, plan) {
   acted.push(robot); if (acted.length > 200) acted.shift();
 }
 
-function onState(m) {
+function onState(m, text) {
   prevState = state; prevAt = stateAt;
   state = m; stateAt = performance.now();
   byId = new Map(m.robots.map((r) => [r.id, r]));
@@ -288,14 +255,6 @@ function onState(m) {
   // fresh states rather than a queue of old ones (docs/protocol.md, ack).
   send({ type: "ack", tick: m.tick });
   for (const r of m.robots) {
-    if (!traces.has(r.id)) traces.set(r.id, Object.assign([], { gone: 0, drawn: 0 }));
-    // `gone`: points dropped from the front so far; `drawn`: points on the trace layer, counted from
-    // the first point ever (so that both survive the shifts).
-    const t = traces.get(r.id), last = t[t.length - 1];
-    if (!last || Math.hypot(last[0] - r.pose[0], last[1] - r.pose[1]) > 0.03) { t.push([r.pose[0], r.pose[1], m.time_s]); tracesStale = true; }
-    while (t.length > TRACE_POINTS || (t.length && t[0][2] < m.time_s - TRACE_S)) { t.shift(); t.gone++; }
-    if (r.path_m) { modified.set(r.id, r.path_m); pathsStale = true; }
-    if ((r.status !== 1 && r.status !== 2) && modified.delete(r.id)) pathsStale = true;
     // The handles of a selected robot's route are those ahead of the segment it drives.
     if (r.segment !== lastSegment.get(r.id)) { lastSegment.set(r.id, r.segment); if (selected.has(r.id)) pathsStale = true; }
     // A route ends when its robot stops driving at its goal or is halted: its plan goes.
@@ -328,6 +287,11 @@ function onState(m) {
     if (fpsFrames.length) setText("diag-fps", `${fpsFrames.length} frames/s`);
   }
   showSelected();
+  // The painter takes the traces and the on-line paths from the state (in a worker, from its text,
+  // which it parses itself, off the page's thread), and the robots' glides with it.
+  const msg = { state: painter.worker ? text : m }, move = [];
+  botsPart(msg, move);
+  painter.post(msg, move);
 }
 
 function lerpAngle(a, b, t) { let d = b - a; d = Math.atan2(Math.sin(d), Math.cos(d)); return a + d * t; }
@@ -367,11 +331,6 @@ function dots(f, pts, colour, r, ring, c = ctx) {
     if (ring) { c.lineWidth = 1.5; c.strokeStyle = ring; c.stroke(); }
   }
 }
-function label(c, text, u, v, colour, font) {
-  c.font = font || "600 12px system-ui, 'DejaVu Sans', sans-serif"; c.lineJoin = "round";
-  c.lineWidth = 3.5; c.strokeStyle = "rgba(255, 255, 255, 0.92)"; c.strokeText(text, u, v);
-  c.fillStyle = colour || C.ink; c.fillText(text, u, v);
-}
 function pill(text, u, v, bg, fg, c = ctx) {
   c.font = "700 11px system-ui, 'DejaVu Sans', sans-serif";
   const w = c.measureText(text).width + 10;
@@ -379,74 +338,21 @@ function pill(text, u, v, bg, fg, c = ctx) {
   c.fillStyle = fg; c.fillText(text, u + 5, v + 4);
 }
 
-// What does not move (the workspace, grid, map, static obstacles, scale bar) is drawn once per world
-// and canvas size, off the page.
-let groundKey = "";
-function ground(f, dpr) {
-  const key = `${ink.width}x${ink.height}@${dpr}:${worldVersion}`;
-  if (key === groundKey) return;
-  groundKey = key;
-  const c = bgLayer.ctx;
-  c.setTransform(1, 0, 0, 1, 0, 0);
-  c.clearRect(0, 0, ink.width, ink.height);
-  c.setTransform(dpr, 0, 0, dpr, 0, 0);
-  const w = world.workspace, x1 = w.x_m + w.width_m, y1 = w.y_m + w.height_m;
-  const wsBox = box(f, w.x_m, w.y_m, x1, y1);
-  c.fillStyle = "#fff"; c.fillRect(...wsBox);
-  // The grid goes under the map, so walls stay solid.
-  for (let x = Math.ceil(w.x_m); x <= x1; x++) polyline(c, f, [[x, w.y_m], [x, y1]], C.grid, 1);
-  for (let y = Math.ceil(w.y_m); y <= y1; y++) polyline(c, f, [[w.x_m, y], [x1, y]], C.grid, 1);
-  if (world.map) {
-    const m = world.map, r = m.resolution_m;
-    c.fillStyle = C.wall;
-    for (const [row, col, len] of m.runs) {
-      const xa = m.origin_m[0] + col * r, ya = m.origin_m[1] + (m.rows - row - 1) * r;
-      const [u, v, bw, bh] = box(f, xa, ya, xa + len * r, ya + r);
-      const x0 = Math.round(u * dpr) / dpr, y0 = Math.round(v * dpr) / dpr;  // whole device pixels: no seams
-      c.fillRect(x0, y0, Math.round((u + bw) * dpr) / dpr - x0, Math.round((v + bh) * dpr) / dpr - y0);
-    }
-  }
-  c.fillStyle = C.obstacle;
-  for (const o of world.circles) { const [u, v] = toPx(f, o.center_m[0], o.center_m[1]); c.beginPath(); c.arc(u, v, o.radius_m * f.s, 0, 2 * Math.PI); c.fill(); }
-  for (const poly of world.polygons) { c.beginPath(); poly.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); i ? c.lineTo(u, v) : c.moveTo(u, v); }); c.closePath(); c.fill(); }
-  c.strokeStyle = "#57606a"; c.lineWidth = 1.5; c.strokeRect(...wsBox);
-  // Scale bar, 1 m, level on the screen at the workspace's lower left, its label clear above it.
-  const bx = wsBox[0] + 12, by = wsBox[1] + wsBox[3] - 14;
-  c.strokeStyle = C.ink; c.lineWidth = 4; c.lineCap = "butt"; c.beginPath(); c.moveTo(bx, by); c.lineTo(bx + f.s, by); c.stroke();
-  c.lineWidth = 2; c.beginPath(); c.moveTo(bx, by - 6); c.lineTo(bx, by + 3); c.moveTo(bx + f.s, by - 6); c.lineTo(bx + f.s, by + 3); c.stroke();
-  c.textAlign = "center"; label(c, "1 m", bx + f.s / 2, by - 9, C.ink); c.textAlign = "start";
-  bgLayer.show();
-}
-
-// The layers under the robots are drawn again at once for what the operator did (a plan, a selection,
-// an edit: `layersDirty`); for what the states bring, the on-line paths and handles at most every
-// PATHS_MS (`pathsStale`) and the traces every TRACE_MS (`tracesStale`: history need not be smooth),
-// not both in one frame, so that no frame takes the time of all.
-const PATHS_MS = 100, TRACE_MS = 250;
-let tracesStale = false, tracesAt = 0;
-let layersDirty = true, pathsStale = false, pathsAt = 0, fpsFrames = [];
-let traceKey = "";
+// What the painter draws under the robots is sent again at once for what the operator did (a plan, a
+// selection, an edit: `layersDirty`) and for what the states bring to the handles (`pathsStale`: a
+// selected robot's segment, the pause).
+let layersDirty = true, pathsStale = false, fpsFrames = [], clearing = false;
 function draw(now) {
   requestAnimationFrame(draw);
   if (metrics.recordFrames) metrics.frames.push(now);
   fpsFrames.push(now); while (fpsFrames.length && fpsFrames[0] < now - 1000) fpsFrames.shift();
   const dpr = window.devicePixelRatio || 1, [cw, ch] = boxOf(canvas);
   const pw = Math.round(cw * dpr), ph = Math.round(ch * dpr);
-  if (ink.width !== pw || ink.height !== ph) {
-    ink.width = pw; ink.height = ph;
-    bgLayer.resize(pw, ph);
-    layersDirty = true; traceKey = "";
-  }
+  if (ink.width !== pw || ink.height !== ph) { ink.width = pw; ink.height = ph; layersDirty = true; }
   const inking = strokes.size > 0 || sentEdits.size > 0;
   if (ink.hidden !== !inking) ink.hidden = !inking;
   if (world && pw && ph) {
     const f = frame();
-    ground(f, dpr);
-    if (layersDirty) {
-      drawPlanned(f); drawTraces(f); drawPaths(f);
-      layersDirty = pathsStale = tracesStale = false; pathsAt = tracesAt = now;
-    } else if (pathsStale && now - pathsAt > PATHS_MS) { drawPaths(f); pathsStale = false; pathsAt = now; }
-    else if (tracesStale && now - tracesAt > TRACE_MS) { drawTraces(f); tracesStale = false; tracesAt = now; }
     paint(f, dpr, pw, ph, now);
     if (inking) {
       ctx.setTransform(1, 0, 0, 1, 0, 0);
@@ -457,60 +363,14 @@ function draw(now) {
   }
 }
 
-// ---- the vector layers: a path's outline as SVG path data, in CSS px ----
-const xy = (f, p) => { const [u, v] = toPx(f, p[0], p[1]); return `${u.toFixed(1)} ${v.toFixed(1)}`; };
-function linesD(f, lines) {
-  let d = "";
-  for (const pts of lines) if (pts && pts.length > 1) pts.forEach((p, i) => { d += (i ? "L" : "M") + xy(f, p); });
-  return d;
-}
-function circlesD(f, pts, r) {
-  let d = "";
-  for (const q of pts) { const [u, v] = toPx(f, q[0], q[1]); d += `M${(u - r).toFixed(1)} ${v.toFixed(1)}a${r} ${r} 0 1 0 ${2 * r} 0a${r} ${r} 0 1 0 ${-2 * r} 0`; }
-  return d;
-}
-function squaresD(f, pts, r) {
-  let d = "";
-  for (const q of pts) { const [u, v] = toPx(f, q[0], q[1]); d += `M${(u - r).toFixed(1)} ${(v - r).toFixed(1)}h${2 * r}v${2 * r}h${-2 * r}z`; }
-  return d;
-}
-function setD(p, d) { if (p.getAttribute("d") !== d) p.setAttribute("d", d); }
-
-// layer-plan: the planned paths with their waypoints.
-function drawPlanned(f) {
+// The planned paths with their waypoints (but of a route being edited: layer-ink shows it).
+function planPart(m) {
   const shown = [...planned].filter(([id]) => !sentEdits.has(id) && !editOf(id)).map(([, p]) => p);
-  setD(plannedSvg, linesD(f, shown.map((p) => p.path_m)));
-  setD(dotsSvg, circlesD(f, shown.flatMap((p) => p.waypoints_m), 3));
+  m.plan = { lines: shown.map((p) => p.path_m), dots: shown.flatMap((p) => p.waypoints_m) };
 }
-// layer-trace: each robot's trace in pieces of TRACE_PIECE points; the newest piece grows by the points
-// that came, a piece goes when all its points have, and all are drawn again when the view changes or
-// the traces were cleared.
-function drawTraces(f) {
-  const key = `${ink.width}x${ink.height}:${f.s}:${f.ox}:${f.oy}:${f.rot}`;
-  const whole = key !== traceKey;
-  if (whole) { traceSvg.replaceChildren(); traceKey = key; }
-  for (const t of traces.values()) {
-    if (whole || !t.pieces) t.pieces = [];
-    let i = whole ? 0 : Math.max(0, t.drawn - t.gone);  // the first point not drawn yet
-    while (i < t.length) {
-      let c = t.pieces[t.pieces.length - 1];
-      if (!c || c.n >= TRACE_PIECE) {  // a new piece, from the last point drawn so that it joins
-        c = { p: document.createElementNS("http://www.w3.org/2000/svg", "path"), d: "", n: 0, end: 0 };
-        traceSvg.appendChild(c.p); t.pieces.push(c);
-        const j = Math.max(0, i - 1);
-        c.d = "M" + xy(f, t[j]); c.n = 1; if (j === i) i++;
-      }
-      for (; i < t.length && c.n < TRACE_PIECE; i++, c.n++) c.d += "L" + xy(f, t[i]);
-      c.end = t.gone + i;
-      c.p.setAttribute("d", c.d);
-    }
-    t.drawn = t.gone + t.length;
-    while (t.pieces.length && t.pieces[0].end <= t.gone) t.pieces.shift().p.remove();
-  }
-}
-// layer-paths: the on-line paths, the handles of the selected robots' routes, the pause note.
-function drawPaths(f) {
-  setD(modifiedSvg, linesD(f, modified.values()));
+// The handles of the selected robots' routes, when they changed; the pause note.
+let handlesKey = "";
+function handlesPart(f, m) {
   const round = [], ends = [];
   for (const id of selected) {
     const p = planned.get(id);
@@ -519,38 +379,43 @@ function drawPaths(f) {
     round.push(...p.waypoints_m.slice(segmentOf(id) + 1, n - 1));
     ends.push(p.waypoints_m[n - 1]);
   }
-  setD(handlesSvg, circlesD(f, round, 7));
-  setD(endsSvg, squaresD(f, ends, 7));
+  const key = JSON.stringify([round, ends]);
+  if (key !== handlesKey) { handlesKey = key; m.handles = { round, ends }; }
   const note = el("paused-note"), paused = !!(state && state.paused);
   if (note.hidden !== !paused) note.hidden = !paused;
   if (paused) {
-    const [u, v] = toPx(f, f.w.x_m, f.w.y_m + f.w.height_m);
-    note.style.transform = `translate(${((f.rot ? f.ox : u) + 8).toFixed(0)}px, ${((f.rot ? f.oy : v) + 7).toFixed(0)}px)`;
+    const [u, v] = toPx(f, f.w.x_m, f.w.y_m + f.w.height_m), at = `translate(${((f.rot ? f.ox : u) + 8).toFixed(0)}px, ${((f.rot ? f.oy : v) + 7).toFixed(0)}px)`;
+    if (note.style.transform !== at) note.style.transform = at;
   }
 }
 
-// ---- the robots and walkers (layer-bots) and the wheel-speed plot: canvases a worker draws on
-// (painter.js), or this page where a browser cannot hand a canvas to a worker. A state gives each
-// robot and walker a glide, from where it is shown to the state's pose over the time between the
-// last two states; the painter draws the glides at the display's frame rate, and is sent them only
-// when a state, the selection, a stroke's targets or the view change ----
-const botsCanvas = el("layer-bots");
+// ---- the painter (painter.js): the workspace canvas and the wheel-speed plot, drawn by a worker, or
+// by this page where a browser cannot hand a canvas to a worker. A state gives each robot and walker
+// a glide, from where it is shown to the state's pose over the time between the last two states; the
+// painter draws the glides at the display's frame rate, and is sent them only when a state, the
+// selection, a stroke's targets or the view change ----
+const worldCanvas = el("layer-world");
 const painter = (() => {
-  const can = typeof botsCanvas.transferControlToOffscreen === "function" && typeof Worker === "function";
+  const can = typeof worldCanvas.transferControlToOffscreen === "function" && typeof Worker === "function";
   if (can) {
     try {
       const w = new Worker("static/painter.js");
-      const off = botsCanvas.transferControlToOffscreen(), plot = wheelsCanvas.transferControlToOffscreen();
+      const off = worldCanvas.transferControlToOffscreen(), plot = wheelsCanvas.transferControlToOffscreen();
       w.postMessage({ canvas: off, plotCanvas: plot }, [off, plot]);
-      return { post: (m, move) => w.postMessage(m, move || []), frame() {} };
+      w.onmessage = (e) => { if (e.data.frames) shownFrames(e.data.frames); };
+      return { worker: true, post: (m, move) => w.postMessage(m, move || []), frame() {} };
     } catch (err) { /* drawn by this page */ }
   }
-  const p = makePainter(botsCanvas.getContext("2d"), wheelsCanvas.getContext("2d"), performance.timeOrigin);
-  return { post: (m) => p.update(m), frame: (t) => p.frame(t) };
+  const p = makePainter(worldContext(worldCanvas), wheelsCanvas.getContext("2d"), performance.timeOrigin, shownFrames);
+  return { worker: false, post: (m) => p.update(m), frame: (t) => p.frame(t) };
 })();
+// The frames the painter drew (for the benchmark): recordShown(true), later recordShown(false), and
+// metrics.shown holds their times (performance.now()) once the painter handed them back.
+function recordShown(on) { if (on) metrics.shown = null; painter.post({ record: on }); }
+function shownFrames(frames) { metrics.shown = frames.map((t) => t - performance.timeOrigin); }
 const BOT = 12, WALKER = 8;  // numbers per robot, per walker, in a `bots` message (painter.js)
 const glides = new Map();  // robot id -> glide {from: [x, y, heading], to, t0 (performance.now()), ms}
-let walkerGlides = [], botsStale = false, botsKey = "", viewKey = "", idsKey = "", plotView = "", plotted = null;
+let walkerGlides = [], botsKey = "", viewKey = "", idsKey = "", plotView = "", plotted = null, worldSent = 0;
 // The next glide from where `g` shows a thing at t to pose (the heading unwrapped, so that it turns
 // the short way); the running one if its goal is the same.
 function nextGlide(g, pose, t, ms) {
@@ -564,38 +429,54 @@ function glideStates(m) {
   for (const r of m.robots) glides.set(r.id, nextGlide(glides.get(r.id), r.pose, stateAt, ms));
   if (glides.size > m.robots.length) for (const id of glides.keys()) if (!byId.has(id)) glides.delete(id);
   walkerGlides = m.moving_m.map((q, i) => nextGlide(walkerGlides[i], q, stateAt, ms));
-  botsStale = true;
 }
-// What the painter is sent in this frame, in one message: the view, the robots and walkers when they
-// changed, the plot's box and samples.
-function paint(f, dpr, pw, ph, now) {
-  const m = {}, move = [];
-  const view = `${pw}x${ph}@${dpr}:${f.s}:${f.ox}:${f.oy}:${f.rot}:${worldVersion}`;
-  if (view !== viewKey) { viewKey = view; m.view = { f, dpr, pw, ph }; }
+// The robots that strokes being drawn are for.
+function aimedAt() {
   const aimed = new Set();
   for (const s of strokes.values()) if (!s.edit && !s.tool && s.drawing) for (const id of targets(s)) aimed.add(id);
-  const key = `${[...selected].join(",")}|${[...aimed].join(",")}`;
-  if (state && (botsStale || key !== botsKey || m.view)) {
-    botsStale = false; botsKey = key;
-    const robots = state.robots, mv = state.moving_m, prevMv = prevState && prevState.moving_m, T = performance.timeOrigin;
-    const ids = robots.map((r) => r.id), k = ids.join(",");
-    if (k !== idsKey) { idsKey = k; m.ids = ids; }
-    const b = new Float64Array(robots.length * BOT + mv.length * WALKER);
-    let o = 0;
-    for (const r of robots) {
-      const g = glides.get(r.id);
-      b.set(g.from, o); b.set(g.to, o + 3);
-      b[o + 6] = g.t0 + T; b[o + 7] = g.ms; b[o + 8] = r.status; b[o + 9] = +selected.has(r.id); b[o + 10] = +aimed.has(r.id); b[o + 11] = info(r.id).radius_m;
-      o += BOT;
-    }
-    mv.forEach((q, i) => {
-      const g = walkerGlides[i], p = prevMv && prevMv[i], going = !!p && Math.hypot(q[0] - p[0], q[1] - p[1]) > 1e-4;  // its heading, as a chevron
-      b.set(g.from, o); b.set(g.to, o + 2);
-      b[o + 4] = g.t0 + T; b[o + 5] = g.ms; b[o + 6] = world.moving_radii_m[i] || 0.3; b[o + 7] = going ? Math.atan2(q[1] - p[1], q[0] - p[0]) : NaN;
-      o += WALKER;
-    });
-    m.bots = b; move.push(b.buffer);
+  return aimed;
+}
+// The robots and walkers, their glides and looks, into message m (its buffer into `move`).
+function botsPart(m, move) {
+  if (!state || !world) return;
+  const aimed = aimedAt();
+  botsKey = `${[...selected].join(",")}|${[...aimed].join(",")}`;
+  const robots = state.robots, mv = state.moving_m, prevMv = prevState && prevState.moving_m, T = performance.timeOrigin;
+  const ids = robots.map((r) => r.id), k = ids.join(",");
+  if (k !== idsKey) { idsKey = k; m.ids = ids; }
+  const b = new Float64Array(robots.length * BOT + mv.length * WALKER);
+  let o = 0;
+  for (const r of robots) {
+    const g = glides.get(r.id);
+    b.set(g.from, o); b.set(g.to, o + 3);
+    b[o + 6] = g.t0 + T; b[o + 7] = g.ms; b[o + 8] = r.status; b[o + 9] = +selected.has(r.id); b[o + 10] = +aimed.has(r.id); b[o + 11] = info(r.id).radius_m;
+    o += BOT;
   }
+  mv.forEach((q, i) => {
+    const g = walkerGlides[i], p = prevMv && prevMv[i], going = !!p && Math.hypot(q[0] - p[0], q[1] - p[1]) > 1e-4;  // its heading, as a chevron
+    b.set(g.from, o); b.set(g.to, o + 2);
+    b[o + 4] = g.t0 + T; b[o + 5] = g.ms; b[o + 6] = world.moving_radii_m[i] || 0.3; b[o + 7] = going ? Math.atan2(q[1] - p[1], q[0] - p[0]) : NaN;
+    o += WALKER;
+  });
+  m.bots = b; move.push(b.buffer);
+}
+// What the painter is sent in this frame, in one message: the world and the view when they changed;
+// the plans and handles (`layersDirty`, `pathsStale`); the robots when the selection or a stroke's
+// targets changed (a state sends them itself); the plot's box and samples.
+function paint(f, dpr, pw, ph, now) {
+  const m = {}, move = [];
+  if (worldSent !== worldVersion) {
+    worldSent = worldVersion;
+    m.world = { workspace: world.workspace, map: world.map, circles: world.circles, polygons: world.polygons };
+  }
+  const view = `${pw}x${ph}@${dpr}:${f.s}:${f.ox}:${f.oy}:${f.rot}:${worldVersion}`;
+  if (view !== viewKey) { viewKey = view; m.view = { f, dpr, pw, ph }; }
+  if (layersDirty) planPart(m);
+  if (layersDirty || pathsStale) handlesPart(f, m);
+  layersDirty = pathsStale = false;
+  if (clearing) { clearing = false; m.clearTraces = true; }
+  if (forget.length) m.forget = forget.splice(0);
+  if (state && `${[...selected].join(",")}|${[...aimedAt()].join(",")}` !== botsKey) botsPart(m, move);
   // The plot: its box when it changes; the selected robot's samples, all when it is another robot.
   const [cw, ch] = boxOf(wheelsCanvas), pv = `${cw}x${ch}@${dpr}`;
   if (pv !== plotView) { plotView = pv; m.plotView = { cw, ch, dpr }; }
@@ -938,7 +819,7 @@ bind("release", release);
 bind("pause", togglePause);
 bind("undo", undo);
 bind("redo", redo);
-const clearTraces = () => { traces.clear(); traceKey = ""; layersDirty = true; say("traces cleared"); };
+const clearTraces = () => { clearing = true; say("traces cleared"); };
 bind("clear-trace", clearTraces);
 for (const id of ["add-static", "add-moving", "remove"]) bind(id, () => setTool(id));
 function setTolerance(v) { const t = el("tolerance"); if (t) { t.value = v; showSlider("tolerance"); } }

@@ -1,16 +1,33 @@
-// fingerdrive page: what changes on the screen with every state, drawn off the page's thread: the
-// robots and walkers (layer-bots), in every frame in which one moves, and the wheel-speed plot.
+// fingerdrive page: the workspace and everything on it, drawn off the page's thread, on one opaque
+// canvas (layer-world): the ground (workspace, grid, map, obstacles, scale bar), the traces, the
+// planned paths and their waypoints, the on-line paths, the waypoint handles, and on top the robots
+// and walkers; and the wheel-speed plot.
 // It runs in a worker, on the canvases the page hands over (transferControlToOffscreen): the worker
 // draws and hands its frames to the compositor itself, so the page's thread does nothing for the
-// robots between states and the robots glide at the display's frame rate while that thread is busy.
-// (Moving an element per robot in every frame made the page's thread recompute styles, layers and
-// a commit in every frame, and a plot drawn on the page cost it a canvas copy at 10 Hz.) Loaded in
-// the page as well, for a browser that cannot draw a canvas in a worker: there app.js draws with the
-// same painter in its own frames.
+// drawing between states and the robots glide at the display's frame rate while that thread is busy.
+// (An element per robot moved in every frame made the page's thread recompute styles, layers and a
+// commit in every frame; SVG layers for the traces and paths cost it styles and paint as they grew,
+// and each layer over the workspace cost the display compositor a blend of its own in every frame.)
+// Loaded in the page as well, for a browser that cannot draw a canvas in a worker: there app.js
+// draws with the same painter in its own frames.
 //
-// Messages (app.js, `paint`), any of these keys:
+// What is drawn is kept in bitmaps, so that a frame costs little: `ground` once per world and size;
+// `traces` grown by the new points of each robot 4 times a second and drawn whole again at most once
+// a second when old points went; `under` (ground, traces at TRACE_ALPHA, plans, paths, handles)
+// composed again when one of those changed (the on-line paths at most 10 times a second, never in
+// the frame the traces are); and in every frame in which a robot moves, `under` copied back where
+// the robots were, and the robots drawn.
+//
+// Messages (app.js, `paint` and `onState`), any of these keys:
 //   canvas, plotCanvas        the canvases to draw on (to a worker, once)
+//   world: {workspace, map, circles, polygons}   what the ground shows (when it changes)
 //   view: {f, dpr, pw, ph}    the workspace's frame on the screen (app.js `frame()`, plain data)
+//   state: text               a state message as the server sent it (docs/protocol.md; parsed, on
+//                             the page): its poses grow the traces, its path_m are the on-line paths
+//   forget: [id, ...]         robots whose on-line paths go (goal reached, route undone)
+//   clearTraces: true         the traces start again
+//   plan: {lines, dots}       the planned paths ([[x, y], ...] each) and their waypoints, m
+//   handles: {round, ends}    the waypoint handles of the selected robots' routes, m
 //   ids: [...]                the robots' ids, in the order of `bots` (when they change)
 //   bots: Float64Array        per robot BOT numbers: a glide from x, y, heading to x, y, heading (the
 //                             heading unwrapped), its start t0 (ms since the epoch) and ms, then the
@@ -20,12 +37,20 @@
 //   plotView: {cw, ch, dpr}   the plot's box, CSS px
 //   plot: {id, vmax, samples, reset}  the plotted robot's wheel speeds [[t_s, right, left], ...]:
 //                             all of the last PLOT_S (reset) or the ones new since the last
+//   record: true | false      start recording the frames drawn; on false, they are handed back
+//                             (`onFrames`, a worker posts {frames}: ms since the epoch)
 "use strict";
 (function () {
   const STATUS_FILL = ["#6b7785", "#1f6fd1", "#0f8a80", "#1b1b1b", "#1a7f37"];
-  const INK = "#1f2328", AMBER = "#f5a000";
+  const INK = "#1f2328", AMBER = "#f5a000", BG = "#e9ecef";  // BG: the page's (style.css --bg)
+  const C = { obstacle: "#4a4f57", wall: "#3a3d42", grid: "#e4e7ea", planned: "#aab2bd", waypoint: "#5b6470",
+              modified: "#c026d3", trace: "rgb(31, 111, 209)", handle: "#0b3d91" };
   const FONT = "system-ui, 'DejaVu Sans', sans-serif";
   const BOT = 12, WALKER = 8, PLOT_S = 10, PLOT_MS = 100;
+  // The traces: the last minute, at most 900 points, a point where a robot has gone 3 cm; drawn at
+  // TRACE_ALPHA as one layer, so that where a trace crosses itself it does not darken.
+  const TRACE_S = 60, TRACE_POINTS = 900, TRACE_STEP_M = 0.03, TRACE_ALPHA = 0.45;
+  const TRACE_MS = 250, TRACE_WHOLE_MS = 1000, PATHS_MS = 100;
   const clamp = (x, a, b) => Math.max(a, Math.min(b, x));
 
   // As app.js: workspace metres to CSS px, and a heading to its angle on the screen.
@@ -35,15 +60,34 @@
     return [f.ox + (x - w.x_m) * f.s, f.H - f.oy - (y - w.y_m) * f.s];
   }
   const screenAngle = (f, h) => -h - (f.rot ? Math.PI / 2 : 0);
+  function box(f, xa, ya, xb, yb) {  // the screen rectangle of a workspace rectangle
+    const [u0, v0] = toPx(f, xa, ya), [u1, v1] = toPx(f, xb, yb);
+    return [Math.min(u0, u1), Math.min(v0, v1), Math.abs(u1 - u0), Math.abs(v1 - v0)];
+  }
   // A glide {from, to, t0, ms} at time t: linear from `from` at t0 to `to` at t0 + ms.
   function glideAt(g, t) {
     const k = g.ms > 0 ? clamp((t - g.t0) / g.ms, 0, 1) : 1;
     return g.from.map((x, i) => x + (g.to[i] - x) * k);
   }
   const surface = () => (typeof OffscreenCanvas === "function" ? new OffscreenCanvas(1, 1) : document.createElement("canvas"));
+  // Polylines [[x, y], ...] as one path on c.
+  function lines(c, f, pls) {
+    c.beginPath();
+    for (const pts of pls) {
+      if (!pts || pts.length < 2) continue;
+      pts.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); i ? c.lineTo(u, v) : c.moveTo(u, v); });
+    }
+  }
 
-  function makePainter(ctx, pctx, timeOrigin) {
-    let view = null, ids = [], bots = new Float64Array(0), dirty = true, until = 0, drawn = [];
+  function makePainter(ctx, pctx, timeOrigin, onFrames) {
+    let view = null, world = null, ids = [], bots = new Float64Array(0), dirty = true, until = 0, drawn = [];
+    const ground = surface(), traceLayer = surface(), under = surface();
+    let groundDirty = true, underDirty = true, traceWhole = true, tracesStale = false, traceAt = -1e9, wholeAt = -1e9;
+    let pathsStale = false, pathsAt = -1e9, recorded = null;
+    const labels = [], tags = [];  // a frame's names and BLOCKED tags: [sprite, u, v]
+    const traces = new Map();    // robot id -> {p: [[x, y, t_s], ...], gone: points dropped, drawn: points drawn (both since the first)}
+    const modified = new Map();  // robot id -> its on-line path_m
+    let plan = { lines: [], dots: [] }, handles = { round: [], ends: [] };
     const sprites = new Map();  // text -> a bitmap of it (text is dear to draw in every frame)
     // A robot's name: bold 12 px ink with a white halo; its top left at (0, 0).
     function nameSprite(text, dpr) {
@@ -74,10 +118,7 @@
       sprites.set(key, s);
       return s;
     }
-    function sprite(s, u, v) {
-      ctx.drawImage(s.c, u + s.dx, v + s.dy, s.w, s.h);
-      drawn.push([u + s.dx, v + s.dy, s.w, s.h]);
-    }
+    const sprite = (s, u, v) => ctx.drawImage(s.c, u + s.dx, v + s.dy, s.w, s.h);
     function ring(u, v, r, width, colour, dash) {
       ctx.beginPath(); ctx.arc(u, v, r, 0, 2 * Math.PI);
       ctx.lineWidth = width; ctx.strokeStyle = colour;
@@ -96,7 +137,6 @@
     function robot(id, o, t) {
       const f = view.f, p = at(o, 3, t), [u, v] = toPx(f, p[0], p[1]), a = screenAngle(f, p[2]);
       const status = bots[o + 8], rad = bots[o + 11] * f.s, m = rad + 12;
-      drawn.push([u - m, v - m, 2 * m, 2 * m]);
       if (bots[o + 10]) {  // aimed
         ctx.beginPath(); ctx.arc(u, v, rad + 9, 0, 2 * Math.PI); ctx.fillStyle = "rgba(11, 61, 145, 0.18)"; ctx.fill();
         ring(u, v, rad + 9, 2.5, "#0b3d91", [5, 3]);
@@ -113,8 +153,14 @@
       ctx.beginPath(); ctx.moveTo(u, v); ctx.lineTo(u + c * k, v + s * k);
       ctx.lineWidth = 2.5; ctx.lineCap = "round"; ctx.strokeStyle = blocked ? AMBER : "#fff"; ctx.stroke();
       if (bots[o + 9]) { ring(u, v, rad + 4, 3, "#111"); ring(u, v, rad + 6.25, 1.5, "#fff"); }  // selected
-      sprite(nameSprite(id, view.dpr), u + rad + 4, v - rad - 14);
-      if (blocked) sprite(tagSprite(view.dpr), u + rad + 3, v + rad - 2);
+      // Its name, and its tag when blocked, over every robot's body (drawn after all bodies).
+      const name = nameSprite(id, view.dpr), nu = u + rad + 4, nv = v - rad - 14;
+      labels.push([name, nu, nv]);
+      let x1 = Math.max(u + m, nu + name.dx + name.w), y1 = v + m;
+      if (blocked) { const tag = tagSprite(view.dpr); tags.push([tag, u + rad + 3, v + rad - 2]); x1 = Math.max(x1, u + rad + 3 + tag.w); y1 = Math.max(y1, v + rad - 2 + tag.h); }
+      // One box for all it drew, to be drawn over with `under` in the next frame (one copy a robot).
+      const y0 = Math.min(v - m, nv + name.dy);
+      drawn.push([u - m, y0, x1 - u + m, y1 - y0]);
     }
     function walker(o, t) {
       const f = view.f, p = at(o, 2, t), [u, v] = toPx(f, p[0], p[1]), rad = bots[o + 6] * f.s, dir = bots[o + 7];
@@ -127,15 +173,111 @@
       ctx.beginPath(); ctx.moveTo(...pt(0.55, 0)); ctx.lineTo(...pt(-0.4, 0.36)); ctx.lineTo(...pt(-0.4, -0.36));
       ctx.closePath(); ctx.fillStyle = "#fff"; ctx.fill();
     }
-    function drawBots(t) {
-      const dpr = view.dpr;
+
+    // ---- what lies under the robots ----
+    function label(c, text, u, v) {
+      c.font = `600 12px ${FONT}`; c.lineJoin = "round";
+      c.lineWidth = 3.5; c.strokeStyle = "rgba(255, 255, 255, 0.92)"; c.strokeText(text, u, v);
+      c.fillStyle = INK; c.fillText(text, u, v);
+    }
+    // The page's background, the workspace, grid, map, obstacles and the 1 m scale bar.
+    function drawGround() {
+      const c = ground.getContext("2d"), f = view.f, dpr = view.dpr;
+      c.setTransform(1, 0, 0, 1, 0, 0);
+      c.fillStyle = BG; c.fillRect(0, 0, ground.width, ground.height);
+      c.setTransform(dpr, 0, 0, dpr, 0, 0);
+      const w = world.workspace, x1 = w.x_m + w.width_m, y1 = w.y_m + w.height_m;
+      const wsBox = box(f, w.x_m, w.y_m, x1, y1);
+      c.fillStyle = "#fff"; c.fillRect(...wsBox);
+      // The grid goes under the map, so walls stay solid.
+      const grid = [];
+      for (let x = Math.ceil(w.x_m); x <= x1; x++) grid.push([[x, w.y_m], [x, y1]]);
+      for (let y = Math.ceil(w.y_m); y <= y1; y++) grid.push([[w.x_m, y], [x1, y]]);
+      lines(c, f, grid); c.strokeStyle = C.grid; c.lineWidth = 1; c.stroke();
+      if (world.map) {
+        const m = world.map, r = m.resolution_m;
+        c.fillStyle = C.wall;
+        for (const [row, col, len] of m.runs) {
+          const xa = m.origin_m[0] + col * r, ya = m.origin_m[1] + (m.rows - row - 1) * r;
+          const [u, v, bw, bh] = box(f, xa, ya, xa + len * r, ya + r);
+          const x0 = Math.round(u * dpr) / dpr, y0 = Math.round(v * dpr) / dpr;  // whole device pixels: no seams
+          c.fillRect(x0, y0, Math.round((u + bw) * dpr) / dpr - x0, Math.round((v + bh) * dpr) / dpr - y0);
+        }
+      }
+      c.fillStyle = C.obstacle;
+      for (const o of world.circles) { const [u, v] = toPx(f, o.center_m[0], o.center_m[1]); c.beginPath(); c.arc(u, v, o.radius_m * f.s, 0, 2 * Math.PI); c.fill(); }
+      for (const poly of world.polygons) { c.beginPath(); poly.forEach((p, i) => { const [u, v] = toPx(f, p[0], p[1]); i ? c.lineTo(u, v) : c.moveTo(u, v); }); c.closePath(); c.fill(); }
+      c.strokeStyle = "#57606a"; c.lineWidth = 1.5; c.strokeRect(...wsBox);
+      // Scale bar, 1 m, level on the screen at the workspace's lower left, its label clear above it.
+      const bx = wsBox[0] + 12, by = wsBox[1] + wsBox[3] - 14;
+      c.strokeStyle = INK; c.lineWidth = 4; c.lineCap = "butt"; c.beginPath(); c.moveTo(bx, by); c.lineTo(bx + f.s, by); c.stroke();
+      c.lineWidth = 2; c.beginPath(); c.moveTo(bx, by - 6); c.lineTo(bx, by + 3); c.moveTo(bx + f.s, by - 6); c.lineTo(bx + f.s, by + 3); c.stroke();
+      c.textAlign = "center"; label(c, "1 m", bx + f.s / 2, by - 9); c.textAlign = "start";
+    }
+    // A state's poses and on-line paths.
+    function takeState(s) {
+      for (const r of s.robots) {
+        let t = traces.get(r.id);
+        if (!t) traces.set(r.id, (t = { p: [], gone: 0, drawn: 0, dropped: false }));
+        const last = t.p[t.p.length - 1];
+        if (!last || Math.hypot(last[0] - r.pose[0], last[1] - r.pose[1]) > TRACE_STEP_M) { t.p.push([r.pose[0], r.pose[1], s.time_s]); tracesStale = true; }
+        while (t.p.length > TRACE_POINTS || (t.p.length && t.p[0][2] < s.time_s - TRACE_S)) { t.p.shift(); t.gone++; t.dropped = true; }
+        if (r.path_m) { modified.set(r.id, r.path_m); pathsStale = true; }
+        if (r.status !== 1 && r.status !== 2 && modified.delete(r.id)) pathsStale = true;
+      }
+    }
+    // The traces: the points not drawn yet, joined to the last drawn; or all (`whole`).
+    function drawTraces(whole) {
+      const c = traceLayer.getContext("2d"), f = view.f, dpr = view.dpr;
+      c.setTransform(1, 0, 0, 1, 0, 0);
+      if (whole) c.clearRect(0, 0, traceLayer.width, traceLayer.height);
+      c.setTransform(dpr, 0, 0, dpr, 0, 0);
+      c.beginPath();
+      for (const t of traces.values()) {
+        const i0 = whole ? 0 : Math.max(0, t.drawn - t.gone - 1);
+        for (let i = i0; i < t.p.length && t.p.length - i0 > 1; i++) { const [u, v] = toPx(f, t.p[i][0], t.p[i][1]); i > i0 ? c.lineTo(u, v) : c.moveTo(u, v); }
+        t.drawn = t.gone + t.p.length;
+        if (whole) t.dropped = false;
+      }
+      c.strokeStyle = C.trace; c.lineWidth = 2.5; c.lineCap = "round"; c.lineJoin = "round"; c.stroke();
+    }
+    function composeUnder() {
+      const c = under.getContext("2d", { alpha: false }), f = view.f, dpr = view.dpr;
+      c.setTransform(1, 0, 0, 1, 0, 0);
+      c.drawImage(ground, 0, 0);
+      c.globalAlpha = TRACE_ALPHA; c.drawImage(traceLayer, 0, 0); c.globalAlpha = 1;
+      c.setTransform(dpr, 0, 0, dpr, 0, 0);
+      c.lineCap = "round"; c.lineJoin = "round";
+      lines(c, f, plan.lines); c.strokeStyle = C.planned; c.lineWidth = 5; c.stroke();
+      c.beginPath();
+      for (const q of plan.dots) { const [u, v] = toPx(f, q[0], q[1]); c.moveTo(u + 3, v); c.arc(u, v, 3, 0, 2 * Math.PI); }
+      c.fillStyle = C.waypoint; c.fill();
+      lines(c, f, modified.values()); c.strokeStyle = C.modified; c.lineWidth = 2.5; c.stroke();
+      c.beginPath();
+      for (const q of handles.round) { const [u, v] = toPx(f, q[0], q[1]); c.moveTo(u + 7, v); c.arc(u, v, 7, 0, 2 * Math.PI); }
+      for (const q of handles.ends) { const [u, v] = toPx(f, q[0], q[1]); c.rect(u - 7, v - 7, 14, 14); }
+      c.fillStyle = "#fff"; c.fill(); c.strokeStyle = C.handle; c.lineWidth = 2.5; c.stroke();
+    }
+    function drawBots(t, whole) {
+      const dpr = view.dpr, W = ctx.canvas.width, H = ctx.canvas.height;
       ctx.setTransform(1, 0, 0, 1, 0, 0);
-      for (const [x, y, w, h] of drawn) ctx.clearRect(Math.floor(x * dpr) - 1, Math.floor(y * dpr) - 1, Math.ceil(w * dpr) + 3, Math.ceil(h * dpr) + 3);
+      if (whole) ctx.drawImage(under, 0, 0);
+      else {
+        for (const [x, y, w, h] of drawn) {  // `under` again where the robots were
+          const x0 = clamp(Math.floor(x * dpr) - 1, 0, W), y0 = clamp(Math.floor(y * dpr) - 1, 0, H);
+          const x1 = clamp(Math.ceil((x + w) * dpr) + 2, 0, W), y1 = clamp(Math.ceil((y + h) * dpr) + 2, 0, H);
+          if (x1 > x0 && y1 > y0) ctx.drawImage(under, x0, y0, x1 - x0, y1 - y0, x0, y0, x1 - x0, y1 - y0);
+        }
+      }
       drawn = [];
       ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
       let o = 0;
+      labels.length = tags.length = 0;
       for (const id of ids) { if (o + BOT > bots.length) break; robot(id, o, t); o += BOT; }
       for (; o + WALKER <= bots.length; o += WALKER) walker(o, t);
+      for (const [s, u, v] of labels) sprite(s, u, v);
+      for (const [s, u, v] of tags) sprite(s, u, v);  // a BLOCKED tag stays readable over a name
+      if (recorded) recorded.push(t + timeOrigin);
     }
     function blockedAny() { for (let o = 0; o < ids.length * BOT && o < bots.length; o += BOT) if (bots[o + 8] === 3) return true; return false; }
 
@@ -189,12 +331,17 @@
 
     return {
       update(m) {
+        if (m.world) { world = m.world; groundDirty = true; }
         if (m.view) {
           view = m.view;
-          if (ctx.canvas.width !== view.pw || ctx.canvas.height !== view.ph) { ctx.canvas.width = view.pw; ctx.canvas.height = view.ph; }
-          drawn = [[0, 0, view.pw / view.dpr, view.ph / view.dpr]];
-          dirty = true;
+          for (const c of [ctx.canvas, ground, traceLayer, under]) if (c.width !== view.pw || c.height !== view.ph) { c.width = view.pw; c.height = view.ph; }
+          groundDirty = traceWhole = true;
         }
+        if (m.state) takeState(typeof m.state === "string" ? JSON.parse(m.state) : m.state);
+        if (m.forget) for (const id of m.forget) if (modified.delete(id)) pathsStale = true;
+        if (m.clearTraces) { traces.clear(); traceWhole = true; }
+        if (m.plan) { plan = m.plan; underDirty = true; }
+        if (m.handles) { handles = m.handles; underDirty = true; }
         if (m.ids) ids = m.ids;
         if (m.bots) {
           bots = m.bots; dirty = true; until = 0;
@@ -209,17 +356,35 @@
           if (h.length) { const t1 = h[h.length - 1][0]; let i = 0; while (i < h.length && h[i][0] < t1 - PLOT_S) i++; if (i) h.splice(0, i); }
           pdirty = true;
         }
+        if (m.record === true) recorded = [];
+        if (m.record === false && recorded) { const r = recorded; recorded = null; if (onFrames) onFrames(r); }
       },
-      // Draw the frame at time t (this painter's clock): the robots if anything changed or moves, the
-      // plot at most every PLOT_MS for new samples (at once for a new robot or size).
+      // Draw the frame at time t (this painter's clock): what lies under the robots where it changed
+      // (see above), the robots if anything changed or moves, the plot at most every PLOT_MS for new
+      // samples (at once for a new robot or size).
       frame(t) {
-        if (view && (dirty || t <= until + 50 || blockedAny())) { dirty = false; drawBots(t); }
+        if (view && world && view.pw && view.ph) {
+          if (groundDirty) { groundDirty = false; drawGround(); underDirty = true; }
+          const dropped = [...traces.values()].some((q) => q.dropped);
+          if (traceWhole || (tracesStale && t - traceAt >= TRACE_MS) || (dropped && t - wholeAt >= TRACE_WHOLE_MS && t - traceAt >= TRACE_MS)) {
+            const whole = traceWhole || (dropped && t - wholeAt >= TRACE_WHOLE_MS);
+            drawTraces(whole);
+            if (whole) wholeAt = t;
+            traceWhole = tracesStale = false; traceAt = t; underDirty = true;
+          } else if (pathsStale && t - pathsAt >= PATHS_MS) { pathsStale = false; pathsAt = t; underDirty = true; }
+          const whole = underDirty;
+          if (underDirty) { underDirty = false; composeUnder(); }
+          if (whole || dirty || t <= until + 50 || blockedAny()) { dirty = false; drawBots(t, whole); }
+        }
         if (pview && pctx && pdirty && (pnow || t - pat >= PLOT_MS)) { pdirty = pnow = false; pat = t; drawPlot(); }
       },
     };
   }
 
+  // The canvas the world is drawn on: opaque, so that the compositor blends nothing under it.
+  const worldContext = (canvas) => canvas.getContext("2d", { alpha: false });
   self.makePainter = makePainter;
+  self.worldContext = worldContext;
   self.glideAt = glideAt;
   if (typeof WorkerGlobalScope === "undefined" || !(self instanceof WorkerGlobalScope)) return;
   // In a worker: draw in the worker's own animation frames.
@@ -228,7 +393,8 @@
   self.onmessage = (e) => {
     const m = e.data;
     if (m.canvas) {
-      painter = makePainter(m.canvas.getContext("2d"), m.plotCanvas ? m.plotCanvas.getContext("2d") : null, performance.timeOrigin);
+      painter = makePainter(worldContext(m.canvas), m.plotCanvas ? m.plotCanvas.getContext("2d") : null, performance.timeOrigin,
+                            (frames) => self.postMessage({ frames }));
       tick(function loop(t) { tick(loop); painter.frame(t); });
     }
     if (painter) painter.update(m);
