@@ -11,6 +11,7 @@ import shutil
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("playwright")
@@ -690,3 +691,54 @@ CONTRAST_JS = """(() => {
   }
   return out.sort((x, y) => x[0] - y[0]).slice(0, 5);
 })()"""
+
+
+def test_a_route_into_an_obstacle_shows_the_stretch_it_cannot_go_round(live, browser):
+    """Issue 24, item 10: a route ending inside an obstacle was previewed green, at full speed, all the
+    way in. The stretch that cannot be gone round is marked red, in the preview and in the plan."""
+    server, base = live
+    page = open_page(browser, f"{base}/?token=op-token")
+    page.evaluate("send({type: 'add_obstacle', center_m: [4.5, 2.0], radius_m: 0.6})")
+    page.wait_for_function("world.circles.length === 3")
+    start, end = robot_px(page, 1.5, 2.0), robot_px(page, 4.5, 2.0)
+    page.mouse.move(*start)
+    page.mouse.down()
+    for x, y in line(start, end, 6)[1:]:
+        page.mouse.move(x, y)
+        page.wait_for_timeout(130)
+    page.wait_for_function(
+        "[...strokes.values()].some((s) => s.preview && (s.preview.crossings_m || []).length === 1)"
+    )
+    page.wait_for_timeout(150)
+    along = [robot_px(page, 3.7 + 0.02 * i, 2.0) for i in range(20)]
+    red = [p for p in screen_px(page, along) if p[0] > 180 and p[1] < 80 and p[2] < 90]
+    assert red, "the preview marks the crossing"
+    shot(page, "desktop_route_into_an_obstacle_preview")
+    page.mouse.up()
+    page.wait_for_function("planned.has('r1') && planned.get('r1').crossings_m.length === 1")
+    page.wait_for_timeout(300)
+    shot(page, "desktop_route_into_an_obstacle_plan")
+    red = [p for p in screen_px(page, along) if p[0] > 180 and p[1] < 80 and p[2] < 90]
+    assert red, "the plan marks it too"
+
+
+def test_a_route_drawn_through_an_obstacle_is_previewed_going_round_it(live, browser):
+    """Issue 24, items 3 and 10: the preview shows the way round a known obstacle, not a path into it."""
+    server, base = live
+    page = open_page(browser, f"{base}/?token=op-token")
+    page.evaluate("send({type: 'add_obstacle', center_m: [4.5, 5.0], radius_m: 0.5})")
+    page.wait_for_function("world.circles.length === 3")
+    start, end = robot_px(page, 1.5, 5.0), robot_px(page, 7.5, 5.0)
+    page.mouse.move(*start)
+    page.mouse.down()
+    for x, y in line(start, end, 8)[1:]:
+        page.mouse.move(x, y)
+        page.wait_for_timeout(130)
+    page.wait_for_function("[...strokes.values()].some((s) => s.preview && s.preview.path_m.length)")
+    preview = page.evaluate("[...strokes.values()].find((s) => s.preview).preview")
+    path = np.array(preview["path_m"])
+    assert preview["crossings_m"] == [] and (np.hypot(*(path - [4.5, 5.0]).T) > 0.5 + 0.22 + 0.05).all()
+    page.wait_for_timeout(150)
+    shot(page, "desktop_route_round_an_obstacle_preview")
+    page.mouse.up()
+    assert wait_moving(server, "r2")

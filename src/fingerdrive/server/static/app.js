@@ -30,7 +30,7 @@ const STATUS_FILL = ["#6b7785", "#1f6fd1", "#0f8a80", "#1b1b1b", "#1a7f37"];
 const C = {
   walker: "#d62728", obstacle: "#4a4f57", wall: "#3a3d42", grid: "#e4e7ea", planned: "#aab2bd",
   waypoint: "#5b6470", modified: "#c026d3", trace: "rgba(31, 111, 209, 0.45)", blocked: "#f5a000",
-  select: "#111111", ink: "#1f2328",
+  select: "#111111", ink: "#1f2328", crossing: "#d1242f",
 };
 // C.trace: the traces' ink at the opacity painter.js draws them at (for the legend).
 // Viridis: slow (dark violet) to fast (yellow); readable for colour-blind eyes, and no hue of a status.
@@ -324,6 +324,10 @@ function speedPath(f, path, speeds, vmax, width) {
     ctx.moveTo(u0, v0); ctx.lineTo(u1, v1); ctx.stroke();
   }
 }
+// Stretches of a path that cross a static obstacle no way round was found for: the robot stops there.
+function crossings(f, list) {
+  for (const c of list || []) { polyline(ctx, f, c, "#fff", 9); polyline(ctx, f, c, C.crossing, 6, [5, 4]); }
+}
 function dots(f, pts, colour, r, ring, c = ctx) {
   for (const p of pts || []) {
     const [u, v] = toPx(f, p[0], p[1]);
@@ -366,7 +370,8 @@ function draw(now) {
 // The planned paths with their waypoints (but of a route being edited: layer-ink shows it).
 function planPart(m) {
   const shown = [...planned].filter(([id]) => !sentEdits.has(id) && !editOf(id)).map(([, p]) => p);
-  m.plan = { lines: shown.map((p) => p.path_m), dots: shown.flatMap((p) => p.waypoints_m) };
+  m.plan = { lines: shown.map((p) => p.path_m), dots: shown.flatMap((p) => p.waypoints_m),
+             crossings: shown.flatMap((p) => p.crossings_m || []) };
 }
 // The handles of the selected robots' routes, when they changed; the pause note.
 let handlesKey = "";
@@ -505,7 +510,7 @@ function drawInk(f) {
     const p = s.preview;
     if (p && !stopped()) {
       const fleet = p.formation && p.formation.length ? p.formation : p.path_m && p.path_m.length ? [p] : [];
-      for (const q of fleet) { speedPath(f, q.path_m, q.speed_m_s, vmaxOf(q.robot), 4); dots(f, q.waypoints_m, "#fff", 4, C.ink); }
+      for (const q of fleet) { speedPath(f, q.path_m, q.speed_m_s, vmaxOf(q.robot), 4); crossings(f, q.crossings_m); dots(f, q.waypoints_m, "#fff", 4, C.ink); }
     }
     if (!s.tool) {  // which robot(s) this stroke is for, at the finger
       const t = targets(s), end = s.samples[s.samples.length - 1];
@@ -519,7 +524,7 @@ const vmaxOf = (id) => { const i = id && world.robots.find((q) => q.id === id); 
 function drawEdit(f, id, waypoints, preview) {
   const pose = shownPose(id);
   polyline(ctx, f, [[pose[0], pose[1]], ...waypoints], "rgba(11, 61, 145, 0.7)", 1.5, [6, 4]);
-  if (preview && preview.path_m && preview.path_m.length) speedPath(f, preview.path_m, preview.speed_m_s, vmaxOf(id), 4);
+  if (preview && preview.path_m && preview.path_m.length) { speedPath(f, preview.path_m, preview.speed_m_s, vmaxOf(id), 4); crossings(f, preview.crossings_m); }
   dots(f, waypoints, "#fff", 6, "#0b3d91");
 }
 
@@ -803,6 +808,7 @@ function legendHTML() {
     [disc(C.obstacle, "#4a4f57"), "obstacle"], [stroke(C.planned, 5), "planned"],
     [stroke(C.modified, 2.5), "on-line path"], [stroke(C.trace, 2.5), "trace (1 min)"],
     [ramp, "slow → fast"], [disc("#fff", "#0b3d91"), "waypoint"],
+    [stroke(C.crossing, 4, "5 4"), "blocked: no way round"],
   ];
   return `<ul>${items.map(([i, t]) => `<li>${i}<span>${t}</span></li>`).join("")}</ul>`;
 }

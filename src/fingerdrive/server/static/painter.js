@@ -44,7 +44,7 @@
   const STATUS_FILL = ["#6b7785", "#1f6fd1", "#0f8a80", "#1b1b1b", "#1a7f37"];
   const INK = "#1f2328", AMBER = "#f5a000", BG = "#e9ecef";  // BG: the page's (style.css --bg)
   const C = { obstacle: "#4a4f57", wall: "#3a3d42", grid: "#e4e7ea", planned: "#aab2bd", waypoint: "#5b6470",
-              modified: "#c026d3", trace: "rgb(31, 111, 209)", handle: "#0b3d91" };
+              modified: "#c026d3", trace: "rgb(31, 111, 209)", handle: "#0b3d91", crossing: "#d1242f" };
   const FONT = "system-ui, 'DejaVu Sans', sans-serif";
   const BOT = 12, WALKER = 8, PLOT_S = 10, PLOT_MS = 100;
   // The traces: the last minute, at most 900 points, a point where a robot has gone 3 cm; drawn at
@@ -253,6 +253,9 @@
       for (const q of plan.dots) { const [u, v] = toPx(f, q[0], q[1]); c.moveTo(u + 3, v); c.arc(u, v, 3, 0, 2 * Math.PI); }
       c.fillStyle = C.waypoint; c.fill();
       lines(c, f, modified.values()); c.strokeStyle = C.modified; c.lineWidth = 2.5; c.stroke();
+      // What crosses a static obstacle with no way round (the robot stops there): red, dashed, on top.
+      lines(c, f, plan.crossings || []); c.strokeStyle = "#fff"; c.lineWidth = 9; c.stroke();
+      c.setLineDash([5, 4]); c.strokeStyle = C.crossing; c.lineWidth = 6; c.stroke(); c.setLineDash([]);
       c.beginPath();
       for (const q of handles.round) { const [u, v] = toPx(f, q[0], q[1]); c.moveTo(u + 7, v); c.arc(u, v, 7, 0, 2 * Math.PI); }
       for (const q of handles.ends) { const [u, v] = toPx(f, q[0], q[1]); c.rect(u - 7, v - 7, 14, 14); }
