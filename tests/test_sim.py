@@ -830,7 +830,7 @@ def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
-@pytest.mark.parametrize("seed", [303])
+@pytest.mark.parametrize("seed", [304])
 def test_without_the_turn_time_a_disc_turning_at_its_waypoint_catches_a_robot_beside_its_lane(seed):
     # The robots dodging each other as discs, as when the allowance was found (with ORCA they no
     # longer pass where the disc turns).

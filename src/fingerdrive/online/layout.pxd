@@ -94,6 +94,9 @@ cdef enum:  # FloatColumn
     F_PROGRESS  # progress_m
     F_WINDOW_START  # window_start_m
     F_COMMANDED  # commanded_m
+    F_BEND_V2  # bend_speed2_m2_s2
+    F_BEND_SLOWEST  # bend_slowest_m_s
+    F_BEND_FROM  # bend_from_m
     F_COUNT
 
 # The tracker's integer state columns (Tracker.state_i), with their names there.

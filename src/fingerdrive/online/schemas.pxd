@@ -44,6 +44,7 @@ cdef class Meeting:
     cdef public double dvx, dvy     # the summed dodge vector
     cdef public double soonest      # the least dodge t* (INFINITY: none)
     cdef public double yield_limit  # the least yield speed (INFINITY: none)
+    cdef public Py_ssize_t robots   # how many other robots meet_all found (nb.grid.found[:robots])
     # Every field for a new robot; dvx, dvy = 0, soonest, yield_limit = INFINITY.
     cdef void setup(self, double px, double py, double hx, double hy, double upx, double upy, double vx,
                     double vy, double[::1] par, bint has_swirl, double sux, double suy, double radius,

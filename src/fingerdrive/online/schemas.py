@@ -85,6 +85,7 @@ class Meeting:
         self.dvx = self.dvy = 0.0
         self.soonest = INFINITY
         self.yield_limit = INFINITY
+        self.robots = 0
 
     @cython.cfunc
     @cython.exceptval(check=False)
@@ -714,7 +715,7 @@ def meet_all(
     m: Meeting, moving: cython.double[::1], n_moving: cython.Py_ssize_t, nb: Neighbours
 ) -> cython.void:
     """Robot nb.i meets the world's moving discs (rows of 5: x, y, vx, vy, r) and the other robots of the
-    3x3 grid cells round it."""
+    3x3 grid cells round it (left in nb.grid.found[:m.robots])."""
     q: cython.Py_ssize_t
     a: cython.Py_ssize_t
     jj: cython.Py_ssize_t
@@ -723,6 +724,7 @@ def meet_all(
         o = 5 * q
         meet_disc(m, moving[o], moving[o + 1], moving[o + 2], moving[o + 3], moving[o + 4], False)
     k: cython.Py_ssize_t = nb.grid.near(m.px, m.py, nb.i)
+    m.robots = k
     for a in range(k):
         jj = nb.grid.found[a]
         meet_disc(m, nb.rx[jj], nb.ry[jj], nb.rvx[jj], nb.rvy[jj], nb.rr[jj], True)

@@ -75,6 +75,9 @@ DIRECTION_MIN = cython.declare(cython.double, 1e-6)
 # beyond it, m.
 LOOK_STEPS = cython.declare(cython.int, 12)
 LOOK_BEYOND_M = cython.declare(cython.double, 0.3)
+# The bends ahead are looked at again after this much progress, m (bend_speed; less than LOOK_BEYOND_M,
+# so that a bend coming into view is seen before it can matter).
+LOOK_REFRESH_M = cython.declare(cython.double, 0.1)
 # ORCA changed the velocity the schemas preferred by more than this, m/s: the robot is avoiding.
 ORCA_CHANGED_M_S = cython.declare(cython.double, 1e-3)
 
@@ -285,8 +288,8 @@ def steer(
     fl.limit = min2(limit, meet.yield_limit)
     fl.yielding = isfinite(meet.yield_limit)
     fl.avoiding = acc.strongest > 0 or isfinite(meet.soonest) or fl.yielding
-    if b.par[P_ORCA] != 0.0:
-        fl.avoiding = among_robots(b, fl, nb, ro, px, py, vx, vy) or fl.avoiding
+    if b.par[P_ORCA] != 0.0 and meet.robots > 0:
+        fl.avoiding = among_robots(b, fl, nb, meet.robots, ro, px, py, vx, vy) or fl.avoiding
 
 
 @cython.cfunc
@@ -296,6 +299,7 @@ def among_robots(
     b: Buffers,
     fl: Follow,
     nb: Neighbours,
+    k: cython.Py_ssize_t,
     ro: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
@@ -305,11 +309,10 @@ def among_robots(
     """Step 3 among other robots (beyond the paper; ``online.orca``): the velocity the schemas prefer
     (their heading at the speed limit) changed as little as keeps every robot within range apart for the
     horizon, each taking half the avoiding (all of it from one standing still); its direction is the
-    heading to steer to and its length the speed limit. Whether any robot was near enough to matter."""
+    heading to steer to and its length the speed limit. The robots are the k nearby that meet_all found
+    (nb.grid.found[:k]). Whether any was near enough to change the velocity."""
     lines: Lines = fl.lines
     lines.count = 0
-    i: cython.Py_ssize_t = nb.i
-    k: cython.Py_ssize_t = nb.grid.near(px, py, i)
     a: cython.Py_ssize_t
     jj: cython.Py_ssize_t
     rx: cython.double
@@ -347,15 +350,15 @@ def bend_limit(
     fl: Follow,
     so: cython.Py_ssize_t,
     ro: cython.Py_ssize_t,
-    vmax: cython.double,
-) -> cython.double:
+) -> tuple[cython.double, cython.double]:
     """Beyond the paper: the fastest the robot may go now and still slow, at its tangential bound, to
     what each bend ahead allows (the centrifugal bound of eqs. 9-10 and the outer wheel's V_max at the
     bend's curvature), looked at in LOOK_STEPS points along its stopping distance and LOOK_BEYOND_M
-    more of the path as modified on-line. What the planned speed profile does for the whole route, done
-    on the path the robot will drive next."""
+    more of the path as modified on-line; and the slowest any of those bends allows. What the planned
+    speed profile does for the whole route, done on the path the robot will drive next."""
     decel: cython.double = b.rb[ro + R_ACCEL]
     amax: cython.double = b.rb[ro + R_AMAX]
+    vmax: cython.double = b.rb[ro + R_VMAX]
     half_track: cython.double = 0.5 * b.rb[ro + R_TRACK]
     reach: cython.double = vmax * vmax / (2.0 * decel) + LOOK_BEYOND_M
     ds: cython.double = reach / LOOK_STEPS
@@ -363,6 +366,7 @@ def bend_limit(
     t: cython.double = fl.t
     o: cython.Py_ssize_t = so + 8 * k
     limit: cython.double = INFINITY
+    slowest: cython.double = INFINITY
     along: cython.double = 0.0
     _step: cython.int
     dx: cython.double
@@ -390,7 +394,36 @@ def bend_limit(
         kappa = fabs(dx * ey - dy * ex) / (sp * sp * sp)
         bend = min2(sqrt(amax / max2(kappa, 1e-12)), vmax / (1.0 + half_track * kappa))
         limit = min2(limit, sqrt(bend * bend + 2.0 * decel * along))
-    return limit
+        slowest = min2(slowest, bend)
+    return limit, slowest
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
+def bend_speed(
+    b: Buffers,
+    fl: Follow,
+    fo: cython.Py_ssize_t,
+    so: cython.Py_ssize_t,
+    ro: cython.Py_ssize_t,
+) -> cython.double:
+    """:func:`bend_limit`, looked at again each LOOK_REFRESH_M of progress; in between, what it allowed
+    less what the robot has since come nearer the bends (v^2 - 2 a s: where the bound binds, the same),
+    but never below the slowest of those bends (nearer, none allows less)."""
+    progress: cython.double = b.f[fo + F_PROGRESS]
+    since: cython.double = progress - b.f[fo + F_BEND_FROM]
+    speed: cython.double
+    slowest: cython.double
+    if since >= 0.0 and since < LOOK_REFRESH_M:
+        return max2(
+            sqrt(max2(b.f[fo + F_BEND_V2] - 2.0 * b.rb[ro + R_ACCEL] * since, 0.0)), b.f[fo + F_BEND_SLOWEST]
+        )
+    speed, slowest = bend_limit(b, fl, so, ro)
+    b.f[fo + F_BEND_V2] = speed * speed
+    b.f[fo + F_BEND_SLOWEST] = slowest
+    b.f[fo + F_BEND_FROM] = progress
+    return speed
 
 
 @cython.cfunc
@@ -433,7 +466,7 @@ def reference_speeds(
     vl: cython.double
     limit: cython.double = fl.limit
     if b.par[P_KINEMATIC] == 0.0:
-        limit = min2(limit, bend_limit(b, fl, so, ro, limit))
+        limit = min2(limit, bend_speed(b, fl, fo, so, ro))
     vr, vl = eq8(rate, limit, b.rb[ro + R_TRACK])
     vr, vl = centrifugal(
         vr, vl, b.f[fo + F_PREV_X], b.f[fo + F_PREV_Y], px, py, cos(fl.psi_d), sin(fl.psi_d), dt,

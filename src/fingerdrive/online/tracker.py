@@ -331,6 +331,8 @@ class Tracker:
         self.window_k[robot] = 0
         self.window_ticks[robot] = 0
         self.commanded_m[robot] = 0.0
+        # The bends ahead are looked at on the first tick (tick.bend_speed).
+        self.state_f[robot, F_COLUMNS.index("bend_from_m")] = -math.inf
 
     def stop(self, robots: NDArray[np.intp] | None = None) -> None:
         """Drop the routes of ``robots`` (all if ``None``): they become idle and are commanded to rest."""
