@@ -118,10 +118,15 @@ def _wheel_panel(ax: object, time_s: np.ndarray, speeds: np.ndarray, vmax: float
     a.plot(time_s, speeds[:, 0], lw=0.9, label="right wheel")  # type: ignore[attr-defined]
     a.plot(time_s, speeds[:, 1], lw=0.9, label="left wheel")  # type: ignore[attr-defined]
     a.axhline(vmax, color="k", ls="--", lw=0.8, label=f"V_max = {vmax:.1f} m/s")  # type: ignore[attr-defined]
+    # The time axis ends a second after the wheels last moved.
+    moving = np.flatnonzero(np.abs(speeds).max(axis=1) > 1e-3)
+    if moving.size:
+        a.set_xlim(min(float(time_s[0]), 0.0), float(time_s[moving[-1]]) + 1.0)  # type: ignore[attr-defined]
     a.set_xlabel("time (s)")  # type: ignore[attr-defined]
     a.set_ylabel(ylabel)  # type: ignore[attr-defined]
     a.grid(alpha=0.3)  # type: ignore[attr-defined]
-    a.legend(loc="lower right", fontsize=8)  # type: ignore[attr-defined]
+    # Beside the plot, clear of the traces.
+    a.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)  # type: ignore[attr-defined]
 
 
 def _save(fig: Figure, out_dir: Path, name: str) -> Path:
@@ -143,7 +148,7 @@ def figure9(out_dir: Path, run: tuple[Simulator, Trace] | None = None) -> Path:
     ax_c = fig.add_subplot(grid[1, :])
     _path_panel(ax_a, sim, trace, 0, stroke=True)
     ax_a.set_title("(a) overall trace: PCBC modified on the fly around two obstacles", fontsize=10)
-    ax_a.legend(loc="upper left", fontsize=7)
+    ax_a.legend(loc="upper center", bbox_to_anchor=(0.5, -0.24), ncol=3, fontsize=7)
     pose = np.array(trace.pose)[:, 0]
     time_s = np.array(trace.tick) * sim.dt_s
     # The loop is the first full turn of the heading: show it with the positions at equal times.
@@ -187,7 +192,7 @@ def figure10(out_dir: Path, run: tuple[Simulator, Trace] | None = None) -> Path:
     ax_a, ax_b = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.2, 1]})
     _path_panel(ax_a, sim, trace, 0, stroke=True)
     ax_a.set_title("(a) finger route, waypoints and the robot's path", fontsize=10)
-    ax_a.legend(loc="lower right", fontsize=7)
+    ax_a.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, fontsize=7)
     time_s = np.array(trace.tick) * sim.dt_s
     wheel = np.array(trace.wheel)[:, 0]
     _wheel_panel(ax_b, time_s, wheel, float(sim.robots.max_wheel_speed_m_s[0]), "actual wheel speed (m/s)")
