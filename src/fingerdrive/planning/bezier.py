@@ -202,6 +202,18 @@ def sample_parameters(n_segments: int, per_segment: int) -> tuple[NDArray[np.int
     return k, t
 
 
+def spaced_parameters(
+    lengths_m: FloatArray, spacing_m: float, least: int = 8
+) -> tuple[NDArray[np.intp], FloatArray]:
+    """``(k, t)`` about ``spacing_m`` apart along segments of lengths ``lengths_m`` (at least ``least``
+    a segment, evenly in ``t``), segment after segment, and the path's end (``t = 1`` on the last)."""
+    counts = np.maximum(least, np.ceil(lengths_m / spacing_m).astype(np.intp))
+    k = np.repeat(np.arange(lengths_m.shape[0]), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    t = (np.arange(k.size) - np.repeat(first, counts)) / np.repeat(counts, counts)
+    return np.append(k, lengths_m.shape[0] - 1), np.append(t, 1.0)
+
+
 def sample(segments: FloatArray, per_segment: int) -> FloatArray:
     """The path ``(K, 4, 2)`` as ``(K * per_segment, 2)`` points on :func:`sample_parameters`' grid."""
     return evaluate(segments, *sample_parameters(segments.shape[0], per_segment))

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fingerdrive._check import FloatArray
-from fingerdrive.planning.bezier import evaluate
+from fingerdrive.planning.bezier import evaluate, spaced_parameters
 from fingerdrive.planning.waypoints import significant_points
 from fingerdrive.world.obstacles import World
 
@@ -83,13 +83,8 @@ def free_space(world: World, resolution_m: float = 0.05) -> FreeSpace:
 def path_samples(segments: FloatArray, spacing_m: float) -> tuple[FloatArray, NDArray[np.intp]]:
     """Points along ``segments`` ``(K, 4, 2)`` about ``spacing_m`` apart (at least 8 a segment), and the
     segment of each."""
-    chord = np.hypot(*np.diff(segments, axis=1).transpose(2, 0, 1)).sum(axis=1)
-    counts = np.maximum(8, np.ceil(chord / spacing_m).astype(np.intp))
-    k = np.repeat(np.arange(segments.shape[0]), counts)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    t = (np.arange(k.size) - np.repeat(first, counts)) / np.repeat(counts, counts)
-    k = np.append(k, segments.shape[0] - 1)
-    t = np.append(t, 1.0)
+    chord = np.hypot(*np.diff(segments, axis=1).transpose(2, 0, 1)).sum(axis=1)  # at least the length
+    k, t = spaced_parameters(chord, spacing_m)
     return evaluate(segments, k, t), k
 
 

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from fingerdrive import _check
 from fingerdrive._check import FloatArray
 from fingerdrive.planning.arclength import partial_length, segment_lengths
-from fingerdrive.planning.bezier import curvature
+from fingerdrive.planning.bezier import curvature, spaced_parameters
 
 __all__ = [
     "CentrifugalMode",
@@ -190,12 +190,7 @@ def speed_profile(
     dec = acc if max_decel_m_s2 is None else _check.positive("max_decel_m_s2", max_decel_m_s2, "m/s^2")
     _check.positive("spacing_m", spacing_m, "m")
     lengths = segment_lengths(segments) if segment_lengths_m is None else segment_lengths_m
-    counts = np.maximum(8, np.ceil(lengths / spacing_m).astype(np.intp))
-    seg = np.repeat(np.arange(segments.shape[0]), counts)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    t = (np.arange(seg.size) - np.repeat(first, counts)) / np.repeat(counts, counts)
-    seg = np.append(seg, segments.shape[0] - 1)
-    t = np.append(t, 1.0)
+    seg, t = spaced_parameters(np.asarray(lengths, dtype=np.float64), spacing_m)
     # Arc length between consecutive samples; a step onto the next segment starts at its t = 0.
     t_end = np.where(seg[1:] == seg[:-1], t[1:], 1.0)
     ds = partial_length(segments, seg[:-1], t[:-1], t_end, subintervals=1)
