@@ -28,7 +28,7 @@ from fingerdrive.planning.bezier import evaluate, spaced_parameters
 from fingerdrive.planning.waypoints import significant_points
 from fingerdrive.world.obstacles import World
 
-__all__ = ["FreeSpace", "blocked_runs", "find_way", "free_space", "path_samples"]
+__all__ = ["FreeSpace", "blocked_runs", "find_way", "free_space", "path_samples", "runs_of"]
 
 #: Cells searched round the way's two ends, beyond the box they span, m: the window A* searches in.
 WINDOW_M = 3.0
@@ -88,15 +88,19 @@ def path_samples(segments: FloatArray, spacing_m: float) -> tuple[FloatArray, ND
     return evaluate(segments, k, t), k
 
 
+def runs_of(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """The runs ``(first, last)`` of true samples in ``mask``."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
 def blocked_runs(clearance_m: FloatArray, need_m: float, comfort_m: float) -> list[tuple[int, int]]:
     """The runs ``(first, last)`` of samples nearer an obstacle than ``comfort_m`` that come nearer
     than ``need_m`` somewhere, with a sample on either side (a run at the start or the end of the path
     is left out: the robot is where it is, the goal where it was put). A way round then leaves and
     rejoins the path where it is comfortably clear."""
     near = clearance_m < comfort_m
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(np.int8), [0]])))
-    runs = [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-    inner = [(a, b) for a, b in runs if a > 0 and b < near.size - 1]
+    inner = [(a, b) for a, b in runs_of(near) if a > 0 and b < near.size - 1]
     return [(a, b) for a, b in inner if bool((clearance_m[a : b + 1] < need_m).any())]
 
 

@@ -331,10 +331,12 @@ def _round_obstacles(
     thinning = min(tolerance_m, 2.0 * p.detour_resolution_m)
     space = None
     detours = 0
-    for _ in range(DETOUR_ROUNDS):
+    for round_ in range(DETOUR_ROUNDS + 1):
+        # The path's clearance: looked at again after each round, and once more after the last.
         pts, seg_of = detour.path_samples(segments, spacing)
-        runs = detour.blocked_runs(clearance_at(world, pts), need, comfort)
-        if not runs:
+        clearance = clearance_at(world, pts)
+        runs = detour.blocked_runs(clearance, need, comfort)
+        if not runs or round_ == DETOUR_ROUNDS:
             break
         space = space or detour.free_space(world, p.detour_resolution_m)
         new_w: list[FloatArray] = [waypoints[0]]
@@ -373,8 +375,5 @@ def _round_obstacles(
         waypoints, indices = w[keep], np.array(new_i, dtype=np.intp)[keep]
         segments = _curve(waypoints, heading, p, box)
         thinning *= 0.5
-    pts, _ = detour.path_samples(segments, spacing)
-    inside = clearance_at(world, pts) < radius
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(np.int8), [0]])))
-    crossings = tuple(pts[a:b] for a, b in zip(edges[::2], edges[1::2], strict=True))
+    crossings = tuple(pts[a : b + 1] for a, b in detour.runs_of(clearance < radius))
     return waypoints, indices, segments, detours, crossings
