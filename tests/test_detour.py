@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.schemas import clearance_at
 from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status
 from fingerdrive.planning import detour
@@ -134,3 +135,49 @@ def test_a_robot_drives_round_a_circle_on_its_route_without_a_loop():
     tangent = np.diff(sample(plan.segments_m, 100), axis=0)
     planned = float(np.abs(np.diff(np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0])))).sum())
     assert turned - planned < 2.0  # out and back in, a little wider than planned: no loop
+
+
+def test_circles_close_together_on_an_arc_are_gone_round_as_one():
+    """Two circles 2 m apart on a drawn arc: a way round one would end inside the other, and neither
+    was gone round (a spiral's two circles, corpus seed circles-0025). Now the two are gone round as
+    one, keeping near the arc: round the circles' inner side, not straight across from lead to lead."""
+    a = np.radians(np.arange(-90.0, 91.0, 5.0))
+    arc = np.column_stack([7.0 + 3.0 * np.cos(a), 5.0 + 3.0 * np.sin(a)])
+    circles = [
+        Circle((7.0 + 3.0 * math.cos(t), 5.0 + 3.0 * math.sin(t)), 0.3) for t in np.radians([-20.0, 20.0])
+    ]
+    world = World(Workspace(), circles=circles)
+    plan = _plan(world, arc, heading=0.0)
+    assert plan.detours >= 1
+    assert not plan.crossings_m
+    assert _least_clearance(world, plan) >= NEED - 0.01
+    path = sample(plan.segments_m, 200)
+    off = np.hypot(*(path[:, None, :] - arc[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+    assert off.max() < 1.3  # the line from lead to lead is 1.37 m off the arc at its middle
+
+
+def test_a_robot_on_a_way_round_keeps_to_it():
+    """Issue 24, item 7: the avoid schema's 1.2 m sphere pushed a robot 0.43 m off a way round that
+    already keeps clear of the circle. An obstacle the path clears now pushes only a robot nearer to it
+    than the path: the robot keeps within 0.15 m of the way round; with the paper's schema alone
+    (``planned_clearance=False``) it does not."""
+    off = {}
+    for planned in (True, False):
+        sim = Simulator(
+            World(Workspace(), circles=[Circle((6.0, 5.0), 0.4)]),
+            tracker_params=DYNAMIC_TRACKING,
+            schemas=SchemaParams(planned_clearance=planned),
+        )
+        sim.add_robot("r", ROBOT, (2.0, 5.0, 0.0))
+        plan = sim.drive("r", np.array([[2.0, 5.0], [6.0, 5.0], [10.0, 5.0]]), tolerance_m=0.05)
+        path = sample(plan.segments_m, 200)
+        worst = 0.0
+        for _ in range(round(20.0 / sim.dt_s)):
+            result = sim.step()
+            worst = max(worst, float(np.hypot(*(path - [sim.plant.x_m[0], sim.plant.y_m[0]]).T).min()))
+            if result.status[0] >= Status.BLOCKED:
+                break
+        assert result.status[0] == Status.GOAL_REACHED
+        off[planned] = worst
+    assert off[True] < 0.15
+    assert off[False] > 0.3

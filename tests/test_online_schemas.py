@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hst
 
 from fingerdrive.online import layout as lay
 from fingerdrive.online import schema_params as ms
@@ -148,17 +150,18 @@ def test_static_surfaces_are_the_geometry(engines):
             np.testing.assert_array_equal(obj, [1, 1, 0])
 
 
-def _avoid_statics(engine, par, px, py, margin, swirl, sensed=None):
+def _avoid_statics(engine, par, px, py, margin, swirl, sensed=None, plan=None, grid=True):
     schemas, scene = engine
-    w = _scene_world(scene, True)
+    w = _scene_world(scene, grid)
     st = scene.Statics(w.n_static, np.zeros(0) if sensed is None else sensed)
     if sensed is not None:
         st.sensed_to = len(sensed) // 3
     acc = schemas.Avoid()
     ux, uy = 0.6, 0.8
+    qx, qy = (0.0, 0.0) if plan is None else plan
     schemas.avoid_statics(
-        acc, w, st, par, px, py, margin, swirl, ux, uy, 0.8, -0.6, par[lay.P_OBSTACLE_BRAKE]
-    )
+        acc, w, st, par, px, py, margin, swirl, ux, uy, 0.8, -0.6, par[lay.P_OBSTACLE_BRAKE], plan is not None, qx, qy
+    )  # fmt: skip
     return acc.vx, acc.vy, acc.strongest, acc.stop
 
 
@@ -167,9 +170,59 @@ def test_avoid_statics_compiled_matches_interpreted(engines):
     sensed = np.array([1.5, 1.0, 0.2, 2.8, 1.2, 0.3])
     for px, py in _POINTS:
         for swirl in (False, True):
-            a = _avoid_statics(engines["compiled"], par, px, py, 0.32, swirl, sensed)
-            b = _avoid_statics(engines["interpreted"], par, px, py, 0.32, swirl, sensed)
-            assert a == b
+            for plan in (None, (px - 0.2, py + 0.1), (px, py)):
+                a = _avoid_statics(engines["compiled"], par, px, py, 0.32, swirl, sensed, plan)
+                b = _avoid_statics(engines["interpreted"], par, px, py, 0.32, swirl, sensed, plan)
+                assert a == b
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    S=hst.floats(0.5, 3.0),
+    planned=hst.floats(-1.0, 4.0),
+    margin=hst.floats(0.0, 0.45),
+)
+def test_an_obstacle_the_path_clears_acts_only_nearer_than_the_path(S, planned, margin):
+    """planned_influence: the whole sphere where the path comes within the margin, the path's own
+    clearance (never more than the sphere) where it clears the margin by PLANNED_BLEND_M, continuous
+    and never below the margin in between."""
+    from fingerdrive.online import schemas
+
+    blend = schemas.PLANNED_BLEND_M
+    got = schemas.planned_influence(S, planned, margin)
+    assert margin < got <= S
+    if planned <= margin:
+        assert got == S
+    elif planned >= margin + blend:
+        assert got == pytest.approx(min(S, planned))
+    eps = 1e-7
+    assert abs(schemas.planned_influence(S, planned + eps, margin) - got) <= (S / blend + 1.0) * 2 * eps
+
+
+def test_a_robot_on_a_path_that_clears_the_circle_is_not_pushed_off_it(engines):
+    """The circle of radius 0.5 at (2, 2): a robot 0.6 m from its surface, on a path that passes as far,
+    feels neither push nor swirl; 0.1 m nearer than the path, the push is the paper's slope times
+    0.1 m; braking looks as far as without a path; a path through the circle changes nothing."""
+    par = _params(P_OBSTACLE_BRAKE=0.0, P_WALL_INFLUENCE=0.01)
+    gain, S, margin = par[lay.P_OBSTACLE_GAIN], par[lay.P_INFLUENCE], 0.32
+    on = (2.0, 3.1)
+    for name in engines:
+        vx, vy, strongest, _ = _avoid_statics(engines[name], par, *on, margin, True, plan=on, grid=False)
+        assert (vx, vy, strongest) == (0.0, 0.0, 0.0)
+        vx, vy, strongest, _ = _avoid_statics(
+            engines[name], par, 2.0, 3.0, margin, False, plan=on, grid=False
+        )
+        assert strongest == pytest.approx(gain * 0.1 / (S - margin))
+        assert (vx, vy) == pytest.approx((0.0, strongest))
+        paper = _avoid_statics(engines[name], par, *on, margin, True, grid=False)
+        assert paper[2] == pytest.approx(gain * (S - 0.6) / (S - margin))
+        through = _avoid_statics(engines[name], par, *on, margin, True, plan=(2.0, 2.3), grid=False)
+        assert through == paper
+    braking = _params(P_OBSTACLE_BRAKE=1.0, P_WALL_INFLUENCE=0.01)
+    for name in engines:
+        stop = _avoid_statics(engines[name], braking, 2.0, 3.0, margin, False, plan=on, grid=False)[3]
+        assert stop == _avoid_statics(engines[name], braking, 2.0, 3.0, margin, False, grid=False)[3]
+        assert math.isfinite(stop)
 
 
 def _arkin(px, py, sx, sy, d, S, margin, gain, hux=None, huy=None, swirl=False):
@@ -211,7 +264,9 @@ def test_avoid_statics_follows_the_rule_over_every_column(engines):
             w = _scene_world(scene, False)
             st = scene.Statics(w.n_static, np.zeros(0))
             acc = schemas.Avoid()
-            schemas.avoid_statics(acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0)
+            schemas.avoid_statics(
+                acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0, False, 0.0, 0.0
+            )
             assert acc.vx == pytest.approx(expected[0], abs=1e-9)
             assert acc.vy == pytest.approx(expected[1], abs=1e-9)
             assert acc.strongest == pytest.approx(expected[2], abs=_TOL)

@@ -586,6 +586,7 @@ def _three_ticks_held(
     pose: tuple[float, float, float],
     speed_m_s: float,
     disc: MovingObstacle | None = None,
+    schemas: SchemaParams | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A robot on ``route`` measured at ``pose`` and ``speed_m_s`` every tick, among ``circles``, with
     ``disc`` (``None``: a still disc far off, so that the shield runs). The wheel commands, shielding
@@ -593,7 +594,13 @@ def _three_ticks_held(
     if disc is None:
         disc = MovingObstacle(0.3, start_m=(13.0, 9.0), velocity_m_s=(0.0, 0.0))
     world = World(Workspace(), circles=circles, moving=[disc])
-    sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+    sim = Simulator(
+        world,
+        mode="external",
+        tracker_params=DYNAMIC_TRACKING,
+        engine=engine,
+        schemas=schemas or SchemaParams(),
+    )
     sim.add_robot("a", preset("pioneer-2dxe"), (*route[0], 0.0))
     sim.drive("a", np.array(route), tolerance_m=0.01)
     rows = []
@@ -615,10 +622,16 @@ def _three_ticks_held(
 def _backing(engine: str, speed_m_s: float, circle: bool) -> tuple[np.ndarray, np.ndarray]:
     """A robot at (4.8, 5) on a route along +x but facing +y, so that the tracker turns it right on the
     spot, measured at ``speed_m_s``, with a circle 0.28 m behind it (or none). The wheel commands and
-    shielding flags of three ticks."""
+    shielding flags of three ticks. The circle pushes as in the paper (``planned_clearance=False``):
+    the route clears it, and the tracker's own command would otherwise brake the backing itself."""
     circles = [Circle((4.8, 4.2), 0.3)] if circle else []
     wheels, shielding, _ = _three_ticks_held(
-        engine, circles, [[4.8, 5.0], [8.0, 5.0]], (4.8, 5.0, np.pi / 2), speed_m_s
+        engine,
+        circles,
+        [[4.8, 5.0], [8.0, 5.0]],
+        (4.8, 5.0, np.pi / 2),
+        speed_m_s,
+        schemas=SchemaParams(planned_clearance=False),
     )
     return wheels, shielding
 
@@ -830,12 +843,11 @@ def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
-@pytest.mark.parametrize("seed", [304])
+@pytest.mark.parametrize("seed", [17])
 def test_without_the_turn_time_a_disc_turning_at_its_waypoint_catches_a_robot_beside_its_lane(seed):
-    # The robots dodging each other as discs, as when the allowance was found (with ORCA they no
-    # longer pass where the disc turns).
+    # Seed 17, one of those the allowance was found on (above): caught by 13 cm without it.
     shield = {"shield": ShieldParams(turn_s=0.0)}
-    assert _random_run(seed, tracker=shield, robot_avoidance="dodge")[2] < 0.0
+    assert _random_run(seed, tracker=shield)[2] < 0.0
 
 
 # Discs aimed at a robot standing at its goal (5, 5), facing +x: across its heading (it drives straight

@@ -47,6 +47,7 @@ cdef enum:  # Param
     P_DODGE_TAPER  # dodge_taper_m
     P_DODGE_AT_REST  # dodge_at_rest
     P_ORCA  # orca
+    P_PLANNED  # planned_clearance
     P_SHIELD  # shield_enabled
     P_CATCH_UP  # catch_up
     P_BLOCKED_STANDOFF  # blocked_standoff_m

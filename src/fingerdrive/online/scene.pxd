@@ -24,6 +24,7 @@ cdef class Statics:
     cdef public int[::1] object
     cdef public double[::1] sensed       # rows of 3: x, y, r
     cdef public Py_ssize_t sensed_from, sensed_to
+    cdef public Statics plan             # the same columns at the planned path's point
 
 cdef class Grid:
     cdef public Py_ssize_t[::1] head

@@ -56,9 +56,10 @@ class World:
 @cython.cclass
 class Statics:
     """Scratch rows for :func:`schemas.static_surfaces` at one point, and the discs only this robot
-    senses (its laser scan), rows ``sensed_from`` to ``sensed_to`` of ``sensed``."""
+    senses (its laser scan), rows ``sensed_from`` to ``sensed_to`` of ``sensed``; ``plan``: the same
+    static columns at the point of the planned path the robot is at."""
 
-    def __init__(self, n_static, sensed):
+    def __init__(self, n_static, sensed, plan=True):
         self.surf = np.zeros(2 * n_static)
         self.dist = np.zeros(n_static)
         self.influence = np.zeros(n_static)
@@ -66,6 +67,7 @@ class Statics:
         self.sensed = _flat(sensed)
         self.sensed_from = 0
         self.sensed_to = 0
+        self.plan = Statics(n_static, np.zeros(0), False) if plan else None
 
 
 @cython.cfunc

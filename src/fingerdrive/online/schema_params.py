@@ -67,6 +67,13 @@ class SchemaParams:
             moving disc that would hit it, then stops again (``online.schemas.dodge_at_rest``). Idle robots,
             which the operator stopped, never move by themselves. ``False``: robots at rest stand
             still whatever comes (``docs/decisions/0001-shield-a-last-check-of-each-command.md``).
+        planned_clearance: Beyond the paper: a static obstacle that the planned path already clears by
+            more than the safety margin (a way round it, ``planning.detour``) repels the robot only
+            where the robot comes nearer to it than the path does: its sphere of influence shrinks to
+            the path's clearance (``online.schemas.planned_influence``). ``False``: every static
+            obstacle acts over its whole sphere of influence, as in the paper, and pushes the robot
+            off a way round that already keeps clear of it
+            (``docs/decisions/0028-obstacles-the-plan-goes-round.md``).
     """
 
     path_gain: float = 1.0
@@ -86,9 +93,10 @@ class SchemaParams:
     yield_to_crossing: bool = True
     dodge_at_rest: bool = True
     robot_avoidance: RobotAvoidance = "orca"
+    planned_clearance: bool = True
 
     def __post_init__(self) -> None:
-        for flag in ("swirl", "yield_to_crossing", "dodge_at_rest"):
+        for flag in ("swirl", "yield_to_crossing", "dodge_at_rest", "planned_clearance"):
             _check.boolean(flag, getattr(self, flag))
         _check.positive("path_gain", self.path_gain)
         _check.non_negative("obstacle_gain", self.obstacle_gain)

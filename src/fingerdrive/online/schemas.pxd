@@ -64,8 +64,14 @@ cpdef (double, double, double) moving_surface(double ox, double oy, double r_o, 
 cpdef void avoid_one(Avoid acc, double px, double py, double sx, double sy, double distance, double S,
                      double margin, double gain, bint has_unit, double hux, double huy, bint swirl,
                      double rhx, double rhy, double brake) noexcept
+# The unit vector from a surface point out of the obstacle.
+cpdef (double, double) away(double px, double py, double sx, double sy, double distance) noexcept
+cpdef void brake_short(Avoid acc, double ux, double uy, double distance, double S, double margin, double rhx,
+                       double rhy, double brake) noexcept
+cpdef double planned_influence(double S, double planned, double margin) noexcept
 cpdef void avoid_statics(Avoid acc, World w, Statics st, double[::1] par, double px, double py, double margin,
-                         bint has_swirl, double sux, double suy, double hx, double hy, double brake) noexcept
+                         bint has_swirl, double sux, double suy, double hx, double hy, double brake,
+                         bint has_plan, double qx, double qy) noexcept
 cpdef bint approaching(double ax, double ay, double vox, double voy) noexcept
 # (t_star or INFINITY if inactive, vx, vy): vx, vy with the dodge of one moving disc added.
 cpdef (double, double, double) dodge_one(double vx, double vy, double px, double py, double vrx, double vry,

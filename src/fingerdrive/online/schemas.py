@@ -49,6 +49,9 @@ YIELD_BISECTIONS: cython.int = 24
 REST_STRAIGHT_RAD: cython.double = M_PI / 3.0
 # A blocked robot backs off from what lies within acos(0.5) = 60 degrees of its heading.
 BACK_OFF_COS: cython.double = 0.5
+# A planned path clearing an obstacle by the safety margin plus this much or more shrinks the obstacle's
+# sphere of influence to its clearance; between the margin and this, the sphere shrinks gradually (m).
+PLANNED_BLEND_M: cython.double = 0.05
 
 
 @cython.cclass
@@ -312,14 +315,9 @@ def avoid_one(
     range S to the gain at the margin and INSIDE_MARGIN_FACTOR times it within; swirled round an object
     lying ahead of the path direction (hux, huy); and the speed from which braking at ``brake`` stops
     short of the margin, driving along (rhx, rhy) towards it."""
-    ax: cython.double = px - sx
-    ay: cython.double = py - sy
-    norm: cython.double = len2d(ax, ay)
-    ux: cython.double = ax / norm if norm > 0 else 0.0
-    uy: cython.double = ay / norm if norm > 0 else 0.0
-    if distance < 0:
-        ux = -ux
-        uy = -uy
+    ux: cython.double
+    uy: cython.double
+    ux, uy = away(px, py, sx, sy, distance)
     mag: cython.double = (
         0.0
         if distance > S
@@ -343,6 +341,41 @@ def avoid_one(
         acc.vx += sw * (-uy) * sign
         acc.vy += sw * ux * sign
     acc.strongest = max2(acc.strongest, mag)
+    brake_short(acc, ux, uy, distance, S, margin, rhx, rhy, brake)
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def away(
+    px: cython.double, py: cython.double, sx: cython.double, sy: cython.double, distance: cython.double
+) -> tuple[cython.double, cython.double]:
+    """The unit vector from the surface point (sx, sy) to the robot at (px, py): out of the obstacle
+    (towards the surface when the robot is inside, ``distance`` < 0)."""
+    ax: cython.double = px - sx
+    ay: cython.double = py - sy
+    norm: cython.double = len2d(ax, ay)
+    ux: cython.double = ax / norm if norm > 0 else 0.0
+    uy: cython.double = ay / norm if norm > 0 else 0.0
+    if distance < 0:
+        return -ux, -uy
+    return ux, uy
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def brake_short(
+    acc: Avoid,
+    ux: cython.double,
+    uy: cython.double,
+    distance: cython.double,
+    S: cython.double,
+    margin: cython.double,
+    rhx: cython.double,
+    rhy: cython.double,
+    brake: cython.double,
+) -> cython.void:
+    """Bound acc.stop by the speed from which braking at ``brake`` stops short of the margin of a
+    surface within S, driving along (rhx, rhy) towards it (away from it along (ux, uy))."""
     closing: cython.double
     room: cython.double
     if brake > 0:
@@ -381,6 +414,20 @@ def column_surface(
 
 @cython.ccall
 @cython.exceptval(check=False)
+def planned_influence(S: cython.double, planned: cython.double, margin: cython.double) -> cython.double:
+    """The sphere of influence of an obstacle that the planned path clears by ``planned``: the path's
+    clearance where it clears the margin by PLANNED_BLEND_M or more (the robot on its path is not
+    pushed off it, one nearer is pushed back, with the gain scaled to keep the profile's slope); S
+    where the path comes within the margin (what the plan does not go round, as in the paper); in
+    between, blended."""
+    if not planned > margin:
+        return S
+    target: cython.double = min2(S, max2(planned, margin + PLANNED_BLEND_M))
+    return S + min2((planned - margin) / PLANNED_BLEND_M, 1.0) * (target - S)
+
+
+@cython.ccall
+@cython.exceptval(check=False)
 def avoid_statics(
     acc: Avoid,
     w: World,
@@ -395,8 +442,13 @@ def avoid_statics(
     hx: cython.double,
     hy: cython.double,
     brake: cython.double,
+    has_plan: cython.bint,
+    qx: cython.double,
+    qy: cython.double,
 ) -> cython.void:
-    """avoid_one over every static obstacle and every sensed disc at (px, py)."""
+    """avoid_one over every static obstacle and every sensed disc at (px, py). With ``has_plan``, the
+    point (qx, qy) of the planned path the robot is at: an obstacle it clears acts only where the robot
+    comes nearer than the path (planned_influence)."""
     static_surfaces(w, par, px, py, st)
     M: cython.Py_ssize_t = w.n_static
     m: cython.Py_ssize_t
@@ -408,7 +460,20 @@ def avoid_statics(
     dist: cython.double[::1] = st.dist
     influence: cython.double[::1] = st.influence
     obj: cython.int[::1] = st.object
+    planned: cython.double[::1] = st.plan.dist
+    relative: cython.bint = False
+    if has_plan:
+        for m in range(M):
+            if dist[m] <= influence[m]:
+                relative = True
+                break
+        if relative:
+            static_surfaces(w, par, qx, qy, st.plan)
+    reach: cython.double
+    ux: cython.double
+    uy: cython.double
     for m in range(M):
+        reach = planned_influence(influence[m], planned[m], margin) if relative else influence[m]
         avoid_one(
             acc,
             px,
@@ -416,17 +481,23 @@ def avoid_statics(
             surf[2 * m],
             surf[2 * m + 1],
             dist[m],
-            influence[m],
+            reach,
             margin,
-            par[P_OBSTACLE_GAIN],
+            # The same slope as over the whole sphere: the push grows with how much nearer than the
+            # path the robot is, as gently as the paper's does with how near it is.
+            par[P_OBSTACLE_GAIN] * (reach - margin) / max2(influence[m] - margin, 1e-12),
             has_swirl,
             sux,
             suy,
             obj[m] != 0,
             hx,
             hy,
-            brake,
+            brake if reach == influence[m] else 0.0,
         )
+        if reach != influence[m]:
+            # Braking short of the margin is not a push off the path: it looks as far as ever.
+            ux, uy = away(px, py, surf[2 * m], surf[2 * m + 1], dist[m])
+            brake_short(acc, ux, uy, dist[m], influence[m], margin, hx, hy, brake)
     for q in range(st.sensed_from, st.sensed_to):
         d, sx, sy = sensed_surface(st.sensed, 3 * q, px, py)
         avoid_one(
@@ -768,7 +839,7 @@ def dodge_at_rest(
     meet_all(meet, w.moving, w.n_moving, nb)
     if not (isfinite(meet.soonest) and len2d(meet.dvx, meet.dvy) > 1e-6):
         return vr, vl
-    avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, hx, hy, 0.0)
+    avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, hx, hy, 0.0, False, 0.0, 0.0)
     ex: cython.double = meet.dvx + acc.vx
     ey: cython.double = meet.dvy + acc.vy
     if not (len2d(ex, ey) > 1e-6):
@@ -806,7 +877,7 @@ def dodge_at_rest(
             True,
             acc,
         )
-        avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, tx, ty, brake)
+        avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, tx, ty, brake, False, 0.0, 0.0)
         meet_all(meet, w.moving, w.n_moving, nb)
         speed = clamp(acc.stop, min2(par[P_CREEP], vmax), vmax)
     rate: cython.double = (
@@ -873,7 +944,7 @@ def back_off(
     jj: cython.Py_ssize_t
     if brake > 0:
         behind.reset()
-        avoid_statics(behind, w, st, par, px, py, margin, False, 0.0, 0.0, -hx, -hy, brake)
+        avoid_statics(behind, w, st, par, px, py, margin, False, 0.0, 0.0, -hx, -hy, brake, False, 0.0, 0.0)
         # And for the other robots: one beside it, backing off too, was backed into (seed 422).
         k = nb.grid.near(px, py, nb.i)
         for a in range(k):

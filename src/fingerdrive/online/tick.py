@@ -257,6 +257,7 @@ def steer(
     st: Statics,
     nb: Neighbours,
     ro: cython.Py_ssize_t,
+    so: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
     psi: cython.double,
@@ -265,14 +266,19 @@ def steer(
     heading_goal: cython.double,
 ) -> cython.void:
     """Step 3, the motor schemas: the path direction summed with avoid-static, avoid-moving and dodge
-    gives the heading to steer to; braking and yielding bound the speed."""
+    gives the heading to steer to; braking and yielding bound the speed. With P_PLANNED, the static
+    obstacles are measured from the planned path's point at t too (schemas.planned_influence)."""
     margin: cython.double = safety_margin(b, b.rb[ro + R_BODY])
     hx: cython.double = cos(psi)
     hy: cython.double = sin(psi)
     brake: cython.double = b.par[P_OBSTACLE_BRAKE]
     swirl: cython.bint = b.par[P_SWIRL] != 0.0
+    qx: cython.double
+    qy: cython.double
+    qx, qy = bz_eval(b.orig, so + 8 * fl.k, fl.t)
     acc.reset()
-    avoid_statics(acc, w, st, b.par, px, py, margin, swirl, fl.upx, fl.upy, hx, hy, brake)
+    planned: cython.bint = b.par[P_PLANNED] != 0.0
+    avoid_statics(acc, w, st, b.par, px, py, margin, swirl, fl.upx, fl.upy, hx, hy, brake, planned, qx, qy)
     meet.setup(
         px, py, hx, hy, fl.upx, fl.upy, vx, vy, b.par, swirl, fl.upx, fl.upy, 0.5 * b.rb[ro + R_BODY],
         b.rb[ro + R_VMAX], margin, brake, b.par[P_YIELD] != 0.0, False, acc,
@@ -638,6 +644,7 @@ def drive(
         st,
         nb,
         ro,
+        so,
         px,
         py,
         pl.psi[i],

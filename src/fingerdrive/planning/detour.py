@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +29,7 @@ from fingerdrive.planning.bezier import evaluate, spaced_parameters
 from fingerdrive.planning.waypoints import significant_points
 from fingerdrive.world.obstacles import World
 
-__all__ = ["FreeSpace", "blocked_runs", "find_way", "free_space", "path_samples", "runs_of"]
+__all__ = ["FreeSpace", "blocked_runs", "find_way", "free_space", "leads", "path_samples", "runs_of"]
 
 #: Cells searched round the way's two ends, beyond the box they span, m: the window A* searches in.
 WINDOW_M = 3.0
@@ -37,6 +38,12 @@ SNAP_M = 0.3
 #: What a step nearer than the comfortable distance costs beyond its length, per metre of the shortfall
 #: over the comfortable distance's excess over the clearance.
 PENALTY = 2.0
+#: What a step costs beyond its length per metre it lies off the stretch it replaces: of two ways round,
+#: the one that keeps nearer to what was drawn (round a circle on a spiral's arc, not across the spiral).
+OFFSET_COST = 2.0
+#: Along the ways round, a straight line cuts a corner of the way found only where it keeps this near
+#: it, m: corners round a circle are cut, not the middle of a spiral whose arc the way kept to.
+SHORTCUT_M = 0.35
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,6 +111,26 @@ def blocked_runs(clearance_m: FloatArray, need_m: float, comfort_m: float) -> li
     return [(a, b) for a, b in inner if bool((clearance_m[a : b + 1] < need_m).any())]
 
 
+def leads(
+    runs: list[tuple[int, int]], clearance_m: FloatArray, lead: int, need_m: float
+) -> list[tuple[int, int]]:
+    """The stretches ``(first, last)`` of samples the ways round replace: each run widened by ``lead``
+    samples on either side, and on until the samples just outside it keep ``need_m`` clear; runs whose
+    stretches meet are gone round as one (two circles close together along the path)."""
+    n = clearance_m.shape[0]
+    out: list[tuple[int, int]] = []
+    for a, b in runs:
+        a, b = max(a - lead, 1), min(b + lead, n - 2)
+        while a > 1 and clearance_m[a - 1] < need_m:
+            a -= 1
+        while b < n - 2 and clearance_m[b + 1] < need_m:
+            b += 1
+        if out and a <= out[-1][1] + 1:
+            a = out.pop()[0]
+        out.append((a, b))
+    return out
+
+
 def _snap(space: FreeSpace, xy: FloatArray, need_m: float) -> tuple[int, int] | None:
     """The free cell nearest ``xy`` within :data:`SNAP_M`."""
     r, c = space.cell(xy)
@@ -119,11 +146,17 @@ def _snap(space: FreeSpace, xy: FloatArray, need_m: float) -> tuple[int, int] | 
 
 
 def find_way(
-    space: FreeSpace, start_xy: FloatArray, goal_xy: FloatArray, need_m: float, comfort_m: float
+    space: FreeSpace,
+    start_xy: FloatArray,
+    goal_xy: FloatArray,
+    need_m: float,
+    comfort_m: float,
+    along_xy: FloatArray | None = None,
 ) -> FloatArray | None:
     """The cheapest way ``(N, 2)`` from ``start_xy`` to ``goal_xy`` through cells whose clearance is at
     least ``need_m``, each step costing its length times ``1 + PENALTY * shortfall``, the shortfall
-    being how far the clearance falls below ``comfort_m`` as a fraction of ``comfort_m - need_m``; or
+    being how far the clearance falls below ``comfort_m`` as a fraction of ``comfort_m - need_m``, plus
+    ``OFFSET_COST`` per metre the cell lies off ``along_xy`` (points of the stretch replaced); or
     ``None`` if there is none within the search window. Its first and last points are the two ends."""
     start = _snap(space, start_xy, need_m)
     goal = _snap(space, goal_xy, need_m)
@@ -140,6 +173,8 @@ def find_way(
     h, w = clear.shape
     span = max(comfort_m - need_m, 1e-9)
     weight = np.where(clear >= need_m, 1.0 + PENALTY * np.clip((comfort_m - clear) / span, 0.0, 1.0), np.inf)
+    if along_xy is not None and along_xy.shape[0]:
+        weight = weight + OFFSET_COST * _offsets(space, along_xy, r0, r1, c0, c1)
     cost = weight.ravel().tolist()
     s = (start[0] - r0) * w + (start[1] - c0)
     g = (goal[0] - r0) * w + (goal[1] - c0)
@@ -177,7 +212,34 @@ def find_way(
     rc = np.array([divmod(c, w) for c in reversed(cells)], dtype=np.float64)
     way = np.column_stack([space.x0_m + (rc[:, 1] + c0) * res, space.y0_m + (rc[:, 0] + r0) * res])
     way[0], way[-1] = start_xy, goal_xy
-    return shortcut(space, way, need_m)
+    if along_xy is None:
+        return shortcut(space, way, need_m)
+
+    # A corner is cut only where the straight line keeps near the way it replaces: else the line of
+    # sight would cut across what was drawn (a spiral's middle) that the costs kept the way to.
+    def near(i: int, j: int) -> bool:
+        a, b = way[i], way[j]
+        n = max(math.ceil(float(np.hypot(*(b - a))) / (0.5 * res)), 1)
+        line = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+        part = way[i : j + 1]
+        gap = ((line[:, None, :] - part[None, :, :]) ** 2).sum(axis=2).min(axis=1)
+        return bool(gap.max() <= SHORTCUT_M**2)
+
+    return shortcut(space, way, need_m, near)
+
+
+def _offsets(space: FreeSpace, along_xy: FloatArray, r0: int, r1: int, c0: int, c1: int) -> FloatArray:
+    """Each cell's distance to the nearest of the points ``along_xy``, over rows r0:r1, columns c0:c1, m."""
+    res = space.resolution_m
+    ys = space.y0_m + res * np.arange(r0, r1)
+    xs = space.x0_m + res * np.arange(c0, c1)
+    dy2 = (ys[:, None] - along_xy[None, :, 1]) ** 2  # (rows, points)
+    dx2 = (xs[:, None] - along_xy[None, :, 0]) ** 2  # (cols, points)
+    best = np.full((ys.size, xs.size), np.inf)
+    for k in range(along_xy.shape[0]):
+        np.minimum(best, dy2[:, k, None] + dx2[None, :, k], out=best)
+    out: FloatArray = np.sqrt(best)
+    return out
 
 
 def clear_line(space: FreeSpace, a: FloatArray, b: FloatArray, need_m: float) -> bool:
@@ -191,15 +253,20 @@ def clear_line(space: FreeSpace, a: FloatArray, b: FloatArray, need_m: float) ->
     return bool((space.clearance_m[r, c] - 0.71 * space.resolution_m >= need_m).all())
 
 
-def shortcut(space: FreeSpace, way: FloatArray, need_m: float) -> FloatArray:
-    """The way with its corners cut wherever a straight line keeps ``need_m`` clear: from each point
+def shortcut(
+    space: FreeSpace, way: FloatArray, need_m: float, keeps: Callable[[int, int], bool] | None = None
+) -> FloatArray:
+    """The way with its corners cut wherever a straight line keeps ``need_m`` clear (and, given
+    ``keeps``, where ``keeps(i, j)`` holds of the line from point i to point j): from each point
     kept, straight to the farthest point of the way it can see (the string pulling of grid planners)."""
     kept = [0]
     i = 0
     last = way.shape[0] - 1
     while i < last:
         j = last
-        while j > i + 1 and not clear_line(space, way[i], way[j], need_m):
+        while j > i + 1 and not (
+            clear_line(space, way[i], way[j], need_m) and (keeps is None or keeps(i, j))
+        ):
             j -= 1
         kept.append(j)
         i = j

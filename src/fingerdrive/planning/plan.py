@@ -344,10 +344,9 @@ def _round_obstacles(
         j = 1  # the next planned waypoint to keep
         lead = int(p.detour_lead_m / spacing)
         done = 0  # the way round starts no earlier than where the last one ended
-        for a, b in runs:
-            a = max(a - lead, done + 1)
-            b = min(b + lead, pts.shape[0] - 2)
-            way = detour.find_way(space, pts[a - 1], pts[b + 1], need, comfort)
+        for a, b in detour.leads(runs, clearance, lead, need):
+            a = max(a, done + 1)
+            way = detour.find_way(space, pts[a - 1], pts[b + 1], need, comfort, pts[a - 1 : b + 2 : 4])
             if way is None:
                 continue
             done = b + 1
