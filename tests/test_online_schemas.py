@@ -158,9 +158,12 @@ def _avoid_statics(engine, par, px, py, margin, swirl, sensed=None, plan=None, g
         st.sensed_to = len(sensed) // 3
     acc = schemas.Avoid()
     ux, uy = 0.6, 0.8
-    qx, qy = (0.0, 0.0) if plan is None else plan
+    plan = [] if plan is None else [plan] if isinstance(plan[0], float) else plan
+    pts = np.asarray(st.plan_pts)
+    for p, q in enumerate(plan):
+        pts[2 * p : 2 * p + 2] = q
     schemas.avoid_statics(
-        acc, w, st, par, px, py, margin, swirl, ux, uy, 0.8, -0.6, par[lay.P_OBSTACLE_BRAKE], plan is not None, qx, qy
+        acc, w, st, par, px, py, margin, swirl, ux, uy, 0.8, -0.6, par[lay.P_OBSTACLE_BRAKE], len(plan)
     )  # fmt: skip
     return acc.vx, acc.vy, acc.strongest, acc.stop
 
@@ -170,7 +173,7 @@ def test_avoid_statics_compiled_matches_interpreted(engines):
     sensed = np.array([1.5, 1.0, 0.2, 2.8, 1.2, 0.3])
     for px, py in _POINTS:
         for swirl in (False, True):
-            for plan in (None, (px - 0.2, py + 0.1), (px, py)):
+            for plan in (None, (px - 0.2, py + 0.1), (px, py), [(px, py), (px + 0.3, py - 0.2)]):
                 a = _avoid_statics(engines["compiled"], par, px, py, 0.32, swirl, sensed, plan)
                 b = _avoid_statics(engines["interpreted"], par, px, py, 0.32, swirl, sensed, plan)
                 assert a == b
@@ -183,18 +186,18 @@ def test_avoid_statics_compiled_matches_interpreted(engines):
     margin=hst.floats(0.0, 0.45),
 )
 def test_an_obstacle_the_path_clears_acts_only_nearer_than_the_path(S, planned, margin):
-    """planned_influence: the whole sphere where the path comes within the margin, the path's own
-    clearance (never more than the sphere) where it clears the margin by PLANNED_BLEND_M, continuous
-    and never below the margin in between."""
+    """planned_influence: the whole sphere where the path comes PLANNED_BLEND_M within the margin, the
+    path's own clearance (no more than the sphere, no less than the margin and PLANNED_BLEND_M) where
+    it keeps the margin, continuous and never below the margin in between."""
     from fingerdrive.online import schemas
 
     blend = schemas.PLANNED_BLEND_M
     got = schemas.planned_influence(S, planned, margin)
     assert margin < got <= S
-    if planned <= margin:
+    if planned <= margin - blend:
         assert got == S
-    elif planned >= margin + blend:
-        assert got == pytest.approx(min(S, planned))
+    elif planned >= margin:
+        assert got == pytest.approx(min(S, max(planned, margin + blend)))
     eps = 1e-7
     assert abs(schemas.planned_influence(S, planned + eps, margin) - got) <= (S / blend + 1.0) * 2 * eps
 
@@ -202,7 +205,8 @@ def test_an_obstacle_the_path_clears_acts_only_nearer_than_the_path(S, planned, 
 def test_a_robot_on_a_path_that_clears_the_circle_is_not_pushed_off_it(engines):
     """The circle of radius 0.5 at (2, 2): a robot 0.6 m from its surface, on a path that passes as far,
     feels neither push nor swirl; 0.1 m nearer than the path, the push is the paper's slope times
-    0.1 m; braking looks as far as without a path; a path through the circle changes nothing."""
+    0.1 m; braking looks as far as without a path; a path through the circle, where the robot is or
+    a little ahead, changes nothing."""
     par = _params(P_OBSTACLE_BRAKE=0.0, P_WALL_INFLUENCE=0.01)
     gain, S, margin = par[lay.P_OBSTACLE_GAIN], par[lay.P_INFLUENCE], 0.32
     on = (2.0, 3.1)
@@ -218,6 +222,9 @@ def test_a_robot_on_a_path_that_clears_the_circle_is_not_pushed_off_it(engines):
         assert paper[2] == pytest.approx(gain * (S - 0.6) / (S - margin))
         through = _avoid_statics(engines[name], par, *on, margin, True, plan=(2.0, 2.3), grid=False)
         assert through == paper
+        # Clear where the robot is, but running into the circle a little ahead: not gone round.
+        later = _avoid_statics(engines[name], par, *on, margin, True, plan=[on, (2.0, 2.6)], grid=False)
+        assert later == paper
     braking = _params(P_OBSTACLE_BRAKE=1.0, P_WALL_INFLUENCE=0.01)
     for name in engines:
         stop = _avoid_statics(engines[name], braking, 2.0, 3.0, margin, False, plan=on, grid=False)[3]
@@ -264,9 +271,7 @@ def test_avoid_statics_follows_the_rule_over_every_column(engines):
             w = _scene_world(scene, False)
             st = scene.Statics(w.n_static, np.zeros(0))
             acc = schemas.Avoid()
-            schemas.avoid_statics(
-                acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0, False, 0.0, 0.0
-            )
+            schemas.avoid_statics(acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0, 0)
             assert acc.vx == pytest.approx(expected[0], abs=1e-9)
             assert acc.vy == pytest.approx(expected[1], abs=1e-9)
             assert acc.strongest == pytest.approx(expected[2], abs=_TOL)

@@ -24,7 +24,9 @@ cdef class Statics:
     cdef public int[::1] object
     cdef public double[::1] sensed       # rows of 3: x, y, r
     cdef public Py_ssize_t sensed_from, sensed_to
-    cdef public Statics plan             # the same columns at the planned path's point
+    cdef public Statics plan             # scratch: the same columns at a point of the planned path
+    cdef public double[::1] plan_pts     # points of the planned path ahead, rows of 2 (PLAN_POINTS_MAX)
+    cdef public double[::1] planned      # each column's least distance over those points
 
 cdef class Grid:
     cdef public Py_ssize_t[::1] head

@@ -18,6 +18,10 @@ _HASH_X = cython.declare(cython.ulonglong, 0x9E3779B97F4A7C15)
 _HASH_Y = cython.declare(cython.ulonglong, 0xC2B2AE3D27D4EB4F)
 
 
+# The most points of the planned path ahead that avoid_statics measures the obstacles from.
+PLAN_POINTS_MAX = 8
+
+
 def _flat(a: object) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
 
@@ -56,8 +60,9 @@ class World:
 @cython.cclass
 class Statics:
     """Scratch rows for :func:`schemas.static_surfaces` at one point, and the discs only this robot
-    senses (its laser scan), rows ``sensed_from`` to ``sensed_to`` of ``sensed``; ``plan``: the same
-    static columns at the point of the planned path the robot is at."""
+    senses (its laser scan), rows ``sensed_from`` to ``sensed_to`` of ``sensed``; ``plan_pts``: points
+    of the planned path from the robot's on (at most PLAN_POINTS_MAX), ``planned``: each static
+    column's least distance over them, ``plan``: scratch rows for one of them."""
 
     def __init__(self, n_static, sensed, plan=True):
         self.surf = np.zeros(2 * n_static)
@@ -68,6 +73,8 @@ class Statics:
         self.sensed_from = 0
         self.sensed_to = 0
         self.plan = Statics(n_static, np.zeros(0), False) if plan else None
+        self.plan_pts = np.zeros(2 * PLAN_POINTS_MAX)
+        self.planned = np.zeros(n_static)
 
 
 @cython.cfunc

@@ -71,7 +71,7 @@ cpdef void brake_short(Avoid acc, double ux, double uy, double distance, double 
 cpdef double planned_influence(double S, double planned, double margin) noexcept
 cpdef void avoid_statics(Avoid acc, World w, Statics st, double[::1] par, double px, double py, double margin,
                          bint has_swirl, double sux, double suy, double hx, double hy, double brake,
-                         bint has_plan, double qx, double qy) noexcept
+                         Py_ssize_t n_plan) noexcept
 cpdef bint approaching(double ax, double ay, double vox, double voy) noexcept
 # (t_star or INFINITY if inactive, vx, vy): vx, vy with the dodge of one moving disc added.
 cpdef (double, double, double) dodge_one(double vx, double vy, double px, double py, double vrx, double vry,

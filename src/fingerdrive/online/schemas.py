@@ -49,8 +49,9 @@ YIELD_BISECTIONS: cython.int = 24
 REST_STRAIGHT_RAD: cython.double = M_PI / 3.0
 # A blocked robot backs off from what lies within acos(0.5) = 60 degrees of its heading.
 BACK_OFF_COS: cython.double = 0.5
-# A planned path clearing an obstacle by the safety margin plus this much or more shrinks the obstacle's
-# sphere of influence to its clearance; between the margin and this, the sphere shrinks gradually (m).
+# A planned path that keeps an obstacle's safety margin shrinks the obstacle's sphere of influence to
+# its clearance (never below the margin plus this, m); one this much within the margin or more leaves
+# the sphere whole; in between, the sphere shrinks gradually.
 PLANNED_BLEND_M: cython.double = 0.05
 
 
@@ -416,14 +417,14 @@ def column_surface(
 @cython.exceptval(check=False)
 def planned_influence(S: cython.double, planned: cython.double, margin: cython.double) -> cython.double:
     """The sphere of influence of an obstacle that the planned path clears by ``planned``: the path's
-    clearance where it clears the margin by PLANNED_BLEND_M or more (the robot on its path is not
-    pushed off it, one nearer is pushed back, with the gain scaled to keep the profile's slope); S
-    where the path comes within the margin (what the plan does not go round, as in the paper); in
-    between, blended."""
-    if not planned > margin:
+    clearance (at least the margin and PLANNED_BLEND_M) where the path keeps the margin, as a way
+    round does (the robot on its path is not pushed off it, one nearer is pushed back, with the gain
+    scaled to keep the profile's slope); S where the path comes PLANNED_BLEND_M or more within the
+    margin (what the plan does not go round, as in the paper); in between, blended."""
+    if not planned > margin - PLANNED_BLEND_M:
         return S
     target: cython.double = min2(S, max2(planned, margin + PLANNED_BLEND_M))
-    return S + min2((planned - margin) / PLANNED_BLEND_M, 1.0) * (target - S)
+    return S + min2((planned - margin + PLANNED_BLEND_M) / PLANNED_BLEND_M, 1.0) * (target - S)
 
 
 @cython.ccall
@@ -442,13 +443,12 @@ def avoid_statics(
     hx: cython.double,
     hy: cython.double,
     brake: cython.double,
-    has_plan: cython.bint,
-    qx: cython.double,
-    qy: cython.double,
+    n_plan: cython.Py_ssize_t,
 ) -> cython.void:
-    """avoid_one over every static obstacle and every sensed disc at (px, py). With ``has_plan``, the
-    point (qx, qy) of the planned path the robot is at: an obstacle it clears acts only where the robot
-    comes nearer than the path (planned_influence)."""
+    """avoid_one over every static obstacle and every sensed disc at (px, py). With ``n_plan`` points
+    of the planned path in st.plan_pts (the robot's own and those ahead of it within the sphere of
+    influence), an obstacle the path clears over all of them acts only where the robot comes nearer
+    than the path does (planned_influence)."""
     static_surfaces(w, par, px, py, st)
     M: cython.Py_ssize_t = w.n_static
     m: cython.Py_ssize_t
@@ -460,15 +460,21 @@ def avoid_statics(
     dist: cython.double[::1] = st.dist
     influence: cython.double[::1] = st.influence
     obj: cython.int[::1] = st.object
-    planned: cython.double[::1] = st.plan.dist
+    planned: cython.double[::1] = st.planned
     relative: cython.bint = False
-    if has_plan:
+    p: cython.Py_ssize_t
+    if n_plan > 0:
         for m in range(M):
             if dist[m] <= influence[m]:
                 relative = True
                 break
         if relative:
-            static_surfaces(w, par, qx, qy, st.plan)
+            for m in range(M):
+                planned[m] = INFINITY
+            for p in range(n_plan):
+                static_surfaces(w, par, st.plan_pts[2 * p], st.plan_pts[2 * p + 1], st.plan)
+                for m in range(M):
+                    planned[m] = min2(planned[m], st.plan.dist[m])
     reach: cython.double
     ux: cython.double
     uy: cython.double
@@ -839,7 +845,7 @@ def dodge_at_rest(
     meet_all(meet, w.moving, w.n_moving, nb)
     if not (isfinite(meet.soonest) and len2d(meet.dvx, meet.dvy) > 1e-6):
         return vr, vl
-    avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, hx, hy, 0.0, False, 0.0, 0.0)
+    avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, hx, hy, 0.0, 0)
     ex: cython.double = meet.dvx + acc.vx
     ey: cython.double = meet.dvy + acc.vy
     if not (len2d(ex, ey) > 1e-6):
@@ -877,7 +883,7 @@ def dodge_at_rest(
             True,
             acc,
         )
-        avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, tx, ty, brake, False, 0.0, 0.0)
+        avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, tx, ty, brake, 0)
         meet_all(meet, w.moving, w.n_moving, nb)
         speed = clamp(acc.stop, min2(par[P_CREEP], vmax), vmax)
     rate: cython.double = (
@@ -944,7 +950,7 @@ def back_off(
     jj: cython.Py_ssize_t
     if brake > 0:
         behind.reset()
-        avoid_statics(behind, w, st, par, px, py, margin, False, 0.0, 0.0, -hx, -hy, brake, False, 0.0, 0.0)
+        avoid_statics(behind, w, st, par, px, py, margin, False, 0.0, 0.0, -hx, -hy, brake, 0)
         # And for the other robots: one beside it, backing off too, was backed into (seed 422).
         k = nb.grid.near(px, py, nb.i)
         for a in range(k):

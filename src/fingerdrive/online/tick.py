@@ -67,6 +67,9 @@ GOAL_STEADY_M = cython.declare(cython.double, 0.01)
 GOAL_APPROACH_S = cython.declare(cython.double, 0.1)
 # The default safety margin (safety_margin_m < 0): the robot's radius and this much more, m.
 MARGIN_BEYOND_RADIUS_M = cython.declare(cython.double, 0.1)
+# The planned path is measured from the obstacles every this far ahead of the robot (m): at 0.3 m,
+# a path that comes within the safety margin of one is seen within 3.3 cm of it.
+PLAN_STEP_M = cython.declare(cython.double, 0.3)
 # A segment handle shorter than this (m) gives no direction to restore the joint along.
 HANDLE_MIN_M = cython.declare(cython.double, 1e-6)
 # A direction vector shorter than this keeps the last heading goal.
@@ -248,6 +251,33 @@ def safety_margin(
 @cython.cfunc
 @cython.inline
 @cython.exceptval(check=False)
+def plan_ahead(b: Buffers, fl: Follow, so: cython.Py_ssize_t, st: Statics) -> cython.Py_ssize_t:
+    """Points of the planned path (with its ways round, not the curve eq. 7 rewrites) into
+    st.plan_pts: the robot's, at t, and every PLAN_STEP_M ahead of it within the sphere of influence:
+    an obstacle the path clears at the robot but runs into a little later is not one it goes round.
+    How many."""
+    k: cython.longlong = fl.k
+    t: cython.double = fl.t
+    at_end: cython.bint = False
+    n: cython.Py_ssize_t = 0
+    x: cython.double
+    y: cython.double
+    reach: cython.double = b.par[P_INFLUENCE]
+    most: cython.Py_ssize_t = st.plan_pts.shape[0] // 2
+    while n < most:
+        x, y = bz_eval(b.orig, so + 8 * k, t)
+        st.plan_pts[2 * n] = x
+        st.plan_pts[2 * n + 1] = y
+        n += 1
+        if at_end or n * PLAN_STEP_M > reach + 0.5 * PLAN_STEP_M:
+            break
+        at_end, k, t = advance(b.orig, so, k, t, PLAN_STEP_M, fl.last)
+    return n
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
 def steer(
     b: Buffers,
     fl: Follow,
@@ -267,18 +297,15 @@ def steer(
 ) -> cython.void:
     """Step 3, the motor schemas: the path direction summed with avoid-static, avoid-moving and dodge
     gives the heading to steer to; braking and yielding bound the speed. With P_PLANNED, the static
-    obstacles are measured from the planned path's point at t too (schemas.planned_influence)."""
+    obstacles are measured from the planned path too (plan_ahead, schemas.planned_influence)."""
     margin: cython.double = safety_margin(b, b.rb[ro + R_BODY])
     hx: cython.double = cos(psi)
     hy: cython.double = sin(psi)
     brake: cython.double = b.par[P_OBSTACLE_BRAKE]
     swirl: cython.bint = b.par[P_SWIRL] != 0.0
-    qx: cython.double
-    qy: cython.double
-    qx, qy = bz_eval(b.orig, so + 8 * fl.k, fl.t)
+    n_plan: cython.Py_ssize_t = plan_ahead(b, fl, so, st) if b.par[P_PLANNED] != 0.0 else 0
     acc.reset()
-    planned: cython.bint = b.par[P_PLANNED] != 0.0
-    avoid_statics(acc, w, st, b.par, px, py, margin, swirl, fl.upx, fl.upy, hx, hy, brake, planned, qx, qy)
+    avoid_statics(acc, w, st, b.par, px, py, margin, swirl, fl.upx, fl.upy, hx, hy, brake, n_plan)
     meet.setup(
         px, py, hx, hy, fl.upx, fl.upy, vx, vy, b.par, swirl, fl.upx, fl.upy, 0.5 * b.rb[ro + R_BODY],
         b.rb[ro + R_VMAX], margin, brake, b.par[P_YIELD] != 0.0, False, acc,
