@@ -229,3 +229,17 @@ def test_segment_lengths_refuses_a_wrong_shape():
 
     with pytest.raises(PathError, match="shape"):
         segment_lengths(np.zeros((3, 3, 2)))
+
+
+def test_nearest_ahead_leaves_a_maximum_of_the_distance_at_t():
+    """A robot on the normal at t = 0, 0.5 m off a curve that bends towards it: the distance is
+    stationary there but falls ahead (to 0.4997 m at t = 0.037). The search stopped at t, where
+    g = 0 (hypothesis found it)."""
+    seg = np.array(
+        [[[0.0, 0.0], [0.1875, 0.0], [3.0 - 0.375 * np.cos(1.0), 0.375 * np.sin(1.0)], [3.0, 0.0]]]
+    )
+    robot = np.array([[0.0, 0.5]])
+    t = nearest_ahead(seg, np.array([0.0]), robot)[0]
+    dense = np.linspace(0.0, 0.2, 20001)
+    foot = dense[np.argmin(np.hypot(*(evaluate(seg, np.zeros(dense.size, dtype=np.intp), dense) - robot).T))]
+    assert t == pytest.approx(foot, abs=1e-4) and t > 0.03

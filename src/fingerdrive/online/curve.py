@@ -230,10 +230,12 @@ def nearest_ahead(
         ry = by - py
         g = rx * d1x + ry * d1y
         gp = d1x * d1x + d1y * d1y + rx * d2x + ry * d2y
-        # The minimum lies where g changes from - to +: shrink the bracket to that side of t.
+        # The minimum lies where g changes from - to +: shrink the bracket to that side of t. Where g is
+        # 0 at a maximum of the distance (the robot on the normal at t, the curve bending towards it),
+        # the minimum lies ahead.
         if g > 0:
             hi = t
-        elif g < 0:
+        elif g < 0 or gp < 0:
             lo = t
         else:
             break
