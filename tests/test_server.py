@@ -215,6 +215,24 @@ def test_strokes_are_planned_on_a_snapshot_and_started_separately():
     assert message["robot"] == "r1" and len(message["speed_m_s"]) == len(message["path_m"])
 
 
+def test_the_state_sends_the_on_line_path_ahead_of_the_robot():
+    """Issue 24, item 8: ``path_m`` in the state is the path from the robot to its goal, not the whole
+    curve with the stretch driven, where the page drew hooks and spikes behind the robot."""
+    from fingerdrive.server.protocol import decode
+
+    session = Session(load_scenario("serve_default"))
+    plans = session.plan_stroke(decode(json.dumps(stroke())), session.snapshot())
+    session.start(plans)
+    goal = plans[0][1].waypoints_m[-1]
+    for _ in range(300):
+        session.sim.step()
+    robot = session.state_message(with_paths=True)["robots"][0]
+    assert robot["status"] in (Status.FOLLOWING, Status.AVOIDING)
+    assert math.dist(robot["path_m"][0], robot["pose"][:2]) < 0.01
+    assert math.dist(robot["path_m"][-1], goal) < 1e-3
+    assert math.dist(robot["path_m"][0], plans[0][1].waypoints_m[0]) > 0.5  # not from the start
+
+
 HOSTILE = [
     '{"type": "stroke", "samples": "x", "width": 750, "height": 500}',
     '{"type": "stroke", "samples": [[1, NaN, 0], [2, 2, 0.1]], "width": 750, "height": 500}',

@@ -375,3 +375,30 @@ def test_a_robot_stops_within_5_mm_of_its_goal(mode):
         sim.step()
     assert sim.tracker.status[0] == Status.GOAL_REACHED
     assert math.dist((sim.plant.x_m[0], sim.plant.y_m[0]), (8.0, 4.5)) <= 0.005
+
+
+def test_the_on_line_path_sent_on_is_the_one_the_robot_follows_next():
+    """Issue 24, item 8: the page drew each robot's whole modified curve, the segments already driven
+    too, bent with hooks and spikes as the robot passed them, and its start far behind the robot. The
+    path ahead starts at the robot (where it was a tick ago, 8 mm at 1.6 m/s), and the robot's next
+    second keeps within 0.15 m of it (0.09 m measured) round a circle the plan goes round."""
+    world = World(Workspace(width_m=15.0, height_m=10.0), circles=[Circle((6.0, 5.0), 0.4)])
+    sim = Simulator(world, tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("r", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.drive("r", np.array([[2.0, 5.0], [6.0, 5.0], [10.0, 5.0]]), tolerance_m=0.05)
+    sent, poses = [], []
+    for tick in range(round(15.0 / sim.dt_s)):
+        result = sim.step()
+        poses.append((float(sim.plant.x_m[0]), float(sim.plant.y_m[0])))
+        if tick % 33 == 0 and result.status[0] in (Status.FOLLOWING, Status.AVOIDING):
+            sent.append((tick, sim.tracker.path_ahead(0, 16)))
+        if result.status[0] >= Status.BLOCKED:
+            break
+    assert result.status[0] == Status.GOAL_REACHED and len(sent) > 20
+    trace = np.array(poses)
+    for tick, path in sent:
+        assert math.dist(path[0], trace[tick]) < 0.01
+        assert np.allclose(path[-1], [10.0, 5.0], atol=1e-9)
+        nxt = trace[tick + 1 : tick + 201]
+        off = np.hypot(*(nxt[:, None, :] - path[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+        assert off.max() < 0.15

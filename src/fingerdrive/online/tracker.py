@@ -35,7 +35,7 @@ from fingerdrive.online import layout
 from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.shield_params import ShieldParams
 from fingerdrive.planning.arclength import S_MIN_M, segment_lengths
-from fingerdrive.planning.bezier import derivative
+from fingerdrive.planning.bezier import derivative, evaluate, sample
 from fingerdrive.planning.profile import CentrifugalMode
 
 __all__ = [
@@ -248,6 +248,19 @@ class Tracker:
     def shielding(self) -> FloatArray:
         """1 where the shield replaced the command last tick."""
         return self.shield_state[:, S_COLUMNS.index("acted")]
+
+    def path_ahead(self, i: int, per_segment: int) -> FloatArray:
+        """Robot ``i``'s on-line path from where it is to its goal, ``(N, 2)`` points, m: what it will
+        follow next (eq. 7 passes the current segment through the robot at t; the segments it has
+        left behind, bent as it passed, are not part of it). ``per_segment`` points on each segment."""
+        k, n, t = int(self.k[i]), int(self.n_segments[i]), float(self.t[i])
+        if n == 0:
+            return np.zeros((0, 2))
+        k = min(k, n - 1)
+        first = evaluate(self.segments[i, k : k + 1], 0, np.linspace(t, 1.0, per_segment))
+        rest = sample(self.segments[i, k + 1 : n], per_segment)
+        out: FloatArray = np.vstack([first, rest])
+        return out
 
     @property
     def k(self) -> NDArray[np.int64]:

@@ -529,8 +529,7 @@ class Session:
             if sim.tracker.status[i] in (1, 2):
                 item["segment"] = int(sim.tracker.k[i])
             if with_paths and sim.tracker.status[i] in (1, 2):
-                k = int(sim.tracker.n_segments[i])
-                item["path_m"] = _polyline(sim.tracker.segments[i, :k])
+                item["path_m"] = np.round(sim.tracker.path_ahead(i, _PATH_POINTS), 4).tolist()
             robots.append(item)
         return {
             "tick": sim.tick_count,
