@@ -843,11 +843,13 @@ def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
-@pytest.mark.parametrize("seed", [17])
+@pytest.mark.parametrize("seed", [27])
 def test_without_the_turn_time_a_disc_turning_at_its_waypoint_catches_a_robot_beside_its_lane(seed):
-    # Seed 17, one of those the allowance was found on (above): caught by 13 cm without it.
+    # Seed 27: 15 cm clear with the allowance, caught by 15 cm without it. (The seeds it was found on
+    # no longer meet the disc where it turns: the robots now keep to their plans.)
     shield = {"shield": ShieldParams(turn_s=0.0)}
     assert _random_run(seed, tracker=shield)[2] < 0.0
+    assert _random_run(seed)[2] > 0.0
 
 
 # Discs aimed at a robot standing at its goal (5, 5), facing +x: across its heading (it drives straight
