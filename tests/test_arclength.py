@@ -238,8 +238,9 @@ def test_nearest_ahead_leaves_a_maximum_of_the_distance_at_t():
     seg = np.array(
         [[[0.0, 0.0], [0.1875, 0.0], [3.0 - 0.375 * np.cos(1.0), 0.375 * np.sin(1.0)], [3.0, 0.0]]]
     )
-    robot = np.array([[0.0, 0.5]])
-    t = nearest_ahead(seg, np.array([0.0]), robot)[0]
     dense = np.linspace(0.0, 0.2, 20001)
-    foot = dense[np.argmin(np.hypot(*(evaluate(seg, np.zeros(dense.size, dtype=np.intp), dense) - robot).T))]
-    assert t == pytest.approx(foot, abs=1e-4) and t > 0.03
+    for dx in (0.0, 1e-14, -1e-14):  # and a rounding error off the normal either way
+        robot = np.array([[dx, 0.5]])
+        t = nearest_ahead(seg, np.array([0.0]), robot)[0]
+        d = np.hypot(*(evaluate(seg, np.zeros(dense.size, dtype=np.intp), dense) - robot).T)
+        assert t == pytest.approx(dense[np.argmin(d)], abs=1e-4) and t > 0.03

@@ -221,6 +221,7 @@ def nearest_ahead(
     ry: cython.double
     g: cython.double
     gp: cython.double
+    flat: cython.bint
     step: cython.double
     for _i in range(NEAREST_NEWTON):
         bx, by = bz_eval(s, o, t)
@@ -230,10 +231,11 @@ def nearest_ahead(
         ry = by - py
         g = rx * d1x + ry * d1y
         gp = d1x * d1x + d1y * d1y + rx * d2x + ry * d2y
-        # The minimum lies where g changes from - to +: shrink the bracket to that side of t. Where g is
-        # 0 at a maximum of the distance (the robot on the normal at t, the curve bending towards it),
-        # the minimum lies ahead.
-        if g > 0:
+        # The minimum lies where g changes from - to +: shrink the bracket to that side of t. At a
+        # maximum of the distance (the robot on the normal at t, the curve bending towards it: g is 0
+        # there, or a rounding error off it, and g' < 0), the minimum lies ahead.
+        flat = fabs(g) <= 1e-12 * len2d(rx, ry) * len2d(d1x, d1y)
+        if g > 0 and not (flat and gp < 0):
             hi = t
         elif g < 0 or gp < 0:
             lo = t
