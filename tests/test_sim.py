@@ -419,10 +419,10 @@ def test_sensed_discs_follow_robots_being_added_and_removed():
 
 # bench/bench_obstacles.py encounters that ended in a collision before robots yielded to crossing
 # obstacles and stopped braking for discs coming at them (crossing seed 1; head-on seeds 15 of 60).
+# The crossing disc starts at x = 9.5 m (it was 10.17): the robot's command now speeds up no faster
+# than the robot may, and it came by later.
 ENCOUNTERS = {
-    "crossing": MovingObstacle(
-        0.3, start_m=(10.169379498575628, 9.0), velocity_m_s=(0.0, -0.7448693956390671)
-    ),
+    "crossing": MovingObstacle(0.3, start_m=(9.5, 9.0), velocity_m_s=(0.0, -0.7448693956390671)),
     "head-on": MovingObstacle(
         0.3, start_m=(13.5, 5.052929183192863), velocity_m_s=(-0.7774581207035638, 0.0)
     ),
@@ -621,17 +621,11 @@ def _three_ticks_held(
 
 def _backing(engine: str, speed_m_s: float, circle: bool) -> tuple[np.ndarray, np.ndarray]:
     """A robot at (4.8, 5) on a route along +x but facing +y, so that the tracker turns it right on the
-    spot, measured at ``speed_m_s``, with a circle 0.28 m behind it (or none). The wheel commands and
-    shielding flags of three ticks. The circle pushes as in the paper (``planned_clearance=False``):
-    the route clears it, and the tracker's own command would otherwise brake the backing itself."""
-    circles = [Circle((4.8, 4.2), 0.3)] if circle else []
+    spot, measured at ``speed_m_s``, with a circle 0.18 m behind it (or none). The wheel commands and
+    shielding flags of three ticks."""
+    circles = [Circle((4.8, 4.3), 0.3)] if circle else []
     wheels, shielding, _ = _three_ticks_held(
-        engine,
-        circles,
-        [[4.8, 5.0], [8.0, 5.0]],
-        (4.8, 5.0, np.pi / 2),
-        speed_m_s,
-        schemas=SchemaParams(planned_clearance=False),
+        engine, circles, [[4.8, 5.0], [8.0, 5.0]], (4.8, 5.0, np.pi / 2), speed_m_s
     )
     return wheels, shielding
 
@@ -646,7 +640,8 @@ def test_a_robot_the_shield_set_backing_is_kept_off_the_circle_behind_it():
     for engine in ("online",):
         wheels, shielding = runs[engine, -0.8, True]
         assert shielding.all(), engine
-        # The spin keeps the robot backing at 0.8 m/s for 0.4 s, 0.32 m: the pair taken brakes.
+        # The spin keeps the robot backing at 0.8 m/s for 0.4 s, 0.32 m: the pair taken brakes. (With the
+        # command's speed-up held to the robot's bound, a circle 0.28 m behind is no longer reached.)
         assert 0.5 * (wheels[0, 0] + wheels[0, 1]) > -0.8, engine
         for speed, circle in cases[1:]:
             wheels, shielding = runs[engine, speed, circle]
@@ -740,7 +735,7 @@ def _ramped_path(robot, pose, command, steps, step_s=0.05):
     return out
 
 
-def _towards_robot(engine: str, gap_m: float, avoidance: str = "dodge") -> np.ndarray:
+def _towards_robot(engine: str, gap_m: float, avoidance: str = "dodge", speed_m_s: float = 0.6) -> np.ndarray:
     """Robot a at (5, 5) on a route along +x, measured at 0.6 m/s, with robot b standing on the route
     ``gap_m`` ahead; a still disc far off, so that the shield runs. a's wheel commands and shielding
     flags over three ticks."""
@@ -759,7 +754,7 @@ def _towards_robot(engine: str, gap_m: float, avoidance: str = "dodge") -> np.nd
     sim.drive("a", np.array([[5.0, 5.0], [9.0, 5.0]]), tolerance_m=0.01)
     rows = []
     for _ in range(3):
-        sim.measured("a", (5.0, 5.0, 0.0), 0.6, 0.0)
+        sim.measured("a", (5.0, 5.0, 0.0), speed_m_s, 0.0)
         sim.measured("b", b, 0.0, 0.0)
         result = sim.step()
         rows.append([result.v_right_ref_m_s[0], result.v_left_ref_m_s[0], sim.tracker.shielding[0]])
@@ -768,15 +763,17 @@ def _towards_robot(engine: str, gap_m: float, avoidance: str = "dodge") -> np.nd
 
 def test_a_robot_driving_into_another_is_turned_aside_by_the_shield():
     """Fresh seed 484 of the safety bench: a robot drove into another (0.6 cm deep) with no disc near.
-    Dodging robots as discs, 1.2 m short of the standing robot the schemas still drive straight at it,
-    full speed: the shield acts; 0.3 m short they turn away by themselves, and it lets that be. By ORCA
-    (the default) the robot slows for it by itself at 1.2 m already (and goes round it: tests/
-    test_online_orca.py), and the shield lets that be."""
-    runs = {(engine, gap): _towards_robot(engine, gap) for engine in ("online",) for gap in (1.2, 0.3)}
-    for engine in ("online",):
-        assert runs[engine, 1.2][:, 2].all(), engine
-        assert runs[engine, 1.2][0, 0] != runs[engine, 1.2][0, 1], "it turns"
-        assert not runs[engine, 0.3][:, 2].any(), engine
+    Dodging robots as discs, a robot at 1.6 m/s 0.15 m short of a standing robot cannot turn away in
+    time: the shield acts (it brakes, backing); 0.3 m short it turns away by itself, and the shield
+    lets that be. (At 0.6 m/s and 1.2 m short, the tracker's command, which speeds up no faster than
+    the robot may, no longer drives at it at full speed.) By ORCA (the default) the robot slows for it
+    by itself at 1.2 m already (and goes round it: tests/test_online_orca.py), and the shield lets
+    that be."""
+    close = _towards_robot("online", 0.15, speed_m_s=1.6)
+    assert close[:, 2].all()
+    assert (close[:, :2] < 0.0).all(), "it brakes"
+    turning = _towards_robot("online", 0.3, speed_m_s=1.6)
+    assert not turning[:, 2].any() and turning[0, 0] != turning[0, 1], "it turns by itself"
     orca = _towards_robot("online", 1.2, "orca")
     assert not orca[:, 2].any() and (orca[:, :2] < 0.6).all()
 
@@ -864,7 +861,7 @@ AT_REST = {
 
 
 def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKING, **schemas):
-    """The robot drives 2 m to (5, 5) (about 1.7 s), then the disc arrives (after 6 s)."""
+    """The robot drives 2 m to (5, 5) (about 2 s), then the disc arrives (after 6 s); 14 s in all."""
     sim = Simulator(
         World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10), moving=[disc]),
         tracker_params=tracker,
@@ -873,7 +870,7 @@ def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKI
     sim.add_robot("r", preset("pioneer-2dxe"), (3.0, 5.0, 0.0))
     sim.drive("r", np.array([[3.0, 5.0], [5.0, 5.0]]))
     closest, poses, statuses = np.inf, [], []
-    for _ in range(int(12.0 / sim.dt_s)):
+    for _ in range(int(14.0 / sim.dt_s)):
         if stop and sim.tracker.status[0] == Status.GOAL_REACHED:
             sim.stop("r")
         result = sim.step()

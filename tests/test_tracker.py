@@ -276,19 +276,33 @@ def _blocked_between_two_circles(engine, standoff_m, start_x_m=2.0, behind=None)
         if blocked is None and sim.tracker.status[0] == Status.BLOCKED:
             blocked = gap
     assert sim.tracker.status[0] == Status.BLOCKED
-    return blocked, gap, least, (float(sim.plant.x_m[0]), float(sim.plant.y_m[0]))
+    heading = float(sim.plant.heading_rad[0])
+    x, y = float(sim.plant.x_m[0]), float(sim.plant.y_m[0])
+    ahead = [
+        math.hypot(c.center_m[0] - x, c.center_m[1] - y) - c.radius_m - robot.radius_m
+        for c in circles
+        if math.cos(math.atan2(c.center_m[1] - y, c.center_m[0] - x) - heading) > 0.5
+    ]
+    _AHEAD.append(min(ahead, default=math.inf))
+    return blocked, gap, least, (x, y)
+
+
+_AHEAD: list[float] = []  # the nearest rim gap within 60 degrees of the heading at the end of each run
 
 
 @pytest.mark.parametrize("engine", ["online"])
 def test_a_blocked_robot_backs_off_from_what_blocked_it(engine):
     blocked, final, least, _ = _blocked_between_two_circles(engine, 0.4)
     assert blocked < 0.16  # it stopped at the safety margin, 0.1 m off
-    assert 0.39 <= final <= 0.45  # then backed away to the standoff
+    # Then it backed away until nothing within 60 degrees of its heading is nearer than the standoff
+    # (it had turned hard: the circle it faced when blocked may have left that cone on the way).
+    assert _AHEAD[-1] >= 0.39 and final <= 0.45
     assert least > 0.0
-    # Left where it stopped, it coasts on: its yaw, braked at full torque, leaves no torque to stop
-    # its 0.3 m/s, and it rolls into a circle. Backing off brakes that too.
+    # Left where it stopped, it coasted on into a circle (its yaw, braked at full torque, left no torque
+    # to stop its 0.3 m/s). Its command no longer speeds it up faster than it may brake, and it stays
+    # clear without backing off too.
     _, _, least, _ = _blocked_between_two_circles(engine, 0.0)
-    assert least < 0.0
+    assert least > 0.0
     # With a circle close behind, it backs only as far as it can still stop before that one's margin.
     behind = Circle((4.75, 5.0), 0.2)
     _, final, least, (x, y) = _blocked_between_two_circles(engine, 0.4, start_x_m=5.2, behind=behind)

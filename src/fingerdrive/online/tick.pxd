@@ -7,6 +7,7 @@ from fingerdrive.online.libm cimport (
     clamp,
     cos,
     fabs,
+    fmod,
     isfinite,
     len2d,
     max2,

@@ -28,6 +28,7 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         clamp,
         cos,
         fabs,
+        fmod,
         isfinite,
         len2d,
         max2,
@@ -67,6 +68,9 @@ GOAL_STEADY_M = cython.declare(cython.double, 0.01)
 GOAL_APPROACH_S = cython.declare(cython.double, 0.1)
 # The default safety margin (safety_margin_m < 0): the robot's radius and this much more, m.
 MARGIN_BEYOND_RADIUS_M = cython.declare(cython.double, 0.1)
+# Below this command speed (m/s) the speed-up bound leaves the turn rate as asked (a robot starting
+# from rest may turn on the spot); above it, it keeps the turn radius.
+TURN_KEPT_M_S = cython.declare(cython.double, 0.3)
 # The planned path is measured from the obstacles every this far ahead of the robot (m): at 0.3 m,
 # a path that comes within the safety margin of one is seen within 3.3 cm of it.
 PLAN_STEP_M = cython.declare(cython.double, 0.3)
@@ -383,12 +387,16 @@ def bend_limit(
     fl: Follow,
     so: cython.Py_ssize_t,
     ro: cython.Py_ssize_t,
+    progress: cython.double,
 ) -> tuple[cython.double, cython.double]:
     """Beyond the paper: the fastest the robot may go now and still slow, at its tangential bound, to
     what each bend ahead allows (the centrifugal bound of eqs. 9-10 and the outer wheel's V_max at the
     bend's curvature), looked at in LOOK_STEPS points along its stopping distance and LOOK_BEYOND_M
     more of the path as modified on-line; and the slowest any of those bends allows. What the planned
-    speed profile does for the whole route, done on the path the robot will drive next."""
+    speed profile does for the whole route, done on the path the robot will drive next. The points
+    are at whole steps of the route's ``progress``, so that looked at again they are the same points:
+    a grid that slid with the robot saw a bend's sharpest point now and missed it next, and the bound
+    rose in a step each time (a sawtooth in the reference, 0.07 m/s every 0.1 m)."""
     decel: cython.double = b.rb[ro + R_ACCEL]
     amax: cython.double = b.rb[ro + R_AMAX]
     vmax: cython.double = b.rb[ro + R_VMAX]
@@ -401,6 +409,7 @@ def bend_limit(
     limit: cython.double = INFINITY
     slowest: cython.double = INFINITY
     along: cython.double = 0.0
+    step: cython.double = ds - fmod(max2(progress, 0.0), ds)
     _step: cython.int
     dx: cython.double
     dy: cython.double
@@ -411,14 +420,15 @@ def bend_limit(
     bend: cython.double
     for _step in range(LOOK_STEPS):
         sp = bz_speed(b.segs, o, t)
-        t += ds / max2(sp, HANDLE_MIN_M)
+        t += step / max2(sp, HANDLE_MIN_M)
         if t > 1.0:
             if k >= fl.last:
                 break
             k += 1
             o += 8
             t = 0.0
-        along += ds
+        along += step
+        step = ds
         dx, dy = bz_d1(b.segs, o, t)
         ex, ey = bz_d2(b.segs, o, t)
         sp = len2d(dx, dy)
@@ -452,7 +462,7 @@ def bend_speed(
         return max2(
             sqrt(max2(b.f[fo + F_BEND_V2] - 2.0 * b.rb[ro + R_ACCEL] * since, 0.0)), b.f[fo + F_BEND_SLOWEST]
         )
-    speed, slowest = bend_limit(b, fl, so, ro)
+    speed, slowest = bend_limit(b, fl, so, ro, progress)
     b.f[fo + F_BEND_V2] = speed * speed
     b.f[fo + F_BEND_SLOWEST] = slowest
     b.f[fo + F_BEND_FROM] = progress
@@ -507,6 +517,7 @@ def reference_speeds(
     )  # fmt: skip
     cap_speed: cython.double
     vf: cython.double
+    wf: cython.double
     scale: cython.double
     if b.par[P_GOAL_DECEL] > 0:
         cap_speed = max2(
@@ -518,6 +529,20 @@ def reference_speeds(
         vl *= scale
     if b.par[P_KINEMATIC] == 0.0:
         vr, vl = held_by_robot(vr, vl, v_now, w_now, b.rb[ro + R_TRACK], b.rb[ro + R_AMAX])
+        # The command speeds up from the last one no faster than the robot may (its tangential
+        # bound), at the turn radius asked: every bound above can rise in a step as what limits it
+        # passes (a bend, the robot's own turn rate), and the wheels were sent from one speed to
+        # another in a tick. Slowing down is never held back. (A route starts from the robot's speed:
+        # Tracker.assign.)
+        vf = 0.5 * (vr + vl)
+        cap_speed = max2(b.f[fo + F_COMMANDED] / dt, 0.0) + b.rb[ro + R_ACCEL] * dt
+        if vf > cap_speed:
+            # The turn rate falls with the speed (the turn radius is kept) when driving; starting
+            # from rest it stays (a robot may turn on the spot), blended up to TURN_KEPT_M_S.
+            scale = cap_speed / vf
+            wf = 0.5 * (vr - vl) * (scale + (1.0 - scale) * max2(1.0 - cap_speed / TURN_KEPT_M_S, 0.0))
+            vr = cap_speed + wf
+            vl = cap_speed - wf
     return vr, vl
 
 

@@ -307,9 +307,11 @@ class Tracker:
         position_m: FloatArray,
         heading_rad: float,
         segment_lengths_m: FloatArray | None = None,
+        speed_m_s: float = 0.0,
     ) -> None:
         """Give robot ``robot`` the path ``segments`` ``(K, 4, 2)`` to drive from ``position_m``
-        (``segment_lengths_m``: ``arclength.segment_lengths(segments)`` if the caller has them)."""
+        (``segment_lengths_m``: ``arclength.segment_lengths(segments)`` if the caller has them), moving
+        at ``speed_m_s``: a dynamic robot's command speeds up from there (``online.tick``)."""
         seg = np.asarray(segments, dtype=np.float64)
         if seg.ndim != 3 or seg.shape[1:] != (4, 2) or seg.shape[0] < 1 or not np.isfinite(seg).all():
             raise PathError(f"segments must be a finite (K, 4, 2) array with K >= 1, got shape {seg.shape}")
@@ -343,9 +345,9 @@ class Tracker:
         self.window_start_m[robot] = math.dist(seg[0, 3], position_m)
         self.window_k[robot] = 0
         self.window_ticks[robot] = 0
-        self.commanded_m[robot] = 0.0
         # The bends ahead are looked at on the first tick (tick.bend_speed).
         self.state_f[robot, F_COLUMNS.index("bend_from_m")] = -math.inf
+        self.commanded_m[robot] = max(float(speed_m_s), 0.0) * self.params.dt_s
 
     def stop(self, robots: NDArray[np.intp] | None = None) -> None:
         """Drop the routes of ``robots`` (all if ``None``): they become idle and are commanded to rest."""

@@ -324,6 +324,7 @@ class Simulator:
             np.array([self.plant.x_m[i], self.plant.y_m[i]]),
             self.plant.heading_rad[i],
             plan.segment_lengths_m,
+            float(self.plant.speed_m_s[i]),
         )
         goal = plan.waypoints_m[-1:]
         from fingerdrive.online.schemas import clearance_at
