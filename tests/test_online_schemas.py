@@ -3,6 +3,7 @@ columns are the geometry, and the schemas follow their rules."""
 
 import importlib
 import importlib.util
+import itertools
 import math
 
 import numpy as np
@@ -24,7 +25,7 @@ def _engines():
     reference."""
     compiled = importlib.import_module("fingerdrive.online.schemas")
     scene_c = importlib.import_module("fingerdrive.online.scene")
-    interpreted, deps = online_interpreted("schemas", "scene", "reference")
+    interpreted, deps = online_interpreted("schemas", "scene", "reference", "curve")
     scene_i = deps["scene"]
     return {"compiled": (compiled, scene_c), "interpreted": (interpreted, scene_i)}
 
@@ -158,12 +159,14 @@ def _avoid_statics(engine, par, px, py, margin, swirl, sensed=None, plan=None, g
         st.sensed_to = len(sensed) // 3
     acc = schemas.Avoid()
     ux, uy = 0.6, 0.8
-    plan = [] if plan is None else [plan] if isinstance(plan[0], float) else plan
-    pts = np.asarray(st.plan_pts)
-    for p, q in enumerate(plan):
-        pts[2 * p : 2 * p + 2] = q
+    if plan is not None:
+        # The planned path: straight segments through the points given (one point: a path of none).
+        q = np.array([plan] if isinstance(plan[0], float) else plan, dtype=float)
+        q = np.vstack([q, q[-1:]]) if len(q) == 1 else q
+        st.path = np.concatenate([np.linspace(a, b, 4).ravel() for a, b in itertools.pairwise(q)])
+        st.path_o, st.path_k, st.path_t, st.path_last = 0, 0, 0.0, len(q) - 2
     schemas.avoid_statics(
-        acc, w, st, par, px, py, margin, swirl, ux, uy, 0.8, -0.6, par[lay.P_OBSTACLE_BRAKE], len(plan)
+        acc, w, st, par, px, py, margin, swirl, ux, uy, 0.8, -0.6, par[lay.P_OBSTACLE_BRAKE], plan is not None
     )  # fmt: skip
     return acc.vx, acc.vy, acc.strongest, acc.stop
 
@@ -271,7 +274,7 @@ def test_avoid_statics_follows_the_rule_over_every_column(engines):
             w = _scene_world(scene, False)
             st = scene.Statics(w.n_static, np.zeros(0))
             acc = schemas.Avoid()
-            schemas.avoid_statics(acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0, 0)
+            schemas.avoid_statics(acc, w, st, par, px, py, 0.32, True, 0.6, 0.8, 0.6, 0.8, 0.0, False)
             assert acc.vx == pytest.approx(expected[0], abs=1e-9)
             assert acc.vy == pytest.approx(expected[1], abs=1e-9)
             assert acc.strongest == pytest.approx(expected[2], abs=_TOL)

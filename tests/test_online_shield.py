@@ -27,7 +27,7 @@ def engines():
     if not compiled.__file__.endswith((".so", ".pyd")):
         pytest.skip("fingerdrive.online.shield is not compiled")
     scene_c = importlib.import_module("fingerdrive.online.scene")
-    interpreted, deps = online_interpreted("shield", "scene", "reference", "schemas", "plant")
+    interpreted, deps = online_interpreted("shield", "scene", "reference", "curve", "schemas", "plant")
     scene_i = deps["scene"]
     return {"compiled": (compiled, scene_c), "interpreted": (interpreted, scene_i)}
 

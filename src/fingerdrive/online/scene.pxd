@@ -27,6 +27,10 @@ cdef class Statics:
     cdef public Statics plan             # scratch: the same columns at a point of the planned path
     cdef public double[::1] plan_pts     # points of the planned path ahead, rows of 2 (PLAN_POINTS_MAX)
     cdef public double[::1] planned      # each column's least distance over those points
+    cdef public double[::1] path         # the planned path (the tracker's segments, rows of 8) ...
+    cdef public Py_ssize_t path_o        # ... this robot's from here,
+    cdef public long long path_k, path_last  # the segment the robot is on and the last,
+    cdef public double path_t            # and its parameter there
 
 cdef class Grid:
     cdef public Py_ssize_t[::1] head

@@ -60,8 +60,9 @@ class World:
 @cython.cclass
 class Statics:
     """Scratch rows for :func:`schemas.static_surfaces` at one point, and the discs only this robot
-    senses (its laser scan), rows ``sensed_from`` to ``sensed_to`` of ``sensed``; ``plan_pts``: points
-    of the planned path from the robot's on (at most PLAN_POINTS_MAX), ``planned``: each static
+    senses (its laser scan), rows ``sensed_from`` to ``sensed_to`` of ``sensed``; ``path`` from
+    ``path_o``: the robot's planned path, on segment ``path_k`` of ``path_last`` at ``path_t``;
+    ``plan_pts``: points of it from the robot's on (at most PLAN_POINTS_MAX), ``planned``: each static
     column's least distance over them, ``plan``: scratch rows for one of them."""
 
     def __init__(self, n_static, sensed, plan=True):
@@ -75,6 +76,11 @@ class Statics:
         self.plan = Statics(n_static, np.zeros(0), False) if plan else None
         self.plan_pts = np.zeros(2 * PLAN_POINTS_MAX)
         self.planned = np.zeros(n_static)
+        self.path = np.zeros(8)
+        self.path_o = 0
+        self.path_k = 0
+        self.path_last = 0
+        self.path_t = 0.0
 
 
 @cython.cfunc

@@ -14,6 +14,7 @@ from fingerdrive.online.libm cimport (
     sqrt,
     wrap_pi,
 )
+from fingerdrive.online.curve cimport advance, bz_eval
 from fingerdrive.online.reference cimport centrifugal, eq8
 from fingerdrive.online.scene cimport Neighbours, Statics, World
 
@@ -69,9 +70,11 @@ cpdef (double, double) away(double px, double py, double sx, double sy, double d
 cpdef void brake_short(Avoid acc, double ux, double uy, double distance, double S, double margin, double rhx,
                        double rhy, double brake) noexcept
 cpdef double planned_influence(double S, double planned, double margin) noexcept
+# How many points of st.path from the robot's on, every PLAN_STEP_M within reach, into st.plan_pts.
+cpdef Py_ssize_t plan_ahead(Statics st, double reach) noexcept
 cpdef void avoid_statics(Avoid acc, World w, Statics st, double[::1] par, double px, double py, double margin,
                          bint has_swirl, double sux, double suy, double hx, double hy, double brake,
-                         Py_ssize_t n_plan) noexcept
+                         bint has_plan) noexcept
 cpdef bint approaching(double ax, double ay, double vox, double voy) noexcept
 # (t_star or INFINITY if inactive, vx, vy): vx, vy with the dodge of one moving disc added.
 cpdef (double, double, double) dodge_one(double vx, double vy, double px, double py, double vrx, double vry,

@@ -11,6 +11,7 @@ import cython
 import numpy as np
 
 if not cython.compiled:  # compiled, schemas.pxd cimports these
+    from fingerdrive.online.curve import advance, bz_eval
     from fingerdrive.online.layout import *
     from fingerdrive.online.libm import (
         INFINITY,
@@ -53,6 +54,9 @@ BACK_OFF_COS: cython.double = 0.5
 # its clearance (never below the margin plus this, m); one this much within the margin or more leaves
 # the sphere whole; in between, the sphere shrinks gradually.
 PLANNED_BLEND_M: cython.double = 0.05
+# The planned path is measured from the obstacles every this far ahead of the robot (m): at 0.3 m,
+# a path that comes within the safety margin of one is seen within 3.3 cm of it.
+PLAN_STEP_M: cython.double = 0.3
 
 
 @cython.cclass
@@ -429,6 +433,31 @@ def planned_influence(S: cython.double, planned: cython.double, margin: cython.d
 
 @cython.ccall
 @cython.exceptval(check=False)
+def plan_ahead(st: Statics, reach: cython.double) -> cython.Py_ssize_t:
+    """Points of the robot's planned path (st.path: with its ways round, not the curve eq. 7
+    rewrites) into st.plan_pts: the robot's, at t, and every PLAN_STEP_M ahead of it within ``reach``:
+    an obstacle the path clears at the robot but runs into a little later is not one it goes round.
+    How many."""
+    k: cython.longlong = st.path_k
+    t: cython.double = st.path_t
+    at_end: cython.bint = False
+    n: cython.Py_ssize_t = 0
+    x: cython.double
+    y: cython.double
+    most: cython.Py_ssize_t = st.plan_pts.shape[0] // 2
+    while n < most:
+        x, y = bz_eval(st.path, st.path_o + 8 * k, t)
+        st.plan_pts[2 * n] = x
+        st.plan_pts[2 * n + 1] = y
+        n += 1
+        if at_end or n * PLAN_STEP_M > reach + 0.5 * PLAN_STEP_M:
+            break
+        at_end, k, t = advance(st.path, st.path_o, k, t, PLAN_STEP_M, st.path_last)
+    return n
+
+
+@cython.ccall
+@cython.exceptval(check=False)
 def avoid_statics(
     acc: Avoid,
     w: World,
@@ -443,12 +472,12 @@ def avoid_statics(
     hx: cython.double,
     hy: cython.double,
     brake: cython.double,
-    n_plan: cython.Py_ssize_t,
+    has_plan: cython.bint,
 ) -> cython.void:
-    """avoid_one over every static obstacle and every sensed disc at (px, py). With ``n_plan`` points
-    of the planned path in st.plan_pts (the robot's own and those ahead of it within the sphere of
-    influence), an obstacle the path clears over all of them acts only where the robot comes nearer
-    than the path does (planned_influence)."""
+    """avoid_one over every static obstacle and every sensed disc at (px, py). With ``has_plan``, and an
+    obstacle within its sphere, the obstacles are measured from the planned path too (st.path, from
+    the robot's point and ahead within the sphere of influence: plan_ahead): one the path clears at
+    all of them acts only where the robot comes nearer than the path does (planned_influence)."""
     static_surfaces(w, par, px, py, st)
     M: cython.Py_ssize_t = w.n_static
     m: cython.Py_ssize_t
@@ -463,12 +492,14 @@ def avoid_statics(
     planned: cython.double[::1] = st.planned
     relative: cython.bint = False
     p: cython.Py_ssize_t
-    if n_plan > 0:
+    n_plan: cython.Py_ssize_t
+    if has_plan:
         for m in range(M):
             if dist[m] <= influence[m]:
                 relative = True
                 break
         if relative:
+            n_plan = plan_ahead(st, par[P_INFLUENCE])
             for m in range(M):
                 planned[m] = INFINITY
             for p in range(n_plan):
@@ -845,7 +876,7 @@ def dodge_at_rest(
     meet_all(meet, w.moving, w.n_moving, nb)
     if not (isfinite(meet.soonest) and len2d(meet.dvx, meet.dvy) > 1e-6):
         return vr, vl
-    avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, hx, hy, 0.0, 0)
+    avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, hx, hy, 0.0, False)
     ex: cython.double = meet.dvx + acc.vx
     ey: cython.double = meet.dvy + acc.vy
     if not (len2d(ex, ey) > 1e-6):
@@ -883,7 +914,7 @@ def dodge_at_rest(
             True,
             acc,
         )
-        avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, tx, ty, brake, 0)
+        avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, tx, ty, brake, False)
         meet_all(meet, w.moving, w.n_moving, nb)
         speed = clamp(acc.stop, min2(par[P_CREEP], vmax), vmax)
     rate: cython.double = (
@@ -950,7 +981,7 @@ def back_off(
     jj: cython.Py_ssize_t
     if brake > 0:
         behind.reset()
-        avoid_statics(behind, w, st, par, px, py, margin, False, 0.0, 0.0, -hx, -hy, brake, 0)
+        avoid_statics(behind, w, st, par, px, py, margin, False, 0.0, 0.0, -hx, -hy, brake, False)
         # And for the other robots: one beside it, backing off too, was backed into (seed 422).
         k = nb.grid.near(px, py, nb.i)
         for a in range(k):

@@ -71,9 +71,6 @@ MARGIN_BEYOND_RADIUS_M = cython.declare(cython.double, 0.1)
 # Below this command speed (m/s) the speed-up bound leaves the turn rate as asked (a robot starting
 # from rest may turn on the spot); above it, it keeps the turn radius.
 TURN_KEPT_M_S = cython.declare(cython.double, 0.3)
-# The planned path is measured from the obstacles every this far ahead of the robot (m): at 0.3 m,
-# a path that comes within the safety margin of one is seen within 3.3 cm of it.
-PLAN_STEP_M = cython.declare(cython.double, 0.3)
 # A segment handle shorter than this (m) gives no direction to restore the joint along.
 HANDLE_MIN_M = cython.declare(cython.double, 1e-6)
 # A direction vector shorter than this keeps the last heading goal.
@@ -255,33 +252,6 @@ def safety_margin(
 @cython.cfunc
 @cython.inline
 @cython.exceptval(check=False)
-def plan_ahead(b: Buffers, fl: Follow, so: cython.Py_ssize_t, st: Statics) -> cython.Py_ssize_t:
-    """Points of the planned path (with its ways round, not the curve eq. 7 rewrites) into
-    st.plan_pts: the robot's, at t, and every PLAN_STEP_M ahead of it within the sphere of influence:
-    an obstacle the path clears at the robot but runs into a little later is not one it goes round.
-    How many."""
-    k: cython.longlong = fl.k
-    t: cython.double = fl.t
-    at_end: cython.bint = False
-    n: cython.Py_ssize_t = 0
-    x: cython.double
-    y: cython.double
-    reach: cython.double = b.par[P_INFLUENCE]
-    most: cython.Py_ssize_t = st.plan_pts.shape[0] // 2
-    while n < most:
-        x, y = bz_eval(b.orig, so + 8 * k, t)
-        st.plan_pts[2 * n] = x
-        st.plan_pts[2 * n + 1] = y
-        n += 1
-        if at_end or n * PLAN_STEP_M > reach + 0.5 * PLAN_STEP_M:
-            break
-        at_end, k, t = advance(b.orig, so, k, t, PLAN_STEP_M, fl.last)
-    return n
-
-
-@cython.cfunc
-@cython.inline
-@cython.exceptval(check=False)
 def steer(
     b: Buffers,
     fl: Follow,
@@ -301,15 +271,22 @@ def steer(
 ) -> cython.void:
     """Step 3, the motor schemas: the path direction summed with avoid-static, avoid-moving and dodge
     gives the heading to steer to; braking and yielding bound the speed. With P_PLANNED, the static
-    obstacles are measured from the planned path too (plan_ahead, schemas.planned_influence)."""
+    obstacles are measured from the planned path too (schemas.plan_ahead, planned_influence)."""
     margin: cython.double = safety_margin(b, b.rb[ro + R_BODY])
     hx: cython.double = cos(psi)
     hy: cython.double = sin(psi)
     brake: cython.double = b.par[P_OBSTACLE_BRAKE]
     swirl: cython.bint = b.par[P_SWIRL] != 0.0
-    n_plan: cython.Py_ssize_t = plan_ahead(b, fl, so, st) if b.par[P_PLANNED] != 0.0 else 0
+    # The planned path, which avoid_statics measures the obstacles from (when one is within its sphere).
+    st.path = b.orig
+    st.path_o = so
+    st.path_k = fl.k
+    st.path_last = fl.last
+    st.path_t = fl.t
     acc.reset()
-    avoid_statics(acc, w, st, b.par, px, py, margin, swirl, fl.upx, fl.upy, hx, hy, brake, n_plan)
+    avoid_statics(
+        acc, w, st, b.par, px, py, margin, swirl, fl.upx, fl.upy, hx, hy, brake, b.par[P_PLANNED] != 0.0
+    )  # fmt: skip
     meet.setup(
         px, py, hx, hy, fl.upx, fl.upy, vx, vy, b.par, swirl, fl.upx, fl.upy, 0.5 * b.rb[ro + R_BODY],
         b.rb[ro + R_VMAX], margin, brake, b.par[P_YIELD] != 0.0, False, acc,
