@@ -371,9 +371,9 @@ def bend_limit(
     bend's curvature), looked at in LOOK_STEPS points along its stopping distance and LOOK_BEYOND_M
     more of the path as modified on-line; and the slowest any of those bends allows. What the planned
     speed profile does for the whole route, done on the path the robot will drive next. The points
-    are at whole steps of the route's ``progress``, so that looked at again they are the same points:
-    a grid that slid with the robot saw a bend's sharpest point now and missed it next, and the bound
-    rose in a step each time (a sawtooth in the reference, 0.07 m/s every 0.1 m)."""
+    are at whole steps of the route's ``progress``, so that looked at again they are the same points
+    (a grid that slid with the robot could see a bend's sharpest point now and miss it next); the
+    steps the bound still rises by are left to the speed-up bound (reference_speeds, decision 0029)."""
     decel: cython.double = b.rb[ro + R_ACCEL]
     amax: cython.double = b.rb[ro + R_AMAX]
     vmax: cython.double = b.rb[ro + R_VMAX]
