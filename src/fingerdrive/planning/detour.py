@@ -218,9 +218,7 @@ def find_way(
     # A corner is cut only where the straight line keeps near the way it replaces: else the line of
     # sight would cut across what was drawn (a spiral's middle) that the costs kept the way to.
     def near(i: int, j: int) -> bool:
-        a, b = way[i], way[j]
-        n = max(math.ceil(float(np.hypot(*(b - a))) / (0.5 * res)), 1)
-        line = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+        line = line_points(way[i], way[j], 0.5 * res)
         part = way[i : j + 1]
         gap = ((line[:, None, :] - part[None, :, :]) ** 2).sum(axis=2).min(axis=1)
         return bool(gap.max() <= SHORTCUT_M**2)
@@ -242,11 +240,17 @@ def _offsets(space: FreeSpace, along_xy: FloatArray, r0: int, r1: int, c0: int, 
     return out
 
 
+def line_points(a: FloatArray, b: FloatArray, spacing_m: float) -> FloatArray:
+    """Points from ``a`` to ``b``, both ends included, at most ``spacing_m`` apart, ``(N, 2)``."""
+    n = max(math.ceil(float(np.hypot(*(b - a))) / spacing_m), 1)
+    out: FloatArray = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+    return out
+
+
 def clear_line(space: FreeSpace, a: FloatArray, b: FloatArray, need_m: float) -> bool:
     """Whether the straight line from ``a`` to ``b`` keeps ``need_m`` clear, looked up in the grid
     every half cell (a cell's clearance less half its diagonal: the least anywhere in it)."""
-    n = max(math.ceil(float(np.hypot(*(b - a))) / (0.5 * space.resolution_m)), 1)
-    pts = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+    pts = line_points(a, b, 0.5 * space.resolution_m)
     rows, cols = space.clearance_m.shape
     c = np.clip(np.rint((pts[:, 0] - space.x0_m) / space.resolution_m).astype(np.intp), 0, cols - 1)
     r = np.clip(np.rint((pts[:, 1] - space.y0_m) / space.resolution_m).astype(np.intp), 0, rows - 1)
