@@ -94,6 +94,19 @@ def line(a, b, n=8):
     return [(a[0] + (b[0] - a[0]) * i / n, a[1] + (b[1] - a[1]) * i / n) for i in range(n + 1)]
 
 
+def mouse_stroke(page, start, end, n, *, pause_ms=0, lift=True):
+    """A mouse drag from ``start`` to ``end`` (page pixels) in ``n`` moves, ``pause_ms`` after each;
+    the button left down with ``lift=False``."""
+    page.mouse.move(*start)
+    page.mouse.down()
+    for x, y in line(start, end, n)[1:]:
+        page.mouse.move(x, y)
+        if pause_ms:
+            page.wait_for_timeout(pause_ms)
+    if lift:
+        page.mouse.up()
+
+
 def robot_state(server, robot):
     """``robot`` in the newest state the server has (the session lives in the loop's process)."""
     (r,) = [r for r in server.loop.latest()["robots"] if r["id"] == robot]
@@ -164,13 +177,7 @@ def test_tap_selects_then_a_mouse_drag_elsewhere_routes_the_selection_and_stop_h
     x, y = robot_px(page, 1.5, 2.0)
     page.mouse.click(x, y)
     page.wait_for_function("document.getElementById('selected').textContent.startsWith('r1')")
-    sx, sy = robot_px(page, 3.0, 3.5)
-    ex, ey = robot_px(page, 9.0, 3.5)
-    page.mouse.move(sx, sy)
-    page.mouse.down()
-    for px, py in line((sx, sy), (ex, ey), 12):
-        page.mouse.move(px, py)
-    page.mouse.up()
+    mouse_stroke(page, robot_px(page, 3.0, 3.5), robot_px(page, 9.0, 3.5), 12)
     assert wait_moving(server, "r1")
     shot(page, "desktop_mouse_route")
     page.keyboard.press("Space")
@@ -246,12 +253,7 @@ def test_the_workspace_shows_the_robots_a_plan_and_a_trace(live, browser, painte
     page.wait_for_timeout(300)
     white, body = screen_px(page, [robot_px(page, 3.5, 2.5), robot_px(page, 1.4, 2.0)])
     assert white[:3] == [255, 255, 255] and body[:3] == [0x6B, 0x77, 0x85], (white, body)  # r1, idle
-    start, end = robot_px(page, 1.5, 2.0), robot_px(page, 4.0, 2.0)
-    page.mouse.move(*start)
-    page.mouse.down()
-    for x, y in line(start, end, 6)[1:]:
-        page.mouse.move(x, y)
-    page.mouse.up()
+    mouse_stroke(page, robot_px(page, 1.5, 2.0), robot_px(page, 4.0, 2.0), 6)
     page.wait_for_function("planned.has('r1')")
     page.wait_for_timeout(200)
     (ahead,) = screen_px(page, [robot_px(page, 3.5, 2.0)])
@@ -481,12 +483,7 @@ def test_formation_drawn_from_behind_does_not_cross(live, browser):
     for y in (2.0, 5.0):
         page.mouse.click(*robot_px(page, 1.5, y))
     page.wait_for_function("selected.size === 2")
-    pts = line(robot_px(page, 0.5, 3.5), robot_px(page, 8.0, 3.5), 10)
-    page.mouse.move(*pts[0])
-    page.mouse.down()
-    for x, y in pts[1:]:
-        page.mouse.move(x, y)
-    page.mouse.up()
+    mouse_stroke(page, robot_px(page, 0.5, 3.5), robot_px(page, 8.0, 3.5), 10)
     assert wait_for(page, lambda: plans_for(messages, "r1") and plans_for(messages, "r2"))
     first = [plans_for(messages, r)[-1]["path_m"][:16] for r in ("r1", "r2")]
     shot(page, "desktop_formation_from_behind")
@@ -579,11 +576,7 @@ def test_stop_shows_the_banner_and_release_removes_it(live, browser, view):
     if view == "phone":
         touch_stroke(page, [line(start, end, 4)], steps=4)
     else:
-        page.mouse.move(*start)
-        page.mouse.down()
-        for x, y in line(start, end, 6)[1:]:
-            page.mouse.move(x, y)
-        page.mouse.up()
+        mouse_stroke(page, start, end, 6)
     page.wait_for_timeout(300)
     assert not [f for f in sent if '"type":"stroke"' in f]
     assert "release" in page.locator("#message").text_content()
@@ -597,11 +590,7 @@ def test_stop_shows_the_banner_and_release_removes_it(live, browser, view):
 def test_a_page_that_joins_late_sees_the_plans_of_robots_driving(live, browser):
     server, base = live
     page = open_view(browser, f"{base}/?token=op-token", "desktop")
-    page.mouse.move(*robot_px(page, 1.5, 8.0))
-    page.mouse.down()
-    for x, y in line(robot_px(page, 1.5, 8.0), robot_px(page, 13.0, 8.5), 8)[1:]:
-        page.mouse.move(x, y)
-    page.mouse.up()
+    mouse_stroke(page, robot_px(page, 1.5, 8.0), robot_px(page, 13.0, 8.5), 8)
     assert wait_moving(server, "r3")
     late = open_view(browser, f"{base}/?token=view-token", "phone")
     assert late.evaluate("planned.has('r3') && planned.get('r3').path_m.length > 0")
@@ -700,12 +689,7 @@ def test_a_route_into_an_obstacle_shows_the_stretch_it_cannot_go_round(live, bro
     page = open_page(browser, f"{base}/?token=op-token")
     page.evaluate("send({type: 'add_obstacle', center_m: [4.5, 2.0], radius_m: 0.6})")
     page.wait_for_function("world.circles.length === 3")
-    start, end = robot_px(page, 1.5, 2.0), robot_px(page, 4.5, 2.0)
-    page.mouse.move(*start)
-    page.mouse.down()
-    for x, y in line(start, end, 6)[1:]:
-        page.mouse.move(x, y)
-        page.wait_for_timeout(130)
+    mouse_stroke(page, robot_px(page, 1.5, 2.0), robot_px(page, 4.5, 2.0), 6, pause_ms=130, lift=False)
     page.wait_for_function(
         "[...strokes.values()].some((s) => s.preview && (s.preview.crossings_m || []).length === 1)"
     )
@@ -728,12 +712,7 @@ def test_a_route_drawn_through_an_obstacle_is_previewed_going_round_it(live, bro
     page = open_page(browser, f"{base}/?token=op-token")
     page.evaluate("send({type: 'add_obstacle', center_m: [4.5, 5.0], radius_m: 0.5})")
     page.wait_for_function("world.circles.length === 3")
-    start, end = robot_px(page, 1.5, 5.0), robot_px(page, 7.5, 5.0)
-    page.mouse.move(*start)
-    page.mouse.down()
-    for x, y in line(start, end, 8)[1:]:
-        page.mouse.move(x, y)
-        page.wait_for_timeout(130)
+    mouse_stroke(page, robot_px(page, 1.5, 5.0), robot_px(page, 7.5, 5.0), 8, pause_ms=130, lift=False)
     page.wait_for_function("[...strokes.values()].some((s) => s.preview && s.preview.path_m.length)")
     preview = page.evaluate("[...strokes.values()].find((s) => s.preview).preview")
     path = np.array(preview["path_m"])
