@@ -138,9 +138,11 @@ def test_two_robots_driving_at_each_other_pass_without_chatter():
 
 
 def test_a_robot_goes_round_one_standing_on_its_route():
-    """A robot standing still gets no share of the avoiding: the driving one slows, goes round it and on
-    to its goal, farther from it than when it dodged it as a disc."""
-    gaps = {}
+    """A robot standing still gets no share of the avoiding: the driving one goes round it at ORCA's
+    margin (0.1 m between the bodies) and on to its goal. Pushed away from it as well, as an obstacle
+    (at 66f2226, inside the margin at a thousand times the gain), it swung 1.11 m off its line and
+    turned 2.5 rad; dodging it as a disc swings it as far."""
+    runs = {}
     for avoidance in ("orca", "dodge"):
         sim = Simulator(
             World(Workspace()),
@@ -151,12 +153,17 @@ def test_a_robot_goes_round_one_standing_on_its_route():
         sim.add_robot("a", robot, (2.0, 5.0, 0.0))
         sim.add_robot("b", robot, (6.0, 5.0, 0.0))
         sim.drive("a", np.array([[2.0, 5.0], [10.0, 5.0]]), tolerance_m=0.05)
-        least = math.inf
+        least, off, turned, heading = math.inf, 0.0, 0.0, float(sim.plant.heading_rad[0])
         for _ in range(round(20.0 / sim.dt_s)):
             result = sim.step()
             least = min(least, float(result.contacts[0, 5]))
+            off = max(off, abs(float(sim.plant.y_m[0]) - 5.0))
+            turned += abs(math.remainder(float(sim.plant.heading_rad[0]) - heading, math.tau))
+            heading = float(sim.plant.heading_rad[0])
             if result.status[0] >= Status.BLOCKED:
                 break
         assert result.status[0] == Status.GOAL_REACHED, avoidance
-        gaps[avoidance] = least
-    assert gaps["orca"] > gaps["dodge"] and gaps["orca"] > 0.45  # 0.49 and 0.46 m
+        runs[avoidance] = least, off, turned
+    least, off, turned = runs["orca"]
+    assert least > 0.09 and off < 0.7 and turned < 2.0  # 0.10 m, 0.57 m, 1.2 rad
+    assert runs["dodge"][1] > 1.0  # 1.12 m off the line

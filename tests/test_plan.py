@@ -148,7 +148,7 @@ def test_a_route_drawn_along_a_wall_is_planned_inside_the_workspace():
     handles keep their directions (the headings at the waypoints)."""
     robot = preset("pioneer-2dxe")
     ws = Workspace()
-    triangle = np.array([[3.0, 3.0], [0.6, 0.45], [5.5, 0.3], [3.0, 3.0], [2.0, 4.0]])
+    triangle = np.array([[3.0, 3.0], [0.6, 0.5], [5.5, 0.4], [3.0, 3.0], [2.0, 4.0]])
     loose = plan_route(triangle, robot, tolerance_m=0.01, extract=False)
     fitted = plan_route(triangle, robot, tolerance_m=0.01, extract=False, within=ws)
     inset = 0.5 * robot.body_length_m + PlanParams().wall_clearance_m

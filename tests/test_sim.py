@@ -13,7 +13,7 @@ from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.shield_params import ShieldParams
 from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status, TrackerParams
 from fingerdrive.planning.mapping import Workspace
-from fingerdrive.planning.plan import plan_route
+from fingerdrive.planning.plan import PlanParams, plan_route
 from fingerdrive.planning.profile import circumradius
 from fingerdrive.sim.fleet import Simulator
 from fingerdrive.sim.realtime import run_realtime
@@ -834,9 +834,10 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     assert closest[3] > 0.0, "two robots touched"
 
 
-@pytest.mark.parametrize("seed", [0, 3])
+@pytest.mark.parametrize("seed", [1, 3])
 def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
-    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 0 and 3."""
+    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 1 and 3 (and
+    in 2, 5, 6, 10 and 14 of 0-15; seed 0 no longer since robots meet robots by ORCA alone)."""
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
@@ -965,3 +966,58 @@ def test_the_pinned_goals_last_t_is_where_its_weight_floors():
     weight = 3.0 * _PIN_LAST_T**2 * (1.0 - _PIN_LAST_T)
     assert weight == pytest.approx(_PIN_MIN_WEIGHT, abs=1e-15)
     assert 0.75 < _PIN_LAST_T < 1.0  # the falling side, past B_2's peak at t = 2/3
+
+
+def test_a_goal_drawn_against_a_wall_is_reached():
+    """Issue 24, item 3 (corpus run free-dyn-0198): a route drawn down the right wall was planned to end
+    0.27 m from it, inside the on-line engine's safety margin (the radius and 0.1 m), where the wall
+    pushes at a thousand times the gain, and the robot stopped 10 cm short of its goal. Planned 0.12 m
+    beyond its radius off the wall (``PlanParams.wall_clearance_m``), it ends within 1 cm (7 mm)."""
+    ends = {}
+    for clearance in (PlanParams().wall_clearance_m, 0.05):
+        sim = Simulator(
+            World(Workspace()),
+            tracker_params=DYNAMIC_TRACKING,
+            planning=PlanParams(wall_clearance_m=clearance),
+        )
+        sim.add_robot("a", preset("pioneer-2dxe"), (12.0, 8.0, 0.0))
+        plan = sim.drive("a", np.array([[12.0, 8.0], [14.9, 7.5], [14.95, 4.6]]), tolerance_m=0.05)
+        for _ in range(round(20.0 / sim.dt_s)):
+            result = sim.step()
+            if result.status[0] >= Status.BLOCKED:
+                break
+        assert result.status[0] == Status.GOAL_REACHED
+        ends[clearance] = math.dist((sim.plant.x_m[0], sim.plant.y_m[0]), plan.waypoints_m[-1])
+    assert ends[PlanParams().wall_clearance_m] < 0.01 and ends[0.05] > 0.05  # 7 mm and 10 cm
+
+
+def test_a_robot_does_not_stop_at_a_hairpins_tip():
+    """Issue 24 (corpus run circles-0014): a triangle's tip, a 7 cm segment folding back on itself beside
+    a circle, is a cusp, where the bend look-ahead allows no speed at all. A robot that came to rest just
+    short of that sample never passed it: it stood 23 s, until the waypoint was given up. No bend now asks
+    for less than the creep speed; with a creep of next to nothing the robot stands there again."""
+    waypoints = np.array(
+        [[4.9286, 1.116], [4.9126, 7.4156], [6.875, 8.375], [7.6295, 9.0871], [7.6841, 9.0516],
+         [12.2914, 3.5842], [5.0325, 1.2538]]
+    )  # fmt: skip
+    robot = preset("pioneer-2dxe")
+    stood = {}
+    for creep in (DYNAMIC_TRACKING.creep_speed_m_s, 1e-6):
+        sim = Simulator(
+            World(Workspace(), circles=[Circle((6.0615, 8.8945), 0.432)]),
+            tracker_params=dataclasses.replace(DYNAMIC_TRACKING, creep_speed_m_s=creep),
+        )
+        sim.add_robot("a", robot, (4.9286, 1.116, 1.6255))
+        plan = plan_route(waypoints, robot, tolerance_m=0.05, extract=False, start_pose=sim.pose("a"))
+        assert plan.segment_lengths_m[3] < 0.08  # the tip
+        sim.follow("a", plan)
+        still = longest = 0
+        for _ in range(round(60.0 / sim.dt_s)):
+            result = sim.step()
+            still = 0 if abs(float(sim.plant.speed_m_s[0])) > 0.01 else still + 1
+            longest = max(longest, still)
+            if result.status[0] >= Status.BLOCKED:
+                break
+        assert result.status[0] == Status.GOAL_REACHED
+        stood[creep] = longest * sim.dt_s
+    assert stood[DYNAMIC_TRACKING.creep_speed_m_s] < 1.0 and stood[1e-6] > 10.0  # 0.4 s and 23 s

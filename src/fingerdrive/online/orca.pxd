@@ -1,7 +1,7 @@
 # ORCA for robots meeting robots (orca.py).
 from fingerdrive.online.libm cimport fabs, len2d, max2, min2, sqrt
 
-cdef double ORCA_PARALLEL, ORCA_STILL_M_S
+cdef double ORCA_PARALLEL, ORCA_STILL_M_S, ORCA_RESOLVE_S
 
 cdef class Lines:
     cdef public double[::1] px, py, dx, dy   # the half-planes: a point and a unit direction each
@@ -11,7 +11,7 @@ cdef class Lines:
 
 cdef double det(double ax, double ay, double bx, double by) noexcept
 cpdef void add_robot(Lines lines, double rx, double ry, double wx, double wy, double combined, double horizon,
-                     double dt, double vx, double vy, double share) noexcept
+                     double resolve_s, double vx, double vy, double share) noexcept
 cdef bint _on_line(double[::1] px, double[::1] py, double[::1] dx, double[::1] dy, Py_ssize_t k, double speed,
                    double ox, double oy, bint direction, Lines lines) noexcept
 cdef Py_ssize_t _program(double[::1] px, double[::1] py, double[::1] dx, double[::1] dy, Py_ssize_t n,

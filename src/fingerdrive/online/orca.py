@@ -20,6 +20,10 @@ if not cython.compiled:  # compiled, orca.pxd cimports these
 ORCA_PARALLEL = cython.declare(cython.double, 1e-9)
 # A neighbour slower than this, m/s, is taken to stand still: it gets no share of the avoiding.
 ORCA_STILL_M_S = cython.declare(cython.double, 0.05)
+# Two robots already nearer than their radii and margin are asked to be apart within this, s: the time
+# step of the RVO2 library's examples, not the 5 ms tick. Within one tick, a robot 1 cm inside the
+# margin was asked for 2 m/s away, more than it has, and turned round to flee (issue 24: loops).
+ORCA_RESOLVE_S = cython.declare(cython.double, 0.1)
 
 
 @cython.cclass
@@ -60,15 +64,15 @@ def add_robot(
     wy: cython.double,
     combined: cython.double,
     horizon: cython.double,
-    dt: cython.double,
+    resolve_s: cython.double,
     vx: cython.double,
     vy: cython.double,
     share: cython.double,
 ) -> cython.void:
     """The half-plane for another robot at (rx, ry) from this one, the two velocities' difference
     (wx, wy) = own - other's, the two radii and the margin ``combined``: the least change u that takes
-    the relative velocity out of the velocity obstacle truncated at ``horizon`` (within ``dt`` if they
-    already overlap), ``share`` of it this robot's, through (vx, vy) + share u."""
+    the relative velocity out of the velocity obstacle truncated at ``horizon`` (within ``resolve_s`` if
+    they already overlap), ``share`` of it this robot's, through (vx, vy) + share u."""
     if lines.count >= lines.px.shape[0]:
         return
     dist2: cython.double = rx * rx + ry * ry
@@ -113,8 +117,8 @@ def add_robot(
             ux = dot2 * ldx - wx
             uy = dot2 * ldy - wy
     else:
-        # Overlapping: apart within one tick.
-        inv = 1.0 / dt
+        # Overlapping: apart within resolve_s.
+        inv = 1.0 / resolve_s
         cx = wx - inv * rx
         cy = wy - inv * ry
         wl = len2d(cx, cy)

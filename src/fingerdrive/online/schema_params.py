@@ -61,7 +61,8 @@ class SchemaParams:
             (``docs/decisions/0012-obstacles-yield-no-brake-taper.md``).
         robot_avoidance: How a driving robot meets other robots: ``orca`` (beyond the paper): each
             takes half of the avoiding, by optimal reciprocal collision avoidance, its velocity the
-            nearest to the schemas' that keeps the two apart for ``horizon_s`` (``online.orca``);
+            nearest to the schemas' that keeps the two apart for ``horizon_s`` (``online.orca``), and
+            not also pushed away from them by the avoid schema (decision 0030);
             ``dodge``: as it meets moving discs, each dodging the other on its own.
         dodge_at_rest: Beyond the paper: a robot at its goal or ``BLOCKED`` steps out of the way of a
             moving disc that would hit it, then stops again (``online.schemas.dodge_at_rest``). Idle robots,

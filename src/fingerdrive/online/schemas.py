@@ -770,11 +770,13 @@ def meet_disc(
     """One moving disc: yielded to (then neither dodged nor pushed away from, as it passes in front), or
     avoided and dodged; braking only if it does not come towards the robot. A robot at rest is not pushed
     away from a disc that comes at it (that push is along the disc's own path), and does not dodge other
-    robots: they see it at rest and keep clear. With ORCA (P_ORCA), a driving robot neither yields to nor
-    dodges another robot: online.orca takes its share of their avoiding."""
+    robots: they see it at rest and keep clear. With ORCA (P_ORCA), a driving robot neither yields to,
+    dodges nor is pushed away from another robot: online.orca takes its share of their avoiding, and
+    the shield judges the command. (Pushed away as well, inside the margin at a thousand times the gain,
+    it turned round to flee a robot ORCA was already steering it past, and looped: issue 24.)"""
     par: cython.double[::1] = m.par
     y: cython.double
-    # With ORCA a driving robot meets the other robots through online.orca, not by yielding or dodging.
+    # With ORCA a driving robot meets the other robots through online.orca alone.
     orca: cython.bint = is_robot and par[P_ORCA] != 0.0 and not m.at_rest
     if m.yields and not orca:
         y = yield_one(m.px, m.py, m.hx, m.hy, m.radius, ox, oy, vox, voy, r_o, m.vmax, par)
@@ -786,7 +788,7 @@ def meet_disc(
     sy: cython.double
     distance, sx, sy = moving_surface(ox, oy, r_o, m.px, m.py)
     coming: cython.bint = approaching(m.px - ox, m.py - oy, vox, voy)
-    if not (m.at_rest and coming):
+    if not (m.at_rest and coming) and not orca:
         avoid_one(
             m.acc,
             m.px,

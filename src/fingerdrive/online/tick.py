@@ -37,7 +37,7 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         sqrt,
         wrap_pi,
     )
-    from fingerdrive.online.orca import Lines, add_robot, share_of, solve
+    from fingerdrive.online.orca import ORCA_RESOLVE_S, Lines, add_robot, share_of, solve
     from fingerdrive.online.plant import Plant, dynamic_step, kinematic_step, pd
     from fingerdrive.online.reference import centrifugal, eq8, held_by_robot
     from fingerdrive.online.scene import Grid, Neighbours, Statics, World
@@ -341,7 +341,7 @@ def among_robots(
             continue
         add_robot(
             lines, rx, ry, vx - nb.rvx[jj], vy - nb.rvy[jj], r_i + nb.rr[jj] + b.par[P_DODGE_MARGIN],
-            b.par[P_HORIZON], b.par[P_DT], vx, vy, share_of(len2d(nb.rvx[jj], nb.rvy[jj])),
+            b.par[P_HORIZON], ORCA_RESOLVE_S, vx, vy, share_of(len2d(nb.rvx[jj], nb.rvy[jj])),
         )  # fmt: skip
     if lines.count == 0:
         return False
@@ -378,6 +378,7 @@ def bend_limit(
     amax: cython.double = b.rb[ro + R_AMAX]
     vmax: cython.double = b.rb[ro + R_VMAX]
     half_track: cython.double = 0.5 * b.rb[ro + R_TRACK]
+    creep: cython.double = min2(b.par[P_CREEP], vmax)
     reach: cython.double = vmax * vmax / (2.0 * decel) + LOOK_BEYOND_M
     ds: cython.double = reach / LOOK_STEPS
     k: cython.longlong = fl.k
@@ -412,7 +413,10 @@ def bend_limit(
         if sp < HANDLE_MIN_M:
             continue
         kappa = fabs(dx * ey - dy * ex) / (sp * sp * sp)
-        bend = min2(sqrt(amax / max2(kappa, 1e-12)), vmax / (1.0 + half_track * kappa))
+        # Never below the creep speed: at a cusp (a hairpin's tip) the bend allows nothing, and a robot
+        # come to rest just short of its sample would never pass it (issue 24: a triangle's tip held a
+        # robot for 37 s, until the waypoint was given up).
+        bend = max2(min2(sqrt(amax / max2(kappa, 1e-12)), vmax / (1.0 + half_track * kappa)), creep)
         limit = min2(limit, sqrt(bend * bend + 2.0 * decel * along))
         slowest = min2(slowest, bend)
     return limit, slowest
