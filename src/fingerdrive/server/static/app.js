@@ -394,25 +394,43 @@ function handlesPart(f, m) {
   }
 }
 
-// ---- the painter (painter.js): the workspace canvas and the wheel-speed plot, drawn by a worker, or
-// by this page where a browser cannot hand a canvas to a worker. A state gives each robot and walker
-// a glide, from where it is shown to the state's pose over the time between the last two states; the
-// painter draws the glides at the display's frame rate, and is sent them only when a state, the
-// selection, a stroke's targets or the view change ----
+// ---- the painter (painter.js): the workspace canvas and the wheel-speed plot, drawn by two workers,
+// or by this page where a browser cannot hand a canvas to a worker. One worker (makeUnder) draws all
+// that lies under the robots when it changes, and the plot; the other (makePainter) the robots over
+// it, in every frame. A state gives each robot and walker a glide, from where it is shown to the
+// state's pose over the time between the last two states; the painter draws the glides at the
+// display's frame rate, and is sent them only when a state, the selection, a stroke's targets or the
+// view change ----
 const worldCanvas = el("layer-world");
+// What each takes of a message: the robots' painter its keys here, makeUnder the others and the view.
+const ROBOT_KEYS = ["view", "ids", "bots", "record"];
+function split(m) {
+  let a = null, b = null;
+  for (const k in m) {
+    if (ROBOT_KEYS.includes(k)) (a = a || {})[k] = m[k];
+    if (k === "view" || !ROBOT_KEYS.includes(k)) (b = b || {})[k] = m[k];
+  }
+  return [a, b];
+}
 const painter = (() => {
   const can = typeof worldCanvas.transferControlToOffscreen === "function" && typeof Worker === "function";
   if (can) {
     try {
-      const w = new Worker("static/painter.js");
+      const w = new Worker("static/painter.js"), u = new Worker("static/painter.js"), link = new MessageChannel();
       const off = worldCanvas.transferControlToOffscreen(), plot = wheelsCanvas.transferControlToOffscreen();
-      w.postMessage({ canvas: off, plotCanvas: plot }, [off, plot]);
+      w.postMessage({ canvas: off, port: link.port1 }, [off, link.port1]);
+      u.postMessage({ plotCanvas: plot, port: link.port2 }, [plot, link.port2]);
       w.onmessage = (e) => { if (e.data.frames) shownFrames(e.data.frames); };
-      return { worker: true, post: (m, move) => w.postMessage(m, move || []), frame() {} };
+      return {
+        worker: true,
+        post(m, move) { const [a, b] = split(m); if (a) w.postMessage(a, move || []); if (b) u.postMessage(b); },
+        frame() {},
+      };
     } catch (err) { /* drawn by this page */ }
   }
-  const p = makePainter(worldContext(worldCanvas), wheelsCanvas.getContext("2d"), performance.timeOrigin, shownFrames);
-  return { worker: false, post: (m) => p.update(m), frame: (t) => p.frame(t) };
+  const p = makePainter(worldContext(worldCanvas), performance.timeOrigin, shownFrames);
+  const below = makeUnder(wheelsCanvas.getContext("2d"), (image, key) => p.update({ under: { image, key } }));
+  return { worker: false, post: (m) => { below.update(m); p.update(m); }, frame: (t) => { below.step(t); p.frame(t); } };
 })();
 // The frames the painter drew (for the benchmark): recordShown(true), later recordShown(false), and
 // metrics.shown holds their times (performance.now()) once the painter handed them back.
@@ -475,7 +493,7 @@ function paint(f, dpr, pw, ph, now) {
     m.world = { workspace: world.workspace, map: world.map, circles: world.circles, polygons: world.polygons };
   }
   const view = `${pw}x${ph}@${dpr}:${f.s}:${f.ox}:${f.oy}:${f.rot}:${worldVersion}`;
-  if (view !== viewKey) { viewKey = view; m.view = { f, dpr, pw, ph }; }
+  if (view !== viewKey) { viewKey = view; m.view = { f, dpr, pw, ph, key: view }; }
   if (layersDirty) planPart(m);
   if (layersDirty || pathsStale) handlesPart(f, m);
   layersDirty = pathsStale = false;

@@ -2,26 +2,33 @@
 // canvas (layer-world): the ground (workspace, grid, map, obstacles, scale bar), the traces, the
 // planned paths and their waypoints, the on-line paths, the waypoint handles, and on top the robots
 // and walkers; and the wheel-speed plot.
-// It runs in a worker, on the canvases the page hands over (transferControlToOffscreen): the worker
-// draws and hands its frames to the compositor itself, so the page's thread does nothing for the
-// drawing between states and the robots glide at the display's frame rate while that thread is busy.
+// It runs in two workers, on the canvases the page hands over (transferControlToOffscreen), joined by
+// a message port: one (makePainter) draws the robots on the world canvas in the worker's own animation
+// frames and hands its frames to the compositor itself, so the page's thread does nothing for the
+// drawing between states and the robots glide at the display's frame rate while that thread is busy;
+// the other (makeUnder) draws all that lies under the robots when it changes, and the plot, and hands
+// each `under` it composed to the first (an ImageBitmap, moved, not copied), so that no frame of the
+// robots waits while the ground, traces or paths are drawn (which took longer than a frame on a busy
+// machine, and dropped frames up to 10 times a second).
 // (An element per robot moved in every frame made the page's thread recompute styles, layers and a
 // commit in every frame; SVG layers for the traces and paths cost it styles and paint as they grew,
 // and each layer over the workspace cost the display compositor a blend of its own in every frame.)
 // Loaded in the page as well, for a browser that cannot draw a canvas in a worker: there app.js
-// draws with the same painter in its own frames.
+// draws with the same two in its own frames.
 //
 // What is drawn is kept in bitmaps, so that a frame costs little: `ground` once per world and size;
 // `traces` grown by the new points of each robot 4 times a second and drawn whole again at most once
-// a second when old points went; `under` (ground, traces at TRACE_ALPHA, plans, paths, handles)
-// composed again when one of those changed (the on-line paths at most 10 times a second, never in
-// the frame the traces are); and in every frame in which a robot moves, `under` copied back where
-// the robots were, and the robots drawn.
+// a second when old points went, and `base` (ground, traces at TRACE_ALPHA) with them; `under` (base,
+// plans, paths, handles) composed again when one of those changed (the on-line paths at most 10 times
+// a second, never in the step the traces are); and in every frame in which a robot moves, `under`
+// copied back where the robots were, and the robots drawn.
 //
 // Messages (app.js, `paint` and `onState`), any of these keys:
-//   canvas, plotCanvas        the canvases to draw on (to a worker, once)
+//   canvas, port              to the robots' worker, once: its canvas, and the port `under` comes by
+//   plotCanvas, port          to makeUnder's worker, once: the plot's canvas, and the port to send by
+//   under: {image, key}       (by the port) what lies under the robots, for the view of that key
 //   world: {workspace, map, circles, polygons}   what the ground shows (when it changes)
-//   view: {f, dpr, pw, ph}    the workspace's frame on the screen (app.js `frame()`, plain data)
+//   view: {f, dpr, pw, ph, key}  the workspace's frame on the screen (app.js `frame()`, plain data)
 //   state: text               a state message as the server sent it (docs/protocol.md; parsed, on
 //                             the page): its poses grow the traces, its path_m are the on-line paths
 //   forget: [id, ...]         robots whose on-line paths go (goal reached, route undone)
@@ -50,7 +57,7 @@
   // The traces: the last minute, at most 900 points, a point where a robot has gone 3 cm; drawn at
   // TRACE_ALPHA as one layer, so that where a trace crosses itself it does not darken.
   const TRACE_S = 60, TRACE_POINTS = 900, TRACE_STEP_M = 0.03, TRACE_ALPHA = 0.45;
-  const TRACE_MS = 250, TRACE_WHOLE_MS = 1000, PATHS_MS = 100;
+  const TRACE_MS = 250, TRACE_WHOLE_MS = 1000, PATHS_MS = 100, STEP_MS = 16;
   const clamp = (x, a, b) => Math.max(a, Math.min(b, x));
 
   // As app.js: workspace metres to CSS px, and a heading to its angle on the screen.
@@ -79,15 +86,12 @@
     }
   }
 
-  function makePainter(ctx, pctx, timeOrigin, onFrames) {
-    let view = null, world = null, ids = [], bots = new Float64Array(0), dirty = true, until = 0, drawn = [];
-    const ground = surface(), traceLayer = surface(), under = surface();
-    let groundDirty = true, underDirty = true, traceWhole = true, tracesStale = false, traceAt = -1e9, wholeAt = -1e9;
-    let pathsStale = false, pathsAt = -1e9, recorded = null;
+  // The robots and walkers, drawn in every frame in which one moves over `under`, the image of all that
+  // lies under them, which makeUnder hands over (`under: {image, key}`) whenever it changed.
+  function makePainter(ctx, timeOrigin, onFrames) {
+    let view = null, ids = [], bots = new Float64Array(0), dirty = true, until = 0, drawn = [];
+    let under = null, whole = false, pending = null, recorded = null;
     const labels = [], tags = [];  // a frame's names and BLOCKED tags: [sprite, u, v]
-    const traces = new Map();    // robot id -> {p: [[x, y, t_s], ...], gone: points dropped, drawn: points drawn (both since the first)}
-    const modified = new Map();  // robot id -> its on-line path_m
-    let plan = { lines: [], dots: [] }, handles = { round: [], ends: [] };
     const sprites = new Map();  // text -> a bitmap of it (text is dear to draw in every frame)
     // A robot's name: bold 12 px ink with a white halo; its top left at (0, 0).
     function nameSprite(text, dpr) {
@@ -174,6 +178,84 @@
       ctx.closePath(); ctx.fillStyle = "#fff"; ctx.fill();
     }
 
+    function drawBots(t, whole) {
+      const dpr = view.dpr, W = ctx.canvas.width, H = ctx.canvas.height;
+      ctx.setTransform(1, 0, 0, 1, 0, 0);
+      if (whole) ctx.drawImage(under, 0, 0);
+      else {
+        for (const [x, y, w, h] of drawn) {  // `under` again where the robots were
+          const x0 = clamp(Math.floor(x * dpr) - 1, 0, W), y0 = clamp(Math.floor(y * dpr) - 1, 0, H);
+          const x1 = clamp(Math.ceil((x + w) * dpr) + 2, 0, W), y1 = clamp(Math.ceil((y + h) * dpr) + 2, 0, H);
+          if (x1 > x0 && y1 > y0) ctx.drawImage(under, x0, y0, x1 - x0, y1 - y0, x0, y0, x1 - x0, y1 - y0);
+        }
+      }
+      drawn = [];
+      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+      let o = 0;
+      labels.length = tags.length = 0;
+      for (const id of ids) { if (o + BOT > bots.length) break; robot(id, o, t); o += BOT; }
+      for (; o + WALKER <= bots.length; o += WALKER) walker(o, t);
+      for (const [s, u, v] of labels) sprite(s, u, v);
+      for (const [s, u, v] of tags) sprite(s, u, v);  // a BLOCKED tag stays readable over a name
+      if (recorded) recorded.push(t + timeOrigin);
+    }
+    function blockedAny() { for (let o = 0; o < ids.length * BOT && o < bots.length; o += BOT) if (bots[o + 8] === 3) return true; return false; }
+
+    // A view takes effect with the first `under` drawn for it (until then the old frame stays, scaled),
+    // so that the robots are never drawn over an image of another size; an `under` for a view not come
+    // yet waits for it (`early`).
+    let early = null;
+    const drop = (image) => { if (image && image !== under && image.close) image.close(); };
+    function take(image, key) {
+      if (pending && pending.key === key) {
+        view = pending; pending = null;
+        if (ctx.canvas.width !== view.pw || ctx.canvas.height !== view.ph) { ctx.canvas.width = view.pw; ctx.canvas.height = view.ph; }
+      } else if (!view || view.key !== key) {
+        if (early) drop(early.image);
+        early = { image, key };
+        return;
+      }
+      if (early && early.image !== image) drop(early.image);
+      early = null;
+      if (under !== image) { const old = under; under = image; drop(old); }
+      whole = true;
+    }
+    return {
+      update(m) {
+        if (m.view) { pending = m.view; if (early && early.key === pending.key) take(early.image, early.key); }
+        if (m.under) take(m.under.image, m.under.key);
+        if (m.ids) ids = m.ids;
+        if (m.bots) {
+          bots = m.bots; dirty = true; until = 0;
+          for (let o = 0; o < ids.length * BOT && o + BOT <= bots.length; o += BOT) until = Math.max(until, bots[o + 6] + bots[o + 7]);
+          for (let o = ids.length * BOT; o + WALKER <= bots.length; o += WALKER) until = Math.max(until, bots[o + 4] + bots[o + 5]);
+          until -= timeOrigin;
+        }
+        if (m.record === true) recorded = [];
+        if (m.record === false && recorded) { const r = recorded; recorded = null; if (onFrames) onFrames(r); }
+      },
+      // Draw the frame at time t (this painter's clock): all of it over a new `under`, else the robots
+      // if anything changed or moves.
+      frame(t) {
+        if (!view || !under) return;
+        if (whole || dirty || t <= until + 50 || blockedAny()) { drawBots(t, whole); dirty = whole = false; }
+      },
+    };
+  }
+
+  // All that lies under the robots, in `under`: the ground (`ground`, once per world and size), the
+  // traces (`traceLayer`: grown by the new points of each robot 4 times a second, drawn whole again at
+  // most once a second when old points went) with the ground in `base`, and over it the plans, paths and
+  // handles; composed again when one of those changed (the on-line paths at most 10 times a second,
+  // never in the step the traces are), and handed to onUnder(under, view key). And the wheel plot.
+  function makeUnder(pctx, onUnder) {
+    let view = null, world = null;
+    const ground = surface(), traceLayer = surface(), base = surface(), under = surface();
+    let groundDirty = true, baseDirty = true, underDirty = true, traceWhole = true, tracesStale = false, traceAt = -1e9, wholeAt = -1e9;
+    let pathsStale = false, pathsAt = -1e9;
+    const traces = new Map();    // robot id -> {p: [[x, y, t_s], ...], gone: points dropped, drawn: points drawn (both since the first)}
+    const modified = new Map();  // robot id -> its on-line path_m
+    let plan = { lines: [], dots: [] }, handles = { round: [], ends: [] };
     // ---- what lies under the robots ----
     function label(c, text, u, v) {
       c.font = `600 12px ${FONT}`; c.lineJoin = "round";
@@ -241,11 +323,16 @@
       }
       c.strokeStyle = C.trace; c.lineWidth = 2.5; c.lineCap = "round"; c.lineJoin = "round"; c.stroke();
     }
-    function composeUnder() {
-      const c = under.getContext("2d", { alpha: false }), f = view.f, dpr = view.dpr;
+    function composeBase() {  // the ground and the traces at TRACE_ALPHA
+      const c = base.getContext("2d", { alpha: false });
       c.setTransform(1, 0, 0, 1, 0, 0);
       c.drawImage(ground, 0, 0);
       c.globalAlpha = TRACE_ALPHA; c.drawImage(traceLayer, 0, 0); c.globalAlpha = 1;
+    }
+    function composeUnder() {
+      const c = under.getContext("2d", { alpha: false }), f = view.f, dpr = view.dpr;
+      c.setTransform(1, 0, 0, 1, 0, 0);
+      c.drawImage(base, 0, 0);
       c.setTransform(dpr, 0, 0, dpr, 0, 0);
       c.lineCap = "round"; c.lineJoin = "round";
       lines(c, f, plan.lines); c.strokeStyle = C.planned; c.lineWidth = 5; c.stroke();
@@ -261,29 +348,6 @@
       for (const q of handles.ends) { const [u, v] = toPx(f, q[0], q[1]); c.rect(u - 7, v - 7, 14, 14); }
       c.fillStyle = "#fff"; c.fill(); c.strokeStyle = C.handle; c.lineWidth = 2.5; c.stroke();
     }
-    function drawBots(t, whole) {
-      const dpr = view.dpr, W = ctx.canvas.width, H = ctx.canvas.height;
-      ctx.setTransform(1, 0, 0, 1, 0, 0);
-      if (whole) ctx.drawImage(under, 0, 0);
-      else {
-        for (const [x, y, w, h] of drawn) {  // `under` again where the robots were
-          const x0 = clamp(Math.floor(x * dpr) - 1, 0, W), y0 = clamp(Math.floor(y * dpr) - 1, 0, H);
-          const x1 = clamp(Math.ceil((x + w) * dpr) + 2, 0, W), y1 = clamp(Math.ceil((y + h) * dpr) + 2, 0, H);
-          if (x1 > x0 && y1 > y0) ctx.drawImage(under, x0, y0, x1 - x0, y1 - y0, x0, y0, x1 - x0, y1 - y0);
-        }
-      }
-      drawn = [];
-      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-      let o = 0;
-      labels.length = tags.length = 0;
-      for (const id of ids) { if (o + BOT > bots.length) break; robot(id, o, t); o += BOT; }
-      for (; o + WALKER <= bots.length; o += WALKER) walker(o, t);
-      for (const [s, u, v] of labels) sprite(s, u, v);
-      for (const [s, u, v] of tags) sprite(s, u, v);  // a BLOCKED tag stays readable over a name
-      if (recorded) recorded.push(t + timeOrigin);
-    }
-    function blockedAny() { for (let o = 0; o < ids.length * BOT && o < bots.length; o += BOT) if (bots[o + 8] === 3) return true; return false; }
-
     // ---- the plot: right and left wheel speeds of the robot it is for, over the last PLOT_S ----
     let pview = null, plotId = null, vmax = 1.6, h = [], pdirty = true, pnow = false, pat = -1e9, axes = null, axesKey = "";
     // Its frame, axes and their labels, drawn once per size and speed limit (text is dear to draw).
@@ -337,7 +401,7 @@
         if (m.world) { world = m.world; groundDirty = true; }
         if (m.view) {
           view = m.view;
-          for (const c of [ctx.canvas, ground, traceLayer, under]) if (c.width !== view.pw || c.height !== view.ph) { c.width = view.pw; c.height = view.ph; }
+          for (const c of [ground, traceLayer, base, under]) if (c.width !== view.pw || c.height !== view.ph) { c.width = view.pw; c.height = view.ph; }
           groundDirty = traceWhole = true;
         }
         if (m.state) takeState(typeof m.state === "string" ? JSON.parse(m.state) : m.state);
@@ -345,13 +409,6 @@
         if (m.clearTraces) { traces.clear(); traceWhole = true; }
         if (m.plan) { plan = m.plan; underDirty = true; }
         if (m.handles) { handles = m.handles; underDirty = true; }
-        if (m.ids) ids = m.ids;
-        if (m.bots) {
-          bots = m.bots; dirty = true; until = 0;
-          for (let o = 0; o < ids.length * BOT && o + BOT <= bots.length; o += BOT) until = Math.max(until, bots[o + 6] + bots[o + 7]);
-          for (let o = ids.length * BOT; o + WALKER <= bots.length; o += WALKER) until = Math.max(until, bots[o + 4] + bots[o + 5]);
-          until -= timeOrigin;
-        }
         if (m.plotView) { pview = m.plotView; pdirty = pnow = true; }
         if (m.plot) {
           const p = m.plot;
@@ -359,25 +416,21 @@
           if (h.length) { const t1 = h[h.length - 1][0]; let i = 0; while (i < h.length && h[i][0] < t1 - PLOT_S) i++; if (i) h.splice(0, i); }
           pdirty = true;
         }
-        if (m.record === true) recorded = [];
-        if (m.record === false && recorded) { const r = recorded; recorded = null; if (onFrames) onFrames(r); }
       },
-      // Draw the frame at time t (this painter's clock): what lies under the robots where it changed
-      // (see above), the robots if anything changed or moves, the plot at most every PLOT_MS for new
-      // samples (at once for a new robot or size).
-      frame(t) {
+      // At time t: what changed drawn again (see above), `under` handed over if it was; the plot at most
+      // every PLOT_MS for new samples (at once for a new robot or size).
+      step(t) {
         if (view && world && view.pw && view.ph) {
-          if (groundDirty) { groundDirty = false; drawGround(); underDirty = true; }
+          if (groundDirty) { groundDirty = false; drawGround(); baseDirty = true; }
           const dropped = [...traces.values()].some((q) => q.dropped);
           if (traceWhole || (tracesStale && t - traceAt >= TRACE_MS) || (dropped && t - wholeAt >= TRACE_WHOLE_MS && t - traceAt >= TRACE_MS)) {
-            const whole = traceWhole || (dropped && t - wholeAt >= TRACE_WHOLE_MS);
-            drawTraces(whole);
-            if (whole) wholeAt = t;
-            traceWhole = tracesStale = false; traceAt = t; underDirty = true;
+            const all = traceWhole || (dropped && t - wholeAt >= TRACE_WHOLE_MS);
+            drawTraces(all);
+            if (all) wholeAt = t;
+            traceWhole = tracesStale = false; traceAt = t; baseDirty = true;
           } else if (pathsStale && t - pathsAt >= PATHS_MS) { pathsStale = false; pathsAt = t; underDirty = true; }
-          const whole = underDirty;
-          if (underDirty) { underDirty = false; composeUnder(); }
-          if (whole || dirty || t <= until + 50 || blockedAny()) { dirty = false; drawBots(t, whole); }
+          if (baseDirty) { baseDirty = false; composeBase(); underDirty = true; }
+          if (underDirty) { underDirty = false; composeUnder(); onUnder(under, view.key); }
         }
         if (pview && pctx && pdirty && (pnow || t - pat >= PLOT_MS)) { pdirty = pnow = false; pat = t; drawPlot(); }
       },
@@ -387,19 +440,30 @@
   // The canvas the world is drawn on: opaque, so that the compositor blends nothing under it.
   const worldContext = (canvas) => canvas.getContext("2d", { alpha: false });
   self.makePainter = makePainter;
+  self.makeUnder = makeUnder;
   self.worldContext = worldContext;
   self.glideAt = glideAt;
   if (typeof WorkerGlobalScope === "undefined" || !(self instanceof WorkerGlobalScope)) return;
-  // In a worker: draw in the worker's own animation frames.
-  let painter = null;
+  // In a worker, one of two (app.js), joined by a message port: the robots' painter, on the world
+  // canvas in the worker's own animation frames; or makeUnder, with the plot's canvas, every STEP_MS,
+  // which hands each `under` it composed to the painter through the port (an ImageBitmap, moved, not
+  // copied). So a frame of the robots never waits for the ground, traces or paths to be drawn.
+  let painter = null, below = null;
   const tick = typeof requestAnimationFrame === "function" ? (fn) => requestAnimationFrame(fn) : (fn) => setTimeout(() => fn(performance.now()), 16);
   self.onmessage = (e) => {
     const m = e.data;
     if (m.canvas) {
-      painter = makePainter(worldContext(m.canvas), m.plotCanvas ? m.plotCanvas.getContext("2d") : null, performance.timeOrigin,
-                            (frames) => self.postMessage({ frames }));
+      painter = makePainter(worldContext(m.canvas), performance.timeOrigin, (frames) => self.postMessage({ frames }));
+      m.port.onmessage = (ev) => painter.update(ev.data);
       tick(function loop(t) { tick(loop); painter.frame(t); });
+    } else if (m.port) {
+      below = makeUnder(m.plotCanvas ? m.plotCanvas.getContext("2d") : null, (c, key) => {
+        const image = c.transferToImageBitmap();
+        m.port.postMessage({ under: { image, key } }, [image]);
+      });
+      setInterval(() => below.step(performance.now()), STEP_MS);
     }
     if (painter) painter.update(m);
+    if (below) below.update(m);
   };
 })();
