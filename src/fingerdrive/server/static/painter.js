@@ -18,10 +18,11 @@
 //
 // What is drawn is kept in bitmaps, so that a frame costs little: `ground` once per world and size;
 // `traces` grown by the new points of each robot 4 times a second and drawn whole again at most once
-// a second when old points went, and `base` (ground, traces at TRACE_ALPHA) with them; `under` (base,
-// plans, paths, handles) composed again when one of those changed (the on-line paths at most 10 times
-// a second, never in the step the traces are); and in every frame in which a robot moves, `under`
-// copied back where the robots were, and the robots drawn.
+// a second when old points went, and `base` (ground, traces at TRACE_ALPHA) with them; `plans` (base,
+// the planned paths and their waypoints) when they change; `under` (plans, the on-line paths, handles)
+// composed again when one of those changed (the on-line paths at most 10 times a second, and with the
+// traces when those are drawn: each new `under` costs the robots' frame a copy of all of it); and in
+// every frame in which a robot moves, `under` copied back where the robots were, and the robots drawn.
 //
 // Messages (app.js, `paint` and `onState`), any of these keys:
 //   canvas, port              to the robots' worker, once: its canvas, and the port `under` comes by
@@ -245,13 +246,14 @@
 
   // All that lies under the robots, in `under`: the ground (`ground`, once per world and size), the
   // traces (`traceLayer`: grown by the new points of each robot 4 times a second, drawn whole again at
-  // most once a second when old points went) with the ground in `base`, and over it the plans, paths and
-  // handles; composed again when one of those changed (the on-line paths at most 10 times a second,
-  // never in the step the traces are), and handed to onUnder(under, view key). And the wheel plot.
+  // most once a second when old points went) with the ground in `base`, the planned paths over it in
+  // `plans`, and over those the on-line paths and handles; each composed again when what it shows
+  // changed (the on-line paths at most 10 times a second, and with the traces when those are drawn),
+  // and `under` handed to onUnder(under, view key). And the wheel plot.
   function makeUnder(pctx, onUnder) {
     let view = null, world = null;
-    const ground = surface(), traceLayer = surface(), base = surface(), under = surface();
-    let groundDirty = true, baseDirty = true, underDirty = true, traceWhole = true, tracesStale = false, traceAt = -1e9, wholeAt = -1e9;
+    const ground = surface(), traceLayer = surface(), base = surface(), plans = surface(), under = surface();
+    let groundDirty = true, baseDirty = true, plansDirty = true, underDirty = true, traceWhole = true, tracesStale = false, traceAt = -1e9, wholeAt = -1e9;
     let pathsStale = false, pathsAt = -1e9;
     const traces = new Map();    // robot id -> {p: [[x, y, t_s], ...], gone: points dropped, drawn: points drawn (both since the first)}
     const modified = new Map();  // robot id -> its on-line path_m
@@ -329,8 +331,8 @@
       c.drawImage(ground, 0, 0);
       c.globalAlpha = TRACE_ALPHA; c.drawImage(traceLayer, 0, 0); c.globalAlpha = 1;
     }
-    function composeUnder() {
-      const c = under.getContext("2d", { alpha: false }), f = view.f, dpr = view.dpr;
+    function composePlans() {  // base and the planned paths with their waypoints
+      const c = plans.getContext("2d", { alpha: false }), f = view.f, dpr = view.dpr;
       c.setTransform(1, 0, 0, 1, 0, 0);
       c.drawImage(base, 0, 0);
       c.setTransform(dpr, 0, 0, dpr, 0, 0);
@@ -339,6 +341,13 @@
       c.beginPath();
       for (const q of plan.dots) { const [u, v] = toPx(f, q[0], q[1]); c.moveTo(u + 3, v); c.arc(u, v, 3, 0, 2 * Math.PI); }
       c.fillStyle = C.waypoint; c.fill();
+    }
+    function composeUnder() {  // plans and over them the on-line paths, what no way goes round, the handles
+      const c = under.getContext("2d", { alpha: false }), f = view.f, dpr = view.dpr;
+      c.setTransform(1, 0, 0, 1, 0, 0);
+      c.drawImage(plans, 0, 0);
+      c.setTransform(dpr, 0, 0, dpr, 0, 0);
+      c.lineCap = "round"; c.lineJoin = "round";
       lines(c, f, modified.values()); c.strokeStyle = C.modified; c.lineWidth = 2.5; c.stroke();
       // What crosses a static obstacle with no way round (the robot stops there): red, dashed, on top.
       lines(c, f, plan.crossings || []); c.strokeStyle = "#fff"; c.lineWidth = 9; c.stroke();
@@ -401,13 +410,13 @@
         if (m.world) { world = m.world; groundDirty = true; }
         if (m.view) {
           view = m.view;
-          for (const c of [ground, traceLayer, base, under]) if (c.width !== view.pw || c.height !== view.ph) { c.width = view.pw; c.height = view.ph; }
+          for (const c of [ground, traceLayer, base, plans, under]) if (c.width !== view.pw || c.height !== view.ph) { c.width = view.pw; c.height = view.ph; }
           groundDirty = traceWhole = true;
         }
         if (m.state) takeState(typeof m.state === "string" ? JSON.parse(m.state) : m.state);
         if (m.forget) for (const id of m.forget) if (modified.delete(id)) pathsStale = true;
         if (m.clearTraces) { traces.clear(); traceWhole = true; }
-        if (m.plan) { plan = m.plan; underDirty = true; }
+        if (m.plan) { plan = m.plan; plansDirty = true; }
         if (m.handles) { handles = m.handles; underDirty = true; }
         if (m.plotView) { pview = m.plotView; pdirty = pnow = true; }
         if (m.plot) {
@@ -428,8 +437,10 @@
             drawTraces(all);
             if (all) wholeAt = t;
             traceWhole = tracesStale = false; traceAt = t; baseDirty = true;
+            if (pathsStale) { pathsStale = false; pathsAt = t; }  // `under` shows the paths as they are now
           } else if (pathsStale && t - pathsAt >= PATHS_MS) { pathsStale = false; pathsAt = t; underDirty = true; }
-          if (baseDirty) { baseDirty = false; composeBase(); underDirty = true; }
+          if (baseDirty) { baseDirty = false; composeBase(); plansDirty = true; }
+          if (plansDirty) { plansDirty = false; composePlans(); underDirty = true; }
           if (underDirty) { underDirty = false; composeUnder(); onUnder(under, view.key); }
         }
         if (pview && pctx && pdirty && (pnow || t - pat >= PLOT_MS)) { pdirty = pnow = false; pat = t; drawPlot(); }
