@@ -9,8 +9,9 @@ const ink = el("layer-ink"), ctx = ink.getContext("2d");
 // Two canvases under the finger's surface:
 //   layer-world  the workspace and all on it (ground, traces, plans, on-line paths, handles, robots
 //                and walkers): one opaque canvas, drawn by a worker (painter.js) that the page hands
-//                it to; the page's thread only tells the worker what changed (a state, a plan, a
-//                selection), and the display compositor draws one layer for the workspace;
+//                it to, over what a second worker draws under the robots; the page's thread only
+//                tells the workers what changed (a state, a plan, a selection), and the display
+//                compositor draws one layer for the workspace;
 //   layer-ink    strokes, previews and edits being made: the page's own 2d canvas, shown only while
 //                a finger draws or an edit waits for its plan.
 // The paused note is an element over layer-world.
