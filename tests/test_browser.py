@@ -713,8 +713,11 @@ def test_a_route_drawn_through_an_obstacle_is_previewed_going_round_it(live, bro
     page.evaluate("send({type: 'add_obstacle', center_m: [4.5, 5.0], radius_m: 0.5})")
     page.wait_for_function("world.circles.length === 3")
     mouse_stroke(page, robot_px(page, 1.5, 5.0), robot_px(page, 7.5, 5.0), 8, pause_ms=130, lift=False)
-    page.wait_for_function("[...strokes.values()].some((s) => s.preview && s.preview.path_m.length)")
-    preview = page.evaluate("[...strokes.values()].find((s) => s.preview).preview")
+    # The preview of the whole stroke: one of a stroke still ending in the circle (the page slow to send
+    # its points) cannot go round it.
+    whole = "(s) => s.preview && s.preview.path_m.length && s.preview.path_m.at(-1)[0] > 7.0"
+    page.wait_for_function(f"[...strokes.values()].some({whole})")
+    preview = page.evaluate(f"[...strokes.values()].find({whole}).preview")
     path = np.array(preview["path_m"])
     assert preview["crossings_m"] == [] and (np.hypot(*(path - [4.5, 5.0]).T) > 0.5 + 0.22 + 0.05).all()
     page.wait_for_timeout(150)
