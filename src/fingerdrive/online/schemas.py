@@ -777,8 +777,9 @@ def meet_disc(
     par: cython.double[::1] = m.par
     y: cython.double
     # With ORCA a driving robot meets the other robots through online.orca alone.
-    orca: cython.bint = is_robot and par[P_ORCA] != 0.0 and not m.at_rest
-    if m.yields and not orca:
+    if is_robot and par[P_ORCA] != 0.0 and not m.at_rest:
+        return
+    if m.yields:
         y = yield_one(m.px, m.py, m.hx, m.hy, m.radius, ox, oy, vox, voy, r_o, m.vmax, par)
         if isfinite(y):
             m.yield_limit = min2(m.yield_limit, y)
@@ -788,7 +789,7 @@ def meet_disc(
     sy: cython.double
     distance, sx, sy = moving_surface(ox, oy, r_o, m.px, m.py)
     coming: cython.bint = approaching(m.px - ox, m.py - oy, vox, voy)
-    if not (m.at_rest and coming) and not orca:
+    if not (m.at_rest and coming):
         avoid_one(
             m.acc,
             m.px,
@@ -810,7 +811,7 @@ def meet_disc(
     t_star: cython.double
     dvx: cython.double
     dvy: cython.double
-    if not (m.at_rest and is_robot) and not orca:
+    if not (m.at_rest and is_robot):
         t_star, dvx, dvy = dodge_one(
             m.dvx, m.dvy, m.px, m.py, m.vx, m.vy, m.radius, ox, oy, vox, voy, r_o, m.upx, m.upy, par, m.margin
         )

@@ -57,9 +57,14 @@ UNDO_DEPTH = 20
 EVENT_HISTORY = 1_000
 
 
-def _polyline(segments: np.ndarray) -> list[list[float]]:
-    out: list[list[float]] = np.round(sample(segments, _PATH_POINTS), 4).tolist()
+def _points(points: np.ndarray) -> list[list[float]]:
+    """Points as the page gets them: to 0.1 mm."""
+    out: list[list[float]] = np.round(points, 4).tolist()
     return out
+
+
+def _polyline(segments: np.ndarray) -> list[list[float]]:
+    return _points(sample(segments, _PATH_POINTS))
 
 
 def _map_runs(grid: OccupancyGrid) -> dict[str, Any]:
@@ -88,7 +93,7 @@ def _path_fields(plan: Plan) -> dict[str, Any]:
     key = prof.segment + prof.t
     idx = np.clip(np.searchsorted(key, k + t), 0, len(key) - 1)
     return {
-        "waypoints_m": np.round(plan.waypoints_m, 4).tolist(),
+        "waypoints_m": _points(plan.waypoints_m),
         "path_m": path,
         "speed_m_s": np.round(prof.speed_m_s[idx], 3).tolist(),
         "crossings_m": [np.round(c[:: max(len(c) // 32, 1)], 3).tolist() for c in plan.crossings_m],
@@ -529,7 +534,7 @@ class Session:
             if sim.tracker.status[i] in (1, 2):
                 item["segment"] = int(sim.tracker.k[i])
             if with_paths and sim.tracker.status[i] in (1, 2):
-                item["path_m"] = np.round(sim.tracker.path_ahead(i, _PATH_POINTS), 4).tolist()
+                item["path_m"] = _points(sim.tracker.path_ahead(i, _PATH_POINTS))
             robots.append(item)
         return {
             "tick": sim.tick_count,
