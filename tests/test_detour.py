@@ -36,6 +36,20 @@ def _least_clearance(world, plan):
     return float(clearance_at(world, sample(plan.segments_m, 200)).min())
 
 
+def _farthest_off_the_plan(sim, route, seconds):
+    """Drive robot 0 of ``sim`` along ``route`` for at most ``seconds``: its last status and the
+    farthest it came off the path planned, m."""
+    plan = sim.drive(sim.ids[0], np.array(route, dtype=float), tolerance_m=0.05)
+    path = sample(plan.segments_m, 200)
+    worst = 0.0
+    for _ in range(round(seconds / sim.dt_s)):
+        result = sim.step()
+        worst = max(worst, float(np.hypot(*(path - [sim.plant.x_m[0], sim.plant.y_m[0]]).T).min()))
+        if result.status[0] >= Status.BLOCKED:
+            break
+    return int(result.status[0]), worst
+
+
 def test_a_path_through_a_circle_goes_round_it_close_and_smoothly():
     world = World(Workspace(), circles=[Circle((6.0, 5.0), 0.4)])
     plan = _plan(world, [[2.0, 5.0], [10.0, 5.0]])
@@ -169,15 +183,48 @@ def test_a_robot_on_a_way_round_keeps_to_it():
             schemas=SchemaParams(planned_clearance=planned),
         )
         sim.add_robot("r", ROBOT, (2.0, 5.0, 0.0))
-        plan = sim.drive("r", np.array([[2.0, 5.0], [6.0, 5.0], [10.0, 5.0]]), tolerance_m=0.05)
-        path = sample(plan.segments_m, 200)
-        worst = 0.0
-        for _ in range(round(20.0 / sim.dt_s)):
-            result = sim.step()
-            worst = max(worst, float(np.hypot(*(path - [sim.plant.x_m[0], sim.plant.y_m[0]]).T).min()))
-            if result.status[0] >= Status.BLOCKED:
-                break
-        assert result.status[0] == Status.GOAL_REACHED
-        off[planned] = worst
+        status, off[planned] = _farthest_off_the_plan(sim, [[2.0, 5.0], [6.0, 5.0], [10.0, 5.0]], 20.0)
+        assert status == Status.GOAL_REACHED
     assert off[True] < 0.15
     assert off[False] > 0.3
+
+
+def test_a_curve_that_bulges_into_a_circle_beside_a_hairpin_keeps_its_clearance():
+    """Issue 24, item 7: the long segment after a hairpin sagged 0.2 m into a circle that its chord
+    cleared (corpus seed circles-0200). Three rounds of ways round still left it inside the engine's
+    safety margin, where the avoid schema's whole sphere swung the robot 0.6 m off the path. Its
+    handles are now shortened until it keeps the clearance, and the robot keeps to it."""
+    circle = Circle((4.77, 1.34), 0.376)
+    world = World(Workspace(), circles=[circle])
+    route = np.array([[1.0, 4.0], [3.1, 1.6], [6.4, 2.7], [7.3, 5.1]])
+    plan = _plan(world, route, heading=-1.2)
+    assert _least_clearance(world, plan) >= NEED - 1e-3 and not plan.crossings_m
+    sim = Simulator(world, tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("r", ROBOT, (1.0, 4.0, -1.2))
+    status, worst = _farthest_off_the_plan(sim, route, 25.0)
+    assert status == Status.GOAL_REACHED
+    assert worst < 0.2
+
+
+def test_straightening_shortens_handles_only_as_much_as_the_clearance_needs():
+    # One segment that sags 0.9 m below its chord, into a circle the chord clears by 0.7 m.
+    seg = np.array([[[0.0, 0.0], [1.3, -1.2], [2.7, -1.2], [4.0, 0.0]]])
+    world = World(
+        Workspace(x_m=-2.0, y_m=-4.0, width_m=8.0, height_m=8.0), circles=[Circle((2.0, -1.0), 0.3)]
+    )
+
+    def clearance(p):
+        return clearance_at(world, p)
+
+    assert clearance(sample(seg, 200)).min() < 0.0
+    out = detour.straighten(seg, clearance, (0.5, NEED), 0.02)
+    np.testing.assert_array_equal(out[:, [0, 3]], seg[:, [0, 3]])  # the waypoints stay
+    for end, handle in ((0, 1), (3, 2)):  # the handles keep their directions, only shorter
+        a, b = out[0, handle] - out[0, end], seg[0, handle] - seg[0, end]
+        assert abs(float(a[0] * b[1] - a[1] * b[0])) < 1e-12 and 0.1 <= float(a @ b) / float(b @ b) < 1.0
+    least = clearance(sample(out, 400)).min()
+    assert 0.5 - 1e-3 <= least < 0.5 + 0.02  # the first clearance asked for, and little more
+    # Where even straight it cannot keep the first clearance, it keeps the next.
+    near = World(Workspace(x_m=-2.0, y_m=-4.0, width_m=8.0, height_m=8.0), circles=[Circle((2.0, -0.8), 0.3)])
+    out = detour.straighten(seg, lambda p: clearance_at(near, p), (0.5, NEED), 0.02)
+    assert NEED - 1e-3 <= clearance_at(near, sample(out, 400)).min() < 0.5

@@ -167,3 +167,26 @@ def test_a_robot_goes_round_one_standing_on_its_route():
     least, off, turned = runs["orca"]
     assert least > 0.09 and off < 0.7 and turned < 2.0  # 0.10 m, 0.57 m, 1.2 rad
     assert runs["dodge"][1] > 1.0  # 1.12 m off the line
+
+
+def test_a_robot_that_set_off_towards_the_wrong_side_of_one_standing_still_passes_on_its_paths_side():
+    """Issue 24, item 2 (corpus seed robots-10138): a robot setting off down-right, towards the far
+    side of one standing 1.2 m below its path, kept to that side, since ORCA's half-plane was taken at
+    its own velocity. Its path then led into the standing robot: it slowed to nothing at ORCA's margin
+    and was still there when the run ended. Taken at the preferred velocity it turns back to its path
+    and passes on that side (at f2c606f: 8.7 s, 0.54 m centre to centre, the margin)."""
+    sim = Simulator(World(Workspace()), tracker_params=DYNAMIC_TRACKING)
+    robot = preset("pioneer-2dxe")
+    sim.add_robot("standing", robot, (7.28, 2.12, 0.0))
+    sim.add_robot("b", robot, (4.38, 2.89, -0.6))
+    sim.drive("b", np.array([[4.38, 2.89], [7.23, 3.35], [8.31, 4.33]]), tolerance_m=0.05)
+    least = math.inf
+    for _ in range(round(20.0 / sim.dt_s)):
+        result = sim.step()
+        gap = math.hypot(sim.plant.x_m[1] - sim.plant.x_m[0], sim.plant.y_m[1] - sim.plant.y_m[0])
+        least = min(least, gap)
+        if result.status[1] >= Status.BLOCKED:
+            break
+    assert result.status[1] == Status.GOAL_REACHED
+    assert sim.time_s < 5.5  # 4.2 s
+    assert least > 0.8  # 1.15 m: never at the margin

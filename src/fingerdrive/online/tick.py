@@ -333,20 +333,30 @@ def among_robots(
     ry: cython.double
     reach: cython.double = b.par[P_DODGE_RANGE]
     r_i: cython.double = 0.5 * b.rb[ro + R_BODY]
+    prefer_x: cython.double = fl.limit * cos(fl.psi_d)
+    prefer_y: cython.double = fl.limit * sin(fl.psi_d)
+    share: cython.double
+    ox: cython.double
+    oy: cython.double
     for a in range(k):
         jj = nb.grid.found[a]
         rx = nb.rx[jj] - px
         ry = nb.ry[jj] - py
         if rx * rx + ry * ry > reach * reach:
             continue
+        share = share_of(len2d(nb.rvx[jj], nb.rvy[jj]))
+        # Round one standing still, the half-plane is taken at the preferred velocity, not the robot's
+        # own (van den Berg et al. 2011, on choosing v_opt: v_pref): the robot passes on the side its
+        # path goes. From its own velocity, a robot that had drifted to the other side kept to it,
+        # slowing as the preferred velocity turned into the robot standing there, and stopped.
+        ox = prefer_x if share == 1.0 else vx
+        oy = prefer_y if share == 1.0 else vy
         add_robot(
-            lines, rx, ry, vx - nb.rvx[jj], vy - nb.rvy[jj], r_i + nb.rr[jj] + b.par[P_DODGE_MARGIN],
-            b.par[P_HORIZON], ORCA_RESOLVE_S, vx, vy, share_of(len2d(nb.rvx[jj], nb.rvy[jj])),
+            lines, rx, ry, ox - nb.rvx[jj], oy - nb.rvy[jj], r_i + nb.rr[jj] + b.par[P_DODGE_MARGIN],
+            b.par[P_HORIZON], ORCA_RESOLVE_S, ox, oy, share,
         )  # fmt: skip
     if lines.count == 0:
         return False
-    prefer_x: cython.double = fl.limit * cos(fl.psi_d)
-    prefer_y: cython.double = fl.limit * sin(fl.psi_d)
     solve(lines, fl.limit, prefer_x, prefer_y)
     speed: cython.double = len2d(lines.vx, lines.vy)
     changed: cython.bint = len2d(lines.vx - prefer_x, lines.vy - prefer_y) > ORCA_CHANGED_M_S

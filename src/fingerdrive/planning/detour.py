@@ -29,7 +29,16 @@ from fingerdrive.planning.bezier import evaluate, spaced_parameters
 from fingerdrive.planning.waypoints import significant_points
 from fingerdrive.world.obstacles import World
 
-__all__ = ["FreeSpace", "blocked_runs", "find_way", "free_space", "leads", "path_samples", "runs_of"]
+__all__ = [
+    "FreeSpace",
+    "blocked_runs",
+    "find_way",
+    "free_space",
+    "leads",
+    "path_samples",
+    "runs_of",
+    "straighten",
+]
 
 #: Cells searched round the way's two ends, beyond the box they span, m: the window A* searches in.
 WINDOW_M = 3.0
@@ -281,3 +290,52 @@ def shortcut(
 def thin(way: FloatArray, tolerance_m: float) -> FloatArray:
     """The way's significant points at ``tolerance_m`` (its two ends included)."""
     return way[significant_points(way, tolerance_m)]
+
+
+def straighten(
+    segments: FloatArray,
+    clearance_of: Callable[[FloatArray], FloatArray],
+    keep_m: tuple[float, ...],
+    spacing_m: float,
+    floor: float = 0.1,
+    steps: int = 8,
+) -> FloatArray:
+    """``segments`` with the handles of each one whose curve comes nearer an obstacle than the first
+    clearance of ``keep_m`` shortened, both by the same factor along their own directions, as little
+    as keeps the curve that far off (by bisection, ``steps`` halvings, down to ``floor`` of their
+    length); where not even the floor does, the next clearance is tried, and so on. A curve through
+    waypoints that clear an obstacle can still bulge into it where its handles are long, beside a
+    hairpin of the way round; nearer its chord it keeps clear. A segment too near even so is left as
+    it was: that is for a way round. Directions, and so headings and G1 joints, are kept. A new
+    array."""
+    seg = np.array(segments, dtype=np.float64, copy=True)
+
+    def nearest(subset: FloatArray) -> FloatArray:
+        pts, k = path_samples(subset, spacing_m)
+        least = np.full(subset.shape[0], np.inf)
+        np.minimum.at(least, k, clearance_of(pts))
+        return least
+
+    def scaled(rows: NDArray[np.intp], scale: FloatArray) -> FloatArray:
+        s = seg[rows].copy()
+        s[:, 1] = s[:, 0] + scale[:, None] * (s[:, 1] - s[:, 0])
+        s[:, 2] = s[:, 3] + scale[:, None] * (s[:, 2] - s[:, 3])
+        return s
+
+    for keep in keep_m:
+        bad = np.flatnonzero(nearest(seg) < keep)
+        if bad.size == 0:
+            continue
+        lo = np.full(bad.size, floor)
+        fixable = nearest(scaled(bad, lo)) >= keep
+        bad, lo = bad[fixable], lo[fixable]
+        if bad.size == 0:
+            continue
+        hi = np.ones(bad.size)
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            ok = nearest(scaled(bad, mid)) >= keep
+            lo = np.where(ok, mid, lo)
+            hi = np.where(ok, hi, mid)
+        seg[bad] = scaled(bad, lo)
+    return seg

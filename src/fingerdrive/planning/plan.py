@@ -35,6 +35,10 @@ ROBOT_START = -1
 DETOUR = -2
 #: Rounds of detours: each plans the path through the new waypoints and looks again.
 DETOUR_ROUNDS = 3
+#: A segment that bulges nearer an obstacle than the clearance is straightened to keep ``need`` and
+#: this much more where it can: at ``need``, the on-line engine's margin, a robot a little off its path
+#: meets the margin and turns on the spot.
+STRAIGHT_SLACK_M = 0.05
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,7 +61,10 @@ class PlanParams:
             gain. At 0.05 m a goal drawn by a wall could not be reached by 12 cm, and the robot was
             pushed 0.19 m off a path drawn along it.
         obstacle_clearance_m: Planned in a world, a stretch of path nearer a static obstacle than the
-            robot's radius plus this is replaced by a way round it (``detour``), m.
+            robot's radius plus this is replaced by a way round it (``detour``), and a segment that
+            bulges nearer is straightened (``detour.straighten``), m: by default 5 cm beyond the
+            on-line engine's safety margin. At the margin itself (0.1), a robot a few centimetres
+            off its path met the margin, where the avoid schema turns it on the spot.
         detour_comfort_m: A way round keeps this far beyond the robot's radius where there is room, m
             (at least ``obstacle_clearance_m``).
         detour_lead_m: A way round leaves the path this much earlier, and rejoins it this much later,
@@ -74,7 +81,7 @@ class PlanParams:
     end_heading_rad: float | None = None
     profile_spacing_m: float = 0.05
     wall_clearance_m: float = 0.12
-    obstacle_clearance_m: float = 0.1
+    obstacle_clearance_m: float = 0.15
     detour_comfort_m: float = 0.3
     detour_lead_m: float = 1.2
     detour_resolution_m: float = 0.05
@@ -330,10 +337,16 @@ def _round_obstacles(
     radius = 0.5 * robot.body_length_m
     need = radius + p.obstacle_clearance_m
     comfort = radius + p.detour_comfort_m
+    clearances = (0.5 * (need + comfort), need + STRAIGHT_SLACK_M, need)
     spacing = 0.5 * p.detour_resolution_m
     thinning = min(tolerance_m, 2.0 * p.detour_resolution_m)
     space = None
     detours = 0
+
+    def clearance_of(points: FloatArray) -> FloatArray:
+        return clearance_at(world, points)
+
+    segments = detour.straighten(segments, clearance_of, clearances, spacing)
     for round_ in range(DETOUR_ROUNDS + 1):
         # The path's clearance: looked at again after each round, and once more after the last.
         pts, seg_of = detour.path_samples(segments, spacing)
@@ -375,7 +388,7 @@ def _round_obstacles(
             keep[before] = before == 0
             keep[-1] = True
         waypoints, indices = w[keep], np.array(new_i, dtype=np.intp)[keep]
-        segments = _curve(waypoints, heading, p, box)
+        segments = detour.straighten(_curve(waypoints, heading, p, box), clearance_of, clearances, spacing)
         thinning *= 0.5
     crossings = tuple(pts[a : b + 1] for a, b in detour.runs_of(clearance < radius))
     return waypoints, indices, segments, detours, crossings
