@@ -6,12 +6,15 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from fingerdrive.errors import StrokeError
+from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status
 from fingerdrive.planning.bezier import derivative, evaluate, sample
 from fingerdrive.planning.mapping import Mapping, Workspace
-from fingerdrive.planning.plan import ROBOT_START, PlanParams, plan_route, plan_stroke
+from fingerdrive.planning.plan import ROBOT_START, PlanParams, plan_route, plan_stroke, without_end_hook
 from fingerdrive.planning.stroke import PAPER_PAD, Stroke
-from fingerdrive.planning.waypoints import segment_distances
+from fingerdrive.planning.waypoints import segment_distances, significant_points
+from fingerdrive.sim.fleet import Simulator
 from fingerdrive.synthetic import SHAPES, finger_stroke
+from fingerdrive.world.obstacles import World
 from fingerdrive.world.robot import preset
 
 ROBOT = preset("pioneer-2dxe")
@@ -160,3 +163,37 @@ def test_a_route_drawn_along_a_wall_is_planned_inside_the_workspace():
     moved = np.linalg.norm(fitted.segments_m[:, 0] - loose.segments_m[:, 0], axis=1) < 1e-12
     cross = handles[:, 0] * loose_handles[:, 1] - handles[:, 1] * loose_handles[:, 0]
     assert np.allclose(cross[moved], 0.0, atol=1e-12), "directions kept where the waypoint stayed"
+
+
+def _bow_and_hook(bow_m=0.4, hook_deg=110.0):
+    """A 6 m stroke bowed ``bow_m`` to the left, ending in a 10 cm flick back at ``hook_deg``."""
+    s = np.linspace(0.0, 1.0, 120)
+    arc = np.column_stack([2.0 + 6.0 * s, 5.0 + bow_m * np.sin(np.pi * s)])
+    a = math.radians(hook_deg)
+    hook = np.array([8.0, 5.0]) + np.outer(np.linspace(0.02, 0.1, 5), [math.cos(a), math.sin(a)])
+    return np.vstack([arc, hook])
+
+
+def test_a_flick_at_the_end_of_a_stroke_is_not_a_segment_of_its_own():
+    """Issue 24, item 4 (corpus seed free-dyn-10116): the sleeve test, run from the start, closed a
+    waypoint 0.3 m before the goal, where the finger flicked as it lifted: the robot could not turn
+    into that short last segment and passed the goal 4 cm off (at f2c606f). Every point from the
+    waypoint before lies within the tolerance of the chord to the goal, so the flick's waypoint goes,
+    and the robot stops within 2 mm of where the finger lifted."""
+    route = _bow_and_hook()
+    indices = significant_points(route, 0.375)
+    assert indices.tolist() == [0, 114, 124]  # the greedy sleeve closes before the flick
+    assert without_end_hook(route, indices, 0.375).tolist() == [0, 124]
+    # A bow wider than the tolerance keeps its waypoint: the chord would leave points out of it.
+    wide = _bow_and_hook(bow_m=0.45)
+    assert without_end_hook(wide, significant_points(wide, 0.375), 0.375).size == 3
+    sim = Simulator(World(Workspace()), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("r", ROBOT, (2.0, 5.0, 0.0))
+    plan = sim.drive("r", route, tolerance_m=0.375)
+    assert plan.waypoints_m.shape[0] == 2
+    for _ in range(round(15.0 / sim.dt_s)):
+        result = sim.step()
+        if result.status[0] >= Status.BLOCKED and abs(sim.plant.speed_m_s[0]) < 1e-4:
+            break
+    assert result.status[0] == Status.GOAL_REACHED
+    assert math.dist((sim.plant.x_m[0], sim.plant.y_m[0]), route[-1]) < 0.005  # 1.8 mm; 4.2 cm before

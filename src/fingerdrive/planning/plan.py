@@ -23,7 +23,7 @@ from fingerdrive.planning.bezier import COINCIDENT_M, HandleMethod, control_poin
 from fingerdrive.planning.mapping import Mapping, Workspace
 from fingerdrive.planning.profile import SpeedProfile, speed_profile
 from fingerdrive.planning.stroke import Stroke, distinct_indices
-from fingerdrive.planning.waypoints import SleeveMode, significant_points
+from fingerdrive.planning.waypoints import SleeveMode, segment_distances, significant_points
 from fingerdrive.world.obstacles import World
 from fingerdrive.world.robot import RobotParams
 
@@ -247,6 +247,8 @@ def plan_route(
             "a tap is not a route (give a start pose for a go-to-point command)"
         )
     indices = distinct[significant_points(pts[distinct], tol, mode=p.sleeve_mode)] if extract else distinct
+    if extract:
+        indices = without_end_hook(pts, indices, tol)
     waypoints = pts[indices]
     box = None
     if within is not None:
@@ -301,6 +303,23 @@ def plan_route(
         detours=detours,
         crossings_m=crossings,
     )
+
+
+def without_end_hook(points_m: FloatArray, indices: NDArray[np.intp], tolerance_m: float) -> NDArray[np.intp]:
+    """``indices`` of significant points without the one before the goal where it lies within
+    ``tolerance_m`` of the goal and every point from the one before it to the goal lies within
+    ``tolerance_m`` of their chord. The sleeve test runs from the start, so the route's last few
+    centimetres, where a finger flicks as it lifts, come out as a segment of their own however short:
+    a hook the robot cannot turn into, passing the goal by centimetres (corpus seed free-dyn-10116:
+    10 cm long, turning 70 degrees, the goal missed by 6 cm). Without it the route ends along its last
+    stretch, at the point where the finger lifted, within the tolerance of every point drawn."""
+    if indices.size < 3:
+        return indices
+    a, b, c = (int(i) for i in indices[-3:])
+    if math.dist(points_m[b], points_m[c]) >= tolerance_m:
+        return indices
+    off = segment_distances(points_m[a : c + 1], points_m[a], points_m[c])
+    return np.delete(indices, -2) if float(off.max()) <= tolerance_m else indices
 
 
 def _curve(
