@@ -35,9 +35,9 @@ ROBOT_START = -1
 DETOUR = -2
 #: Rounds of detours: each plans the path through the new waypoints and looks again.
 DETOUR_ROUNDS = 3
-#: A segment that bulges nearer an obstacle than the clearance is straightened to keep ``need`` and
-#: this much more where it can: at ``need``, the on-line engine's margin, a robot a little off its path
-#: meets the margin and turns on the spot.
+#: A segment that bulges nearer an obstacle than the clearance is straightened to keep halfway from
+#: ``need`` to the comfortable distance where it can, else ``need`` and this much more, else ``need``:
+#: each centimetre beyond the on-line engine's margin is room for the robot's tracking error.
 STRAIGHT_SLACK_M = 0.05
 
 
