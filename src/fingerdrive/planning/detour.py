@@ -301,8 +301,8 @@ def straighten(
     steps: int = 8,
 ) -> FloatArray:
     """``segments`` with the handles of each one whose curve comes nearer an obstacle than the first
-    clearance of ``keep_m`` shortened, both by the same factor along their own directions, as little
-    as keeps the curve that far off (by bisection, ``steps`` halvings, down to ``floor`` of their
+    clearance of ``keep_m`` (falling, m) shortened, both by the same factor along their own directions,
+    as little as keeps the curve that far off (by bisection, ``steps`` halvings, down to ``floor`` of their
     length); where not even the floor does, the next clearance is tried, and so on. A curve through
     waypoints that clear an obstacle can still bulge into it where its handles are long, beside a
     hairpin of the way round; nearer its chord it keeps clear. A segment too near even so is left as
@@ -322,15 +322,20 @@ def straighten(
         s[:, 2] = s[:, 3] + scale[:, None] * (s[:, 2] - s[:, 3])
         return s
 
+    # Each curve is measured once as it is and once at the floor: the clearances asked for fall, so a
+    # segment straightened to one keeps every later one, and only those left are looked at again.
+    least = nearest(seg)
+    todo = np.flatnonzero(least < keep_m[0])
+    if todo.size == 0:
+        return seg
+    as_is, at_floor = least[todo], nearest(scaled(todo, np.full(todo.size, floor)))
     for keep in keep_m:
-        bad = np.flatnonzero(nearest(seg) < keep)
+        fixable = (as_is < keep) & (at_floor >= keep)
+        bad = todo[fixable]
+        todo, as_is, at_floor = todo[~fixable], as_is[~fixable], at_floor[~fixable]
         if bad.size == 0:
             continue
         lo = np.full(bad.size, floor)
-        fixable = nearest(scaled(bad, lo)) >= keep
-        bad, lo = bad[fixable], lo[fixable]
-        if bad.size == 0:
-            continue
         hi = np.ones(bad.size)
         for _ in range(steps):
             mid = 0.5 * (lo + hi)
