@@ -429,9 +429,11 @@ ENCOUNTERS = {
 }
 
 
-def _encounter(kind: str, schemas: SchemaParams | None = None, ticks: int = 6000, tracker=DYNAMIC_TRACKING):
+def _encounter(
+    kind: str, schemas: SchemaParams | None = None, ticks: int = 6000, tracker=DYNAMIC_TRACKING, disc=None
+):
     sim = Simulator(
-        World(Workspace(), moving=[ENCOUNTERS[kind]]),
+        World(Workspace(), moving=[disc or ENCOUNTERS[kind]]),
         tracker_params=tracker,
         schemas=schemas or SchemaParams(),
     )
@@ -460,15 +462,22 @@ PAPER_SCHEMAS = SchemaParams(yield_to_crossing=False, dodge_taper_m=0.0)
 NO_SHIELD = dataclasses.replace(DYNAMIC_TRACKING, shield=ShieldParams(enabled=False))
 
 
+# A disc crossing a little slower than "crossing": since the wheels reverse at most every 0.25 s
+# (tick.wheel_dwell), the paper's schemas alone let that one past by 0.21 m; this one they do not.
+CROSSING_PAPER = MovingObstacle(0.3, start_m=(9.5, 9.0), velocity_m_s=(0.0, -0.70))
+
+
 def test_without_the_yield_the_crossing_encounter_is_a_collision():
     """The encounter is a real test: with the paper's schemas alone, the disc's repulsion turns the robot
     into the disc's own lane and it is run into."""
-    _, closest, _ = _encounter("crossing", schemas=PAPER_SCHEMAS, tracker=NO_SHIELD)
+    _, closest, _ = _encounter("crossing", schemas=PAPER_SCHEMAS, tracker=NO_SHIELD, disc=CROSSING_PAPER)
     assert closest < 0.0
+    status, closest, _ = _encounter("crossing", disc=CROSSING_PAPER)
+    assert status == Status.GOAL_REACHED and closest >= 0.09
 
 
 def test_the_shield_alone_keeps_the_crossing_disc_off_the_papers_schemas():
-    status, closest, _ = _encounter("crossing", schemas=PAPER_SCHEMAS)
+    status, closest, _ = _encounter("crossing", schemas=PAPER_SCHEMAS, disc=CROSSING_PAPER)
     assert status == Status.GOAL_REACHED
     assert closest >= 0.09
 
@@ -835,10 +844,10 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     assert closest[3] > 0.0, "two robots touched"
 
 
-@pytest.mark.parametrize("seed", [1, 3])
+@pytest.mark.parametrize("seed", [3, 5])
 def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
-    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 1 and 3 (and
-    in 2, 5, 6, 10 and 14 of 0-15; seed 0 no longer since robots meet robots by ORCA alone)."""
+    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 3 and 5 (and
+    in 6, 7, 9, 10, 11, 13, 14 and 15 of 0-15)."""
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
@@ -996,7 +1005,8 @@ def test_a_robot_does_not_stop_at_a_hairpins_tip():
     """Issue 24 (corpus run circles-0014): a triangle's tip, a 7 cm segment folding back on itself beside
     a circle, is a cusp, where the bend look-ahead allows no speed at all. A robot that came to rest just
     short of that sample never passed it: it stood 23 s, until the waypoint was given up. No bend now asks
-    for less than the creep speed; with a creep of next to nothing the robot stands there again."""
+    for less than the creep speed; with a creep of next to nothing the robot stands there again (31 s,
+    and BLOCKED)."""
     waypoints = np.array(
         [[4.9286, 1.116], [4.9126, 7.4156], [6.875, 8.375], [7.6295, 9.0871], [7.6841, 9.0516],
          [12.2914, 3.5842], [5.0325, 1.2538]]
@@ -1019,6 +1029,6 @@ def test_a_robot_does_not_stop_at_a_hairpins_tip():
             longest = max(longest, still)
             if result.status[0] >= Status.BLOCKED:
                 break
-        assert result.status[0] == Status.GOAL_REACHED
+        assert result.status[0] == Status.GOAL_REACHED or creep < 1e-3
         stood[creep] = longest * sim.dt_s
-    assert stood[DYNAMIC_TRACKING.creep_speed_m_s] < 1.0 and stood[1e-6] > 10.0  # 0.4 s and 23 s
+    assert stood[DYNAMIC_TRACKING.creep_speed_m_s] < 1.0 and stood[1e-6] > 10.0  # 0.4 s and 31 s

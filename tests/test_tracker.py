@@ -10,7 +10,7 @@ from fingerdrive.errors import ParameterError, PathError
 from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.shield_params import ShieldParams
 from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status, Tracker, TrackerParams
-from fingerdrive.planning.bezier import derivative
+from fingerdrive.planning.bezier import derivative, sample
 from fingerdrive.planning.mapping import Workspace
 from fingerdrive.planning.plan import PlanParams, plan_route
 from fingerdrive.sim.fleet import Simulator
@@ -344,9 +344,9 @@ def test_a_blocked_robot_backs_off_only_as_far_as_it_can_stop_before_a_robot_beh
     assert speed == pytest.approx(expected)
 
 
-def _run_route(route, mode: str = "dynamic"):
+def _run_route(route, mode: str = "dynamic", every=None):
     """``route`` driven at full speed from its first point facing +x: the poses and each tick's speed
-    and turn rate."""
+    and turn rate (and ``every(sim, result)`` each tick)."""
     sim = Simulator(straight_world(), tracker_params=DYNAMIC_TRACKING, mode=mode)
     robot = preset("pioneer-2dxe")
     sim.add_robot("r", robot, (*route[0], 0.0))
@@ -354,6 +354,7 @@ def _run_route(route, mode: str = "dynamic"):
     drive(sim, "r", np.array(route, dtype=float), every=lambda s, r: (
         poses.append((s.plant.x_m[0], s.plant.y_m[0])),
         rates.append((s.plant.speed_m_s[0], s.plant.yaw_rate_rad_s[0])),
+        every is not None and every(s, r),
     ))  # fmt: skip
     return sim, robot, np.array(poses), np.array(rates)
 
@@ -365,6 +366,61 @@ def test_a_dynamic_robot_slows_before_a_check_marks_corner_and_passes_its_waypoi
     sim, _, poses, _ = _run_route([[2.0, 6.0], [3.0, 5.0], [8.0, 9.0]])
     assert sim.tracker.status[0] == Status.GOAL_REACHED
     assert np.hypot(*(poses - [3.0, 5.0]).T).min() <= 0.10
+
+
+def _cross_track(sim, poses):
+    """The largest distance of ``poses`` from robot 0's planned path."""
+    path = sample(next(iter(sim.plans.values())).segments_m, 400)
+    return float(np.hypot(*(poses[:, None, :] - path[None, :, :]).transpose(2, 0, 1)).min(axis=1).max())
+
+
+def test_a_dynamic_robot_slows_for_a_hairpin_tip_between_its_look_ahead_points():
+    """Issue 24 (corpus run free-dyn-10034, a letter a): the route up to a waypoint and straight back
+    down is planned as a spike, sharp for a few millimetres at its tip. The look-ahead points, 8 cm apart,
+    fell either side of it, and the robot came into the tip at 1.06 m/s and swung 0.27 m off its path.
+    The tangent turns by 180 degrees between two points; that turn, over their distance, bounds too."""
+    letter_a = [[9.329, 7.328], [7.919, 8.107], [6.759, 6.478], [7.323, 5.42], [9.014, 6.336],
+                [9.307, 7.055], [8.786, 4.661], [9.065, 4.658]]  # fmt: skip
+    sim, _, poses, _ = _run_route(letter_a)
+    assert sim.tracker.status[0] == Status.GOAL_REACHED
+    assert _cross_track(sim, poses) < 0.15  # 0.26 m at b771b3b, 0.11 m now
+
+
+def test_a_dynamic_robot_holds_one_speed_in_a_steady_bend():
+    """Issue 24, item 7 (the reference spiked): in a bend the outer wheel's V_max bounds, the look-ahead
+    bound rose by up to 0.1 m/s each time its points moved on (every 0.1 m) and fell back in between,
+    a sawtooth of 15 Hz on the wheels. The bend the robot is in bounds as well now, so the bound is
+    the same wherever the points fall."""
+    angles = np.linspace(-0.5 * math.pi, 0.7 * math.pi, 9)
+    route = np.column_stack([10.0 + 3.0 * np.cos(angles), 5.0 + 3.0 * np.sin(angles)])
+    speeds = []
+    sim, _, poses, _ = _run_route(route, every=lambda s, r: speeds.append(r.v_right_ref_m_s[0]))
+    assert sim.tracker.status[0] == Status.GOAL_REACHED
+    outer = np.array(speeds[round(2.0 / sim.dt_s) : round(6.0 / sim.dt_s)])  # 4 s of the bend
+    assert outer.min() > 1.4  # at speed, the outer wheel's bound
+    # The wheel's ups and downs added up: 3.4 m/s at b771b3b, 0.5 now.
+    assert np.abs(np.diff(outer)).sum() < 1.0
+
+
+def test_a_wheel_turns_the_other_way_at_most_once_in_a_quarter_second():
+    """Issue 24 (corpus run robots-0004): round a rectangle's corner of about half the track's radius,
+    the inner wheel is near rest, and each tick's small change of the turn rate flipped its reference
+    between -0.08 and +0.07 m/s, 8 times in 0.8 s. A reversal now waits 0.25 s from the last one."""
+    flips = []
+    for mode in ("dynamic", "kinematic"):
+        speeds = []
+        sim, _, _, _ = _run_route(
+            [[7.922, 4.736], [7.367, 7.189], [7.543, 7.486], [11.147, 7.712], [11.653, 5.287]],
+            mode,
+            every=lambda s, r, speeds=speeds: speeds.append((r.v_right_ref_m_s[0], r.v_left_ref_m_s[0])),
+        )
+        assert sim.tracker.status[0] == Status.GOAL_REACHED
+        for wheel in np.array(speeds).T:
+            way = np.sign(np.where(np.abs(wheel) > 0.01, wheel, 0.0))
+            moving = np.flatnonzero(way)
+            flips.append(moving[1:][np.diff(way[moving]) != 0] * sim.dt_s)
+    assert sum(f.size for f in flips) > 0  # the corners do reverse a wheel
+    assert all((np.diff(f) >= 0.25 - 1e-9).all() for f in flips)
 
 
 def test_the_robot_itself_keeps_the_centrifugal_bound_not_only_its_command():

@@ -98,6 +98,10 @@ cdef enum:  # FloatColumn
     F_BEND_V2  # bend_speed2_m2_s2
     F_BEND_SLOWEST  # bend_slowest_m_s
     F_BEND_FROM  # bend_from_m
+    F_SIGN_R  # right_wheel_sign
+    F_SIGN_L  # left_wheel_sign
+    F_SINCE_R  # right_wheel_reversed_s
+    F_SINCE_L  # left_wheel_reversed_s
     F_COUNT
 
 # The tracker's integer state columns (Tracker.state_i), with their names there.

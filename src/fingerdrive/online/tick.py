@@ -82,6 +82,10 @@ LOOK_BEYOND_M = cython.declare(cython.double, 0.3)
 # The bends ahead are looked at again after this much progress, m (bend_speed; less than LOOK_BEYOND_M,
 # so that a bend coming into view is seen before it can matter).
 LOOK_REFRESH_M = cython.declare(cython.double, 0.1)
+# A wheel reference turns the other way at most once in this long, s (wheel_dwell); and a wheel
+# slower than this, m/s, turns neither way.
+WHEEL_DWELL_S = cython.declare(cython.double, 0.25)
+WHEEL_REST_M_S = cython.declare(cython.double, 0.01)
 # ORCA changed the velocity the schemas preferred by more than this, m/s: the robot is avoiding.
 ORCA_CHANGED_M_S = cython.declare(cython.double, 1e-3)
 
@@ -378,8 +382,10 @@ def bend_limit(
 ) -> tuple[cython.double, cython.double]:
     """Beyond the paper: the fastest the robot may go now and still slow, at its tangential bound, to
     what each bend ahead allows (the centrifugal bound of eqs. 9-10 and the outer wheel's V_max at the
-    bend's curvature), looked at in LOOK_STEPS points along its stopping distance and LOOK_BEYOND_M
-    more of the path as modified on-line; and the slowest any of those bends allows. What the planned
+    bend's curvature), looked at where the robot is and in LOOK_STEPS points along its stopping
+    distance and LOOK_BEYOND_M more of the path as modified on-line; and the slowest any of those bends
+    allows. A point's bend is the sharper of its curvature and the tangent's turn from the point
+    before over their distance. What the planned
     speed profile does for the whole route, done on the path the robot will drive next. The points
     are at whole steps of the route's ``progress``, so that looked at again they are the same points
     (a grid that slid with the robot could see a bend's sharpest point now and miss it next); the
@@ -406,6 +412,17 @@ def bend_limit(
     sp: cython.double
     kappa: cython.double
     bend: cython.double
+    dx, dy = bz_d1(b.segs, o, t)
+    sp = len2d(dx, dy)
+    ux: cython.double = dx / sp if sp >= HANDLE_MIN_M else 0.0
+    uy: cython.double = dy / sp if sp >= HANDLE_MIN_M else 0.0
+    if sp >= HANDLE_MIN_M:
+        # The bend the robot is in, so that it allows the same speed wherever the points fall.
+        ex, ey = bz_d2(b.segs, o, t)
+        kappa = fabs(dx * ey - dy * ex) / (sp * sp * sp)
+        limit = max2(min2(sqrt(amax / max2(kappa, 1e-12)), vmax / (1.0 + half_track * kappa)), creep)
+        slowest = limit
+    turned: cython.double
     for _step in range(LOOK_STEPS):
         sp = bz_speed(b.segs, o, t)
         t += step / max2(sp, HANDLE_MIN_M)
@@ -416,13 +433,20 @@ def bend_limit(
             o += 8
             t = 0.0
         along += step
-        step = ds
         dx, dy = bz_d1(b.segs, o, t)
         ex, ey = bz_d2(b.segs, o, t)
         sp = len2d(dx, dy)
         if sp < HANDLE_MIN_M:
+            step = ds
             continue
         kappa = fabs(dx * ey - dy * ex) / (sp * sp * sp)
+        # A bend sharper than the points show: the tangent turned by more between them than their
+        # curvature says (a hairpin's tip lies between two points, and is never at one).
+        turned = fabs(atan2(ux * dy - uy * dx, ux * dx + uy * dy))
+        kappa = max2(kappa, turned / step)
+        ux = dx / sp
+        uy = dy / sp
+        step = ds
         # Never below the creep speed: at a cusp (a hairpin's tip) the bend allows nothing, and a robot
         # come to rest just short of its sample would never pass it (issue 24: a triangle's tip held a
         # robot for 37 s, until the waypoint was given up).
@@ -458,6 +482,29 @@ def bend_speed(
     b.f[fo + F_BEND_SLOWEST] = slowest
     b.f[fo + F_BEND_FROM] = progress
     return speed
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
+def wheel_dwell(
+    b: Buffers, at: cython.Py_ssize_t, since: cython.Py_ssize_t, v: cython.double
+) -> cython.double:
+    """Beyond the paper: a wheel reference turns the wheel the other way at most once each WHEEL_DWELL_S;
+    a reversal asked for sooner holds the wheel at rest until then (a motor drive's reversal delay).
+    Where the turn radius is near half the track, the inner wheel is near rest and each tick's small
+    change of the turn rate would flip it (issue 24: chatter in tight corners and hairpins). b.f[at]
+    keeps the wheel's last direction, b.f[since] the time since it last changed."""
+    b.f[since] += b.par[P_DT]
+    if fabs(v) <= WHEEL_REST_M_S:
+        return v
+    way: cython.double = 1.0 if v > 0.0 else -1.0
+    if way != b.f[at]:
+        if b.f[at] != 0.0 and b.f[since] < WHEEL_DWELL_S:
+            return 0.0
+        b.f[at] = way
+        b.f[since] = 0.0
+    return v
 
 
 @cython.cfunc
@@ -534,6 +581,17 @@ def reference_speeds(
             wf = 0.5 * (vr - vl) * (scale + (1.0 - scale) * max2(1.0 - cap_speed / TURN_KEPT_M_S, 0.0))
             vr = cap_speed + wf
             vl = cap_speed - wf
+    asked: cython.double = vr - vl
+    vr = wheel_dwell(b, fo + F_SIGN_R, fo + F_SINCE_R, vr)
+    vl = wheel_dwell(b, fo + F_SIGN_L, fo + F_SINCE_L, vl)
+    if vr - vl != asked:
+        # A wheel held at rest turns the robot about it: both slow to keep the centrifugal bound.
+        vf = 0.5 * (vr + vl)
+        wf = (vr - vl) / b.rb[ro + R_TRACK]
+        if fabs(vf * wf) > b.rb[ro + R_AMAX]:
+            scale = sqrt(b.rb[ro + R_AMAX] / fabs(vf * wf))
+            vr *= scale
+            vl *= scale
     return vr, vl
 
 

@@ -347,6 +347,11 @@ class Tracker:
         self.window_ticks[robot] = 0
         # The bends ahead are looked at on the first tick (tick.bend_speed).
         self.state_f[robot, F_COLUMNS.index("bend_from_m")] = -math.inf
+        # Either wheel may start turning either way (tick.wheel_hysteresis).
+        self.state_f[robot, F_COLUMNS.index("right_wheel_sign")] = 0.0
+        self.state_f[robot, F_COLUMNS.index("left_wheel_sign")] = 0.0
+        self.state_f[robot, F_COLUMNS.index("right_wheel_reversed_s")] = math.inf
+        self.state_f[robot, F_COLUMNS.index("left_wheel_reversed_s")] = math.inf
         self.commanded_m[robot] = max(float(speed_m_s), 0.0) * self.params.dt_s
 
     def stop(self, robots: NDArray[np.intp] | None = None) -> None:
