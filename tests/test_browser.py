@@ -648,8 +648,12 @@ def test_the_help_dialog_keeps_focus_inside_and_gives_it_back_to_its_opener(live
             assert page.evaluate(inside), (press, page.evaluate(focused))
         page.keyboard.press("Escape")
         page.locator("#help").wait_for(state="hidden")
+        # The dialog's close event, which resets aria-expanded, is queued as a task of its own
+        # (HTML: "close the dialog"): on a loaded machine the state is read before it runs.
+        page.wait_for_function(
+            "document.getElementById('help-btn').getAttribute('aria-expanded') === 'false'"
+        )
         assert page.evaluate(focused) == opener
-        assert page.locator("#help-btn").get_attribute("aria-expanded") == "false"
     # Space is STOP, also while the help is open; other shortcuts wait until it is closed.
     page.keyboard.press("Shift+?")
     page.locator("#help").wait_for(state="visible")

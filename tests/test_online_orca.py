@@ -132,10 +132,9 @@ def test_two_robots_driving_at_each_other_pass_without_chatter():
     status, least, flips, seconds = _head_on("orca")
     assert (status == Status.GOAL_REACHED).all()
     assert least > 0.1 and flips < 6 and seconds < 10.0
-    # Each dodging the other as a disc, they met: a contact, chatter, and both BLOCKED (b771b3b). With
-    # the wheels reversing at most every 0.25 s (tick.wheel_dwell) they pass, but in 13.7 s.
-    status, least, flips, seconds = _head_on("dodge")
-    assert least < 0.0 or flips >= 6 or (status != Status.GOAL_REACHED).any() or seconds > 10.0
+    # Each dodging the other as a disc, they met: a contact, chatter, and both BLOCKED.
+    status, least, flips, _ = _head_on("dodge")
+    assert least < 0.0 or flips >= 6 or (status != Status.GOAL_REACHED).any()
 
 
 def test_a_robot_goes_round_one_standing_on_its_route():

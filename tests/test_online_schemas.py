@@ -389,6 +389,29 @@ def _closest_within_horizon(speed, p, h, o, vo, horizon_s=2.0):
     return float(np.hypot(*gap.T).min())
 
 
+def test_follow_one(engines):
+    """A disc ahead, its zone across the heading, moving away along it, is followed at the speed that
+    closes the gap to its zone in FOLLOW_GAP_S; at its zone, at its own speed; the others not."""
+    zone, reach = 0.62, 4.0
+    cases = {
+        "ahead, away": ((2.0, 0.1), (0.5, 0.2)),
+        "at the zone": ((0.6, 0.0), (0.3, 0.0)),
+        "behind": ((-2.0, 0.0), (0.5, 0.0)),
+        "coming": ((2.0, 0.0), (-0.5, 0.0)),
+        "beside": ((2.0, 0.7), (0.5, 0.0)),
+        "beyond reach": ((4.5, 0.0), (0.5, 0.0)),
+    }
+    got = {}
+    for name, (r, vo) in cases.items():
+        both = [schemas.follow_one(*r, 1.0, 0.0, zone, *vo, reach) for schemas, _ in engines.values()]
+        assert both[0] == both[1], name
+        got[name] = both[0]
+    gap = 2.0 - math.sqrt(zone**2 - 0.1**2)
+    assert got["ahead, away"] == pytest.approx(0.5 + gap / engines["interpreted"][0].FOLLOW_GAP_S)
+    assert got["at the zone"] == pytest.approx(0.3)
+    assert all(got[k] == np.inf for k in ("behind", "coming", "beside", "beyond reach"))
+
+
 def test_yield_one(engines):
     """A yielded-to disc would enter the zone within the horizon at V_max; the limit is the fastest
     speed that keeps it out (to bisection accuracy) or the 0.01 m/s crawl; the others are not yielded

@@ -402,6 +402,23 @@ def test_a_dynamic_robot_holds_one_speed_in_a_steady_bend():
     assert np.abs(np.diff(outer)).sum() < 1.0
 
 
+def test_the_kinematic_reference_speeds_up_at_the_tangential_bound_and_slows_before_bends():
+    """Issue 24, Figure 9c: the kinematic robot's wheels follow any step, and eqs. (8)-(10) alone sent
+    the outer wheel from the centrifugal bound to V_max and back at every bend (up 1.7 m/s in a tick
+    in Figure 9's run at b771b3b). Its reference now rises at the tangential bound and slows before
+    the bends, as a dynamic robot's does."""
+    speeds = []
+    sim, robot, _, _ = _run_route(
+        [[2.0, 6.0], [3.0, 5.0], [8.0, 9.0], [9.0, 4.0], [14.0, 5.0]],
+        "kinematic",
+        every=lambda s, r: speeds.append(0.5 * (r.v_right_ref_m_s[0] + r.v_left_ref_m_s[0])),
+    )
+    assert sim.tracker.status[0] == Status.GOAL_REACHED
+    rise = np.diff(np.array(speeds))
+    assert rise.max() <= robot.max_accel_m_s2 * sim.dt_s + 1e-9
+    assert min(speeds[200:-200]) < 1.0  # and slows for the corners
+
+
 def test_a_wheel_turns_the_other_way_at_most_once_in_a_quarter_second():
     """Issue 24 (corpus run robots-0004): round a rectangle's corner of about half the track's radius,
     the inner wheel is near rest, and each tick's small change of the turn rate flipped its reference

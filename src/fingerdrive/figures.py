@@ -177,7 +177,7 @@ def figure9(out_dir: Path, run: tuple[Simulator, Trace] | None = None) -> Path:
         ax_c, time_s[1:], ref[1:], float(sim.robots.max_wheel_speed_m_s[0]), "reference wheel speed (m/s)"
     )
     ax_c.set_title(
-        "(c) reference wheel speeds, eqs. (8)-(10): outer wheel at V_max until the centrifugal bound binds",
+        "(c) reference wheel speeds, eqs. (8)-(10), slowed before bends, sped up at the tangential bound",
         fontsize=10,
     )
     fig.suptitle("Figure 9: kinematic simulation, V_max = 3 m/s, a_max = 3 m/s²")

@@ -21,6 +21,7 @@ from fingerdrive.online.scene cimport Neighbours, Statics, World
 # The module's constants, as C globals (their values and meaning: schemas.py).
 cdef Py_ssize_t SECTORS
 cdef double INSIDE_MARGIN_FACTOR, HEAD_ON_M, CROSSING_SIN, YIELD_FLOOR_M_S, REST_STRAIGHT_RAD, BACK_OFF_COS
+cdef double FOLLOW_GAP_S
 cdef int YIELD_BISECTIONS
 
 cdef class Avoid:
@@ -82,6 +83,9 @@ cpdef (double, double, double) dodge_one(double vx, double vy, double px, double
                                          double upx, double upy, double[::1] par, double margin) noexcept
 cpdef bint in_velocity_obstacle(double v, double hx, double hy, double rx, double ry, double vox, double voy,
                                 double a, double s0) noexcept
+# The speed to follow at, or INFINITY if the disc is not followed.
+cpdef double follow_one(double rx, double ry, double hx, double hy, double zone, double vox, double voy,
+                        double reach) noexcept
 # The speed to yield at, or INFINITY if the disc is not yielded to.
 cpdef double yield_one(double px, double py, double hx, double hy, double r_r, double ox, double oy,
                        double vox, double voy, double r_o, double vmax, double[::1] par) noexcept

@@ -45,6 +45,10 @@ CROSSING_SIN: cython.double = 0.5
 YIELD_FLOOR_M_S: cython.double = 0.01
 # Bisections of the yield speed between 0 and vmax.
 YIELD_BISECTIONS: cython.int = 24
+# The time gap a robot keeps behind a disc moving ahead of it the same way, s (follow_one): the
+# intelligent driver model's T (Treiber, Hennecke and Helbing 2000), at the least an adaptive cruise
+# control may offer (0.8 s, ISO 15622) and some.
+FOLLOW_GAP_S: cython.double = 1.0
 # At rest, a way out within this angle of the heading (or of its reverse) is driven straight, no turn
 # (M_PI / 3.0, as the C engine had it).
 REST_STRAIGHT_RAD: cython.double = M_PI / 3.0
@@ -743,6 +747,32 @@ def yield_one(
 
 @cython.ccall
 @cython.exceptval(check=False)
+def follow_one(
+    rx: cython.double,
+    ry: cython.double,
+    hx: cython.double,
+    hy: cython.double,
+    zone: cython.double,
+    vox: cython.double,
+    voy: cython.double,
+    reach: cython.double,
+) -> cython.double:
+    """Follow one disc (beyond the paper): for a disc at offset (rx, ry), within ``reach``, ahead of the
+    heading (hx, hy) with its zone (radius ``zone``) across it, moving away along it at (vox, voy),
+    the speed that closes the gap to the zone in FOLLOW_GAP_S: the disc's own speed along the heading
+    and the gap over the time gap; INFINITY if it is not followed. A robot that passed close behind
+    a disc crossing away from it, as the yield lets it, met the disc where it turned back (safety
+    seed 199)."""
+    along: cython.double = rx * hx + ry * hy
+    side: cython.double = fabs(rx * hy - ry * hx)
+    lead: cython.double = vox * hx + voy * hy
+    if not (along > 0) or side >= zone or not (lead > 0) or rx * rx + ry * ry > reach * reach:
+        return INFINITY
+    return lead + max2(along - sqrt(zone * zone - side * side), 0.0) / FOLLOW_GAP_S
+
+
+@cython.ccall
+@cython.exceptval(check=False)
 def moving_surface(
     ox: cython.double, oy: cython.double, r_o: cython.double, px: cython.double, py: cython.double
 ) -> tuple[cython.double, cython.double, cython.double]:
@@ -767,7 +797,8 @@ def meet_disc(
     r_o: cython.double,
     is_robot: cython.bint,
 ) -> cython.void:
-    """One moving disc: yielded to (then neither dodged nor pushed away from, as it passes in front), or
+    """One moving disc: followed at a time gap where it moves away ahead (follow_one); yielded to (then
+    neither dodged nor pushed away from, as it passes in front), or
     avoided and dodged; braking only if it does not come towards the robot. A robot at rest is not pushed
     away from a disc that comes at it (that push is along the disc's own path), and does not dodge other
     robots: they see it at rest and keep clear. With ORCA (P_ORCA), a driving robot neither yields to,
@@ -776,10 +807,15 @@ def meet_disc(
     it turned round to flee a robot ORCA was already steering it past, and looped: issue 24.)"""
     par: cython.double[::1] = m.par
     y: cython.double
+    zone: cython.double
     # With ORCA a driving robot meets the other robots through online.orca alone.
     if is_robot and par[P_ORCA] != 0.0 and not m.at_rest:
         return
     if m.yields:
+        zone = m.radius + r_o + par[P_DODGE_MARGIN]
+        m.yield_limit = min2(
+            m.yield_limit, follow_one(ox - m.px, oy - m.py, m.hx, m.hy, zone, vox, voy, par[P_DODGE_RANGE])
+        )
         y = yield_one(m.px, m.py, m.hx, m.hy, m.radius, ox, oy, vox, voy, r_o, m.vmax, par)
         if isfinite(y):
             m.yield_limit = min2(m.yield_limit, y)

@@ -82,9 +82,10 @@ LOOK_BEYOND_M = cython.declare(cython.double, 0.3)
 # The bends ahead are looked at again after this much progress, m (bend_speed; less than LOOK_BEYOND_M,
 # so that a bend coming into view is seen before it can matter).
 LOOK_REFRESH_M = cython.declare(cython.double, 0.1)
-# A wheel reference turns the other way at most once in this long, s (wheel_dwell); and a wheel
-# slower than this, m/s, turns neither way.
+# A wheel reference turns the other way slower than WHEEL_CREEP_M_S at most once in WHEEL_DWELL_S
+# (wheel_dwell); and a wheel slower than WHEEL_REST_M_S, m/s, turns neither way.
 WHEEL_DWELL_S = cython.declare(cython.double, 0.25)
+WHEEL_CREEP_M_S = cython.declare(cython.double, 0.1)
 WHEEL_REST_M_S = cython.declare(cython.double, 0.01)
 # ORCA changed the velocity the schemas preferred by more than this, m/s: the robot is avoiding.
 ORCA_CHANGED_M_S = cython.declare(cython.double, 1e-3)
@@ -488,19 +489,23 @@ def bend_speed(
 @cython.inline
 @cython.exceptval(check=False)
 def wheel_dwell(
-    b: Buffers, at: cython.Py_ssize_t, since: cython.Py_ssize_t, v: cython.double
+    b: Buffers, at: cython.Py_ssize_t, since: cython.Py_ssize_t, v: cython.double, hold: cython.bint
 ) -> cython.double:
-    """Beyond the paper: a wheel reference turns the wheel the other way at most once each WHEEL_DWELL_S;
-    a reversal asked for sooner holds the wheel at rest until then (a motor drive's reversal delay).
-    Where the turn radius is near half the track, the inner wheel is near rest and each tick's small
-    change of the turn rate would flip it (issue 24: chatter in tight corners and hairpins). b.f[at]
-    keeps the wheel's last direction, b.f[since] the time since it last changed."""
+    """Beyond the paper: a wheel reference that would turn the wheel the other way at less than
+    WHEEL_CREEP_M_S, within WHEEL_DWELL_S of its last reversal, holds the wheel at rest (a motor
+    drive's reversal delay, for a wheel hovering about rest). Where the turn radius is near half the
+    track, the inner wheel is near rest, and each tick's small change of the turn rate flipped it
+    (issue 24: chatter in tight corners and hairpins). A reversal beyond that speed is a turn asked
+    for and goes through at once: delayed, a robot turning on the spot swung to and fro about its
+    heading for seconds (safety seed 0). Only with ``hold``: an avoiding robot turns away at once
+    (held, one backed into a disc, safety seed 133). b.f[at] keeps the wheel's last direction,
+    b.f[since] the time since it last changed."""
     b.f[since] += b.par[P_DT]
     if fabs(v) <= WHEEL_REST_M_S:
         return v
     way: cython.double = 1.0 if v > 0.0 else -1.0
     if way != b.f[at]:
-        if b.f[at] != 0.0 and b.f[since] < WHEEL_DWELL_S:
+        if hold and b.f[at] != 0.0 and b.f[since] < WHEEL_DWELL_S and fabs(v) < WHEEL_CREEP_M_S:
             return 0.0
         b.f[at] = way
         b.f[since] = 0.0
@@ -524,9 +529,9 @@ def reference_speeds(
     w_now: cython.double,
 ) -> tuple[cython.double, cython.double]:
     """Step 4: eq. (8) from the heading error, the centrifugal bound of eqs. (9)-(10), and (beyond the
-    paper) the speed that stops at the goal and, on a robot with dynamics, the speed it can slow down
-    from before the bends ahead (``bend_limit``) and the centrifugal bound kept by the robot as well as
-    by the command (``held_by_robot``)."""
+    paper) the speed that stops at the goal, the speed the robot can slow down from before the bends
+    ahead (``bend_limit``), a speed-up no faster than its tangential bound and, on a robot with
+    dynamics, the centrifugal bound kept by the robot as well as by the command (``held_by_robot``)."""
     dt: cython.double = b.par[P_DT]
     theta: cython.double = wrap_pi(fl.psi_d - psi)
     rate: cython.double = theta / (b.par[P_HEADING_TIME] if b.par[P_HEADING_TIME] > 0 else dt)
@@ -545,9 +550,7 @@ def reference_speeds(
             rate *= min2(max2(left, 0.0) / GOAL_STEADY_M, 1.0)
     vr: cython.double
     vl: cython.double
-    limit: cython.double = fl.limit
-    if b.par[P_KINEMATIC] == 0.0:
-        limit = min2(limit, bend_speed(b, fl, fo, so, ro))
+    limit: cython.double = min2(fl.limit, bend_speed(b, fl, fo, so, ro))
     vr, vl = eq8(rate, limit, b.rb[ro + R_TRACK])
     vr, vl = centrifugal(
         vr, vl, b.f[fo + F_PREV_X], b.f[fo + F_PREV_Y], px, py, cos(fl.psi_d), sin(fl.psi_d), dt,
@@ -567,23 +570,24 @@ def reference_speeds(
         vl *= scale
     if b.par[P_KINEMATIC] == 0.0:
         vr, vl = held_by_robot(vr, vl, v_now, w_now, b.rb[ro + R_TRACK], b.rb[ro + R_AMAX])
-        # The command speeds up from the last one no faster than the robot may (its tangential
-        # bound), at the turn radius asked: every bound above can rise in a step as what limits it
-        # passes (a bend, the robot's own turn rate), and the wheels were sent from one speed to
-        # another in a tick. Slowing down is never held back. (A route starts from the robot's speed:
-        # Tracker.assign.)
-        vf = 0.5 * (vr + vl)
-        cap_speed = max2(b.f[fo + F_COMMANDED] / dt, 0.0) + b.rb[ro + R_ACCEL] * dt
-        if vf > cap_speed:
-            # The turn rate falls with the speed (the turn radius is kept) when driving; starting
-            # from rest it stays (a robot may turn on the spot), blended up to TURN_KEPT_M_S.
-            scale = cap_speed / vf
-            wf = 0.5 * (vr - vl) * (scale + (1.0 - scale) * max2(1.0 - cap_speed / TURN_KEPT_M_S, 0.0))
-            vr = cap_speed + wf
-            vl = cap_speed - wf
+    # The command speeds up from the last one no faster than the robot may (its tangential bound), at
+    # the turn radius asked: every bound above can rise in a step as what limits it passes (a bend,
+    # the robot's own turn rate), and the wheels were sent from one speed to another in a tick.
+    # Slowing down is never held back. (A route starts from the robot's speed: Tracker.assign.) The
+    # kinematic robot too, though it could follow the step: its reference is Figure 9c's (decision
+    # 0032).
+    vf = 0.5 * (vr + vl)
+    cap_speed = max2(b.f[fo + F_COMMANDED] / dt, 0.0) + b.rb[ro + R_ACCEL] * dt
+    if vf > cap_speed:
+        # The turn rate falls with the speed (the turn radius is kept) when driving; starting from
+        # rest it stays (a robot may turn on the spot), blended up to TURN_KEPT_M_S.
+        scale = cap_speed / vf
+        wf = 0.5 * (vr - vl) * (scale + (1.0 - scale) * max2(1.0 - cap_speed / TURN_KEPT_M_S, 0.0))
+        vr = cap_speed + wf
+        vl = cap_speed - wf
     asked: cython.double = vr - vl
-    vr = wheel_dwell(b, fo + F_SIGN_R, fo + F_SINCE_R, vr)
-    vl = wheel_dwell(b, fo + F_SIGN_L, fo + F_SINCE_L, vl)
+    vr = wheel_dwell(b, fo + F_SIGN_R, fo + F_SINCE_R, vr, not fl.avoiding)
+    vl = wheel_dwell(b, fo + F_SIGN_L, fo + F_SINCE_L, vl, not fl.avoiding)
     if vr - vl != asked:
         # A wheel held at rest turns the robot about it: both slow to keep the centrifugal bound.
         vf = 0.5 * (vr + vl)
