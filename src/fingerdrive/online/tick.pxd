@@ -1,5 +1,5 @@
 # What tick.py uses of the other stages (compiled; interpreted, tick.py imports the same names).
-from fingerdrive.online.curve cimport advance, bz_d1, bz_d2, bz_eval, bz_speed, nearest_ahead, partial_length
+from fingerdrive.online.curve cimport advance, bz_d1, bz_d2, bz_eval, nearest_ahead, partial_length
 from fingerdrive.online.layout cimport *
 from fingerdrive.online.libm cimport (
     INFINITY,

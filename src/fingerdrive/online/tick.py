@@ -17,7 +17,6 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         bz_d1,
         bz_d2,
         bz_eval,
-        bz_speed,
         nearest_ahead,
         partial_length,
     )
@@ -374,6 +373,23 @@ def among_robots(
 @cython.cfunc
 @cython.inline
 @cython.exceptval(check=False)
+def bend_allows(
+    kappa: cython.double,
+    amax: cython.double,
+    vmax: cython.double,
+    half_track: cython.double,
+    creep: cython.double,
+) -> cython.double:
+    """The fastest a bend of curvature ``kappa`` allows: the centrifugal bound of eqs. 9-10 and the
+    outer wheel's V_max. Never below the creep speed: at a cusp (a hairpin's tip) the bend allows
+    nothing, and a robot come to rest just short of its sample would never pass it (issue 24: a
+    triangle's tip held a robot for 37 s, until the waypoint was given up)."""
+    return max2(min2(sqrt(amax / max2(kappa, 1e-12)), vmax / (1.0 + half_track * kappa)), creep)
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
 def bend_limit(
     b: Buffers,
     fl: Follow,
@@ -420,12 +436,11 @@ def bend_limit(
     if sp >= HANDLE_MIN_M:
         # The bend the robot is in, so that it allows the same speed wherever the points fall.
         ex, ey = bz_d2(b.segs, o, t)
-        kappa = fabs(dx * ey - dy * ex) / (sp * sp * sp)
-        limit = max2(min2(sqrt(amax / max2(kappa, 1e-12)), vmax / (1.0 + half_track * kappa)), creep)
+        limit = bend_allows(fabs(dx * ey - dy * ex) / (sp * sp * sp), amax, vmax, half_track, creep)
         slowest = limit
     turned: cython.double
     for _step in range(LOOK_STEPS):
-        sp = bz_speed(b.segs, o, t)
+        # sp is |p'(t)| where the step starts (the robot's point, or the last point looked at).
         t += step / max2(sp, HANDLE_MIN_M)
         if t > 1.0:
             if k >= fl.last:
@@ -448,10 +463,7 @@ def bend_limit(
         ux = dx / sp
         uy = dy / sp
         step = ds
-        # Never below the creep speed: at a cusp (a hairpin's tip) the bend allows nothing, and a robot
-        # come to rest just short of its sample would never pass it (issue 24: a triangle's tip held a
-        # robot for 37 s, until the waypoint was given up).
-        bend = max2(min2(sqrt(amax / max2(kappa, 1e-12)), vmax / (1.0 + half_track * kappa)), creep)
+        bend = bend_allows(kappa, amax, vmax, half_track, creep)
         limit = min2(limit, sqrt(bend * bend + 2.0 * decel * along))
         slowest = min2(slowest, bend)
     return limit, slowest

@@ -347,7 +347,7 @@ class Tracker:
         self.window_ticks[robot] = 0
         # The bends ahead are looked at on the first tick (tick.bend_speed).
         self.state_f[robot, F_COLUMNS.index("bend_from_m")] = -math.inf
-        # Either wheel may start turning either way (tick.wheel_hysteresis).
+        # Either wheel may start turning either way (tick.wheel_dwell).
         self.state_f[robot, F_COLUMNS.index("right_wheel_sign")] = 0.0
         self.state_f[robot, F_COLUMNS.index("left_wheel_sign")] = 0.0
         self.state_f[robot, F_COLUMNS.index("right_wheel_reversed_s")] = math.inf
