@@ -245,7 +245,8 @@ def _grid() -> OccupancyGrid:
 
 
 def run_scenario(scenario: Scenario) -> tuple[Trace, dict[str, Any]]:
-    """Run until every robot has been at rest at its goal for 1 s, or every robot has stopped for 3 s
+    """Run until every robot has been at rest at its goal (within the goal tolerance: one pushed
+    farther off goes back) for 1 s, or every robot has stopped for 3 s
     (with no disc left in the workspace), or for the scenario's duration (``build``: twice the
     longest plan's and 15 s more)."""
     sim = scenario.build()
@@ -261,6 +262,8 @@ def run_scenario(scenario: Scenario) -> tuple[Trace, dict[str, Any]]:
     p = sim.plant
     poses[0] = np.column_stack([p.x_m, p.y_m, p.heading_rad])
     rows = np.arange(n)
+    goals = np.array([plans[name].waypoints_m[-1] for name in sim.ids])
+    tolerance = sim.tracker.params.goal_tolerance_m
     rest = 0
     ws = sim.world.workspace
     for k in range(ticks):
@@ -273,7 +276,11 @@ def run_scenario(scenario: Scenario) -> tuple[Trace, dict[str, Any]]:
         last[k] = seg == sim.tracker.state_i[:, ncol] - 1
         moving = np.abs(poses[k + 1] - poses[k]).max() > 1e-7
         rest = 0 if moving else rest + 1
-        done = (result.status == Status.GOAL_REACHED).all() and rest * DT_S >= 1.0
+        done = (
+            (result.status == Status.GOAL_REACHED).all()
+            and rest * DT_S >= 1.0
+            and (np.hypot(*(poses[k + 1, :, :2] - goals).T) <= tolerance).all()
+        )
         stopped = not np.isin(result.status, (Status.FOLLOWING, Status.AVOIDING)).any() and rest * DT_S >= 3.0
         if stopped and sim.world.moving:
             discs = sim.world.moving_state(sim.time_s)[0]

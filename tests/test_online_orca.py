@@ -15,7 +15,7 @@ from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status
 from fingerdrive.planning.mapping import Workspace
 from fingerdrive.sim.fleet import Simulator
-from fingerdrive.world.obstacles import World
+from fingerdrive.world.obstacles import MovingObstacle, World
 from fingerdrive.world.robot import preset
 from online_interpreted import interpreted
 
@@ -167,6 +167,42 @@ def test_a_robot_goes_round_one_standing_on_its_route():
     least, off, turned = runs["orca"]
     assert least > 0.09 and off < 0.7 and turned < 2.0  # 0.10 m, 0.57 m, 1.2 rad
     assert runs["dodge"][1] > 1.0  # 1.12 m off the line
+
+
+def _merging_disc(avoidance: str) -> tuple[Status, float, float, float]:
+    """A robot driving west 1.2 m from the bottom wall, and a disc ahead on its right crossing its line
+    at a shallow angle, at 0.8 m/s, down towards the wall (corpus disc-0045's last side): its status,
+    how much it turned, how far it came off its line, its least gap to the disc."""
+    disc = MovingObstacle(0.3, start_m=(11.0, 3.8), velocity_m_s=(-0.8 * math.cos(1.1), -0.8 * math.sin(1.1)))
+    sim = Simulator(
+        World(Workspace(), moving=[disc]),
+        tracker_params=DYNAMIC_TRACKING,
+        schemas=SchemaParams(disc_avoidance=avoidance),
+    )
+    sim.add_robot("a", preset("pioneer-2dxe"), (13.0, 1.2, math.pi))
+    sim.drive("a", np.array([[13.0, 1.2], [3.0, 1.2]]), tolerance_m=0.05)
+    turned, off, least, heading = 0.0, 0.0, math.inf, float(sim.plant.heading_rad[0])
+    for _ in range(round(20.0 / sim.dt_s)):
+        result = sim.step()
+        turned += abs(math.remainder(float(sim.plant.heading_rad[0]) - heading, math.tau))
+        heading = float(sim.plant.heading_rad[0])
+        off = max(off, abs(float(sim.plant.y_m[0]) - 1.2))
+        least = min(least, float(result.contacts[0, 3]))
+        if result.status[0] >= Status.BLOCKED:
+            break
+    return Status(int(result.status[0])), turned, off, least
+
+
+def test_a_disc_crossing_ahead_at_a_shallow_angle_is_passed_on_the_line():
+    """Issue 24 (corpus disc-0045, disc-0033, disc-10185: loops round a disc). Dodged, a disc crossing
+    ahead is stepped away from, off its lane, which here is along with it and towards the wall: the
+    robot swung 0.73 m off its line and turned 2.1 rad. By ORCA, the disc taking no share, the robot
+    keeps to its line (its speed is already out of the disc's way) and turns not at all."""
+    status, turned, off, least = _merging_disc("orca")
+    assert status == Status.GOAL_REACHED
+    assert turned < 0.3 and off < 0.05 and least > 0.3  # 0.0 rad, 0.00 m, 0.42 m
+    status, turned, off, least = _merging_disc("dodge")
+    assert turned > 1.5 and off > 0.5  # 2.1 rad, 0.73 m
 
 
 def test_a_robot_that_set_off_towards_the_wrong_side_of_one_standing_still_passes_on_its_paths_side():

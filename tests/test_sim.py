@@ -456,7 +456,8 @@ def test_moving_obstacles_that_once_hit_the_robot_are_let_past_or_dodged(kind):
     assert closest >= 0.09  # the dodge margin (0.1 m), to within the PD's lag
 
 
-PAPER_SCHEMAS = SchemaParams(yield_to_crossing=False, dodge_taper_m=0.0)
+PAPER_SCHEMAS = SchemaParams(yield_to_crossing=False, dodge_taper_m=0.0, disc_avoidance="dodge")
+DODGING = SchemaParams(disc_avoidance="dodge")
 NO_SHIELD = dataclasses.replace(DYNAMIC_TRACKING, shield=ShieldParams(enabled=False))
 
 
@@ -558,11 +559,14 @@ def test_a_robot_makes_way_for_another_that_flees_a_disc():
     """Robot b, driving at a (as far as its route goes) at 0.3 m/s, too slowly to be in contact with
     it within the horizon, is caught by a disc coming down on it and flees from it; a's shield takes b
     as it would a disc from the next tick on, though no disc threatens a. External robots, their state
-    set every tick."""
+    set every tick. The command a's shield judges is the dodge schemas' (``disc_avoidance="dodge"``),
+    which turn a towards b; by ORCA, a's command keeps clear of the fleeing b by itself."""
     picked = {}
     for engine in ("online",):
         world = World(Workspace(), moving=[MovingObstacle(0.3, start_m=(5.8, 6.0), velocity_m_s=(0.0, -0.8))])
-        sim = Simulator(world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine)
+        sim = Simulator(
+            world, mode="external", tracker_params=DYNAMIC_TRACKING, engine=engine, schemas=DODGING
+        )
         sim.add_robot("a", preset("pioneer-2dxe"), (5.0, 5.0, np.pi / 2))
         sim.add_robot("b", preset("pioneer-2dxe"), (5.8, 5.0, np.pi))
         sim.drive("a", np.array([[5.0, 5.0], [5.0, 9.0]]), tolerance_m=0.01)
@@ -681,13 +685,20 @@ def test_without_a_clear_pair_the_shield_may_come_nearer_a_circle_down_to_the_fl
     """Fresh seed 808 of the safety bench (see ``test_shield``): a robot at rest with a circle 8 cm
     behind its rim and a disc 0.58 m ahead coming head-on at 0.8 m/s. No pair keeps the disc out; the
     one that keeps it farthest off turns the robot away backing, nearer the circle than the 5 cm the
-    shield keeps but not than the 2.5 cm floor."""
+    shield keeps but not than the 2.5 cm floor. The command judged is the dodge schemas': ORCA's, which
+    turns the robot aside, the shield mends with a turn on the spot."""
     pioneer = preset("pioneer-2dxe")
     centre = 5.0 - pioneer.radius_m - 0.08 - 0.3
     disc = MovingObstacle(0.3, start_m=(5.8, 5.0), velocity_m_s=(-0.8, 0.0))
     runs = {
         engine: _three_ticks_held(
-            engine, [Circle((centre, 5.0), 0.3)], [[5.0, 5.0], [9.0, 5.0]], (5.0, 5.0, 0.0), 0.0, disc
+            engine,
+            [Circle((centre, 5.0), 0.3)],
+            [[5.0, 5.0], [9.0, 5.0]],
+            (5.0, 5.0, 0.0),
+            0.0,
+            disc,
+            DODGING,
         )
         for engine in ("online",)
     }
@@ -835,10 +846,10 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
     assert closest[3] > 0.0, "two robots touched"
 
 
-@pytest.mark.parametrize("seed", [1, 3])
+@pytest.mark.parametrize("seed", [1, 2])
 def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
-    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 1 and 3 (and
-    in 0, 2, 4, 5, 6 and 10 of 0-15)."""
+    """The short safety runs can fail: without the shield, a disc catches a robot in seeds 1 and 2 (and
+    in 4, 5, 10, 13 and 14 of 0-15)."""
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
@@ -863,7 +874,8 @@ AT_REST = {
 
 
 def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKING, **schemas):
-    """The robot drives 2 m to (5, 5) (about 2 s), then the disc arrives (after 6 s); 14 s in all."""
+    """The robot drives 2 m to (5, 5) (about 2 s), then the disc arrives (after 6 s); 20 s in all (time
+    to drive back to the goal)."""
     sim = Simulator(
         World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10), moving=[disc]),
         tracker_params=tracker,
@@ -872,7 +884,7 @@ def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKI
     sim.add_robot("r", preset("pioneer-2dxe"), (3.0, 5.0, 0.0))
     sim.drive("r", np.array([[3.0, 5.0], [5.0, 5.0]]))
     closest, poses, statuses = np.inf, [], []
-    for _ in range(int(14.0 / sim.dt_s)):
+    for _ in range(int(20.0 / sim.dt_s)):
         if stop and sim.tracker.status[0] == Status.GOAL_REACHED:
             sim.stop("r")
         result = sim.step()
@@ -886,11 +898,34 @@ def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKI
 def test_a_robot_at_its_goal_steps_out_of_the_way_of_a_disc_that_would_hit_it(kind):
     closest, poses, statuses = _at_rest(AT_REST[kind])
     assert closest > 0.1
-    assert statuses[-1] == Status.GOAL_REACHED  # a reflex: the route stays done
+    assert statuses[-1] == Status.GOAL_REACHED
     assert np.abs(poses[-200:] - poses[-1]).max() < 1e-3, "it stops again once the disc has passed"
+    # Moved off by more than the goal tolerance, it has driven back (goal_left).
+    assert np.hypot(*(poses[-1, :2] - (5.0, 5.0))) <= DYNAMIC_TRACKING.goal_tolerance_m
     # The disc is aimed: standing still, the robot is hit; the shield alone keeps it off.
     assert _at_rest(AT_REST[kind], dodge_at_rest=False, tracker=NO_SHIELD)[0] < 0.0
     assert _at_rest(AT_REST[kind], dodge_at_rest=False)[0] > 0.0
+
+
+def test_a_robot_moved_off_its_goal_by_a_disc_goes_back_to_it_once_the_disc_has_passed():
+    """Issue 24 (corpus disc-0106): a robot at its goal made way for a disc that drove over the goal,
+    0.71 m, and stayed where it had got to. Moved off by more than the goal tolerance, it now drives
+    back once nothing moving is within the sphere of influence (``online.tick.goal_left``)."""
+    disc = MovingObstacle(0.3, start_m=(6.1, 10.5), velocity_m_s=(0.0, -0.8))
+    sim = Simulator(World(Workspace(), moving=[disc]), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.drive("a", np.array([[2.0, 5.0], [6.0, 5.0]]), tolerance_m=0.05)
+    farthest, arrived, closest = 0.0, False, math.inf
+    for _ in range(round(20.0 / sim.dt_s)):
+        result = sim.step()
+        closest = min(closest, float(result.contacts[0, 3]))
+        arrived = arrived or result.status[0] == Status.GOAL_REACHED
+        if arrived:
+            farthest = max(farthest, math.dist(sim.pose("a")[:2], (6.0, 5.0)))
+    assert farthest > 0.5  # 0.83 m: it made way
+    assert closest > 0.0
+    assert result.status[0] == Status.GOAL_REACHED
+    assert math.dist(sim.pose("a")[:2], (6.0, 5.0)) < 0.01  # 2 mm
 
 
 def test_an_idle_robot_is_never_moved_by_itself():

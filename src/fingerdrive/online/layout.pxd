@@ -47,6 +47,7 @@ cdef enum:  # Param
     P_DODGE_TAPER  # dodge_taper_m
     P_DODGE_AT_REST  # dodge_at_rest
     P_ORCA  # orca
+    P_ORCA_DISCS  # orca_discs
     P_PLANNED  # planned_clearance
     P_SHIELD  # shield_enabled
     P_CATCH_UP  # catch_up
@@ -102,6 +103,8 @@ cdef enum:  # FloatColumn
     F_SIGN_L  # left_wheel_sign
     F_SINCE_R  # right_wheel_reversed_s
     F_SINCE_L  # left_wheel_reversed_s
+    F_BACK_X  # back_from_x_m
+    F_BACK_Y  # back_from_y_m
     F_COUNT
 
 # The tracker's integer state columns (Tracker.state_i), with their names there.
@@ -112,6 +115,7 @@ cdef enum:  # IntColumn
     I_WINDOW_TICKS  # window_ticks
     I_WINDOW_K  # window_k
     I_BLOCKED_BY_MOVING  # blocked_by_moving
+    I_RETURNING  # returning
     I_COUNT
 
 # The shield's own state (Tracker.shield_state), with its names there: whether it replaced the

@@ -23,6 +23,8 @@ DodgeMode = Literal["sidestep", "repel_zone"]
 _DODGE_MODES: tuple[str, ...] = ("sidestep", "repel_zone")
 RobotAvoidance = Literal["orca", "dodge"]
 _ROBOT_AVOIDANCE: tuple[str, ...] = ("orca", "dodge")
+DiscAvoidance = Literal["orca", "dodge"]
+_DISC_AVOIDANCE: tuple[str, ...] = ("orca", "dodge")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -64,6 +66,13 @@ class SchemaParams:
             nearest to the schemas' that keeps the two apart for ``horizon_s`` (``online.orca``), and
             not also pushed away from them by the avoid schema (decision 0030);
             ``dodge``: as it meets moving discs, each dodging the other on its own.
+        disc_avoidance: How a driving robot meets moving discs it does not yield to or follow:
+            ``orca`` (beyond the paper): the velocity nearest to the schemas' (their heading at the
+            speed limit) that keeps the disc out of the collision zone for ``horizon_s``, the robot
+            taking all of the avoiding, since a disc does not avoid (ORCA's half-plane for an agent
+            that does not react, taken at the preferred velocity: the truncated velocity obstacle of
+            Fiorini & Shiller 1998); not also dodged or pushed away from (decision 0033).
+            ``dodge``: the paper's avoid-moving and dodge schemas, summed with the path's direction.
         dodge_at_rest: Beyond the paper: a robot at its goal or ``BLOCKED`` steps out of the way of a
             moving disc that would hit it, then stops again (``online.schemas.dodge_at_rest``). Idle robots,
             which the operator stopped, never move by themselves. ``False``: robots at rest stand
@@ -94,6 +103,7 @@ class SchemaParams:
     yield_to_crossing: bool = True
     dodge_at_rest: bool = True
     robot_avoidance: RobotAvoidance = "orca"
+    disc_avoidance: DiscAvoidance = "orca"
     planned_clearance: bool = True
 
     def __post_init__(self) -> None:
@@ -122,6 +132,7 @@ class SchemaParams:
         _check.non_negative("dodge_margin_m", self.dodge_margin_m, "m")
         _check.one_of("dodge_mode", self.dodge_mode, _DODGE_MODES)
         _check.one_of("robot_avoidance", self.robot_avoidance, _ROBOT_AVOIDANCE)
+        _check.one_of("disc_avoidance", self.disc_avoidance, _DISC_AVOIDANCE)
         _check.non_negative("dodge_taper_m", self.dodge_taper_m, "m")
 
     def margin_for(self, robot_radius_m: object) -> FloatArray:

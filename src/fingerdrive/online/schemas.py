@@ -804,7 +804,11 @@ def meet_disc(
     robots: they see it at rest and keep clear. With ORCA (P_ORCA), a driving robot neither yields to,
     dodges nor is pushed away from another robot: online.orca takes its share of their avoiding, and
     the shield judges the command. (Pushed away as well, inside the margin at a thousand times the gain,
-    it turned round to flee a robot ORCA was already steering it past, and looped: issue 24.)"""
+    it turned round to flee a robot ORCA was already steering it past, and looped: issue 24.) With
+    ORCA for discs (P_ORCA_DISCS), a driving robot still follows and yields to a disc, but one it does
+    not yield to is left to online.orca (all of the avoiding is the robot's), neither dodged nor pushed
+    away from: dodging a disc that crossed ahead at a shallow angle, off its lane, drove the robot
+    along with the disc into a wall, and it looped (issue 24, corpus disc-0045)."""
     par: cython.double[::1] = m.par
     y: cython.double
     zone: cython.double
@@ -820,6 +824,8 @@ def meet_disc(
         if isfinite(y):
             m.yield_limit = min2(m.yield_limit, y)
             return
+    if not is_robot and par[P_ORCA_DISCS] != 0.0 and not m.at_rest:
+        return
     distance: cython.double
     sx: cython.double
     sy: cython.double

@@ -142,9 +142,13 @@ def advance_along(
     so: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
+    returning: cython.bint,
 ) -> cython.void:
     """Step 1, eq. (5): advance t by the distance travelled along the previous tangent (or commanded),
-    then, with ``catch_up``, to the nearest point ahead on the drawn segment."""
+    then, with ``catch_up``, to the nearest point ahead on the drawn segment: on the way back to a goal
+    the robot was moved off (goal_left), on that straight way, from where it set off back to the goal.
+    (Caught up on the drawn segment, a robot pushed beyond its goal was put at the segment's end, and
+    crawled on away from it; not caught up at all, it circled the goal 1 cm from it.)"""
     ds: cython.double
     if b.par[P_DS_COMMANDED] != 0.0:
         ds = b.f[fo + F_COMMANDED]
@@ -158,7 +162,24 @@ def advance_along(
     planned: cython.Py_ssize_t
     caught: cython.double
     beyond: cython.double
-    if b.par[P_CATCH_UP] != 0.0:
+    ax: cython.double
+    ay: cython.double
+    gx: cython.double
+    gy: cython.double
+    along: cython.double
+    if b.par[P_CATCH_UP] != 0.0 and returning:
+        planned = so + 8 * fl.k + 6
+        ax = b.f[fo + F_BACK_X]
+        ay = b.f[fo + F_BACK_Y]
+        gx = b.orig[planned] - ax
+        gy = b.orig[planned + 1] - ay
+        along = ((px - ax) * gx + (py - ay) * gy) / max2(gx * gx + gy * gy, 1e-12)
+        fl.passed = along >= 1.0
+        caught = max2(fl.t, clamp(along, 0.0, 1.0))
+        if b.par[P_PIN_GOAL] != 0.0:
+            caught = min2(caught, max2(fl.t, PIN_LAST_T))
+        fl.t = caught
+    elif b.par[P_CATCH_UP] != 0.0:
         planned = so + 8 * fl.k
         caught = nearest_ahead(b.orig, planned, fl.t, px, py)
         if fl.k == fl.last:
@@ -306,29 +327,38 @@ def steer(
     fl.limit = min2(limit, meet.yield_limit)
     fl.yielding = isfinite(meet.yield_limit)
     fl.avoiding = acc.strongest > 0 or isfinite(meet.soonest) or fl.yielding
-    if b.par[P_ORCA] != 0.0 and meet.robots > 0:
-        fl.avoiding = among_robots(b, fl, nb, meet.robots, ro, px, py, vx, vy) or fl.avoiding
+    robots: cython.Py_ssize_t = meet.robots if b.par[P_ORCA] != 0.0 else 0
+    discs: cython.Py_ssize_t = w.n_moving if b.par[P_ORCA_DISCS] != 0.0 else 0
+    if robots > 0 or discs > 0:
+        fl.avoiding = among_others(b, fl, nb, w, robots, discs, ro, px, py, vx, vy, limit) or fl.avoiding
 
 
 @cython.cfunc
 @cython.inline
 @cython.exceptval(check=False)
-def among_robots(
+def among_others(
     b: Buffers,
     fl: Follow,
     nb: Neighbours,
+    w: World,
     k: cython.Py_ssize_t,
+    discs: cython.Py_ssize_t,
     ro: cython.Py_ssize_t,
     px: cython.double,
     py: cython.double,
     vx: cython.double,
     vy: cython.double,
+    bound: cython.double,
 ) -> cython.bint:
-    """Step 3 among other robots (beyond the paper; ``online.orca``): the velocity the schemas prefer
-    (their heading at the speed limit) changed as little as keeps every robot within range apart for the
-    horizon, each taking half the avoiding (all of it from one standing still); its direction is the
-    heading to steer to and its length the speed limit. The robots are the k nearby that meet_all found
-    (nb.grid.found[:k]). Whether any was near enough to change the velocity."""
+    """Step 3 among other robots and moving discs (beyond the paper; ``online.orca``): the velocity the
+    schemas prefer (their heading at the speed limit) changed as little as keeps every robot and disc
+    within range apart for the horizon, each robot taking half the avoiding (all of it from one standing
+    still) and all of it from a disc, which does not avoid; its direction is the heading to steer to and
+    its length the speed limit. The robots are the k nearby that meet_all found (nb.grid.found[:k]), the
+    discs the world's first ``discs``. The speed may be up to ``bound``, the limit before any yield or
+    follow: those slow the velocity preferred, not the way out of a disc's way (yielding at 0.04 m/s to
+    a disc that then came at it, a robot had no velocity to get out of its way by, and the shield
+    backed it to and fro: corpus disc-0082). Whether any was near enough to change the velocity."""
     lines: Lines = fl.lines
     lines.count = 0
     a: cython.Py_ssize_t
@@ -359,14 +389,29 @@ def among_robots(
             lines, rx, ry, ox - nb.rvx[jj], oy - nb.rvy[jj], r_i + nb.rr[jj] + b.par[P_DODGE_MARGIN],
             b.par[P_HORIZON], ORCA_RESOLVE_S, ox, oy, share,
         )  # fmt: skip
+    q: cython.Py_ssize_t
+    o: cython.Py_ssize_t
+    for q in range(discs):
+        o = 5 * q
+        rx = w.moving[o] - px
+        ry = w.moving[o + 1] - py
+        if rx * rx + ry * ry > reach * reach:
+            continue
+        # Taken at the preferred velocity, as round a robot standing still: the nearest edge of the
+        # truncated velocity obstacle. Taken at the robot's own, twice the runs were serious (0033).
+        add_robot(
+            lines, rx, ry, prefer_x - w.moving[o + 2], prefer_y - w.moving[o + 3],
+            r_i + w.moving[o + 4] + b.par[P_DODGE_MARGIN], b.par[P_HORIZON], ORCA_RESOLVE_S,
+            prefer_x, prefer_y, 1.0,
+        )  # fmt: skip
     if lines.count == 0:
         return False
-    solve(lines, fl.limit, prefer_x, prefer_y)
+    solve(lines, bound, prefer_x, prefer_y)
     speed: cython.double = len2d(lines.vx, lines.vy)
     changed: cython.bint = len2d(lines.vx - prefer_x, lines.vy - prefer_y) > ORCA_CHANGED_M_S
     if speed > DIRECTION_MIN:
         fl.psi_d = atan2(lines.vy, lines.vx)
-    fl.limit = min2(fl.limit, speed)
+    fl.limit = speed
     return changed
 
 
@@ -685,6 +730,16 @@ def skip_waypoint(
 @cython.cfunc
 @cython.inline
 @cython.exceptval(check=False)
+def nothing_moving_near(b: Buffers, i: cython.Py_ssize_t) -> cython.bint:
+    """Whether no disc and no other robot is within the schemas' sphere of influence of robot i (by
+    last tick's contacts): a robot at rest may set off again."""
+    c: cython.Py_ssize_t = i * C_COUNT
+    return min2(b.ct[c + C_MOVING], b.ct[c + C_ROBOT]) > b.par[P_INFLUENCE]
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
 def way_cleared(
     b: Buffers, i: cython.Py_ssize_t, so: cython.Py_ssize_t, px: cython.double, py: cython.double
 ) -> cython.bint:
@@ -692,10 +747,7 @@ def way_cleared(
     the schemas' sphere of influence any more (by last tick's contacts). It resumes AVOIDING, with its
     progress measured anew."""
     io: cython.Py_ssize_t = i * I_COUNT
-    c: cython.Py_ssize_t = i * C_COUNT
-    if b.iv[io + I_BLOCKED_BY_MOVING] == 0:
-        return False
-    if min2(b.ct[c + C_MOVING], b.ct[c + C_ROBOT]) <= b.par[P_INFLUENCE]:
+    if b.iv[io + I_BLOCKED_BY_MOVING] == 0 or not nothing_moving_near(b, i):
         return False
     k: cython.longlong = b.iv[io + I_K]
     seg_end: cython.Py_ssize_t = so + 8 * k + 6
@@ -703,6 +755,46 @@ def way_cleared(
     b.iv[io + I_WINDOW_K] = k
     b.iv[io + I_WINDOW_TICKS] = 0
     b.f[i * F_COUNT + F_WINDOW_START] = len2d(px - b.orig[seg_end], py - b.orig[seg_end + 1])
+    b.iv[io + I_STATUS] = ST_AVOIDING
+    return True
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
+def goal_left(
+    b: Buffers, i: cython.Py_ssize_t, so: cython.Py_ssize_t, px: cython.double, py: cython.double
+) -> cython.bint:
+    """Whether robot i, at its goal, has been moved off it by more than the goal tolerance (it made way
+    for a disc or the shield backed it away) and may go back: no disc and no other robot within the
+    schemas' sphere of influence any more (by last tick's contacts). Its last segment becomes the
+    straight way back, from where it is to the goal, driven from its start (skip_waypoint) without
+    catching up on the drawn segment (I_RETURNING), AVOIDING. A robot a disc had pushed 0.71 m off its
+    goal stayed there (issue 24, corpus disc-0106); sent back along the drawn segment, one pushed
+    beyond the goal was caught up to the segment's end and crawled on away from it."""
+    io: cython.Py_ssize_t = i * I_COUNT
+    last: cython.longlong = b.iv[io + I_NSEG] - 1
+    goal: cython.Py_ssize_t = so + 8 * last + 6
+    gx: cython.double = b.orig[goal]
+    gy: cython.double = b.orig[goal + 1]
+    if len2d(px - gx, py - gy) <= b.par[P_GOAL_TOLERANCE] or not nothing_moving_near(b, i):
+        return False
+    s: cython.Py_ssize_t = so + 8 * last
+    j: cython.int
+    for j in range(4):
+        b.segs[s + 2 * j] = px + (gx - px) * j / 3.0
+        b.segs[s + 2 * j + 1] = py + (gy - py) * j / 3.0
+    skip_waypoint(b, i * F_COUNT, io, so, last, px, py)
+    # Eq. (5) measures the first step along the way back, not along the tangent it arrived on.
+    fo: cython.Py_ssize_t = i * F_COUNT
+    away: cython.double = len2d(gx - px, gy - py)
+    b.f[fo + F_PREV_X] = px
+    b.f[fo + F_PREV_Y] = py
+    b.f[fo + F_PREV_UX] = (gx - px) / away
+    b.f[fo + F_PREV_UY] = (gy - py) / away
+    b.f[fo + F_BACK_X] = px
+    b.f[fo + F_BACK_Y] = py
+    b.iv[io + I_RETURNING] = 1
     b.iv[io + I_STATUS] = ST_AVOIDING
     return True
 
@@ -748,7 +840,7 @@ def drive(
     dt: cython.double = b.par[P_DT]
     fl.k = b.iv[io + I_K]
     fl.last = b.iv[io + I_NSEG] - 1
-    advance_along(b, fl, fo, so, px, py)
+    advance_along(b, fl, fo, so, px, py, b.iv[io + I_RETURNING] != 0)
     b.iv[io + I_K] = fl.k
     b.out[i * O_COUNT + O_RESIDUAL] = rewrite_through(b, fl, so, px, py)
     direction(b, fl, so)
@@ -898,8 +990,9 @@ _PLANT_NAMES = ("x", "y", "heading", "speed", "yaw rate", "wheel right", "wheel 
 
 @cython.cclass
 class Fleet:
-    """Per-tick scratch for n robots: the robots as they were before the plant moved (positions,
-    velocities, radii, who the shield steered), their grid, and the stages' accumulators."""
+    """Per-tick scratch for n robots among n_moving discs: the robots as they were before the plant
+    moved (positions, velocities, radii, who the shield steered), their grid, and the stages'
+    accumulators (ORCA's half-planes: one for each other robot and each disc)."""
 
     rx: cython.double[::1]
     ry: cython.double[::1]
@@ -913,13 +1006,13 @@ class Fleet:
     acc: Avoid
     meet: Meeting
 
-    def __init__(self, n):
+    def __init__(self, n, n_moving):
         self.rx, self.ry, self.rvx, self.rvy, self.rr = (np.zeros(n + 1) for _ in range(5))
         self.fleeing = np.zeros(n + 1, dtype=np.uint8)
         self.grid = Grid(n + 1)
         self.nb = Neighbours(self.grid, self.rx, self.ry, self.rvx, self.rvy, self.rr, self.fleeing, False)
         self.fl = Follow()
-        self.fl.lines = Lines(n + 1)
+        self.fl.lines = Lines(n + n_moving + 1)
         self.acc = Avoid()
         self.meet = Meeting()
         self.meet.acc = self.acc
@@ -992,7 +1085,7 @@ class Engine:
             self.scratch = ShieldScratch(
                 world.n_moving, n, world.n_static + self.most_sensed, world.n_circles, self.b.par
             )
-            self.fleet = Fleet(n)
+            self.fleet = Fleet(n, world.n_moving)
         _tick(self.b, n, self.pl, world, self.st, self.scratch, self.fleet, cap)
 
     def _hold(self, held: list) -> None:
@@ -1104,7 +1197,10 @@ def _tick(
         st.sensed_from = b.ss[i]
         st.sensed_to = b.ss[i + 1]
         status = b.iv[i * I_COUNT + I_STATUS]
-        if status == ST_BLOCKED and way_cleared(b, i, i * cap * 8, px, py):
+        # Back on its way: BLOCKED by something that has moved off, or moved off its goal.
+        if (status == ST_BLOCKED and way_cleared(b, i, i * cap * 8, px, py)) or (
+            status == ST_GOAL and goal_left(b, i, i * cap * 8, px, py)
+        ):
             status = ST_AVOIDING
         if status in (ST_FOLLOWING, ST_AVOIDING):
             vr, vl = drive(b, i, fl, acc, meet, w, st, nb, pl, cap, px, py)

@@ -92,7 +92,9 @@ class TrackerParams:
         goal_decel_m_s2: Beyond the paper: cap the speed at ``sqrt(2 a s_left)`` to stop at the goal,
             m/s². ``None``: no slow-down (the paper's behaviour; the robot brakes only at the goal).
         goal_tolerance_m: A robot whose path ends farther than this from its original goal (an
-            obstacle kept it away) ends ``BLOCKED``, not ``GOAL_REACHED``, m.
+            obstacle kept it away) ends ``BLOCKED``, not ``GOAL_REACHED``, m. A robot at its goal that
+            is moved farther than this off it (it made way for a disc) drives back to it once no disc
+            or robot is within the sphere of influence.
         obstacle_brake_m_s2: Beyond the paper: cap the speed towards each obstacle in range so the robot
             could still stop, at this deceleration, before the safety margin, m/s²: that speed takes
             the place of ``V_max`` in eq. (8). ``None``: the paper's full speed.
@@ -345,6 +347,8 @@ class Tracker:
         self.window_start_m[robot] = math.dist(seg[0, 3], position_m)
         self.window_k[robot] = 0
         self.window_ticks[robot] = 0
+        # Not on the way back to a goal it was moved off (tick.goal_left).
+        self.state_i[robot, I_COLUMNS.index("returning")] = 0
         # The bends ahead are looked at on the first tick (tick.bend_speed).
         self.state_f[robot, F_COLUMNS.index("bend_from_m")] = -math.inf
         # Either wheel may start turning either way (tick.wheel_dwell).

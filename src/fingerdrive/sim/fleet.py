@@ -477,6 +477,7 @@ class Simulator:
                 "dodge_taper_m": sc.dodge_taper_m,
                 "dodge_at_rest": sc.dodge_at_rest,
                 "orca": sc.robot_avoidance == "orca",
+                "orca_discs": sc.disc_avoidance == "orca",
                 "planned_clearance": sc.planned_clearance,
                 **t.shield.engine_values(),
                 "wall_x0_m": ws.x_m,
