@@ -1007,8 +1007,8 @@ def test_the_pinned_goals_last_t_is_where_its_weight_floors():
 def test_a_goal_drawn_against_a_wall_is_reached():
     """Issue 24, item 3 (corpus run free-dyn-0198): a route drawn down the right wall was planned to end
     0.27 m from it, inside the on-line engine's safety margin (the radius and 0.1 m), where the wall
-    pushes at a thousand times the gain, and the robot stopped 10 cm short of its goal. Planned 0.12 m
-    beyond its radius off the wall (``PlanParams.wall_clearance_m``), it ends within 1 cm (7 mm)."""
+    pushes at a thousand times the gain, and the robot stopped 10 cm short of its goal. Planned 0.15 m
+    beyond its radius off the wall (``PlanParams.wall_clearance_m``), it ends within 1 cm."""
     ends = {}
     for clearance in (PlanParams().wall_clearance_m, 0.05):
         sim = Simulator(
@@ -1025,6 +1025,38 @@ def test_a_goal_drawn_against_a_wall_is_reached():
         assert result.status[0] == Status.GOAL_REACHED
         ends[clearance] = math.dist((sim.plant.x_m[0], sim.plant.y_m[0]), plan.waypoints_m[-1])
     assert ends[PlanParams().wall_clearance_m] < 0.01 and ends[0.05] > 0.05  # 7 mm and 10 cm
+
+
+def test_a_path_drawn_along_a_wall_is_driven_without_being_pushed_off_it():
+    """Issue 24 (corpus free-dyn-10188, 0.16 m cross-track): planned 0.12 m beyond the radius off the
+    wall, 2 cm outside the engine's margin, the path was nearer the wall than the planned-clearance
+    blend (``schemas.PLANNED_BLEND_M``), so the wall pushed the robot on it off it. At 0.15 m, as
+    round obstacles, it does not (0.056 m off the path, against 0.12 m)."""
+    off = {}
+    for clearance in (PlanParams().wall_clearance_m, 0.12):
+        sim = Simulator(
+            World(Workspace()),
+            tracker_params=DYNAMIC_TRACKING,
+            planning=PlanParams(wall_clearance_m=clearance),
+        )
+        sim.add_robot("a", preset("pioneer-2dxe"), (3.0, 9.0, 0.5))
+        plan = sim.drive("a", np.array([[3.0, 9.0], [7.0, 9.95], [9.0, 9.95], [12.0, 8.5]]), tolerance_m=0.05)
+        t = np.linspace(0.0, 1.0, 400)[:, None]
+        path = np.concatenate(
+            [
+                (1 - t) ** 3 * p0 + 3 * t * (1 - t) ** 2 * p1 + 3 * t * t * (1 - t) * p2 + t**3 * p3
+                for p0, p1, p2, p3 in plan.segments_m
+            ]
+        )
+        off[clearance] = 0.0
+        for _ in range(round(20.0 / sim.dt_s)):
+            result = sim.step()
+            xy = (sim.plant.x_m[0], sim.plant.y_m[0])
+            off[clearance] = max(off[clearance], float(np.hypot(*(path - xy).T).min()))
+            if result.status[0] >= Status.BLOCKED:
+                break
+        assert result.status[0] == Status.GOAL_REACHED
+    assert off[PlanParams().wall_clearance_m] < 0.08 and off[0.12] > 0.09  # 0.056 m and 0.12 m
 
 
 def test_a_robot_does_not_stop_at_a_hairpins_tip():

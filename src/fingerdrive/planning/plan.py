@@ -56,10 +56,11 @@ class PlanParams:
         end_heading_rad: Heading required at the end of the route, rad, or ``None``.
         profile_spacing_m: Arc length between speed-profile samples, m.
         wall_clearance_m: Planned within a workspace, the path keeps this far in beyond the robot's
-            radius, m (see ``plan_route``'s ``within``): by default 2 cm beyond the on-line engine's
+            radius, m (see ``plan_route``'s ``within``): by default 5 cm beyond the on-line engine's
             safety margin (the radius and 0.1 m), inside which the wall pushes at a thousand times the
-            gain. At 0.05 m a goal drawn by a wall could not be reached by 12 cm, and the robot was
-            pushed 0.19 m off a path drawn along it.
+            gain, as ``obstacle_clearance_m``: there the wall no longer pushes a robot on its path
+            (``online.schemas.planned_influence``). At 0.05 m a goal drawn by a wall could not be
+            reached by 12 cm; at 0.12 m a robot was pushed 0.16 m off a path along the wall.
         obstacle_clearance_m: Planned in a world, a stretch of path nearer a static obstacle than the
             robot's radius plus this is replaced by a way round it (``detour``), and a segment that
             bulges nearer is straightened (``detour.straighten``), m: by default 5 cm beyond the
@@ -80,7 +81,7 @@ class PlanParams:
     join_radius_m: float = 0.3
     end_heading_rad: float | None = None
     profile_spacing_m: float = 0.05
-    wall_clearance_m: float = 0.12
+    wall_clearance_m: float = 0.15
     obstacle_clearance_m: float = 0.15
     detour_comfort_m: float = 0.3
     detour_lead_m: float = 1.2
