@@ -849,7 +849,7 @@ def test_random_scenarios_never_leave_the_workspace_or_touch_an_obstacle(seed):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_without_the_shield_moving_discs_touch_robots_in_those_scenarios(seed):
     """The short safety runs can fail: without the shield, a disc catches a robot in seeds 1 and 2 (and
-    in 4, 5, 10, 13 and 14 of 0-15)."""
+    in 3, 5, 6, 10 and 13 of 0-15)."""
     assert _random_run(seed, tracker={"shield": ShieldParams(enabled=False)})[2] < 0.0
 
 
