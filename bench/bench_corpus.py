@@ -262,7 +262,7 @@ def run_scenario(scenario: Scenario) -> tuple[Trace, dict[str, Any]]:
     p = sim.plant
     poses[0] = np.column_stack([p.x_m, p.y_m, p.heading_rad])
     rows = np.arange(n)
-    goals = np.array([plans[name].waypoints_m[-1] for name in sim.ids])
+    goals = sim.tracker.goal_m()
     tolerance = sim.tracker.params.goal_tolerance_m
     rest = 0
     ws = sim.world.workspace

@@ -12,6 +12,7 @@ from fingerdrive.io.trace import Trace
 from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.shield_params import ShieldParams
 from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status, TrackerParams
+from fingerdrive.planning import bezier
 from fingerdrive.planning.mapping import Workspace
 from fingerdrive.planning.plan import PlanParams, plan_route
 from fingerdrive.planning.profile import circumradius
@@ -1041,13 +1042,7 @@ def test_a_path_drawn_along_a_wall_is_driven_without_being_pushed_off_it():
         )
         sim.add_robot("a", preset("pioneer-2dxe"), (3.0, 9.0, 0.5))
         plan = sim.drive("a", np.array([[3.0, 9.0], [7.0, 9.95], [9.0, 9.95], [12.0, 8.5]]), tolerance_m=0.05)
-        t = np.linspace(0.0, 1.0, 400)[:, None]
-        path = np.concatenate(
-            [
-                (1 - t) ** 3 * p0 + 3 * t * (1 - t) ** 2 * p1 + 3 * t * t * (1 - t) * p2 + t**3 * p3
-                for p0, p1, p2, p3 in plan.segments_m
-            ]
-        )
+        path = bezier.sample(plan.segments_m, 400)
         off[clearance] = 0.0
         for _ in range(round(20.0 / sim.dt_s)):
             result = sim.step()

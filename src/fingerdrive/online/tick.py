@@ -167,28 +167,25 @@ def advance_along(
     gx: cython.double
     gy: cython.double
     along: cython.double
-    if b.par[P_CATCH_UP] != 0.0 and returning:
-        planned = so + 8 * fl.k + 6
-        ax = b.f[fo + F_BACK_X]
-        ay = b.f[fo + F_BACK_Y]
-        gx = b.orig[planned] - ax
-        gy = b.orig[planned + 1] - ay
-        along = ((px - ax) * gx + (py - ay) * gy) / max2(gx * gx + gy * gy, 1e-12)
-        fl.passed = along >= 1.0
-        caught = max2(fl.t, clamp(along, 0.0, 1.0))
-        if b.par[P_PIN_GOAL] != 0.0:
-            caught = min2(caught, max2(fl.t, PIN_LAST_T))
-        fl.t = caught
-    elif b.par[P_CATCH_UP] != 0.0:
+    if b.par[P_CATCH_UP] != 0.0:
         planned = so + 8 * fl.k
-        caught = nearest_ahead(b.orig, planned, fl.t, px, py)
-        if fl.k == fl.last:
-            beyond = (px - b.orig[planned + 6]) * (b.orig[planned + 6] - b.orig[planned + 4]) + (
-                py - b.orig[planned + 7]
-            ) * (b.orig[planned + 7] - b.orig[planned + 5])
-            fl.passed = caught >= 1.0 and beyond > 0
-            if b.par[P_PIN_GOAL] != 0.0:
-                caught = min2(caught, max2(fl.t, PIN_LAST_T))
+        if returning:  # on the last segment, set by goal_left
+            ax = b.f[fo + F_BACK_X]
+            ay = b.f[fo + F_BACK_Y]
+            gx = b.orig[planned + 6] - ax
+            gy = b.orig[planned + 7] - ay
+            along = ((px - ax) * gx + (py - ay) * gy) / max2(gx * gx + gy * gy, 1e-12)
+            caught = max2(fl.t, clamp(along, 0.0, 1.0))
+            fl.passed = along >= 1.0
+        else:
+            caught = nearest_ahead(b.orig, planned, fl.t, px, py)
+            if fl.k == fl.last:
+                beyond = (px - b.orig[planned + 6]) * (b.orig[planned + 6] - b.orig[planned + 4]) + (
+                    py - b.orig[planned + 7]
+                ) * (b.orig[planned + 7] - b.orig[planned + 5])
+                fl.passed = caught >= 1.0 and beyond > 0
+        if fl.k == fl.last and b.par[P_PIN_GOAL] != 0.0:
+            caught = min2(caught, max2(fl.t, PIN_LAST_T))
         fl.t = caught
     b.f[fo + F_T] = fl.t
     b.f[fo + F_PROGRESS] += ds
@@ -773,6 +770,7 @@ def goal_left(
     goal stayed there (issue 24, corpus disc-0106); sent back along the drawn segment, one pushed
     beyond the goal was caught up to the segment's end and crawled on away from it."""
     io: cython.Py_ssize_t = i * I_COUNT
+    fo: cython.Py_ssize_t = i * F_COUNT
     last: cython.longlong = b.iv[io + I_NSEG] - 1
     goal: cython.Py_ssize_t = so + 8 * last + 6
     gx: cython.double = b.orig[goal]
@@ -784,9 +782,8 @@ def goal_left(
     for j in range(4):
         b.segs[s + 2 * j] = px + (gx - px) * j / 3.0
         b.segs[s + 2 * j + 1] = py + (gy - py) * j / 3.0
-    skip_waypoint(b, i * F_COUNT, io, so, last, px, py)
+    skip_waypoint(b, fo, io, so, last, px, py)
     # Eq. (5) measures the first step along the way back, not along the tangent it arrived on.
-    fo: cython.Py_ssize_t = i * F_COUNT
     away: cython.double = len2d(gx - px, gy - py)
     b.f[fo + F_PREV_X] = px
     b.f[fo + F_PREV_Y] = py
