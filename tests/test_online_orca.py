@@ -205,6 +205,39 @@ def test_a_disc_crossing_ahead_at_a_shallow_angle_is_passed_on_the_line():
     assert turned > 1.5 and off > 0.5  # 2.1 rad, 0.73 m
 
 
+def _behind_a_disc(speed_m_s: float) -> tuple[Status, float, float, float]:
+    """A robot driving east along y = 5 m behind a disc on its line 2 m ahead, moving east at
+    ``speed_m_s`` (the obstacles bench's overtaking, seed 22): its status, the time, how far ahead of
+    the disc it got by 10 s, and its least gap to the disc."""
+    disc = MovingObstacle(0.3, start_m=(4.0, 5.0), velocity_m_s=(speed_m_s, 0.0))
+    sim = Simulator(World(Workspace(), moving=[disc]), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.drive("a", np.array([[2.0, 5.0], [7.5, 5.0], [13.0, 5.0]]), tolerance_m=0.01)
+    least, ahead = math.inf, -math.inf
+    for _ in range(round(30.0 / sim.dt_s)):
+        result = sim.step()
+        least = min(least, float(result.contacts[0, 3]))
+        if sim.time_s <= 10.0:
+            ahead = float(sim.plant.x_m[0]) - (4.0 + speed_m_s * sim.time_s)
+        if result.status[0] >= Status.BLOCKED:
+            break
+    return Status(int(result.status[0])), sim.time_s, ahead, least
+
+
+def test_a_slow_disc_ahead_is_overtaken_and_a_fast_one_followed():
+    """Issue 24 (decision 0034). Under ORCA alone a robot behind a slower disc slows to its speed: the
+    nearest way out of the velocity obstacle is its truncation, not its side. With the follow first
+    it kept behind a 0.25 m/s disc and was 2.1 m short of its goal at 30 s (f2683b9, ORCA for discs;
+    dodging it, 9.2 s). A disc ahead slower than 0.4 V_max is now met over a 10 s horizon with 0.2 m more room:
+    the robot changes lane early and passes. A faster one (0.8 m/s) is still followed."""
+    status, time_s, ahead, least = _behind_a_disc(0.25)
+    assert status == Status.GOAL_REACHED
+    assert time_s < 10.0 and ahead > 3.0 and least > 0.2  # 8.4 s, 6.9 m ahead, 0.30 m
+    status, time_s, ahead, least = _behind_a_disc(0.8)
+    assert status == Status.GOAL_REACHED
+    assert time_s > 11.0 and ahead < 0.0 and least > 0.1  # 12.5 s, 0.73 m behind at 10 s, 0.22 m
+
+
 def test_a_robot_that_set_off_towards_the_wrong_side_of_one_standing_still_passes_on_its_paths_side():
     """Issue 24, item 2 (corpus seed robots-10138): a robot setting off down-right, towards the far
     side of one standing 1.2 m below its path, kept to that side, since ORCA's half-plane was taken at

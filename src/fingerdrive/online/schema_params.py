@@ -71,10 +71,11 @@ class SchemaParams:
             speed limit) that keeps the disc out of the collision zone for ``horizon_s``, the robot
             taking all of the avoiding, since a disc does not avoid (ORCA's half-plane for an agent
             that does not react, taken at the preferred velocity: the truncated velocity obstacle of
-            Fiorini & Shiller 1998); not also dodged or pushed away from. On the corpus's disc runs it
-            has a quarter of the dodge's serious failures, but a robot following a slow disc ahead
-            at the time gap stays behind it (decision 0033), so it is not the default.
-            ``dodge`` (the default): the paper's avoid-moving and dodge schemas.
+            Fiorini & Shiller 1998); not also dodged or pushed away from. A disc ahead moving away at
+            less than 0.4 of the top speed is not followed but overtaken, over a longer horizon and
+            with more room (decision 0034). The default: on the corpus's disc runs it has a quarter
+            of the dodge's serious failures (decision 0033).
+            ``dodge``: the paper's avoid-moving and dodge schemas.
         dodge_at_rest: Beyond the paper: a robot at its goal or ``BLOCKED`` steps out of the way of a
             moving disc that would hit it, then stops again (``online.schemas.dodge_at_rest``). Idle robots,
             which the operator stopped, never move by themselves. ``False``: robots at rest stand
@@ -105,7 +106,7 @@ class SchemaParams:
     yield_to_crossing: bool = True
     dodge_at_rest: bool = True
     robot_avoidance: RobotAvoidance = "orca"
-    disc_avoidance: DiscAvoidance = "dodge"
+    disc_avoidance: DiscAvoidance = "orca"
     planned_clearance: bool = True
 
     def __post_init__(self) -> None:

@@ -22,6 +22,7 @@ from fingerdrive.online.scene cimport Neighbours, Statics, World
 cdef Py_ssize_t SECTORS
 cdef double INSIDE_MARGIN_FACTOR, HEAD_ON_M, CROSSING_SIN, YIELD_FLOOR_M_S, REST_STRAIGHT_RAD, BACK_OFF_COS
 cdef double FOLLOW_GAP_S
+cdef double OVERTAKE_BELOW
 cdef int YIELD_BISECTIONS
 
 cdef class Avoid:
@@ -77,6 +78,7 @@ cpdef void avoid_statics(Avoid acc, World w, Statics st, double[::1] par, double
                          bint has_swirl, double sux, double suy, double hx, double hy, double brake,
                          bint has_plan) noexcept
 cpdef bint approaching(double ax, double ay, double vox, double voy) noexcept
+cpdef bint overtaken(double hx, double hy, double vox, double voy, double vmax) noexcept
 # (t_star or INFINITY if inactive, vx, vy): vx, vy with the dodge of one moving disc added.
 cpdef (double, double, double) dodge_one(double vx, double vy, double px, double py, double vrx, double vry,
                                          double r_r, double ox, double oy, double vox, double voy, double r_o,

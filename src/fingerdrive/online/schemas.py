@@ -49,6 +49,8 @@ YIELD_BISECTIONS: cython.int = 24
 # intelligent driver model's T (Treiber, Hennecke and Helbing 2000), at the least an adaptive cruise
 # control may offer (0.8 s, ISO 15622) and some.
 FOLLOW_GAP_S: cython.double = 1.0
+# A disc ahead moving away slower than this fraction of the robot's top speed is overtaken (ORCA).
+OVERTAKE_BELOW: cython.double = 0.4
 # At rest, a way out within this angle of the heading (or of its reverse) is driven straight, no turn
 # (M_PI / 3.0, as the C engine had it).
 REST_STRAIGHT_RAD: cython.double = M_PI / 3.0
@@ -570,6 +572,25 @@ def approaching(ax: cython.double, ay: cython.double, vox: cython.double, voy: c
 
 @cython.ccall
 @cython.exceptval(check=False)
+def overtaken(
+    hx: cython.double, hy: cython.double, vox: cython.double, voy: cython.double, vmax: cython.double
+) -> cython.bint:
+    """Whether a disc moving at (vox, voy) is one to overtake: it moves away along the heading (hx, hy),
+    within the crossing angle of it, at less than OVERTAKE_BELOW of the robot's top speed ``vmax``.
+    With ORCA for discs such a disc is not followed but passed (tick.among_others): kept behind a
+    0.25 m/s disc, a robot was 2.1 m short of its goal at 30 s (decision 0034). A faster one is
+    followed: overtaking every disc ahead, 0.8 m/s ones too, gave 9 serious runs of 250 in the corpus's
+    disc kind against 5 (loops, waypoints missed)."""
+    lead: cython.double = vox * hx + voy * hy
+    return (
+        lead > 0.0
+        and lead < OVERTAKE_BELOW * vmax
+        and fabs(hx * voy - hy * vox) <= CROSSING_SIN * len2d(vox, voy)
+    )
+
+
+@cython.ccall
+@cython.exceptval(check=False)
 def dodge_one(
     vx: cython.double,
     vy: cython.double,
@@ -798,17 +819,17 @@ def meet_disc(
     is_robot: cython.bint,
 ) -> cython.void:
     """One moving disc: followed at a time gap where it moves away ahead (follow_one); yielded to (then
-    neither dodged nor pushed away from, as it passes in front), or
-    avoided and dodged; braking only if it does not come towards the robot. A robot at rest is not pushed
-    away from a disc that comes at it (that push is along the disc's own path), and does not dodge other
-    robots: they see it at rest and keep clear. With ORCA (P_ORCA), a driving robot neither yields to,
-    dodges nor is pushed away from another robot: online.orca takes its share of their avoiding, and
-    the shield judges the command. (Pushed away as well, inside the margin at a thousand times the gain,
-    it turned round to flee a robot ORCA was already steering it past, and looped: issue 24.) With
-    ORCA for discs (P_ORCA_DISCS), a driving robot still follows and yields to a disc, but one it does
-    not yield to is left to online.orca (all of the avoiding is the robot's), neither dodged nor pushed
-    away from: dodging a disc that crossed ahead at a shallow angle, off its lane, drove the robot
-    along with the disc into a wall, and it looped (issue 24, corpus disc-0045)."""
+    neither dodged nor pushed away from, as it passes in front), or avoided and dodged; braking only if it
+    does not come towards the robot. A robot at rest is not pushed away from a disc that comes at it (that
+    push is along the disc's own path), and does not dodge other robots: they see it at rest and keep
+    clear. With ORCA (P_ORCA), a driving robot neither yields to, dodges nor is pushed away from another
+    robot: online.orca takes its share of their avoiding, and the shield judges the command. (Pushed away
+    as well, inside the margin at a thousand times the gain, it turned round to flee a robot ORCA was
+    already steering it past, and looped: issue 24.) With ORCA for discs (P_ORCA_DISCS), a driving robot
+    still follows (but one to overtake: overtaken) and yields to a disc, but one it does not yield to is
+    left to online.orca (all of the avoiding is the robot's), neither dodged nor pushed away from: dodging
+    a disc that crossed ahead at a shallow angle, off its lane, drove the robot along with the disc into a
+    wall, and it looped (issue 24, corpus disc-0045)."""
     par: cython.double[::1] = m.par
     y: cython.double
     zone: cython.double
@@ -817,9 +838,11 @@ def meet_disc(
         return
     if m.yields:
         zone = m.radius + r_o + par[P_DODGE_MARGIN]
-        m.yield_limit = min2(
-            m.yield_limit, follow_one(ox - m.px, oy - m.py, m.hx, m.hy, zone, vox, voy, par[P_DODGE_RANGE])
-        )
+        if is_robot or par[P_ORCA_DISCS] == 0.0 or m.at_rest or not overtaken(m.hx, m.hy, vox, voy, m.vmax):
+            m.yield_limit = min2(
+                m.yield_limit,
+                follow_one(ox - m.px, oy - m.py, m.hx, m.hy, zone, vox, voy, par[P_DODGE_RANGE]),
+            )
         y = yield_one(m.px, m.py, m.hx, m.hy, m.radius, ox, oy, vox, voy, r_o, m.vmax, par)
         if isfinite(y):
             m.yield_limit = min2(m.yield_limit, y)

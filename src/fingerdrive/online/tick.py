@@ -47,6 +47,7 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         back_off,
         dodge_at_rest,
         meet_all,
+        overtaken,
         static_surfaces,
     )
     from fingerdrive.online.shield import EscapeBudget, ShieldScratch, shield_forget, shield_stage
@@ -88,6 +89,13 @@ WHEEL_CREEP_M_S = cython.declare(cython.double, 0.1)
 WHEEL_REST_M_S = cython.declare(cython.double, 0.01)
 # ORCA changed the velocity the schemas preferred by more than this, m/s: the robot is avoiding.
 ORCA_CHANGED_M_S = cython.declare(cython.double, 1e-3)
+# A disc to overtake (schemas.overtaken) is met by ORCA over this horizon, not the schemas' own: the
+# side of its velocity obstacle, not the truncation, is then the nearest way out, and the robot moves
+# over to pass instead of slowing to the disc's speed behind it (decision 0034).
+OVERTAKE_HORIZON_S = cython.declare(cython.double, 10.0)
+# ... and with this much more room than the margin: alongside at the margin, the shield cut the speed
+# to the disc's every few ticks, and the robot drove beside it for 25 s (obstacles bench seed 22).
+OVERTAKE_CLEARANCE_M = cython.declare(cython.double, 0.2)
 
 
 # ---- The paper's steps for one following robot -------------------------------------------------
@@ -327,7 +335,9 @@ def steer(
     robots: cython.Py_ssize_t = meet.robots if b.par[P_ORCA] != 0.0 else 0
     discs: cython.Py_ssize_t = w.n_moving if b.par[P_ORCA_DISCS] != 0.0 else 0
     if robots > 0 or discs > 0:
-        fl.avoiding = among_others(b, fl, nb, w, robots, discs, ro, px, py, vx, vy, limit) or fl.avoiding
+        fl.avoiding = (
+            among_others(b, fl, nb, w, robots, discs, ro, px, py, vx, vy, hx, hy, limit) or fl.avoiding
+        )
 
 
 @cython.cfunc
@@ -345,6 +355,8 @@ def among_others(
     py: cython.double,
     vx: cython.double,
     vy: cython.double,
+    hx: cython.double,
+    hy: cython.double,
     bound: cython.double,
 ) -> cython.bint:
     """Step 3 among other robots and moving discs (beyond the paper; ``online.orca``): the velocity the
@@ -352,10 +364,12 @@ def among_others(
     within range apart for the horizon, each robot taking half the avoiding (all of it from one standing
     still) and all of it from a disc, which does not avoid; its direction is the heading to steer to and
     its length the speed limit. The robots are the k nearby that meet_all found (nb.grid.found[:k]), the
-    discs the world's first ``discs``. The speed may be up to ``bound``, the limit before any yield or
-    follow: those slow the velocity preferred, not the way out of a disc's way (yielding at 0.04 m/s to
-    a disc that then came at it, a robot had no velocity to get out of its way by, and the shield
-    backed it to and fro: corpus disc-0082). Whether any was near enough to change the velocity."""
+    discs the world's first ``discs``; one to overtake (schemas.overtaken, heading (hx, hy)) over
+    OVERTAKE_HORIZON_S, with OVERTAKE_CLEARANCE_M more room. The speed may be up to ``bound``, the limit
+    before any yield or follow: those slow the velocity preferred, not the way out of a disc's way
+    (yielding at 0.04 m/s to a disc that then came at it, a robot had no velocity to get out of its way
+    by, and the shield backed it to and fro: corpus disc-0082). Whether any was near enough to change the
+    velocity."""
     lines: Lines = fl.lines
     lines.count = 0
     a: cython.Py_ssize_t
@@ -367,6 +381,7 @@ def among_others(
     prefer_x: cython.double = fl.limit * cos(fl.psi_d)
     prefer_y: cython.double = fl.limit * sin(fl.psi_d)
     share: cython.double
+    passing: cython.bint
     ox: cython.double
     oy: cython.double
     for a in range(k):
@@ -394,12 +409,14 @@ def among_others(
         ry = w.moving[o + 1] - py
         if rx * rx + ry * ry > reach * reach:
             continue
+        passing = overtaken(hx, hy, w.moving[o + 2], w.moving[o + 3], b.rb[ro + R_VMAX])
         # Taken at the preferred velocity, as round a robot standing still: the nearest edge of the
         # truncated velocity obstacle. Taken at the robot's own, twice the runs were serious (0033).
         add_robot(
             lines, rx, ry, prefer_x - w.moving[o + 2], prefer_y - w.moving[o + 3],
-            r_i + w.moving[o + 4] + b.par[P_DODGE_MARGIN], b.par[P_HORIZON], ORCA_RESOLVE_S,
-            prefer_x, prefer_y, 1.0,
+            r_i + w.moving[o + 4] + b.par[P_DODGE_MARGIN] + (OVERTAKE_CLEARANCE_M if passing else 0.0),
+            OVERTAKE_HORIZON_S if passing else b.par[P_HORIZON],
+            ORCA_RESOLVE_S, prefer_x, prefer_y, 1.0,
         )  # fmt: skip
     if lines.count == 0:
         return False
