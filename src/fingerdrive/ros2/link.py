@@ -30,6 +30,8 @@ from fingerdrive.ros2.msgs import LaserScan, Odometry, Path, Twist
 __all__ = ["ODOM_TIMEOUT_S", "QosRefusal", "RobotLink", "RouteSample", "Watchdog"]
 
 ODOM_TIMEOUT_S = 0.5
+# Reads of the matched writers before one is let fail (RobotLink.route_sources).
+_MATCHED_TRIES = 4
 
 # DDS QoS policy ids (``dds_qos_policy_id_t``) of the policies on which a reader and a writer can
 # fail to match: what ``requested_incompatible_qos`` reports.
@@ -207,6 +209,14 @@ class RobotLink:
         or when DDS discovery loses its participant (the process died: after the participant's lease,
         10 s by Cyclone's default)."""
         assert self._route is not None
+        for _ in range(_MATCHED_TRIES - 1):
+            try:
+                return frozenset(_handle(int(h)) for h in self._route.get_matched_publications())
+            except IndexError:
+                # cyclonedds-python sizes its buffer by one count of the matched writers, then reads as
+                # many as a second count says: a writer that matched in between raised IndexError and
+                # ended `follow` (tests/test_ros2_processes.py, a publisher joining mid-route).
+                continue
         return frozenset(_handle(int(h)) for h in self._route.get_matched_publications())
 
     def route_refusals(self) -> QosRefusal:
