@@ -228,8 +228,8 @@ def test_a_slow_disc_ahead_is_overtaken_and_a_fast_one_followed():
     """Issue 24 (decision 0034). Under ORCA alone a robot behind a slower disc slows to its speed: the
     nearest way out of the velocity obstacle is its truncation, not its side. With the follow first
     it kept behind a 0.25 m/s disc and was 2.1 m short of its goal at 30 s (f2683b9, ORCA for discs;
-    dodging it, 9.2 s). A disc ahead slower than 0.4 V_max is now met over a 10 s horizon with 0.2 m more room:
-    the robot changes lane early and passes. A faster one (0.8 m/s) is still followed."""
+    dodging it, 9.2 s). A disc ahead slower than 0.4 V_max is now met over a 10 s horizon with 0.2 m
+    more room: the robot changes lane early and passes. A faster one (0.8 m/s) is still followed."""
     status, time_s, ahead, least = _behind_a_disc(0.25)
     assert status == Status.GOAL_REACHED
     assert time_s < 10.0 and ahead > 3.0 and least > 0.2  # 8.4 s, 6.9 m ahead, 0.30 m

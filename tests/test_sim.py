@@ -14,7 +14,7 @@ from fingerdrive.online.shield_params import ShieldParams
 from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status, TrackerParams
 from fingerdrive.planning import bezier
 from fingerdrive.planning.mapping import Workspace
-from fingerdrive.planning.plan import PlanParams, plan_route
+from fingerdrive.planning.plan import Plan, PlanParams, plan_route
 from fingerdrive.planning.profile import circumradius
 from fingerdrive.sim.fleet import Simulator
 from fingerdrive.sim.realtime import run_realtime
@@ -1005,6 +1005,19 @@ def test_the_pinned_goals_last_t_is_where_its_weight_floors():
     assert 0.75 < _PIN_LAST_T < 1.0  # the falling side, past B_2's peak at t = 2/3
 
 
+def _by_the_wall(
+    clearance_m: float, pose: tuple[float, float, float], route: list[list[float]]
+) -> tuple[Simulator, Plan]:
+    """A Pioneer at ``pose`` given ``route``, planned ``clearance_m`` beyond its radius off the walls."""
+    sim = Simulator(
+        World(Workspace()),
+        tracker_params=DYNAMIC_TRACKING,
+        planning=PlanParams(wall_clearance_m=clearance_m),
+    )
+    sim.add_robot("a", preset("pioneer-2dxe"), pose)
+    return sim, sim.drive("a", np.array(route), tolerance_m=0.05)
+
+
 def test_a_goal_drawn_against_a_wall_is_reached():
     """Issue 24, item 3 (corpus run free-dyn-0198): a route drawn down the right wall was planned to end
     0.27 m from it, inside the on-line engine's safety margin (the radius and 0.1 m), where the wall
@@ -1012,13 +1025,7 @@ def test_a_goal_drawn_against_a_wall_is_reached():
     beyond its radius off the wall (``PlanParams.wall_clearance_m``), it ends within 1 cm."""
     ends = {}
     for clearance in (PlanParams().wall_clearance_m, 0.05):
-        sim = Simulator(
-            World(Workspace()),
-            tracker_params=DYNAMIC_TRACKING,
-            planning=PlanParams(wall_clearance_m=clearance),
-        )
-        sim.add_robot("a", preset("pioneer-2dxe"), (12.0, 8.0, 0.0))
-        plan = sim.drive("a", np.array([[12.0, 8.0], [14.9, 7.5], [14.95, 4.6]]), tolerance_m=0.05)
+        sim, plan = _by_the_wall(clearance, (12.0, 8.0, 0.0), [[12.0, 8.0], [14.9, 7.5], [14.95, 4.6]])
         for _ in range(round(20.0 / sim.dt_s)):
             result = sim.step()
             if result.status[0] >= Status.BLOCKED:
@@ -1035,13 +1042,9 @@ def test_a_path_drawn_along_a_wall_is_driven_without_being_pushed_off_it():
     round obstacles, it does not (0.056 m off the path, against 0.12 m)."""
     off = {}
     for clearance in (PlanParams().wall_clearance_m, 0.12):
-        sim = Simulator(
-            World(Workspace()),
-            tracker_params=DYNAMIC_TRACKING,
-            planning=PlanParams(wall_clearance_m=clearance),
+        sim, plan = _by_the_wall(
+            clearance, (3.0, 9.0, 0.5), [[3.0, 9.0], [7.0, 9.95], [9.0, 9.95], [12.0, 8.5]]
         )
-        sim.add_robot("a", preset("pioneer-2dxe"), (3.0, 9.0, 0.5))
-        plan = sim.drive("a", np.array([[3.0, 9.0], [7.0, 9.95], [9.0, 9.95], [12.0, 8.5]]), tolerance_m=0.05)
         path = bezier.sample(plan.segments_m, 400)
         off[clearance] = 0.0
         for _ in range(round(20.0 / sim.dt_s)):

@@ -836,9 +836,11 @@ def meet_disc(
     # With ORCA a driving robot meets the other robots through online.orca alone.
     if is_robot and par[P_ORCA] != 0.0 and not m.at_rest:
         return
+    # A disc a driving robot meets by online.orca (P_ORCA_DISCS).
+    by_orca: cython.bint = not is_robot and par[P_ORCA_DISCS] != 0.0 and not m.at_rest
     if m.yields:
         zone = m.radius + r_o + par[P_DODGE_MARGIN]
-        if is_robot or par[P_ORCA_DISCS] == 0.0 or m.at_rest or not overtaken(m.hx, m.hy, vox, voy, m.vmax):
+        if not (by_orca and overtaken(m.hx, m.hy, vox, voy, m.vmax)):
             m.yield_limit = min2(
                 m.yield_limit,
                 follow_one(ox - m.px, oy - m.py, m.hx, m.hy, zone, vox, voy, par[P_DODGE_RANGE]),
@@ -847,7 +849,7 @@ def meet_disc(
         if isfinite(y):
             m.yield_limit = min2(m.yield_limit, y)
             return
-    if not is_robot and par[P_ORCA_DISCS] != 0.0 and not m.at_rest:
+    if by_orca:
         return
     distance: cython.double
     sx: cython.double
