@@ -178,3 +178,14 @@ def test_figures_9_to_11_are_drawn_from_scenario_runs(tmp_path):
         sc.run(sim, on_step=trace)
         path = draw(tmp_path, (sim, trace))
         assert path.stat().st_size > 20_000
+
+
+def test_plan_reads_the_stroke_through_the_one_euro_filter_when_asked(capsys):
+    docs = []
+    for extra in (["--touch-filter"], []):
+        assert main(["plan", str(EXAMPLE), "--out", "-", *extra]) == 0
+        docs.append(json.loads(capsys.readouterr().out.splitlines()[0]))
+    filtered, raw = (doc["mapped_stroke_m"] for doc in docs)
+    samples = json.loads(EXAMPLE.read_text())["samples"]
+    assert len(filtered) == len(raw) == len(samples)
+    assert filtered[-1] == raw[-1] and filtered[1:-1] != raw[1:-1]  # the lift point is the goal

@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,11 +10,11 @@ from fingerdrive.errors import StrokeError
 from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status
 from fingerdrive.planning.bezier import derivative, evaluate, sample
 from fingerdrive.planning.mapping import Mapping, Workspace
-from fingerdrive.planning.plan import ROBOT_START, PlanParams, plan_route, plan_stroke, without_end_hook
-from fingerdrive.planning.stroke import PAPER_PAD, Stroke
+from fingerdrive.planning.plan import ROBOT_START, PlanParams, plan_route, plan_stroke, without_close_pairs
+from fingerdrive.planning.stroke import PAPER_PAD, OneEuro, Stroke
 from fingerdrive.planning.waypoints import segment_distances, significant_points
 from fingerdrive.sim.fleet import Simulator
-from fingerdrive.synthetic import SHAPES, finger_stroke
+from fingerdrive.synthetic import SHAPES, Variation, draw_template, finger_stroke
 from fingerdrive.world.obstacles import World
 from fingerdrive.world.robot import preset
 
@@ -183,10 +184,10 @@ def test_a_flick_at_the_end_of_a_stroke_is_not_a_segment_of_its_own():
     route = _bow_and_hook()
     indices = significant_points(route, 0.375)
     assert indices.tolist() == [0, 114, 124]  # the greedy sleeve closes before the flick
-    assert without_end_hook(route, indices, 0.375).tolist() == [0, 124]
+    assert without_close_pairs(route, indices, 0.375).tolist() == [0, 124]
     # A bow wider than the tolerance keeps its waypoint: the chord would leave points out of it.
     wide = _bow_and_hook(bow_m=0.45)
-    assert without_end_hook(wide, significant_points(wide, 0.375), 0.375).size == 3
+    assert without_close_pairs(wide, significant_points(wide, 0.375), 0.375).size == 3
     sim = Simulator(World(Workspace()), tracker_params=DYNAMIC_TRACKING)
     sim.add_robot("r", ROBOT, (2.0, 5.0, 0.0))
     plan = sim.drive("r", route, tolerance_m=0.375)
@@ -197,3 +198,39 @@ def test_a_flick_at_the_end_of_a_stroke_is_not_a_segment_of_its_own():
             break
     assert result.status[0] == Status.GOAL_REACHED
     assert math.dist((sim.plant.x_m[0], sim.plant.y_m[0]), route[-1]) < 0.005  # 1.8 mm; 4.2 cm before
+
+
+def _jittered_plans(params: PlanParams) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(clean, jittered) waypoints of a right square bracket, a check and a star, 20 ways each, drawn
+    without jitter and with the most the corpus draws (0.35 mm on the 40 mm pad: 0.09 m here)."""
+    ws = Workspace(width_m=15.0, height_m=10.0)
+    robot = preset("pioneer-2dxe")
+    out = []
+    for name in ("right_square_bracket", "check", "star"):
+        for seed in range(20):
+            var = Variation.draw(np.random.default_rng(seed))
+            pair = []
+            for jitter in (0.0, 0.00875):
+                s = draw_template(
+                    np.random.default_rng(seed), name, variation=replace(var, jitter_pad=jitter)
+                )
+                mapping = Mapping(workspace=ws, pad_aspect=s.pad.aspect)
+                pair.append(plan_stroke(s, mapping, robot, params, within=ws).waypoints_m)
+            out.append((pair[0], pair[1]))
+    return out
+
+
+def test_jitter_where_the_finger_slows_makes_no_waypoints_centimetres_apart():
+    """The sensor's jitter where the finger slows into a corner made waypoints centimetres apart, each
+    a turn on the spot (corpus run circles-20108: two pairs 10 cm apart, 5.0 rad of extra turning; at
+    e21c449 3 of these 60 jittered strokes had a pair nearer than 0.15 m). A waypoint nearer the next
+    than the tolerance goes where the chord replacing it keeps the stroke within the tolerance
+    (``plan.without_close_pairs``)."""
+    plans = _jittered_plans(PlanParams())
+    assert sum(int((np.hypot(*np.diff(w, axis=0).T) < 0.15).any()) for _, w in plans) == 0
+
+
+def test_through_the_one_euro_filter_a_jittered_route_gets_the_waypoints_of_a_clean_one():
+    plans = _jittered_plans(PlanParams(touch_filter=OneEuro()))
+    clean, jittered = (sum(p[i].shape[0] for p in plans) for i in (0, 1))
+    assert abs(jittered - clean) <= 0.02 * clean  # raw: 389 against 260

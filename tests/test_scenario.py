@@ -11,6 +11,7 @@ from referencing import Registry, Resource
 from fingerdrive.errors import FormatError
 from fingerdrive.io.formats import schema
 from fingerdrive.io.scenario import builtin_names, load_scenario, parse_scenario, resolve
+from fingerdrive.planning.stroke import OneEuro
 
 
 def validator():
@@ -94,6 +95,16 @@ def test_a_scenario_sets_the_shields_knobs_under_the_tracker():
     doc["tracker"] = {"shield": {"turn_s": 0.0, "escape_switch_steps": [2, 8]}}
     shield = parse_scenario(doc).tracker.shield
     assert (shield.turn_s, shield.escape_switch_steps, shield.grid) == (0.0, (2, 8), 9)
+
+
+def test_a_scenario_reads_its_strokes_through_the_one_euro_filter_when_asked():
+    doc = copy.deepcopy(BASE)
+    assert parse_scenario(doc).planning.touch_filter is None
+    doc["planning"] = {"touch_filter": {"beta": 10.0}}
+    assert parse_scenario(doc).planning.touch_filter == OneEuro(beta=10.0)
+    doc["planning"] = {"touch_filter": {"beta": -1.0}}
+    with pytest.raises(FormatError, match=r"scenario\.planning\.touch_filter: beta"):
+        parse_scenario(doc)
 
 
 def test_an_unknown_scenario_name_lists_the_shipped_ones():

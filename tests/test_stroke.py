@@ -1,11 +1,14 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fingerdrive.errors import ParameterError, StrokeError
 from fingerdrive.planning.stroke import (
     PAPER_PAD,
     Gesture,
     GestureParams,
+    OneEuro,
     Pad,
     Stroke,
     classify,
@@ -63,3 +66,76 @@ def test_distinct_indices_drops_repeats_only():
     pts = np.array([[0, 0], [0, 0], [1, 0], [1, 0], [1, 0], [0, 0]], dtype=float)
     assert distinct_indices(pts).tolist() == [0, 2, 5]
     assert distinct_indices(np.zeros((0, 2))).tolist() == []
+
+
+def _line_stroke(
+    speed_ph_s: float, jitter_ph: float, length_ph: float = 0.5, rate_hz: float = 120.0
+) -> Stroke:
+    """A straight stroke along u at ``speed_ph_s`` pad heights a second, with white jitter."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, length_ph / speed_ph_s, 1.0 / rate_hz)
+    u = 0.1 + speed_ph_s * t
+    uv = np.column_stack([u, np.full_like(u, 0.5)]) + rng.normal(0.0, jitter_ph, (t.size, 2))
+    pad = Pad(width=1.5, height=1.0, y_down=False)
+    return Stroke.from_samples(pad, np.column_stack([uv, t]))
+
+
+def test_the_one_euro_filter_takes_out_the_jitter_of_a_slow_finger():
+    s = _line_stroke(0.1, 0.005)
+    raw = s.pad_fractions()[1:-1, 1]
+    smooth = s.pad_fractions(OneEuro())[1:-1, 1]
+    # The jitter across the line, pad heights: a third of the raw at most.
+    assert np.std(smooth - 0.5) < np.std(raw - 0.5) / 3.0
+
+
+def test_the_one_euro_filter_lags_a_fast_finger_by_at_most_one_over_two_pi_beta():
+    params = OneEuro()
+    s = _line_stroke(3.0, 0.0, length_ph=1.3)
+    fractions = s.pad_fractions(params)
+    lag = (s.pad_fractions() - fractions)[:, 0] * s.pad.aspect  # pad heights
+    # Once the speed estimate has caught up (its own cut-off, 1 Hz: 0.16 s); the finger starts from
+    # rest in a real stroke.
+    steady = lag[round(0.16 * 120) : -1]
+    assert steady.max() <= 1.0 / (2.0 * np.pi * params.beta)
+    assert steady.min() > 0.5 / (2.0 * np.pi * params.beta)  # it does lag, behind the finger
+    np.testing.assert_allclose(fractions[[0, -1]], s.pad_fractions()[[0, -1]], atol=1e-15)
+
+
+def test_the_one_euro_filter_leaves_untimed_samples_and_survives_coalesced_events():
+    untimed = Stroke.from_samples(PAPER_PAD, [[0.01, 0.01], [0.02, 0.03], [0.03, 0.01], [0.04, 0.02]])
+    np.testing.assert_allclose(untimed.pad_fractions(OneEuro()), untimed.pad_fractions(), atol=1e-15)
+    coalesced = Stroke.from_samples(
+        PAPER_PAD, [[0.01, 0.01, 0.0], [0.02, 0.01, 0.01], [0.03, 0.01, 0.01], [0.04, 0.01, 0.02]]
+    )
+    out = coalesced.pad_fractions(OneEuro())
+    assert np.isfinite(out).all()
+    assert (np.diff(out[:, 0]) > 0).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(3, 60).flatmap(
+        lambda n: st.tuples(
+            st.lists(st.tuples(st.floats(-0.01, 0.07), st.floats(-0.01, 0.05)), min_size=n, max_size=n),
+            st.lists(st.floats(0.0, 0.05), min_size=n - 1, max_size=n - 1),
+        )
+    ),
+    st.floats(0.01, 100.0),
+    st.floats(0.0, 1000.0),
+)
+def test_the_one_euro_filter_stays_inside_the_samples_and_keeps_the_ends(case, cutoff, beta):
+    points, steps = case
+    t = np.concatenate([[0.0], np.cumsum(steps)])
+    s = Stroke.from_samples(PAPER_PAD, np.column_stack([np.array(points), t]))
+    raw, out = s.pad_fractions(), s.pad_fractions(OneEuro(min_cutoff_hz=cutoff, beta=beta))
+    assert out.shape == raw.shape
+    # Each output is a blend of what came before it: within the samples' box, and so on the pad.
+    assert (out >= raw.min(axis=0) - 1e-12).all() and (out <= raw.max(axis=0) + 1e-12).all()
+    np.testing.assert_array_equal(out[[0, -1]], raw[[0, -1]])
+
+
+def test_one_euro_parameters_are_validated():
+    with pytest.raises(ParameterError, match="min_cutoff_hz"):
+        OneEuro(min_cutoff_hz=0.0)
+    with pytest.raises(ParameterError, match="beta"):
+        OneEuro(beta=-1.0)

@@ -6,6 +6,7 @@ Errors print one line on stderr and exit with status 1; ``--debug`` shows the tr
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import io
 import json
@@ -41,6 +42,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from fingerdrive.io.formats import load_json, parse_stroke, plan_to_json
     from fingerdrive.planning.mapping import Mapping, Workspace
     from fingerdrive.planning.plan import PlanParams, plan_stroke
+    from fingerdrive.planning.stroke import OneEuro
     from fingerdrive.world.robot import preset
 
     robot = preset(args.preset)
@@ -68,6 +70,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         sleeve_mode=args.sleeve_mode,
         end_heading_rad=None if args.end_heading_deg is None else math.radians(args.end_heading_deg),
     )
+    if args.touch_filter:
+        params = dataclasses.replace(params, touch_filter=OneEuro())
     plan = plan_stroke(doc.stroke, mapping, robot, params, start_pose=start_pose)
     out = plan_to_json(plan, robot=robot.name, mapping=mapping.mode)
     text = json.dumps(out, separators=(",", ":"))
@@ -467,6 +471,11 @@ def _parser() -> argparse.ArgumentParser:
         help="linear tolerance in workspace metres (default: 1/40 of the pad width, mapped)",
     )
     plan.add_argument("--sleeve-mode", choices=["all_interior", "last_only"], default="all_interior")
+    plan.add_argument(
+        "--touch-filter",
+        action="store_true",
+        help="read the stroke through the 1€ filter (stroke.OneEuro) before planning: for a jittery sensor",
+    )
     plan.add_argument(
         "--start-pose",
         type=float,

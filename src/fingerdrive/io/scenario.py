@@ -9,6 +9,7 @@ metres. Routes may start later than time 0 (``start_s``); :meth:`Scenario.run` s
 from __future__ import annotations
 
 import dataclasses
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
@@ -111,7 +112,7 @@ class Scenario:
             pad_aspect=spec.stroke.pad.width / spec.stroke.pad.height,
             mode=self.mapping,  # type: ignore[arg-type]
         )
-        return mapping.to_workspace(spec.stroke.pad_fractions()), True
+        return mapping.to_workspace(spec.stroke.pad_fractions(self.planning.touch_filter)), True
 
     def tolerance_for(self, spec: RobotSpec) -> float:
         if self.tolerance_m is not None:
@@ -165,10 +166,17 @@ def _params(cls: type[Any], doc: Any, where: str) -> Any:
         return cls()
     known = {f.name for f in dataclasses.fields(cls)}
     fields_doc = dict(_object(doc, where, set(), known))
-    for f in dataclasses.fields(cls):  # nested parameter objects (TrackerParams.shield)
-        nested: Any = f.default_factory
-        if f.name in fields_doc and isinstance(nested, type) and dataclasses.is_dataclass(nested):
-            fields_doc[f.name] = _params(nested, fields_doc[f.name], f"{where}.{f.name}")
+    # Nested parameter objects (TrackerParams.shield, PlanParams.touch_filter: an object, or null).
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        value = fields_doc.get(f.name)
+        nested = [
+            t
+            for t in (hints[f.name], *typing.get_args(hints[f.name]))
+            if isinstance(t, type) and dataclasses.is_dataclass(t)
+        ]
+        if isinstance(value, dict) and nested:
+            fields_doc[f.name] = _params(nested[0], value, f"{where}.{f.name}")
     try:
         return cls(**fields_doc)
     except (FingerdriveError, TypeError) as exc:

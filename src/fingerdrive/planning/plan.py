@@ -16,13 +16,13 @@ from numpy.typing import NDArray
 
 from fingerdrive import _check
 from fingerdrive._check import FloatArray
-from fingerdrive.errors import StrokeError
+from fingerdrive.errors import ParameterError, StrokeError
 from fingerdrive.planning import detour
 from fingerdrive.planning.arclength import segment_lengths
 from fingerdrive.planning.bezier import COINCIDENT_M, HandleMethod, control_points, fit_inside
 from fingerdrive.planning.mapping import Mapping, Workspace
 from fingerdrive.planning.profile import SpeedProfile, speed_profile
-from fingerdrive.planning.stroke import Stroke, distinct_indices
+from fingerdrive.planning.stroke import OneEuro, Stroke, distinct_indices
 from fingerdrive.planning.waypoints import SleeveMode, segment_distances, significant_points
 from fingerdrive.world.obstacles import World
 from fingerdrive.world.robot import RobotParams
@@ -71,6 +71,9 @@ class PlanParams:
         detour_lead_m: A way round leaves the path this much earlier, and rejoins it this much later,
             than where it comes nearer than ``detour_comfort_m``, so that it bends gently, m.
         detour_resolution_m: The cell size of the grid the ways round are searched in, m.
+        touch_filter: The 1€ filter a drawn route is read through (``stroke.OneEuro``), or ``None``
+            (default) for the samples as they are: for a jittery sensor. It cuts corners by its lag
+            (decision 0035).
     """
 
     tolerance_m: float | None = None
@@ -86,6 +89,7 @@ class PlanParams:
     detour_comfort_m: float = 0.3
     detour_lead_m: float = 1.2
     detour_resolution_m: float = 0.05
+    touch_filter: OneEuro | None = None
 
     def __post_init__(self) -> None:
         if self.tolerance_m is not None:
@@ -100,6 +104,8 @@ class PlanParams:
         _check.in_range("detour_lead_m", self.detour_lead_m, 0.0, 10.0, "m")
         if self.end_heading_rad is not None:
             _check.finite("end_heading_rad", self.end_heading_rad, "rad")
+        if self.touch_filter is not None and not isinstance(self.touch_filter, OneEuro):
+            raise ParameterError(f"touch_filter must be a OneEuro or None, got {self.touch_filter!r}")
 
 
 #: The largest route coordinate accepted, m: ten thousand kilometres, far beyond any workspace.
@@ -172,7 +178,7 @@ def plan_stroke(
     """Plan the route a finger drew on ``stroke.pad``, mapped into ``mapping.workspace`` (and kept
     inside ``within``: see :func:`plan_route`)."""
     p = params or PlanParams()
-    points = mapping.to_workspace(stroke.pad_fractions())
+    points = mapping.to_workspace(stroke.pad_fractions(p.touch_filter))
     tol = (
         p.tolerance_m
         if p.tolerance_m is not None
@@ -249,7 +255,7 @@ def plan_route(
         )
     indices = distinct[significant_points(pts[distinct], tol, mode=p.sleeve_mode)] if extract else distinct
     if extract:
-        indices = without_end_hook(pts, indices, tol)
+        indices = without_close_pairs(pts, indices, tol)
     waypoints = pts[indices]
     box = None
     if within is not None:
@@ -306,21 +312,38 @@ def plan_route(
     )
 
 
-def without_end_hook(points_m: FloatArray, indices: NDArray[np.intp], tolerance_m: float) -> NDArray[np.intp]:
-    """``indices`` of significant points without the one before the goal where it lies within
-    ``tolerance_m`` of the goal and every point from the one before it to the goal lies within
-    ``tolerance_m`` of their chord. The sleeve test runs from the start, so the route's last few
-    centimetres, where a finger flicks as it lifts, come out as a segment of their own however short:
-    a hook the robot cannot turn into, passing the goal by centimetres (corpus seed free-dyn-10116:
-    10 cm long, turning 70 degrees, the goal missed by 6 cm). Without it the route ends along its last
-    stretch, at the point where the finger lifted, within the tolerance of every point drawn."""
-    if indices.size < 3:
-        return indices
-    a, b, c = (int(i) for i in indices[-3:])
-    if math.dist(points_m[b], points_m[c]) >= tolerance_m:
-        return indices
-    off = segment_distances(points_m[a : c + 1], points_m[a], points_m[c])
-    return np.delete(indices, -2) if float(off.max()) <= tolerance_m else indices
+def without_close_pairs(
+    points_m: FloatArray, indices: NDArray[np.intp], tolerance_m: float
+) -> NDArray[np.intp]:
+    """``indices`` of significant points without those nearer than ``tolerance_m`` to the next one,
+    where the chord that replaces the two keeps every point it spans within ``tolerance_m``, as the
+    sleeve test does (spec §3.2): of a pair, the later goes (the chord from the earlier to the one
+    after), else the earlier (from the one before); the start and the goal stay.
+
+    The sleeve test measures the distance to a chord *segment*, so where the finger slows, a jittered
+    sample just past a chord's end leaves the sleeve and becomes a waypoint centimetres from the last:
+    a segment pointing anywhere, which the robot turns on the spot into and back (corpus run
+    circles-20108: two such pairs, 0.10 m apart, 5.0 rad of extra turning). At the end, the finger's
+    flick as it lifts made a hook the robot could not turn into, passing the goal by centimetres (corpus
+    free-dyn-10116: 10 cm long, turning 70 degrees, the goal missed by 6 cm)."""
+    idx = [int(i) for i in indices]
+
+    def fits(a: int, c: int) -> bool:
+        off = segment_distances(points_m[a : c + 1], points_m[a], points_m[c])
+        return float(off.max()) <= tolerance_m
+
+    k = 0
+    while k + 1 < len(idx) and len(idx) > 2:
+        if math.dist(points_m[idx[k]], points_m[idx[k + 1]]) >= tolerance_m:
+            k += 1
+        elif k + 2 < len(idx) and fits(idx[k], idx[k + 2]):
+            del idx[k + 1]
+        elif k >= 1 and fits(idx[k - 1], idx[k + 1]):
+            del idx[k]
+            k -= 1
+        else:
+            k += 1
+    return np.array(idx, dtype=np.intp)
 
 
 def _curve(

@@ -303,7 +303,7 @@ class Session:
         except FingerdriveError as exc:
             raise ProtocolError(f"stroke: {exc}") from None
         mapping = Mapping(workspace=view.workspace, pad_aspect=msg.width / msg.height, mode="uniform")
-        points = mapping.to_workspace(stroke.pad_fractions())
+        points = mapping.to_workspace(stroke.pad_fractions(view.planning.touch_filter))
         robots = _robots_for(msg, view, points)
         if view.estopped:
             raise ProtocolError("emergency stop is on: release it before sending routes")
