@@ -253,6 +253,31 @@ def test_a_robot_past_its_goal_within_the_tolerance_has_reached_it(engine, offse
         assert status == Status.FOLLOWING and x > 6.1
 
 
+@pytest.mark.parametrize("engine", ["online"])
+@pytest.mark.parametrize(("offset_m", "reached"), [(0.03, True), (0.08, False)])
+def test_a_robot_passing_beside_its_goal_stops_at_its_nearest_approach(engine, offset_m, reached):
+    # Measured coming along the route, then turning off it short of the goal and crossing the route's
+    # line offset_m before the goal, square to it: it never passes the line through the goal square to
+    # the route. 3 cm off, the goal is reached on the first tick after the nearest approach (before, the
+    # robot turned round and circled it: corpus robots-0080); 8 cm off (beyond the capture radius), it
+    # goes on.
+    sim = Simulator(World(Workspace(width_m=15.0, height_m=10.0)), mode="external", engine=engine)
+    sim.add_robot("r", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.drive("r", [[2.0, 5.0], [6.0, 5.0]], tolerance_m=0.01)
+    turn_x = 6.0 - offset_m
+    for k in range(1, 1200):
+        s = 2.0 + k * 0.005
+        x, y, heading = (s, 5.0, 0.0) if s <= turn_x else (turn_x, 5.0 + (s - turn_x), 0.5 * math.pi)
+        sim.measured("r", (x, y, heading), 1.0, 0.0)
+        status = Status(int(sim.step().status[0]))
+        if status not in (Status.FOLLOWING, Status.AVOIDING) or y > 5.2:
+            break
+    if reached:
+        assert status == Status.GOAL_REACHED and 5.0 < y < 5.0 + 0.006
+    else:
+        assert status in (Status.FOLLOWING, Status.AVOIDING) and y > 5.2
+
+
 def _blocked_between_two_circles(engine, standoff_m, start_x_m=2.0, behind=None):
     """A route to a goal in a 0.1 m gap between two circles at x = 6: the robot stops at the safety
     margin, BLOCKED, turning hard. Its least gap to anything static when it was blocked, at the end and over

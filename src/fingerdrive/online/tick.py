@@ -63,6 +63,7 @@ GOAL_CRAWL_M_S = cython.declare(cython.double, 0.05)
 # rate tapers to nothing.
 GOAL_STRAIGHT_M = cython.declare(cython.double, 0.05)
 GOAL_STEADY_M = cython.declare(cython.double, 0.01)
+GOAL_CAPTURE_M = cython.declare(cython.double, 0.05)
 # The goal slow-down: at most the distance left over this time (m/s per m), so that the last
 # centimetres are slow enough to aim.
 GOAL_APPROACH_S = cython.declare(cython.double, 0.1)
@@ -691,10 +692,19 @@ def update_status(
     dt: cython.double = b.par[P_DT]
     goal: cython.Py_ssize_t = so + 8 * fl.last + 6
     to_goal: cython.double = len2d(px - b.orig[goal], py - b.orig[goal + 1])
+    # Past its nearest approach, within GOAL_CAPTURE_M of the goal on the last segment: a robot that
+    # came in off its path (it had been avoiding) and passed the goal a few centimetres off would
+    # otherwise turn round and circle it (corpus robots-0080: 2.8 cm off, then 6.5 rad of turning).
+    leaving: cython.bint = (
+        fl.k == fl.last
+        and to_goal <= GOAL_CAPTURE_M
+        and to_goal > len2d(b.f[fo + F_PREV_X] - b.orig[goal], b.f[fo + F_PREV_Y] - b.orig[goal + 1])
+    )
     ended: cython.bint = (
         fl.at_end
         or (fl.passed and to_goal <= b.par[P_GOAL_TOLERANCE])
         or (fl.k == fl.last and to_goal < b.par[P_GOAL_RADIUS])
+        or leaving
     )
     reached: cython.bint = ended and to_goal <= b.par[P_GOAL_TOLERANCE]
     b.iv[io + I_WINDOW_TICKS] += 1

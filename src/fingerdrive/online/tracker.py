@@ -83,7 +83,9 @@ class TrackerParams:
             robot overshoots it and loops (``docs/decisions/0010-catch-up-and-pinned-goal.md``). A
             robot whose nearest point is the goal, past the line through it square to the route,
             within ``goal_tolerance_m`` of it, has reached it (otherwise it circles the goal; farther
-            off it goes on). With ``pin_goal``, catching up stops where ``B_2`` reaches its floor, so
+            off it goes on); so has one on its last segment that moves away from the goal within 5 cm
+            of it, its nearest approach (``docs/decisions/0036-the-goal-at-the-nearest-approach.md``).
+            With ``pin_goal``, catching up stops where ``B_2`` reaches its floor, so
             eq. (7) still meets the robot. ``False``: ``t`` from eq. (5) alone.
         ds_source: What advances ``t``: the robot's ``displacement`` along the previous tangent
             (default, spec §5.3) or the ``commanded`` distance ``V_f Δt``.
