@@ -45,11 +45,11 @@ def test_head_on_each_takes_half_and_both_keep_right(orca):
     wx, wy = a.vx - b.vx, a.vy - b.vy
     t = np.linspace(0.0, 2.0, 201)
     assert np.hypot(3.0 - wx * t, 0.0 - wy * t).min() >= 0.6 - 1e-6
-    # A robot standing still leaves all of it to the other: twice the change.
+    # A robot that does not drive leaves all of it to the other: twice the change.
     c = orca.Lines(1)
-    orca.add_robot(c, 3.0, 0.0, 1.0, 0.0, 0.6, 2.0, 0.005, 1.0, 0.0, orca.share_of(0.0))
+    orca.add_robot(c, 3.0, 0.0, 1.0, 0.0, 0.6, 2.0, 0.005, 1.0, 0.0, orca.share_of(False))
     orca.solve(c, 1.6, 1.0, 0.0)
-    assert orca.share_of(0.0) == 1.0 and orca.share_of(0.5) == 0.5
+    assert orca.share_of(False) == 1.0 and orca.share_of(True) == 0.5
     assert np.hypot(3.0 - c.vx * t, 0.0 - c.vy * t).min() >= 0.6 - 1e-6
 
 
@@ -259,3 +259,26 @@ def test_a_robot_that_set_off_towards_the_wrong_side_of_one_standing_still_passe
     assert result.status[1] == Status.GOAL_REACHED
     assert sim.time_s < 5.5  # 4.2 s
     assert least > 0.8  # 1.15 m: never at the margin
+
+
+def test_a_robot_driving_between_two_standing_still_is_not_left_without_a_speed():
+    """Issue 24, item 2 (corpus robots-0050): a robot driving past one standing at its goal 0.6 m to the
+    side, with another 2.8 m ahead on the other side, stopped at the first and went BLOCKED 4.4 m from its
+    free goal. Over the 2 s horizon of robots that drive, the half-planes for the two both ran through
+    the origin (each velocity obstacle's leg ends at its apex) and left it zero. Met as static obstacles
+    over 1 s (ORCA_STILL_HORIZON_S), the far one does not bind below 2.2 m/s, and it drives on (before:
+    BLOCKED beside the first at 6 s)."""
+    sim = Simulator(World(Workspace()), tracker_params=DYNAMIC_TRACKING)
+    robot = preset("pioneer-2dxe")
+    sim.add_robot("beside", robot, (7.25, 3.77, 0.0))
+    sim.add_robot("ahead", robot, (4.73, 2.53, 0.0))
+    sim.add_robot("b", robot, (10.5, 3.6, math.atan2(3.29 - 3.6, 3.06 - 10.5)))
+    sim.drive("b", np.array([[10.5, 3.6], [3.06, 3.29]]), tolerance_m=0.05)
+    least = math.inf
+    for _ in range(round(15.0 / sim.dt_s)):
+        result = sim.step()
+        least = min(least, float(result.contacts[2, 5]))
+        if result.status[2] >= Status.BLOCKED:
+            break
+    assert result.status[2] == Status.GOAL_REACHED
+    assert least > 0.0

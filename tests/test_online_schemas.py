@@ -458,7 +458,9 @@ def _neighbours(scene, i):
     x, y, vx, vy, r = (np.ascontiguousarray(_ROBOTS[:, k]) for k in range(5))
     g = scene.Grid()
     g.build(x, y, len(x), 3.0)
-    nb = scene.Neighbours(g, x, y, vx, vy, r, np.zeros(len(x), dtype=np.uint8), False)
+    nb = scene.Neighbours(
+        g, x, y, vx, vy, r, np.zeros(len(x), dtype=np.uint8), False, np.ones(len(x), dtype=np.uint8)
+    )
     nb.i = i
     return nb
 

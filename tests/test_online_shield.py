@@ -87,7 +87,9 @@ def _run(engine, case: dict, ticks: int):
         st.sensed_to = len(sensed) // 3
         grid = scene.Grid()
         grid.build(rx, ry, n, max(par[layout.P_DODGE_RANGE], 1e-3))
-        nb = scene.Neighbours(grid, rx, ry, rvx, rvy, rr, fleeing, bool(fleeing.any()))
+        nb = scene.Neighbours(
+            grid, rx, ry, rvx, rvy, rr, fleeing, bool(fleeing.any()), np.ones(len(rx), dtype=np.uint8)
+        )
         nb.i = 0
         scratch = shield.ShieldScratch(w.n_moving, n, w.n_static + st.sensed_to, w.n_circles, par)
         searching = int(state[layout.S_PLAN_SEARCHED] > 0.0)

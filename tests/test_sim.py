@@ -778,17 +778,21 @@ def test_a_robot_driving_into_another_is_turned_aside_by_the_shield():
     Dodging robots as discs, a robot at 1.6 m/s 0.15 m short of a standing robot cannot turn away in
     time: the shield acts (it brakes, backing); 0.3 m short it turns away by itself, and the shield
     lets that be. (At 0.6 m/s and 1.2 m short, the tracker's command, which speeds up no faster than
-    the robot may, no longer drives at it at full speed.) By ORCA (the default) the robot turns off
-    its line to pass it by itself at 1.2 m already, barely driving on (and goes round it:
-    tests/test_online_orca.py), and the shield lets that be."""
+    the robot may, no longer drives at it at full speed.) By ORCA (the default), which meets a robot
+    standing still over 1 s (decision 0037), the robot turns off its line to pass it by itself at
+    0.8 m, barely driving on (and goes round it: tests/test_online_orca.py); at 1.2 m it still drives
+    straight on, as slowly. The shield lets both be."""
     close = _towards_robot("online", 0.15, speed_m_s=1.6)
     assert close[:, 2].all()
     assert (close[:, :2] < 0.0).all(), "it brakes"
     turning = _towards_robot("online", 0.3, speed_m_s=1.6)
     assert not turning[:, 2].any() and turning[0, 0] != turning[0, 1], "it turns by itself"
-    orca = _towards_robot("online", 1.2, "orca")
+    orca = _towards_robot("online", 0.8, "orca")
     assert not orca[:, 2].any() and (orca[:, :2].mean(axis=1) < 0.6).all()
     assert (np.abs(orca[:, 0] - orca[:, 1]) > 0.5).all(), "it turns"
+    farther = _towards_robot("online", 1.2, "orca")
+    assert not farther[:, 2].any() and (farther[:, :2].mean(axis=1) < 0.6).all()
+    assert (farther[:, 0] == farther[:, 1]).all(), "it drives straight on"
 
 
 def _random_run(seed: int, tracker: dict | None = None, **schemas) -> np.ndarray:

@@ -361,7 +361,9 @@ def test_a_blocked_robot_backs_off_only_as_far_as_it_can_stop_before_a_robot_beh
     x, y, vx, vy, r = (np.ascontiguousarray(rows[:, c]) for c in range(5))
     grid = scene.Grid()
     grid.build(x, y, len(x), 3.0)
-    nb = scene.Neighbours(grid, x, y, vx, vy, r, np.zeros(len(x), dtype=np.uint8), False)
+    nb = scene.Neighbours(
+        grid, x, y, vx, vy, r, np.zeros(len(x), dtype=np.uint8), False, np.ones(len(x), dtype=np.uint8)
+    )
     nb.i = 0
     speed = schemas.back_off(w, st, nb, par, 3.0, 2.0, 1.0, 0.0, 0.22, 1.6, 0.32, 1.0, schemas.Avoid())
     # Room before the other's margin (r + 0.1): 0.33 - 0.32 m, at the obstacle braking of 1 m/s^2.

@@ -1,7 +1,7 @@
 # ORCA for robots meeting robots (orca.py).
 from fingerdrive.online.libm cimport fabs, len2d, max2, min2, sqrt
 
-cdef double ORCA_PARALLEL, ORCA_STILL_M_S, ORCA_RESOLVE_S
+cdef double ORCA_PARALLEL, ORCA_STILL_HORIZON_S, ORCA_RESOLVE_S
 
 cdef class Lines:
     cdef public double[::1] px, py, dx, dy   # the half-planes: a point and a unit direction each
@@ -18,4 +18,4 @@ cdef Py_ssize_t _program(double[::1] px, double[::1] py, double[::1] dx, double[
                          double speed, double ox, double oy, bint direction, Lines lines) noexcept
 cdef void least_violation(Lines lines, Py_ssize_t start, double speed) noexcept
 cpdef void solve(Lines lines, double speed, double prefer_x, double prefer_y) noexcept
-cpdef double share_of(double other_speed) noexcept
+cpdef double share_of(bint other_drives) noexcept

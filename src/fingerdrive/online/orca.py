@@ -2,12 +2,13 @@
 Guy, Lin & Manocha, "Reciprocal n-body collision avoidance", ISRR 2009; the RVO2 library's method).
 
 Each other robot near enough gives a half-plane of velocities: those that keep the two apart for the
-time horizon if the other does its half. A robot the other cannot be counted on to move for (it stands
-still) gets the whole of it. The robot's velocity is the one nearest the velocity it prefers (the
-motor schemas' heading at its speed limit) within every half-plane and its speed bound, found by the
-randomised-incremental 2-D linear program of the paper (:func:`solve`); where the half-planes leave
-nothing, the velocity that violates the worst of them least (:func:`least_violation`). A
-differential-drive robot then steers to that velocity's direction at its speed.
+time horizon if the other does its half. A robot the other cannot be counted on to move for (one
+that does not drive) gets the whole of it, over a shorter horizon (``ORCA_STILL_HORIZON_S``). The
+robot's velocity is the one nearest the velocity it prefers (the motor schemas' heading at its speed
+limit) within every half-plane and its speed bound, found by the randomised-incremental 2-D linear
+program of the paper (:func:`solve`); where the half-planes leave nothing, the velocity that
+violates the worst of them least (:func:`least_violation`). A differential-drive robot then steers
+to that velocity's direction at its speed.
 """
 
 import cython
@@ -18,8 +19,12 @@ if not cython.compiled:  # compiled, orca.pxd cimports these
 
 # Lines whose directions are nearer parallel than this (their cross product) are taken as parallel.
 ORCA_PARALLEL = cython.declare(cython.double, 1e-9)
-# A neighbour slower than this, m/s, is taken to stand still: it gets no share of the avoiding.
-ORCA_STILL_M_S = cython.declare(cython.double, 0.05)
+# A robot that does not drive (at its goal, BLOCKED, idle) is met as a static obstacle is in the RVO2
+# library, over a horizon of its own, s. Over the 2 s of robots that drive, the half-planes of two
+# standing a little ahead on either side both ran through the origin (a velocity obstacle's leg ends
+# at its apex) and left a robot driving between them no speed but zero: it stayed BLOCKED 4.4 m from
+# a free goal (issue 24, corpus robots-0050). Over 1 s, one 2.8 m ahead does not bind below 2.2 m/s.
+ORCA_STILL_HORIZON_S = cython.declare(cython.double, 1.0)
 # Two robots already nearer than their radii and margin are asked to be apart within this, s: the time
 # step of the RVO2 library's examples, not the 5 ms tick. Within one tick, a robot 1 cm inside the
 # margin was asked for 2 m/s away, more than it has, and turned round to flee (issue 24: loops).
@@ -296,6 +301,9 @@ def solve(
 
 @cython.ccall
 @cython.exceptval(check=False)
-def share_of(other_speed: cython.double) -> cython.double:
-    """How much of the avoiding this robot does: half, or all of it if the other stands still."""
-    return 1.0 if other_speed < ORCA_STILL_M_S else 0.5
+def share_of(other_drives: cython.bint) -> cython.double:
+    """How much of the avoiding this robot does: half of it if the other drives (it runs ORCA too), all
+    of it if not. Judged by its speed (under 0.05 m/s), a robot turning on the spot to avoid was taken
+    to stand still one tick and to drive the next, and the half-plane another took for it jumped from
+    one tick to the next: the other's wheels flipped 6 times in 0.4 s (corpus robots-0001)."""
+    return 0.5 if other_drives else 1.0

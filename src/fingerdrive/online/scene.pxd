@@ -46,7 +46,7 @@ cdef class Neighbours:
     cdef public Grid grid
     cdef public Py_ssize_t i
     cdef public double[::1] rx, ry, rvx, rvy, rr
-    cdef public unsigned char[::1] fleeing
+    cdef public unsigned char[::1] fleeing, driving
     cdef public bint any_fleeing
 
 cdef Py_ssize_t cell_hash(long long cx, long long cy, Py_ssize_t size) noexcept

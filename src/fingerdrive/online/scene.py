@@ -167,11 +167,13 @@ class Grid:
 @cython.cclass
 class Neighbours:
     """Robot ``i`` and the others before the plant moved: positions, velocities and radii, in a grid;
-    ``fleeing`` marks the robots the shield steered last tick (``any_fleeing`` if any did)."""
+    ``fleeing`` marks the robots the shield steered last tick (``any_fleeing`` if any did), ``driving``
+    those following or avoiding (``online.orca.share_of``)."""
 
-    def __init__(self, grid, rx, ry, rvx, rvy, rr, fleeing, any_fleeing):
+    def __init__(self, grid, rx, ry, rvx, rvy, rr, fleeing, any_fleeing, driving):
         self.grid = grid
         self.i = 0
         self.rx, self.ry, self.rvx, self.rvy, self.rr = rx, ry, rvx, rvy, rr
         self.fleeing = fleeing
         self.any_fleeing = any_fleeing
+        self.driving = driving

@@ -16,7 +16,7 @@ from fingerdrive.online.libm cimport (
     sqrt,
     wrap_pi,
 )
-from fingerdrive.online.orca cimport ORCA_RESOLVE_S, Lines, add_robot, share_of, solve
+from fingerdrive.online.orca cimport ORCA_RESOLVE_S, ORCA_STILL_HORIZON_S, Lines, add_robot, share_of, solve
 from fingerdrive.online.plant cimport Plant, dynamic_step, kinematic_step, pd
 from fingerdrive.online.reference cimport centrifugal, eq8, held_by_robot
 from fingerdrive.online.scene cimport Grid, Neighbours, Statics, World

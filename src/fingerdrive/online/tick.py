@@ -36,7 +36,14 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         sqrt,
         wrap_pi,
     )
-    from fingerdrive.online.orca import ORCA_RESOLVE_S, Lines, add_robot, share_of, solve
+    from fingerdrive.online.orca import (
+        ORCA_RESOLVE_S,
+        ORCA_STILL_HORIZON_S,
+        Lines,
+        add_robot,
+        share_of,
+        solve,
+    )
     from fingerdrive.online.plant import Plant, dynamic_step, kinematic_step, pd
     from fingerdrive.online.reference import centrifugal, eq8, held_by_robot
     from fingerdrive.online.scene import Grid, Neighbours, Statics, World
@@ -360,17 +367,17 @@ def among_others(
     hy: cython.double,
     bound: cython.double,
 ) -> cython.bint:
-    """Step 3 among other robots and moving discs (beyond the paper; ``online.orca``): the velocity the
-    schemas prefer (their heading at the speed limit) changed as little as keeps every robot and disc
-    within range apart for the horizon, each robot taking half the avoiding (all of it from one standing
-    still) and all of it from a disc, which does not avoid; its direction is the heading to steer to and
-    its length the speed limit. The robots are the k nearby that meet_all found (nb.grid.found[:k]), the
-    discs the world's first ``discs``; one to overtake (schemas.overtaken, heading (hx, hy)) over
-    OVERTAKE_HORIZON_S, with OVERTAKE_CLEARANCE_M more room. The speed may be up to ``bound``, the limit
-    before any yield or follow: those slow the velocity preferred, not the way out of a disc's way
-    (yielding at 0.04 m/s to a disc that then came at it, a robot had no velocity to get out of its way
-    by, and the shield backed it to and fro: corpus disc-0082). Whether any was near enough to change the
-    velocity."""
+    """Step 3 among other robots and moving discs (beyond the paper; ``online.orca``): the velocity
+    the schemas prefer (their heading at the speed limit) changed as little as keeps every robot and
+    disc within range apart for the horizon, each robot taking half the avoiding (all of it from one
+    that does not drive, over ORCA_STILL_HORIZON_S) and all of it from a disc, which does not avoid;
+    its direction is the heading to steer to and its length the speed limit. The robots are the k
+    nearby that meet_all found (nb.grid.found[:k]), the discs the world's first ``discs``; one to
+    overtake (schemas.overtaken, heading (hx, hy)) over OVERTAKE_HORIZON_S, with
+    OVERTAKE_CLEARANCE_M more room. The speed may be up to ``bound``, the limit before any yield or
+    follow: those slow the velocity preferred, not the way out of a disc's way (yielding at 0.04 m/s
+    to a disc that then came at it, a robot had no velocity to get out of its way by, and the shield
+    backed it to and fro: corpus disc-0082). Whether any was near enough to change the velocity."""
     lines: Lines = fl.lines
     lines.count = 0
     a: cython.Py_ssize_t
@@ -391,8 +398,8 @@ def among_others(
         ry = nb.ry[jj] - py
         if rx * rx + ry * ry > reach * reach:
             continue
-        share = share_of(len2d(nb.rvx[jj], nb.rvy[jj]))
-        # Round one standing still, the half-plane is taken at the preferred velocity, not the robot's
+        share = share_of(nb.driving[jj] != 0)
+        # Round one that does not drive, the half-plane is taken at the preferred velocity, not the robot's
         # own (van den Berg et al. 2011, on choosing v_opt: v_pref): the robot passes on the side its
         # path goes. From its own velocity, a robot that had drifted to the other side kept to it,
         # slowing as the preferred velocity turned into the robot standing there, and stopped.
@@ -400,7 +407,8 @@ def among_others(
         oy = prefer_y if share == 1.0 else vy
         add_robot(
             lines, rx, ry, ox - nb.rvx[jj], oy - nb.rvy[jj], r_i + nb.rr[jj] + b.par[P_DODGE_MARGIN],
-            b.par[P_HORIZON], ORCA_RESOLVE_S, ox, oy, share,
+            b.par[P_HORIZON] if share < 1.0 else min2(b.par[P_HORIZON], ORCA_STILL_HORIZON_S),
+            ORCA_RESOLVE_S, ox, oy, share,
         )  # fmt: skip
     q: cython.Py_ssize_t
     o: cython.Py_ssize_t
@@ -1024,6 +1032,7 @@ class Fleet:
     rvy: cython.double[::1]
     rr: cython.double[::1]
     fleeing: cython.uchar[::1]
+    driving: cython.uchar[::1]
     grid: Grid
     nb: Neighbours
     fl: Follow
@@ -1033,8 +1042,11 @@ class Fleet:
     def __init__(self, n, n_moving):
         self.rx, self.ry, self.rvx, self.rvy, self.rr = (np.zeros(n + 1) for _ in range(5))
         self.fleeing = np.zeros(n + 1, dtype=np.uint8)
+        self.driving = np.zeros(n + 1, dtype=np.uint8)
         self.grid = Grid(n + 1)
-        self.nb = Neighbours(self.grid, self.rx, self.ry, self.rvx, self.rvy, self.rr, self.fleeing, False)
+        self.nb = Neighbours(
+            self.grid, self.rx, self.ry, self.rvx, self.rvy, self.rr, self.fleeing, False, self.driving
+        )
         self.fl = Follow()
         self.fl.lines = Lines(n + n_moving + 1)
         self.acc = Avoid()
@@ -1175,6 +1187,7 @@ def _tick(
     rvyv: cython.double[::1] = fleet.rvy
     rrv: cython.double[::1] = fleet.rr
     fv: cython.uchar[::1] = fleet.fleeing
+    dv: cython.uchar[::1] = fleet.driving
     rmax: cython.double = 0.0
     any_fleeing: cython.bint = False
     searching: cython.int = 0
@@ -1188,6 +1201,7 @@ def _tick(
         rmax = max2(rmax, rrv[i])
         fv[i] = b.sh[i * S_COUNT + S_ACTED] != 0.0 and b.iv[i * I_COUNT + I_STATUS] != ST_IDLE
         any_fleeing = any_fleeing or fv[i] != 0
+        dv[i] = b.iv[i * I_COUNT + I_STATUS] in (ST_FOLLOWING, ST_AVOIDING)
     # The robots that searched last tick share the fleet's escape blocks.
     fleet_blocks: cython.int = cython.cast(cython.int, b.par[P_SHIELD_FLEET_BLOCKS])
     share: cython.int = fleet_blocks // (searching if searching > 0 else 1)
