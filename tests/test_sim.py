@@ -780,8 +780,9 @@ def test_a_robot_driving_into_another_is_turned_aside_by_the_shield():
     lets that be. (At 0.6 m/s and 1.2 m short, the tracker's command, which speeds up no faster than
     the robot may, no longer drives at it at full speed.) By ORCA (the default), which meets a robot
     standing still over 1 s (decision 0037), the robot turns off its line to pass it by itself at
-    0.8 m, barely driving on (and goes round it: tests/test_online_orca.py); at 1.2 m it still drives
-    straight on, as slowly. The shield lets both be."""
+    0.8 m, barely driving on (and goes round it: tests/test_online_orca.py); at 1.4 m it still drives
+    straight on, as slowly (from 1.2 m on, the standing robot binds only above the top speed). The
+    shield lets both be."""
     close = _towards_robot("online", 0.15, speed_m_s=1.6)
     assert close[:, 2].all()
     assert (close[:, :2] < 0.0).all(), "it brakes"
@@ -790,7 +791,7 @@ def test_a_robot_driving_into_another_is_turned_aside_by_the_shield():
     orca = _towards_robot("online", 0.8, "orca")
     assert not orca[:, 2].any() and (orca[:, :2].mean(axis=1) < 0.6).all()
     assert (np.abs(orca[:, 0] - orca[:, 1]) > 0.5).all(), "it turns"
-    farther = _towards_robot("online", 1.2, "orca")
+    farther = _towards_robot("online", 1.4, "orca")
     assert not farther[:, 2].any() and (farther[:, :2].mean(axis=1) < 0.6).all()
     assert (farther[:, 0] == farther[:, 1]).all(), "it drives straight on"
 
