@@ -388,7 +388,7 @@ def among_others(
     r_i: cython.double = 0.5 * b.rb[ro + R_BODY]
     prefer_x: cython.double = fl.limit * cos(fl.psi_d)
     prefer_y: cython.double = fl.limit * sin(fl.psi_d)
-    share: cython.double
+    drives: cython.bint
     passing: cython.bint
     ox: cython.double
     oy: cython.double
@@ -398,17 +398,17 @@ def among_others(
         ry = nb.ry[jj] - py
         if rx * rx + ry * ry > reach * reach:
             continue
-        share = share_of(nb.driving[jj] != 0)
-        # Round one that does not drive, the half-plane is taken at the preferred velocity, not the robot's
-        # own (van den Berg et al. 2011, on choosing v_opt: v_pref): the robot passes on the side its
-        # path goes. From its own velocity, a robot that had drifted to the other side kept to it,
+        drives = nb.driving[jj] != 0
+        # Round one that does not drive, the half-plane is taken at the preferred velocity, not the
+        # robot's own (van den Berg et al. 2011, on choosing v_opt: v_pref): the robot passes on the side
+        # its path goes. From its own velocity, a robot that had drifted to the other side kept to it,
         # slowing as the preferred velocity turned into the robot standing there, and stopped.
-        ox = prefer_x if share == 1.0 else vx
-        oy = prefer_y if share == 1.0 else vy
+        ox = vx if drives else prefer_x
+        oy = vy if drives else prefer_y
         add_robot(
             lines, rx, ry, ox - nb.rvx[jj], oy - nb.rvy[jj], r_i + nb.rr[jj] + b.par[P_DODGE_MARGIN],
-            b.par[P_HORIZON] if share < 1.0 else min2(b.par[P_HORIZON], ORCA_STILL_HORIZON_S),
-            ORCA_RESOLVE_S, ox, oy, share,
+            b.par[P_HORIZON] if drives else min2(b.par[P_HORIZON], ORCA_STILL_HORIZON_S),
+            ORCA_RESOLVE_S, ox, oy, share_of(drives),
         )  # fmt: skip
     q: cython.Py_ssize_t
     o: cython.Py_ssize_t
