@@ -373,6 +373,7 @@ def summary_table(verdicts: list[Verdict]) -> str:
         "chatter",
         "residual > 5 mm",
         "late > 2×",
+        "spikes",
         "pass §10",
         "median arrival / plan",
         "worst cross-track m",
@@ -443,7 +444,9 @@ def run(dev: str = "0:250", fresh: str = "10000:10250") -> str:
         "and round the shelves of `warehouse_map`. Judged from the poses by `bench_corpus.judge`: "
         "serious = collision or exit, a waypoint missed by > 0.3 m with no obstacle within 1.2 m, a "
         "reachable goal not reached (> 0.3 m at the end), a loop (≥ 5 rad more turning than the plan), "
-        "chatter (≥ 6 sign flips of a wheel reference in 1 s). Spec §10 at its own tolerance: waypoints "
+        "chatter (≥ 6 sign flips of a wheel reference in 1 s). Not serious: a residual > 5 mm, arriving "
+        "later than twice the plan, and spikes (a wheel reference that jumps by > 0.5 m/s and straight "
+        "back on the next tick; the column counts runs). Spec §10 at its own tolerance: waypoints "
         "0.05 m kinematic / 0.15 m dynamic, wheels and v|ω| from the poses within 2 %, curve residual "
         "≤ 1e-9 m (not in the pinned goal's last 2 %), no contact.",
     ]

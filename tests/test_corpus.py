@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from fingerdrive.judge import Geometry, RobotRun, Trace, judge
+from fingerdrive.judge import Geometry, RobotRun, Trace, judge, reference_spikes
 from fingerdrive.online.tracker import Status
 from fingerdrive.planning.mapping import Mapping, Workspace
 from fingerdrive.planning.plan import plan_route, plan_stroke
@@ -214,6 +214,18 @@ def test_chatter_is_caught_and_a_few_reversals_are_not():
     refs = np.ones((ticks, 2))
     refs[400:600:25, 0] = -0.005  # within the dead band: no sign
     assert "chatter" not in _judge(_trace(xy, refs=refs)).failures
+
+
+def test_a_spike_of_the_reference_is_caught_and_a_step_is_not():
+    xy = _clean()
+    ticks = xy.shape[0] + int(1.0 / DT) - 1
+    refs = np.ones((ticks, 2))
+    refs[400, 0] = 0.2  # down by 0.8 m/s and straight back
+    refs[700:702, 1] = 1.6  # up by 0.6 m/s for two ticks: a step up, then one down, not a spike
+    refs[900, 1] = 0.45  # down by 0.55 m/s and back: a spike of the other wheel
+    v = _judge(_trace(xy, refs=refs))
+    assert v.failures["spikes"] == 2.0 and "spikes" not in v.serious
+    assert reference_spikes(np.column_stack([np.linspace(0.0, 1.6, 50), np.zeros(50)])) == 0
 
 
 def test_a_missed_waypoint_is_caught_at_both_tolerances():

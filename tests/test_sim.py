@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from fingerdrive.errors import ParameterError
 from fingerdrive.io.scenario import builtin_names, load_scenario
 from fingerdrive.io.trace import Trace
+from fingerdrive.judge import reference_spikes
 from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.shield_params import ShieldParams
 from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status, TrackerParams
@@ -881,7 +882,7 @@ AT_REST = {
 
 def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKING, **schemas):
     """The robot drives 2 m to (5, 5) (about 2 s), then the disc arrives (after 6 s); 20 s in all (time
-    to drive back to the goal)."""
+    to drive back to the goal). (Its closest gap, poses, statuses and reference wheel speeds.)"""
     sim = Simulator(
         World(Workspace(x_m=0, y_m=0, width_m=10, height_m=10), moving=[disc]),
         tracker_params=tracker,
@@ -889,7 +890,7 @@ def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKI
     )
     sim.add_robot("r", preset("pioneer-2dxe"), (3.0, 5.0, 0.0))
     sim.drive("r", np.array([[3.0, 5.0], [5.0, 5.0]]))
-    closest, poses, statuses = np.inf, [], []
+    closest, poses, statuses, refs = np.inf, [], [], []
     for _ in range(int(20.0 / sim.dt_s)):
         if stop and sim.tracker.status[0] == Status.GOAL_REACHED:
             sim.stop("r")
@@ -897,13 +898,18 @@ def _at_rest(disc: MovingObstacle, *, stop: bool = False, tracker=DYNAMIC_TRACKI
         closest = min(closest, float(result.contacts[0, 3]))
         poses.append(sim.pose("r"))
         statuses.append(int(result.status[0]))
-    return closest, np.array(poses), statuses
+        refs.append((result.v_right_ref_m_s[0], result.v_left_ref_m_s[0]))
+    return closest, np.array(poses), statuses, np.array(refs)
 
 
 @pytest.mark.parametrize("kind", AT_REST)
 def test_a_robot_at_its_goal_steps_out_of_the_way_of_a_disc_that_would_hit_it(kind):
-    closest, poses, statuses = _at_rest(AT_REST[kind])
+    closest, poses, statuses, refs = _at_rest(AT_REST[kind])
     assert closest > 0.1
+    # Issue 24, item 7: the dodge is judged for the robot standing still. Judged on its velocity, it
+    # stopped once it had set the robot moving and started again once it had slowed: the reference
+    # jumped between 0 and 1.6 m/s and back every tick or two, 318 to 1,040 times in these runs.
+    assert reference_spikes(refs) == 0
     assert statuses[-1] == Status.GOAL_REACHED
     assert np.abs(poses[-200:] - poses[-1]).max() < 1e-3, "it stops again once the disc has passed"
     # Moved off by more than the goal tolerance, it has driven back (goal_left).
@@ -934,9 +940,37 @@ def test_a_robot_moved_off_its_goal_by_a_disc_goes_back_to_it_once_the_disc_has_
     assert math.dist(sim.pose("a")[:2], (6.0, 5.0)) < 0.01  # 2 mm
 
 
+def test_a_robot_that_made_way_beyond_its_goal_backs_onto_it_without_turning_round():
+    """Issue 24 (corpus disc-0168, disc-50091): a robot that made way for a disc, forwards past its goal,
+    turned round on the spot to drive back to it, and round again at the goal: 6.6 rad of turning
+    here, a loop. The goal behind it, it now backs onto it (``online.tick.goal_left``)."""
+    disc = MovingObstacle(0.3, start_m=(5.6, 10.5), velocity_m_s=(0.0, -0.8))
+    sim = Simulator(World(Workspace(), moving=[disc]), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.drive("a", np.array([[2.0, 5.0], [6.0, 5.0]]), tolerance_m=0.05)
+    arrived, farthest, turned, slowest, closest = False, 0.0, 0.0, 0.0, math.inf
+    heading = 0.0
+    for _ in range(round(20.0 / sim.dt_s)):
+        result = sim.step()
+        closest = min(closest, float(result.contacts[0, 3]))
+        pose = sim.pose("a")
+        if arrived:
+            farthest = max(farthest, math.dist(pose[:2], (6.0, 5.0)))
+            turned += abs(math.remainder(pose[2] - heading, math.tau))
+            slowest = min(slowest, float(sim.plant.speed_m_s[0]))
+        arrived = arrived or result.status[0] == Status.GOAL_REACHED
+        heading = pose[2]
+    assert farthest > 0.5  # 0.75 m: it made way, forwards
+    assert slowest < -0.5  # -1.2 m/s: it came back backwards
+    assert turned < 1.5  # 0.8 rad
+    assert closest > 0.0
+    assert result.status[0] == Status.GOAL_REACHED
+    assert math.dist(sim.pose("a")[:2], (6.0, 5.0)) < 0.005  # 2 mm
+
+
 def test_an_idle_robot_is_never_moved_by_itself():
     """Idle is what the operator's stop (and the e-stop) leaves: the robot is held where it is."""
-    closest, poses, statuses = _at_rest(AT_REST["from the side"], stop=True)
+    closest, poses, statuses, _ = _at_rest(AT_REST["from the side"], stop=True)
     assert statuses[-1] == Status.IDLE
     assert closest < 0.0
     stopped = statuses.index(Status.IDLE)

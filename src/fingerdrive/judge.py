@@ -36,6 +36,7 @@ __all__ = [
     "Verdict",
     "geometry",
     "judge",
+    "reference_spikes",
     "robot_runs",
 ]
 
@@ -59,6 +60,9 @@ RESIDUAL_M = 0.005
 LOOP_RAD = 5.0
 CHATTER_FLIPS = 6
 CHATTER_DEADBAND_M_S = 0.01
+#: A spike: a wheel reference that jumps by more than this, m/s, and back by more than this on the next
+#: tick (issue 24, item 7: the reference has no spikes), sign or no sign.
+SPIKE_M_S = 0.5
 #: Spec §10.2-3 as issue 24 asks: wheel speeds and v|ω| from the poses within 2 % of the limits.
 LIMIT_SLACK = 1.02
 #: Spec §10.5: the curve passes within this of the robot after every modification, m; not on the last
@@ -73,7 +77,7 @@ ARRIVED_M = 0.05
 
 
 SERIOUS = ("collision", "exit", "missed_waypoint", "goal_not_reached", "loop", "chatter")
-OTHER = ("residual", "late")
+OTHER = ("residual", "late", "spikes")
 S10 = ("s10_waypoints", "s10_wheel", "s10_centrifugal", "s10_curve", "s10_contact")
 
 
@@ -324,6 +328,14 @@ def _curve_residual(curve: FloatArray, p: FloatArray) -> tuple[FloatArray, Float
     return dist, tt
 
 
+def reference_spikes(refs: FloatArray) -> int:
+    """How many times a wheel reference jumps by more than ``SPIKE_M_S`` and straight back on the next
+    tick: refs (T, 2), the reference wheel speeds of each tick, m/s."""
+    step = np.diff(refs, axis=0)
+    big = np.abs(step) > SPIKE_M_S
+    return int((big[:-1] & big[1:] & (np.sign(step[:-1]) != np.sign(step[1:]))).sum())
+
+
 def judge(
     name: str, kind: str, mode: str, trace: Trace, g: Geometry, robots: list[RobotRun], *, free: bool
 ) -> Verdict:
@@ -418,6 +430,10 @@ def judge(
                 spans = flips[CHATTER_FLIPS - 1 :] - flips[: flips.size - CHATTER_FLIPS + 1]
                 if (spans < round(1.0 / DT_S)).any():
                     worst("chatter", float(flips.size))
+        spikes = reference_spikes(trace.refs[:, i])
+        v.metrics[f"spikes_{i}"] = float(spikes)
+        if spikes:
+            worst("spikes", float(spikes))
         # Spec §10.2-3 from the poses: per tick, the unicycle's arc between consecutive poses.
         dpsi = np.diff(np.unwrap(psi))
         step = np.diff(xy, axis=0)

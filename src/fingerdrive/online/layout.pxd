@@ -131,6 +131,12 @@ cdef enum:  # ShieldColumn
     S_PLAN_SEARCHED  # searched
     S_COUNT
 
+# I_RETURNING: not on the way back to the goal (goal_left), or on it forwards or backwards.
+cdef enum:  # Returning
+    RETURNING_NO
+    RETURNING_FORWARDS
+    RETURNING_BACKWARDS
+
 # tracker.Status.
 cdef enum:  # Status
     ST_IDLE

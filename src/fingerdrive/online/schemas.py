@@ -940,8 +940,11 @@ def dodge_at_rest(
     acc: Avoid = meet.acc
     radius: cython.double = 0.5 * robots[ro + R_BODY]
     acc.reset()
+    # Whether and which way to dodge is judged for the robot standing still, as it will if it does not
+    # dodge: judged on its present velocity, the dodge stopped as soon as it had set the robot moving
+    # out of the disc's way, and started again once the robot had slowed, tick by tick (issue 24).
     meet.setup(
-        px, py, hx, hy, hx, hy, vx, vy, par, False, 0.0, 0.0, radius, vmax, margin, 0.0, False, True, acc
+        px, py, hx, hy, hx, hy, 0.0, 0.0, par, False, 0.0, 0.0, radius, vmax, margin, 0.0, False, True, acc
     )
     meet_all(meet, w.moving, w.n_moving, nb)
     if not (isfinite(meet.soonest) and len2d(meet.dvx, meet.dvy) > 1e-6):

@@ -3,6 +3,7 @@ from fingerdrive.online.curve cimport advance, bz_d1, bz_d2, bz_eval, nearest_ah
 from fingerdrive.online.layout cimport *
 from fingerdrive.online.libm cimport (
     INFINITY,
+    M_PI,
     atan2,
     clamp,
     cos,

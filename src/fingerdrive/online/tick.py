@@ -23,6 +23,7 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
     from fingerdrive.online.layout import *
     from fingerdrive.online.libm import (
         INFINITY,
+        M_PI,
         atan2,
         clamp,
         cos,
@@ -795,15 +796,24 @@ def way_cleared(
 @cython.inline
 @cython.exceptval(check=False)
 def goal_left(
-    b: Buffers, i: cython.Py_ssize_t, so: cython.Py_ssize_t, px: cython.double, py: cython.double
+    b: Buffers,
+    i: cython.Py_ssize_t,
+    so: cython.Py_ssize_t,
+    px: cython.double,
+    py: cython.double,
+    psi: cython.double,
 ) -> cython.bint:
-    """Whether robot i, at its goal, has been moved off it by more than the goal tolerance (it made way
-    for a disc or the shield backed it away) and may go back: no disc and no other robot within the
-    schemas' sphere of influence any more (by last tick's contacts). Its last segment becomes the
-    straight way back, from where it is to the goal, driven from its start (skip_waypoint) without
-    catching up on the drawn segment (I_RETURNING), AVOIDING. A robot a disc had pushed 0.71 m off its
-    goal stayed there (issue 24, corpus disc-0106); sent back along the drawn segment, one pushed
-    beyond the goal was caught up to the segment's end and crawled on away from it."""
+    """Whether robot i (heading psi), at its goal, has been moved off it by more than the goal
+    tolerance (it made way for a disc or the shield backed it away) and may go back: no disc and no
+    other robot within the schemas' sphere of influence any more (by last tick's contacts). Its last
+    segment becomes the straight way back, from where it is to the goal, driven from its start
+    (skip_waypoint) without catching up on the drawn segment (I_RETURNING), AVOIDING. A robot a disc
+    had pushed 0.71 m off its goal stayed there (issue 24, corpus disc-0106); sent back along the drawn
+    segment, one pushed beyond the goal was caught up to the segment's end and crawled on away from it.
+    A goal behind the robot (more than 90 degrees off its heading) is driven back to backwards
+    (RETURNING_BACKWARDS), as the dodge at rest drove it off: turned round to drive forwards, robots
+    that had made way for a disc turned 5 to 7 rad in all, and looped (issue 24, corpus disc-0168,
+    disc-50091)."""
     io: cython.Py_ssize_t = i * I_COUNT
     fo: cython.Py_ssize_t = i * F_COUNT
     last: cython.longlong = b.iv[io + I_NSEG] - 1
@@ -826,7 +836,13 @@ def goal_left(
     b.f[fo + F_PREV_UY] = (gy - py) / away
     b.f[fo + F_BACK_X] = px
     b.f[fo + F_BACK_Y] = py
-    b.iv[io + I_RETURNING] = 1
+    b.f[fo + F_HEADING_GOAL] = atan2(gy - py, gx - px)
+    backwards: cython.bint = (gx - px) * cos(psi) + (gy - py) * sin(psi) < 0.0
+    b.iv[io + I_RETURNING] = RETURNING_BACKWARDS if backwards else RETURNING_FORWARDS
+    if backwards:
+        # The wheels swap sides (the rear is the front): their last directions start anew.
+        b.f[fo + F_SIGN_R] = 0.0
+        b.f[fo + F_SIGN_L] = 0.0
     b.iv[io + I_STATUS] = ST_AVOIDING
     return True
 
@@ -864,12 +880,17 @@ def drive(
     px: cython.double,
     py: cython.double,
 ) -> tuple[cython.double, cython.double]:
-    """A following (or avoiding) robot through the paper's steps; its reference wheel speeds."""
+    """A following (or avoiding) robot through the paper's steps; its reference wheel speeds. On the
+    way back to its goal backwards (goal_left), the steps see the robot turned round, its rear for its
+    front, and the wheels it is sent are swapped and reversed."""
     fo: cython.Py_ssize_t = i * F_COUNT
     io: cython.Py_ssize_t = i * I_COUNT
     ro: cython.Py_ssize_t = i * R_COUNT
     so: cython.Py_ssize_t = i * cap * 8
     dt: cython.double = b.par[P_DT]
+    backwards: cython.bint = b.iv[io + I_RETURNING] == RETURNING_BACKWARDS
+    psi: cython.double = wrap_pi(pl.psi[i] + M_PI) if backwards else pl.psi[i]
+    v_now: cython.double = -pl.v[i] if backwards else pl.v[i]
     fl.k = b.iv[io + I_K]
     fl.last = b.iv[io + I_NSEG] - 1
     advance_along(b, fl, fo, so, px, py, b.iv[io + I_RETURNING] != 0)
@@ -888,14 +909,14 @@ def drive(
         so,
         px,
         py,
-        pl.psi[i],
+        psi,
         nb.rvx[i],
         nb.rvy[i],
         b.f[fo + F_HEADING_GOAL],
     )
     vr: cython.double
     vl: cython.double
-    vr, vl = reference_speeds(b, fl, fo, so, i * (cap + 1), ro, px, py, pl.psi[i], pl.v[i], pl.w[i])
+    vr, vl = reference_speeds(b, fl, fo, so, i * (cap + 1), ro, px, py, psi, v_now, pl.w[i])
     status: cython.longlong = update_status(b, fl, fo, io, so, px, py)
     if status >= ST_BLOCKED:
         vr = 0.0
@@ -911,6 +932,10 @@ def drive(
     b.f[fo + F_PREV_UY] = fl.upy
     b.f[fo + F_HEADING_GOAL] = fl.psi_d
     b.f[fo + F_COMMANDED] = 0.5 * (vr + vl) * dt
+    right: cython.double = vr
+    if backwards:
+        vr = -vl
+        vl = -right
     return vr, vl
 
 
@@ -1237,7 +1262,7 @@ def _tick(
         status = b.iv[i * I_COUNT + I_STATUS]
         # Back on its way: BLOCKED by something that has moved off, or moved off its goal.
         if (status == ST_BLOCKED and way_cleared(b, i, i * cap * 8, px, py)) or (
-            status == ST_GOAL and goal_left(b, i, i * cap * 8, px, py)
+            status == ST_GOAL and goal_left(b, i, i * cap * 8, px, py, pl.psi[i])
         ):
             status = ST_AVOIDING
         if status in (ST_FOLLOWING, ST_AVOIDING):
@@ -1257,7 +1282,10 @@ def _tick(
                 b.iv[i * I_COUNT + I_STATUS] = ST_AVOIDING
             status = b.iv[i * I_COUNT + I_STATUS]
             if status in (ST_FOLLOWING, ST_AVOIDING):
-                b.f[fo + F_COMMANDED] = 0.5 * (vr + vl) * dt
+                # The distance commanded along the way: backing onto the goal, the backward one.
+                b.f[fo + F_COMMANDED] = (
+                    (-0.5 if b.iv[i * I_COUNT + I_RETURNING] == RETURNING_BACKWARDS else 0.5) * (vr + vl) * dt
+                )
         b.out[i * O_COUNT + O_VR] = vr
         b.out[i * O_COUNT + O_VL] = vl
         # The wheels and the plant (an external robot moves by itself: it is measured, not integrated).
