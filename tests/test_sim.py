@@ -10,9 +10,10 @@ from fingerdrive.errors import ParameterError
 from fingerdrive.io.scenario import builtin_names, load_scenario
 from fingerdrive.io.trace import Trace
 from fingerdrive.judge import reference_spikes
+from fingerdrive.online.layout import RETURNING_BACKWARDS
 from fingerdrive.online.schema_params import SchemaParams
 from fingerdrive.online.shield_params import ShieldParams
-from fingerdrive.online.tracker import DYNAMIC_TRACKING, Status, TrackerParams
+from fingerdrive.online.tracker import DYNAMIC_TRACKING, I_COLUMNS, Status, TrackerParams
 from fingerdrive.planning import bezier
 from fingerdrive.planning.mapping import Workspace
 from fingerdrive.planning.plan import Plan, PlanParams, plan_route
@@ -948,24 +949,26 @@ def test_a_robot_that_made_way_beyond_its_goal_backs_onto_it_without_turning_rou
     sim = Simulator(World(Workspace(), moving=[disc]), tracker_params=DYNAMIC_TRACKING)
     sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
     sim.drive("a", np.array([[2.0, 5.0], [6.0, 5.0]]), tolerance_m=0.05)
-    arrived, farthest, turned, slowest, closest = False, 0.0, 0.0, 0.0, math.inf
-    heading = 0.0
+    returning = I_COLUMNS.index("returning")
+    arrived, turned, closest = False, 0.0, math.inf
+    heading, beyond, backing = 0.0, 0.0, 0.0
     for _ in range(round(20.0 / sim.dt_s)):
         result = sim.step()
         closest = min(closest, float(result.contacts[0, 3]))
         pose = sim.pose("a")
         if arrived:
-            farthest = max(farthest, math.dist(pose[:2], (6.0, 5.0)))
+            beyond = max(beyond, pose[0] - 6.0)
             turned += abs(math.remainder(pose[2] - heading, math.tau))
-            slowest = min(slowest, float(sim.plant.speed_m_s[0]))
+            if sim.tracker.state_i[0, returning] == RETURNING_BACKWARDS:
+                backing = min(backing, float(sim.plant.speed_m_s[0]))
         arrived = arrived or result.status[0] == Status.GOAL_REACHED
         heading = pose[2]
-    assert farthest > 0.5  # 0.75 m: it made way, forwards
-    assert slowest < -0.5  # -1.2 m/s: it came back backwards
+    assert beyond > 0.5  # 0.74 m: it made way forwards, past the goal
+    assert backing < -0.5  # -1.2 m/s: it came back backwards
     assert turned < 1.5  # 0.8 rad
     assert closest > 0.0
     assert result.status[0] == Status.GOAL_REACHED
-    assert math.dist(sim.pose("a")[:2], (6.0, 5.0)) < 0.005  # 2 mm
+    assert math.dist(sim.pose("a")[:2], (6.0, 5.0)) < 0.005  # 2 mm off
 
 
 def test_an_idle_robot_is_never_moved_by_itself():

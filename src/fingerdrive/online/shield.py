@@ -767,8 +767,9 @@ def shield_robot(
             discs[o + 4] = r_o
     # Robots the shield steers (fleeing a disc) do not keep clear: like the world's discs they make it
     # act. The others keep clear by their schemas and make it act only on a predicted
-    # contact. Only the shield drives backwards, and it also watches the static obstacles until the
-    # robot is no longer backing, or, at its goal or BLOCKED, no longer moving.
+    # contact. A robot backing (the shield set it going, or it backs onto its goal) has the shield
+    # watch the static obstacles too until it no longer backs, or, at its goal or BLOCKED, no longer
+    # moves.
     backing: cython.bint = speed < -SHIELD_BACKING_M_S or (at_rest and fabs(speed) > SHIELD_BACKING_M_S)
     k: cython.Py_ssize_t = nb.grid.near(px, py, i)
     nd = shield_add_robots(discs, nd, nb, k, True, px, py, radius, range_m, horizon, reach, margin)

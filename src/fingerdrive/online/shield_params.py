@@ -21,9 +21,10 @@ mended next tick. But only while there is a way out then: a pair that ends the h
 margin to a disc and still closing on it gets no credit for that disc; otherwise a robot may creep
 towards a disc, each pair clear by the credit, until none is.
 
-Only the shield drives backwards. While a robot it sent backing is still backing, a command that
-would close in on a static obstacle or the edge makes it act too: the tracker's turn on the spot does
-not slow a backing robot (one wheel speeds up as the other slows). The same holds for a robot at its
+Of a driving robot, only the shield, and the way back onto a goal behind the robot (decision 0038),
+drive backwards. While a robot backs, a command that would close in on a static obstacle or the
+edge makes it act too: the tracker's turn on the spot does not slow a backing robot (one wheel
+speeds up as the other slows). The same holds for a robot at its
 goal or ``BLOCKED`` that still moves either way: it was set moving by the shield, its dodge or its
 back-off, and the dodge's turn on the spot may leave it driving on into a circle.
 

@@ -839,10 +839,9 @@ def goal_left(
     b.f[fo + F_HEADING_GOAL] = atan2(gy - py, gx - px)
     backwards: cython.bint = (gx - px) * cos(psi) + (gy - py) * sin(psi) < 0.0
     b.iv[io + I_RETURNING] = RETURNING_BACKWARDS if backwards else RETURNING_FORWARDS
-    if backwards:
-        # The wheels swap sides (the rear is the front): their last directions start anew.
-        b.f[fo + F_SIGN_R] = 0.0
-        b.f[fo + F_SIGN_L] = 0.0
+    # Set off from rest, the wheels have no last direction (backing, they also swap sides).
+    b.f[fo + F_SIGN_R] = 0.0
+    b.f[fo + F_SIGN_L] = 0.0
     b.iv[io + I_STATUS] = ST_AVOIDING
     return True
 
