@@ -997,11 +997,8 @@ def dodge_at_rest(
     )
     vr, vl = eq8(rate, speed, robots[ro + R_TRACK])
     vr, vl = centrifugal(vr, vl, px, py, px, py, tx, ty, dt, robots[ro + R_AMAX], True, rate, speed)
-    right: cython.double
     if backwards:
-        right = vr
-        vr = -vl
-        vl = -right
+        vr, vl = -vl, -vr
     return vr, vl
 
 

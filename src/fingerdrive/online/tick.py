@@ -931,10 +931,8 @@ def drive(
     b.f[fo + F_PREV_UY] = fl.upy
     b.f[fo + F_HEADING_GOAL] = fl.psi_d
     b.f[fo + F_COMMANDED] = 0.5 * (vr + vl) * dt
-    right: cython.double = vr
     if backwards:
-        vr = -vl
-        vl = -right
+        vr, vl = -vl, -vr
     return vr, vl
 
 
