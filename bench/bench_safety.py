@@ -204,12 +204,19 @@ def _run(seed: int, shield: bool = True) -> dict[str, Any]:
         until = min(k + round(ORACLE_AFTER_S / sim.dt_s), ticks)
         escapable += _escape(sim, state, robot, turn, until)
     status = sim.tracker.status
+    # At its goal: GOAL_REACHED and within the goal tolerance of it. A robot that made way for a disc
+    # stays GOAL_REACHED where it waits to go back.
+    p = sim.plant
+    off = np.hypot(*(sim.tracker.goal_m() - np.column_stack([p.x_m, p.y_m])).T)
+    reached = status == Status.GOAL_REACHED
+    near = off <= sim.tracker.params.goal_tolerance_m
     return {
         "closest": closest,
         "hits": hits,
         "escapable": escapable,
         "robots": sim.n,
-        "goal": int((status == Status.GOAL_REACHED).sum()),
+        "goal": int((reached & near).sum()),
+        "waiting": int((reached & ~near).sum()),
         "blocked": int((status == Status.BLOCKED).sum()),
     }
 
@@ -224,6 +231,7 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "escapable": sum(int(r["escapable"]) for r in runs),
         "robots": sum(int(r["robots"]) for r in runs),
         "goal": sum(int(r["goal"]) for r in runs),
+        "waiting": sum(int(r["waiting"]) for r in runs),
         "blocked": sum(int(r["blocked"]) for r in runs),
     }
 
@@ -265,6 +273,11 @@ def _table(seeds: range) -> str:
             None,
         ),
         row("robots at their goal at 40 s", lambda s: f"{s['goal']} of {s['robots']}", None),
+        row(
+            "robots that made way, waiting off their goal at 40 s (farther than the goal tolerance)",
+            lambda s: s["waiting"],
+            None,
+        ),
         row("robots BLOCKED at 40 s", lambda s: s["blocked"], None),
     ]
     return table(["event", "as shipped", "without the shield"], rows)

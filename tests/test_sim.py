@@ -941,6 +941,54 @@ def test_a_robot_moved_off_its_goal_by_a_disc_goes_back_to_it_once_the_disc_has_
     assert math.dist(sim.pose("a")[:2], (6.0, 5.0)) < 0.01  # 2 mm
 
 
+@pytest.mark.parametrize("speed_m_s", [0.2, 0.3, 0.6])
+def test_a_robot_that_made_way_goes_back_as_soon_as_the_disc_will_miss_the_goal(speed_m_s):
+    """Issue 24: a robot that had made way for a disc went back only once no disc was within the sphere
+    of influence (1.2 m), here 1.1-2.3 s after the disc had passed; on the safety bench, looping discs
+    kept robots waiting up to 2.9 m off their goals. It now goes back once the disc would pass both
+    where it is and the goal (``online.schemas.comes_by``, ``would_dodge``), and the disc is still
+    near. Judged over the dodge's 2 s horizon alone, the slowest disc was still to come, 2.5 s off: the
+    robot drove back into its way and ended BLOCKED 1.5 m from its goal."""
+    start = (5.0, 5.0 + 6.0 * speed_m_s + 1.0)  # on the goal at 6 s
+    closest, poses, statuses, _ = _at_rest(MovingObstacle(0.3, start_m=start, velocity_m_s=(0.0, -speed_m_s)))
+    assert closest > 0.1
+    arrived = statuses.index(Status.GOAL_REACHED)
+    back = next(k for k in range(arrived, len(statuses)) if statuses[k] != Status.GOAL_REACHED)  # way back
+    off = np.hypot(poses[arrived:back, 0] - 5.0, poses[arrived:back, 1] - 5.0)
+    assert off.max() > 0.5  # it made way
+    t_s = (back + 1) * DYNAMIC_TRACKING.dt_s
+    disc = np.array(start) + t_s * np.array([0.0, -speed_m_s])
+    gap = math.dist(poses[back][:2], disc) - 0.3 - preset("pioneer-2dxe").radius_m
+    assert gap < SchemaParams().influence_m
+    assert statuses[-1] == Status.GOAL_REACHED
+    assert math.dist(poses[-1][:2], (5.0, 5.0)) < 0.01
+
+
+def test_a_robot_moved_off_its_goal_goes_back_beside_a_robot_standing_at_its_own():
+    """Issue 24: a robot that had made way for a disc waited for every robot within the sphere of
+    influence to leave, also one standing at its own goal, which never would: here it stayed 1.06 m off
+    its goal for good, 0.5 m from the other. A robot that does not drive does not hold the way back
+    (``online.tick.nothing_driving_near``); ORCA and the shield meet it on the way."""
+    disc = MovingObstacle(0.3, start_m=(6.1, 10.5), velocity_m_s=(0.0, -0.8))
+    sim = Simulator(World(Workspace(), moving=[disc]), tracker_params=DYNAMIC_TRACKING)
+    sim.add_robot("a", preset("pioneer-2dxe"), (2.0, 5.0, 0.0))
+    sim.drive("a", np.array([[2.0, 5.0], [6.0, 5.0]]), tolerance_m=0.05)
+    sim.add_robot("b", preset("pioneer-2dxe"), (5.9, 5.8, math.pi))
+    sim.drive("b", np.array([[5.9, 5.8], [4.4, 5.8]]), tolerance_m=0.05)
+    farthest, arrived, closest = 0.0, False, math.inf
+    for _ in range(round(30.0 / sim.dt_s)):
+        result = sim.step()
+        closest = min(closest, float(result.contacts[0, 3]), float(result.contacts[0, 5]))
+        arrived = arrived or result.status[0] == Status.GOAL_REACHED
+        if arrived:
+            farthest = max(farthest, math.dist(sim.pose("a")[:2], (6.0, 5.0)))
+    assert farthest > 0.5  # it made way, towards the robot standing at (4.4, 5.8)
+    assert closest > 0.0
+    assert result.status.tolist() == [Status.GOAL_REACHED, Status.GOAL_REACHED]
+    assert math.dist(sim.pose("b")[:2], (4.4, 5.8)) < 0.01
+    assert math.dist(sim.pose("a")[:2], (6.0, 5.0)) < 0.01
+
+
 def test_a_robot_that_made_way_beyond_its_goal_backs_onto_it_without_turning_round():
     """Issue 24 (corpus disc-0168, disc-50091): a robot that made way for a disc, forwards past its goal,
     turned round on the spot to drive back to it, and round again at the goal: 6.6 rad of turning

@@ -79,7 +79,8 @@ class SchemaParams:
         dodge_at_rest: Beyond the paper: a robot at its goal or ``BLOCKED`` steps out of the way of a
             moving disc that would hit a robot standing where it is, then stops again
             (``online.schemas.dodge_at_rest``); moved off its goal, it drives back, backwards if the goal
-            is behind it (decision 0038). Idle robots, which the operator stopped, never move by
+            is behind it (decision 0038), once no disc will come by it or the goal and no driving robot
+            is near (0039). Idle robots, which the operator stopped, never move by
             themselves. ``False``: robots at rest stand
             still whatever comes (``docs/decisions/0001-shield-a-last-check-of-each-command.md``).
         planned_clearance: Beyond the paper: a static obstacle that the planned path already clears by

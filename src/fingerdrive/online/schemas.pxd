@@ -96,6 +96,9 @@ cpdef void meet_disc(Meeting m, double ox, double oy, double vox, double voy, do
 cpdef void meet_all(Meeting m, double[::1] moving, Py_ssize_t n_moving, Neighbours nb) noexcept
 # (vr, vl) given in and returned; robot row at robots[ro:]; meet is scratch (it and meet.acc are reset
 # here; meet.acc must be an Avoid).
+cpdef bint comes_by(World w, double[::1] par, double px, double py, double radius, double within_s) noexcept
+cpdef bint would_dodge(Meeting meet, World w, Neighbours nb, double[::1] par, double px, double py, double hx,
+                       double hy, double radius, double vmax, double margin) noexcept
 cpdef (double, double) dodge_at_rest(double vr, double vl, World w, Statics st, Neighbours nb, double[::1] par,
                                      double[::1] robots, Py_ssize_t ro, double px, double py, double hx,
                                      double hy, double vx, double vy, double margin, double vmax, double brake,

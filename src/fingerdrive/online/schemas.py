@@ -910,6 +910,71 @@ def meet_all(
 
 @cython.ccall
 @cython.exceptval(check=False)
+def would_dodge(
+    meet: Meeting,
+    w: World,
+    nb: Neighbours,
+    par: cython.double[::1],
+    px: cython.double,
+    py: cython.double,
+    hx: cython.double,
+    hy: cython.double,
+    radius: cython.double,
+    vmax: cython.double,
+    margin: cython.double,
+) -> cython.bint:
+    """Whether a robot standing still at (px, py), heading (hx, hy), has to dodge a moving disc (robots
+    are not dodged at rest); ``meet`` keeps the dodge it sums, and its ``acc`` is reset. Judged for the
+    robot standing still, as it will if it does not dodge: judged on its present velocity, the dodge at
+    rest stopped as soon as it had set the robot moving out of the disc's way, and started again once
+    the robot had slowed, tick by tick (issue 24)."""
+    acc: Avoid = meet.acc
+    acc.reset()
+    meet.setup(
+        px, py, hx, hy, hx, hy, 0.0, 0.0, par, False, 0.0, 0.0, radius, vmax, margin, 0.0, False, True, acc
+    )
+    meet_all(meet, w.moving, w.n_moving, nb)
+    return isfinite(meet.soonest) and len2d(meet.dvx, meet.dvy) > 1e-6
+
+
+@cython.ccall
+@cython.exceptval(check=False)
+def comes_by(
+    w: World,
+    par: cython.double[::1],
+    px: cython.double,
+    py: cython.double,
+    radius: cython.double,
+    within_s: cython.double,
+) -> cython.bint:
+    """Whether a moving disc is, or on its present velocity will be within ``within_s``, within the dodge
+    zone and its taper of a robot of ``radius`` standing at (px, py): what the dodge at rest would dodge
+    there, over a horizon of the caller's and at any range."""
+    q: cython.Py_ssize_t
+    o: cython.Py_ssize_t
+    rx: cython.double
+    ry: cython.double
+    wx: cython.double
+    wy: cython.double
+    w2: cython.double
+    t_star: cython.double
+    reach: cython.double
+    for q in range(w.n_moving):
+        o = 5 * q
+        rx = w.moving[o] - px
+        ry = w.moving[o + 1] - py
+        wx = w.moving[o + 2]
+        wy = w.moving[o + 3]
+        w2 = wx * wx + wy * wy
+        t_star = min2(max2(-(rx * wx + ry * wy) / (w2 if w2 > 1e-9 else 1.0), 0.0), within_s)
+        reach = radius + w.moving[o + 4] + par[P_DODGE_MARGIN] + par[P_DODGE_TAPER]
+        if len2d(rx + wx * t_star, ry + wy * t_star) <= reach:
+            return True
+    return False
+
+
+@cython.ccall
+@cython.exceptval(check=False)
 def dodge_at_rest(
     vr: cython.double,
     vl: cython.double,
@@ -939,15 +1004,7 @@ def dodge_at_rest(
     ``meet`` and its ``acc`` are scratch."""
     acc: Avoid = meet.acc
     radius: cython.double = 0.5 * robots[ro + R_BODY]
-    acc.reset()
-    # Whether and which way to dodge is judged for the robot standing still, as it will if it does not
-    # dodge: judged on its present velocity, the dodge stopped as soon as it had set the robot moving
-    # out of the disc's way, and started again once the robot had slowed, tick by tick (issue 24).
-    meet.setup(
-        px, py, hx, hy, hx, hy, 0.0, 0.0, par, False, 0.0, 0.0, radius, vmax, margin, 0.0, False, True, acc
-    )
-    meet_all(meet, w.moving, w.n_moving, nb)
-    if not (isfinite(meet.soonest) and len2d(meet.dvx, meet.dvy) > 1e-6):
+    if not would_dodge(meet, w, nb, par, px, py, hx, hy, radius, vmax, margin):
         return vr, vl
     avoid_statics(acc, w, st, par, px, py, margin, False, 0.0, 0.0, hx, hy, 0.0, False)
     ex: cython.double = meet.dvx + acc.vx

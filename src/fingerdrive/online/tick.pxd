@@ -21,6 +21,6 @@ from fingerdrive.online.orca cimport ORCA_RESOLVE_S, ORCA_STILL_HORIZON_S, Lines
 from fingerdrive.online.plant cimport Plant, dynamic_step, kinematic_step, pd
 from fingerdrive.online.reference cimport centrifugal, eq8, held_by_robot
 from fingerdrive.online.scene cimport Grid, Neighbours, Statics, World
-from fingerdrive.online.schemas cimport Avoid, Meeting, back_off, dodge_at_rest, meet_all, overtaken
+from fingerdrive.online.schemas cimport Avoid, Meeting, back_off, dodge_at_rest, meet_all, overtaken, would_dodge, comes_by
 from fingerdrive.online.schemas cimport avoid_statics, static_surfaces
 from fingerdrive.online.shield cimport EscapeBudget, ShieldScratch, shield_forget, shield_stage

@@ -53,10 +53,12 @@ if not cython.compiled:  # compiled, tick.pxd cimports these
         Meeting,
         avoid_statics,
         back_off,
+        comes_by,
         dodge_at_rest,
         meet_all,
         overtaken,
         static_surfaces,
+        would_dodge,
     )
     from fingerdrive.online.shield import EscapeBudget, ShieldScratch, shield_forget, shield_stage
 
@@ -773,6 +775,27 @@ def nothing_moving_near(b: Buffers, i: cython.Py_ssize_t) -> cython.bint:
 @cython.cfunc
 @cython.inline
 @cython.exceptval(check=False)
+def driving_near(
+    b: Buffers, i: cython.Py_ssize_t, nb: Neighbours, px: cython.double, py: cython.double
+) -> cython.bint:
+    """Whether another robot that drives (nb, this tick) is within the schemas' sphere of influence of
+    robot i. One that does not (at its goal, BLOCKED) will not move out of the way, and the way back
+    meets it by ORCA and the shield: waiting for it too, a robot that had made way for a disc stayed
+    1.06 m off its goal for good, 0.5 m from one standing at its own (issue 24)."""
+    reach: cython.double = b.par[P_INFLUENCE]
+    k: cython.Py_ssize_t = nb.grid.near(px, py, i)
+    a: cython.Py_ssize_t
+    jj: cython.Py_ssize_t
+    for a in range(k):
+        jj = nb.grid.found[a]
+        if nb.driving[jj] != 0 and len2d(nb.rx[jj] - px, nb.ry[jj] - py) - nb.rr[jj] - nb.rr[i] <= reach:
+            return True
+    return False
+
+
+@cython.cfunc
+@cython.inline
+@cython.exceptval(check=False)
 def way_cleared(
     b: Buffers, i: cython.Py_ssize_t, so: cython.Py_ssize_t, px: cython.double, py: cython.double
 ) -> cython.bint:
@@ -799,14 +822,18 @@ def goal_left(
     b: Buffers,
     i: cython.Py_ssize_t,
     so: cython.Py_ssize_t,
+    nb: Neighbours,
+    meet: Meeting,
+    w: World,
     px: cython.double,
     py: cython.double,
     psi: cython.double,
 ) -> cython.bint:
     """Whether robot i (heading psi), at its goal, has been moved off it by more than the goal
-    tolerance (it made way for a disc or the shield backed it away) and may go back: no disc and no
-    other robot within the schemas' sphere of influence any more (by last tick's contacts). Its last
-    segment becomes the straight way back, from where it is to the goal, driven from its start
+    tolerance (it made way for a disc or the shield backed it away) and may go back: no other robot
+    that drives within the schemas' sphere of influence (driving_near), and no disc that a robot
+    standing here would have to dodge (schemas.would_dodge) or that comes by the goal (comes_by). Its
+    last segment becomes the straight way back, from where it is to the goal, driven from its start
     (skip_waypoint) without catching up on the drawn segment (I_RETURNING), AVOIDING. A robot a disc
     had pushed 0.71 m off its goal stayed there (issue 24, corpus disc-0106); sent back along the drawn
     segment, one pushed beyond the goal was caught up to the segment's end and crawled on away from it.
@@ -820,7 +847,23 @@ def goal_left(
     goal: cython.Py_ssize_t = so + 8 * last + 6
     gx: cython.double = b.orig[goal]
     gy: cython.double = b.orig[goal + 1]
-    if len2d(px - gx, py - gy) <= b.par[P_GOAL_TOLERANCE] or not nothing_moving_near(b, i):
+    if len2d(px - gx, py - gy) <= b.par[P_GOAL_TOLERANCE] or driving_near(b, i, nb, px, py):
+        return False
+    # A disc that a robot standing here would have to dodge, or that will come by the goal before the
+    # robot is back there (at half its top speed) and the dodge's horizon more, holds the way back; one
+    # that will pass both does not, however near it is now. (While any disc was within the sphere of
+    # influence, 60 of the safety bench's 900 robots waited 0.3-2.9 m off their goals at 40 s, as
+    # looping discs came by again. Judged at the goal over the dodge's 2 s horizon alone, a slow disc
+    # 2.5 s off let the robot drive back into its way.)
+    ro: cython.Py_ssize_t = i * R_COUNT
+    radius: cython.double = 0.5 * b.rb[ro + R_BODY]
+    vmax: cython.double = b.rb[ro + R_VMAX]
+    margin: cython.double = safety_margin(b, b.rb[ro + R_BODY])
+    hx: cython.double = cos(psi)
+    hy: cython.double = sin(psi)
+    if would_dodge(meet, w, nb, b.par, px, py, hx, hy, radius, vmax, margin) or comes_by(
+        w, b.par, gx, gy, radius, b.par[P_HORIZON] + len2d(px - gx, py - gy) / (0.5 * vmax)
+    ):
         return False
     s: cython.Py_ssize_t = so + 8 * last
     j: cython.int
@@ -886,7 +929,6 @@ def drive(
     io: cython.Py_ssize_t = i * I_COUNT
     ro: cython.Py_ssize_t = i * R_COUNT
     so: cython.Py_ssize_t = i * cap * 8
-    dt: cython.double = b.par[P_DT]
     backwards: cython.bint = b.iv[io + I_RETURNING] == RETURNING_BACKWARDS
     psi: cython.double = wrap_pi(pl.psi[i] + M_PI) if backwards else pl.psi[i]
     v_now: cython.double = -pl.v[i] if backwards else pl.v[i]
@@ -930,7 +972,6 @@ def drive(
     b.f[fo + F_PREV_UX] = fl.upx
     b.f[fo + F_PREV_UY] = fl.upy
     b.f[fo + F_HEADING_GOAL] = fl.psi_d
-    b.f[fo + F_COMMANDED] = 0.5 * (vr + vl) * dt
     if backwards:
         vr, vl = -vl, -vr
     return vr, vl
@@ -1243,6 +1284,8 @@ def _tick(
     py: cython.double
     status: cython.longlong
     acted: cython.bint
+    drove: cython.bint
+    backing: cython.bint
     fo: cython.Py_ssize_t
     tau_r: cython.double
     tau_l: cython.double
@@ -1259,10 +1302,12 @@ def _tick(
         status = b.iv[i * I_COUNT + I_STATUS]
         # Back on its way: BLOCKED by something that has moved off, or moved off its goal.
         if (status == ST_BLOCKED and way_cleared(b, i, i * cap * 8, px, py)) or (
-            status == ST_GOAL and goal_left(b, i, i * cap * 8, px, py, pl.psi[i])
+            status == ST_GOAL and goal_left(b, i, i * cap * 8, nb, meet, w, px, py, pl.psi[i])
         ):
             status = ST_AVOIDING
-        if status in (ST_FOLLOWING, ST_AVOIDING):
+        drove = status in (ST_FOLLOWING, ST_AVOIDING)
+        backing = b.iv[i * I_COUNT + I_RETURNING] == RETURNING_BACKWARDS
+        if drove:
             vr, vl = drive(b, i, fl, acc, meet, w, st, nb, pl, cap, px, py)
         elif status in (ST_GOAL, ST_BLOCKED):
             vr, vl = rest(b, i, meet, acc, w, st, nb, pl, px, py)
@@ -1277,12 +1322,14 @@ def _tick(
             # A driving robot the shield steers is avoiding; one at rest keeps its status.
             if acted and status == ST_FOLLOWING:
                 b.iv[i * I_COUNT + I_STATUS] = ST_AVOIDING
-            status = b.iv[i * I_COUNT + I_STATUS]
-            if status in (ST_FOLLOWING, ST_AVOIDING):
-                # The distance commanded along the way: backing onto the goal, the backward one.
-                b.f[fo + F_COMMANDED] = (
-                    (-0.5 if b.iv[i * I_COUNT + I_RETURNING] == RETURNING_BACKWARDS else 0.5) * (vr + vl) * dt
-                )
+        if drove:
+            # The distance commanded along the way, after the shield (backing onto the goal, the backward
+            # one); none once the robot has arrived or is BLOCKED.
+            b.f[fo + F_COMMANDED] = (
+                (-0.5 if backing else 0.5) * (vr + vl) * dt
+                if b.iv[i * I_COUNT + I_STATUS] in (ST_FOLLOWING, ST_AVOIDING)
+                else 0.0
+            )
         b.out[i * O_COUNT + O_VR] = vr
         b.out[i * O_COUNT + O_VL] = vl
         # The wheels and the plant (an external robot moves by itself: it is measured, not integrated).
