@@ -78,6 +78,9 @@ cpdef void avoid_statics(Avoid acc, World w, Statics st, double[::1] par, double
                          bint has_swirl, double sux, double suy, double hx, double hy, double brake,
                          bint has_plan) noexcept
 cpdef bint approaching(double ax, double ay, double vox, double voy) noexcept
+# (when, within [t_min, t_max], and how far) a disc at offset (rx, ry), moving at (wx, wy) relative, is nearest.
+cpdef (double, double) closest_approach(double rx, double ry, double wx, double wy, double t_min,
+                                        double t_max) noexcept
 cpdef bint overtaken(double hx, double hy, double vox, double voy, double vmax) noexcept
 # (t_star or INFINITY if inactive, vx, vy): vx, vy with the dodge of one moving disc added.
 cpdef (double, double, double) dodge_one(double vx, double vy, double px, double py, double vrx, double vry,

@@ -572,6 +572,23 @@ def approaching(ax: cython.double, ay: cython.double, vox: cython.double, voy: c
 
 @cython.ccall
 @cython.exceptval(check=False)
+def closest_approach(
+    rx: cython.double,
+    ry: cython.double,
+    wx: cython.double,
+    wy: cython.double,
+    t_min: cython.double,
+    t_max: cython.double,
+) -> tuple[cython.double, cython.double]:
+    """When a disc at offset (rx, ry), moving at (wx, wy) relative to the robot, is nearest it, the time
+    kept within [t_min, t_max] (0 without relative motion), and how far off it is then."""
+    w2: cython.double = wx * wx + wy * wy
+    t: cython.double = min2(max2(-(rx * wx + ry * wy) / (w2 if w2 > 1e-9 else 1.0), t_min), t_max)
+    return t, len2d(rx + wx * t, ry + wy * t)
+
+
+@cython.ccall
+@cython.exceptval(check=False)
 def overtaken(
     hx: cython.double, hy: cython.double, vox: cython.double, voy: cython.double, vmax: cython.double
 ) -> cython.bint:
@@ -618,10 +635,9 @@ def dodge_one(
     wx: cython.double = vox - vrx
     wy: cython.double = voy - vry
     w2: cython.double = wx * wx + wy * wy
-    t_star: cython.double = -(rx * wx + ry * wy) / (w2 if w2 > 1e-9 else 1.0)
-    cx: cython.double = rx + wx * t_star
-    cy: cython.double = ry + wy * t_star
-    d_star: cython.double = len2d(cx, cy)
+    t_star: cython.double
+    d_star: cython.double
+    t_star, d_star = closest_approach(rx, ry, wx, wy, -INFINITY, INFINITY)
     zone: cython.double = r_r + r_o + par[P_DODGE_MARGIN]
     dist: cython.double = len2d(rx, ry)
     taper: cython.double = par[P_DODGE_TAPER]
@@ -952,23 +968,14 @@ def comes_by(
     there, over a horizon of the caller's and at any range."""
     q: cython.Py_ssize_t
     o: cython.Py_ssize_t
-    rx: cython.double
-    ry: cython.double
-    wx: cython.double
-    wy: cython.double
-    w2: cython.double
-    t_star: cython.double
-    reach: cython.double
+    _when: cython.double
+    d_star: cython.double
     for q in range(w.n_moving):
         o = 5 * q
-        rx = w.moving[o] - px
-        ry = w.moving[o + 1] - py
-        wx = w.moving[o + 2]
-        wy = w.moving[o + 3]
-        w2 = wx * wx + wy * wy
-        t_star = min2(max2(-(rx * wx + ry * wy) / (w2 if w2 > 1e-9 else 1.0), 0.0), within_s)
-        reach = radius + w.moving[o + 4] + par[P_DODGE_MARGIN] + par[P_DODGE_TAPER]
-        if len2d(rx + wx * t_star, ry + wy * t_star) <= reach:
+        _when, d_star = closest_approach(
+            w.moving[o] - px, w.moving[o + 1] - py, w.moving[o + 2], w.moving[o + 3], 0.0, within_s
+        )
+        if d_star <= radius + w.moving[o + 4] + par[P_DODGE_MARGIN] + par[P_DODGE_TAPER]:
             return True
     return False
 
